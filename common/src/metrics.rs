@@ -1,0 +1,305 @@
+//! The indexes of eqs 66-68 as streaming folds, and per-run statistics.
+//!
+//! The indexes are means over N samples, exactly as eqs 66-68 write them:
+//! `IAE = (1/N) sum |e(k)|`, `ECI = (1/N) sum |u(k)|`,
+//! `AICE = (1/N) sum_{k=1}^{N-1} |u(k+1) - u(k)|` (the sum has N-1 terms but
+//! is divided by N, as printed). Which samples enter is set by the sampling
+//! interval: every tick (1 ms) or every 100th tick (100 ms, Simulink's logging
+//! rate, the only one that matches the published AICE).
+
+use serde::Serialize;
+
+/// One streaming accumulator of IAE x1, IAE x3, ECI and AICE.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Indexes {
+    interval: u64,
+    window_start: u64,
+    n: u64,
+    sum_e1: f64,
+    sum_e3: f64,
+    sum_u: f64,
+    sum_du: f64,
+    win_e1: f64,
+    win_e3: f64,
+    last_u: Option<f64>,
+}
+
+/// The values of one accumulator.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct IndexValues {
+    /// Sampling interval in ticks.
+    pub interval_ticks: u64,
+    /// Number of samples N.
+    pub n: u64,
+    /// IAE of x1 [rad].
+    pub iae_x1: f64,
+    /// IAE of x3 [m].
+    pub iae_x3: f64,
+    /// ECI [N].
+    pub eci: f64,
+    /// AICE [N].
+    pub aice: f64,
+    /// Sum of |e1| over the window `t >= window_start`, divided by the N of the whole run [rad].
+    pub window_iae_x1: f64,
+    /// The same for |e3| [m].
+    pub window_iae_x3: f64,
+}
+
+impl Indexes {
+    /// An accumulator that takes every `interval_ticks`-th tick (tick 0 included).
+    /// `window_start_tick` opens the late window of the text's 50-100 s figures.
+    ///
+    /// # Panics
+    /// If `interval_ticks` is zero (scenarios validate it first).
+    pub fn new(interval_ticks: u64, window_start_tick: u64) -> Self {
+        assert!(interval_ticks > 0, "sampling interval must be positive");
+        Self {
+            interval: interval_ticks,
+            window_start: window_start_tick,
+            n: 0,
+            sum_e1: 0.0,
+            sum_e3: 0.0,
+            sum_u: 0.0,
+            sum_du: 0.0,
+            win_e1: 0.0,
+            win_e3: 0.0,
+            last_u: None,
+        }
+    }
+
+    /// Folds in tick `tick` with errors `e1`, `e3` and applied force `u`.
+    pub fn push(&mut self, tick: u64, e1: f64, e3: f64, u: f64) {
+        if !tick.is_multiple_of(self.interval) {
+            return;
+        }
+        self.n += 1;
+        self.sum_e1 += e1.abs();
+        self.sum_e3 += e3.abs();
+        self.sum_u += u.abs();
+        if let Some(prev) = self.last_u {
+            self.sum_du += (u - prev).abs();
+        }
+        self.last_u = Some(u);
+        if tick >= self.window_start {
+            self.win_e1 += e1.abs();
+            self.win_e3 += e3.abs();
+        }
+    }
+
+    /// The current values (zero before any sample).
+    pub fn values(&self) -> IndexValues {
+        let n = self.n.max(1) as f64;
+        IndexValues {
+            interval_ticks: self.interval,
+            n: self.n,
+            iae_x1: self.sum_e1 / n,
+            iae_x3: self.sum_e3 / n,
+            eci: self.sum_u / n,
+            aice: self.sum_du / n,
+            window_iae_x1: self.win_e1 / n,
+            window_iae_x3: self.win_e3 / n,
+        }
+    }
+}
+
+/// The paper's indexes at both sampling intervals, as the project always reports them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaperIndexes {
+    /// Every 1 ms sample.
+    pub fine: Indexes,
+    /// Every 100 ms.
+    pub coarse: Indexes,
+}
+
+/// Summary of [`PaperIndexes`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PaperIndexValues {
+    /// IAE x1 [rad] over the 1 ms samples.
+    pub iae_x1: f64,
+    /// IAE x3 [m] over the 1 ms samples.
+    pub iae_x3: f64,
+    /// ECI [N] over the 1 ms samples.
+    pub eci: f64,
+    /// AICE [N] with u sampled every 100 ms (the published tables' reading).
+    pub aice_100ms: f64,
+    /// AICE [N] with u sampled every 1 ms.
+    pub aice_1ms: f64,
+    /// All values of the 1 ms accumulator.
+    pub at_1ms: IndexValues,
+    /// All values of the 100 ms accumulator.
+    pub at_100ms: IndexValues,
+}
+
+impl PaperIndexes {
+    /// Accumulators for a plant ticking every `tick_ns`, with the late window
+    /// opening at `window_start_s`.
+    pub fn new(tick_ns: u64, window_start_s: f64) -> Self {
+        let per_ms = (1_000_000 / tick_ns.max(1)).max(1);
+        let window = (window_start_s * 1e9 / tick_ns.max(1) as f64).round() as u64;
+        Self {
+            fine: Indexes::new(per_ms, window),
+            coarse: Indexes::new(per_ms * 100, window),
+        }
+    }
+
+    /// Folds in one tick.
+    pub fn push(&mut self, tick: u64, e1: f64, e3: f64, u: f64) {
+        self.fine.push(tick, e1, e3, u);
+        self.coarse.push(tick, e1, e3, u);
+    }
+
+    /// The current values.
+    pub fn values(&self) -> PaperIndexValues {
+        let f = self.fine.values();
+        let c = self.coarse.values();
+        PaperIndexValues {
+            iae_x1: f.iae_x1,
+            iae_x3: f.iae_x3,
+            eci: f.eci,
+            aice_100ms: c.aice,
+            aice_1ms: f.aice,
+            at_1ms: f,
+            at_100ms: c,
+        }
+    }
+}
+
+/// Streaming statistics of one run beyond the indexes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunStats {
+    /// |x1| beyond which the pendulum counts as fallen [rad].
+    fall_angle: f64,
+    fell_at: Option<f64>,
+    max_abs_u: f64,
+    peak_cart: f64,
+    /// Last time |e3| exceeded 5 cm and 1 cm, and whether it exceeds now.
+    last_out: [Option<f64>; 2],
+    last_t: f64,
+    dt: f64,
+}
+
+/// Summary of [`RunStats`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RunStatValues {
+    /// The pendulum stayed within the fall angle and the state stayed finite.
+    pub stable: bool,
+    /// When it fell [s], if it did.
+    pub fell_at_s: Option<f64>,
+    /// Largest |u| applied [N].
+    pub max_abs_u: f64,
+    /// Largest |e3| [m].
+    pub peak_cart_error: f64,
+    /// Time after which |e3| stays within 5 cm [s]; `None` if it never does.
+    pub settle_5cm_s: Option<f64>,
+    /// Time after which |e3| stays within 1 cm [s]; `None` if it never does.
+    pub settle_1cm_s: Option<f64>,
+}
+
+impl RunStats {
+    /// Thresholds for settling.
+    pub const SETTLE_BANDS: [f64; 2] = [0.05, 0.01];
+
+    /// Statistics for samples every `dt` [s], with the fall angle [rad] (pi/2 is usual).
+    pub fn new(dt: f64, fall_angle: f64) -> Self {
+        Self {
+            fall_angle,
+            fell_at: None,
+            max_abs_u: 0.0,
+            peak_cart: 0.0,
+            last_out: [None; 2],
+            last_t: 0.0,
+            dt,
+        }
+    }
+
+    /// Folds in one sample at time `t` [s].
+    pub fn push(&mut self, t: f64, e1: f64, e3: f64, u: f64) {
+        if self.fell_at.is_none() && !(e1.abs() <= self.fall_angle && e3.is_finite()) {
+            self.fell_at = Some(t);
+        }
+        self.max_abs_u = self.max_abs_u.max(u.abs());
+        self.peak_cart = self.peak_cart.max(e3.abs());
+        for (band, last) in Self::SETTLE_BANDS.iter().zip(self.last_out.iter_mut()) {
+            if e3.is_nan() || e3.abs() > *band {
+                *last = Some(t);
+            }
+        }
+        self.last_t = t;
+    }
+
+    /// Whether the pendulum has fallen so far.
+    pub fn fell(&self) -> bool {
+        self.fell_at.is_some()
+    }
+
+    /// The current values. A band counts as reached when the last excursion
+    /// ended before the final sample.
+    pub fn values(&self) -> RunStatValues {
+        let settle = |last: Option<f64>| match last {
+            Some(t) if t >= self.last_t => None,
+            Some(t) => Some(t + self.dt),
+            None => Some(0.0),
+        };
+        RunStatValues {
+            stable: self.fell_at.is_none(),
+            fell_at_s: self.fell_at,
+            max_abs_u: self.max_abs_u,
+            peak_cart_error: self.peak_cart,
+            settle_5cm_s: settle(self.last_out[0]),
+            settle_1cm_s: settle(self.last_out[1]),
+        }
+    }
+}
+
+#[cfg(test)]
+// Expected values here are exact by construction (0, +-1, clamps, powers of two).
+#[allow(clippy::float_cmp)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn means_over_n_as_printed() {
+        let mut ix = Indexes::new(1, 2);
+        // e1 = 1, -2, 3; e3 = 0.5 each; u = 1, 3, 2
+        ix.push(0, 1.0, 0.5, 1.0);
+        ix.push(1, -2.0, 0.5, 3.0);
+        ix.push(2, 3.0, 0.5, 2.0);
+        let v = ix.values();
+        assert_eq!(v.n, 3);
+        assert!((v.iae_x1 - 2.0).abs() < 1e-15); // (1+2+3)/3
+        assert!((v.eci - 2.0).abs() < 1e-15); // (1+3+2)/3
+        assert!((v.aice - 1.0).abs() < 1e-15); // (|3-1| + |2-3|)/3
+        assert!((v.window_iae_x1 - 1.0).abs() < 1e-15); // 3/3
+    }
+
+    #[test]
+    fn coarse_interval_takes_every_hundredth_tick() {
+        let mut p = PaperIndexes::new(1_000_000, 50.0);
+        for k in 0..=100_000u64 {
+            p.push(k, 0.0, 0.0, if k % 2 == 0 { 1.0 } else { -1.0 });
+        }
+        let v = p.values();
+        assert_eq!(v.at_1ms.n, 100_001);
+        assert_eq!(v.at_100ms.n, 1001);
+        // Every 100th tick is even: u is constant there.
+        assert_eq!(v.aice_100ms, 0.0);
+        // 100_000 jumps of 2 over 100_001 samples.
+        assert!((v.aice_1ms - 200_000.0 / 100_001.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn settling_and_fall() {
+        let mut s = RunStats::new(0.001, std::f64::consts::FRAC_PI_2);
+        s.push(0.0, 0.0, 0.2, 5.0);
+        s.push(0.001, 0.0, 0.03, -7.0);
+        s.push(0.002, 0.0, 0.001, 0.0);
+        let v = s.values();
+        assert!(v.stable);
+        assert_eq!(v.max_abs_u, 7.0);
+        assert_eq!(v.peak_cart_error, 0.2);
+        assert_eq!(v.settle_5cm_s, Some(0.001));
+        assert_eq!(v.settle_1cm_s, Some(0.002));
+        s.push(0.003, 2.0, 0.0, 0.0);
+        assert_eq!(s.values().fell_at_s, Some(0.003));
+    }
+}

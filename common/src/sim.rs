@@ -1,0 +1,361 @@
+//! The plant side of the loop, tick by tick, and the in-process closed-loop
+//! simulation built on it.
+//!
+//! [`PlantLoop`] is the one definition of what happens in a tick: sense the
+//! state (noise, quantization, dropout), delay the measurement, accept the
+//! controller's commands, delay them, apply the newest due command (holding
+//! the last one otherwise) and integrate one RK4 step. The in-process
+//! simulation and `plant-proc` in lockstep both drive this same type, which
+//! is what makes their results bit-identical.
+//!
+//! Latency is in whole ticks here (lockstep): a measurement sensed at tick j
+//! is delivered at tick `j + Lm`; its command, produced then, arrives at
+//! `j + Lm + Lc` and acts from that tick on.
+
+use crate::control::{Controller, Output, Sample};
+use crate::faults::{ALL_VALID, DelayLine, LatencyModel, Sensor};
+use crate::metrics::{PaperIndexValues, PaperIndexes, RunStatValues, RunStats};
+use crate::model::{Plant, State};
+use crate::scenario::Scenario;
+use serde::Serialize;
+
+/// A measurement as published by the plant.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Measured {
+    /// Sequence number: the tick at which it was sensed.
+    pub seq: u64,
+    /// Plant time of sensing [ns].
+    pub t_ns: u64,
+    /// Perturbed channels.
+    pub x: [f64; 4],
+    /// Validity mask (bit i: channel i).
+    pub valid: u32,
+}
+
+/// A force command as received by the plant.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Command {
+    /// Sequence number of the measurement it answers.
+    pub answers: u64,
+    /// Saturated force [N].
+    pub u: f64,
+    /// The controller missed this cycle (an injected stall): the plant holds
+    /// the last force and counts a missed cycle.
+    pub missed: bool,
+}
+
+/// Everything the plant knows about one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TickRecord {
+    /// Tick index.
+    pub tick: u64,
+    /// Plant time [ns].
+    pub t_ns: u64,
+    /// True state at this tick.
+    pub x: [f64; 4],
+    /// True disturbances at this tick.
+    pub n1: f64,
+    /// See `n1`.
+    pub n2: f64,
+    /// The measurement sensed at this tick (before latency).
+    pub sensed: Measured,
+    /// Force applied from this tick to the next [N].
+    pub u_applied: f64,
+    /// Measurement sequence number answered by the applied command, if any yet.
+    pub command_seq: Option<u64>,
+    /// Age of the applied force in ticks: this tick minus the tick its measurement was sensed.
+    pub age_ticks: u64,
+    /// Running count of missed cycles.
+    pub missed_cycles: u64,
+}
+
+/// The plant side of the loop.
+#[derive(Debug, Clone)]
+pub struct PlantLoop {
+    plant: Plant,
+    x: State,
+    tick: u64,
+    steps: u64,
+    tick_ns: u64,
+    sensor: Sensor,
+    meas_latency: LatencyModel,
+    cmd_latency: LatencyModel,
+    meas_line: DelayLine<Measured>,
+    cmd_line: DelayLine<Command>,
+    sensed: Measured,
+    applied: Option<Command>,
+    u: f64,
+    missed: u64,
+}
+
+impl PlantLoop {
+    /// The loop at tick 0 of a validated scenario.
+    pub fn new(s: &Scenario) -> Self {
+        Self {
+            plant: Plant {
+                params: s.plant,
+                disturbance: s.plant_disturbance(),
+            },
+            x: State::from(s.initial_state),
+            tick: 0,
+            steps: s.steps(),
+            tick_ns: s.tick_ns(),
+            sensor: Sensor::new(&s.faults, s.seed),
+            meas_latency: LatencyModel::measurement(&s.faults, s.seed),
+            cmd_latency: LatencyModel::command(&s.faults, s.seed),
+            meas_line: DelayLine::default(),
+            cmd_line: DelayLine::default(),
+            sensed: Measured::default(),
+            applied: None,
+            u: 0.0,
+            missed: 0,
+        }
+    }
+
+    /// The current tick.
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    /// The last tick (samples are taken at `0..=steps`).
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Plant time of the current tick [ns].
+    pub fn t_ns(&self) -> u64 {
+        self.tick * self.tick_ns
+    }
+
+    /// Whether the run is over (the last tick has been finished).
+    pub fn done(&self) -> bool {
+        self.tick > self.steps
+    }
+
+    /// The true state now.
+    pub fn state(&self) -> [f64; 4] {
+        self.x.into()
+    }
+
+    /// Senses the current state and queues the measurement on the measurement link.
+    /// Call once per tick, first.
+    pub fn sense(&mut self) -> Measured {
+        let (x, valid) = self.sensor.sense(&self.state());
+        let m = Measured {
+            seq: self.tick,
+            t_ns: self.t_ns(),
+            x,
+            valid,
+        };
+        let lat = self.meas_latency.draw_samples(self.tick_ns);
+        self.meas_line.push(self.tick + lat, m);
+        self.sensed = m;
+        m
+    }
+
+    /// The next measurement due for delivery to the controller at this tick, in order.
+    pub fn deliver(&mut self) -> Option<Measured> {
+        self.meas_line.pop_due(self.tick)
+    }
+
+    /// Hands the plant the controller's answer to a delivered measurement.
+    pub fn submit(&mut self, c: Command) {
+        let lat = self.cmd_latency.draw_samples(self.tick_ns);
+        self.cmd_line.push(self.tick + lat, c);
+    }
+
+    /// Applies the newest due command (or holds the last), records the tick
+    /// and integrates to the next one.
+    pub fn finish_tick(&mut self) -> TickRecord {
+        let mut fresh = false;
+        while let Some(c) = self.cmd_line.pop_due(self.tick) {
+            if c.missed {
+                continue;
+            }
+            fresh = true;
+            self.u = c.u;
+            self.applied = Some(c);
+        }
+        // A cycle is missed when a command was expected by now and none came:
+        // expected once the first command has arrived, i.e. a hold after start-up.
+        if !fresh && self.applied.is_some() {
+            self.missed += 1;
+        }
+        let t = self.t_ns() as f64 * 1e-9;
+        let (n1, n2) = self.plant.disturbance.eval(t, &self.x);
+        let rec = TickRecord {
+            tick: self.tick,
+            t_ns: self.t_ns(),
+            x: self.state(),
+            n1,
+            n2,
+            sensed: self.sensed,
+            u_applied: self.u,
+            command_seq: self.applied.map(|c| c.answers),
+            age_ticks: self.applied.map_or(0, |c| self.tick - c.answers),
+            missed_cycles: self.missed,
+        };
+        if self.tick < self.steps {
+            let dt = self.tick_ns as f64 * 1e-9;
+            self.x = self.plant.rk4_step(t, &self.x, self.u, dt);
+        }
+        self.tick += 1;
+        rec
+    }
+}
+
+/// Holds the last valid value of each channel for the controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorHold {
+    last: [f64; 4],
+}
+
+impl SensorHold {
+    /// Starts from `initial` (used until a channel is first valid).
+    pub fn new(initial: [f64; 4]) -> Self {
+        Self { last: initial }
+    }
+
+    /// The controller's sample: valid channels as measured, invalid ones held.
+    pub fn apply(&mut self, m: &Measured) -> Sample {
+        for i in 0..4 {
+            if m.valid & (1 << i) != 0 {
+                self.last[i] = m.x[i];
+            }
+        }
+        Sample {
+            t_ns: m.t_ns,
+            x: self.last,
+        }
+    }
+}
+
+/// The controller side of one measurement: hold invalid channels, update.
+/// Shared by the simulation and `controller-proc`.
+pub struct ControllerLoop {
+    controller: Box<dyn Controller>,
+    hold: SensorHold,
+}
+
+impl ControllerLoop {
+    /// A controller for a validated scenario. Invalid channels before the
+    /// first valid one read as zero.
+    pub fn new(s: &Scenario) -> Self {
+        Self {
+            controller: s.controller.build(s.plant, s.readings),
+            hold: SensorHold::new([0.0; 4]),
+        }
+    }
+
+    /// Answers one measurement.
+    pub fn answer(&mut self, m: &Measured) -> Output {
+        let y = self.hold.apply(m);
+        self.controller.update(&y)
+    }
+
+    /// Eq-24 guard activations so far.
+    pub fn guard_activations(&self) -> u64 {
+        self.controller.guard_activations()
+    }
+}
+
+/// One tick of a closed-loop run, for observers of the simulation.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Step {
+    /// The plant's record.
+    pub plant: TickRecord,
+    /// The controller output of the newest measurement answered this tick, if any.
+    pub output: Option<Output>,
+}
+
+/// The summary of a closed-loop run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RunSummary {
+    /// Indexes at 1 ms and 100 ms.
+    pub indexes: PaperIndexValues,
+    /// Stability, peaks, settling.
+    pub stats: RunStatValues,
+    /// Eq-24 singularity-guard activations.
+    pub guard_activations: u64,
+    /// Missed cycles counted by the plant.
+    pub missed_cycles: u64,
+    /// Ticks simulated (samples = ticks + 1).
+    pub steps: u64,
+}
+
+/// Folds tick records into indexes and statistics. The monitor uses it on
+/// recorded truth, the simulation on its own ticks.
+#[derive(Debug, Clone, Copy)]
+pub struct Scorer {
+    indexes: PaperIndexes,
+    stats: RunStats,
+    missed: u64,
+    steps: u64,
+}
+
+impl Scorer {
+    /// The late window of the text's "50-100 s" errors opens at half the run.
+    pub fn new(s: &Scenario) -> Self {
+        Self {
+            indexes: PaperIndexes::new(s.tick_ns(), s.duration_s / 2.0),
+            stats: RunStats::new(s.tick_ns() as f64 * 1e-9, s.fall_angle_deg.to_radians()),
+            missed: 0,
+            steps: 0,
+        }
+    }
+
+    /// Folds in one tick.
+    pub fn push(&mut self, r: &TickRecord) {
+        let (e1, e3) = (r.x[0], r.x[2]);
+        self.indexes.push(r.tick, e1, e3, r.u_applied);
+        self.stats.push(r.t_ns as f64 * 1e-9, e1, e3, r.u_applied);
+        self.missed = r.missed_cycles;
+        self.steps = r.tick;
+    }
+
+    /// Whether the pendulum has fallen.
+    pub fn fell(&self) -> bool {
+        self.stats.fell()
+    }
+
+    /// The summary so far.
+    pub fn summary(&self, guard_activations: u64) -> RunSummary {
+        RunSummary {
+            indexes: self.indexes.values(),
+            stats: self.stats.values(),
+            guard_activations,
+            missed_cycles: self.missed,
+            steps: self.steps,
+        }
+    }
+}
+
+/// Runs a validated scenario in process, calling `observe` once per tick.
+/// Deterministic: the same scenario gives bit-identical results.
+pub fn simulate(s: &Scenario, mut observe: impl FnMut(&Step)) -> RunSummary {
+    let mut plant = PlantLoop::new(s);
+    let mut ctrl = ControllerLoop::new(s);
+    let mut score = Scorer::new(s);
+    while !plant.done() {
+        plant.sense();
+        let mut output = None;
+        while let Some(m) = plant.deliver() {
+            let out = ctrl.answer(&m);
+            plant.submit(Command {
+                answers: m.seq,
+                u: out.u,
+                missed: false,
+            });
+            output = Some(out);
+        }
+        let rec = plant.finish_tick();
+        score.push(&rec);
+        observe(&Step { plant: rec, output });
+    }
+    score.summary(ctrl.guard_activations())
+}
+
+/// Whether `valid` marks every channel valid.
+pub fn all_valid(valid: u32) -> bool {
+    valid & ALL_VALID == ALL_VALID
+}
