@@ -1,0 +1,239 @@
+//! Process plumbing shared by `plant-proc`, `controller-proc` and `monitor`:
+//! the monotonic clock, pacing on absolute deadlines, real-time settings
+//! (SCHED_FIFO, mlockall, CPU affinity) applied when asked for and recorded
+//! as they were actually applied, and a shutdown flag set by Ctrl-C/SIGTERM.
+//!
+//! No control math lives here (that is `common`) and no transport (that is `link`).
+
+use serde::Serialize;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use nix::sys::time::TimeSpec;
+use nix::time::{ClockId, ClockNanosleepFlags, clock_gettime, clock_nanosleep};
+
+/// CLOCK_MONOTONIC now [ns]. Every process on the machine reads the same
+/// clock, so stamps from different processes can be subtracted.
+pub fn now_ns() -> u64 {
+    // CLOCK_MONOTONIC cannot fail on Linux; a zero on error keeps this infallible.
+    clock_gettime(ClockId::CLOCK_MONOTONIC).map_or(0, |t| {
+        t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64
+    })
+}
+
+/// How a loop waits for its next deadline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Sleep {
+    /// `clock_nanosleep(TIMER_ABSTIME)` to the deadline.
+    #[default]
+    Absolute,
+    /// Sleep until `spin_ns` before the deadline, then spin: less lateness, one core busy.
+    Hybrid {
+        /// How long before the deadline to start spinning [ns].
+        spin_ns: u64,
+    },
+}
+
+/// Blocks until CLOCK_MONOTONIC reaches `deadline_ns`; returns at once if it has passed.
+pub fn sleep_until(deadline_ns: u64, how: Sleep) {
+    let sleep_to = match how {
+        Sleep::Absolute => deadline_ns,
+        Sleep::Hybrid { spin_ns } => deadline_ns.saturating_sub(spin_ns),
+    };
+    if now_ns() < sleep_to {
+        let ts = TimeSpec::new(
+            (sleep_to / 1_000_000_000).cast_signed(),
+            (sleep_to % 1_000_000_000).cast_signed(),
+        );
+        // EINTR (a signal) just ends the sleep early; the loop re-checks its flag and deadline.
+        let _ = clock_nanosleep(
+            ClockId::CLOCK_MONOTONIC,
+            ClockNanosleepFlags::TIMER_ABSTIME,
+            &ts,
+        );
+    }
+    while now_ns() < deadline_ns {
+        std::hint::spin_loop();
+    }
+}
+
+/// A periodic release on absolute deadlines: `start + k * period`.
+/// A late tick is never merged: the caller sees every missed period.
+#[derive(Debug, Clone, Copy)]
+pub struct Pacer {
+    start_ns: u64,
+    period_ns: u64,
+    how: Sleep,
+}
+
+impl Pacer {
+    /// A pacer whose tick 0 is released at `start_ns`.
+    pub fn new(start_ns: u64, period_ns: u64, how: Sleep) -> Self {
+        Self {
+            start_ns,
+            period_ns,
+            how,
+        }
+    }
+
+    /// Release time of tick `k` [ns].
+    pub fn release(&self, k: u64) -> u64 {
+        self.start_ns + k * self.period_ns
+    }
+
+    /// Waits for the release of tick `k`; returns its lateness [ns] (0 if on time or early).
+    pub fn wait(&self, k: u64) -> u64 {
+        let r = self.release(k);
+        sleep_until(r, self.how);
+        now_ns().saturating_sub(r)
+    }
+}
+
+/// Real-time settings to request.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct RtRequest {
+    /// SCHED_FIFO priority (1-99) for the calling thread, if any.
+    pub fifo_priority: Option<u8>,
+    /// Lock all current and future pages (mlockall).
+    pub mlockall: bool,
+    /// Pin the calling thread to these CPUs.
+    pub cpus: Vec<usize>,
+}
+
+/// What was actually applied, for the run's provenance. Each refusal is a warning, not an error.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct RtApplied {
+    /// SCHED_FIFO priority in force, if granted.
+    pub fifo_priority: Option<u8>,
+    /// Whether mlockall succeeded.
+    pub mlockall: bool,
+    /// CPUs the thread is pinned to, if pinning succeeded.
+    pub cpus: Vec<usize>,
+    /// One line per refused request, naming it and the OS's reason.
+    pub warnings: Vec<String>,
+}
+
+impl RtRequest {
+    /// Applies what is permitted to the calling thread and reports what was applied.
+    pub fn apply(&self) -> RtApplied {
+        let mut out = RtApplied::default();
+        if self.mlockall {
+            use nix::sys::mman::{MlockAllFlags, mlockall};
+            match mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE) {
+                Ok(()) => out.mlockall = true,
+                Err(e) => out.warnings.push(format!("mlockall refused: {e}")),
+            }
+        }
+        if !self.cpus.is_empty() {
+            use nix::sched::{CpuSet, sched_setaffinity};
+            use nix::unistd::Pid;
+            let mut set = CpuSet::new();
+            let mut ok = true;
+            for &c in &self.cpus {
+                if let Err(e) = set.set(c) {
+                    out.warnings.push(format!("cpu {c} cannot be pinned: {e}"));
+                    ok = false;
+                }
+            }
+            if ok {
+                match sched_setaffinity(Pid::from_raw(0), &set) {
+                    Ok(()) => out.cpus.clone_from(&self.cpus),
+                    Err(e) => out
+                        .warnings
+                        .push(format!("CPU affinity {:?} refused: {e}", self.cpus)),
+                }
+            }
+        }
+        if let Some(p) = self.fifo_priority {
+            use thread_priority::{
+                RealtimeThreadSchedulePolicy, ThreadPriority, ThreadSchedulePolicy,
+                set_thread_priority_and_policy, thread_native_id,
+            };
+            let prio = ThreadPriority::from_posix(thread_priority::ScheduleParams {
+                sched_priority: i32::from(p),
+            });
+            match set_thread_priority_and_policy(
+                thread_native_id(),
+                prio,
+                ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+            ) {
+                Ok(()) => out.fifo_priority = Some(p),
+                Err(e) => out
+                    .warnings
+                    .push(format!("SCHED_FIFO priority {p} refused: {e:?}")),
+            }
+        }
+        out
+    }
+}
+
+/// A flag set once by Ctrl-C (SIGINT), SIGTERM or SIGHUP, polled by the loops.
+#[derive(Debug, Clone)]
+pub struct Shutdown(Arc<AtomicBool>);
+
+impl Shutdown {
+    /// Installs the process's signal handler. Call once per process.
+    pub fn install() -> Result<Self, ctrlc::Error> {
+        let flag = Arc::new(AtomicBool::new(false));
+        let f = flag.clone();
+        ctrlc::set_handler(move || f.store(true, Ordering::SeqCst))?;
+        Ok(Self(flag))
+    }
+
+    /// A flag with no handler behind it (tests, in-process use).
+    pub fn manual() -> Self {
+        Self(Arc::new(AtomicBool::new(false)))
+    }
+
+    /// Whether a stop was requested.
+    pub fn requested(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+
+    /// Requests a stop.
+    pub fn request(&self) {
+        self.0.store(true, Ordering::SeqCst);
+    }
+}
+
+/// `d` in ns, saturating.
+pub fn duration_ns(d: Duration) -> u64 {
+    u64::try_from(d.as_nanos()).unwrap_or(u64::MAX)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pacer_releases_on_absolute_deadlines() {
+        let p = Pacer::new(1_000, 250, Sleep::Absolute);
+        assert_eq!(p.release(0), 1_000);
+        assert_eq!(p.release(4), 2_000);
+    }
+
+    #[test]
+    fn sleep_until_never_returns_early() {
+        let t = now_ns() + 2_000_000;
+        sleep_until(t, Sleep::Hybrid { spin_ns: 500_000 });
+        assert!(now_ns() >= t);
+        let t = now_ns() + 1_000_000;
+        sleep_until(t, Sleep::Absolute);
+        assert!(now_ns() >= t);
+    }
+
+    #[test]
+    fn refused_settings_become_warnings() {
+        // CPU 4095 does not exist on any machine this runs on.
+        let out = RtRequest {
+            fifo_priority: None,
+            mlockall: false,
+            cpus: vec![4095],
+        }
+        .apply();
+        assert!(out.cpus.is_empty());
+        assert_eq!(out.warnings.len(), 1, "{:?}", out.warnings);
+    }
+}
