@@ -1,0 +1,42 @@
+//! `pendulum-link` (lib name `link`): the inter-process transport of pendulum-hil.
+//!
+//! `plant-proc`, `controller-proc` and `monitor` are separate processes that exchange samples at
+//! 1 kHz over iceoryx2 zero-copy shared memory. This crate holds
+//!
+//! * [`msg`]: the `#[repr(C)]` payloads ([`Measurement`], [`PlantTruth`], [`ForceCommand`],
+//!   [`Telemetry`], [`RunEvent`]), versioned by [`PAYLOAD_VERSION`] so that a peer built with
+//!   another layout is refused ([`LinkError::IncompatiblePayload`]);
+//! * the transport (module `transport`, re-exported here): [`Link`] (one per process),
+//!   typed [`Tx`]/[`Rx`] with sequence-gap accounting, [`Notifier`]/[`Listener`] wake-ups,
+//!   [`ServiceNames`] and the peer-liveness queries.
+//!
+//! **This is the only code in the workspace that may name iceoryx2.** Everything else uses the
+//! types here, so the middleware (and its version) can change in one place. The public API does
+//! not expose iceoryx2 types, except that [`Payload`] is implemented for types deriving
+//! iceoryx2's `ZeroCopySend`, which only [`msg`] (and this crate's tests) do.
+//!
+//! ```no_run
+//! use link::{Link, LinkOptions, Measurement, ServiceNames, fresh_run_id};
+//! # fn main() -> Result<(), link::LinkError> {
+//! let names = ServiceNames::new(&fresh_run_id())?;
+//! let link = Link::open("plant")?;
+//! let mut tx = link.publisher::<Measurement>(names.measurement(), LinkOptions::block(4))?;
+//! let wake = link.notifier(names.measurement_ready())?;
+//! tx.send(&Measurement { seq: 0, ..Measurement::default() })?;
+//! wake.notify()?;
+//! # Ok(())
+//! # }
+//! ```
+
+pub mod msg;
+mod transport;
+
+pub use msg::{
+    ForceCommand, Measurement, NO_COMMAND, PAYLOAD_VERSION, PlantTruth, RUN_EVENT_TEXT_LEN,
+    RunEvent, RunEventKind, Sequenced, Telemetry,
+};
+pub use transport::{
+    CleanupReport, Link, LinkError, LinkOptions, Listener, MAX_DEPTH, MAX_LISTENERS, MAX_NODES,
+    MAX_NOTIFIERS, MAX_PREFIX_LEN, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Notifier, Overflow, Payload,
+    PeerStatus, Rx, ServiceNames, Tx, fresh_run_id,
+};

@@ -1,0 +1,450 @@
+//! The payloads that cross process boundaries.
+//!
+//! Every payload is a `#[repr(C)]` plain-old-data struct (only `u32`, `u64`, `f64` and arrays of
+//! them, laid out without implicit padding) so it can live in iceoryx2 shared memory and be copied
+//! bit for bit. All times are `u64` nanoseconds: `t_ns` is *plant* time (simulation time of the
+//! sample), `*_stamp_ns` are the sender's or receiver's `CLOCK_MONOTONIC` readings.
+//!
+//! Each payload carries an iceoryx2 type name that embeds [`PAYLOAD_VERSION`]
+//! (e.g. `"pendulum_hil::Measurement::v1"`). iceoryx2 compares type name, size and alignment
+//! whenever a port opens an existing service, so a peer built with another layout or version is
+//! refused with [`LinkError::IncompatiblePayload`](crate::LinkError::IncompatiblePayload) instead
+//! of silently reading garbage.
+//!
+//! **When you change any payload layout, bump [`PAYLOAD_VERSION`] and every `type_name` below**
+//! (a unit test checks that they agree).
+
+use core::fmt;
+
+/// Version of the payload layouts in this module; embedded in every payload's iceoryx2 type name.
+pub const PAYLOAD_VERSION: u32 = 1;
+
+/// [`PlantTruth::command_seq`] value meaning "no command has been applied yet".
+pub const NO_COMMAND: u64 = u64::MAX;
+
+/// Capacity in bytes of [`RunEvent::text`].
+pub const RUN_EVENT_TEXT_LEN: usize = 96;
+
+/// A payload with a per-publisher sequence number, used by [`Rx`](crate::Rx) to count gaps.
+pub trait Sequenced {
+    /// The sequence number of this sample (0, 1, 2, … per publisher).
+    fn seq(&self) -> u64;
+}
+
+// Why `#[allow(unsafe_code)]` on each payload: `#[derive(ZeroCopySend)]` expands to
+// `unsafe impl ZeroCopySend for ..` (current rustc does not attribute derive output to this
+// crate's `unsafe_code` lint, but the workspace denies unsafe code and we do not want to rely on
+// that). The impl is sound: every payload is `#[repr(C)]`, self-contained (no pointers, references
+// or handles) and made only of plain numbers, which is exactly the `ZeroCopySend` contract.
+use iceoryx2::prelude::ZeroCopySend;
+
+/// A sensor sample, plant → controller.
+#[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("pendulum_hil::Measurement::v1")]
+pub struct Measurement {
+    /// Sequence number of this measurement.
+    pub seq: u64,
+    /// Plant time of the sample (ns).
+    pub t_ns: u64,
+    /// Sender's `CLOCK_MONOTONIC` at publish (ns).
+    pub stamp_ns: u64,
+    /// Sensed state: angle (rad), angular velocity (rad/s), cart position (m),
+    /// cart velocity (m/s).
+    pub x: [f64; 4],
+    /// Bit `i` set = channel `x[i]` is valid.
+    pub valid: u32,
+    /// Explicit padding, always 0.
+    // `_pad` is the agreed field name; it is public so other crates can use struct literals.
+    #[allow(clippy::pub_underscore_fields)]
+    pub _pad: u32,
+}
+
+/// The plant's ground truth for one tick, plant → monitor.
+#[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("pendulum_hil::PlantTruth::v1")]
+pub struct PlantTruth {
+    /// Sequence number (same as the measurement published on this tick).
+    pub seq: u64,
+    /// Plant time (ns).
+    pub t_ns: u64,
+    /// Sender's `CLOCK_MONOTONIC` at publish (ns).
+    pub stamp_ns: u64,
+    /// True state x1..x4.
+    pub x: [f64; 4],
+    /// The perturbed values that were published (before latency).
+    pub sensed: [f64; 4],
+    /// Bit `i` set = channel `sensed[i]` was valid.
+    pub valid: u32,
+    /// Explicit padding, always 0.
+    // `_pad` is the agreed field name; it is public so other crates can use struct literals.
+    #[allow(clippy::pub_underscore_fields)]
+    pub _pad: u32,
+    /// True matched disturbance.
+    pub n1: f64,
+    /// True unmatched disturbance.
+    pub n2: f64,
+    /// Force applied during this tick (N).
+    pub u_applied: f64,
+    /// Age of the applied force (ns): now minus the command's send stamp, or the plant-time
+    /// difference in lockstep.
+    pub u_age_ns: u64,
+    /// `seq` of the applied command, [`NO_COMMAND`] if none yet.
+    pub command_seq: u64,
+    /// Running total of missed cycles.
+    pub missed_cycles: u64,
+    /// How late this tick started (ns).
+    pub tick_lateness_ns: u64,
+    /// Measurement -> force round trip of the command applied at this tick (ns): the plant's
+    /// receive time minus the answered measurement's publish stamp; 0 when no fresh command.
+    pub round_trip_ns: u64,
+}
+
+impl Default for PlantTruth {
+    /// All zeros except `command_seq`, which is [`NO_COMMAND`].
+    fn default() -> Self {
+        Self {
+            seq: 0,
+            t_ns: 0,
+            stamp_ns: 0,
+            x: [0.0; 4],
+            sensed: [0.0; 4],
+            valid: 0,
+            _pad: 0,
+            n1: 0.0,
+            n2: 0.0,
+            u_applied: 0.0,
+            u_age_ns: 0,
+            command_seq: NO_COMMAND,
+            missed_cycles: 0,
+            tick_lateness_ns: 0,
+            round_trip_ns: 0,
+        }
+    }
+}
+
+/// A force command, controller → plant.
+#[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("pendulum_hil::ForceCommand::v1")]
+pub struct ForceCommand {
+    /// Sequence number of this command.
+    pub seq: u64,
+    /// `seq` of the measurement this command answers.
+    pub answers_seq: u64,
+    /// Plant time of that measurement (ns).
+    pub t_ns: u64,
+    /// Saturated force (N).
+    pub u: f64,
+    /// Force before saturation (N).
+    pub u_unsat: f64,
+    /// Controller's `CLOCK_MONOTONIC` when the measurement was received (ns).
+    pub recv_stamp_ns: u64,
+    /// Controller's `CLOCK_MONOTONIC` when this command was published (ns).
+    pub send_stamp_ns: u64,
+    /// Bit flags: [`ForceCommand::MISSED`].
+    pub flags: u32,
+    /// Explicit padding, always 0.
+    // `_pad` is the agreed field name; it is public so other crates can use struct literals.
+    #[allow(clippy::pub_underscore_fields)]
+    pub _pad: u32,
+}
+
+impl ForceCommand {
+    /// The controller missed this cycle (an injected stall in lockstep): the plant holds the
+    /// last force and counts a missed cycle.
+    pub const MISSED: u32 = 1;
+}
+
+/// Controller internals for one step, controller → monitor.
+#[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("pendulum_hil::Telemetry::v1")]
+pub struct Telemetry {
+    /// Sequence number (same as the command of this step).
+    pub seq: u64,
+    /// `seq` of the measurement this step answered.
+    pub answers_seq: u64,
+    /// Plant time of that measurement (ns).
+    pub t_ns: u64,
+    /// Sliding variable s1.
+    pub s1: f64,
+    /// Sliding variable s2.
+    pub s2: f64,
+    /// Auxiliary sliding variable sigma1.
+    pub sigma1: f64,
+    /// Auxiliary sliding variable sigma2.
+    pub sigma2: f64,
+    /// Combined sliding surface.
+    pub s_total: f64,
+    /// Estimated matched disturbance.
+    pub n1_hat: f64,
+    /// Estimated unmatched disturbance.
+    pub n2_hat: f64,
+    /// Estimated state x1..x4.
+    pub x_hat: [f64; 4],
+    /// Equivalent control part.
+    pub ueq: f64,
+    /// Switching control part.
+    pub usw: f64,
+    /// Saturated force (N).
+    pub u: f64,
+    /// Force before saturation (N).
+    pub u_unsat: f64,
+    /// Non-zero while a safety guard overrides the controller.
+    pub guard_active: u32,
+    /// Explicit padding, always 0.
+    // `_pad` is the agreed field name; it is public so other crates can use struct literals.
+    #[allow(clippy::pub_underscore_fields)]
+    pub _pad: u32,
+    /// Controller execution time of this step (ns).
+    pub exec_ns: u64,
+}
+
+/// A run-level event (start, stop, fault, …), any process → monitor.
+///
+/// Build one with [`RunEvent::new`] and read the text with
+/// [`RunEvent::text_str`].
+#[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
+#[repr(C)]
+#[derive(Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("pendulum_hil::RunEvent::v1")]
+pub struct RunEvent {
+    /// Sequence number of this event.
+    pub seq: u64,
+    /// Plant time at the event (ns).
+    pub t_ns: u64,
+    /// Sender's `CLOCK_MONOTONIC` at publish (ns).
+    pub stamp_ns: u64,
+    /// One of the [`RunEventKind`] values (as `u32`).
+    pub kind: u32,
+    /// Event-specific code (e.g. a fault code).
+    pub code: u32,
+    /// Event-specific value (e.g. a count of missed cycles).
+    pub value: u64,
+    /// UTF-8 text, NUL padded.
+    pub text: [u8; RUN_EVENT_TEXT_LEN],
+}
+
+// Layout is part of the wire contract: these fail to compile if a field change alters it.
+const _: () = {
+    assert!(size_of::<Measurement>() == 64);
+    assert!(size_of::<PlantTruth>() == 160);
+    assert!(size_of::<ForceCommand>() == 64);
+    assert!(size_of::<Telemetry>() == 160);
+    assert!(size_of::<RunEvent>() == 136);
+    assert!(align_of::<Measurement>() == 8);
+    assert!(align_of::<PlantTruth>() == 8);
+    assert!(align_of::<ForceCommand>() == 8);
+    assert!(align_of::<Telemetry>() == 8);
+    assert!(align_of::<RunEvent>() == 8);
+};
+
+/// What a [`RunEvent`] reports; stored in [`RunEvent::kind`] as its `u32` value.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum RunEventKind {
+    /// The run started.
+    Start = 1,
+    /// The run stopped normally.
+    Stop = 2,
+    /// A fault occurred (see `code`, `text`).
+    Fault = 3,
+    /// Cycles were missed (`value` = how many).
+    MissedCycles = 4,
+    /// A process is up and connected.
+    Ready = 5,
+}
+
+impl RunEventKind {
+    /// The wire value of this kind.
+    pub const fn as_u32(self) -> u32 {
+        self as u32
+    }
+
+    /// Decodes a wire value; `None` for unknown values.
+    pub const fn from_u32(value: u32) -> Option<Self> {
+        match value {
+            1 => Some(Self::Start),
+            2 => Some(Self::Stop),
+            3 => Some(Self::Fault),
+            4 => Some(Self::MissedCycles),
+            5 => Some(Self::Ready),
+            _ => None,
+        }
+    }
+}
+
+impl fmt::Display for RunEventKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let name = match self {
+            Self::Start => "start",
+            Self::Stop => "stop",
+            Self::Fault => "fault",
+            Self::MissedCycles => "missed-cycles",
+            Self::Ready => "ready",
+        };
+        f.write_str(name)
+    }
+}
+
+impl RunEvent {
+    /// A new event of `kind` with `text` (all other fields 0).
+    ///
+    /// `text` is cut at the first NUL and truncated to at most [`RUN_EVENT_TEXT_LEN`] bytes at a
+    /// UTF-8 character boundary, so [`text_str`](Self::text_str) always returns valid UTF-8.
+    pub fn new(kind: RunEventKind, text: &str) -> Self {
+        let mut event = Self {
+            kind: kind.as_u32(),
+            ..Self::default()
+        };
+        event.set_text(text);
+        event
+    }
+
+    /// Replaces the text (same truncation rules as [`new`](Self::new)).
+    pub fn set_text(&mut self, text: &str) {
+        let text = text.split('\0').next().unwrap_or("");
+        let mut end = text.len().min(RUN_EVENT_TEXT_LEN);
+        while !text.is_char_boundary(end) {
+            end -= 1;
+        }
+        self.text = [0; RUN_EVENT_TEXT_LEN];
+        self.text[..end].copy_from_slice(&text.as_bytes()[..end]);
+    }
+
+    /// The text up to the first NUL. If a peer sent bytes that are not UTF-8, the longest valid
+    /// prefix is returned.
+    pub fn text_str(&self) -> &str {
+        let len = self
+            .text
+            .iter()
+            .position(|&b| b == 0)
+            .unwrap_or(RUN_EVENT_TEXT_LEN);
+        let bytes = &self.text[..len];
+        match core::str::from_utf8(bytes) {
+            Ok(s) => s,
+            Err(e) => core::str::from_utf8(&bytes[..e.valid_up_to()]).unwrap_or_default(),
+        }
+    }
+
+    /// The decoded [`kind`](Self::kind); `None` if the peer sent an unknown value.
+    pub fn event_kind(&self) -> Option<RunEventKind> {
+        RunEventKind::from_u32(self.kind)
+    }
+}
+
+impl Default for RunEvent {
+    fn default() -> Self {
+        Self {
+            seq: 0,
+            t_ns: 0,
+            stamp_ns: 0,
+            kind: 0,
+            code: 0,
+            value: 0,
+            text: [0; RUN_EVENT_TEXT_LEN],
+        }
+    }
+}
+
+impl fmt::Debug for RunEvent {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("RunEvent")
+            .field("seq", &self.seq)
+            .field("t_ns", &self.t_ns)
+            .field("stamp_ns", &self.stamp_ns)
+            .field("kind", &self.event_kind().ok_or(self.kind))
+            .field("code", &self.code)
+            .field("value", &self.value)
+            .field("text", &self.text_str())
+            .finish()
+    }
+}
+
+macro_rules! impl_sequenced {
+    ($($t:ty),*) => {
+        $(impl Sequenced for $t {
+            fn seq(&self) -> u64 {
+                self.seq
+            }
+        })*
+    };
+}
+
+impl_sequenced!(Measurement, PlantTruth, ForceCommand, Telemetry, RunEvent);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use iceoryx2::service::static_config::message_type_details::{TypeDetail, TypeVariant};
+
+    fn type_name_of<T: iceoryx2::prelude::ZeroCopySend>() -> String {
+        TypeDetail::new::<T>(TypeVariant::FixedSize)
+            .type_name()
+            .to_string()
+    }
+
+    #[test]
+    fn type_names_embed_the_payload_version() {
+        let suffix = format!("::v{PAYLOAD_VERSION}");
+        for (name, short) in [
+            (type_name_of::<Measurement>(), "Measurement"),
+            (type_name_of::<PlantTruth>(), "PlantTruth"),
+            (type_name_of::<ForceCommand>(), "ForceCommand"),
+            (type_name_of::<Telemetry>(), "Telemetry"),
+            (type_name_of::<RunEvent>(), "RunEvent"),
+        ] {
+            assert_eq!(name, format!("pendulum_hil::{short}{suffix}"));
+        }
+    }
+
+    #[test]
+    fn run_event_text_round_trips_and_truncates_at_char_boundary() {
+        let e = RunEvent::new(RunEventKind::Fault, "sensor x3 stuck");
+        assert_eq!(e.text_str(), "sensor x3 stuck");
+        assert_eq!(e.event_kind(), Some(RunEventKind::Fault));
+
+        // 95 ASCII bytes + a 2-byte char: the char does not fit and is dropped whole.
+        let long = format!("{}é", "a".repeat(95));
+        let e = RunEvent::new(RunEventKind::Stop, &long);
+        assert_eq!(e.text_str(), "a".repeat(95));
+
+        let exact = "b".repeat(RUN_EVENT_TEXT_LEN);
+        assert_eq!(RunEvent::new(RunEventKind::Stop, &exact).text_str(), exact);
+
+        assert_eq!(
+            RunEvent::new(RunEventKind::Ready, "ab\0cd").text_str(),
+            "ab"
+        );
+
+        let mut bad = RunEvent::default();
+        bad.text[..3].copy_from_slice(&[b'o', b'k', 0xff]);
+        assert_eq!(bad.text_str(), "ok");
+    }
+
+    #[test]
+    fn run_event_kind_round_trips() {
+        for k in [
+            RunEventKind::Start,
+            RunEventKind::Stop,
+            RunEventKind::Fault,
+            RunEventKind::MissedCycles,
+            RunEventKind::Ready,
+        ] {
+            assert_eq!(RunEventKind::from_u32(k.as_u32()), Some(k));
+        }
+        assert_eq!(RunEventKind::from_u32(0), None);
+        assert_eq!(RunEventKind::from_u32(6), None);
+    }
+
+    #[test]
+    fn plant_truth_default_has_no_command() {
+        assert_eq!(PlantTruth::default().command_seq, NO_COMMAND);
+    }
+}

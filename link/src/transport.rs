@@ -1,0 +1,1259 @@
+//! A thin, typed wrapper around iceoryx2 0.10 inter-process publish/subscribe and events.
+//!
+//! # Model
+//!
+//! * One [`Link`] per process (it owns the iceoryx2 node). Open it with [`Link::open`].
+//! * Data flows over publish/subscribe services: [`Link::publisher`] gives a [`Tx`],
+//!   [`Link::subscriber`] gives an [`Rx`]. Service names come from [`ServiceNames`].
+//! * Wake-ups (for event-driven loops instead of spinning) flow over event services:
+//!   [`Link::notifier`] gives a [`Notifier`], [`Link::listener`] gives a [`Listener`]. The usual
+//!   pattern is `tx.send(&m)?; notifier.notify()?;` on one side and
+//!   `listener.wait(timeout)?; while let Some(m) = rx.try_recv()? { .. }` on the other.
+//!   Spinning is just looping on [`Rx::try_recv`].
+//!
+//! # Service settings
+//!
+//! Every service is opened with `open_or_create` and the **same explicit settings on both
+//! sides**; iceoryx2 verifies them when a second process opens an existing service:
+//!
+//! | setting | value |
+//! | --- | --- |
+//! | `subscriber_max_buffer_size` | [`LinkOptions::depth`] |
+//! | `history_size` (and every subscriber's `history_request`) | [`LinkOptions::depth`] |
+//! | `enable_safe_overflow` | `false` for [`Overflow::Block`], `true` for [`Overflow::Overwrite`] |
+//! | publisher backpressure | `RetryUntilDelivered` (Block) / `DiscardData` (Overwrite) |
+//! | `max_publishers` / `max_subscribers` / `max_nodes` | [`MAX_PUBLISHERS`] / [`MAX_SUBSCRIBERS`] / [`MAX_NODES`] |
+//! | `subscriber_max_borrowed_samples` / publisher `max_loaned_samples` | 1 / 1 (payloads are copied in and out) |
+//!
+//! The overflow behaviour must match exactly; a side asking for a larger depth than the service
+//! was created with is refused. Both fail with [`LinkError::IncompatibleSettings`]. A payload type
+//! whose iceoryx2 type name, size or alignment differs fails with
+//! [`LinkError::IncompatiblePayload`]. **Use the same [`LinkOptions`] on both ends of a link.**
+//!
+//! Because of the history, a subscriber that connects late first receives up to `depth` of the
+//! most recent samples published before it connected, so a sample sent just before the peer came
+//! up is not lost. (iceoryx2 delivers that history on the publisher's next `send`; under
+//! [`Overflow::Block`] a history that fills the late subscriber's buffer makes that `send` wait
+//! until the subscriber reads.) See [`Rx`] ("Connecting") for the start-up window in which even
+//! `Block` can drop samples, and [`Tx::set_block_timeout`] for a subscriber that died with a full
+//! buffer (iceoryx2 keeps such a connection open, so `Block` would wait forever).
+//!
+//! Nodes use iceoryx2's built-in default configuration (`Config::default()`), not a config file,
+//! so all processes agree on paths and defaults whatever is installed on the machine.
+//!
+//! # Threads
+//!
+//! The ports ([`Tx`], [`Rx`], [`Notifier`], [`Listener`]) use iceoryx2's single-threaded `ipc`
+//! service and are therefore neither `Send` nor `Sync`: create them on the thread that uses
+//! them. [`Link`] itself is `Send`; several `Link`s in one process are fine.
+//!
+//! # Signals
+//!
+//! The node is created with iceoryx2's signal handling disabled, so iceoryx2 never installs
+//! `SIGINT`/`SIGTERM` handlers; the binaries handle signals themselves. A signal that interrupts
+//! [`Listener::wait`] is reported as "not woken" so the caller can check its own stop flag.
+
+use core::fmt;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use iceoryx2::config::Config;
+use iceoryx2::node::{Node, NodeBuilder, NodeState};
+use iceoryx2::port::listener::{Listener as IoxListener, ListenerWaitError};
+use iceoryx2::port::notifier::Notifier as IoxNotifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections as _;
+use iceoryx2::port::{BackpressureAction, BackpressureInfo, SendError};
+use iceoryx2::prelude::{
+    BackpressureStrategy, CallbackProgression, MessagingPattern, NodeName, ServiceName,
+    SignalHandlingMode, ZeroCopySend, ipc,
+};
+use iceoryx2::service::Service as _;
+use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
+use iceoryx2::service::port_factory::PortFactory as _;
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use iceoryx2::service::static_config::message_type_details::{TypeDetail, TypeVariant};
+
+use crate::msg::Sequenced;
+
+type Svc = ipc::Service;
+
+/// Most publishers one publish/subscribe service accepts (the owner, plus one spare so a
+/// restarted peer can attach before the dead one is cleaned up).
+pub const MAX_PUBLISHERS: usize = 2;
+/// Most subscribers one publish/subscribe service accepts (the consumer, the monitor, a tap
+/// such as a recorder, and a spare).
+pub const MAX_SUBSCRIBERS: usize = 4;
+/// Most notifiers one event service accepts.
+pub const MAX_NOTIFIERS: usize = 2;
+/// Most listeners one event service accepts.
+pub const MAX_LISTENERS: usize = 4;
+/// Most nodes (processes, roughly) that may have one service open at once.
+pub const MAX_NODES: usize = 8;
+/// Largest accepted [`LinkOptions::depth`].
+pub const MAX_DEPTH: usize = 4096;
+/// Longest accepted service prefix (iceoryx2 service names are limited to 255 bytes).
+pub const MAX_PREFIX_LEN: usize = 200;
+
+/// Every failure of this crate. Messages name the service and the operation.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum LinkError {
+    /// The service prefix given to [`ServiceNames::new`] is unusable.
+    #[error("invalid service prefix '{prefix}': {reason}")]
+    InvalidPrefix {
+        /// The rejected prefix.
+        prefix: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A service name is not accepted by iceoryx2.
+    #[error("invalid service name '{service}' for {op}: {reason}")]
+    InvalidServiceName {
+        /// The rejected name.
+        service: String,
+        /// `"publishing"`, `"subscribing"`, `"notifying"` or `"listening"`.
+        op: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// [`LinkOptions`] are out of range.
+    #[error("invalid link options for service '{service}': {reason}")]
+    InvalidOptions {
+        /// The service the options were for.
+        service: String,
+        /// What is wrong with them.
+        reason: String,
+    },
+    /// The iceoryx2 node could not be created.
+    #[error("creating iceoryx2 node '{name}': {reason}")]
+    Node {
+        /// The requested node name.
+        name: String,
+        /// The underlying failure.
+        reason: String,
+    },
+    /// The service exists with another payload type, size or alignment.
+    #[error(
+        "opening service '{service}' for {op}: peer was built with a different payload layout or \
+         version (this side: {expected}; service offers: {offered})"
+    )]
+    IncompatiblePayload {
+        /// The service name.
+        service: String,
+        /// `"publishing"` or `"subscribing"`.
+        op: &'static str,
+        /// This side's payload: type name, size, alignment.
+        expected: String,
+        /// The existing service's payload, or `"unknown"`.
+        offered: String,
+    },
+    /// The service exists with settings this side cannot accept (overflow mode, depth, limits).
+    #[error(
+        "opening service '{service}' for {op}: the existing service has incompatible settings \
+         ({detail}); both sides must use the same LinkOptions"
+    )]
+    IncompatibleSettings {
+        /// The service name.
+        service: String,
+        /// The operation.
+        op: &'static str,
+        /// Which setting differs, and the existing service's settings.
+        detail: String,
+    },
+    /// Any other failure to open or create a service.
+    #[error("opening service '{service}' for {op}: {reason}")]
+    Open {
+        /// The service name.
+        service: String,
+        /// The operation.
+        op: &'static str,
+        /// The underlying failure.
+        reason: String,
+    },
+    /// The service was opened but no port could be created on it (e.g. too many subscribers).
+    #[error("creating a port on service '{service}' for {op}: {reason}")]
+    Port {
+        /// The service name.
+        service: String,
+        /// The operation.
+        op: &'static str,
+        /// The underlying failure.
+        reason: String,
+    },
+    /// Sending failed.
+    #[error("sending on service '{service}': {reason}")]
+    Send {
+        /// The service name.
+        service: String,
+        /// The underlying failure.
+        reason: String,
+    },
+    /// [`Overflow::Block`]: a subscriber's buffer stayed full for longer than the block timeout
+    /// (see [`Tx::set_block_timeout`]). The sample was not delivered to that subscriber.
+    #[error(
+        "sending on service '{service}': a subscriber's buffer stayed full for {timeout:?} \
+         (Overflow::Block); is the peer stuck or dead?"
+    )]
+    SendTimeout {
+        /// The service name.
+        service: String,
+        /// The configured block timeout.
+        timeout: Duration,
+    },
+    /// Receiving failed.
+    #[error("receiving on service '{service}': {reason}")]
+    Receive {
+        /// The service name.
+        service: String,
+        /// The underlying failure.
+        reason: String,
+    },
+    /// Notifying failed.
+    #[error("notifying on service '{service}': {reason}")]
+    Notify {
+        /// The service name.
+        service: String,
+        /// The underlying failure.
+        reason: String,
+    },
+    /// Waiting for a wake-up failed.
+    #[error("waiting on service '{service}': {reason}")]
+    Wait {
+        /// The service name.
+        service: String,
+        /// The underlying failure.
+        reason: String,
+    },
+    /// The peers of a service could not be listed.
+    #[error("checking the peers of service '{service}': {reason}")]
+    Peers {
+        /// The service name.
+        service: String,
+        /// The underlying failure.
+        reason: String,
+    },
+}
+
+// ---------------------------------------------------------------------------------------------
+// Service names
+// ---------------------------------------------------------------------------------------------
+
+/// The names of all services of one run, derived from a prefix.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ServiceNames {
+    prefix: String,
+    measurement: String,
+    truth: String,
+    command: String,
+    telemetry: String,
+    events: String,
+    measurement_ready: String,
+    command_ready: String,
+}
+
+impl ServiceNames {
+    /// Validates `prefix` (non-empty, at most [`MAX_PREFIX_LEN`] bytes, only ASCII letters,
+    /// digits and `-_/.`) and derives the service names from it.
+    pub fn new(prefix: &str) -> Result<Self, LinkError> {
+        let invalid = |reason: String| LinkError::InvalidPrefix {
+            prefix: prefix.to_owned(),
+            reason,
+        };
+        if prefix.is_empty() {
+            return Err(invalid("it is empty".to_owned()));
+        }
+        if prefix.len() > MAX_PREFIX_LEN {
+            return Err(invalid(format!(
+                "it is {} bytes long, at most {MAX_PREFIX_LEN} are allowed",
+                prefix.len()
+            )));
+        }
+        if let Some(c) = prefix
+            .chars()
+            .find(|&c| !(c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '/' | '.')))
+        {
+            return Err(invalid(format!(
+                "character {c:?} is not allowed (use ASCII letters, digits and -_/.)"
+            )));
+        }
+        Ok(Self {
+            prefix: prefix.to_owned(),
+            measurement: format!("{prefix}/measurement"),
+            truth: format!("{prefix}/truth"),
+            command: format!("{prefix}/command"),
+            telemetry: format!("{prefix}/telemetry"),
+            events: format!("{prefix}/events"),
+            measurement_ready: format!("{prefix}/measurement.ready"),
+            command_ready: format!("{prefix}/command.ready"),
+        })
+    }
+
+    /// The prefix these names were built from.
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+    /// `{prefix}/measurement`: [`Measurement`](crate::Measurement), plant → controller.
+    pub fn measurement(&self) -> &str {
+        &self.measurement
+    }
+    /// `{prefix}/truth`: [`PlantTruth`](crate::PlantTruth), plant → monitor.
+    pub fn truth(&self) -> &str {
+        &self.truth
+    }
+    /// `{prefix}/command`: [`ForceCommand`](crate::ForceCommand), controller → plant.
+    pub fn command(&self) -> &str {
+        &self.command
+    }
+    /// `{prefix}/telemetry`: [`Telemetry`](crate::Telemetry), controller → monitor.
+    pub fn telemetry(&self) -> &str {
+        &self.telemetry
+    }
+    /// `{prefix}/events`: [`RunEvent`](crate::RunEvent), anyone → monitor.
+    pub fn events(&self) -> &str {
+        &self.events
+    }
+    /// `{prefix}/measurement.ready`: event service, "a measurement was published".
+    pub fn measurement_ready(&self) -> &str {
+        &self.measurement_ready
+    }
+    /// `{prefix}/command.ready`: event service, "a command was published".
+    pub fn command_ready(&self) -> &str {
+        &self.command_ready
+    }
+}
+
+/// A run id that is unique on this machine, e.g. `hil-4242-18a3f0c2b7d4e000`
+/// (`hil-<pid>-<nanoseconds since the Unix epoch, hex>`); a valid [`ServiceNames`] prefix.
+///
+/// Successive calls in one process always return different ids.
+pub fn fresh_run_id() -> String {
+    static LAST: AtomicU64 = AtomicU64::new(0);
+    let now = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
+    let mut prev = LAST.load(Ordering::Relaxed);
+    let stamp = loop {
+        let next = now.max(prev.saturating_add(1));
+        match LAST.compare_exchange_weak(prev, next, Ordering::Relaxed, Ordering::Relaxed) {
+            Ok(_) => break next,
+            Err(actual) => prev = actual,
+        }
+    };
+    format!("hil-{}-{stamp:x}", std::process::id())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Options
+// ---------------------------------------------------------------------------------------------
+
+/// What happens when a subscriber's buffer is full.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Overflow {
+    /// Lockstep: the publisher waits until every subscriber has room; nothing is ever lost.
+    /// (iceoryx2: `enable_safe_overflow(false)` + `BackpressureStrategy::RetryUntilDelivered`.)
+    /// A stuck subscriber stalls the publisher; bound that with [`Tx::set_block_timeout`].
+    Block,
+    /// Real time: the publisher never blocks; the oldest unread sample is overwritten, which the
+    /// subscriber sees as a sequence gap ([`Rx::lost`]). (iceoryx2: `enable_safe_overflow(true)`.)
+    Overwrite,
+}
+
+/// Buffering of one publish/subscribe link. Both ends must use the same options.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct LinkOptions {
+    /// Subscriber buffer size and publisher history, in samples (1..=[`MAX_DEPTH`]).
+    pub depth: usize,
+    /// Full-buffer behaviour.
+    pub overflow: Overflow,
+}
+
+impl LinkOptions {
+    /// `depth` samples, [`Overflow::Block`].
+    pub const fn block(depth: usize) -> Self {
+        Self {
+            depth,
+            overflow: Overflow::Block,
+        }
+    }
+
+    /// `depth` samples, [`Overflow::Overwrite`].
+    pub const fn overwrite(depth: usize) -> Self {
+        Self {
+            depth,
+            overflow: Overflow::Overwrite,
+        }
+    }
+}
+
+/// Everything that can travel over a link: a `#[repr(C)]` `Copy` type deriving iceoryx2's
+/// `ZeroCopySend`. Implemented automatically; the payloads in [`msg`](crate::msg) all qualify.
+pub trait Payload: ZeroCopySend + Copy + fmt::Debug + Send + 'static {}
+
+impl<T: ZeroCopySend + Copy + fmt::Debug + Send + 'static> Payload for T {}
+
+/// Liveness of the ports on the other side of a link.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PeerStatus {
+    /// Ports registered with the service (includes crashed ones not yet cleaned up).
+    pub registered: usize,
+    /// Registered ports whose process is alive.
+    pub alive: usize,
+    /// Registered ports whose process died (their resources are reclaimed by
+    /// [`Link::cleanup_dead_nodes`]).
+    pub dead: usize,
+}
+
+/// Result of [`Link::cleanup_dead_nodes`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct CleanupReport {
+    /// Dead nodes whose stale resources were removed.
+    pub cleaned: u64,
+    /// Dead nodes that could not be cleaned up (e.g. missing permissions).
+    pub failed: u64,
+}
+
+// ---------------------------------------------------------------------------------------------
+// Link (the node)
+// ---------------------------------------------------------------------------------------------
+
+/// One process's connection to iceoryx2 (an `ipc` node). Creates the ports.
+pub struct Link {
+    node: Node<Svc>,
+    name: String,
+}
+
+impl fmt::Debug for Link {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Link")
+            .field("name", &self.name)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Link {
+    /// Creates an iceoryx2 `ipc` node called `name` (e.g. `"plant"`) and removes the stale
+    /// shared-memory resources of nodes whose process died (crashed earlier runs).
+    pub fn open(name: &str) -> Result<Self, LinkError> {
+        let node_error = |reason: String| LinkError::Node {
+            name: name.to_owned(),
+            reason,
+        };
+        let node_name =
+            NodeName::new(name).map_err(|e| node_error(format!("invalid name: {e}")))?;
+        // An explicit default config: every process of the harness then agrees on the iceoryx2
+        // root path and defaults, whatever config files exist on the machine, and iceoryx2 does
+        // not warn "No config file was loaded" on every start.
+        let node = NodeBuilder::new()
+            .config(&Config::default())
+            .name(&node_name)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Svc>()
+            .map_err(|e| node_error(e.to_string()))?;
+        let link = Self {
+            node,
+            name: name.to_owned(),
+        };
+        link.cleanup_dead_nodes();
+        Ok(link)
+    }
+
+    /// The node name given to [`open`](Self::open).
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Removes the resources of every node on this machine whose process died. Called by
+    /// [`open`](Self::open); call it again e.g. after [`PeerStatus::dead`] became non-zero.
+    pub fn cleanup_dead_nodes(&self) -> CleanupReport {
+        let state = self.node.try_cleanup_dead_nodes();
+        CleanupReport {
+            cleaned: state.cleanups,
+            failed: state.failed_cleanups,
+        }
+    }
+
+    /// Opens (or creates) the publish/subscribe service `service` for `T` and a publisher on it.
+    pub fn publisher<T: Payload>(
+        &self,
+        service: &str,
+        options: LinkOptions,
+    ) -> Result<Tx<T>, LinkError> {
+        const OP: &str = "publishing";
+        let factory = self.open_pubsub::<T>(service, options, OP)?;
+        let block_timeout = Arc::new(AtomicU64::new(NO_TIMEOUT));
+        let builder = factory.publisher_builder().max_loaned_samples(1);
+        let builder = match options.overflow {
+            Overflow::Block => {
+                let limit = Arc::clone(&block_timeout);
+                builder
+                    .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+                    .set_backpressure_handler(move |info: &BackpressureInfo| {
+                        let limit = limit.load(Ordering::Relaxed);
+                        if limit != NO_TIMEOUT && info.elapsed_time >= Duration::from_nanos(limit) {
+                            BackpressureAction::DiscardDataAndFail
+                        } else {
+                            BackpressureAction::Retry
+                        }
+                    })
+            }
+            Overflow::Overwrite => builder.backpressure_strategy(BackpressureStrategy::DiscardData),
+        };
+        let port = builder.create().map_err(|e| LinkError::Port {
+            service: service.to_owned(),
+            op: OP,
+            reason: e.to_string(),
+        })?;
+        Ok(Tx {
+            port,
+            factory,
+            service: service.to_owned(),
+            block_timeout,
+            sent: 0,
+            unreceived: 0,
+            missed_deliveries: 0,
+        })
+    }
+
+    /// Opens (or creates) the publish/subscribe service `service` for `T` and a subscriber on it.
+    pub fn subscriber<T: Payload + Sequenced>(
+        &self,
+        service: &str,
+        options: LinkOptions,
+    ) -> Result<Rx<T>, LinkError> {
+        const OP: &str = "subscribing";
+        let factory = self.open_pubsub::<T>(service, options, OP)?;
+        let port = factory
+            .subscriber_builder()
+            .buffer_size(options.depth)
+            .history_request(options.depth)
+            .create()
+            .map_err(|e| LinkError::Port {
+                service: service.to_owned(),
+                op: OP,
+                reason: e.to_string(),
+            })?;
+        Ok(Rx {
+            port,
+            factory,
+            service: service.to_owned(),
+            expected_next: None,
+            received: 0,
+            lost: 0,
+            out_of_order: 0,
+        })
+    }
+
+    /// Opens (or creates) the event service `service` and a notifier on it.
+    pub fn notifier(&self, service: &str) -> Result<Notifier, LinkError> {
+        const OP: &str = "notifying";
+        let factory = self.open_event(service, OP)?;
+        let port = factory
+            .notifier_builder()
+            .create()
+            .map_err(|e| LinkError::Port {
+                service: service.to_owned(),
+                op: OP,
+                reason: e.to_string(),
+            })?;
+        Ok(Notifier {
+            port,
+            factory,
+            service: service.to_owned(),
+        })
+    }
+
+    /// Opens (or creates) the event service `service` and a listener on it.
+    pub fn listener(&self, service: &str) -> Result<Listener, LinkError> {
+        const OP: &str = "listening";
+        let factory = self.open_event(service, OP)?;
+        let port = factory
+            .listener_builder()
+            .create()
+            .map_err(|e| LinkError::Port {
+                service: service.to_owned(),
+                op: OP,
+                reason: e.to_string(),
+            })?;
+        Ok(Listener {
+            port,
+            factory,
+            service: service.to_owned(),
+        })
+    }
+
+    fn service_name(service: &str, op: &'static str) -> Result<ServiceName, LinkError> {
+        ServiceName::new(service).map_err(|e| LinkError::InvalidServiceName {
+            service: service.to_owned(),
+            op,
+            reason: e.to_string(),
+        })
+    }
+
+    fn open_pubsub<T: Payload>(
+        &self,
+        service: &str,
+        options: LinkOptions,
+        op: &'static str,
+    ) -> Result<PubSubFactory<Svc, T, ()>, LinkError> {
+        if !(1..=MAX_DEPTH).contains(&options.depth) {
+            return Err(LinkError::InvalidOptions {
+                service: service.to_owned(),
+                reason: format!("depth {} is not in 1..={MAX_DEPTH}", options.depth),
+            });
+        }
+        let name = Self::service_name(service, op)?;
+        self.node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .enable_safe_overflow(options.overflow == Overflow::Overwrite)
+            .subscriber_max_buffer_size(options.depth)
+            .history_size(options.depth)
+            .subscriber_max_borrowed_samples(1)
+            .max_publishers(MAX_PUBLISHERS)
+            .max_subscribers(MAX_SUBSCRIBERS)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+            .map_err(|e| self.pubsub_open_error::<T>(service, &name, op, e))
+    }
+
+    fn pubsub_open_error<T: Payload>(
+        &self,
+        service: &str,
+        name: &ServiceName,
+        op: &'static str,
+        error: PublishSubscribeOpenOrCreateError,
+    ) -> LinkError {
+        use PublishSubscribeOpenError as E;
+        let settings = |what: &str| LinkError::IncompatibleSettings {
+            service: service.to_owned(),
+            op,
+            detail: format!("{what}; existing service: {}", self.describe_pubsub(name)),
+        };
+        match error {
+            PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(open) => match open {
+                E::IncompatibleTypes => LinkError::IncompatiblePayload {
+                    service: service.to_owned(),
+                    op,
+                    expected: describe_type(&TypeDetail::new::<T>(TypeVariant::FixedSize)),
+                    offered: self.describe_pubsub_payload(name),
+                },
+                E::IncompatibleOverflowBehavior => {
+                    settings("overflow mode (Block/Overwrite) differs")
+                }
+                E::DoesNotSupportRequestedMinBufferSize => {
+                    settings("this side wants a larger depth (buffer)")
+                }
+                E::DoesNotSupportRequestedMinHistorySize => {
+                    settings("this side wants a larger depth (history)")
+                }
+                E::DoesNotSupportRequestedMinSubscriberBorrowedSamples => {
+                    settings("this side wants more borrowed samples")
+                }
+                E::DoesNotSupportRequestedAmountOfPublishers => {
+                    settings("this side wants more publishers")
+                }
+                E::DoesNotSupportRequestedAmountOfSubscribers => {
+                    settings("this side wants more subscribers")
+                }
+                E::DoesNotSupportRequestedAmountOfNodes => settings("this side wants more nodes"),
+                E::VersionMismatch => LinkError::Open {
+                    service: service.to_owned(),
+                    op,
+                    reason: "the service was created by a different iceoryx2 version".to_owned(),
+                },
+                other => LinkError::Open {
+                    service: service.to_owned(),
+                    op,
+                    reason: other.to_string(),
+                },
+            },
+            other => LinkError::Open {
+                service: service.to_owned(),
+                op,
+                reason: other.to_string(),
+            },
+        }
+    }
+
+    /// Static config of an existing publish/subscribe service, for error messages.
+    fn pubsub_details(
+        &self,
+        name: &ServiceName,
+    ) -> Option<iceoryx2::service::static_config::publish_subscribe::StaticConfig> {
+        let details = Svc::details(name, self.node.config(), MessagingPattern::PublishSubscribe)
+            .ok()
+            .flatten()?;
+        match details.static_details.messaging_pattern() {
+            iceoryx2::service::static_config::messaging_pattern::MessagingPattern::PublishSubscribe(
+                config,
+            ) => Some(*config),
+            _ => None,
+        }
+    }
+
+    fn describe_pubsub_payload(&self, name: &ServiceName) -> String {
+        self.pubsub_details(name).map_or_else(
+            || "unknown".to_owned(),
+            |c| describe_type(&c.message_type_details().payload),
+        )
+    }
+
+    fn describe_pubsub(&self, name: &ServiceName) -> String {
+        self.pubsub_details(name).map_or_else(
+            || "unknown".to_owned(),
+            |c| {
+                format!(
+                    "overflow {}, depth {}, history {}, max publishers {}, max subscribers {}, \
+                     max nodes {}",
+                    if c.has_safe_overflow() {
+                        "Overwrite"
+                    } else {
+                        "Block"
+                    },
+                    c.subscriber_max_buffer_size(),
+                    c.history_size(),
+                    c.max_publishers(),
+                    c.max_subscribers(),
+                    c.max_nodes()
+                )
+            },
+        )
+    }
+
+    fn open_event(&self, service: &str, op: &'static str) -> Result<EventFactory<Svc>, LinkError> {
+        let name = Self::service_name(service, op)?;
+        self.node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(MAX_NOTIFIERS)
+            .max_listeners(MAX_LISTENERS)
+            .max_nodes(MAX_NODES)
+            .event_id_max_value(WAKE_EVENT_ID_MAX)
+            .disable_deadline()
+            .disable_notifier_created_event()
+            .disable_notifier_dropped_event()
+            .disable_notifier_dead_event()
+            .open_or_create()
+            .map_err(|e| {
+                let settings = matches!(
+                    e,
+                    EventOpenOrCreateError::EventOpenError(
+                        EventOpenError::DoesNotSupportRequestedAmountOfNotifiers
+                            | EventOpenError::DoesNotSupportRequestedAmountOfListeners
+                            | EventOpenError::DoesNotSupportRequestedAmountOfNodes
+                            | EventOpenError::DoesNotSupportRequestedMaxEventId
+                            | EventOpenError::IncompatibleDeadline
+                            | EventOpenError::IncompatibleNotifierCreatedEvent
+                            | EventOpenError::IncompatibleNotifierDroppedEvent
+                            | EventOpenError::IncompatibleNotifierDeadEvent
+                    )
+                );
+                if settings {
+                    LinkError::IncompatibleSettings {
+                        service: service.to_owned(),
+                        op,
+                        detail: format!("event service: {e}"),
+                    }
+                } else {
+                    LinkError::Open {
+                        service: service.to_owned(),
+                        op,
+                        reason: e.to_string(),
+                    }
+                }
+            })
+    }
+}
+
+/// `u64::MAX` nanoseconds in [`Tx::block_timeout`] storage means "no timeout".
+const NO_TIMEOUT: u64 = u64::MAX;
+/// Wake-ups use the notifier's default event id (0); no other ids are needed.
+const WAKE_EVENT_ID_MAX: usize = 1;
+
+fn describe_type(t: &TypeDetail) -> String {
+    format!(
+        "type '{}', {} bytes, alignment {}",
+        t.type_name(),
+        t.size(),
+        t.alignment()
+    )
+}
+
+/// Liveness of the ports with the given node ids, using the service's node list.
+fn peer_status<F: iceoryx2::service::port_factory::PortFactory<Service = Svc>>(
+    factory: &F,
+    service: &str,
+    port_nodes: &[iceoryx2::identifiers::UniqueNodeId],
+) -> Result<PeerStatus, LinkError> {
+    let mut alive_nodes = Vec::new();
+    let mut dead_nodes = Vec::new();
+    factory
+        .nodes(|state| {
+            match &state {
+                NodeState::Alive(_) => alive_nodes.push(*state.node_id()),
+                NodeState::Dead(_) => dead_nodes.push(*state.node_id()),
+                NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| LinkError::Peers {
+            service: service.to_owned(),
+            reason: e.to_string(),
+        })?;
+    let mut status = PeerStatus {
+        registered: port_nodes.len(),
+        ..PeerStatus::default()
+    };
+    for id in port_nodes {
+        if alive_nodes.contains(id) {
+            status.alive += 1;
+        } else if dead_nodes.contains(id) {
+            status.dead += 1;
+        }
+    }
+    Ok(status)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Tx
+// ---------------------------------------------------------------------------------------------
+
+/// A typed publisher. Create with [`Link::publisher`].
+pub struct Tx<T: Payload> {
+    port: Publisher<Svc, T, ()>,
+    factory: PubSubFactory<Svc, T, ()>,
+    service: String,
+    block_timeout: Arc<AtomicU64>,
+    sent: u64,
+    unreceived: u64,
+    missed_deliveries: u64,
+}
+
+impl<T: Payload> fmt::Debug for Tx<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Tx")
+            .field("service", &self.service)
+            .field("sent", &self.sent)
+            .field("unreceived", &self.unreceived)
+            .field("missed_deliveries", &self.missed_deliveries)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<T: Payload> Tx<T> {
+    /// Copies `value` into a shared-memory sample and delivers it to every subscriber.
+    ///
+    /// With [`Overflow::Block`] this waits while any subscriber's buffer is full (at most the
+    /// [block timeout](Self::set_block_timeout), then [`LinkError::SendTimeout`]); with
+    /// [`Overflow::Overwrite`] it never waits. A sample sent while no subscriber is connected
+    /// still succeeds (it only lands in the history) and is counted by
+    /// [`unreceived`](Self::unreceived).
+    pub fn send(&mut self, value: &T) -> Result<(), LinkError> {
+        let sample = self.port.loan_uninit().map_err(|e| LinkError::Send {
+            service: self.service.clone(),
+            reason: format!("loaning a sample: {e}"),
+        })?;
+        match sample.write_payload(*value).send() {
+            Ok(recipients) => {
+                self.sent += 1;
+                if recipients == 0 {
+                    self.unreceived += 1;
+                }
+                let registered = self.subscriber_count();
+                self.missed_deliveries +=
+                    u64::try_from(registered.saturating_sub(recipients)).unwrap_or(u64::MAX);
+                Ok(())
+            }
+            Err(SendError::UnableToDeliver) => Err(LinkError::SendTimeout {
+                service: self.service.clone(),
+                timeout: self.block_timeout().unwrap_or(Duration::MAX),
+            }),
+            Err(e) => Err(LinkError::Send {
+                service: self.service.clone(),
+                reason: e.to_string(),
+            }),
+        }
+    }
+
+    /// Bounds how long [`send`](Self::send) waits for a full subscriber under
+    /// [`Overflow::Block`]; `None` (the default) waits forever. No effect with
+    /// [`Overflow::Overwrite`].
+    pub fn set_block_timeout(&mut self, timeout: Option<Duration>) {
+        let nanos = timeout.map_or(NO_TIMEOUT, |t| {
+            u64::try_from(t.as_nanos()).unwrap_or(NO_TIMEOUT - 1)
+        });
+        self.block_timeout.store(nanos, Ordering::Relaxed);
+    }
+
+    /// The current block timeout (see [`set_block_timeout`](Self::set_block_timeout)).
+    pub fn block_timeout(&self) -> Option<Duration> {
+        match self.block_timeout.load(Ordering::Relaxed) {
+            NO_TIMEOUT => None,
+            nanos => Some(Duration::from_nanos(nanos)),
+        }
+    }
+
+    /// Successful [`send`](Self::send) calls so far.
+    pub fn sent(&self) -> u64 {
+        self.sent
+    }
+
+    /// Successful sends that reached no subscriber at the time.
+    pub fn unreceived(&self) -> u64 {
+        self.unreceived
+    }
+
+    /// Total over all successful sends of "subscribers registered minus subscribers that got the
+    /// sample". Non-zero means samples were dropped for someone: a subscriber that had not yet
+    /// attached while its buffer was full (see [`Rx`], "Connecting"), or one whose process
+    /// died. Approximate at the instant a subscriber registers or leaves.
+    pub fn missed_deliveries(&self) -> u64 {
+        self.missed_deliveries
+    }
+
+    /// The service name.
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+
+    /// Subscribers currently registered with the service (cheap; a crashed subscriber stays
+    /// counted until [`Link::cleanup_dead_nodes`] removes it — use
+    /// [`subscribers`](Self::subscribers) to tell).
+    pub fn subscriber_count(&self) -> usize {
+        self.factory.dynamic_config().number_of_subscribers()
+    }
+
+    /// Liveness of the subscribers (lists nodes; meant for polling at human rates, not per cycle).
+    pub fn subscribers(&self) -> Result<PeerStatus, LinkError> {
+        let mut nodes = Vec::new();
+        self.factory.dynamic_config().list_subscribers(|d| {
+            nodes.push(d.node_id);
+            CallbackProgression::Continue
+        });
+        peer_status(&self.factory, &self.service, &nodes)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Rx
+// ---------------------------------------------------------------------------------------------
+
+/// A typed subscriber that tracks sequence gaps. Create with [`Link::subscriber`].
+///
+/// # Gap accounting
+///
+/// The sequence numbers of one publisher are expected to be 0, 1, 2, …:
+///
+/// * [`lost`](Self::lost) counts the missing numbers. Counting starts at 0, so if the first
+///   sample seen has `seq == 5`, `lost()` is 5 right away (samples sent before this subscriber
+///   connected and not covered by the history count as lost). Each forward jump from
+///   [`expected_next`](Self::expected_next) to `seq` adds `seq - expected_next`.
+/// * [`out_of_order`](Self::out_of_order) counts samples whose `seq` is below
+///   `expected_next` (going backwards, or a duplicate). They are returned to the caller but do not
+///   change `expected_next` and are not subtracted from `lost`. A publisher that restarts at 0
+///   therefore shows up as out-of-order samples until it passes its old sequence number.
+/// * With [`Overflow::Overwrite`], `received() + lost()` equals the number of samples published
+///   (up to the last one received), as long as the publisher numbers from 0 without gaps.
+///
+/// # Connecting
+///
+/// A subscriber attaches to a publisher that appeared *after* it inside `try_recv` or
+/// [`publisher_count`](Self::publisher_count) (a subscriber created after the publisher is
+/// attached at once). Until it has attached, iceoryx2 still queues up to `depth` samples for it
+/// but drops further ones even under [`Overflow::Block`], rather than blocking on a subscriber
+/// that may never come; they show up in [`lost`](Self::lost). So for a lossless start the
+/// publishing side should wait for a sign that the subscriber is ready (e.g. the subscriber polls
+/// `publisher_count()` until it is non-zero and then announces itself with a
+/// [`RunEvent`](crate::RunEvent) of kind `Ready`) — or keep the buffer from filling, as a
+/// lockstep protocol that waits for each answer does anyway.
+///
+/// Samples already delivered to an attached subscriber stay readable after their publisher is
+/// dropped (e.g. a final `Stop` event from a process that exits right after sending it); a
+/// subscriber that never attached loses them.
+pub struct Rx<T: Payload + Sequenced> {
+    port: Subscriber<Svc, T, ()>,
+    factory: PubSubFactory<Svc, T, ()>,
+    service: String,
+    expected_next: Option<u64>,
+    received: u64,
+    lost: u64,
+    out_of_order: u64,
+}
+
+impl<T: Payload + Sequenced> fmt::Debug for Rx<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Rx")
+            .field("service", &self.service)
+            .field("expected_next", &self.expected_next)
+            .field("received", &self.received)
+            .field("lost", &self.lost)
+            .field("out_of_order", &self.out_of_order)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<T: Payload + Sequenced> Rx<T> {
+    /// The oldest unread sample, copied out of shared memory, or `None` if there is none.
+    /// Never blocks.
+    pub fn try_recv(&mut self) -> Result<Option<T>, LinkError> {
+        let sample = self.port.receive().map_err(|e| LinkError::Receive {
+            service: self.service.clone(),
+            reason: e.to_string(),
+        })?;
+        let Some(sample) = sample else {
+            return Ok(None);
+        };
+        let value = *sample.payload();
+        drop(sample);
+        self.track(value.seq());
+        Ok(Some(value))
+    }
+
+    /// Drains everything pending and returns the newest sample (`None` if nothing was pending).
+    /// Every drained sample is accounted as received.
+    pub fn recv_latest(&mut self) -> Result<Option<T>, LinkError> {
+        let mut latest = None;
+        while let Some(v) = self.try_recv()? {
+            latest = Some(v);
+        }
+        Ok(latest)
+    }
+
+    fn track(&mut self, seq: u64) {
+        self.received += 1;
+        let expected = self.expected_next.unwrap_or(0);
+        if self.expected_next.is_some() && seq < expected {
+            self.out_of_order += 1;
+            return;
+        }
+        self.lost = self.lost.saturating_add(seq - expected);
+        self.expected_next = Some(seq.saturating_add(1));
+    }
+
+    /// Samples returned by [`try_recv`](Self::try_recv) so far.
+    pub fn received(&self) -> u64 {
+        self.received
+    }
+
+    /// Total number of missing sequence numbers (see the type docs).
+    pub fn lost(&self) -> u64 {
+        self.lost
+    }
+
+    /// Samples that arrived with a sequence number below [`expected_next`](Self::expected_next).
+    pub fn out_of_order(&self) -> u64 {
+        self.out_of_order
+    }
+
+    /// The sequence number expected next; `None` before the first sample.
+    pub fn expected_next(&self) -> Option<u64> {
+        self.expected_next
+    }
+
+    /// The service name.
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+
+    /// Publishers currently registered with the service (cheap; a crashed publisher stays
+    /// counted until [`Link::cleanup_dead_nodes`] removes it — use
+    /// [`publishers`](Self::publishers) to tell).
+    ///
+    /// Also connects this subscriber to publishers that appeared since the last call, exactly
+    /// like [`try_recv`](Self::try_recv) does (see "Connecting" in the type docs): once this
+    /// returns `n`, those `n` publishers deliver losslessly under [`Overflow::Block`]. (A
+    /// connection failure is not reported here; the next `try_recv` returns it.)
+    pub fn publisher_count(&self) -> usize {
+        // Ignoring the result is fine: `receive()` repeats the update and reports its error.
+        let _ = self.port.update_connections();
+        self.factory.dynamic_config().number_of_publishers()
+    }
+
+    /// Liveness of the publishers (lists nodes; meant for polling at human rates, not per cycle).
+    pub fn publishers(&self) -> Result<PeerStatus, LinkError> {
+        let mut nodes = Vec::new();
+        self.factory.dynamic_config().list_publishers(|d| {
+            nodes.push(d.node_id);
+            CallbackProgression::Continue
+        });
+        peer_status(&self.factory, &self.service, &nodes)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Wake-ups
+// ---------------------------------------------------------------------------------------------
+
+/// Sends wake-ups on an event service. Create with [`Link::notifier`].
+pub struct Notifier {
+    port: IoxNotifier<Svc>,
+    factory: EventFactory<Svc>,
+    service: String,
+}
+
+impl fmt::Debug for Notifier {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Notifier")
+            .field("service", &self.service)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Notifier {
+    /// Wakes every listener of the service; returns how many were notified.
+    pub fn notify(&self) -> Result<usize, LinkError> {
+        self.port.notify().map_err(|e| LinkError::Notify {
+            service: self.service.clone(),
+            reason: e.to_string(),
+        })
+    }
+
+    /// Listeners currently registered with the service.
+    pub fn listener_count(&self) -> usize {
+        self.factory.dynamic_config().number_of_listeners()
+    }
+
+    /// The service name.
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+}
+
+/// Waits for wake-ups on an event service. Create with [`Link::listener`].
+///
+/// Wake-ups are not counted one by one: a `wait` that returns `true` consumes every wake-up that
+/// arrived since the previous one, so after waking always drain the data ([`Rx::try_recv`] until
+/// `None`).
+pub struct Listener {
+    port: IoxListener<Svc>,
+    factory: EventFactory<Svc>,
+    service: String,
+}
+
+impl fmt::Debug for Listener {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Listener")
+            .field("service", &self.service)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Listener {
+    /// Blocks until a wake-up arrives or `timeout` passes; `true` if woken. A signal interrupting
+    /// the wait returns `false` (like a timeout), so the caller can check its stop flag.
+    pub fn wait(&self, timeout: Duration) -> Result<bool, LinkError> {
+        self.map(self.port.timed_wait(|_| {}, timeout))
+    }
+
+    /// Consumes pending wake-ups without blocking; `true` if there were any.
+    pub fn try_wait(&self) -> Result<bool, LinkError> {
+        self.map(self.port.try_wait(|_| {}))
+    }
+
+    /// Consumes all pending wake-ups without blocking; returns how many event activations were
+    /// pending (0 if none). Use before a blocking phase to forget stale wake-ups.
+    pub fn drain(&self) -> Result<u64, LinkError> {
+        let mut total = 0;
+        loop {
+            match self.port.try_wait(|_| {}) {
+                Ok(0) | Err(ListenerWaitError::InterruptSignal) => return Ok(total),
+                Ok(n) => total += n,
+                Err(e) => return Err(self.wait_error(e)),
+            }
+        }
+    }
+
+    /// Notifiers currently registered with the service.
+    pub fn notifier_count(&self) -> usize {
+        self.factory.dynamic_config().number_of_notifiers()
+    }
+
+    /// The service name.
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+
+    fn map(&self, result: Result<u64, ListenerWaitError>) -> Result<bool, LinkError> {
+        match result {
+            Ok(n) => Ok(n > 0),
+            Err(ListenerWaitError::InterruptSignal) => Ok(false),
+            Err(e) => Err(self.wait_error(e)),
+        }
+    }
+
+    fn wait_error(&self, e: ListenerWaitError) -> LinkError {
+        LinkError::Wait {
+            service: self.service.clone(),
+            reason: e.to_string(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn link_is_send() {
+        fn assert_send<T: Send>() {}
+        assert_send::<Link>();
+    }
+
+    #[test]
+    fn service_names_follow_the_prefix() {
+        let n = ServiceNames::new("run-1/a.b_c").unwrap();
+        assert_eq!(n.prefix(), "run-1/a.b_c");
+        assert_eq!(n.measurement(), "run-1/a.b_c/measurement");
+        assert_eq!(n.truth(), "run-1/a.b_c/truth");
+        assert_eq!(n.command(), "run-1/a.b_c/command");
+        assert_eq!(n.telemetry(), "run-1/a.b_c/telemetry");
+        assert_eq!(n.events(), "run-1/a.b_c/events");
+        assert_eq!(n.measurement_ready(), "run-1/a.b_c/measurement.ready");
+        assert_eq!(n.command_ready(), "run-1/a.b_c/command.ready");
+    }
+
+    #[test]
+    fn bad_prefixes_are_rejected_with_a_reason() {
+        let msg = |p: &str| ServiceNames::new(p).unwrap_err().to_string();
+        assert!(msg("").contains("empty"), "{}", msg(""));
+        assert!(msg("a b").contains("' '"), "{}", msg("a b"));
+        assert!(msg("iox2://x").contains("':'"), "{}", msg("iox2://x"));
+        assert!(msg(&"x".repeat(201)).contains("201 bytes"));
+        assert!(ServiceNames::new(&"x".repeat(200)).is_ok());
+    }
+
+    #[test]
+    fn fresh_run_ids_are_unique_valid_prefixes() {
+        let a = fresh_run_id();
+        let b = fresh_run_id();
+        assert_ne!(a, b);
+        assert!(a.starts_with(&format!("hil-{}-", std::process::id())));
+        ServiceNames::new(&a).unwrap();
+    }
+
+    #[test]
+    fn gap_tracking() {
+        let link = Link::open("gap-unit").unwrap();
+        let names = ServiceNames::new(&format!("{}-gap-unit", fresh_run_id())).unwrap();
+        let mut rx = link
+            .subscriber::<crate::Measurement>(names.measurement(), LinkOptions::overwrite(4))
+            .unwrap();
+        assert_eq!(rx.expected_next(), None);
+        rx.track(5);
+        assert_eq!((rx.lost(), rx.expected_next()), (5, Some(6)));
+        rx.track(6);
+        rx.track(9);
+        assert_eq!((rx.lost(), rx.expected_next()), (7, Some(10)));
+        rx.track(3);
+        assert_eq!((rx.out_of_order(), rx.expected_next()), (1, Some(10)));
+        rx.track(u64::MAX);
+        assert_eq!(rx.expected_next(), Some(u64::MAX));
+        assert_eq!(rx.received(), 5);
+    }
+}
