@@ -250,22 +250,17 @@ impl Controller for Hrntsmc {
         let (e1, e3) = (y.x[0], y.x[2]);
         let k = self.params.terms(e1, de1);
 
-        let s1 = de1 + g.k1 * e1 + g.gamma1 * sig(e1, g.r1);
-        let s2 = de3 + g.k2 * e3 + g.gamma3 * sig(e3, g.r3);
+        // |e|^(r-1) once: sig(e)^r = |e|^(r-1) * e.
+        let p1 = e1.abs().powf(g.r1 - 1.0);
+        let p3 = e3.abs().powf(g.r3 - 1.0);
+        let s1 = de1 + g.k1 * e1 + g.gamma1 * p1 * e1;
+        let s2 = de3 + g.k2 * e3 + g.gamma3 * p3 * e3;
         let q1 = sig(s1, g.r2);
         let q2 = sig(s2, g.r4);
         let sigma1 = s1 + g.gamma2 * self.integral.0;
         let sigma2 = s2 + g.gamma4 * self.integral.1;
-        let b1u1 = -(k.f1
-            + h1.n
-            + g.k1 * de1
-            + g.gamma1 * g.r1 * e1.abs().powf(g.r1 - 1.0) * de1
-            + g.gamma2 * q1);
-        let b2u2 = -(k.f2
-            + h2.n
-            + g.k2 * de3
-            + g.gamma3 * g.r3 * e3.abs().powf(g.r3 - 1.0) * de3
-            + g.gamma4 * q2);
+        let b1u1 = -(k.f1 + h1.n + g.k1 * de1 + g.gamma1 * g.r1 * p1 * de1 + g.gamma2 * q1);
+        let b2u2 = -(k.f2 + h2.n + g.k2 * de3 + g.gamma3 * g.r3 * p3 * de3 + g.gamma4 * q2);
         let s = g.alpha * sigma1 + sigma2;
         let out = self.law.apply(&k, b1u1, b2u2, s);
         self.guard_count += u64::from(out.guard);
