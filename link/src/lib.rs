@@ -28,9 +28,14 @@
 //! # }
 //! ```
 
+pub mod convert;
 pub mod msg;
 mod transport;
 
+pub use convert::{
+    CODE_CONTROLLER, CODE_MONITOR, CODE_PLANT, EVENT_DEPTH, EVENT_OPTIONS, MONITOR_DEPTH,
+    PEER_DEPTH, TruthTiming,
+};
 pub use msg::{
     ForceCommand, Measurement, NO_COMMAND, PAYLOAD_VERSION, PlantTruth, RUN_EVENT_TEXT_LEN,
     RunEvent, RunEventKind, Sequenced, Telemetry,
@@ -38,5 +43,5 @@ pub use msg::{
 pub use transport::{
     CleanupReport, Link, LinkError, LinkOptions, Listener, MAX_DEPTH, MAX_LISTENERS, MAX_NODES,
     MAX_NOTIFIERS, MAX_PREFIX_LEN, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Notifier, Overflow, Payload,
-    PeerStatus, Rx, ServiceNames, Tx, fresh_run_id,
+    PeerStatus, Rx, ServiceNames, TRANSPORT_VERSION, Tx, fresh_run_id,
 };

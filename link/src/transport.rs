@@ -84,9 +84,13 @@ use crate::msg::Sequenced;
 
 type Svc = ipc::Service;
 
-/// Most publishers one publish/subscribe service accepts (the owner, plus one spare so a
-/// restarted peer can attach before the dead one is cleaned up).
-pub const MAX_PUBLISHERS: usize = 2;
+/// The middleware under the links, recorded in each run's provenance.
+pub const TRANSPORT_VERSION: &str = "iceoryx2 0.10";
+
+/// Most publishers one publish/subscribe service accepts: the events service has three
+/// (plant, controller, monitor), plus one spare so a restarted peer can attach before the
+/// dead one is cleaned up.
+pub const MAX_PUBLISHERS: usize = 4;
 /// Most subscribers one publish/subscribe service accepts (the consumer, the monitor, a tap
 /// such as a recorder, and a spare).
 pub const MAX_SUBSCRIBERS: usize = 4;

@@ -1,0 +1,366 @@
+//! Conversions between `common`'s loop types and the payloads, and the link depths every
+//! process agrees on, so that no binary fills a payload field by hand.
+//!
+//! | from | to | what the caller adds |
+//! | --- | --- | --- |
+//! | [`Measured`] | [`Measurement`] ([`Measurement::from_measured`]) | the publish stamp |
+//! | [`Measurement`] | [`Measured`] (`From`) | nothing (the stamp is dropped) |
+//! | [`ForceCommand`] | [`Command`] (`From`) | nothing (`missed` = [`ForceCommand::MISSED`]) |
+//! | [`Output`] | [`ForceCommand`] ([`ForceCommand::from_output`]) | stamps and flags |
+//! | [`Output`] | [`Telemetry`] ([`Telemetry::from_output`]) | sequence numbers, execution time |
+//! | [`TickRecord`] | [`PlantTruth`] ([`PlantTruth::from_record`]) | the wall-clock [`TruthTiming`] |
+//! | [`PlantTruth`] | [`TickRecord`] (`From`) | nothing |
+//!
+//! Every `f64` is copied bit for bit, which is what keeps a lockstep run across processes
+//! bit-identical to `common::sim::simulate`.
+//!
+//! # Depths
+//!
+//! iceoryx2 lets a port open an existing service when it asks for *at most* the depth (buffer
+//! and history) the service was created with. The monitor opens every data service first, with
+//! [`MONITOR_DEPTH`]; the plant and the controller open them afterwards with [`PEER_DEPTH`],
+//! which is accepted. Without a monitor the first of plant and controller creates each service
+//! with [`PEER_DEPTH`], and a monitor that attaches later with [`MONITOR_DEPTH`] is refused
+//! ([`LinkError::IncompatibleSettings`](crate::LinkError::IncompatibleSettings)): the monitor
+//! must open first, as the start-up handshake says. The events service uses [`EVENT_DEPTH`]
+//! everywhere.
+//!
+//! # Senders
+//!
+//! [`RunEvent::code`](crate::RunEvent::code) names the sender: [`CODE_PLANT`],
+//! [`CODE_CONTROLLER`], [`CODE_MONITOR`].
+
+use common::control::Output;
+use common::sim::{Command, Measured, TickRecord};
+
+use crate::msg::{ForceCommand, Measurement, NO_COMMAND, PlantTruth, Telemetry};
+use crate::transport::LinkOptions;
+
+/// Subscriber depth of the plant and the controller on the data links [samples].
+pub const PEER_DEPTH: usize = 64;
+/// Subscriber depth of the monitor on the data links [samples]: 4 s at 1 kHz.
+pub const MONITOR_DEPTH: usize = 4096;
+/// Depth of the events service, for every process [samples].
+pub const EVENT_DEPTH: usize = 64;
+/// Options of the events service, for every process: [`EVENT_DEPTH`], `Block`.
+pub const EVENT_OPTIONS: LinkOptions = LinkOptions::block(EVENT_DEPTH);
+
+/// [`RunEvent::code`](crate::RunEvent::code) of the plant's events.
+pub const CODE_PLANT: u32 = 1;
+/// [`RunEvent::code`](crate::RunEvent::code) of the controller's events.
+pub const CODE_CONTROLLER: u32 = 2;
+/// [`RunEvent::code`](crate::RunEvent::code) of the monitor's events.
+pub const CODE_MONITOR: u32 = 3;
+
+impl Measurement {
+    /// The payload of `m`, published at `stamp_ns` (the sender's `CLOCK_MONOTONIC`).
+    pub fn from_measured(m: &Measured, stamp_ns: u64) -> Self {
+        Self {
+            seq: m.seq,
+            t_ns: m.t_ns,
+            stamp_ns,
+            x: m.x,
+            valid: m.valid,
+            _pad: 0,
+        }
+    }
+}
+
+impl From<&Measurement> for Measured {
+    fn from(m: &Measurement) -> Self {
+        Self {
+            seq: m.seq,
+            t_ns: m.t_ns,
+            x: m.x,
+            valid: m.valid,
+        }
+    }
+}
+
+impl From<&ForceCommand> for Command {
+    fn from(c: &ForceCommand) -> Self {
+        Self {
+            answers: c.answers_seq,
+            u: c.u,
+            missed: c.flags & ForceCommand::MISSED != 0,
+        }
+    }
+}
+
+impl ForceCommand {
+    /// Command number `seq` carrying `out`'s force, answering `m`. The stamps and flags are 0;
+    /// the caller sets `recv_stamp_ns`, `send_stamp_ns` and `flags`.
+    pub fn from_output(out: &Output, seq: u64, m: &Measured) -> Self {
+        Self {
+            seq,
+            answers_seq: m.seq,
+            t_ns: m.t_ns,
+            u: out.u,
+            u_unsat: out.u_unsat,
+            recv_stamp_ns: 0,
+            send_stamp_ns: 0,
+            flags: 0,
+            _pad: 0,
+        }
+    }
+}
+
+impl Telemetry {
+    /// Telemetry number `seq` (that of the command of the same step) for the measurement
+    /// `answers_seq` sensed at plant time `t_ns`; `exec_ns` is the controller's execution time.
+    pub fn from_output(out: &Output, seq: u64, answers_seq: u64, t_ns: u64, exec_ns: u64) -> Self {
+        let tel = &out.telemetry;
+        Self {
+            seq,
+            answers_seq,
+            t_ns,
+            s1: tel.s1,
+            s2: tel.s2,
+            sigma1: tel.sigma1,
+            sigma2: tel.sigma2,
+            s_total: tel.s_total,
+            n1_hat: tel.n1_hat,
+            n2_hat: tel.n2_hat,
+            x_hat: tel.x_hat,
+            ueq: tel.ueq,
+            usw: tel.usw,
+            u: out.u,
+            u_unsat: out.u_unsat,
+            guard_active: u32::from(tel.guard_active),
+            _pad: 0,
+            exec_ns,
+        }
+    }
+}
+
+/// The wall-clock part of a [`PlantTruth`], which a [`TickRecord`] (plant time only) lacks.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct TruthTiming {
+    /// Sender's `CLOCK_MONOTONIC` at publish [ns].
+    pub stamp_ns: u64,
+    /// Age of the applied force [ns].
+    pub u_age_ns: u64,
+    /// How late the tick was released [ns]; 0 in lockstep.
+    pub tick_lateness_ns: u64,
+    /// Measurement -> command round trip of the fresh command of this tick [ns]; 0 if none.
+    pub round_trip_ns: u64,
+}
+
+impl PlantTruth {
+    /// The truth of tick `r`, with its wall-clock timing.
+    pub fn from_record(r: &TickRecord, timing: TruthTiming) -> Self {
+        Self {
+            seq: r.tick,
+            t_ns: r.t_ns,
+            stamp_ns: timing.stamp_ns,
+            x: r.x,
+            sensed: r.sensed.x,
+            valid: r.sensed.valid,
+            _pad: 0,
+            n1: r.n1,
+            n2: r.n2,
+            u_applied: r.u_applied,
+            u_age_ns: timing.u_age_ns,
+            command_seq: r.command_seq.unwrap_or(NO_COMMAND),
+            missed_cycles: r.missed_cycles,
+            tick_lateness_ns: timing.tick_lateness_ns,
+            round_trip_ns: timing.round_trip_ns,
+        }
+    }
+}
+
+/// Back from the wire, e.g. to score recorded truth with `common::sim::Scorer`. `age_ticks` is
+/// 0 (the payload carries the age in nanoseconds only).
+impl From<&PlantTruth> for TickRecord {
+    fn from(t: &PlantTruth) -> Self {
+        Self {
+            tick: t.seq,
+            t_ns: t.t_ns,
+            x: t.x,
+            n1: t.n1,
+            n2: t.n2,
+            sensed: Measured {
+                seq: t.seq,
+                t_ns: t.t_ns,
+                x: t.sensed,
+                valid: t.valid,
+            },
+            u_applied: t.u_applied,
+            command_seq: (t.command_seq != NO_COMMAND).then_some(t.command_seq),
+            age_ticks: 0,
+            missed_cycles: t.missed_cycles,
+        }
+    }
+}
+
+#[cfg(test)]
+// Values are copied, never computed: exact comparison is the point.
+#[allow(clippy::float_cmp)]
+mod tests {
+    use super::*;
+    use crate::{Link, LinkError, Rx, ServiceNames, fresh_run_id};
+    use common::control::Telemetry as CtrlTelemetry;
+    use std::time::{Duration, Instant};
+
+    fn measured() -> Measured {
+        Measured {
+            seq: 7,
+            t_ns: 7_000_000,
+            x: [0.1, -0.2, 0.3, f64::MIN_POSITIVE],
+            valid: 0b1011,
+        }
+    }
+
+    #[test]
+    fn measurement_round_trips_bit_for_bit() {
+        let m = measured();
+        let wire = Measurement::from_measured(&m, 42);
+        assert_eq!(wire.stamp_ns, 42);
+        assert_eq!(Measured::from(&wire), m);
+    }
+
+    #[test]
+    fn command_honours_the_missed_flag() {
+        let mut c = ForceCommand {
+            seq: 3,
+            answers_seq: 9,
+            u: -1.5,
+            ..ForceCommand::default()
+        };
+        let plain = Command::from(&c);
+        assert_eq!((plain.answers, plain.u, plain.missed), (9, -1.5, false));
+        c.flags = ForceCommand::MISSED;
+        assert!(Command::from(&c).missed);
+    }
+
+    #[test]
+    fn output_becomes_command_and_telemetry() {
+        let out = Output {
+            u: 30.0,
+            u_unsat: 31.25,
+            telemetry: CtrlTelemetry {
+                s1: 1.0,
+                s2: 2.0,
+                sigma1: 3.0,
+                sigma2: 4.0,
+                s_total: 5.0,
+                n1_hat: 6.0,
+                n2_hat: 7.0,
+                x_hat: [8.0, 9.0, 10.0, 11.0],
+                ueq: 12.0,
+                usw: 13.0,
+                guard_active: true,
+            },
+        };
+        let c = ForceCommand::from_output(&out, 2, &measured());
+        assert_eq!((c.seq, c.answers_seq, c.t_ns), (2, 7, 7_000_000));
+        assert_eq!((c.u, c.u_unsat, c.flags), (30.0, 31.25, 0));
+        let t = Telemetry::from_output(&out, 2, 7, 7_000_000, 900);
+        assert_eq!(
+            (t.seq, t.answers_seq, t.t_ns, t.exec_ns),
+            (2, 7, 7_000_000, 900)
+        );
+        assert_eq!(
+            [t.s1, t.s2, t.sigma1, t.sigma2, t.s_total],
+            [1.0, 2.0, 3.0, 4.0, 5.0]
+        );
+        assert_eq!((t.n1_hat, t.n2_hat, t.ueq, t.usw), (6.0, 7.0, 12.0, 13.0));
+        assert_eq!(t.x_hat, [8.0, 9.0, 10.0, 11.0]);
+        assert_eq!((t.u, t.u_unsat, t.guard_active), (30.0, 31.25, 1));
+    }
+
+    #[test]
+    fn truth_carries_the_record_and_the_timing() {
+        let r = TickRecord {
+            tick: 7,
+            t_ns: 7_000_000,
+            x: [1.0, 2.0, 3.0, 4.0],
+            n1: 0.5,
+            n2: -0.5,
+            sensed: measured(),
+            u_applied: 2.5,
+            command_seq: Some(6),
+            age_ticks: 1,
+            missed_cycles: 3,
+        };
+        let timing = TruthTiming {
+            stamp_ns: 11,
+            u_age_ns: 12,
+            tick_lateness_ns: 13,
+            round_trip_ns: 14,
+        };
+        let t = PlantTruth::from_record(&r, timing);
+        assert_eq!((t.seq, t.t_ns, t.stamp_ns), (7, 7_000_000, 11));
+        assert_eq!((t.x, t.sensed, t.valid), (r.x, r.sensed.x, 0b1011));
+        assert_eq!((t.n1, t.n2, t.u_applied), (0.5, -0.5, 2.5));
+        assert_eq!((t.command_seq, t.missed_cycles), (6, 3));
+        assert_eq!(
+            (t.u_age_ns, t.tick_lateness_ns, t.round_trip_ns),
+            (12, 13, 14)
+        );
+        let none = PlantTruth::from_record(
+            &TickRecord {
+                command_seq: None,
+                ..r
+            },
+            timing,
+        );
+        assert_eq!(none.command_seq, NO_COMMAND);
+
+        let back = TickRecord::from(&t);
+        assert_eq!(back, TickRecord { age_ticks: 0, ..r });
+        assert_eq!(TickRecord::from(&none).command_seq, None);
+    }
+
+    fn recv_patiently(rx: &mut Rx<Measurement>) -> Option<Measurement> {
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(5) {
+            if let Some(m) = rx.try_recv().unwrap() {
+                return Some(m);
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        None
+    }
+
+    #[test]
+    fn peers_open_with_their_depth_after_the_monitor_but_not_before() {
+        use crate::LinkOptions;
+        let link = Link::open("convert-depths").unwrap();
+        for overflow in [crate::Overflow::Block, crate::Overflow::Overwrite] {
+            let names = ServiceNames::new(&format!("{}-depths", fresh_run_id())).unwrap();
+            let monitor = LinkOptions {
+                depth: MONITOR_DEPTH,
+                overflow,
+            };
+            let peer = LinkOptions {
+                depth: PEER_DEPTH,
+                overflow,
+            };
+            let mut mon = link
+                .subscriber::<Measurement>(names.measurement(), monitor)
+                .unwrap();
+            let mut sub = link
+                .subscriber::<Measurement>(names.measurement(), peer)
+                .unwrap();
+            let mut tx = link
+                .publisher::<Measurement>(names.measurement(), peer)
+                .unwrap();
+            tx.send(&Measurement::from_measured(&measured(), 1))
+                .unwrap();
+            assert_eq!(recv_patiently(&mut sub).map(|m| m.seq), Some(7));
+            assert_eq!(recv_patiently(&mut mon).map(|m| m.seq), Some(7));
+
+            // The other order: a peer creates the service, a deeper monitor is refused.
+            let late = link.subscriber::<Measurement>(names.truth(), peer).unwrap();
+            let err = link
+                .subscriber::<Measurement>(names.truth(), monitor)
+                .unwrap_err();
+            assert!(
+                matches!(err, LinkError::IncompatibleSettings { .. }),
+                "{err}"
+            );
+            drop(late);
+        }
+    }
+}
