@@ -1,0 +1,146 @@
+//! The command line of `controller-proc`.
+
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use crate::stall::Stall;
+
+/// Which clock drives the run (the plant's; the controller only answers).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Clock {
+    /// Measurement latency is applied here, in microseconds; a stall sleeps.
+    Realtime,
+    /// Latency is the plant's (whole ticks); a stall flags commands missed.
+    Lockstep,
+}
+
+impl Clock {
+    /// The options of the controller's data links: `Block` in lockstep, `Overwrite` in real time.
+    pub fn data_options(self) -> link::LinkOptions {
+        link::LinkOptions {
+            depth: link::PEER_DEPTH,
+            overflow: match self {
+                Self::Realtime => link::Overflow::Overwrite,
+                Self::Lockstep => link::Overflow::Block,
+            },
+        }
+    }
+}
+
+/// How the controller waits for measurements.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Wait {
+    /// Block on `measurement.ready` (100 ms timeout), then drain.
+    Event,
+    /// Busy-poll the measurement link (lowest latency, one core busy).
+    Spin,
+}
+
+/// `controller-proc`: the controller of a pendulum-hil run.
+///
+/// Opens the run's services, publishes Ready once the plant's measurement publisher is up,
+/// answers every measurement with a ForceCommand and a Telemetry, and stops on the plant's
+/// Stop, when the plant is gone, or on SIGINT/SIGTERM.
+/// Exit codes: 0 done or interrupted, 1 run-time failure, 2 bad input.
+#[derive(Debug, Clone, clap::Parser)]
+#[command(name = "controller-proc", version)]
+pub struct Args {
+    /// Service prefix of the run (ASCII letters, digits and -_/.).
+    #[arg(long)]
+    pub prefix: String,
+    /// Scenario TOML file (controller, gains, faults, seed).
+    #[arg(long, value_name = "FILE")]
+    pub scenario: PathBuf,
+    /// Clock mode (must match the plant's).
+    #[arg(long, value_enum, default_value_t = Clock::Realtime)]
+    pub clock: Clock,
+    /// How to wait for measurements.
+    #[arg(long, value_enum, default_value_t = Wait::Event)]
+    pub wait: Wait,
+    /// Fault injection: stall on the measurement with this sequence number.
+    #[arg(long, value_name = "SEQ")]
+    pub stall_at: Option<u64>,
+    /// Length of the stall [ticks]: lockstep flags the answers to SEQ..SEQ+N-1 MISSED, real
+    /// time sleeps N periods before answering SEQ.
+    #[arg(long, value_name = "N", requires = "stall_at", value_parser = clap::value_parser!(u64).range(1..))]
+    pub stall_ticks: Option<u64>,
+    /// Run the loop thread under SCHED_FIFO at this priority (1-99), if permitted.
+    #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(1..=99))]
+    pub rt_fifo: Option<u8>,
+    /// Lock all pages in memory (mlockall), if permitted.
+    #[arg(long)]
+    pub mlockall: bool,
+    /// Pin the loop thread to this CPU (repeatable).
+    #[arg(long = "cpu", value_name = "N")]
+    pub cpus: Vec<usize>,
+    /// Write the run's statistics as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    pub stats_out: Option<PathBuf>,
+    /// Longest wait for the plant's measurement publisher (e.g. 10s, 500ms).
+    #[arg(long, value_name = "DURATION", default_value = "10s", value_parser = humantime::parse_duration)]
+    pub startup_timeout: Duration,
+    /// Lockstep: longest wait for a full subscriber of the command or telemetry link.
+    #[arg(long, value_name = "DURATION", default_value = "10s", value_parser = humantime::parse_duration)]
+    pub peer_timeout: Duration,
+}
+
+impl Args {
+    /// The real-time settings asked for.
+    pub fn rt_request(&self) -> runtime::RtRequest {
+        runtime::RtRequest {
+            fifo_priority: self.rt_fifo,
+            mlockall: self.mlockall,
+            cpus: self.cpus.clone(),
+        }
+    }
+
+    /// The injected stall, if any (`--stall-ticks` defaults to 1).
+    pub fn stall(&self) -> Option<Stall> {
+        self.stall_at.map(|at| Stall {
+            at,
+            ticks: self.stall_ticks.unwrap_or(1),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::{CommandFactory, Parser};
+
+    #[test]
+    fn the_command_line_is_consistent() {
+        Args::command().debug_assert();
+    }
+
+    #[test]
+    fn defaults_and_stall() {
+        let base = ["controller-proc", "--prefix", "p", "--scenario", "s.toml"];
+        let a = Args::try_parse_from(base).unwrap();
+        assert_eq!((a.clock, a.wait), (Clock::Realtime, Wait::Event));
+        assert_eq!(a.stall(), None);
+        let a = Args::try_parse_from(base.iter().copied().chain(["--stall-at", "100"])).unwrap();
+        assert_eq!(a.stall(), Some(Stall { at: 100, ticks: 1 }));
+        let a = Args::try_parse_from(base.iter().copied().chain([
+            "--stall-at",
+            "100",
+            "--stall-ticks",
+            "5",
+        ]))
+        .unwrap();
+        assert_eq!(a.stall(), Some(Stall { at: 100, ticks: 5 }));
+        assert!(Args::try_parse_from(base.iter().copied().chain(["--stall-ticks", "5"])).is_err());
+        assert!(
+            Args::try_parse_from(base.iter().copied().chain([
+                "--stall-at",
+                "1",
+                "--stall-ticks",
+                "0"
+            ]))
+            .is_err()
+        );
+    }
+}

@@ -1,0 +1,190 @@
+//! The command line of `plant-proc`.
+
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Which clock drives the plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Clock {
+    /// Ticks at the scenario's rate on absolute deadlines; the plant never waits for the controller.
+    Realtime,
+    /// Each tick waits for the answers to its measurements, as fast as they come.
+    Lockstep,
+}
+
+impl Clock {
+    /// The data links' overflow: `Block` in lockstep (nothing lost), `Overwrite` in real time
+    /// (the plant never blocks).
+    pub fn overflow(self) -> link::Overflow {
+        match self {
+            Self::Realtime => link::Overflow::Overwrite,
+            Self::Lockstep => link::Overflow::Block,
+        }
+    }
+
+    /// The options of the plant's data links.
+    pub fn data_options(self) -> link::LinkOptions {
+        link::LinkOptions {
+            depth: link::PEER_DEPTH,
+            overflow: self.overflow(),
+        }
+    }
+}
+
+/// How the lockstep plant waits for each command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Wait {
+    /// Busy-poll the command link (lowest latency, one core busy).
+    Spin,
+    /// Block on `command.ready`, re-checking about every 100 ms.
+    Event,
+    /// Spin for about 50 us, then block on `command.ready`, re-checking on a short timeout
+    /// (which iceoryx2 stretches to ~8 ms; a notification wakes it at once).
+    Hybrid,
+}
+
+/// `plant-proc`: the plant of a pendulum-hil run.
+///
+/// Opens the run's services, waits for the controller's Ready (and the monitor's with
+/// --expect-monitor), publishes Start, runs the scenario tick by tick and publishes Stop.
+/// Exit codes: 0 done or interrupted, 1 run-time failure, 2 bad input.
+#[derive(Debug, Clone, clap::Parser)]
+#[command(name = "plant-proc", version)]
+// Independent command-line switches, one bool each.
+#[allow(clippy::struct_excessive_bools)]
+pub struct Args {
+    /// Service prefix of the run (ASCII letters, digits and -_/.).
+    #[arg(long)]
+    pub prefix: String,
+    /// Scenario TOML file; the single source of duration, rate, faults and seed.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: PathBuf,
+    /// Clock mode.
+    #[arg(long, value_enum, default_value_t = Clock::Realtime)]
+    pub clock: Clock,
+    /// Lockstep: how to wait for each command.
+    #[arg(long, value_enum, default_value_t = Wait::Hybrid)]
+    pub wait: Wait,
+    /// Lockstep: notify `measurement.ready` after each measurement (needed by a controller
+    /// with --wait event; nearly free when no one listens).
+    #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set)]
+    pub notify_measurements: bool,
+    /// Also wait for the monitor's Ready before starting.
+    #[arg(long)]
+    pub expect_monitor: bool,
+    /// Longest wait for the peers' Ready events (e.g. 10s, 500ms).
+    #[arg(long, value_name = "DURATION", default_value = "10s", value_parser = humantime::parse_duration)]
+    pub startup_timeout: Duration,
+    /// Lockstep: longest wait for one command, or for a full subscriber, before giving up.
+    #[arg(long, value_name = "DURATION", default_value = "10s", value_parser = humantime::parse_duration)]
+    pub peer_timeout: Duration,
+    /// Real time: sleep until this long before each deadline, then spin [us]; 0 sleeps all the way.
+    #[arg(long, value_name = "US", default_value_t = 0)]
+    pub spin_us: u64,
+    /// Real time: between ticks, take arriving commands every this many microseconds (their
+    /// receive stamps are accurate to about that); 0 takes them only at each tick's release.
+    #[arg(long, value_name = "US", default_value_t = 100)]
+    pub poll_us: u64,
+    /// Run the loop thread under SCHED_FIFO at this priority (1-99), if permitted.
+    #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(1..=99))]
+    pub rt_fifo: Option<u8>,
+    /// Lock all pages in memory (mlockall), if permitted.
+    #[arg(long)]
+    pub mlockall: bool,
+    /// Pin the loop thread to this CPU (repeatable).
+    #[arg(long = "cpu", value_name = "N")]
+    pub cpus: Vec<usize>,
+    /// Write the run's statistics as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    pub stats_out: Option<PathBuf>,
+}
+
+impl Args {
+    /// The real-time settings asked for.
+    pub fn rt_request(&self) -> runtime::RtRequest {
+        runtime::RtRequest {
+            fifo_priority: self.rt_fifo,
+            mlockall: self.mlockall,
+            cpus: self.cpus.clone(),
+        }
+    }
+
+    /// How the real-time loop sleeps to each deadline.
+    pub fn sleep(&self) -> runtime::Sleep {
+        if self.spin_us == 0 {
+            runtime::Sleep::Absolute
+        } else {
+            runtime::Sleep::Hybrid {
+                spin_ns: self.spin_us.saturating_mul(1_000),
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::{CommandFactory, Parser};
+
+    #[test]
+    fn the_command_line_is_consistent() {
+        Args::command().debug_assert();
+    }
+
+    #[test]
+    fn defaults_and_repeats() {
+        let a = Args::try_parse_from([
+            "plant-proc",
+            "--prefix",
+            "p",
+            "--scenario",
+            "s.toml",
+            "--cpu",
+            "0",
+            "--cpu",
+            "1",
+        ])
+        .unwrap();
+        assert_eq!(a.clock, Clock::Realtime);
+        assert_eq!(a.wait, Wait::Hybrid);
+        assert!(a.notify_measurements);
+        assert_eq!(a.startup_timeout, Duration::from_secs(10));
+        assert_eq!(a.cpus, [0, 1]);
+        assert_eq!(a.sleep(), runtime::Sleep::Absolute);
+        let a = Args::try_parse_from([
+            "plant-proc",
+            "--prefix",
+            "p",
+            "--scenario",
+            "s.toml",
+            "--clock",
+            "lockstep",
+            "--notify-measurements",
+            "false",
+            "--spin-us",
+            "30",
+            "--startup-timeout",
+            "250ms",
+        ])
+        .unwrap();
+        assert_eq!(a.clock, Clock::Lockstep);
+        assert!(!a.notify_measurements);
+        assert_eq!(a.sleep(), runtime::Sleep::Hybrid { spin_ns: 30_000 });
+        assert_eq!(a.startup_timeout, Duration::from_millis(250));
+        assert!(
+            Args::try_parse_from([
+                "plant-proc",
+                "--prefix",
+                "p",
+                "--scenario",
+                "s",
+                "--rt-fifo",
+                "0"
+            ])
+            .is_err()
+        );
+    }
+}
