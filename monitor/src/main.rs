@@ -4,8 +4,7 @@
 //! The binary is thin: it parses options, calls into `common` for the math
 //! and into its own modules for reports, figures and recording.
 
-mod figures;
-mod paper;
+use monitor::{figures, paper, run};
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -25,6 +24,10 @@ enum Cmd {
     /// Runs the nine (controller, case) runs of the paper in process and
     /// prints their indexes beside Tables 3-5; writes paper.json and figures.
     Paper(PaperArgs),
+    /// Starts plant-proc and controller-proc on a scenario, records every link
+    /// to DIR/run.mcap and the loop timing to DIR/timing.hlog, and writes
+    /// DIR/report.json and DIR/report.md. Default: case 2, HRNTSMC, real time.
+    Run(Box<run::RunArgs>),
 }
 
 #[derive(Debug, clap::Args)]
@@ -68,16 +71,51 @@ fn paper(a: &PaperArgs) -> Result<()> {
     Ok(())
 }
 
+/// Exit codes: 0 success, 1 a run failed (a crashed peer, an I/O error),
+/// 2 bad input, 3 a limit (`--max-missed-cycles`, `--max-dropped`) was exceeded,
+/// 130 stopped early by Ctrl-C or SIGTERM (everything up to the stop is recorded).
+fn run_cmd(a: &run::RunArgs) -> Result<ExitCode> {
+    let shutdown = runtime::Shutdown::install().context("installing the signal handler")?;
+    let outcome = run::run(a, &shutdown)?;
+    if a.json {
+        println!("{}", outcome.report.json()?);
+    } else {
+        print!("{}", outcome.report.markdown());
+        println!(
+            "\nwrote {}/{{run.mcap, timing.hlog, report.json, report.md}}",
+            a.out.display()
+        );
+    }
+    if outcome.report.interrupted {
+        eprintln!("monitor: interrupted; the files hold everything recorded up to the stop");
+        Ok(ExitCode::from(130))
+    } else if outcome.violations.is_empty() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        for v in &outcome.violations {
+            eprintln!("monitor: limit exceeded: {v}");
+        }
+        Ok(ExitCode::from(3))
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match &cli.cmd {
-        Cmd::Paper(a) => paper(a),
+        Cmd::Paper(a) => paper(a).map(|()| ExitCode::SUCCESS),
+        Cmd::Run(a) => run_cmd(a),
     };
     match r {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(e) => {
             eprintln!("monitor: error: {e:#}");
-            ExitCode::from(2)
+            // Bad input (a scenario or option that breaks a rule) is 2; anything else 1.
+            let bad_input = e.chain().any(|c| {
+                c.downcast_ref::<common::scenario::ScenarioError>()
+                    .is_some()
+                    || c.downcast_ref::<common::control::GainError>().is_some()
+            });
+            ExitCode::from(if bad_input { 2 } else { 1 })
         }
     }
 }

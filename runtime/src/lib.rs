@@ -237,3 +237,82 @@ mod tests {
         assert_eq!(out.warnings.len(), 1, "{:?}", out.warnings);
     }
 }
+
+/// A child process that is stopped when the guard drops: SIGTERM, a grace
+/// period, then SIGKILL. Used by the monitor for its children and by the
+/// end-to-end tests, so no process outlives a failed run.
+#[derive(Debug)]
+pub struct ChildGuard {
+    name: String,
+    child: Option<std::process::Child>,
+    grace: Duration,
+}
+
+impl ChildGuard {
+    /// Spawns `cmd`, naming it `name` in errors.
+    pub fn spawn(name: &str, cmd: &mut std::process::Command) -> std::io::Result<Self> {
+        Ok(Self {
+            name: name.to_owned(),
+            child: Some(cmd.spawn()?),
+            grace: Duration::from_secs(3),
+        })
+    }
+
+    /// The name given at spawn.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The OS process id, if still held.
+    pub fn id(&self) -> Option<u32> {
+        self.child.as_ref().map(std::process::Child::id)
+    }
+
+    /// The exit status if the child has exited, without blocking.
+    pub fn try_wait(&mut self) -> std::io::Result<Option<std::process::ExitStatus>> {
+        match self.child.as_mut() {
+            Some(c) => c.try_wait(),
+            None => Ok(None),
+        }
+    }
+
+    /// Sends SIGTERM (a request to stop cleanly).
+    pub fn terminate(&self) {
+        if let Some(pid) = self.id().and_then(|p| i32::try_from(p).ok()) {
+            let _ = nix::sys::signal::kill(
+                nix::unistd::Pid::from_raw(pid),
+                nix::sys::signal::Signal::SIGTERM,
+            );
+        }
+    }
+
+    /// Waits up to `timeout` for the child to exit; SIGKILLs it after that.
+    /// Returns the exit status, or `None` if it had to be killed.
+    pub fn wait_or_kill(&mut self, timeout: Duration) -> Option<std::process::ExitStatus> {
+        let mut child = self.child.take()?;
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            match child.try_wait() {
+                Ok(Some(s)) => return Some(s),
+                Ok(None) if std::time::Instant::now() < deadline => {
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+                _ => {
+                    let _ = child.kill();
+                    let _ = child.wait();
+                    return None;
+                }
+            }
+        }
+    }
+}
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        if self.child.is_some() {
+            self.terminate();
+            let grace = self.grace;
+            let _ = self.wait_or_kill(grace);
+        }
+    }
+}

@@ -1,0 +1,12 @@
+//! The monitor's library: the paper reproduction (`paper`, `figures`), a HIL
+//! run's supervision (`run`), its recording (`record`: the only code that
+//! writes MCAP; `timing`: HdrHistogram interval logs) and its report.
+//! The `monitor` binary is a thin command line over these; the end-to-end
+//! tests and the offline tools read recorded files back through `record`.
+
+pub mod figures;
+pub mod paper;
+pub mod record;
+pub mod report;
+pub mod run;
+pub mod timing;

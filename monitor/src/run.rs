@@ -1,0 +1,745 @@
+//! `monitor run`: builds the scenario, starts `controller-proc` and
+//! `plant-proc`, waits for every link, records everything until the plant
+//! stops, and writes the report.
+
+use crate::record::{Record, Recorder};
+use crate::report::{Report, ReportInputs};
+use crate::timing::{Timer, TimingLog};
+use anyhow::{Context, Result, bail};
+use common::control::ControllerKind;
+use common::faults::JitterKind;
+use common::scenario::Scenario;
+use common::sim::{Scorer, TickRecord};
+use link::{
+    ForceCommand, Link, LinkOptions, Measurement, PlantTruth, RunEvent, RunEventKind, Rx,
+    ServiceNames, Telemetry, Tx,
+};
+use runtime::{ChildGuard, Shutdown, now_ns};
+use std::collections::{BTreeMap, VecDeque};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant, SystemTime};
+
+/// Which clock drives the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Clock {
+    /// The plant ticks at the scenario's rate on absolute deadlines.
+    Realtime,
+    /// The plant advances when the command the latency calls for has arrived, as fast as possible.
+    Lockstep,
+}
+
+impl Clock {
+    /// The name passed to the children.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Realtime => "realtime",
+            Self::Lockstep => "lockstep",
+        }
+    }
+}
+
+/// How the controller waits for measurements.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Wait {
+    /// Block on the measurement event (about 40 us a wake-up here).
+    Event,
+    /// Busy-poll (lowest latency, one core busy).
+    Spin,
+}
+
+/// Options of `monitor run`.
+#[derive(Debug, clap::Args)]
+#[allow(clippy::struct_excessive_bools)] // independent command-line switches
+pub struct RunArgs {
+    /// Paper case 1, 2 or 3 (ignored with --scenario).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=3))]
+    pub case: u8,
+    /// Controller (ignored with --scenario).
+    #[arg(long, value_parser = parse_controller, default_value = "hrntsmc")]
+    pub controller: ControllerKind,
+    /// A scenario TOML file instead of a preset.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Clock mode.
+    #[arg(long, value_enum, default_value_t = Clock::Realtime)]
+    pub clock: Clock,
+    /// Run length (e.g. 100s, 2m); defaults to the scenario's.
+    #[arg(long, value_parser = humantime::parse_duration)]
+    pub duration: Option<Duration>,
+    /// Seed of every random stream; defaults to the scenario's.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Output directory.
+    #[arg(long, default_value = "out/run")]
+    pub out: PathBuf,
+    /// iceoryx2 service prefix; a fresh run id by default.
+    #[arg(long)]
+    pub prefix: Option<String>,
+    /// How the controller waits for measurements (default: event in real time, spin in lockstep).
+    #[arg(long, value_enum)]
+    pub wait: Option<Wait>,
+
+    /// Fixed measurement-link latency [us].
+    #[arg(long, value_name = "US")]
+    pub meas_latency_us: Option<f64>,
+    /// Measurement-link jitter scale [us] (see --jitter).
+    #[arg(long, value_name = "US")]
+    pub meas_jitter_us: Option<f64>,
+    /// Fixed command-link latency [us].
+    #[arg(long, value_name = "US")]
+    pub cmd_latency_us: Option<f64>,
+    /// Command-link jitter scale [us] (see --jitter).
+    #[arg(long, value_name = "US")]
+    pub cmd_jitter_us: Option<f64>,
+    /// Jitter distribution of both links: uniform on [0, scale] or exponential with mean scale.
+    #[arg(long, value_enum)]
+    pub jitter: Option<JitterArg>,
+    /// Gaussian noise std on the angle x1 [rad].
+    #[arg(long)]
+    pub noise_angle: Option<f64>,
+    /// Gaussian noise std on the angular rate x2 [rad/s].
+    #[arg(long)]
+    pub noise_rate: Option<f64>,
+    /// Gaussian noise std on the cart position x3 [m].
+    #[arg(long)]
+    pub noise_cart: Option<f64>,
+    /// Gaussian noise std on the cart velocity x4 [m/s].
+    #[arg(long)]
+    pub noise_cart_vel: Option<f64>,
+    /// Angle encoder counts per revolution (0 = off).
+    #[arg(long)]
+    pub encoder_cpr: Option<f64>,
+    /// Cart position resolution [m] (0 = off).
+    #[arg(long)]
+    pub cart_resolution: Option<f64>,
+    /// Probability that a dropout burst starts at a sample.
+    #[arg(long)]
+    pub dropout_prob: Option<f64>,
+    /// Dropout burst length [samples].
+    #[arg(long)]
+    pub dropout_burst: Option<u32>,
+
+    /// Inject a controller stall before answering this measurement sequence number.
+    #[arg(long, requires = "stall_ticks")]
+    pub stall_at: Option<u64>,
+    /// Length of the injected stall [ticks].
+    #[arg(long, requires = "stall_at")]
+    pub stall_ticks: Option<u64>,
+
+    /// Ask for SCHED_FIFO at this priority in both children.
+    #[arg(long, value_name = "PRIO")]
+    pub rt_fifo: Option<u8>,
+    /// Ask for mlockall in both children.
+    #[arg(long)]
+    pub mlockall: bool,
+    /// Pin the plant to this CPU.
+    #[arg(long)]
+    pub plant_cpu: Option<usize>,
+    /// Pin the controller to this CPU.
+    #[arg(long)]
+    pub controller_cpu: Option<usize>,
+
+    /// Exit with code 3 if more cycles than this were missed.
+    #[arg(long)]
+    pub max_missed_cycles: Option<u64>,
+    /// Exit with code 3 if more samples than this were lost on any link.
+    #[arg(long)]
+    pub max_dropped: Option<u64>,
+    /// Print report.json on stdout instead of the summary.
+    #[arg(long)]
+    pub json: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub no_progress: bool,
+    /// Directory of plant-proc and controller-proc (default: next to this binary).
+    #[arg(long)]
+    pub bin_dir: Option<PathBuf>,
+    /// How long to wait for every link to come up.
+    #[arg(long, value_parser = humantime::parse_duration, default_value = "15s")]
+    pub startup_timeout: Duration,
+}
+
+/// The jitter distributions on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum JitterArg {
+    /// Uniform on [0, scale].
+    Uniform,
+    /// Exponential with mean scale.
+    Exponential,
+}
+
+fn parse_controller(s: &str) -> Result<ControllerKind, String> {
+    ControllerKind::from_name(s)
+        .ok_or_else(|| format!("'{s}' is not one of chsmc, hntsmc, hrntsmc"))
+}
+
+/// Builds the scenario from the preset or file, then the flags.
+pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
+    let mut s = match &a.scenario {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            Scenario::from_toml_str(&text).with_context(|| format!("in {}", p.display()))?
+        }
+        None => Scenario::paper(a.case, a.controller)?,
+    };
+    if let Some(d) = a.duration {
+        s.duration_s = d.as_secs_f64();
+    }
+    if let Some(seed) = a.seed {
+        s.seed = seed;
+    }
+    let f = &mut s.faults;
+    let set = |dst: &mut f64, v: Option<f64>| {
+        if let Some(v) = v {
+            *dst = v;
+        }
+    };
+    set(&mut f.measurement_latency.fixed_us, a.meas_latency_us);
+    set(&mut f.measurement_latency.jitter_us, a.meas_jitter_us);
+    set(&mut f.command_latency.fixed_us, a.cmd_latency_us);
+    set(&mut f.command_latency.jitter_us, a.cmd_jitter_us);
+    let jitter = match a.jitter {
+        Some(JitterArg::Uniform) => Some(JitterKind::Uniform),
+        Some(JitterArg::Exponential) => Some(JitterKind::Exponential),
+        None => None,
+    };
+    for l in [&mut f.measurement_latency, &mut f.command_latency] {
+        if let Some(j) = jitter {
+            l.jitter = j;
+        } else if l.jitter_us > 0.0 && l.jitter == JitterKind::None {
+            l.jitter = JitterKind::Uniform;
+        }
+    }
+    for (i, v) in [a.noise_angle, a.noise_rate, a.noise_cart, a.noise_cart_vel]
+        .into_iter()
+        .enumerate()
+    {
+        set(&mut f.noise.std[i], v);
+    }
+    set(&mut f.quantization.encoder_counts_per_rev, a.encoder_cpr);
+    set(&mut f.quantization.cart_resolution_m, a.cart_resolution);
+    set(&mut f.dropout.probability, a.dropout_prob);
+    if let Some(b) = a.dropout_burst {
+        f.dropout.burst = b;
+    }
+    if s.faults.any() {
+        s.name = format!("{}+faults", s.name);
+    }
+    s.validate()
+        .context("after applying the command-line options")?;
+    Ok(s)
+}
+
+use link::convert::MONITOR_DEPTH;
+/// How long the monitor sleeps when every queue is empty.
+const IDLE_POLL: Duration = Duration::from_micros(200);
+/// How long the children get to stop after a Ctrl-C or SIGTERM.
+const STOP_GRACE: Duration = Duration::from_secs(5);
+/// Truth samples kept to join with telemetry for the LESO errors.
+const JOIN_WINDOW: usize = 8192;
+
+/// The monitor's ports.
+struct Ports {
+    measurement: Rx<Measurement>,
+    truth: Rx<PlantTruth>,
+    command: Rx<ForceCommand>,
+    telemetry: Rx<Telemetry>,
+    events: Rx<RunEvent>,
+    events_tx: Tx<RunEvent>,
+}
+
+impl Ports {
+    fn open(link: &Link, names: &ServiceNames, clock: Clock) -> Result<Self> {
+        let data = match clock {
+            Clock::Lockstep => LinkOptions::block(MONITOR_DEPTH),
+            Clock::Realtime => LinkOptions::overwrite(MONITOR_DEPTH),
+        };
+        let ev = link::convert::EVENT_OPTIONS;
+        Ok(Self {
+            measurement: link
+                .subscriber(names.measurement(), data)
+                .context("opening the measurement service")?,
+            truth: link
+                .subscriber(names.truth(), data)
+                .context("opening the truth service")?,
+            command: link
+                .subscriber(names.command(), data)
+                .context("opening the command service")?,
+            telemetry: link
+                .subscriber(names.telemetry(), data)
+                .context("opening the telemetry service")?,
+            events: link
+                .subscriber(names.events(), ev)
+                .context("opening the events service")?,
+            events_tx: link
+                .publisher(names.events(), ev)
+                .context("opening the events service")?,
+        })
+    }
+
+    fn all_up(&mut self) -> bool {
+        // publisher_count() also attaches to publishers that appeared since the last call.
+        let counts = [
+            self.measurement.publisher_count(),
+            self.truth.publisher_count(),
+            self.command.publisher_count(),
+            self.telemetry.publisher_count(),
+        ];
+        counts.iter().all(|&c| c >= 1)
+    }
+
+    fn dropped(&self) -> BTreeMap<String, u64> {
+        BTreeMap::from([
+            ("measurement".to_owned(), self.measurement.lost()),
+            ("truth".to_owned(), self.truth.lost()),
+            ("command".to_owned(), self.command.lost()),
+            ("telemetry".to_owned(), self.telemetry.lost()),
+            ("events".to_owned(), self.events.lost()),
+        ])
+    }
+
+    fn received(&self) -> BTreeMap<String, u64> {
+        BTreeMap::from([
+            ("measurement".to_owned(), self.measurement.received()),
+            ("truth".to_owned(), self.truth.received()),
+            ("command".to_owned(), self.command.received()),
+            ("telemetry".to_owned(), self.telemetry.received()),
+            ("events".to_owned(), self.events.received()),
+        ])
+    }
+}
+
+/// Streaming LESO estimation errors, joined on the measurement sequence number.
+#[derive(Debug, Default)]
+pub struct LesoErrors {
+    truth: VecDeque<(u64, f64, f64, f64)>,
+    pending: VecDeque<(u64, f64, f64)>,
+    /// Sums of squares, maxima and counts for n1 and n2.
+    pub sum_sq: [f64; 2],
+    /// Largest |n_hat - n|.
+    pub max: [f64; 2],
+    /// Samples joined.
+    pub n: u64,
+}
+
+impl LesoErrors {
+    fn truth(&mut self, seq: u64, t: f64, n1: f64, n2: f64) {
+        self.truth.push_back((seq, t, n1, n2));
+        if self.truth.len() > JOIN_WINDOW {
+            self.truth.pop_front();
+        }
+        self.join();
+    }
+
+    fn estimate(&mut self, seq: u64, n1_hat: f64, n2_hat: f64) {
+        self.pending.push_back((seq, n1_hat, n2_hat));
+        if self.pending.len() > JOIN_WINDOW {
+            self.pending.pop_front();
+        }
+        self.join();
+    }
+
+    fn join(&mut self) {
+        while let Some(&(seq, h1, h2)) = self.pending.front() {
+            let Some(&(tseq, _, n1, n2)) = self.truth.iter().find(|t| t.0 >= seq) else {
+                break;
+            };
+            self.pending.pop_front();
+            if tseq != seq {
+                continue;
+            }
+            for (i, e) in [h1 - n1, h2 - n2].into_iter().enumerate() {
+                self.sum_sq[i] += e * e;
+                self.max[i] = self.max[i].max(e.abs());
+            }
+            self.n += 1;
+        }
+        // Truth older than every pending estimate can never be joined again.
+        if let Some(&(seq, ..)) = self.pending.front() {
+            while self.truth.front().is_some_and(|t| t.0 < seq) {
+                self.truth.pop_front();
+            }
+        }
+    }
+}
+
+fn truth_record(t: &PlantTruth) -> TickRecord {
+    TickRecord {
+        tick: t.seq,
+        t_ns: t.t_ns,
+        x: t.x,
+        n1: t.n1,
+        n2: t.n2,
+        u_applied: t.u_applied,
+        missed_cycles: t.missed_cycles,
+        ..TickRecord::default()
+    }
+}
+
+fn bin_path(dir: Option<&Path>, name: &str) -> Result<PathBuf> {
+    let dir = match dir {
+        Some(d) => d.to_path_buf(),
+        None => std::env::current_exe()
+            .context("locating the monitor binary")?
+            .parent()
+            .map(Path::to_path_buf)
+            .context("the monitor binary has no directory")?,
+    };
+    let p = dir.join(name);
+    anyhow::ensure!(
+        p.exists(),
+        "{} not found (build the workspace, or pass --bin-dir)",
+        p.display()
+    );
+    Ok(p)
+}
+
+/// What a run ended with.
+pub struct Outcome {
+    /// The report.
+    pub report: Report,
+    /// Limits that were exceeded (exit code 3).
+    pub violations: Vec<String>,
+}
+
+/// Runs `monitor run`.
+#[allow(clippy::too_many_lines)] // one linear sequence: start, wait, record, stop, report
+pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
+    let scenario = build_scenario(a)?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let scenario_toml = scenario.to_toml_string();
+    let scenario_path = a.out.join("scenario.toml");
+    std::fs::write(&scenario_path, &scenario_toml)
+        .with_context(|| format!("writing {}", scenario_path.display()))?;
+
+    let prefix = a.prefix.clone().unwrap_or_else(link::fresh_run_id);
+    let names = ServiceNames::new(&prefix)?;
+    let link = Link::open("monitor")?;
+    let mut ports = Ports::open(&link, &names, a.clock)?;
+
+    let wait = a.wait.unwrap_or(match a.clock {
+        Clock::Realtime => Wait::Event,
+        Clock::Lockstep => Wait::Spin,
+    });
+    let meta = BTreeMap::from([
+        ("scenario".to_owned(), scenario.name.clone()),
+        (
+            "case".to_owned(),
+            scenario
+                .case
+                .map_or_else(|| "-".to_owned(), |c| c.to_string()),
+        ),
+        (
+            "controller".to_owned(),
+            scenario.controller.kind().name().to_owned(),
+        ),
+        ("seed".to_owned(), scenario.seed.to_string()),
+        ("clock".to_owned(), a.clock.name().to_owned()),
+        (
+            "controller_wait".to_owned(),
+            format!("{wait:?}").to_lowercase(),
+        ),
+        ("prefix".to_owned(), prefix.clone()),
+        (
+            "pendulum_hil_version".to_owned(),
+            env!("CARGO_PKG_VERSION").to_owned(),
+        ),
+        (
+            "payload_version".to_owned(),
+            link::PAYLOAD_VERSION.to_string(),
+        ),
+        ("transport".to_owned(), link::TRANSPORT_VERSION.to_owned()),
+        ("rate_hz".to_owned(), scenario.rate_hz.to_string()),
+        ("duration_s".to_owned(), scenario.duration_s.to_string()),
+    ]);
+    let mut recorder = Recorder::create(&a.out.join("run.mcap"), meta, &scenario_toml)?;
+    let mut timing = TimingLog::create(&a.out.join("timing.hlog"), SystemTime::now())?;
+
+    let spawn = |proc_name: &str, extra: &[String]| -> Result<ChildGuard> {
+        let bin = bin_path(a.bin_dir.as_deref(), proc_name)?;
+        let log_path = a
+            .out
+            .join(format!("{}.log", proc_name.trim_end_matches("-proc")));
+        let log = std::fs::File::create(&log_path)
+            .with_context(|| format!("creating {}", log_path.display()))?;
+        let mut cmd = Command::new(&bin);
+        cmd.arg("--prefix")
+            .arg(&prefix)
+            .arg("--scenario")
+            .arg(&scenario_path)
+            .arg("--clock")
+            .arg(a.clock.name())
+            .arg("--stats-out")
+            .arg(
+                a.out
+                    .join(format!("{}.json", proc_name.trim_end_matches("-proc"))),
+            )
+            .args(extra)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(log);
+        if let Some(p) = a.rt_fifo {
+            cmd.arg("--rt-fifo").arg(p.to_string());
+        }
+        if a.mlockall {
+            cmd.arg("--mlockall");
+        }
+        ChildGuard::spawn(proc_name, &mut cmd)
+            .with_context(|| format!("starting {}", bin.display()))
+    };
+    let mut ctrl_extra = vec!["--wait".to_owned(), format!("{wait:?}").to_lowercase()];
+    if let (Some(at), Some(n)) = (a.stall_at, a.stall_ticks) {
+        ctrl_extra.extend([
+            "--stall-at".to_owned(),
+            at.to_string(),
+            "--stall-ticks".to_owned(),
+            n.to_string(),
+        ]);
+    }
+    if let Some(c) = a.controller_cpu {
+        ctrl_extra.extend(["--cpu".to_owned(), c.to_string()]);
+    }
+    let mut plant_extra = vec!["--expect-monitor".to_owned()];
+    if let Some(c) = a.plant_cpu {
+        plant_extra.extend(["--cpu".to_owned(), c.to_string()]);
+    }
+    if a.clock == Clock::Lockstep && wait == Wait::Spin {
+        plant_extra.extend(["--wait".to_owned(), "spin".to_owned()]);
+    }
+    let mut children = vec![
+        spawn("controller-proc", &ctrl_extra)?,
+        spawn("plant-proc", &plant_extra)?,
+    ];
+
+    // Wait until every link is up, then say so.
+    let t_up = Instant::now();
+    while !ports.all_up() {
+        check_children(&mut children, &a.out)?;
+        if shutdown.requested() {
+            bail!("interrupted before the links came up");
+        }
+        if t_up.elapsed() > a.startup_timeout {
+            bail!(
+                "the links did not come up within {} (see {}/plant.log and controller.log)",
+                humantime::format_duration(a.startup_timeout),
+                a.out.display()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let mut ready = RunEvent::new(RunEventKind::Ready, "monitor ready");
+    ready.code = link::convert::CODE_MONITOR;
+    ports.events_tx.send(&ready)?;
+
+    let steps = scenario.steps();
+    let progress = progress_bar(a, steps);
+    let mut scorer = Scorer::new(&scenario);
+    let mut leso = LesoErrors::default();
+    let mut guard_activations = 0u64;
+    let mut plant_stopped: Option<u64> = None;
+    let mut first_truth: Option<u64> = None;
+    let mut last_truth = 0u64;
+    let mut last_tick = 0u64;
+    let mut forwarded_stop: Option<Instant> = None;
+    let mut idle_since = Instant::now();
+    let mut crash: Option<String> = None;
+
+    loop {
+        let mut any = false;
+        while let Some(m) = ports.measurement.try_recv()? {
+            let now = now_ns();
+            timing.record(Timer::MonitorLag, now.saturating_sub(m.stamp_ns));
+            recorder.push(Record::Measurement(m, now));
+            any = true;
+        }
+        while let Some(t) = ports.truth.try_recv()? {
+            let now = now_ns();
+            timing.record(Timer::MonitorLag, now.saturating_sub(t.stamp_ns));
+            if a.clock == Clock::Realtime {
+                timing.record(Timer::TickLateness, t.tick_lateness_ns);
+            }
+            if t.command_seq != link::NO_COMMAND {
+                timing.record(Timer::ForceAge, t.u_age_ns);
+            }
+            if t.round_trip_ns > 0 {
+                timing.record(Timer::RoundTrip, t.round_trip_ns);
+            }
+            scorer.push(&truth_record(&t));
+            leso.truth(t.seq, t.t_ns as f64 * 1e-9, t.n1, t.n2);
+            first_truth.get_or_insert(t.stamp_ns);
+            last_truth = t.stamp_ns;
+            last_tick = t.seq;
+            recorder.push(Record::Truth(t, now));
+            any = true;
+        }
+        while let Some(c) = ports.command.try_recv()? {
+            let now = now_ns();
+            timing.record(Timer::MonitorLag, now.saturating_sub(c.send_stamp_ns));
+            recorder.push(Record::Command(c, now));
+            any = true;
+        }
+        while let Some(tel) = ports.telemetry.try_recv()? {
+            let now = now_ns();
+            timing.record(Timer::ControllerExec, tel.exec_ns);
+            guard_activations += u64::from(tel.guard_active != 0);
+            leso.estimate(tel.answers_seq, tel.n1_hat, tel.n2_hat);
+            recorder.push(Record::Telemetry(tel, now));
+            any = true;
+        }
+        while let Some(e) = ports.events.try_recv()? {
+            if e.event_kind() == Some(RunEventKind::Stop) && e.code == link::convert::CODE_PLANT {
+                plant_stopped = Some(e.value);
+            }
+            recorder.push(Record::Event(e, now_ns()));
+            any = true;
+        }
+        timing.tick(now_ns());
+        if let Some(p) = &progress {
+            p.set_position(last_tick);
+        }
+        if any {
+            idle_since = Instant::now();
+        } else {
+            if let Some(ticks) = plant_stopped {
+                // The plant has stopped: finish once its last tick is in and the queues stay empty.
+                if (last_tick + 1 >= ticks || ticks == 0)
+                    && idle_since.elapsed() > Duration::from_millis(50)
+                    || idle_since.elapsed() > Duration::from_secs(2)
+                {
+                    break;
+                }
+            }
+            if let Err(e) = check_children(&mut children, &a.out) {
+                crash = Some(format!("{e:#}"));
+                // Keep what is still queued, then stop.
+                if idle_since.elapsed() > Duration::from_millis(20) {
+                    break;
+                }
+            }
+            std::thread::sleep(IDLE_POLL);
+        }
+        if shutdown.requested() {
+            match forwarded_stop {
+                None => {
+                    // Ctrl-C reaches the whole process group; SIGTERM only us: forward it.
+                    for c in &children {
+                        c.terminate();
+                    }
+                    forwarded_stop = Some(Instant::now());
+                }
+                // A child that does not stop within the grace period is killed below;
+                // what was recorded so far is kept.
+                Some(t) if t.elapsed() > STOP_GRACE => break,
+                Some(_) => {}
+            }
+        }
+    }
+    if let Some(p) = progress {
+        p.finish_and_clear();
+    }
+    let statuses: Vec<_> = children
+        .iter_mut()
+        .map(|c| (c.name().to_owned(), c.wait_or_kill(Duration::from_secs(5))))
+        .collect();
+    // Drain what arrived while the children shut down.
+    while let Some(e) = ports.events.try_recv()? {
+        recorder.push(Record::Event(e, now_ns()));
+    }
+    timing.finish()?;
+    let rec_stats = recorder.finish()?;
+
+    let wall_s = (last_truth.saturating_sub(first_truth.unwrap_or(last_truth))) as f64 * 1e-9;
+    let inputs = ReportInputs {
+        scenario: &scenario,
+        clock: a.clock.name(),
+        summary: scorer.summary(guard_activations),
+        leso: &leso,
+        timing: timing.summary(),
+        achieved_rate_hz: if wall_s > 0.0 {
+            last_tick as f64 / wall_s
+        } else {
+            0.0
+        },
+        monitor_dropped: ports.dropped(),
+        monitor_received: ports.received(),
+        recorder_dropped: rec_stats.queue_dropped,
+        plant_stats: read_stats(&a.out.join("plant.json")),
+        controller_stats: read_stats(&a.out.join("controller.json")),
+        interrupted: shutdown.requested(),
+        crash: crash.clone(),
+        exits: statuses
+            .iter()
+            .map(|(n, s)| {
+                (
+                    n.clone(),
+                    s.map_or_else(|| "killed".to_owned(), |s| s.to_string()),
+                )
+            })
+            .collect(),
+    };
+    let report = Report::build(&inputs);
+    report.write(&a.out)?;
+    if let Some(c) = crash {
+        bail!("{c}; what was recorded is in {}", a.out.display());
+    }
+    let mut violations = Vec::new();
+    if let Some(max) = a.max_missed_cycles
+        && report.missed_cycles > max
+    {
+        violations.push(format!(
+            "{} missed cycles > limit {max}",
+            report.missed_cycles
+        ));
+    }
+    if let Some(max) = a.max_dropped {
+        for (k, v) in &report.dropped {
+            if *v > max {
+                violations.push(format!("{v} samples lost on {k} > limit {max}"));
+            }
+        }
+    }
+    Ok(Outcome { report, violations })
+}
+
+fn check_children(children: &mut [ChildGuard], out: &Path) -> Result<()> {
+    for c in children.iter_mut() {
+        if let Some(status) = c.try_wait()?
+            && !status.success()
+        {
+            {
+                let log = out.join(format!("{}.log", c.name().trim_end_matches("-proc")));
+                let tail = std::fs::read_to_string(&log).unwrap_or_default();
+                let tail: Vec<&str> = tail.lines().rev().take(5).collect();
+                bail!(
+                    "{} exited with {status}: {}",
+                    c.name(),
+                    tail.into_iter().rev().collect::<Vec<_>>().join(" | ")
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+fn read_stats(p: &Path) -> Option<serde_json::Value> {
+    std::fs::read_to_string(p)
+        .ok()
+        .and_then(|s| serde_json::from_str(&s).ok())
+}
+
+fn progress_bar(a: &RunArgs, steps: u64) -> Option<indicatif::ProgressBar> {
+    if a.no_progress || a.json {
+        return None;
+    }
+    let p = indicatif::ProgressBar::new(steps + 1);
+    p.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} ticks ({per_sec}, eta {eta})",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    Some(p)
+}
