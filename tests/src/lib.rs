@@ -1,1 +1,139 @@
-//! Helpers for the end-to-end tests.
+//! Helpers for the end-to-end tests: locating the built binaries, a unique
+//! iceoryx2 prefix and output directory per test, and running `monitor run`
+//! with a guard that stops every process even when the test fails.
+
+use runtime::ChildGuard;
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitStatus, Stdio};
+use std::time::Duration;
+
+/// The directory holding the workspace's binaries (`target/<profile>`).
+///
+/// # Panics
+/// If the test binary's location is unexpected, or a binary is missing
+/// (run `cargo test --workspace`, which builds every binary first).
+pub fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("test binary path");
+    // target/<profile>/deps/<test>-<hash>
+    let dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>")
+        .to_path_buf();
+    for b in ["monitor", "plant-proc", "controller-proc"] {
+        assert!(
+            dir.join(b).exists(),
+            "{} is missing: run `cargo test --workspace` (or `cargo build --workspace`) first",
+            dir.join(b).display()
+        );
+    }
+    dir
+}
+
+/// A prefix no other test or run uses: test name, pid, time.
+pub fn unique_prefix(test: &str) -> String {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    format!("e2e-{test}-{}-{nanos:x}", std::process::id())
+}
+
+/// A fresh output directory under the target directory, removed when dropped
+/// unless the test panicked (so its files can be inspected).
+pub struct OutDir(PathBuf);
+
+impl OutDir {
+    /// Creates `target/e2e/<prefix>`.
+    ///
+    /// # Panics
+    /// If the directory cannot be created.
+    pub fn new(prefix: &str) -> Self {
+        let d = bin_dir().join("e2e").join(prefix);
+        std::fs::create_dir_all(&d).expect("creating the output directory");
+        Self(d)
+    }
+
+    /// Its path.
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for OutDir {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+/// A `monitor run` command on a unique prefix writing into `out`.
+pub fn monitor_run(prefix: &str, out: &Path, args: &[&str]) -> Command {
+    let mut c = Command::new(bin_dir().join("monitor"));
+    c.arg("run")
+        .arg("--prefix")
+        .arg(prefix)
+        .arg("--out")
+        .arg(out)
+        .arg("--no-progress")
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    c
+}
+
+/// Runs a command to completion under a guard, with a time limit after which it is killed.
+///
+/// # Panics
+/// If the command cannot be started or exceeds `limit`.
+pub fn run_with_limit(
+    name: &str,
+    mut cmd: Command,
+    limit: Duration,
+) -> (ExitStatus, String, String) {
+    let out_path = std::env::temp_dir().join(format!("{name}-{}.out", std::process::id()));
+    let err_path = std::env::temp_dir().join(format!("{name}-{}.err", std::process::id()));
+    cmd.stdout(std::fs::File::create(&out_path).expect("stdout file"));
+    cmd.stderr(std::fs::File::create(&err_path).expect("stderr file"));
+    let mut g = ChildGuard::spawn(name, &mut cmd).expect("starting the command");
+    let status = g.wait_or_kill(limit);
+    let stdout = std::fs::read_to_string(&out_path).unwrap_or_default();
+    let stderr = std::fs::read_to_string(&err_path).unwrap_or_default();
+    let _ = std::fs::remove_file(&out_path);
+    let _ = std::fs::remove_file(&err_path);
+    let status = status
+        .unwrap_or_else(|| panic!("{name} exceeded {limit:?} and was killed; stderr:\n{stderr}"));
+    (status, stdout, stderr)
+}
+
+/// Processes whose command line contains `needle` (to find the children of a run by its prefix).
+pub fn pids_with_arg(needle: &str) -> Vec<(u32, String)> {
+    let mut out = Vec::new();
+    let Ok(rd) = std::fs::read_dir("/proc") else {
+        return out;
+    };
+    for e in rd.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+        if cmd.contains(needle) {
+            out.push((pid, cmd));
+        }
+    }
+    out
+}
+
+/// Reads `report.json` of a run.
+///
+/// # Panics
+/// If it is missing or not JSON.
+pub fn report(out: &Path) -> serde_json::Value {
+    let p = out.join("report.json");
+    let s = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    serde_json::from_str(&s).expect("report.json is JSON")
+}

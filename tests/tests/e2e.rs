@@ -1,0 +1,397 @@
+//! End-to-end tests: the real `monitor`, `plant-proc` and `controller-proc`
+//! on a unique iceoryx2 prefix each. They assert counts, gaps and values,
+//! never wall-clock timings.
+
+use common::control::ControllerKind;
+use common::scenario::Scenario;
+use common::sim::{Step, simulate};
+use hil_tests::{OutDir, monitor_run, pids_with_arg, report, run_with_limit, unique_prefix};
+use link::{ForceCommand, Measurement, PlantTruth, Telemetry};
+use monitor::record::{Record, read_counts, read_records};
+use std::path::Path;
+use std::time::Duration;
+
+const LIMIT: Duration = Duration::from_secs(300);
+
+#[derive(Default)]
+struct Recorded {
+    measurement: Vec<Measurement>,
+    truth: Vec<PlantTruth>,
+    command: Vec<ForceCommand>,
+    telemetry: Vec<Telemetry>,
+    events: usize,
+}
+
+fn read_run(out: &Path) -> Recorded {
+    let mut r = Recorded::default();
+    for rec in read_records(&out.join("run.mcap")).expect("run.mcap opens") {
+        match rec.expect("every record decodes") {
+            Record::Measurement(m, _) => r.measurement.push(m),
+            Record::Truth(t, _) => r.truth.push(t),
+            Record::Command(c, _) => r.command.push(c),
+            Record::Telemetry(t, _) => r.telemetry.push(t),
+            Record::Event(..) => r.events += 1,
+        }
+    }
+    r
+}
+
+fn assert_gapless(name: &str, seqs: impl Iterator<Item = u64>) -> u64 {
+    let mut n = 0;
+    for (i, s) in seqs.enumerate() {
+        assert_eq!(s, i as u64, "{name}: sequence gap or reorder at index {i}");
+        n += 1;
+    }
+    n
+}
+
+/// Runs the scenario in process and returns every step.
+fn in_process(s: &Scenario) -> (Vec<Step>, common::sim::RunSummary) {
+    let mut steps = Vec::new();
+    let summary = simulate(s, |st| steps.push(*st));
+    (steps, summary)
+}
+
+fn lockstep_matches(test: &str, extra: &[&str], scenario: &Scenario) {
+    let prefix = unique_prefix(test);
+    let out = OutDir::new(&prefix);
+    let mut args = vec!["--clock", "lockstep", "--json"];
+    args.extend_from_slice(extra);
+    let (status, stdout, stderr) =
+        run_with_limit(test, monitor_run(&prefix, out.path(), &args), LIMIT);
+    assert!(status.success(), "monitor failed: {status}\n{stderr}");
+    // --json keeps stdout clean: it is exactly the report.
+    let rep: serde_json::Value =
+        serde_json::from_str(&stdout).expect("stdout is only the JSON report");
+
+    let (steps, summary) = in_process(scenario);
+    let rec = read_run(out.path());
+    let ticks = steps.len() as u64;
+    // With measurement latency, the last measurements are still in flight when the run ends.
+    let answered = steps.iter().filter(|s| s.output.is_some()).count() as u64;
+    let in_flight = (scenario.faults.measurement_latency.fixed_us * 1e3 / scenario.tick_ns() as f64)
+        .round() as u64;
+    assert_eq!(answered, ticks - in_flight);
+
+    // Every link has all its sequence numbers, and nothing was lost anywhere.
+    let gapless = |name, seqs: Vec<u64>| assert_gapless(name, seqs.into_iter());
+    assert_eq!(
+        gapless("truth", rec.truth.iter().map(|t| t.seq).collect()),
+        ticks
+    );
+    assert_eq!(
+        gapless(
+            "measurement",
+            rec.measurement.iter().map(|m| m.seq).collect()
+        ),
+        answered
+    );
+    assert_eq!(
+        gapless("command", rec.command.iter().map(|c| c.seq).collect()),
+        answered
+    );
+    assert_eq!(
+        gapless("telemetry", rec.telemetry.iter().map(|t| t.seq).collect()),
+        answered
+    );
+    for (link, lost) in rep["dropped"].as_object().expect("dropped") {
+        assert_eq!(lost.as_u64(), Some(0), "samples lost on {link}");
+    }
+
+    // Bit-identical samples: plant truth tick by tick, controller outputs answer by answer.
+    for (t, s) in rec.truth.iter().zip(&steps) {
+        let p = &s.plant;
+        assert_eq!(t.seq, p.tick);
+        assert_eq!(
+            t.x.map(f64::to_bits),
+            p.x.map(f64::to_bits),
+            "state differs at tick {}",
+            p.tick
+        );
+        assert_eq!(
+            t.sensed.map(f64::to_bits),
+            p.sensed.x.map(f64::to_bits),
+            "sensed differs at tick {}",
+            p.tick
+        );
+        assert_eq!(
+            t.u_applied.to_bits(),
+            p.u_applied.to_bits(),
+            "force differs at tick {}",
+            p.tick
+        );
+        assert_eq!(t.n1.to_bits(), p.n1.to_bits());
+        assert_eq!(t.missed_cycles, p.missed_cycles);
+    }
+    let outputs: Vec<_> = steps.iter().filter_map(|s| s.output).collect();
+    assert_eq!(rec.telemetry.len(), outputs.len());
+    for (t, o) in rec.telemetry.iter().zip(&outputs) {
+        assert_eq!(
+            t.u.to_bits(),
+            o.u.to_bits(),
+            "u differs at answer {}",
+            t.seq
+        );
+        assert_eq!(t.s_total.to_bits(), o.telemetry.s_total.to_bits());
+        assert_eq!(t.n1_hat.to_bits(), o.telemetry.n1_hat.to_bits());
+        assert_eq!(t.n2_hat.to_bits(), o.telemetry.n2_hat.to_bits());
+    }
+
+    // Bit-identical indexes (serde_json round-trips f64 exactly).
+    let m = &rep["metrics"];
+    let ix = summary.indexes;
+    for (k, v) in [
+        ("iae_x1", ix.iae_x1),
+        ("iae_x3", ix.iae_x3),
+        ("eci", ix.eci),
+        ("aice_100ms", ix.aice_100ms),
+        ("aice_1ms", ix.aice_1ms),
+    ] {
+        assert_eq!(m[k].as_f64(), Some(v), "index {k}");
+    }
+    assert_eq!(rep["ticks"].as_u64(), Some(ticks));
+
+    // The MCAP file has the expected channels and counts.
+    let counts = read_counts(&out.path().join("run.mcap")).expect("counts");
+    assert_eq!(counts.get("/truth").copied(), Some(ticks));
+    for topic in ["/measurement", "/command", "/telemetry"] {
+        assert_eq!(counts.get(topic).copied(), Some(answered), "{topic}");
+    }
+    assert!(
+        counts.get("/events").copied().unwrap_or(0) >= 4,
+        "start, ready and stop events: {counts:?}"
+    );
+}
+
+#[test]
+fn lockstep_case2_is_bit_identical_to_the_in_process_simulation() {
+    let s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+    lockstep_matches("lockstep-case2", &["--case", "2"], &s);
+}
+
+#[test]
+fn lockstep_with_latency_noise_quantization_and_dropout_is_bit_identical() {
+    let mut s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+    s.duration_s = 20.0;
+    s.seed = 11;
+    s.faults.measurement_latency.fixed_us = 3000.0;
+    s.faults.command_latency.fixed_us = 2000.0;
+    s.faults.noise.std = [1e-4, 1e-3, 1e-4, 1e-3];
+    s.faults.quantization.encoder_counts_per_rev = 4096.0;
+    s.faults.quantization.cart_resolution_m = 1e-4;
+    s.faults.dropout.probability = 0.01;
+    s.faults.dropout.burst = 3;
+    lockstep_matches(
+        "lockstep-faults",
+        &[
+            "--duration",
+            "20s",
+            "--seed",
+            "11",
+            "--meas-latency-us",
+            "3000",
+            "--cmd-latency-us",
+            "2000",
+            "--noise-angle",
+            "1e-4",
+            "--noise-rate",
+            "1e-3",
+            "--noise-cart",
+            "1e-4",
+            "--noise-cart-vel",
+            "1e-3",
+            "--encoder-cpr",
+            "4096",
+            "--cart-resolution",
+            "1e-4",
+            "--dropout-prob",
+            "0.01",
+            "--dropout-burst",
+            "3",
+        ],
+        &s,
+    );
+}
+
+#[test]
+fn an_injected_controller_stall_gives_exactly_the_missed_cycles() {
+    for (stall, expect) in [(None, 0u64), (Some(25u64), 25u64)] {
+        let prefix = unique_prefix("stall");
+        let out = OutDir::new(&prefix);
+        let mut args = vec![
+            "--clock".to_owned(),
+            "lockstep".to_owned(),
+            "--duration".to_owned(),
+            "5s".to_owned(),
+        ];
+        if let Some(n) = stall {
+            args.extend([
+                "--stall-at".to_owned(),
+                "2000".to_owned(),
+                "--stall-ticks".to_owned(),
+                n.to_string(),
+            ]);
+        }
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let (status, _, stderr) =
+            run_with_limit("stall", monitor_run(&prefix, out.path(), &args), LIMIT);
+        assert!(status.success(), "{stderr}");
+        let rep = report(out.path());
+        assert_eq!(
+            rep["missed_cycles"].as_u64(),
+            Some(expect),
+            "stall {stall:?}"
+        );
+        let rec = read_run(out.path());
+        // The force is held over exactly the stalled ticks.
+        let held = rec
+            .truth
+            .windows(2)
+            .filter(|w| w[1].command_seq == w[0].command_seq)
+            .count() as u64;
+        assert_eq!(held, expect);
+        assert_eq!(rec.truth.last().map(|t| t.missed_cycles), Some(expect));
+    }
+}
+
+#[test]
+fn a_short_real_time_run_accounts_for_every_sample() {
+    let prefix = unique_prefix("realtime");
+    let out = OutDir::new(&prefix);
+    let (status, _, stderr) = run_with_limit(
+        "realtime",
+        monitor_run(&prefix, out.path(), &["--duration", "2s"]),
+        LIMIT,
+    );
+    assert!(status.success(), "{stderr}");
+    let rep = report(out.path());
+    let ticks = rep["ticks"].as_u64().expect("ticks");
+    assert_eq!(ticks, 2001);
+    let rec = read_run(out.path());
+    // Received plus counted losses is every tick: nothing silent.
+    for (name, got, lost_key) in [
+        ("truth", rec.truth.len() as u64, "truth@monitor"),
+        (
+            "measurement",
+            rec.measurement.len() as u64,
+            "measurement@monitor",
+        ),
+    ] {
+        let lost = rep["dropped"][lost_key].as_u64().expect(lost_key);
+        assert_eq!(got + lost, ticks, "{name}: {got} received + {lost} lost");
+    }
+    let answered = rec.command.len() as u64 + rep["dropped"]["command@monitor"].as_u64().unwrap();
+    let ctrl_lost = rep["dropped"]["measurement@controller"].as_u64().unwrap();
+    assert_eq!(
+        answered + ctrl_lost,
+        ticks,
+        "every measurement the controller got was answered"
+    );
+    assert!(rep["missed_cycles"].as_u64().unwrap() < ticks);
+    for tag in [
+        "tick_lateness",
+        "controller_exec",
+        "round_trip",
+        "force_age",
+        "monitor_lag",
+    ] {
+        assert!(
+            rep["timing"][tag]["count"].as_u64().unwrap() > 0,
+            "no {tag} samples"
+        );
+    }
+    let hlog =
+        monitor::timing::read_log(&out.path().join("timing.hlog")).expect("timing.hlog reads back");
+    assert!(
+        hlog.iter()
+            .any(|i| i.tag.as_deref() == Some("tick_lateness"))
+    );
+}
+
+fn wait_until_running(out: &Path) {
+    // Wait until the loop is recording: the plant's log shows it started, or the MCAP grows.
+    for _ in 0..600 {
+        if std::fs::metadata(out.join("run.mcap")).is_ok_and(|m| m.len() > 200_000) {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    panic!("the run did not start recording");
+}
+
+fn assert_no_children(prefix: &str) {
+    for _ in 0..100 {
+        if pids_with_arg(prefix).is_empty() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    panic!("processes outlived the run: {:?}", pids_with_arg(prefix));
+}
+
+#[test]
+fn sigterm_stops_cleanly_and_keeps_everything_recorded() {
+    let prefix = unique_prefix("sigterm");
+    let out = OutDir::new(&prefix);
+    let mut cmd = monitor_run(&prefix, out.path(), &["--duration", "60s"]);
+    let mut g = runtime::ChildGuard::spawn("monitor", &mut cmd).unwrap();
+    wait_until_running(out.path());
+    g.terminate();
+    let status = g
+        .wait_or_kill(Duration::from_secs(30))
+        .expect("monitor stopped within 30 s");
+    assert_eq!(status.code(), Some(130), "interrupted runs exit 130");
+    let counts = read_counts(&out.path().join("run.mcap")).expect("run.mcap is readable");
+    assert!(counts.get("/truth").copied().unwrap_or(0) > 0);
+    let rep = report(out.path());
+    assert_eq!(rep["interrupted"].as_bool(), Some(true));
+    assert_no_children(&prefix);
+}
+
+#[test]
+fn a_crashed_plant_leaves_a_readable_recording_and_a_failure() {
+    let prefix = unique_prefix("crash");
+    let out = OutDir::new(&prefix);
+    let mut cmd = monitor_run(&prefix, out.path(), &["--duration", "60s"]);
+    let mut g = runtime::ChildGuard::spawn("monitor", &mut cmd).unwrap();
+    wait_until_running(out.path());
+    let plant: Vec<u32> = pids_with_arg(&prefix)
+        .into_iter()
+        .filter(|(_, c)| c.contains("plant-proc"))
+        .map(|(p, _)| p)
+        .collect();
+    assert_eq!(plant.len(), 1, "one plant-proc for this prefix");
+    let _ = std::process::Command::new("kill")
+        .arg("-KILL")
+        .arg(plant[0].to_string())
+        .status();
+    let status = g
+        .wait_or_kill(Duration::from_secs(30))
+        .expect("monitor stopped within 30 s");
+    assert_eq!(status.code(), Some(1), "a crashed peer is a failure");
+    let counts = read_counts(&out.path().join("run.mcap")).expect("run.mcap is readable");
+    assert!(counts.get("/truth").copied().unwrap_or(0) > 0);
+    assert!(report(out.path())["crash"].is_string());
+    assert_no_children(&prefix);
+}
+
+#[test]
+fn a_bad_scenario_is_refused_with_the_field_named() {
+    let prefix = unique_prefix("bad");
+    let out = OutDir::new(&prefix);
+    let file = out.path().join("bad.toml");
+    std::fs::write(&file, "base = { case = 1 }\n[controller]\nr1 = 0.9\n").unwrap();
+    let f = file.to_string_lossy().to_string();
+    let (status, stdout, stderr) = run_with_limit(
+        "bad",
+        monitor_run(&prefix, out.path(), &["--scenario", &f]),
+        LIMIT,
+    );
+    assert_eq!(status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("controller.r1 = 0.9: must be > 1"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("panicked"));
+    assert!(stdout.is_empty());
+}
