@@ -1,9 +1,10 @@
-//! The monitor's library: the paper reproduction (`paper`, `figures`), a HIL
+//! The monitor's library: the machine's timer baseline (`baseline`), the paper reproduction (`paper`, `figures`), a HIL
 //! run's supervision (`run`), its recording (`record`: the only code that
 //! writes MCAP; `timing`: HdrHistogram interval logs) and its report.
 //! The `monitor` binary is a thin command line over these; the end-to-end
 //! tests and the offline tools read recorded files back through `record`.
 
+pub mod baseline;
 pub mod figures;
 pub mod paper;
 pub mod record;

@@ -4,7 +4,7 @@
 //! The binary is thin: it parses options, calls into `common` for the math
 //! and into its own modules for reports, figures and recording.
 
-use monitor::{figures, paper, run};
+use monitor::{baseline, figures, paper, run};
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -28,6 +28,9 @@ enum Cmd {
     /// to DIR/run.mcap and the loop timing to DIR/timing.hlog, and writes
     /// DIR/report.json and DIR/report.md. Default: case 2, HRNTSMC, real time.
     Run(Box<run::RunArgs>),
+    /// Measures the machine's own timer jitter: a bare loop on the plant's
+    /// pacer with the same real-time options, and nothing else.
+    Baseline(baseline::BaselineArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -99,11 +102,31 @@ fn run_cmd(a: &run::RunArgs) -> Result<ExitCode> {
     }
 }
 
+fn baseline_cmd(a: &baseline::BaselineArgs) -> Result<ExitCode> {
+    let shutdown = runtime::Shutdown::install().context("installing the signal handler")?;
+    let b = baseline::run(a, &shutdown)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&b)?);
+    } else {
+        let q = &b.lateness;
+        println!(
+            "bare {} Hz loop, {} ticks: lateness p50 {:.1} us, p90 {:.1}, p99 {:.1}, p99.9 {:.1}, max {:.1}; {} overruns",
+            b.rate_hz, b.ticks, q.p50, q.p90, q.p99, q.p999, q.max, b.overruns
+        );
+    }
+    Ok(if shutdown.requested() {
+        ExitCode::from(130)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match &cli.cmd {
         Cmd::Paper(a) => paper(a).map(|()| ExitCode::SUCCESS),
         Cmd::Run(a) => run_cmd(a),
+        Cmd::Baseline(a) => baseline_cmd(a),
     };
     match r {
         Ok(code) => code,

@@ -50,6 +50,9 @@ pub enum Wait {
 
 /// Options of `monitor run`.
 #[derive(Debug, clap::Args)]
+// A negative value must reach validation, which names the field, instead of
+// being mistaken for a flag.
+#[command(allow_negative_numbers = true)]
 #[allow(clippy::struct_excessive_bools)] // independent command-line switches
 pub struct RunArgs {
     /// Paper case 1, 2 or 3 (ignored with --scenario).
@@ -602,6 +605,7 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         if any {
             idle_since = Instant::now();
         } else {
+            recorder.flush_batch();
             if let Some(ticks) = plant_stopped {
                 // The plant has stopped: finish once its last tick is in and the queues stay empty.
                 if (last_tick + 1 >= ticks || ticks == 0)
