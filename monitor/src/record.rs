@@ -72,6 +72,10 @@ use serde::Serialize;
 /// (≈ 13 s of all five links at 1 kHz).
 pub const DEFAULT_QUEUE_CAPACITY: usize = 65_536;
 
+/// Records per hand-over to the writer thread: one channel operation (and at most one
+/// wake-up of the writer) per batch instead of per record.
+pub const BATCH: usize = 256;
+
 /// The writer thread ends the current chunk and flushes the file once this much time has passed
 /// since the oldest unflushed message was written.
 pub const FLUSH_INTERVAL: Duration = Duration::from_secs(1);
@@ -534,6 +538,8 @@ struct Options {
     flush_interval: Duration,
     /// If set, the writer thread waits for a message (or hang-up) on it before reading the queue.
     gate: Option<Receiver<()>>,
+    /// Records handed to the writer thread at once.
+    batch: usize,
 }
 
 /// What the writer thread hands back.
@@ -550,10 +556,12 @@ type McapWriter = mcap::Writer<BufWriter<File>>;
 /// `Recorder` without it still drains the queue and finishes the file (errors are then printed
 /// to stderr).
 pub struct Recorder {
-    tx: Option<SyncSender<Record>>,
+    tx: Option<SyncSender<Vec<Record>>>,
     thread: Option<JoinHandle<Result<WriterReport>>>,
     dropped: u64,
     path: PathBuf,
+    batch: Vec<Record>,
+    batch_len: usize,
 }
 
 impl Recorder {
@@ -579,6 +587,7 @@ impl Recorder {
                 capacity,
                 flush_interval: FLUSH_INTERVAL,
                 gate: None,
+                batch: BATCH,
             },
         )
     }
@@ -596,7 +605,8 @@ impl Recorder {
         let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
         let (writer, channels) = start_file(file, meta, scenario_toml)
             .with_context(|| format!("writing {}", path.display()))?;
-        let (tx, rx) = mpsc::sync_channel(options.capacity);
+        let batch = options.batch.clamp(1, options.capacity);
+        let (tx, rx) = mpsc::sync_channel(options.capacity / batch);
         let thread = WriterThread {
             writer,
             channels,
@@ -615,22 +625,42 @@ impl Recorder {
             thread: Some(handle),
             dropped: 0,
             path: path.to_owned(),
+            batch: Vec::with_capacity(batch),
+            batch_len: batch,
         })
     }
 
     /// Queues `record` for writing without blocking. Returns `false` if it was dropped (queue
     /// full, or the writer thread stopped after an error); drops are counted in
     /// [`dropped`](Self::dropped).
+    ///
+    /// Records are handed to the writer thread in batches of [`BATCH`] (one channel operation
+    /// and at most one wake-up per batch, not per record); call
+    /// [`flush_batch`](Self::flush_batch) when the producer goes idle. A batch that does not
+    /// fit in the queue is dropped whole and counted.
     pub fn push(&mut self, record: Record) -> bool {
-        let sent = self
-            .tx
-            .as_ref()
-            .is_some_and(|tx| match tx.try_send(record) {
-                Ok(()) => true,
-                Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => false,
-            });
+        self.batch.push(record);
+        if self.batch.len() >= self.batch_len {
+            self.flush_batch()
+        } else {
+            true
+        }
+    }
+
+    /// Hands the records pushed since the last batch to the writer thread. Returns `false`
+    /// if they were dropped (queue full, or the writer stopped after an error).
+    pub fn flush_batch(&mut self) -> bool {
+        if self.batch.is_empty() {
+            return true;
+        }
+        let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(self.batch_len));
+        let n = batch.len() as u64;
+        let sent = self.tx.as_ref().is_some_and(|tx| match tx.try_send(batch) {
+            Ok(()) => true,
+            Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => false,
+        });
         if !sent {
-            self.dropped += 1;
+            self.dropped += n;
         }
         sent
     }
@@ -657,6 +687,7 @@ impl Recorder {
 
     /// Hangs up the queue and joins the writer thread (once; later calls fail).
     fn stop(&mut self) -> Result<WriterReport> {
+        self.flush_batch();
         drop(self.tx.take());
         let handle = self
             .thread
@@ -727,7 +758,7 @@ struct WriterThread {
     writer: McapWriter,
     channels: [u16; Topic::ALL.len()],
     counts: [u64; Topic::ALL.len()],
-    rx: Receiver<Record>,
+    rx: Receiver<Vec<Record>>,
     flush_interval: Duration,
     buf: Vec<u8>,
 }
@@ -766,8 +797,10 @@ impl WriterThread {
                     .recv_timeout(self.flush_interval.saturating_sub(since.elapsed())),
             };
             match received {
-                Ok(record) => {
-                    self.write(&record)?;
+                Ok(records) => {
+                    for record in &records {
+                        self.write(record)?;
+                    }
                     dirty_since.get_or_insert_with(Instant::now);
                 }
                 Err(RecvTimeoutError::Timeout) => {}
@@ -1400,6 +1433,7 @@ mod tests {
             capacity: 4,
             flush_interval: FLUSH_INTERVAL,
             gate: Some(gate),
+            batch: 1,
         };
         let mut rec = Recorder::create_with_options(&path, meta(), SCENARIO, options).unwrap();
         // The writer thread waits at the gate, so exactly `capacity` records fit.
@@ -1447,6 +1481,7 @@ mod tests {
             capacity: 64,
             flush_interval: Duration::ZERO,
             gate: None,
+            batch: 1,
         };
         let mut rec = Recorder::create_with_options(&path, meta(), SCENARIO, options).unwrap();
         // Metadata and attachment are on disk before any message.
