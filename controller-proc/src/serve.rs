@@ -154,11 +154,13 @@ pub fn serve(
 ) -> Result<StopReason> {
     let mut server = Server::new(s, opts);
     let mut next_check = now_ns() + CHECK_NS;
+    let mut last_work = now_ns();
     loop {
         server.receive(ports)?;
         let now = now_ns();
         while let Some((m, recv)) = server.queue.pop_due(now) {
             server.answer(ports, &m, recv, counts)?;
+            last_work = now;
         }
         if now >= next_check {
             next_check = now + CHECK_NS;
@@ -178,10 +180,17 @@ pub fn serve(
             (None, Some(listener)) => {
                 listener.wait(EVENT_BLOCK)?;
             }
+            // Spinning, but give the core away once the plant is late: with three busy
+            // processes on two cores, a spinner that never yields is preempted for a
+            // whole timeslice instead.
+            (_, None) if now - last_work >= YIELD_AFTER_NS => std::thread::yield_now(),
             (_, None) => std::hint::spin_loop(),
         }
     }
 }
+
+/// How long a spinning wait spins before it starts yielding the core [ns].
+const YIELD_AFTER_NS: u64 = 5_000;
 
 /// The plant's news: `Some` when the loop should stop. Re-sends Ready while the plant has not
 /// started (a subscriber that attached late gets it for sure).

@@ -127,6 +127,9 @@ fn check_controller(ports: &mut Ports, seq: u64) -> Result<()> {
 
 /// Waits for the next command; `None` on shutdown. Fails if the controller stops, dies or
 /// stays silent for the peer timeout.
+/// How long a spinning wait spins before it starts yielding the core [ns].
+const YIELD_AFTER_NS: u64 = 5_000;
+
 fn wait_command(
     ports: &mut Ports,
     opts: &Options,
@@ -147,6 +150,10 @@ fn wait_command(
             (Wait::Hybrid, Some(l)) if now - start >= HYBRID_SPIN_NS => {
                 l.wait(HYBRID_BLOCK)?;
             }
+            // Spinning, but give the core away once the answer is late: with three busy
+            // processes on two cores, a spinner that never yields is preempted for a
+            // whole timeslice instead.
+            _ if now - start >= YIELD_AFTER_NS => std::thread::yield_now(),
             _ => std::hint::spin_loop(),
         }
         if now >= next_check {
