@@ -1,0 +1,115 @@
+#!/usr/bin/env python3
+"""HIL benchmarks, each against a baseline measured in the same run.
+
+    python3 scripts/bench-hil.py [--quick] [--rt-fifo PRIO] [--out DIR]
+
+1. Lockstep steps/s with recording on (case 2, HRNTSMC, 100 s), against an
+   iceoryx2 two-process ping-pong (spin) measured just before.
+2. Real-time tick lateness and round trip (p50/p99/p99.9/max), against a bare
+   timer loop on the same pacer with the same scheduling, measured just before.
+
+It builds the release binaries first and prints a Markdown table for
+BENCHMARKS.md. Numbers are for this machine and this moment: the ratios are
+what to compare across runs.
+"""
+
+import argparse
+import json
+import pathlib
+import subprocess
+import sys
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+REL = ROOT / "target" / "release"
+
+
+def sh(args, **kw):
+    return subprocess.run(args, check=True, capture_output=True, text=True, cwd=ROOT, **kw)
+
+
+def json_of(args):
+    out = sh(args).stdout
+    return json.loads(out)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="shorter runs (smoke test of the script)")
+    ap.add_argument("--rt-fifo", type=int, help="SCHED_FIFO priority for the baseline and the real-time run")
+    ap.add_argument("--out", default="out/bench")
+    ap.add_argument("--repeat", type=int, default=3)
+    a = ap.parse_args()
+    out = ROOT / a.out
+    out.mkdir(parents=True, exist_ok=True)
+
+    print("building release binaries ...", file=sys.stderr)
+    sh(["cargo", "build", "--release", "--workspace", "--locked"])
+    sh(["cargo", "build", "--release", "-p", "pendulum-link", "--example", "pingpong", "--locked"])
+
+    lock_s = "20s" if a.quick else "100s"
+    rt_s = "5s" if a.quick else "30s"
+    rt = ["--rt-fifo", str(a.rt_fifo)] if a.rt_fifo else []
+    rows = []
+
+    # 1. Lockstep against ping-pong.
+    for i in range(a.repeat):
+        pp = json_of([str(REL / "examples" / "pingpong"), "--mode", "spin", "--count", "20000", "--json"])
+        d = out / f"lockstep-{i}"
+        t0 = time.monotonic()
+        rep = json_of([str(REL / "monitor"), "run", "--clock", "lockstep", "--duration", lock_s,
+                       "--out", str(d), "--json", "--no-progress"])
+        wall = time.monotonic() - t0
+        lost = sum(rep["dropped"].values())
+        rows.append(("lockstep", {
+            "steps_per_s": rep["achieved_rate_hz"],
+            "wall_s": wall,
+            "pingpong_rt_per_s": pp["round_trips_per_s"],
+            "pingpong_p50_us": pp["p50_us"],
+            "ratio": rep["achieved_rate_hz"] / pp["round_trips_per_s"],
+            "lost": lost,
+            "ticks": rep["ticks"],
+        }))
+
+    # 2. Real time against the bare timer loop.
+    for i in range(a.repeat):
+        base = json_of([str(REL / "monitor"), "baseline", "--duration", rt_s, "--json"] + rt)
+        d = out / f"realtime-{i}"
+        rep = json_of([str(REL / "monitor"), "run", "--duration", rt_s, "--out", str(d), "--json",
+                       "--no-progress"] + rt)
+        lat = rep["timing"]["tick_lateness"]
+        rows.append(("realtime", {
+            "base": base["lateness"],
+            "plant": lat,
+            "rtt": rep["timing"]["round_trip"],
+            "exec": rep["timing"]["controller_exec"],
+            "ratio_p99": lat["p99"] / max(base["lateness"]["p99"], 1e-9),
+            "missed": rep["missed_cycles"],
+            "lost": sum(rep["dropped"].values()),
+            "rt": rep.get("rt", {}),
+            "base_rt": base["rt"],
+        }))
+
+    print("\n### Lockstep with recording vs iceoryx2 ping-pong (same run)\n")
+    print(f"case 2, HRNTSMC, {lock_s}, controller and plant spinning, monitor recording everything\n")
+    print("| run | steps/s | wall [s] | ping-pong round trips/s | ping-pong p50 [us] | steps/s ÷ round trips/s | samples lost |")
+    print("|---|---|---|---|---|---|---|")
+    for i, (_, r) in enumerate(x for x in rows if x[0] == "lockstep"):
+        print(f"| {i} | {r['steps_per_s']:.0f} | {r['wall_s']:.2f} | {r['pingpong_rt_per_s']:.0f} | "
+              f"{r['pingpong_p50_us']:.2f} | {r['ratio']:.2f} | {r['lost']} |")
+
+    print("\n### Real time vs the bare timer loop (same run)\n")
+    sched = f"SCHED_FIFO {a.rt_fifo}" if a.rt_fifo else "SCHED_OTHER"
+    print(f"1 kHz, {rt_s} each, {sched}, controller waiting on events\n")
+    print("| run | lateness [us] bare p50/p99/p99.9/max | plant p50/p99/p99.9/max | p99 ratio | round trip p50/p99/p99.9/max [us] | controller exec p50/p99 [us] | missed | lost |")
+    print("|---|---|---|---|---|---|---|---|")
+    q = lambda d: f"{d['p50']:.0f} / {d['p99']:.0f} / {d['p999']:.0f} / {d['max']:.0f}"
+    for i, (_, r) in enumerate(x for x in rows if x[0] == "realtime"):
+        print(f"| {i} | {q(r['base'])} | {q(r['plant'])} | {r['ratio_p99']:.2f} | {q(r['rtt'])} | "
+              f"{r['exec']['p50']:.1f} / {r['exec']['p99']:.1f} | {r['missed']} | {r['lost']} |")
+    (out / "bench.json").write_text(json.dumps(rows, indent=2))
+    print(f"\nraw results: {out / 'bench.json'}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
