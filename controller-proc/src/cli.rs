@@ -94,6 +94,7 @@ impl Args {
             fifo_priority: self.rt_fifo,
             mlockall: self.mlockall,
             cpus: self.cpus.clone(),
+            timer_slack_ns: Some(runtime::LOOP_TIMER_SLACK_NS),
         }
     }
 

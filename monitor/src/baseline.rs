@@ -62,6 +62,7 @@ pub fn run(a: &BaselineArgs, shutdown: &Shutdown) -> Result<Baseline> {
         fifo_priority: a.rt_fifo,
         mlockall: a.mlockall,
         cpus: a.cpu.into_iter().collect(),
+        timer_slack_ns: Some(runtime::LOOP_TIMER_SLACK_NS),
     }
     .apply();
     for w in &rt.warnings {

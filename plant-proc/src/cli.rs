@@ -86,7 +86,7 @@ pub struct Args {
     pub spin_us: u64,
     /// Real time: between ticks, take arriving commands every this many microseconds (their
     /// receive stamps are accurate to about that); 0 takes them only at each tick's release.
-    #[arg(long, value_name = "US", default_value_t = 100)]
+    #[arg(long, value_name = "US", default_value_t = 25)]
     pub poll_us: u64,
     /// Run the loop thread under SCHED_FIFO at this priority (1-99), if permitted.
     #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(1..=99))]
@@ -109,6 +109,7 @@ impl Args {
             fifo_priority: self.rt_fifo,
             mlockall: self.mlockall,
             cpus: self.cpus.clone(),
+            timer_slack_ns: Some(runtime::LOOP_TIMER_SLACK_NS),
         }
     }
 

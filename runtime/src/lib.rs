@@ -100,7 +100,13 @@ pub struct RtRequest {
     pub mlockall: bool,
     /// Pin the calling thread to these CPUs.
     pub cpus: Vec<usize>,
+    /// The thread's timer slack [ns]: how late the kernel may wake a sleep to
+    /// merge wake-ups. Linux's default of 50 us shows up directly as tick lateness.
+    pub timer_slack_ns: Option<u64>,
 }
+
+/// The timer slack the loops ask for [ns].
+pub const LOOP_TIMER_SLACK_NS: u64 = 1_000;
 
 /// What was actually applied, for the run's provenance. Each refusal is a warning, not an error.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
@@ -111,6 +117,8 @@ pub struct RtApplied {
     pub mlockall: bool,
     /// CPUs the thread is pinned to, if pinning succeeded.
     pub cpus: Vec<usize>,
+    /// The thread's timer slack in force afterwards [ns].
+    pub timer_slack_ns: Option<u64>,
     /// One line per refused request, naming it and the OS's reason.
     pub warnings: Vec<String>,
 }
@@ -145,6 +153,14 @@ impl RtRequest {
                         .push(format!("CPU affinity {:?} refused: {e}", self.cpus)),
                 }
             }
+        }
+        if let Some(ns) = self.timer_slack_ns {
+            use nix::sys::prctl::{get_timerslack, set_timerslack};
+            if let Err(e) = set_timerslack(ns) {
+                out.warnings
+                    .push(format!("timer slack {ns} ns refused: {e}"));
+            }
+            out.timer_slack_ns = get_timerslack().ok().and_then(|v| u64::try_from(v).ok());
         }
         if let Some(p) = self.fifo_priority {
             use thread_priority::{
@@ -225,12 +241,28 @@ mod tests {
     }
 
     #[test]
+    fn timer_slack_is_applied_and_read_back() {
+        let out = RtRequest {
+            timer_slack_ns: Some(LOOP_TIMER_SLACK_NS),
+            ..RtRequest::default()
+        }
+        .apply();
+        assert_eq!(
+            out.timer_slack_ns,
+            Some(LOOP_TIMER_SLACK_NS),
+            "{:?}",
+            out.warnings
+        );
+    }
+
+    #[test]
     fn refused_settings_become_warnings() {
         // CPU 4095 does not exist on any machine this runs on.
         let out = RtRequest {
             fifo_priority: None,
             mlockall: false,
             cpus: vec![4095],
+            timer_slack_ns: None,
         }
         .apply();
         assert!(out.cpus.is_empty());
