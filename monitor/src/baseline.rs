@@ -31,6 +31,10 @@ pub struct BaselineArgs {
     /// Spin this long before each deadline instead of sleeping to it [us] (as `plant-proc --spin-us`).
     #[arg(long, default_value_t = 0)]
     pub spin_us: u64,
+    /// Between ticks, wake every this many microseconds, as `plant-proc --poll-us` does
+    /// (default the plant's); 0 sleeps straight to each deadline.
+    #[arg(long, default_value_t = 25)]
+    pub poll_us: u64,
     /// Print JSON on stdout instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -43,6 +47,8 @@ pub struct Baseline {
     pub ticks: u64,
     /// Rate [Hz].
     pub rate_hz: f64,
+    /// Wake-up interval between ticks [us] (0: straight to each deadline).
+    pub poll_us: u64,
     /// Release lateness [us].
     pub lateness: Quantiles,
     /// Ticks released more than a period late.
@@ -86,6 +92,14 @@ pub fn run(a: &BaselineArgs, shutdown: &Shutdown) -> Result<Baseline> {
         if shutdown.requested() {
             break;
         }
+        let release = pacer.release(k);
+        if a.poll_us > 0 {
+            // Wake like the plant does: every poll interval until the deadline is near.
+            let step = a.poll_us * 1000;
+            while now_ns() + step < release {
+                runtime::sleep_until(now_ns() + step, Sleep::Absolute);
+            }
+        }
         let late = pacer.wait(k);
         h.saturating_record(late.max(1));
         overruns += u64::from(late > period);
@@ -94,6 +108,7 @@ pub fn run(a: &BaselineArgs, shutdown: &Shutdown) -> Result<Baseline> {
     Ok(Baseline {
         ticks: done,
         rate_hz: a.rate_hz,
+        poll_us: a.poll_us,
         lateness: Quantiles::of(&h, 0),
         overruns,
         rt,
