@@ -54,12 +54,6 @@ impl Params {
     /// Evaluates f1, b1, f2, b2 (eqs 5-8) at angle `x1` and rate `x2`.
     pub fn terms(&self, x1: f64, x2: f64) -> Terms {
         let (s, c) = x1.sin_cos();
-        self.terms_sc(s, c, x2)
-    }
-
-    /// [`Params::terms`] from `sin x1` and `cos x1`, for callers that already have them.
-    #[inline]
-    pub fn terms_sc(&self, s: f64, c: f64, x2: f64) -> Terms {
         let d = 4.0 / 3.0 * self.m_t - self.m_p * c * c;
         Terms {
             f1: (self.m_t * self.g * s - self.m_p * self.l * s * c * x2 * x2) / (self.l * d),
@@ -123,25 +117,11 @@ impl Disturbance {
 
     /// `(n1, n2)` at time `t` [s] and state `x`.
     pub fn eval(&self, t: f64, x: &State) -> (f64, f64) {
-        self.eval_with_sin_x1(t, x[0].sin(), x[2])
-    }
-
-    /// [`Disturbance::eval`] from `sin x1` and `x3`; skips the sines of absent terms.
-    #[inline]
-    pub fn eval_with_sin_x1(&self, t: f64, sin_x1: f64, x3: f64) -> (f64, f64) {
-        let common = if self.amplitude == 0.0 {
-            0.0
-        } else {
-            self.amplitude * (self.omega * t).sin()
-        };
-        if self.state_gain == 0.0 {
-            (common, common)
-        } else {
-            (
-                common + self.state_gain * sin_x1,
-                common + self.state_gain * x3.sin(),
-            )
-        }
+        let common = self.amplitude * (self.omega * t).sin();
+        (
+            common + self.state_gain * x[0].sin(),
+            common + self.state_gain * x[2].sin(),
+        )
     }
 }
 
@@ -157,9 +137,8 @@ pub struct Plant {
 impl Plant {
     /// `dx/dt` at time `t` [s] with force `u` [N].
     pub fn derivative(&self, t: f64, x: &State, u: f64) -> State {
-        let (s, c) = x[0].sin_cos();
-        let k = self.params.terms_sc(s, c, x[1]);
-        let (n1, n2) = self.disturbance.eval_with_sin_x1(t, s, x[2]);
+        let k = self.params.terms(x[0], x[1]);
+        let (n1, n2) = self.disturbance.eval(t, x);
         State::new(x[1], k.f1 + k.b1 * u + n1, x[3], k.f2 + k.b2 * u + n2)
     }
 
