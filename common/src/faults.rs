@@ -313,6 +313,16 @@ impl<T> DelayLine<T> {
         }
     }
 
+    /// Takes the oldest item, due or not (to flush at the end of a run).
+    pub fn pop(&mut self) -> Option<T> {
+        self.queue.pop_front().map(|(_, t)| t)
+    }
+
+    /// When the oldest item is due, if any (to sleep until then).
+    pub fn next_due(&self) -> Option<u64> {
+        self.queue.front().map(|(d, _)| *d)
+    }
+
     /// Number of items in flight.
     pub fn len(&self) -> usize {
         self.queue.len()
@@ -345,13 +355,18 @@ mod tests {
     }
 
     #[test]
-    fn delay_line_keeps_order() {
+    fn delay_line_keeps_order_and_tells_the_next_due_time() {
         let mut d = DelayLine::default();
+        assert_eq!(d.next_due(), None);
         d.push(5, 'a');
         d.push(3, 'b'); // due 3 but behind 'a': comes out at 5
+        d.push(7, 'c');
+        assert_eq!((d.next_due(), d.len()), (Some(5), 3));
         assert_eq!(d.pop_due(4), None);
         assert_eq!(d.pop_due(5), Some('a'));
         assert_eq!(d.pop_due(5), Some('b'));
+        assert_eq!(d.next_due(), Some(7));
+        assert_eq!(d.pop(), Some('c'));
         assert!(d.is_empty());
     }
 

@@ -15,7 +15,6 @@
 
 pub mod cli;
 pub mod ports;
-pub mod queue;
 pub mod serve;
 pub mod stall;
 pub mod stats;

@@ -19,8 +19,8 @@ use std::time::Duration;
 
 use crate::cli::{Clock, Wait};
 use crate::ports::Ports;
-use crate::queue::DueQueue;
 use crate::stall::{Stall, StallOnce};
+use common::faults::DelayLine;
 
 /// Interval of the peer checks (events, plant alive, Ready re-sent) [ns].
 const CHECK_NS: u64 = 100_000_000;
@@ -65,7 +65,7 @@ pub struct Counts {
 struct Server {
     ctrl: ControllerLoop,
     latency: Option<LatencyModel>,
-    queue: DueQueue<(Measurement, u64)>,
+    queue: DelayLine<(Measurement, u64)>,
     flag: Option<Stall>,
     sleep: Option<StallOnce>,
     tick_ns: u64,
@@ -78,7 +78,7 @@ impl Server {
             ctrl: ControllerLoop::new(s),
             latency: (realtime && !s.faults.measurement_latency.is_zero())
                 .then(|| LatencyModel::measurement(&s.faults, s.seed)),
-            queue: DueQueue::default(),
+            queue: DelayLine::default(),
             flag: opts.stall.filter(|_| !realtime),
             sleep: opts.stall.filter(|_| realtime).map(StallOnce::new),
             tick_ns: s.tick_ns(),

@@ -4,11 +4,8 @@
 //! `b1 u1eq = -(f1 + de1/gamma1)`, `b2 u2eq = -(f2 + de3/gamma3)`. The reaching
 //! law is eq 65, `-kappa2 sw(S)` (no proportional term). No disturbance estimate.
 
-use super::{
-    Check, Controller, Differencer, GainError, Output, Readings, Sample, Telemetry, TotalLaw,
-    plain_velocities,
-};
-use crate::model::Params;
+use super::{Check, GainError, Plain, Surfaces};
+use crate::model::Terms;
 use serde::{Deserialize, Serialize};
 
 /// CHSMC gains (Table 1 or 2).
@@ -50,76 +47,26 @@ impl ChsmcGains {
     }
 }
 
-/// The CHSMC.
-#[derive(Debug, Clone)]
-pub struct Chsmc {
-    gains: ChsmcGains,
-    params: Params,
-    readings: Readings,
-    law: TotalLaw,
-    diff: Differencer,
-    guard_count: u64,
-}
+/// The CHSMC: eq 24 over the surfaces of [`ChsmcGains`].
+pub type Chsmc = Plain<ChsmcGains>;
 
-impl Chsmc {
-    /// A CHSMC with validated gains.
-    pub fn new(gains: ChsmcGains, params: Params, readings: Readings) -> Self {
-        Self {
-            gains,
-            params,
-            readings,
-            law: TotalLaw {
-                alpha: gains.alpha,
-                kappa1: 0.0,
-                kappa2: gains.kappa2,
-                switching: readings.switching,
-                guard_min_den: readings.guard_min_den,
-                u_max: readings.u_max,
-            },
-            diff: Differencer::default(),
-            guard_count: 0,
-        }
+impl Surfaces for ChsmcGains {
+    fn alpha(&self) -> f64 {
+        self.alpha
     }
-}
-
-impl Controller for Chsmc {
-    fn update(&mut self, y: &Sample) -> Output {
-        let g = &self.gains;
-        let (de1, de3) = plain_velocities(self.readings.velocity, &mut self.diff, y);
-        let (e1, e3) = (y.x[0], y.x[2]);
-        let k = self.params.terms(e1, de1);
-        let s1 = e1 + g.gamma1 * de1;
-        let s2 = e3 + g.gamma3 * de3;
-        let s = g.alpha * s1 + s2;
-        let b1u1 = -(k.f1 + de1 / g.gamma1);
-        let b2u2 = -(k.f2 + de3 / g.gamma3);
-        let out = self.law.apply(&k, b1u1, b2u2, s);
-        self.guard_count += u64::from(out.guard);
-        Output {
-            u: out.u,
-            u_unsat: out.u_unsat,
-            telemetry: Telemetry {
-                s1,
-                s2,
-                sigma1: s1,
-                sigma2: s2,
-                s_total: s,
-                n1_hat: 0.0,
-                n2_hat: 0.0,
-                x_hat: [e1, de1, e3, de3],
-                ueq: out.ueq,
-                usw: out.usw,
-                guard_active: out.guard,
-            },
-        }
+    fn kappa1(&self) -> f64 {
+        0.0
     }
-
-    fn reset(&mut self) {
-        self.diff = Differencer::default();
-        self.guard_count = 0;
+    fn kappa2(&self) -> f64 {
+        self.kappa2
     }
-
-    fn guard_activations(&self) -> u64 {
-        self.guard_count
+    fn surfaces(&self, e: [f64; 4], k: &Terms) -> (f64, f64, f64, f64) {
+        let [e1, de1, e3, de3] = e;
+        (
+            e1 + self.gamma1 * de1,
+            e3 + self.gamma3 * de3,
+            -(k.f1 + de1 / self.gamma1),
+            -(k.f2 + de3 / self.gamma3),
+        )
     }
 }

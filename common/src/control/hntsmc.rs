@@ -4,11 +4,8 @@
 //! `b1 u1eq = -(f1 + sig(de1)^(2-r1) / (gamma1 r1))`, likewise for the cart.
 //! The reaching law is eq 61, `-kappa1 S - kappa2 sw(S)`. No disturbance estimate.
 
-use super::{
-    Check, Controller, Differencer, GainError, Output, Readings, Sample, Telemetry, TotalLaw,
-    plain_velocities, sig,
-};
-use crate::model::Params;
+use super::{Check, GainError, Plain, Surfaces, sig};
+use crate::model::Terms;
 use serde::{Deserialize, Serialize};
 
 /// HNTSMC gains (Table 1 or 2).
@@ -71,76 +68,26 @@ impl HntsmcGains {
     }
 }
 
-/// The HNTSMC.
-#[derive(Debug, Clone)]
-pub struct Hntsmc {
-    gains: HntsmcGains,
-    params: Params,
-    readings: Readings,
-    law: TotalLaw,
-    diff: Differencer,
-    guard_count: u64,
-}
+/// The HNTSMC: eq 24 over the surfaces of [`HntsmcGains`].
+pub type Hntsmc = Plain<HntsmcGains>;
 
-impl Hntsmc {
-    /// An HNTSMC with validated gains.
-    pub fn new(gains: HntsmcGains, params: Params, readings: Readings) -> Self {
-        Self {
-            gains,
-            params,
-            readings,
-            law: TotalLaw {
-                alpha: gains.alpha,
-                kappa1: gains.kappa1,
-                kappa2: gains.kappa2,
-                switching: readings.switching,
-                guard_min_den: readings.guard_min_den,
-                u_max: readings.u_max,
-            },
-            diff: Differencer::default(),
-            guard_count: 0,
-        }
+impl Surfaces for HntsmcGains {
+    fn alpha(&self) -> f64 {
+        self.alpha
     }
-}
-
-impl Controller for Hntsmc {
-    fn update(&mut self, y: &Sample) -> Output {
-        let g = &self.gains;
-        let (de1, de3) = plain_velocities(self.readings.velocity, &mut self.diff, y);
-        let (e1, e3) = (y.x[0], y.x[2]);
-        let k = self.params.terms(e1, de1);
-        let s1 = e1 + g.gamma1 * sig(de1, g.r1);
-        let s2 = e3 + g.gamma3 * sig(de3, g.r3);
-        let s = g.alpha * s1 + s2;
-        let b1u1 = -(k.f1 + sig(de1, 2.0 - g.r1) / (g.gamma1 * g.r1));
-        let b2u2 = -(k.f2 + sig(de3, 2.0 - g.r3) / (g.gamma3 * g.r3));
-        let out = self.law.apply(&k, b1u1, b2u2, s);
-        self.guard_count += u64::from(out.guard);
-        Output {
-            u: out.u,
-            u_unsat: out.u_unsat,
-            telemetry: Telemetry {
-                s1,
-                s2,
-                sigma1: s1,
-                sigma2: s2,
-                s_total: s,
-                n1_hat: 0.0,
-                n2_hat: 0.0,
-                x_hat: [e1, de1, e3, de3],
-                ueq: out.ueq,
-                usw: out.usw,
-                guard_active: out.guard,
-            },
-        }
+    fn kappa1(&self) -> f64 {
+        self.kappa1
     }
-
-    fn reset(&mut self) {
-        self.diff = Differencer::default();
-        self.guard_count = 0;
+    fn kappa2(&self) -> f64 {
+        self.kappa2
     }
-
-    fn guard_activations(&self) -> u64 {
-        self.guard_count
+    fn surfaces(&self, e: [f64; 4], k: &Terms) -> (f64, f64, f64, f64) {
+        let [e1, de1, e3, de3] = e;
+        (
+            e1 + self.gamma1 * sig(de1, self.r1),
+            e3 + self.gamma3 * sig(de3, self.r3),
+            -(k.f1 + sig(de1, 2.0 - self.r1) / (self.gamma1 * self.r1)),
+            -(k.f2 + sig(de3, 2.0 - self.r3) / (self.gamma3 * self.r3)),
+        )
     }
 }

@@ -10,10 +10,12 @@
 mod chsmc;
 mod hntsmc;
 mod hrntsmc;
+mod plain;
 
 pub use chsmc::{Chsmc, ChsmcGains};
 pub use hntsmc::{Hntsmc, HntsmcGains};
 pub use hrntsmc::{Hrntsmc, HrntsmcGains};
+pub use plain::{Plain, Surfaces};
 
 use crate::model::{Params, Terms};
 use serde::{Deserialize, Serialize};
