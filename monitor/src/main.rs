@@ -58,18 +58,18 @@ fn paper(a: &PaperArgs) -> Result<()> {
         figures::write_paper_figures(&a.out, &runs)?
     };
     if a.json {
-        println!("{}", paper::json(&runs)?);
+        emit(&format!("{}\n", paper::json(&runs)?))?;
     } else {
-        print!("{}", paper::table(&runs));
-        println!(
-            "\n{} runs of {} s simulated in {:.3} s; wrote {} and {} figures to {}",
+        emit(&paper::table(&runs))?;
+        emit(&format!(
+            "\n{} runs of {} s simulated in {:.3} s; wrote {} and {} figures to {}\n",
             runs.len(),
             100,
             compute.as_secs_f64(),
             files[0].display(),
             figures.len(),
             a.out.display()
-        );
+        ))?;
     }
     Ok(())
 }
@@ -81,13 +81,13 @@ fn run_cmd(a: &run::RunArgs) -> Result<ExitCode> {
     let shutdown = runtime::Shutdown::install().context("installing the signal handler")?;
     let outcome = run::run(a, &shutdown)?;
     if a.json {
-        println!("{}", outcome.report.json()?);
+        emit(&format!("{}\n", outcome.report.json()?))?;
     } else {
-        print!("{}", outcome.report.markdown());
-        println!(
-            "\nwrote {}/{{run.mcap, timing.hlog, report.json, report.md}}",
+        emit(&outcome.report.markdown())?;
+        emit(&format!(
+            "\nwrote {}/{{run.mcap, timing.hlog, report.json, report.md}}\n",
             a.out.display()
-        );
+        ))?;
     }
     if outcome.report.interrupted {
         eprintln!("monitor: interrupted; the files hold everything recorded up to the stop");
@@ -106,19 +106,30 @@ fn baseline_cmd(a: &baseline::BaselineArgs) -> Result<ExitCode> {
     let shutdown = runtime::Shutdown::install().context("installing the signal handler")?;
     let b = baseline::run(a, &shutdown)?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&b)?);
+        emit(&format!("{}\n", serde_json::to_string_pretty(&b)?))?;
     } else {
         let q = &b.lateness;
-        println!(
-            "bare {} Hz loop, {} ticks: lateness p50 {:.1} us, p90 {:.1}, p99 {:.1}, p99.9 {:.1}, max {:.1}; {} overruns",
+        emit(&format!(
+            "bare {} Hz loop, {} ticks: lateness p50 {:.1} us, p90 {:.1}, p99 {:.1}, p99.9 {:.1}, max {:.1}; {} overruns\n",
             b.rate_hz, b.ticks, q.p50, q.p90, q.p99, q.p999, q.max, b.overruns
-        );
+        ))?;
     }
     Ok(if shutdown.requested() {
         ExitCode::from(130)
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// Writes to stdout. A closed pipe (`monitor paper | head`) means the reader is done, not
+/// an error.
+fn emit(text: &str) -> Result<()> {
+    use std::io::Write as _;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => r.context("writing to stdout"),
+    }
 }
 
 fn main() -> ExitCode {

@@ -48,6 +48,16 @@ use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+impl PaperRun {
+    /// The run's name in tables: the controller, and its variant in brackets.
+    pub fn label(&self) -> String {
+        match self.variant {
+            Some(v) => format!("{} [{v}]", self.controller.name().to_uppercase()),
+            None => self.controller.name().to_uppercase(),
+        }
+    }
+}
+
 /// Trace decimation: one point every 10 ticks (10 ms).
 const TRACE_EVERY: u64 = 10;
 
@@ -248,10 +258,7 @@ pub fn table(runs: &[PaperRun]) -> String {
             let p = published(r.controller, case);
             let cell =
                 |ours: f64, paper: f64| format!("{ours:.4} / {paper:.4} ({:.2})", ours / paper);
-            let name = match r.variant {
-                Some(v) => format!("{} [{v}]", r.controller.name().to_uppercase()),
-                None => r.controller.name().to_uppercase(),
-            };
+            let name = r.label();
             let _ = writeln!(
                 o,
                 "{name:<26} {:>26} {:>26} {:>26} {:>26} {:>12.5}",
@@ -270,10 +277,7 @@ pub fn table(runs: &[PaperRun]) -> String {
     );
     for r in runs {
         let st = &r.summary.stats;
-        let name = match r.variant {
-            Some(v) => format!("{} [{v}]", r.controller.name().to_uppercase()),
-            None => r.controller.name().to_uppercase(),
-        };
+        let name = r.label();
         let stable = match st.fell_at_s {
             None => "yes".to_owned(),
             Some(t) => format!("fell {t:.1}s"),

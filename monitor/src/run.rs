@@ -368,19 +368,6 @@ impl LesoErrors {
     }
 }
 
-fn truth_record(t: &PlantTruth) -> TickRecord {
-    TickRecord {
-        tick: t.seq,
-        t_ns: t.t_ns,
-        x: t.x,
-        n1: t.n1,
-        n2: t.n2,
-        u_applied: t.u_applied,
-        missed_cycles: t.missed_cycles,
-        ..TickRecord::default()
-    }
-}
-
 fn bin_path(dir: Option<&Path>, name: &str) -> Result<PathBuf> {
     let dir = match dir {
         Some(d) => d.to_path_buf(),
@@ -569,7 +556,7 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
             if t.round_trip_ns > 0 {
                 timing.record(Timer::RoundTrip, t.round_trip_ns);
             }
-            scorer.push(&truth_record(&t));
+            scorer.push(&TickRecord::from(&t));
             leso.truth(t.seq, t.t_ns as f64 * 1e-9, t.n1, t.n2);
             first_truth.get_or_insert(t.stamp_ns);
             last_truth = t.stamp_ns;
