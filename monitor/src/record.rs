@@ -72,6 +72,18 @@ use serde::Serialize;
 /// (≈ 13 s of all five links at 1 kHz).
 pub const DEFAULT_QUEUE_CAPACITY: usize = 65_536;
 
+/// Name of the metadata record written at the end of a run: what was learned while it ran
+/// (the real-time settings actually applied, exit statuses).
+pub const PROVENANCE_METADATA_NAME: &str = "provenance";
+
+/// What the writer thread is handed.
+enum Batch {
+    /// Messages, in order.
+    Records(Vec<Record>),
+    /// A metadata record (name, key/values).
+    Metadata(String, RunMetadata),
+}
+
 /// Records per hand-over to the writer thread: one channel operation (and at most one
 /// wake-up of the writer) per batch instead of per record.
 pub const BATCH: usize = 256;
@@ -556,7 +568,7 @@ type McapWriter = mcap::Writer<BufWriter<File>>;
 /// `Recorder` without it still drains the queue and finishes the file (errors are then printed
 /// to stderr).
 pub struct Recorder {
-    tx: Option<SyncSender<Vec<Record>>>,
+    tx: Option<SyncSender<Batch>>,
     thread: Option<JoinHandle<Result<WriterReport>>>,
     dropped: u64,
     path: PathBuf,
@@ -655,14 +667,27 @@ impl Recorder {
         }
         let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(self.batch_len));
         let n = batch.len() as u64;
-        let sent = self.tx.as_ref().is_some_and(|tx| match tx.try_send(batch) {
-            Ok(()) => true,
-            Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => false,
-        });
+        let sent = self
+            .tx
+            .as_ref()
+            .is_some_and(|tx| match tx.try_send(Batch::Records(batch)) {
+                Ok(()) => true,
+                Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => false,
+            });
         if !sent {
             self.dropped += n;
         }
         sent
+    }
+
+    /// Writes a metadata record after the messages pushed so far (e.g.
+    /// [`PROVENANCE_METADATA_NAME`] at the end of a run). Waits for room in the queue: a
+    /// metadata record is never dropped. Returns `false` if the writer has stopped.
+    pub fn metadata(&mut self, name: &str, metadata: RunMetadata) -> bool {
+        self.flush_batch();
+        self.tx
+            .as_ref()
+            .is_some_and(|tx| tx.send(Batch::Metadata(name.to_owned(), metadata)).is_ok())
     }
 
     /// Records dropped at [`push`](Self::push) so far.
@@ -758,7 +783,7 @@ struct WriterThread {
     writer: McapWriter,
     channels: [u16; Topic::ALL.len()],
     counts: [u64; Topic::ALL.len()],
-    rx: Receiver<Vec<Record>>,
+    rx: Receiver<Batch>,
     flush_interval: Duration,
     buf: Vec<u8>,
 }
@@ -797,10 +822,16 @@ impl WriterThread {
                     .recv_timeout(self.flush_interval.saturating_sub(since.elapsed())),
             };
             match received {
-                Ok(records) => {
+                Ok(Batch::Records(records)) => {
                     for record in &records {
                         self.write(record)?;
                     }
+                    dirty_since.get_or_insert_with(Instant::now);
+                }
+                Ok(Batch::Metadata(name, metadata)) => {
+                    self.writer
+                        .write_metadata(&Metadata { name, metadata })
+                        .context("writing a metadata record")?;
                     dirty_since.get_or_insert_with(Instant::now);
                 }
                 Err(RecvTimeoutError::Timeout) => {}
@@ -981,16 +1012,16 @@ pub fn read_counts(path: &Path) -> Result<BTreeMap<String, u64>> {
 
 /// The [`RunMetadata`] stored in the file's [`RUN_METADATA_NAME`] metadata record.
 pub fn read_metadata(path: &Path) -> Result<RunMetadata> {
+    read_metadata_named(path, RUN_METADATA_NAME)
+}
+
+/// The first metadata record called `name`.
+pub fn read_metadata_named(path: &Path, name: &str) -> Result<RunMetadata> {
     scan_records(path, |record| match record {
-        mcap::records::Record::Metadata(m) if m.name == RUN_METADATA_NAME => Some(m.metadata),
+        mcap::records::Record::Metadata(m) if m.name == name => Some(m.metadata),
         _ => None,
     })?
-    .ok_or_else(|| {
-        anyhow!(
-            "{} has no `{RUN_METADATA_NAME}` metadata record",
-            path.display()
-        )
-    })
+    .ok_or_else(|| anyhow!("{} has no `{name}` metadata record", path.display()))
 }
 
 /// The scenario file attached to the file ([`SCENARIO_ATTACHMENT`]).

@@ -639,6 +639,32 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         recorder.push(Record::Event(e, now_ns()));
     }
     timing.finish()?;
+    let plant_stats = read_stats(&a.out.join("plant.json"));
+    let controller_stats = read_stats(&a.out.join("controller.json"));
+    let mut provenance = BTreeMap::from([
+        (
+            "rt_requested".to_owned(),
+            format!(
+                "fifo={:?} mlockall={} plant_cpu={:?} controller_cpu={:?}",
+                a.rt_fifo, a.mlockall, a.plant_cpu, a.controller_cpu
+            ),
+        ),
+        ("interrupted".to_owned(), shutdown.requested().to_string()),
+    ]);
+    for (name, stats) in [("plant", &plant_stats), ("controller", &controller_stats)] {
+        let rt = stats
+            .as_ref()
+            .and_then(|s| s.get("rt"))
+            .map_or_else(|| "unknown".to_owned(), ToString::to_string);
+        provenance.insert(format!("{name}_rt_applied"), rt);
+    }
+    for (name, status) in &statuses {
+        provenance.insert(
+            format!("{name}_exit"),
+            status.map_or_else(|| "killed".to_owned(), |s| s.to_string()),
+        );
+    }
+    recorder.metadata(crate::record::PROVENANCE_METADATA_NAME, provenance);
     let rec_stats = recorder.finish()?;
 
     let wall_s = (last_truth.saturating_sub(first_truth.unwrap_or(last_truth))) as f64 * 1e-9;
@@ -656,8 +682,8 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         monitor_dropped: ports.dropped(),
         monitor_received: ports.received(),
         recorder_dropped: rec_stats.queue_dropped,
-        plant_stats: read_stats(&a.out.join("plant.json")),
-        controller_stats: read_stats(&a.out.join("controller.json")),
+        plant_stats,
+        controller_stats,
         interrupted: shutdown.requested(),
         crash: crash.clone(),
         exits: statuses

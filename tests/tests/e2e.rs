@@ -300,6 +300,23 @@ fn a_short_real_time_run_accounts_for_every_sample() {
             "no {tag} samples"
         );
     }
+    // Provenance: the scenario and seed up front, the real-time settings actually applied at the end.
+    let mcap = out.path().join("run.mcap");
+    let run_meta = monitor::record::read_metadata(&mcap).expect("run metadata");
+    assert_eq!(run_meta.get("seed").map(String::as_str), Some("0"));
+    assert_eq!(run_meta.get("clock").map(String::as_str), Some("realtime"));
+    let prov =
+        monitor::record::read_metadata_named(&mcap, monitor::record::PROVENANCE_METADATA_NAME)
+            .expect("provenance metadata");
+    for who in ["plant", "controller"] {
+        let rt = &prov[&format!("{who}_rt_applied")];
+        assert!(rt.contains("timer_slack_ns"), "{who}: {rt}");
+    }
+    assert!(
+        monitor::record::read_scenario(&mcap)
+            .expect("scenario attached")
+            .contains("[controller]")
+    );
     let hlog =
         monitor::timing::read_log(&out.path().join("timing.hlog")).expect("timing.hlog reads back");
     assert!(
