@@ -18,9 +18,15 @@ pub enum ScenarioError {
     /// The TOML did not parse, or had an unknown or mistyped key.
     #[error("scenario file: {0}")]
     Parse(String),
-    /// A value breaks a rule.
+    /// A value breaks a rule. (Shown, not chained: the message already names the field.)
     #[error("scenario field {0}")]
-    Invalid(#[from] GainError),
+    Invalid(GainError),
+}
+
+impl From<GainError> for ScenarioError {
+    fn from(e: GainError) -> Self {
+        Self::Invalid(e)
+    }
 }
 
 /// The preset a scenario file starts from.

@@ -148,6 +148,7 @@ fn main() -> ExitCode {
                 c.downcast_ref::<common::scenario::ScenarioError>()
                     .is_some()
                     || c.downcast_ref::<common::control::GainError>().is_some()
+                    || c.downcast_ref::<runtime::LoadError>().is_some()
             });
             ExitCode::from(if bad_input { 2 } else { 1 })
         }

@@ -180,11 +180,7 @@ fn parse_controller(s: &str) -> Result<ControllerKind, String> {
 /// Builds the scenario from the preset or file, then the flags.
 pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
     let mut s = match &a.scenario {
-        Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            Scenario::from_toml_str(&text).with_context(|| format!("in {}", p.display()))?
-        }
+        Some(p) => runtime::load_scenario(p)?,
         None => Scenario::paper(a.case, a.controller)?,
     };
     if let Some(d) = a.duration {

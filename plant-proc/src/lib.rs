@@ -22,11 +22,10 @@ pub mod report;
 pub mod rig;
 pub mod stats;
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Context, Result, bail};
 use common::scenario::Scenario;
 use link::{Link, RunEventKind, ServiceNames};
 use runtime::{Shutdown, duration_ns, now_ns};
-use std::path::Path;
 use std::time::Duration;
 
 use cli::{Args, Clock, Wait};
@@ -38,20 +37,6 @@ use stats::{EndKind, Stats};
 
 /// Poll interval while waiting for the peers' Ready.
 const STARTUP_POLL: Duration = Duration::from_millis(1);
-
-/// Reads and validates a scenario file; the error names the file and the offending field.
-pub fn load_scenario(path: &Path) -> Result<Scenario> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading the scenario file {}", path.display()))?;
-    // Only the top error: `ScenarioError::Invalid` already shows its source, the field.
-    Scenario::from_toml_str(&text).map_err(|e| {
-        anyhow!(
-            "scenario file {}: {}",
-            path.display(),
-            e.to_string().trim_end()
-        )
-    })
-}
 
 /// The validated inputs of a run. Failing to build them is a usage error (exit code 2).
 #[derive(Debug, Clone)]
@@ -66,7 +51,7 @@ impl Inputs {
     /// Loads the scenario and checks the prefix.
     pub fn from_args(args: &Args) -> Result<Self> {
         Ok(Self {
-            scenario: load_scenario(&args.scenario)?,
+            scenario: runtime::load_scenario(&args.scenario)?,
             names: ServiceNames::new(&args.prefix).context("--prefix")?,
         })
     }

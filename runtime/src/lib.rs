@@ -214,6 +214,39 @@ impl Shutdown {
     }
 }
 
+/// Why a scenario file could not be loaded: the file, and the field with its rule.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    /// The file could not be read.
+    #[error("reading the scenario file {}: {error}", path.display())]
+    Read {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The OS error (shown, not chained).
+        error: std::io::Error,
+    },
+    /// The file did not parse or broke a rule.
+    #[error("scenario file {}: {error}", path.display())]
+    Invalid {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The field and its rule (shown, not chained).
+        error: common::scenario::ScenarioError,
+    },
+}
+
+/// Reads and validates a scenario file, for every binary alike.
+pub fn load_scenario(path: &std::path::Path) -> Result<common::scenario::Scenario, LoadError> {
+    let text = std::fs::read_to_string(path).map_err(|error| LoadError::Read {
+        path: path.to_owned(),
+        error,
+    })?;
+    common::scenario::Scenario::from_toml_str(&text).map_err(|error| LoadError::Invalid {
+        path: path.to_owned(),
+        error,
+    })
+}
+
 /// `d` in ns, saturating.
 pub fn duration_ns(d: Duration) -> u64 {
     u64::try_from(d.as_nanos()).unwrap_or(u64::MAX)
