@@ -234,6 +234,8 @@ pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
 use link::convert::MONITOR_DEPTH;
 /// How long the monitor sleeps when every queue is empty.
 const IDLE_POLL: Duration = Duration::from_micros(200);
+/// How long a child gets to exit by itself, and again after SIGTERM, at the end of a run.
+const CHILD_EXIT_GRACE: Duration = Duration::from_secs(3);
 /// How long the children get to stop after a Ctrl-C or SIGTERM.
 const STOP_GRACE: Duration = Duration::from_secs(5);
 /// Truth samples kept to join with telemetry for the LESO errors.
@@ -451,6 +453,10 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         let log = std::fs::File::create(&log_path)
             .with_context(|| format!("creating {}", log_path.display()))?;
         let mut cmd = Command::new(&bin);
+        // Its own process group: a terminal's Ctrl-C reaches the monitor alone, which then
+        // stops the plant (the master clock) first and the controller after it. Signalling
+        // both at once races: a controller that stops first is "gone" to a running plant.
+        std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
         cmd.arg("--prefix")
             .arg(&prefix)
             .arg("--scenario")
@@ -610,8 +616,8 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         if shutdown.requested() {
             match forwarded_stop {
                 None => {
-                    // Ctrl-C reaches the whole process group; SIGTERM only us: forward it.
-                    for c in &children {
+                    // Stop the plant; it publishes Stop, on which the controller stops too.
+                    for c in children.iter().filter(|c| c.name() == "plant-proc") {
                         c.terminate();
                     }
                     forwarded_stop = Some(Instant::now());
@@ -626,10 +632,14 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
     if let Some(p) = progress {
         p.finish_and_clear();
     }
-    let statuses: Vec<_> = children
+    // The plant first (it is the master clock), then the controller, which stops on the
+    // plant's Stop; each gets SIGTERM and then SIGKILL if it does not stop by itself.
+    let mut statuses: Vec<_> = children
         .iter_mut()
-        .map(|c| (c.name().to_owned(), c.wait_or_kill(Duration::from_secs(5))))
+        .rev()
+        .map(|c| (c.name().to_owned(), c.stop(CHILD_EXIT_GRACE)))
         .collect();
+    statuses.reverse();
     // Drain what arrived while the children shut down.
     while let Some(e) = ports.events.try_recv()? {
         recorder.push(Record::Event(e, now_ns()));

@@ -351,6 +351,25 @@ impl ChildGuard {
         }
     }
 
+    /// Stops the child in order: waits `grace` for it to exit by itself, then sends SIGTERM
+    /// and waits `grace` again, then SIGKILLs it. Returns the exit status, or `None` if it
+    /// had to be killed.
+    pub fn stop(&mut self, grace: Duration) -> Option<std::process::ExitStatus> {
+        let deadline = std::time::Instant::now() + grace;
+        while std::time::Instant::now() < deadline {
+            match self.try_wait() {
+                Ok(Some(s)) => {
+                    self.child = None;
+                    return Some(s);
+                }
+                Ok(None) => std::thread::sleep(Duration::from_millis(5)),
+                Err(_) => break,
+            }
+        }
+        self.terminate();
+        self.wait_or_kill(grace)
+    }
+
     /// Waits up to `timeout` for the child to exit; SIGKILLs it after that.
     /// Returns the exit status, or `None` if it had to be killed.
     pub fn wait_or_kill(&mut self, timeout: Duration) -> Option<std::process::ExitStatus> {
