@@ -378,7 +378,7 @@ fn bin_path(dir: Option<&Path>, name: &str) -> Result<PathBuf> {
     let p = dir.join(name);
     anyhow::ensure!(
         p.exists(),
-        "{} not found (build the workspace, or pass --bin-dir)",
+        "{} not found: build every binary first (`cargo build --release --workspace`), or pass --bin-dir",
         p.display()
     );
     Ok(p)
@@ -396,6 +396,9 @@ pub struct Outcome {
 #[allow(clippy::too_many_lines)] // one linear sequence: start, wait, record, stop, report
 pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
     let scenario = build_scenario(a)?;
+    // Find both children before anything is written.
+    let plant_bin = bin_path(a.bin_dir.as_deref(), "plant-proc")?;
+    let controller_bin = bin_path(a.bin_dir.as_deref(), "controller-proc")?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let scenario_toml = scenario.to_toml_string();
     let scenario_path = a.out.join("scenario.toml");
@@ -446,13 +449,17 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
     let mut timing = TimingLog::create(&a.out.join("timing.hlog"), SystemTime::now())?;
 
     let spawn = |proc_name: &str, extra: &[String]| -> Result<ChildGuard> {
-        let bin = bin_path(a.bin_dir.as_deref(), proc_name)?;
+        let bin = if proc_name == "plant-proc" {
+            &plant_bin
+        } else {
+            &controller_bin
+        };
         let log_path = a
             .out
             .join(format!("{}.log", proc_name.trim_end_matches("-proc")));
         let log = std::fs::File::create(&log_path)
             .with_context(|| format!("creating {}", log_path.display()))?;
-        let mut cmd = Command::new(&bin);
+        let mut cmd = Command::new(bin);
         // Its own process group: a terminal's Ctrl-C reaches the monitor alone, which then
         // stops the plant (the master clock) first and the controller after it. Signalling
         // both at once races: a controller that stops first is "gone" to a running plant.

@@ -77,3 +77,27 @@ fn bad_options_exit_2_with_a_message() {
         "{err}"
     );
 }
+
+#[test]
+fn missing_children_are_reported_before_anything_is_written() {
+    let out = tmp("nobins");
+    let run_dir = out.join("run");
+    let o = monitor()
+        .args(["run", "--duration", "1s", "--bin-dir"])
+        .arg(out.join("no-such-dir"))
+        .arg("--out")
+        .arg(&run_dir)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("plant-proc not found") && err.contains("cargo build --release --workspace"),
+        "{err}"
+    );
+    assert!(
+        !run_dir.exists(),
+        "nothing is written when the children cannot be started"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
