@@ -67,15 +67,9 @@ pub struct Args {
     /// time sleeps N periods before answering SEQ.
     #[arg(long, value_name = "N", requires = "stall_at", value_parser = clap::value_parser!(u64).range(1..))]
     pub stall_ticks: Option<u64>,
-    /// Run the loop thread under SCHED_FIFO at this priority (1-99), if permitted.
-    #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(1..=99))]
-    pub rt_fifo: Option<u8>,
-    /// Lock all pages in memory (mlockall), if permitted.
-    #[arg(long)]
-    pub mlockall: bool,
-    /// Pin the loop thread to this CPU (repeatable).
-    #[arg(long = "cpu", value_name = "N")]
-    pub cpus: Vec<usize>,
+    /// Real-time settings (SCHED_FIFO, mlockall, CPU pinning), applied when permitted.
+    #[command(flatten)]
+    pub rt: runtime::RtArgs,
     /// Write the run's statistics as JSON to this file.
     #[arg(long, value_name = "FILE")]
     pub stats_out: Option<PathBuf>,
@@ -88,16 +82,6 @@ pub struct Args {
 }
 
 impl Args {
-    /// The real-time settings asked for.
-    pub fn rt_request(&self) -> runtime::RtRequest {
-        runtime::RtRequest {
-            fifo_priority: self.rt_fifo,
-            mlockall: self.mlockall,
-            cpus: self.cpus.clone(),
-            timer_slack_ns: Some(runtime::LOOP_TIMER_SLACK_NS),
-        }
-    }
-
     /// The injected stall, if any (`--stall-ticks` defaults to 1).
     pub fn stall(&self) -> Option<Stall> {
         self.stall_at.map(|at| Stall {

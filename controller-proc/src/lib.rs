@@ -55,7 +55,7 @@ impl Inputs {
 /// Runs the controller: applies the real-time settings, opens the ports, waits for the plant,
 /// serves, then publishes `Stop` and writes the stats file, also after a failure.
 pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
-    let rt = args.rt_request().apply();
+    let rt = args.rt.request().apply();
     for w in &rt.warnings {
         eprintln!("controller-proc: warning: {w}");
     }
@@ -79,7 +79,7 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
     let text = format!("controller stopped after {} answers", counts.answered);
     let stopped = ports.publish(RunEventKind::Stop, counts.answered, 0, &text);
     let written = args.stats_out.as_deref().map_or(Ok(()), |path| {
-        stats::write(
+        runtime::write_json(
             path,
             &Stats {
                 process: "controller",
@@ -92,6 +92,7 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
                 error,
             },
         )
+        .with_context(|| format!("writing the statistics to {}", path.display()))
     });
     result?;
     stopped?;

@@ -88,31 +88,15 @@ pub struct Args {
     /// receive stamps are accurate to about that); 0 takes them only at each tick's release.
     #[arg(long, value_name = "US", default_value_t = 25)]
     pub poll_us: u64,
-    /// Run the loop thread under SCHED_FIFO at this priority (1-99), if permitted.
-    #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(1..=99))]
-    pub rt_fifo: Option<u8>,
-    /// Lock all pages in memory (mlockall), if permitted.
-    #[arg(long)]
-    pub mlockall: bool,
-    /// Pin the loop thread to this CPU (repeatable).
-    #[arg(long = "cpu", value_name = "N")]
-    pub cpus: Vec<usize>,
+    /// Real-time settings (SCHED_FIFO, mlockall, CPU pinning), applied when permitted.
+    #[command(flatten)]
+    pub rt: runtime::RtArgs,
     /// Write the run's statistics as JSON to this file.
     #[arg(long, value_name = "FILE")]
     pub stats_out: Option<PathBuf>,
 }
 
 impl Args {
-    /// The real-time settings asked for.
-    pub fn rt_request(&self) -> runtime::RtRequest {
-        runtime::RtRequest {
-            fifo_priority: self.rt_fifo,
-            mlockall: self.mlockall,
-            cpus: self.cpus.clone(),
-            timer_slack_ns: Some(runtime::LOOP_TIMER_SLACK_NS),
-        }
-    }
-
     /// How the real-time loop sleeps to each deadline.
     pub fn sleep(&self) -> runtime::Sleep {
         if self.spin_us == 0 {
@@ -153,7 +137,7 @@ mod tests {
         assert_eq!(a.wait, Wait::Hybrid);
         assert!(a.notify_measurements);
         assert_eq!(a.startup_timeout, Duration::from_secs(10));
-        assert_eq!(a.cpus, [0, 1]);
+        assert_eq!(a.rt.cpus, [0, 1]);
         assert_eq!(a.sleep(), runtime::Sleep::Absolute);
         let a = Args::try_parse_from([
             "plant-proc",

@@ -60,7 +60,7 @@ impl Inputs {
 /// Runs the plant: applies the real-time settings, opens the ports, runs the session, then
 /// publishes `Stop` and writes the stats file, also after a failure.
 pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
-    let rt = args.rt_request().apply();
+    let rt = args.rt.request().apply();
     for w in &rt.warnings {
         eprintln!("plant-proc: warning: {w}");
     }
@@ -83,7 +83,7 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
     let text = format!("plant stopped: {end:?} after {} ticks", progress.ticks).to_lowercase();
     let stopped = ports.publish(RunEventKind::Stop, progress.ticks, t_ns, &text);
     let written = args.stats_out.as_deref().map_or(Ok(()), |path| {
-        stats::write(
+        runtime::write_json(
             path,
             &Stats {
                 process: "plant",
@@ -98,6 +98,7 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
                 error,
             },
         )
+        .with_context(|| format!("writing the statistics to {}", path.display()))
     });
     result?;
     stopped?;

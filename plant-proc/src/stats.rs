@@ -1,9 +1,7 @@
 //! The `--stats-out` file of the plant.
 
-use anyhow::{Context, Result};
 use runtime::RtApplied;
 use serde::Serialize;
-use std::path::Path;
 
 use crate::cli::Clock;
 use crate::ports::LinkCounters;
@@ -47,13 +45,6 @@ pub struct Stats {
     /// The failure, if any.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
-}
-
-/// Writes `stats` to `path` as pretty JSON.
-pub fn write(path: &Path, stats: &Stats) -> Result<()> {
-    let json = serde_json::to_string_pretty(stats).context("serialising the statistics")?;
-    std::fs::write(path, json + "\n")
-        .with_context(|| format!("writing the statistics to {}", path.display()))
 }
 
 #[cfg(test)]

@@ -105,6 +105,38 @@ pub struct RtRequest {
     pub timer_slack_ns: Option<u64>,
 }
 
+/// The real-time options every loop process takes, flattened into its command line.
+#[derive(Debug, Clone, Default, PartialEq, Eq, clap::Args)]
+pub struct RtArgs {
+    /// Run the loop thread under SCHED_FIFO at this priority (1-99), if permitted.
+    #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(1..=99))]
+    pub rt_fifo: Option<u8>,
+    /// Lock all pages in memory (mlockall), if permitted.
+    #[arg(long)]
+    pub mlockall: bool,
+    /// Pin the loop thread to this CPU (repeatable).
+    #[arg(long = "cpu", value_name = "N")]
+    pub cpus: Vec<usize>,
+}
+
+impl RtArgs {
+    /// The settings asked for, with the loops' timer slack.
+    pub fn request(&self) -> RtRequest {
+        RtRequest {
+            fifo_priority: self.rt_fifo,
+            mlockall: self.mlockall,
+            cpus: self.cpus.clone(),
+            timer_slack_ns: Some(LOOP_TIMER_SLACK_NS),
+        }
+    }
+}
+
+/// Writes `value` to `path` as pretty JSON with a final newline (the stats files).
+pub fn write_json<T: Serialize>(path: &std::path::Path, value: &T) -> std::io::Result<()> {
+    let json = serde_json::to_string_pretty(value).map_err(std::io::Error::other)?;
+    std::fs::write(path, json + "\n")
+}
+
 /// The timer slack the loops ask for [ns].
 pub const LOOP_TIMER_SLACK_NS: u64 = 1_000;
 
