@@ -44,17 +44,24 @@
 //!
 //! # Threading
 //!
-//! [`Recorder::push`] never blocks: it `try_send`s into a bounded queue, and a full queue (or a
-//! writer thread that stopped after an I/O error) drops the record and counts it
-//! ([`Recorder::dropped`], [`RecordStats::queue_dropped`]). A single writer thread encodes, compresses
-//! (single-threaded Zstd, no extra worker threads) and writes.
+//! [`Recorder::push`] hands records to a bounded queue in front of a single writer thread, which
+//! encodes, compresses (single-threaded Zstd, no extra worker threads) and writes. What a full
+//! queue does is the caller's choice ([`WhenFull`]):
+//! * [`WhenFull::Drop`] (real time): `push` never blocks; a record that does not fit is dropped
+//!   and counted ([`Recorder::dropped`], [`RecordStats::queue_dropped`]). A real-time loop must
+//!   not wait for a disk.
+//! * [`WhenFull::Wait`] (lockstep): `push` waits for the writer, so nothing is ever dropped and a
+//!   slow disk or a starved writer thread slows the producer down instead (backpressure).
+//!
+//! Either way, a record that cannot be queued because the writer thread stopped after an I/O
+//! error is dropped and counted.
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{self, BufReader, BufWriter, Read, Seek, Write};
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -75,6 +82,15 @@ pub const DEFAULT_QUEUE_CAPACITY: usize = 65_536;
 /// Name of the metadata record written at the end of a run: what was learned while it ran
 /// (the real-time settings actually applied, exit statuses).
 pub const PROVENANCE_METADATA_NAME: &str = "provenance";
+
+/// What [`Recorder::push`] does when the queue to the writer thread is full.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WhenFull {
+    /// Drop the batch and count it: the producer never waits (real time).
+    Drop,
+    /// Wait until the writer has room: nothing is dropped, the producer slows down (lockstep).
+    Wait,
+}
 
 /// What the writer thread is handed.
 enum Batch {
@@ -547,6 +563,7 @@ impl RecordStats {
 /// hold the writer thread back).
 struct Options {
     capacity: usize,
+    when_full: WhenFull,
     flush_interval: Duration,
     /// If set, the writer thread waits for a message (or hang-up) on it before reading the queue.
     gate: Option<Receiver<()>>,
@@ -574,14 +591,20 @@ pub struct Recorder {
     path: PathBuf,
     batch: Vec<Record>,
     batch_len: usize,
+    when_full: WhenFull,
 }
 
 impl Recorder {
     /// Creates `path` (normally `<run dir>/run.mcap`), writes the run metadata, the scenario
     /// attachment, schemas and channels, and starts the writer thread behind a queue of
-    /// [`DEFAULT_QUEUE_CAPACITY`] records.
-    pub fn create(path: &Path, meta: RunMetadata, scenario_toml: &str) -> Result<Self> {
-        Self::create_with_capacity(path, meta, scenario_toml, DEFAULT_QUEUE_CAPACITY)
+    /// [`DEFAULT_QUEUE_CAPACITY`] records, full as `when_full` says.
+    pub fn create(
+        path: &Path,
+        meta: RunMetadata,
+        scenario_toml: &str,
+        when_full: WhenFull,
+    ) -> Result<Self> {
+        Self::create_with_capacity(path, meta, scenario_toml, DEFAULT_QUEUE_CAPACITY, when_full)
     }
 
     /// [`create`](Self::create) with a queue of `capacity` records (at least 1).
@@ -590,6 +613,7 @@ impl Recorder {
         meta: RunMetadata,
         scenario_toml: &str,
         capacity: usize,
+        when_full: WhenFull,
     ) -> Result<Self> {
         Self::create_with_options(
             path,
@@ -597,6 +621,7 @@ impl Recorder {
             scenario_toml,
             Options {
                 capacity,
+                when_full,
                 flush_interval: FLUSH_INTERVAL,
                 gate: None,
                 batch: BATCH,
@@ -639,17 +664,18 @@ impl Recorder {
             path: path.to_owned(),
             batch: Vec::with_capacity(batch),
             batch_len: batch,
+            when_full: options.when_full,
         })
     }
 
-    /// Queues `record` for writing without blocking. Returns `false` if it was dropped (queue
-    /// full, or the writer thread stopped after an error); drops are counted in
-    /// [`dropped`](Self::dropped).
+    /// Queues `record` for writing. Returns `false` if it was dropped (queue full with
+    /// [`WhenFull::Drop`], or the writer thread stopped after an error); drops are counted in
+    /// [`dropped`](Self::dropped). With [`WhenFull::Wait`] a full queue makes it wait.
     ///
     /// Records are handed to the writer thread in batches of [`BATCH`] (one channel operation
     /// and at most one wake-up per batch, not per record); call
-    /// [`flush_batch`](Self::flush_batch) when the producer goes idle. A batch that does not
-    /// fit in the queue is dropped whole and counted.
+    /// [`flush_batch`](Self::flush_batch) when the producer goes idle. With
+    /// [`WhenFull::Drop`], a batch that does not fit in the queue is dropped whole and counted.
     pub fn push(&mut self, record: Record) -> bool {
         self.batch.push(record);
         if self.batch.len() >= self.batch_len {
@@ -659,21 +685,20 @@ impl Recorder {
         }
     }
 
-    /// Hands the records pushed since the last batch to the writer thread. Returns `false`
-    /// if they were dropped (queue full, or the writer stopped after an error).
+    /// Hands the records pushed since the last batch to the writer thread (waiting for room
+    /// with [`WhenFull::Wait`]). Returns `false` if they were dropped (queue full with
+    /// [`WhenFull::Drop`], or the writer stopped after an error).
     pub fn flush_batch(&mut self) -> bool {
         if self.batch.is_empty() {
             return true;
         }
         let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(self.batch_len));
         let n = batch.len() as u64;
-        let sent = self
-            .tx
-            .as_ref()
-            .is_some_and(|tx| match tx.try_send(Batch::Records(batch)) {
-                Ok(()) => true,
-                Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => false,
-            });
+        let sent = self.tx.as_ref().is_some_and(|tx| match self.when_full {
+            WhenFull::Drop => tx.try_send(Batch::Records(batch)).is_ok(),
+            // Fails only when the writer thread has stopped.
+            WhenFull::Wait => tx.send(Batch::Records(batch)).is_ok(),
+        });
         if !sent {
             self.dropped += n;
         }
@@ -1255,7 +1280,7 @@ mod tests {
         let dir = scratch_dir("round-trip");
         let path = dir.join("run.mcap");
         let written = records(300, 0);
-        let mut rec = Recorder::create(&path, meta(), SCENARIO).unwrap();
+        let mut rec = Recorder::create(&path, meta(), SCENARIO, WhenFull::Drop).unwrap();
         push_all(&mut rec, &written);
         let stats = rec.finish().unwrap();
 
@@ -1462,6 +1487,7 @@ mod tests {
         let (open, gate) = mpsc::channel();
         let options = Options {
             capacity: 4,
+            when_full: WhenFull::Drop,
             flush_interval: FLUSH_INTERVAL,
             gate: Some(gate),
             batch: 1,
@@ -1478,7 +1504,51 @@ mod tests {
         assert_eq!(stats.total_messages(), 4);
         assert_eq!(read_counts(&path).unwrap().values().sum::<u64>(), 4);
         // The public constructor rejects a zero capacity.
-        assert!(Recorder::create_with_capacity(&path, meta(), SCENARIO, 0).is_err());
+        assert!(
+            Recorder::create_with_capacity(&path, meta(), SCENARIO, 0, WhenFull::Drop).is_err()
+        );
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_waiting_recorder_blocks_on_a_full_queue_and_drops_nothing() {
+        let dir = scratch_dir("wait-queue");
+        let path = dir.join("run.mcap");
+        let (open, gate) = mpsc::channel();
+        let options = Options {
+            capacity: 4,
+            when_full: WhenFull::Wait,
+            flush_interval: FLUSH_INTERVAL,
+            gate: Some(gate),
+            batch: 1,
+        };
+        let mut rec = Recorder::create_with_options(&path, meta(), SCENARIO, options).unwrap();
+        let (progress_tx, progress) = mpsc::channel();
+        let pusher = std::thread::spawn(move || {
+            let mut accepted = 0;
+            for r in records(20, 0) {
+                accepted += usize::from(rec.push(r));
+                progress_tx.send(()).unwrap();
+            }
+            (rec, accepted)
+        });
+        // The writer waits at the gate: exactly `capacity` pushes return, the next one waits.
+        for _ in 0..4 {
+            progress.recv().unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(50));
+        assert!(
+            progress.try_recv().is_err(),
+            "a push returned although the queue was full"
+        );
+        open.send(()).unwrap();
+        let (rec, accepted) = pusher.join().unwrap();
+        assert_eq!(accepted, 100);
+        assert_eq!(rec.dropped(), 0);
+        let stats = rec.finish().unwrap();
+        assert_eq!(stats.queue_dropped, 0);
+        assert_eq!(stats.total_messages(), 100);
+        assert_eq!(read_counts(&path).unwrap().values().sum::<u64>(), 100);
         std::fs::remove_dir_all(dir).unwrap();
     }
 
@@ -1487,7 +1557,7 @@ mod tests {
         let dir = scratch_dir("drop");
         let path = dir.join("run.mcap");
         {
-            let mut rec = Recorder::create(&path, meta(), SCENARIO).unwrap();
+            let mut rec = Recorder::create(&path, meta(), SCENARIO, WhenFull::Drop).unwrap();
             push_all(&mut rec, &records(50, 0));
         }
         let bytes = std::fs::read(&path).unwrap();
@@ -1510,6 +1580,7 @@ mod tests {
         let path = dir.join("run.mcap");
         let options = Options {
             capacity: 64,
+            when_full: WhenFull::Drop,
             flush_interval: Duration::ZERO,
             gate: None,
             batch: 1,
@@ -1583,14 +1654,14 @@ mod tests {
     #[test]
     fn create_errors_name_the_file() {
         let path = Path::new("/nonexistent-dir-for-pendulum-hil/run.mcap");
-        let err = Recorder::create(path, meta(), SCENARIO).err();
+        let err = Recorder::create(path, meta(), SCENARIO, WhenFull::Drop).err();
         let err = format!("{:#}", err.unwrap());
         assert!(
             err.contains(&format!("creating {}", path.display())),
             "{err}"
         );
         // /dev/full takes the open but refuses the first flush.
-        let err = Recorder::create(Path::new("/dev/full"), meta(), SCENARIO).err();
+        let err = Recorder::create(Path::new("/dev/full"), meta(), SCENARIO, WhenFull::Drop).err();
         let err = format!("{:#}", err.unwrap());
         assert!(err.contains("writing /dev/full"), "{err}");
     }

@@ -2,7 +2,7 @@
 //! `plant-proc`, waits for every link, records everything until the plant
 //! stops, and writes the report.
 
-use crate::record::{Record, Recorder};
+use crate::record::{Record, Recorder, WhenFull};
 use crate::report::{Report, ReportInputs};
 use crate::timing::{Timer, TimingLog};
 use anyhow::{Context, Result, bail};
@@ -445,7 +445,13 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         ("rate_hz".to_owned(), scenario.rate_hz.to_string()),
         ("duration_s".to_owned(), scenario.duration_s.to_string()),
     ]);
-    let mut recorder = Recorder::create(&a.out.join("run.mcap"), meta, &scenario_toml)?;
+    // Lockstep loses nothing: a writer that falls behind slows the loop down, through the
+    // monitor's Block subscribers, down to the plant. Real time never waits for a disk.
+    let when_full = match a.clock {
+        Clock::Lockstep => WhenFull::Wait,
+        Clock::Realtime => WhenFull::Drop,
+    };
+    let mut recorder = Recorder::create(&a.out.join("run.mcap"), meta, &scenario_toml, when_full)?;
     let mut timing = TimingLog::create(&a.out.join("timing.hlog"), SystemTime::now())?;
 
     let spawn = |proc_name: &str, extra: &[String]| -> Result<ChildGuard> {
@@ -714,6 +720,14 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
     if let Some(c) = crash {
         bail!("{c}; what was recorded is in {}", a.out.display());
     }
+    if a.clock == Clock::Lockstep
+        && let Some(lost) = losses(&report.dropped)
+    {
+        bail!(
+            "a lockstep run must lose nothing, but lost {lost}; what was recorded is in {}",
+            a.out.display()
+        );
+    }
     let mut violations = Vec::new();
     if let Some(max) = a.max_missed_cycles
         && report.missed_cycles > max
@@ -731,6 +745,17 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         }
     }
     Ok(Outcome { report, violations })
+}
+
+/// The links that lost anything, with their counts (`"3 on truth@monitor, 256 on
+/// recorder_queue"`), or `None` if nothing was lost.
+fn losses(dropped: &BTreeMap<String, u64>) -> Option<String> {
+    let lost: Vec<String> = dropped
+        .iter()
+        .filter(|(_, n)| **n > 0)
+        .map(|(link, n)| format!("{n} on {link}"))
+        .collect();
+    (!lost.is_empty()).then(|| lost.join(", "))
 }
 
 fn check_children(children: &mut [ChildGuard], out: &Path) -> Result<()> {
@@ -772,4 +797,24 @@ fn progress_bar(a: &RunArgs, steps: u64) -> Option<indicatif::ProgressBar> {
         .progress_chars("=> "),
     );
     Some(p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn losses_name_every_link_that_lost_anything() {
+        let mut dropped = BTreeMap::from([
+            ("truth@monitor".to_owned(), 0),
+            ("recorder_queue".to_owned(), 0),
+        ]);
+        assert_eq!(losses(&dropped), None);
+        dropped.insert("recorder_queue".to_owned(), 4605);
+        dropped.insert("command@plant".to_owned(), 2);
+        assert_eq!(
+            losses(&dropped).as_deref(),
+            Some("2 on command@plant, 4605 on recorder_queue")
+        );
+    }
 }
