@@ -23,6 +23,7 @@
 //! ```
 
 pub mod control;
+pub mod design;
 pub mod estimation;
 pub mod faults;
 pub mod metrics;

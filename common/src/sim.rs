@@ -18,6 +18,7 @@ use crate::metrics::{PaperIndexValues, PaperIndexes, RunStatValues, RunStats};
 use crate::model::{Plant, State};
 use crate::scenario::Scenario;
 use serde::Serialize;
+use std::ops::ControlFlow;
 
 /// A measurement as published by the plant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -333,6 +334,19 @@ impl Scorer {
 /// Runs a validated scenario in process, calling `observe` once per tick.
 /// Deterministic: the same scenario gives bit-identical results.
 pub fn simulate(s: &Scenario, mut observe: impl FnMut(&Step)) -> RunSummary {
+    simulate_until(s, |step| {
+        observe(step);
+        ControlFlow::Continue(())
+    })
+}
+
+/// [`simulate`], stopped early when `observe` breaks (the tuner stops a run
+/// once the pendulum has fallen). The summary covers the ticks run; its
+/// `steps` is the last of them.
+pub fn simulate_until(
+    s: &Scenario,
+    mut observe: impl FnMut(&Step) -> ControlFlow<()>,
+) -> RunSummary {
     let mut plant = PlantLoop::new(s);
     let mut ctrl = ControllerLoop::new(s);
     let mut score = Scorer::new(s);
@@ -350,7 +364,9 @@ pub fn simulate(s: &Scenario, mut observe: impl FnMut(&Step)) -> RunSummary {
         }
         let rec = plant.finish_tick();
         score.push(&rec);
-        observe(&Step { plant: rec, output });
+        if observe(&Step { plant: rec, output }).is_break() {
+            break;
+        }
     }
     score.summary(ctrl.guard_activations())
 }

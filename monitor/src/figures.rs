@@ -23,7 +23,7 @@ use std::sync::OnceLock;
 /// Size of every figure [px].
 const SIZE: (u32, u32) = (1000, 600);
 /// The family name the embedded font is registered under.
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 /// Colours of the variant runs, in turn.
 const VARIANT_COLORS: [RGBColor; 3] = [
     RGBColor(255, 127, 14),
@@ -135,7 +135,7 @@ fn write_figures(dir: &Path, runs: &[PaperRun], size: (u32, u32)) -> Result<Vec<
 }
 
 /// Registers the embedded DejaVu Sans under `FONT`, once per process.
-fn register_font() -> Result<()> {
+pub(crate) fn register_font() -> Result<()> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| {
         plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular()).is_ok()

@@ -1,4 +1,5 @@
-//! The monitor's library: the machine's timer baseline (`baseline`), the paper reproduction (`paper`, `figures`), a HIL
+//! The monitor's library: the machine's timer baseline (`baseline`), the paper reproduction (`paper`, `figures`),
+//! the controller design tools (`tune`, `linearize`), a HIL
 //! run's supervision (`run`), its recording (`record`: the only code that
 //! writes MCAP; `timing`: HdrHistogram interval logs) and its report.
 //! The `monitor` binary is a thin command line over these; the end-to-end
@@ -11,3 +12,4 @@ pub mod record;
 pub mod report;
 pub mod run;
 pub mod timing;
+pub mod tune;

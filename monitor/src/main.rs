@@ -4,7 +4,7 @@
 //! The binary is thin: it parses options, calls into `common` for the math
 //! and into its own modules for reports, figures and recording.
 
-use monitor::{baseline, figures, paper, run};
+use monitor::{baseline, figures, paper, run, tune};
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -31,6 +31,10 @@ enum Cmd {
     /// Measures the machine's own timer jitter: a bare loop on the plant's
     /// pacer with the same real-time options, and nothing else.
     Baseline(baseline::BaselineArgs),
+    /// Searches the controller's gains with CMA-ES against the four Table 4
+    /// indexes (optionally under fault scenarios); writes tuned.toml,
+    /// tune.json and convergence.png.
+    Tune(Box<tune::TuneArgs>),
 }
 
 #[derive(Debug, clap::Args)]
@@ -121,6 +125,23 @@ fn baseline_cmd(a: &baseline::BaselineArgs) -> Result<ExitCode> {
     })
 }
 
+/// Exit codes: 0 done, 1 an error, 2 bad input, 130 stopped by Ctrl-C or SIGTERM
+/// (the best so far is written).
+fn tune_cmd(a: &tune::TuneArgs) -> Result<ExitCode> {
+    let shutdown = runtime::Shutdown::install().context("installing the signal handler")?;
+    let o = tune::tune(a, &shutdown)?;
+    if a.json {
+        emit(&format!("{}\n", serde_json::to_string_pretty(&o.result)?))?;
+    } else {
+        emit(&tune::table(&o))?;
+    }
+    Ok(if o.interrupted {
+        ExitCode::from(130)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
 /// Writes to stdout. A closed pipe (`monitor paper | head`) means the reader is done, not
 /// an error.
 fn emit(text: &str) -> Result<()> {
@@ -138,6 +159,7 @@ fn main() -> ExitCode {
         Cmd::Paper(a) => paper(a).map(|()| ExitCode::SUCCESS),
         Cmd::Run(a) => run_cmd(a),
         Cmd::Baseline(a) => baseline_cmd(a),
+        Cmd::Tune(a) => tune_cmd(a),
     };
     match r {
         Ok(code) => code,
@@ -148,6 +170,8 @@ fn main() -> ExitCode {
                 c.downcast_ref::<common::scenario::ScenarioError>()
                     .is_some()
                     || c.downcast_ref::<common::control::GainError>().is_some()
+                    || c.downcast_ref::<common::design::ObjectiveError>().is_some()
+                    || c.downcast_ref::<common::design::SpaceError>().is_some()
                     || c.downcast_ref::<runtime::LoadError>().is_some()
             });
             ExitCode::from(if bad_input { 2 } else { 1 })

@@ -172,7 +172,8 @@ pub enum JitterArg {
     Exponential,
 }
 
-fn parse_controller(s: &str) -> Result<ControllerKind, String> {
+/// Parses a controller name for the command line.
+pub fn parse_controller(s: &str) -> Result<ControllerKind, String> {
     ControllerKind::from_name(s)
         .ok_or_else(|| format!("'{s}' is not one of chsmc, hntsmc, hrntsmc"))
 }

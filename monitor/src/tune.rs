@@ -1,0 +1,820 @@
+//! `monitor tune`: searches a controller's gains (and the HRNTSMC's LESO
+//! schedule) with CMA-ES against the four Table 4 indexes, in process, on
+//! every core.
+//!
+//! The pure half (the box, the objective, one candidate's runs) is
+//! `common::design`. Here: the CMA-ES loop (`cmaes`, which evaluates each
+//! generation in parallel with rayon), the stop on budget, convergence or
+//! Ctrl-C (the best so far is kept and written), and the outputs:
+//! - `tuned.toml`: the tuned case as a scenario `monitor run --scenario` accepts,
+//!   and `tuned-<name>.toml` for each robust scenario;
+//! - `tune.json`: the problem, the paper's gains and the best candidate with
+//!   their indexes, and the search history. It is a function of the options
+//!   alone: the same options and seed give the same bytes (wall time is
+//!   kept out of it, in `tune-timing.json`);
+//! - `convergence.png`: every feasible score and the best so far against the
+//!   evaluation count.
+
+use crate::figures::{FONT, register_font};
+use crate::paper::published;
+use anyhow::{Context, Result, bail};
+use cmaes::{CMAESOptions, DVector};
+use common::control::ControllerKind;
+use common::design::{Candidate, Objective, Problem, ReferenceKind, RunOutcome, Space};
+use common::scenario::Scenario;
+use plotters::element::DashedPathElement;
+use plotters::prelude::*;
+use runtime::Shutdown;
+use serde::Serialize;
+use std::collections::HashMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// Options of `monitor tune`.
+#[derive(Debug, Clone, clap::Args)]
+#[command(allow_negative_numbers = true)]
+pub struct TuneArgs {
+    /// Paper case 1, 2 or 3 to tune (ignored with --scenario).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=3))]
+    pub case: u8,
+    /// Controller whose gains are searched (ignored with --scenario).
+    #[arg(long, value_parser = crate::run::parse_controller, default_value = "hrntsmc")]
+    pub controller: ControllerKind,
+    /// A scenario TOML to tune instead of a paper case; its gains are the start.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// An objective TOML: aggregate, tie_break, reference, weights, bounds
+    /// (see docs/controller-design.md). Default: the worst ratio to the paper's gains.
+    #[arg(long)]
+    pub objective: Option<PathBuf>,
+    /// Number of candidate evaluations (each runs every scenario once).
+    #[arg(long, default_value_t = 1500, value_parser = clap::value_parser!(u64).range(1..))]
+    pub budget: u64,
+    /// Fault scenarios (TOML files, comma-separated or repeated) scored with
+    /// the tuned case: the score is the worst over all of them.
+    #[arg(long, value_delimiter = ',')]
+    pub robust: Vec<PathBuf>,
+    /// Run each robust scenario with this many seeds (its own seed, +1, ...).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    pub robust_seeds: u64,
+    /// Output directory.
+    #[arg(long, default_value = "out/tune")]
+    pub out: PathBuf,
+    /// Seed of the search (not of the scenarios' noise).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Shorten every scenario to this length (e.g. 20s); default the scenario's.
+    #[arg(long, value_parser = humantime::parse_duration)]
+    pub duration: Option<Duration>,
+    /// Initial CMA-ES step, as a fraction of each dimension's range.
+    #[arg(long, default_value_t = 0.15, value_parser = parse_sigma)]
+    pub sigma: f64,
+    /// CMA-ES population per generation (default 4 + 3 ln n).
+    #[arg(long)]
+    pub population: Option<usize>,
+    /// Print tune.json on stdout instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// No progress lines on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+fn parse_sigma(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|e| format!("{e}"))?;
+    if v.is_finite() && v > 0.0 && v <= 1.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v}: must be within (0, 1]"))
+    }
+}
+
+/// One scenario of the problem, as tune.json names it.
+#[derive(Debug, Clone, Serialize)]
+pub struct ScenarioEntry {
+    /// Its name.
+    pub name: String,
+    /// Where it came from: the tuned case, or a robust file.
+    pub source: String,
+    /// Its seed.
+    pub seed: u64,
+    /// Its duration [s].
+    pub duration_s: f64,
+    /// Whether any fault is injected.
+    pub faults: bool,
+    /// What the ratios are taken against: "paper_gains" or "published".
+    pub reference_source: &'static str,
+    /// The reference indexes, by name.
+    pub reference: Indexes,
+}
+
+/// The four indexes by name.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Indexes {
+    /// IAE x1 [rad].
+    pub iae_x1: f64,
+    /// IAE x3 [m].
+    pub iae_x3: f64,
+    /// ECI [N].
+    pub eci: f64,
+    /// AICE with u every 100 ms [N].
+    pub aice_100ms: f64,
+}
+
+impl From<[f64; 4]> for Indexes {
+    fn from(v: [f64; 4]) -> Self {
+        Self {
+            iae_x1: v[0],
+            iae_x3: v[1],
+            eci: v[2],
+            aice_100ms: v[3],
+        }
+    }
+}
+
+/// A candidate as tune.json shows it.
+#[derive(Debug, Clone, Serialize)]
+pub struct CandidateEntry {
+    /// Evaluation number (0 is the start, the paper's gains).
+    pub evaluation: usize,
+    /// The score the optimiser minimised.
+    pub score: f64,
+    /// Feasible in every scenario.
+    pub feasible: bool,
+    /// Better than the reference on every index in every scenario.
+    pub beats_reference: bool,
+    /// The searched values by name.
+    pub values: std::collections::BTreeMap<String, f64>,
+    /// The full gain set.
+    pub gains: common::control::Gains,
+    /// One run per scenario, in the order of `scenarios`.
+    pub runs: Vec<RunEntry>,
+}
+
+/// One scenario's run of a candidate.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunEntry {
+    /// The scenario.
+    pub scenario: String,
+    /// Its indexes.
+    pub indexes: Indexes,
+    /// Its ratios to the reference.
+    pub ratios: Indexes,
+    /// The rest of the run.
+    #[serde(flatten)]
+    pub outcome: RunOutcome,
+}
+
+/// One generation of the search.
+#[derive(Debug, Clone, Serialize)]
+pub struct Generation {
+    /// Generation number, from 1.
+    pub generation: usize,
+    /// Evaluations so far (the start not counted).
+    pub evaluations: usize,
+    /// CMA-ES step size (in box coordinates, each dimension's range being 1).
+    pub sigma: f64,
+    /// Best score so far, the start included.
+    pub best_so_far: f64,
+    /// Every score of this generation, ascending.
+    pub scores: Vec<f64>,
+}
+
+/// Everything `tune.json` holds.
+#[derive(Debug, Clone, Serialize)]
+pub struct TuneResult {
+    /// The controller.
+    pub controller: ControllerKind,
+    /// The paper case tuned, if it is one.
+    pub case: Option<u8>,
+    /// The search's options.
+    pub options: OptionsEntry,
+    /// The objective.
+    pub objective: Objective,
+    /// The box.
+    pub space: Space,
+    /// The scenarios scored, the tuned case first.
+    pub scenarios: Vec<ScenarioEntry>,
+    /// The published indexes of the case (Tables 3-5), if it is a paper case.
+    pub published: Option<Indexes>,
+    /// The start: the paper's gains (or the scenario's).
+    pub start: CandidateEntry,
+    /// The best candidate found (the start if nothing beat it).
+    pub best: CandidateEntry,
+    /// Whether the best beats the published indexes in the tuned case on all four.
+    pub best_beats_published: Option<bool>,
+    /// Why the search stopped: "budget", "interrupted" or CMA-ES's own reasons.
+    pub stopped: String,
+    /// Evaluations run (the start not counted).
+    pub evaluations: usize,
+    /// Feasible evaluations among them.
+    pub feasible_evaluations: usize,
+    /// The history, one entry per generation.
+    pub history: Vec<Generation>,
+}
+
+/// The search's options, as recorded.
+#[derive(Debug, Clone, Serialize)]
+pub struct OptionsEntry {
+    /// Evaluation budget.
+    pub budget: u64,
+    /// Search seed.
+    pub seed: u64,
+    /// Initial step.
+    pub sigma: f64,
+    /// Population per generation.
+    pub population: usize,
+    /// Seeds per robust scenario.
+    pub robust_seeds: u64,
+}
+
+/// The wall-clock side of a search: kept out of `tune.json`, which must not vary.
+#[derive(Debug, Clone, Serialize)]
+pub struct TuneTiming {
+    /// Wall time of the search [s].
+    pub wall_s: f64,
+    /// Evaluations per second.
+    pub evaluations_per_s: f64,
+    /// Simulated plant seconds per wall second, over every scenario run.
+    pub simulated_s_per_s: f64,
+    /// Threads the evaluations ran on.
+    pub threads: usize,
+}
+
+/// What `tune` returns to the command line.
+pub struct Outcome {
+    /// The result (as written to tune.json).
+    pub result: TuneResult,
+    /// Wall-clock figures.
+    pub timing: TuneTiming,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// Stopped by Ctrl-C or SIGTERM.
+    pub interrupted: bool,
+}
+
+/// The problem's scenarios: the tuned case, then each robust file times each seed.
+fn scenarios(a: &TuneArgs) -> Result<Vec<(Scenario, String)>> {
+    let mut base = match &a.scenario {
+        Some(p) => runtime::load_scenario(p)?,
+        None => Scenario::paper(a.case, a.controller)?,
+    };
+    let source = a
+        .scenario
+        .as_ref()
+        .map_or_else(|| format!("case {}", a.case), |p| p.display().to_string());
+    if let Some(d) = a.duration {
+        base.duration_s = d.as_secs_f64();
+    }
+    base.validate().context("the scenario to tune")?;
+    let kind = base.controller.kind();
+    let mut out = vec![(base.clone(), source)];
+    for path in &a.robust {
+        let mut s = runtime::load_scenario(path)?;
+        anyhow::ensure!(
+            s.controller.kind() == kind,
+            "{}: its controller is {}, but the tuned one is {kind}",
+            path.display(),
+            s.controller.kind()
+        );
+        if let Some(d) = a.duration {
+            s.duration_s = d.as_secs_f64();
+        }
+        // The gains under test come from the tuned case (its start, then each candidate).
+        s.controller = base.controller;
+        let stem = path
+            .file_stem()
+            .map_or_else(|| "robust".into(), |s| s.to_string_lossy().into_owned());
+        for k in 0..a.robust_seeds {
+            let mut s = s.clone();
+            s.seed = s.seed.wrapping_add(k);
+            s.name = if a.robust_seeds > 1 {
+                format!("{stem}-seed{}", s.seed)
+            } else {
+                stem.clone()
+            };
+            s.validate()
+                .with_context(|| format!("robust scenario {}", path.display()))?;
+            out.push((s, path.display().to_string()));
+        }
+    }
+    Ok(out)
+}
+
+/// The reference of one scenario: the start gains' indexes, or the published
+/// table where asked for or where the start falls.
+fn reference(
+    s: &Scenario,
+    start: &RunOutcome,
+    kind: ReferenceKind,
+) -> Result<([f64; 4], &'static str)> {
+    let table = s.case.map(|c| published(s.controller.kind(), c));
+    match (kind, start.infeasible, table) {
+        (ReferenceKind::PaperGains, None, _) => Ok((start.indexes, "paper_gains")),
+        (_, _, Some(t)) => Ok((t, "published")),
+        (ReferenceKind::Published, ..) => bail!(
+            "scenario {}: reference = \"published\" needs a paper case (1-3)",
+            s.name
+        ),
+        (ReferenceKind::PaperGains, Some(why), None) => bail!(
+            "scenario {}: the start gains are infeasible there ({why:?}) and it is no paper case, \
+             so there is no reference to score against",
+            s.name
+        ),
+    }
+}
+
+fn entry(problem: &Problem, names: &[String], c: &Candidate, evaluation: usize) -> CandidateEntry {
+    let runs = c
+        .runs
+        .iter()
+        .zip(&c.evaluation.ratios)
+        .zip(names)
+        .map(|((r, ratios), name)| RunEntry {
+            scenario: name.clone(),
+            indexes: r.indexes.into(),
+            ratios: (*ratios).into(),
+            outcome: *r,
+        })
+        .collect();
+    CandidateEntry {
+        evaluation,
+        score: c.evaluation.score,
+        feasible: c.evaluation.feasible,
+        beats_reference: beats(c),
+        values: problem
+            .space
+            .dims
+            .iter()
+            .zip(&c.values)
+            .map(|(d, v)| (d.name.clone(), *v))
+            .collect(),
+        gains: c.gains,
+        runs,
+    }
+}
+
+/// Feasible and below the reference on every weighted index in every scenario.
+fn beats(c: &Candidate) -> bool {
+    c.evaluation.feasible
+        && c.evaluation
+            .ratios
+            .iter()
+            .all(|r| r.iter().all(|&v| v < 1.0))
+}
+
+fn key(z: &[f64]) -> Vec<u64> {
+    z.iter().map(|v| v.to_bits()).collect()
+}
+
+/// Runs the search and writes its files into `a.out`.
+#[allow(clippy::too_many_lines)] // one linear sequence: problem, start, search, files
+pub fn tune(a: &TuneArgs, shutdown: &Shutdown) -> Result<Outcome> {
+    let budget = usize::try_from(a.budget).unwrap_or(usize::MAX);
+    let objective = match &a.objective {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            Objective::from_toml_str(&text).with_context(|| p.display().to_string())?
+        }
+        None => Objective::default(),
+    };
+    let named = scenarios(a)?;
+    let base = named[0].0.controller;
+    let kind = base.kind();
+    let space = Space::with_bounds(kind, objective.bounds.iter().map(|(k, v)| (k.as_str(), *v)))?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+
+    // The start's runs give the references.
+    let start_runs: Vec<RunOutcome> = std::thread::scope(|scope| {
+        let handles: Vec<_> = named
+            .iter()
+            .map(|(s, _)| scope.spawn(|| common::design::run_candidate(s, &base)))
+            .collect();
+        handles
+            .into_iter()
+            .map(std::thread::ScopedJoinHandle::join)
+            .collect::<Result<_, _>>()
+    })
+    .map_err(|_| anyhow::anyhow!("a simulation thread panicked"))?;
+    let mut references = Vec::new();
+    let mut entries = Vec::new();
+    for ((s, source), r) in named.iter().zip(&start_runs) {
+        let (refs, from) = reference(s, r, objective.reference)?;
+        references.push(refs);
+        entries.push(ScenarioEntry {
+            name: s.name.clone(),
+            source: source.clone(),
+            seed: s.seed,
+            duration_s: s.duration_s,
+            faults: s.faults.any(),
+            reference_source: from,
+            reference: refs.into(),
+        });
+    }
+    let names: Vec<String> = named.iter().map(|(s, _)| s.name.clone()).collect();
+    let problem = Problem {
+        scenarios: named.iter().map(|(s, _)| s.clone()).collect(),
+        space,
+        objective,
+        base,
+        references,
+    };
+    let z0 = problem.start();
+    let start = problem.evaluate_gains(z0.clone(), problem.space.values(&z0), base);
+
+    let n = problem.space.len();
+    let population = a
+        .population
+        .unwrap_or_else(|| 4 + (3.0 * (n as f64).ln()).floor() as usize);
+    let cache: Mutex<HashMap<Vec<u64>, Candidate>> = Mutex::new(HashMap::new());
+    let objective_fn = |x: &DVector<f64>| -> f64 {
+        if shutdown.requested() {
+            // Finish the generation at once; its candidates are not kept.
+            return common::design::objective::INFEASIBLE * 10.0;
+        }
+        let c = problem.evaluate(x.as_slice());
+        let score = c.evaluation.score;
+        cache
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .insert(key(&c.z), c);
+        score
+    };
+    let mut cma = CMAESOptions::new(z0.clone(), a.sigma)
+        .population_size(population)
+        .seed(a.seed)
+        .max_function_evals(usize::MAX)
+        .build(objective_fn)
+        .map_err(|e| anyhow::anyhow!("setting up CMA-ES: {e:?}"))?;
+
+    let t0 = Instant::now();
+    let mut history = Vec::new();
+    let mut best = start.clone();
+    let mut best_eval = 0usize;
+    let mut seen = 0usize;
+    let mut feasible = 0usize;
+    let mut evaluated: Vec<(usize, f64)> = Vec::new();
+    let mut stopped = String::from("budget");
+    let mut simulated_s = 0.0;
+    while seen < budget {
+        let term = cma.next_parallel();
+        if shutdown.requested() {
+            "interrupted".clone_into(&mut stopped);
+            break;
+        }
+        // This generation's candidates, in a fixed order (score, then coordinates).
+        let mut generation: Vec<Candidate> = cache
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .drain()
+            .map(|(_, c)| c)
+            .collect();
+        generation.sort_by(|x, y| {
+            x.evaluation
+                .score
+                .total_cmp(&y.evaluation.score)
+                .then_with(|| key(&x.z).cmp(&key(&y.z)))
+        });
+        for c in &generation {
+            seen += 1;
+            simulated_s += c.runs.iter().map(|r| r.survived_s).sum::<f64>();
+            feasible += usize::from(c.evaluation.feasible);
+            evaluated.push((seen, c.evaluation.score));
+            if c.evaluation.score < best.evaluation.score {
+                best = c.clone();
+                best_eval = seen;
+            }
+        }
+        history.push(Generation {
+            generation: history.len() + 1,
+            evaluations: seen,
+            sigma: cma.sigma(),
+            best_so_far: best.evaluation.score,
+            scores: generation.iter().map(|c| c.evaluation.score).collect(),
+        });
+        if !a.quiet && (history.len() % 10 == 1 || seen >= budget) {
+            eprintln!(
+                "tune: generation {}, {seen} evaluations, best {:.4}{}",
+                history.len(),
+                best.evaluation.score,
+                if beats(&best) {
+                    " (beats the reference)"
+                } else {
+                    ""
+                }
+            );
+        }
+        if let Some(t) = term {
+            stopped = format!("cma-es: {:?}", t.reasons);
+            break;
+        }
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let interrupted = stopped == "interrupted";
+
+    let published_case = problem.scenarios[0]
+        .case
+        .map(|c| Indexes::from(published(kind, c)));
+    let best_entry = entry(&problem, &names, &best, best_eval);
+    let best_beats_published = published_case.map(|p| {
+        let b = &best.runs[0];
+        best.evaluation.feasible
+            && b.indexes
+                .iter()
+                .zip([p.iae_x1, p.iae_x3, p.eci, p.aice_100ms])
+                .all(|(ours, theirs)| *ours < theirs)
+    });
+    let result = TuneResult {
+        controller: kind,
+        case: problem.scenarios[0].case,
+        options: OptionsEntry {
+            budget: a.budget,
+            seed: a.seed,
+            sigma: a.sigma,
+            population,
+            robust_seeds: a.robust_seeds,
+        },
+        objective: problem.objective.clone(),
+        space: problem.space.clone(),
+        scenarios: entries,
+        published: published_case,
+        start: entry(&problem, &names, &start, 0),
+        best: best_entry,
+        best_beats_published,
+        stopped,
+        evaluations: seen,
+        feasible_evaluations: feasible,
+        history,
+    };
+    let timing = TuneTiming {
+        wall_s: wall,
+        evaluations_per_s: seen as f64 / wall.max(1e-9),
+        simulated_s_per_s: simulated_s / wall.max(1e-9),
+        threads: std::thread::available_parallelism().map_or(1, usize::from),
+    };
+    let files = write_outputs(a, &problem, &named, &best, &result, &timing, &evaluated)?;
+    Ok(Outcome {
+        result,
+        timing,
+        files,
+        interrupted,
+    })
+}
+
+fn write_outputs(
+    a: &TuneArgs,
+    problem: &Problem,
+    named: &[(Scenario, String)],
+    best: &Candidate,
+    result: &TuneResult,
+    timing: &TuneTiming,
+    evaluated: &[(usize, f64)],
+) -> Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    let mut write = |name: &str, text: &str| -> Result<()> {
+        let p = a.out.join(name);
+        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
+        files.push(p);
+        Ok(())
+    };
+    for (i, (s, _)) in named.iter().enumerate() {
+        let mut tuned = s.clone();
+        tuned.controller = best.gains;
+        tuned.name = format!("{}-tuned", s.name);
+        tuned
+            .validate()
+            .context("the tuned scenario fails validation")?;
+        let r = &best.runs[i];
+        let mut text = String::new();
+        let _ = writeln!(
+            text,
+            "# Tuned by `monitor tune` ({} evaluations, seed {}, score {:.6}; {}).",
+            result.evaluations,
+            result.options.seed,
+            best.evaluation.score,
+            if beats(best) {
+                "better than the reference on all four indexes in every scenario scored"
+            } else {
+                "NOT better than the reference on all four indexes"
+            }
+        );
+        let _ = writeln!(
+            text,
+            "# In process here: IAE x1 {:e}, IAE x3 {:e}, ECI {:e}, AICE@100ms {:e}.\n# Run it: monitor run --clock lockstep --scenario <this file>\n",
+            r.indexes[0], r.indexes[1], r.indexes[2], r.indexes[3]
+        );
+        text.push_str(&tuned.to_toml_string());
+        let name = if i == 0 {
+            "tuned.toml".to_owned()
+        } else {
+            format!("tuned-{}.toml", s.name)
+        };
+        write(&name, &text)?;
+    }
+    write(
+        "tune.json",
+        &format!("{}\n", serde_json::to_string_pretty(result)?),
+    )?;
+    write(
+        "tune-timing.json",
+        &format!("{}\n", serde_json::to_string_pretty(timing)?),
+    )?;
+    let png = a.out.join("convergence.png");
+    plot_convergence(&png, problem, result, evaluated)
+        .with_context(|| format!("writing {}", png.display()))?;
+    files.push(png);
+    Ok(files)
+}
+
+/// Every feasible score (grey), the best so far (blue) and the start (dashed)
+/// against the evaluation count, on a log scale.
+fn plot_convergence(
+    path: &Path,
+    problem: &Problem,
+    result: &TuneResult,
+    evaluated: &[(usize, f64)],
+) -> Result<()> {
+    register_font()?;
+    let limit = common::design::objective::INFEASIBLE;
+    let feasible: Vec<(f64, f64)> = evaluated
+        .iter()
+        .filter(|(_, s)| *s < limit)
+        .map(|&(i, s)| (i as f64, s))
+        .collect();
+    let mut best = Vec::new();
+    let mut b = result.start.score;
+    if b < limit {
+        best.push((0.0, b));
+    }
+    for &(i, s) in evaluated {
+        if s < b {
+            b = s;
+        }
+        if b < limit {
+            best.push((i as f64, b));
+        }
+    }
+    let values = || {
+        feasible
+            .iter()
+            .chain(&best)
+            .map(|p| p.1)
+            .chain((result.start.score < limit).then_some(result.start.score))
+    };
+    let lo = values().fold(f64::INFINITY, f64::min).min(0.9);
+    let hi = values().fold(0.0_f64, f64::max).max(1.1);
+    let hi = hi.min(lo * 1e4);
+    let x_max = (evaluated.len().max(1)) as f64;
+    let root = BitMapBackend::new(path, (1000, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let title = format!(
+        "monitor tune: {} {}, {} evaluations",
+        problem.base.kind().name().to_uppercase(),
+        result.case.map_or_else(
+            || problem.scenarios[0].name.clone(),
+            |c| format!("case {c}")
+        ),
+        result.evaluations
+    );
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, (FONT, 26))
+        .margin(18)
+        .margin_right(35)
+        .x_label_area_size(55)
+        .y_label_area_size(90)
+        .build_cartesian_2d(0.0..x_max, (lo * 0.95..hi * 1.05).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc("evaluation")
+        .y_desc("score (worst index ratio to the reference)")
+        .axis_desc_style((FONT, 20))
+        .label_style((FONT, 15))
+        .bold_line_style(RGBColor(190, 190, 190))
+        .light_line_style(RGBColor(232, 232, 232))
+        .draw()?;
+    let grey = RGBColor(150, 150, 150);
+    chart
+        .draw_series(
+            feasible
+                .iter()
+                .filter(|p| p.1 <= hi)
+                .map(|&p| Circle::new(p, 2, grey.filled())),
+        )?
+        .label("feasible candidates")
+        .legend(move |(x, y)| Circle::new((x + 12, y), 3, grey.filled()));
+    let blue = RGBColor(31, 119, 180);
+    chart
+        .draw_series(LineSeries::new(best.iter().copied(), blue.stroke_width(2)))?
+        .label("best so far")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], blue.stroke_width(2)));
+    let red = RGBColor(214, 39, 40);
+    chart
+        .draw_series(std::iter::once(DashedPathElement::new(
+            vec![(0.0, 1.0), (x_max, 1.0)],
+            9,
+            5,
+            red.stroke_width(1),
+        )))?
+        .label("1 = the reference on the worst index")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], red.stroke_width(1)));
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// The table printed without `--json`.
+pub fn table(o: &Outcome) -> String {
+    let r = &o.result;
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "{} {}: {} evaluations ({} feasible), stopped: {}; best at evaluation {}, score {:.4}\n",
+        r.controller.name().to_uppercase(),
+        r.case
+            .map_or_else(|| "scenario".to_owned(), |c| format!("case {c}")),
+        r.evaluations,
+        r.feasible_evaluations,
+        r.stopped,
+        r.best.evaluation,
+        r.best.score
+    );
+    let row = |t: &mut String, label: &str, v: &Indexes, extra: &str| {
+        let _ = writeln!(
+            t,
+            "  {label:<22} {:>10.5} {:>10.5} {:>10.5} {:>12.5}  {extra}",
+            v.iae_x1, v.iae_x3, v.eci, v.aice_100ms
+        );
+    };
+    for (i, s) in r.scenarios.iter().enumerate() {
+        let _ = writeln!(
+            t,
+            "{}{}:\n  {:<22} {:>10} {:>10} {:>10} {:>12}",
+            s.name,
+            if s.faults { " (faults)" } else { "" },
+            "",
+            "IAE x1",
+            "IAE x3",
+            "ECI",
+            "AICE@100ms"
+        );
+        if let (0, Some(p)) = (i, &r.published) {
+            row(&mut t, "published", p, "");
+        }
+        for (label, c) in [("start (paper gains)", &r.start), ("tuned", &r.best)] {
+            let run = &c.runs[i];
+            let status = match run.outcome.infeasible {
+                None => format!("max|u| {:.2} N", run.outcome.max_abs_u),
+                Some(why) => format!("INFEASIBLE: {why:?}"),
+            };
+            row(&mut t, label, &run.indexes, &status);
+        }
+        let _ = writeln!(
+            t,
+            "  {:<22} {:>10.3} {:>10.3} {:>10.3} {:>12.3}  (reference: {})",
+            "tuned / reference",
+            r.best.runs[i].ratios.iae_x1,
+            r.best.runs[i].ratios.iae_x3,
+            r.best.runs[i].ratios.eci,
+            r.best.runs[i].ratios.aice_100ms,
+            s.reference_source
+        );
+    }
+    let _ = writeln!(
+        t,
+        "\nbetter than the reference on all four indexes in every scenario: {}",
+        if r.best.beats_reference { "yes" } else { "no" }
+    );
+    if let Some(b) = r.best_beats_published {
+        let _ = writeln!(
+            t,
+            "better than the published table on all four: {}",
+            if b { "yes" } else { "no" }
+        );
+    }
+    let _ = writeln!(t, "\ntuned values:");
+    for (name, v) in &r.best.values {
+        let _ = writeln!(t, "  {name:<16} {v:.6}");
+    }
+    let _ = writeln!(
+        t,
+        "\n{:.1} s wall, {:.1} evaluations/s on {} threads; wrote {}",
+        o.timing.wall_s,
+        o.timing.evaluations_per_s,
+        o.timing.threads,
+        o.files
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    t
+}
