@@ -26,6 +26,7 @@ pub mod control;
 pub mod design;
 pub mod estimation;
 pub mod faults;
+pub mod linear;
 pub mod metrics;
 pub mod model;
 pub mod scenario;

@@ -7,6 +7,7 @@
 
 pub mod baseline;
 pub mod figures;
+pub mod linearize;
 pub mod paper;
 pub mod record;
 pub mod report;

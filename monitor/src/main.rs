@@ -4,7 +4,7 @@
 //! The binary is thin: it parses options, calls into `common` for the math
 //! and into its own modules for reports, figures and recording.
 
-use monitor::{baseline, figures, paper, run, tune};
+use monitor::{baseline, figures, linearize, paper, run, tune};
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -35,6 +35,10 @@ enum Cmd {
     /// indexes (optionally under fault scenarios); writes tuned.toml,
     /// tune.json and convergence.png.
     Tune(Box<tune::TuneArgs>),
+    /// Linearises the closed loop about the upright: plant poles, the
+    /// equivalent-control loop, the modes only the non-Lipschitz terms damp;
+    /// writes linearize.json and pole_zero.png.
+    Linearize(linearize::LinearizeArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -142,6 +146,15 @@ fn tune_cmd(a: &tune::TuneArgs) -> Result<ExitCode> {
     })
 }
 
+fn linearize_cmd(a: &linearize::LinearizeArgs) -> Result<()> {
+    let (l, files) = linearize::linearize(a)?;
+    if a.json {
+        emit(&format!("{}\n", serde_json::to_string_pretty(&l)?))
+    } else {
+        emit(&linearize::table(&l, &files))
+    }
+}
+
 /// Writes to stdout. A closed pipe (`monitor paper | head`) means the reader is done, not
 /// an error.
 fn emit(text: &str) -> Result<()> {
@@ -160,6 +173,7 @@ fn main() -> ExitCode {
         Cmd::Run(a) => run_cmd(a),
         Cmd::Baseline(a) => baseline_cmd(a),
         Cmd::Tune(a) => tune_cmd(a),
+        Cmd::Linearize(a) => linearize_cmd(a).map(|()| ExitCode::SUCCESS),
     };
     match r {
         Ok(code) => code,

@@ -690,6 +690,7 @@ fn plot_convergence(
         .configure_mesh()
         .x_desc("evaluation")
         .y_desc("score (worst index ratio to the reference)")
+        .x_label_formatter(&|v| format!("{v:.0}"))
         .axis_desc_style((FONT, 20))
         .label_style((FONT, 15))
         .bold_line_style(RGBColor(190, 190, 190))

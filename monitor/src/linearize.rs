@@ -1,0 +1,245 @@
+//! `monitor linearize`: the closed loop linearised about the upright
+//! (`common::linear`), printed as tables or JSON, and drawn as a pole-zero
+//! plot (`pole_zero.png`).
+
+use crate::figures::{FONT, register_font};
+use anyhow::{Context, Result};
+use common::control::ControllerKind;
+use common::linear::{Analysis, LinearSystem, Observed, analyse, observe};
+use common::scenario::Scenario;
+use plotters::prelude::*;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Options of `monitor linearize`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct LinearizeArgs {
+    /// Paper case 1, 2 or 3 (ignored with --scenario).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=3))]
+    pub case: u8,
+    /// Controller (ignored with --scenario).
+    #[arg(long, value_parser = crate::run::parse_controller, default_value = "hrntsmc")]
+    pub controller: ControllerKind,
+    /// A scenario TOML (e.g. a tuned.toml) instead of a preset.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Print the analysis as JSON on stdout instead of the tables.
+    #[arg(long)]
+    pub json: bool,
+    /// Output directory for linearize.json and pole_zero.png.
+    #[arg(long, default_value = "out/linearize")]
+    pub out: PathBuf,
+}
+
+/// The analysis with what it was made from.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Linearized {
+    /// The scenario's name.
+    pub scenario: String,
+    /// The analysis.
+    #[serde(flatten)]
+    pub analysis: Analysis,
+    /// What the nonlinear loop does over the second half of the scenario, simulated in process.
+    pub observed: Observed,
+}
+
+/// Runs the analysis and writes `linearize.json` and `pole_zero.png` into `a.out`.
+pub fn linearize(a: &LinearizeArgs) -> Result<(Linearized, Vec<PathBuf>)> {
+    let s = match &a.scenario {
+        Some(p) => runtime::load_scenario(p)?,
+        None => Scenario::paper(a.case, a.controller)?,
+    };
+    let l = Linearized {
+        scenario: s.name.clone(),
+        analysis: analyse(s.plant, s.plant_disturbance(), &s.controller),
+        observed: observe(&s),
+    };
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let json = a.out.join("linearize.json");
+    std::fs::write(&json, format!("{}\n", serde_json::to_string_pretty(&l)?))
+        .with_context(|| format!("writing {}", json.display()))?;
+    let png = a.out.join("pole_zero.png");
+    plot(&png, &l).with_context(|| format!("writing {}", png.display()))?;
+    Ok((l, vec![json, png]))
+}
+
+fn modes_table(t: &mut String, sys: &LinearSystem, mark: &[usize]) {
+    let _ = writeln!(t, "\n{} (states {}):", sys.name, sys.states.join(", "));
+    let _ = writeln!(
+        t,
+        "  {:>3} {:>24} {:>10} {:>10} {:>8}  {:<15} largest shares",
+        "#", "eigenvalue [1/s]", "omega_n", "omega_d", "zeta", "class"
+    );
+    for (i, m) in sys.modes.iter().enumerate() {
+        let mut top: Vec<(usize, f64)> = m.shares.iter().copied().enumerate().collect();
+        top.sort_by(|x, y| y.1.total_cmp(&x.1));
+        let top: Vec<String> = top
+            .iter()
+            .take(2)
+            .map(|(k, v)| format!("{} {:.0}%", sys.states[*k], 100.0 * v))
+            .collect();
+        let _ = writeln!(
+            t,
+            "  {i:>3} {:>24} {:>10.4} {:>10.4} {:>8.4}  {:<15} {}{}",
+            format!("{:+.4} {:+.4}j", m.re, m.im),
+            m.omega_n,
+            m.omega_d,
+            m.zeta,
+            m.class,
+            top.join(", "),
+            if mark.contains(&i) {
+                "   <- only the non-Lipschitz terms can damp this"
+            } else {
+                ""
+            }
+        );
+    }
+}
+
+/// The tables printed without `--json`.
+pub fn table(l: &Linearized, files: &[PathBuf]) -> String {
+    let an = &l.analysis;
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "{} linearised about the upright ({}).",
+        an.controller.name().to_uppercase(),
+        l.scenario
+    );
+    modes_table(&mut t, &an.plant, &[]);
+    modes_table(&mut t, &an.equivalent, &[]);
+    modes_table(&mut t, &an.lipschitz, &an.modes_to_damp);
+    let _ = writeln!(t, "\nTerms left out (not Lipschitz at the upright):");
+    for term in &an.non_lipschitz_terms {
+        let _ = writeln!(t, "  - {term}");
+    }
+    for c in &an.channels {
+        let z: Vec<String> = c
+            .zeros
+            .iter()
+            .map(|z| format!("{:+.4} {:+.4}j", z[0], z[1]))
+            .collect();
+        let _ = writeln!(
+            t,
+            "zeros of {} {} -> {}: {}",
+            c.system,
+            c.input,
+            c.output,
+            if z.is_empty() {
+                "none".to_owned()
+            } else {
+                z.join(", ")
+            }
+        );
+    }
+    let o = &l.observed;
+    let _ = writeln!(
+        t,
+        "\nobserved in the nonlinear loop ({}), second half of the run: {} upward crossings of e3, \
+         {:.4} rad/s; max |e3| {:.4} m, max |e1| {:.4} rad",
+        if o.stable { "stayed up" } else { "FELL" },
+        o.e3_crossings,
+        o.e3_frequency_rad_s,
+        o.e3_amplitude_m,
+        o.e1_amplitude_rad
+    );
+    let _ = writeln!(
+        t,
+        "\nwrote {}",
+        files
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    t
+}
+
+/// Poles of the three systems and the zeros of each channel in the s-plane.
+fn plot(path: &Path, l: &Linearized) -> Result<()> {
+    register_font()?;
+    let an = &l.analysis;
+    let systems = [
+        (&an.plant, RGBColor(120, 120, 120)),
+        (&an.equivalent, RGBColor(214, 39, 40)),
+        (&an.lipschitz, RGBColor(31, 119, 180)),
+    ];
+    let points = || {
+        systems
+            .iter()
+            .flat_map(|(s, _)| s.modes.iter().map(|m| (m.re, m.im)))
+            .chain(
+                an.channels
+                    .iter()
+                    .flat_map(|c| c.zeros.iter().map(|z| (z[0], z[1]))),
+            )
+    };
+    let r = points()
+        .map(|(x, y)| x.abs().max(y.abs()))
+        .fold(1.0_f64, f64::max)
+        .min(1e4)
+        * 1.15;
+    let root = BitMapBackend::new(path, (900, 800)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "Pole-zero map: {} ({})",
+                an.controller.name().to_uppercase(),
+                l.scenario
+            ),
+            (FONT, 24),
+        )
+        .margin(18)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(-r..r, -r..r)?;
+    chart
+        .configure_mesh()
+        .x_desc("Re [1/s]")
+        .y_desc("Im [rad/s]")
+        .axis_desc_style((FONT, 18))
+        .label_style((FONT, 14))
+        .bold_line_style(RGBColor(200, 200, 200))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    chart.draw_series(std::iter::once(PathElement::new(
+        vec![(0.0, -r), (0.0, r)],
+        BLACK.stroke_width(1),
+    )))?;
+    for (sys, color) in systems {
+        let c = color;
+        chart
+            .draw_series(
+                sys.modes
+                    .iter()
+                    .map(move |m| Cross::new((m.re, m.im), 6, c.stroke_width(2))),
+            )?
+            .label(format!("poles: {}", sys.name))
+            .legend(move |(x, y)| Cross::new((x + 10, y), 5, c.stroke_width(2)));
+    }
+    let zero_colors = [RGBColor(120, 120, 120), RGBColor(31, 119, 180)];
+    for (ch, color) in an.channels.iter().zip(zero_colors) {
+        let c = color;
+        chart
+            .draw_series(
+                ch.zeros
+                    .iter()
+                    .map(move |z| Circle::new((z[0], z[1]), 6, c.stroke_width(2))),
+            )?
+            .label(format!(
+                "zeros: {} {} -> {}",
+                ch.system, ch.input, ch.output
+            ))
+            .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
