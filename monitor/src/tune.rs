@@ -162,9 +162,18 @@ pub struct RunEntry {
     pub indexes: Indexes,
     /// Its ratios to the reference.
     pub ratios: Indexes,
-    /// The rest of the run.
-    #[serde(flatten)]
-    pub outcome: RunOutcome,
+    /// AICE with u every 1 ms [N].
+    pub aice_1ms: f64,
+    /// Largest |u| applied [N].
+    pub max_abs_u: f64,
+    /// Peak |e3| [m].
+    pub peak_cart_error: f64,
+    /// Eq-24 guard activations.
+    pub guard_activations: u64,
+    /// How long it stayed up [s].
+    pub survived_s: f64,
+    /// Why the run is infeasible, if it is.
+    pub infeasible: Option<common::design::Infeasible>,
 }
 
 /// One generation of the search.
@@ -336,7 +345,12 @@ fn entry(problem: &Problem, names: &[String], c: &Candidate, evaluation: usize) 
             scenario: name.clone(),
             indexes: r.indexes.into(),
             ratios: (*ratios).into(),
-            outcome: *r,
+            aice_1ms: r.aice_1ms,
+            max_abs_u: r.max_abs_u,
+            peak_cart_error: r.peak_cart_error,
+            guard_activations: r.guard_activations,
+            survived_s: r.survived_s,
+            infeasible: r.infeasible,
         })
         .collect();
     CandidateEntry {
@@ -772,8 +786,8 @@ pub fn table(o: &Outcome) -> String {
         }
         for (label, c) in [("start (paper gains)", &r.start), ("tuned", &r.best)] {
             let run = &c.runs[i];
-            let status = match run.outcome.infeasible {
-                None => format!("max|u| {:.2} N", run.outcome.max_abs_u),
+            let status = match run.infeasible {
+                None => format!("max|u| {:.2} N", run.max_abs_u),
                 Some(why) => format!("INFEASIBLE: {why:?}"),
             };
             row(&mut t, label, &run.indexes, &status);
