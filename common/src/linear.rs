@@ -598,11 +598,35 @@ mod tests {
         let eq = &an.equivalent.modes;
         // One pole at 0: S itself.
         assert!(eq.iter().any(|m| m.class == "integrator"), "{eq:?}");
-        // An undamped oscillating pair.
-        assert!(
-            eq.iter().any(|m| m.class == "undamped" && m.omega_d > 1.0),
-            "{eq:?}"
-        );
+        // An undamped pair. By hand (paper parameters, d0 = 0.8786667, L d0 = 0.2987467):
+        //   a  = m_t g / (L d0) = 26.24296     b1 = 1 / (L d0)   = 3.347317
+        //   c  = m_p g / d0     = 2.096813     b2 = 4 / (3 d0)   = 1.517451
+        // Its frequency is the plant's u -> x3 zero z scaled by b2 / |alpha b1 + b2|:
+        //   z^2 = a - c b1 / b2 = 26.24296 - 4.625382 = 21.61758  (z = 4.64947 rad/s)
+        //   den = alpha b1 + b2 = -6.694634 + 1.517451 = -5.177183
+        //   w^2 = b2 z^2 / -den = 32.80362 / 5.177183 = 6.33619 -> w = 2.517179 rad/s,
+        let pair: Vec<&Mode> = eq.iter().filter(|m| m.class == "undamped").collect();
+        assert_eq!(pair.len(), 2, "{eq:?}");
+        assert_relative_eq!(pair[0].omega_d, 2.517_179, max_relative = 1e-5);
+        // With the paper's tie k2 = k1 = k the loop is {-k, 0, +-w j}, w as above;
+        // untied, k1 > k2 damps the pair and k1 < k2 destabilises it.
+        let eq_modes = |k1: f64, k2: f64| {
+            let mut g = crate::control::HrntsmcGains::TABLE1;
+            g.k1 = k1;
+            g.k2 = k2;
+            analyse(s.plant, s.plant_disturbance(), &Gains::Hrntsmc(g))
+                .equivalent
+                .modes
+        };
+        for k in [0.1, 5.0] {
+            let m = eq_modes(k, k);
+            let pair: Vec<&Mode> = m.iter().filter(|m| m.class == "undamped").collect();
+            assert_relative_eq!(pair[0].omega_d, 2.517_179, max_relative = 1e-5);
+            assert!(m.iter().any(|m| (m.re + k).abs() < 1e-6), "{m:?}");
+        }
+        let oscillating = |m: Vec<Mode>| m.into_iter().find(|m| m.omega_d > 0.1).unwrap();
+        assert!(oscillating(eq_modes(2.0, 1.0)).re < -0.1);
+        assert!(oscillating(eq_modes(0.3, 5.0)).re > 0.1);
     }
 
     #[test]

@@ -136,7 +136,7 @@ pub fn table(l: &Linearized, files: &[PathBuf]) -> String {
     let _ = writeln!(
         t,
         "\nobserved in the nonlinear loop ({}), second half of the run: {} upward crossings of e3, \
-         {:.4} rad/s; max |e3| {:.4} m, max |e1| {:.4} rad",
+         {:.4} rad/s; max |e3| {:.3e} m, max |e1| {:.3e} rad",
         if o.stable { "stayed up" } else { "FELL" },
         o.e3_crossings,
         o.e3_frequency_rad_s,

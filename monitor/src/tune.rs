@@ -49,8 +49,9 @@ pub struct TuneArgs {
     /// (see docs/controller-design.md). Default: the worst ratio to the paper's gains.
     #[arg(long)]
     pub objective: Option<PathBuf>,
-    /// Number of candidate evaluations (each runs every scenario once).
-    #[arg(long, default_value_t = 1500, value_parser = clap::value_parser!(u64).range(1..))]
+    /// Number of candidate evaluations (each runs every scenario once); 0 scores
+    /// the start gains in every scenario without searching.
+    #[arg(long, default_value_t = 1500)]
     pub budget: u64,
     /// Fault scenarios (TOML files, comma-separated or repeated) scored with
     /// the tuned case: the score is the worst over all of them.
@@ -784,7 +785,7 @@ pub fn table(o: &Outcome) -> String {
         if let (0, Some(p)) = (i, &r.published) {
             row(&mut t, "published", p, "");
         }
-        for (label, c) in [("start (paper gains)", &r.start), ("tuned", &r.best)] {
+        for (label, c) in [("start", &r.start), ("tuned", &r.best)] {
             let run = &c.runs[i];
             let status = match run.infeasible {
                 None => format!("max|u| {:.2} N", run.max_abs_u),

@@ -152,7 +152,7 @@ fn bad_tune_input_exits_2_naming_the_field() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("weights.eci = -1"));
-    let o = monitor().args(["tune", "--budget", "0"]).output().unwrap();
+    let o = monitor().args(["tune", "--sigma", "2"]).output().unwrap();
     assert_eq!(o.status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&out);
 }
