@@ -6,6 +6,7 @@
 //! tests and the offline tools read recorded files back through `record`.
 
 pub mod baseline;
+pub mod case_args;
 pub mod figures;
 pub mod linearize;
 pub mod paper;

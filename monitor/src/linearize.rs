@@ -4,9 +4,7 @@
 
 use crate::figures::{FONT, register_font};
 use anyhow::{Context, Result};
-use common::control::ControllerKind;
 use common::linear::{Analysis, LinearSystem, Observed, analyse, observe};
-use common::scenario::Scenario;
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -14,15 +12,9 @@ use std::path::{Path, PathBuf};
 /// Options of `monitor linearize`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct LinearizeArgs {
-    /// Paper case 1, 2 or 3 (ignored with --scenario).
-    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=3))]
-    pub case: u8,
-    /// Controller (ignored with --scenario).
-    #[arg(long, value_parser = crate::run::parse_controller, default_value = "hrntsmc")]
-    pub controller: ControllerKind,
-    /// A scenario TOML (e.g. a tuned.toml) instead of a preset.
-    #[arg(long)]
-    pub scenario: Option<PathBuf>,
+    /// The loop to linearise.
+    #[command(flatten)]
+    pub base: crate::case_args::CaseArgs,
     /// Print the analysis as JSON on stdout instead of the tables.
     #[arg(long)]
     pub json: bool,
@@ -45,10 +37,7 @@ pub struct Linearized {
 
 /// Runs the analysis and writes `linearize.json` and `pole_zero.png` into `a.out`.
 pub fn linearize(a: &LinearizeArgs) -> Result<(Linearized, Vec<PathBuf>)> {
-    let s = match &a.scenario {
-        Some(p) => runtime::load_scenario(p)?,
-        None => Scenario::paper(a.case, a.controller)?,
-    };
+    let s = a.base.load()?;
     let l = Linearized {
         scenario: s.name.clone(),
         analysis: analyse(s.plant, s.plant_disturbance(), &s.controller),

@@ -36,15 +36,9 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Clone, clap::Args)]
 #[command(allow_negative_numbers = true)]
 pub struct TuneArgs {
-    /// Paper case 1, 2 or 3 to tune (ignored with --scenario).
-    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=3))]
-    pub case: u8,
-    /// Controller whose gains are searched (ignored with --scenario).
-    #[arg(long, value_parser = crate::run::parse_controller, default_value = "hrntsmc")]
-    pub controller: ControllerKind,
-    /// A scenario TOML to tune instead of a paper case; its gains are the start.
-    #[arg(long)]
-    pub scenario: Option<PathBuf>,
+    /// The case to tune, and the start gains.
+    #[command(flatten)]
+    pub base: crate::case_args::CaseArgs,
     /// An objective TOML: aggregate, tie_break, reference, weights, bounds
     /// (see docs/controller-design.md). Default: the worst ratio to the paper's gains.
     #[arg(long)]
@@ -267,14 +261,8 @@ pub struct Outcome {
 
 /// The problem's scenarios: the tuned case, then each robust file times each seed.
 fn scenarios(a: &TuneArgs) -> Result<Vec<(Scenario, String)>> {
-    let mut base = match &a.scenario {
-        Some(p) => runtime::load_scenario(p)?,
-        None => Scenario::paper(a.case, a.controller)?,
-    };
-    let source = a
-        .scenario
-        .as_ref()
-        .map_or_else(|| format!("case {}", a.case), |p| p.display().to_string());
+    let mut base = a.base.load()?;
+    let source = a.base.source();
     if let Some(d) = a.duration {
         base.duration_s = d.as_secs_f64();
     }
