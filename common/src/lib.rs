@@ -1,7 +1,8 @@
 //! The pure math of pendulum-hil: the cart-pole of eqs 1-8, the CHSMC,
 //! HNTSMC and HRNTSMC controllers, the LESO of eqs 32-40, the fault models,
-//! the indexes of eqs 66-68, scenarios, and the tick-by-tick loop that the
-//! in-process simulation and the processes share.
+//! the indexes of eqs 66-68, scenarios, the [`rig::Rig`] boundary at the
+//! hardware with its simulated cart-pole, the safety supervisor, and the
+//! tick-by-tick loop that the in-process simulation and the processes share.
 //!
 //! This crate must not depend on I/O, a clock, iceoryx2 or MCAP: time is data
 //! (integer nanoseconds of plant time), and every random draw is seeded.
@@ -29,5 +30,7 @@ pub mod faults;
 pub mod linear;
 pub mod metrics;
 pub mod model;
+pub mod rig;
+pub mod safety;
 pub mod scenario;
 pub mod sim;

@@ -9,6 +9,7 @@ use crate::control::{
 };
 use crate::faults::Faults;
 use crate::model::{Disturbance, Params};
+use crate::safety::Safety;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -75,6 +76,9 @@ pub struct Scenario {
     /// |x1| beyond which the pendulum counts as fallen [deg], typically 90.
     #[serde(default = "default_fall_angle")]
     pub fall_angle_deg: f64,
+    /// The safety supervisor's limits; on by default.
+    #[serde(default)]
+    pub safety: Safety,
 }
 
 fn default_fall_angle() -> f64 {
@@ -117,6 +121,7 @@ impl Scenario {
             readings: Readings::default(),
             faults: Faults::default(),
             fall_angle_deg: default_fall_angle(),
+            safety: Safety::default(),
         })
     }
 
@@ -214,6 +219,9 @@ impl Scenario {
             });
         }
         self.faults.validate().map_err(|e| e.within("faults"))?;
+        self.safety
+            .validate(&self.initial_state)
+            .map_err(|e| e.within("safety"))?;
         Check::positive("fall_angle_deg", self.fall_angle_deg)
     }
 

@@ -1,21 +1,25 @@
 //! The plant side of the loop, tick by tick, and the in-process closed-loop
 //! simulation built on it.
 //!
-//! [`PlantLoop`] is the one definition of what happens in a tick: sense the
-//! state (noise, quantization, dropout), delay the measurement, accept the
+//! [`PlantLoop`] is the one definition of what happens in a tick, above the
+//! [`Rig`]: read the rig, check the reading with the safety supervisor, inject
+//! noise, quantization and dropout, delay the measurement, accept the
 //! controller's commands, delay them, apply the newest due command (holding
-//! the last one otherwise) and integrate one RK4 step. The in-process
-//! simulation and `plant-proc` in lockstep both drive this same type, which
-//! is what makes their results bit-identical.
+//! the last one otherwise), let the supervisor decide the force and write it to
+//! the rig (which, simulated, integrates one RK4 step). The in-process
+//! simulation and `plant-proc` in lockstep both drive this same type, which is
+//! what makes their results bit-identical; `plant-proc` in real time drives it
+//! too, with latencies in nanoseconds ([`Timebase::Nanos`]).
 //!
-//! Latency is in whole ticks here (lockstep): a measurement sensed at tick j
-//! is delivered at tick `j + Lm`; its command, produced then, arrives at
+//! In lockstep, latency is in whole ticks: a measurement sensed at tick j is
+//! delivered at tick `j + Lm`; its command, produced then, arrives at
 //! `j + Lm + Lc` and acts from that tick on.
 
 use crate::control::{Controller, Output, Sample};
 use crate::faults::{ALL_VALID, DelayLine, LatencyModel, Sensor};
 use crate::metrics::{PaperIndexValues, PaperIndexes, RunStatValues, RunStats};
-use crate::model::{Plant, State};
+use crate::rig::{ModelTruth, Rig, SimRig};
+use crate::safety::{Supervisor, Trip};
 use crate::scenario::Scenario;
 use serde::Serialize;
 use std::ops::ControlFlow;
@@ -70,11 +74,32 @@ pub struct TickRecord {
     pub missed_cycles: u64,
 }
 
-/// The plant side of the loop.
+/// The unit of the delivery times in a [`PlantLoop`]: how latency becomes a due time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Timebase {
+    /// Lockstep (and `simulate`): `now` is the tick index, latencies are rounded to whole ticks.
+    Ticks,
+    /// Real time: `now` is a `CLOCK_MONOTONIC` reading [ns], latencies are applied in
+    /// nanoseconds.
+    Nanos,
+}
+
+/// The plant side of the loop, above a [`Rig`]: the one definition of a tick for every rig and
+/// both clocks.
+///
+/// Per tick, in this order: [`sense_at`](Self::sense_at) (read the rig, check the reading with
+/// the supervisor, inject noise, quantization and dropout, queue the measurement behind its
+/// latency), [`deliver_at`](Self::deliver_at) until `None` (the measurements due for the
+/// controller now), [`submit_at`](Self::submit_at) for each command as it arrives (queued behind
+/// the command latency), and [`finish_tick_at`](Self::finish_tick_at) (apply the newest due
+/// command or hold the last one, let the supervisor decide the force, write it to the rig).
+/// `now` is in the loop's [`Timebase`]; the methods without `_at` are the lockstep ones, with
+/// `now` = the tick.
 #[derive(Debug, Clone)]
-pub struct PlantLoop {
-    plant: Plant,
-    x: State,
+pub struct PlantLoop<R: Rig = SimRig> {
+    rig: R,
+    supervisor: Supervisor,
+    timebase: Timebase,
     tick: u64,
     steps: u64,
     tick_ns: u64,
@@ -83,21 +108,28 @@ pub struct PlantLoop {
     cmd_latency: LatencyModel,
     meas_line: DelayLine<Measured>,
     cmd_line: DelayLine<Command>,
+    truth: ModelTruth,
     sensed: Measured,
     applied: Option<Command>,
     u: f64,
     missed: u64,
+    stopped: bool,
 }
 
-impl PlantLoop {
-    /// The loop at tick 0 of a validated scenario.
+impl PlantLoop<SimRig> {
+    /// The simulated cart-pole of a validated scenario at tick 0, in lockstep.
     pub fn new(s: &Scenario) -> Self {
+        Self::with_rig(s, SimRig::new(s), Timebase::Ticks)
+    }
+}
+
+impl<R: Rig> PlantLoop<R> {
+    /// The loop of a validated scenario around `rig`, at tick 0.
+    pub fn with_rig(s: &Scenario, rig: R, timebase: Timebase) -> Self {
         Self {
-            plant: Plant {
-                params: s.plant,
-                disturbance: s.plant_disturbance(),
-            },
-            x: State::from(s.initial_state),
+            rig,
+            supervisor: Supervisor::new(s.safety),
+            timebase,
             tick: 0,
             steps: s.steps(),
             tick_ns: s.tick_ns(),
@@ -106,10 +138,16 @@ impl PlantLoop {
             cmd_latency: LatencyModel::command(&s.faults, s.seed),
             meas_line: DelayLine::default(),
             cmd_line: DelayLine::default(),
+            truth: ModelTruth {
+                x: s.initial_state,
+                n1: 0.0,
+                n2: 0.0,
+            },
             sensed: Measured::default(),
             applied: None,
             u: 0.0,
             missed: 0,
+            stopped: false,
         }
     }
 
@@ -133,43 +171,87 @@ impl PlantLoop {
         self.tick > self.steps
     }
 
-    /// The true state now.
-    pub fn state(&self) -> [f64; 4] {
-        self.x.into()
+    /// The rig.
+    pub fn rig(&self) -> &R {
+        &self.rig
     }
 
-    /// Senses the current state and queues the measurement on the measurement link.
-    /// Call once per tick, first.
+    /// The supervisor's latched trip, if it tripped.
+    pub fn trip(&self) -> Option<Trip> {
+        self.supervisor.trip()
+    }
+
+    /// Senses the current tick (lockstep). Call once per tick, first.
     pub fn sense(&mut self) -> Measured {
-        let (x, valid) = self.sensor.sense(&self.state());
+        self.sense_at(self.tick)
+    }
+
+    /// Reads the rig at the current tick, checks the reading with the supervisor, perturbs it
+    /// (noise, quantization, dropout; a channel the rig marked invalid stays invalid) and queues
+    /// the measurement on the measurement link, due `now` plus its latency. Call once per tick,
+    /// first.
+    pub fn sense_at(&mut self, now: u64) -> Measured {
+        let r = self.rig.read(self.tick);
+        self.truth = self.rig.truth().unwrap_or(ModelTruth {
+            x: r.x,
+            n1: f64::NAN,
+            n2: f64::NAN,
+        });
+        self.supervisor.check_reading(self.tick, &r);
+        let (x, valid) = self.sensor.sense(&r.x);
         let m = Measured {
             seq: self.tick,
             t_ns: self.t_ns(),
             x,
-            valid,
+            valid: valid & r.valid,
         };
-        let lat = self.meas_latency.draw_samples(self.tick_ns);
-        self.meas_line.push(self.tick + lat, m);
+        let due = self.due(now, Link::Measurement);
+        self.meas_line.push(due, m);
         self.sensed = m;
         m
     }
 
-    /// The next measurement due for delivery to the controller at this tick, in order.
+    /// The next measurement due for delivery to the controller at this tick (lockstep).
     pub fn deliver(&mut self) -> Option<Measured> {
-        self.meas_line.pop_due(self.tick)
+        self.deliver_at(self.tick)
     }
 
-    /// Hands the plant the controller's answer to a delivered measurement.
+    /// The next measurement due at `now`, in order.
+    pub fn deliver_at(&mut self, now: u64) -> Option<Measured> {
+        self.meas_line.pop_due(now)
+    }
+
+    /// When the next measurement is due, if one is in flight (to sleep until then).
+    pub fn next_delivery(&self) -> Option<u64> {
+        self.meas_line.next_due()
+    }
+
+    /// Hands the plant the controller's answer to a delivered measurement (lockstep).
     pub fn submit(&mut self, c: Command) {
-        let lat = self.cmd_latency.draw_samples(self.tick_ns);
-        self.cmd_line.push(self.tick + lat, c);
+        self.submit_at(c, self.tick);
     }
 
-    /// Applies the newest due command (or holds the last), records the tick
-    /// and integrates to the next one.
+    /// Hands the plant a command received at `now`; it is due `now` plus its latency.
+    pub fn submit_at(&mut self, c: Command, now: u64) {
+        let due = self.due(now, Link::Command);
+        self.cmd_line.push(due, c);
+    }
+
+    /// The controller is gone: the supervisor trips at the tick finished next.
+    pub fn controller_lost(&mut self) {
+        self.supervisor.controller_lost(self.tick);
+    }
+
+    /// Finishes the current tick (lockstep).
     pub fn finish_tick(&mut self) -> TickRecord {
+        self.finish_tick_at(self.tick)
+    }
+
+    /// Applies the newest command due at `now` (or holds the last), lets the supervisor decide
+    /// the force, writes it to the rig, records the tick and moves to the next one.
+    pub fn finish_tick_at(&mut self, now: u64) -> TickRecord {
         let mut fresh = false;
-        while let Some(c) = self.cmd_line.pop_due(self.tick) {
+        while let Some(c) = self.cmd_line.pop_due(now) {
             if c.missed {
                 continue;
             }
@@ -179,30 +261,59 @@ impl PlantLoop {
         }
         // A cycle is missed when a command was expected by now and none came:
         // expected once the first command has arrived, i.e. a hold after start-up.
-        if !fresh && self.applied.is_some() {
+        let armed = self.applied.is_some();
+        if !fresh && armed {
             self.missed += 1;
         }
-        let t = self.t_ns() as f64 * 1e-9;
-        let (n1, n2) = self.plant.disturbance.eval(t, &self.x);
+        self.supervisor.check_faults(self.tick, self.rig.faults());
+        let u = self.supervisor.force(self.tick, self.u, fresh, armed);
+        self.rig.write(self.tick, u);
+        if self.supervisor.tripped() && !self.stopped {
+            self.rig.safe_stop();
+            self.stopped = true;
+        }
         let rec = TickRecord {
             tick: self.tick,
             t_ns: self.t_ns(),
-            x: self.state(),
-            n1,
-            n2,
+            x: self.truth.x,
+            n1: self.truth.n1,
+            n2: self.truth.n2,
             sensed: self.sensed,
-            u_applied: self.u,
+            u_applied: u,
             command_seq: self.applied.map(|c| c.answers),
             age_ticks: self.applied.map_or(0, |c| self.tick - c.answers),
             missed_cycles: self.missed,
         };
-        if self.tick < self.steps {
-            let dt = self.tick_ns as f64 * 1e-9;
-            self.x = self.plant.rk4_step(t, &self.x, self.u, dt);
-        }
         self.tick += 1;
         rec
     }
+
+    /// Leaves the rig safe at the end of a run, whatever ended it: zero force, safe stop.
+    pub fn shut_down(&mut self) {
+        if !self.stopped {
+            self.rig.write(self.tick, 0.0);
+            self.rig.safe_stop();
+            self.stopped = true;
+        }
+    }
+
+    fn due(&mut self, now: u64, link: Link) -> u64 {
+        let model = match link {
+            Link::Measurement => &mut self.meas_latency,
+            Link::Command => &mut self.cmd_latency,
+        };
+        match self.timebase {
+            Timebase::Ticks => now + model.draw_samples(self.tick_ns),
+            Timebase::Nanos => now + (model.draw_us() * 1e3).round() as u64,
+        }
+    }
+}
+
+/// The two delayed links of a [`PlantLoop`].
+#[derive(Debug, Clone, Copy)]
+enum Link {
+    Measurement,
+    Command,
 }
 
 /// Holds the last valid value of each channel for the controller.
@@ -282,6 +393,9 @@ pub struct RunSummary {
     pub missed_cycles: u64,
     /// Ticks simulated (samples = ticks + 1).
     pub steps: u64,
+    /// The safety supervisor's trip, if it tripped.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trip: Option<Trip>,
 }
 
 /// Folds tick records into indexes and statistics. The monitor uses it on
@@ -327,6 +441,7 @@ impl Scorer {
             guard_activations,
             missed_cycles: self.missed,
             steps: self.steps,
+            trip: None,
         }
     }
 }
@@ -368,7 +483,10 @@ pub fn simulate_until(
             break;
         }
     }
-    score.summary(ctrl.guard_activations())
+    RunSummary {
+        trip: plant.trip(),
+        ..score.summary(ctrl.guard_activations())
+    }
 }
 
 /// Whether `valid` marks every channel valid.

@@ -1,43 +1,10 @@
 //! The command line of `controller-proc`.
 
-use serde::Serialize;
+use link::{Clock, Wait};
 use std::path::PathBuf;
 use std::time::Duration;
 
 use crate::stall::Stall;
-
-/// Which clock drives the run (the plant's; the controller only answers).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Clock {
-    /// Measurement latency is applied here, in microseconds; a stall sleeps.
-    Realtime,
-    /// Latency is the plant's (whole ticks); a stall flags commands missed.
-    Lockstep,
-}
-
-impl Clock {
-    /// The options of the controller's data links: `Block` in lockstep, `Overwrite` in real time.
-    pub fn data_options(self) -> link::LinkOptions {
-        link::LinkOptions {
-            depth: link::PEER_DEPTH,
-            overflow: match self {
-                Self::Realtime => link::Overflow::Overwrite,
-                Self::Lockstep => link::Overflow::Block,
-            },
-        }
-    }
-}
-
-/// How the controller waits for measurements.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Wait {
-    /// Block on `measurement.ready` (100 ms timeout), then drain.
-    Event,
-    /// Busy-poll the measurement link (lowest latency, one core busy).
-    Spin,
-}
 
 /// `controller-proc`: the controller of a pendulum-hil run.
 ///
@@ -57,7 +24,7 @@ pub struct Args {
     /// Clock mode (must match the plant's).
     #[arg(long, value_enum, default_value_t = Clock::Realtime)]
     pub clock: Clock,
-    /// How to wait for measurements.
+    /// How to wait for measurements (spin, event, or spin ~50 us then block).
     #[arg(long, value_enum, default_value_t = Wait::Event)]
     pub wait: Wait,
     /// Fault injection: stall on the measurement with this sequence number.

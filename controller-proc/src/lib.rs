@@ -8,27 +8,24 @@
 //! (`publisher_count() >= 1`, which attaches it), publish `Ready` (code 2). Stop on the plant's
 //! `Stop`, when the plant's measurement publisher is gone, or on SIGINT/SIGTERM: publish `Stop`
 //! (code 2, `value` = measurements answered) and write the `--stats-out` file
-//! ([`stats::Stats`]).
+//! (`link::protocol::ControllerStats`).
 //!
 //! Depends on `common` (the controller), `link` (the only transport) and `runtime` (clock,
 //! real-time settings, signals); it holds no control math and names no iceoryx2 type.
 
 pub mod cli;
-pub mod ports;
 pub mod serve;
 pub mod stall;
-pub mod stats;
 
 use anyhow::{Context, Result, bail};
 use common::scenario::Scenario;
-use link::{Link, RunEventKind, ServiceNames};
+use link::protocol::{ControllerPorts, ControllerStats, StopReason};
+use link::{Link, RunEventKind, Sender, ServiceNames};
 use runtime::{Shutdown, duration_ns, now_ns};
 use std::time::Duration;
 
 use cli::Args;
-use ports::Ports;
-use serve::{Counts, StopReason};
-use stats::Stats;
+use serve::Counts;
 
 /// Poll interval while waiting for the plant.
 const STARTUP_POLL: Duration = Duration::from_millis(1);
@@ -60,29 +57,33 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
         eprintln!("controller-proc: warning: {w}");
     }
     let link = Link::open("controller").context("opening the iceoryx2 node")?;
-    let mut ports = Ports::open(
+    let mut ports = ControllerPorts::open(
         &link,
         &inputs.names,
         args.clock,
         args.wait,
         args.peer_timeout,
-    )?;
+    )
+    .context("opening the controller's ports")?;
     let mut counts = Counts::default();
     let result = session(args, inputs, &mut ports, shutdown, &mut counts);
 
     let error = result.as_ref().err().map(|e| format!("{e:#}"));
     if let Some(e) = &error {
         // Best effort: the failure itself is reported by the caller.
-        let _ = ports.publish(RunEventKind::Fault, 0, 0, e);
+        let _ = ports.events.publish(RunEventKind::Fault, 0, 0, e);
     }
     let stop = result.as_ref().ok().copied();
     let text = format!("controller stopped after {} answers", counts.answered);
-    let stopped = ports.publish(RunEventKind::Stop, counts.answered, 0, &text);
+    let stopped = ports
+        .events
+        .publish(RunEventKind::Stop, counts.answered, 0, &text)
+        .context("publishing the stop event");
     let written = args.stats_out.as_deref().map_or(Ok(()), |path| {
         runtime::write_json(
             path,
-            &Stats {
-                process: "controller",
+            &ControllerStats {
+                process: Sender::Controller.name().to_owned(),
                 clock: args.clock,
                 rt,
                 answered: counts.answered,
@@ -103,14 +104,16 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
 fn session(
     args: &Args,
     inputs: &Inputs,
-    ports: &mut Ports,
+    ports: &mut ControllerPorts,
     shutdown: &Shutdown,
     counts: &mut Counts,
 ) -> Result<StopReason> {
     if !wait_for_plant(ports, args.startup_timeout, shutdown)? {
         return Ok(StopReason::Shutdown);
     }
-    ports.publish(RunEventKind::Ready, 0, 0, "controller ready")?;
+    ports
+        .events
+        .publish(RunEventKind::Ready, 0, 0, "controller ready")?;
     let opts = serve::Options {
         clock: args.clock,
         wait: args.wait,
@@ -121,10 +124,14 @@ fn session(
 
 /// Waits until the measurement subscriber has a publisher (and is attached to it); `false` on
 /// shutdown.
-fn wait_for_plant(ports: &mut Ports, timeout: Duration, shutdown: &Shutdown) -> Result<bool> {
+fn wait_for_plant(
+    ports: &mut ControllerPorts,
+    timeout: Duration,
+    shutdown: &Shutdown,
+) -> Result<bool> {
     let deadline = now_ns().saturating_add(duration_ns(timeout));
     while ports.measurement.publisher_count() == 0 {
-        ports.poll_events()?;
+        ports.events.poll()?;
         if shutdown.requested() {
             return Ok(false);
         }
@@ -139,6 +146,6 @@ fn wait_for_plant(ports: &mut Ports, timeout: Duration, shutdown: &Shutdown) -> 
     }
     // The plant opens its events publisher before its measurement publisher: attach to it now,
     // or a Stop sent before the next poll would be lost if the plant exits right after it.
-    ports.events_rx.publisher_count();
+    ports.events.rx().publisher_count();
     Ok(true)
 }

@@ -23,12 +23,7 @@
 //! with [`PEER_DEPTH`], and a monitor that attaches later with [`MONITOR_DEPTH`] is refused
 //! ([`LinkError::IncompatibleSettings`](crate::LinkError::IncompatibleSettings)): the monitor
 //! must open first, as the start-up handshake says. The events service uses [`EVENT_DEPTH`]
-//! everywhere.
-//!
-//! # Senders
-//!
-//! [`RunEvent::code`](crate::RunEvent::code) names the sender: [`CODE_PLANT`],
-//! [`CODE_CONTROLLER`], [`CODE_MONITOR`].
+//! everywhere. The options per clock are in [`crate::protocol::Clock`].
 
 use common::control::Output;
 use common::sim::{Command, Measured, TickRecord};
@@ -44,13 +39,6 @@ pub const MONITOR_DEPTH: usize = 4096;
 pub const EVENT_DEPTH: usize = 64;
 /// Options of the events service, for every process: [`EVENT_DEPTH`], `Block`.
 pub const EVENT_OPTIONS: LinkOptions = LinkOptions::block(EVENT_DEPTH);
-
-/// [`RunEvent::code`](crate::RunEvent::code) of the plant's events.
-pub const CODE_PLANT: u32 = 1;
-/// [`RunEvent::code`](crate::RunEvent::code) of the controller's events.
-pub const CODE_CONTROLLER: u32 = 2;
-/// [`RunEvent::code`](crate::RunEvent::code) of the monitor's events.
-pub const CODE_MONITOR: u32 = 3;
 
 impl Measurement {
     /// The payload of `m`, published at `stamp_ns` (the sender's `CLOCK_MONOTONIC`).

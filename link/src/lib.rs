@@ -8,7 +8,10 @@
 //!   another layout is refused ([`LinkError::IncompatiblePayload`]);
 //! * the transport (module `transport`, re-exported here): [`Link`] (one per process),
 //!   typed [`Tx`]/[`Rx`] with sequence-gap accounting, [`Notifier`]/[`Listener`] wake-ups,
-//!   [`ServiceNames`] and the peer-liveness queries.
+//!   [`ServiceNames`] and the peer-liveness queries;
+//! * [`protocol`]: what the three processes agree on, defined once: the [`Clock`] and [`Wait`]
+//!   modes, the link options and overflow rule per clock, the [`Sender`] of an event, each
+//!   process's ports, and the counters and stats files they leave behind.
 //!
 //! **This is the only code in the workspace that may name iceoryx2.** Everything else uses the
 //! types here, so the middleware (and its version) can change in one place. The public API does
@@ -30,16 +33,15 @@
 
 pub mod convert;
 pub mod msg;
+pub mod protocol;
 mod transport;
 
-pub use convert::{
-    CODE_CONTROLLER, CODE_MONITOR, CODE_PLANT, EVENT_DEPTH, EVENT_OPTIONS, MONITOR_DEPTH,
-    PEER_DEPTH, TruthTiming,
-};
+pub use convert::{EVENT_DEPTH, EVENT_OPTIONS, MONITOR_DEPTH, PEER_DEPTH, TruthTiming};
 pub use msg::{
     ForceCommand, Measurement, NO_COMMAND, PAYLOAD_VERSION, PlantTruth, RUN_EVENT_TEXT_LEN,
     RunEvent, RunEventKind, Sequenced, Telemetry,
 };
+pub use protocol::{Clock, Sender, Wait};
 pub use transport::{
     CleanupReport, Link, LinkError, LinkOptions, Listener, MAX_DEPTH, MAX_LISTENERS, MAX_NODES,
     MAX_NOTIFIERS, MAX_PREFIX_LEN, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Notifier, Overflow, Payload,

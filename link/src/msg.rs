@@ -6,7 +6,7 @@
 //! sample), `*_stamp_ns` are the sender's or receiver's `CLOCK_MONOTONIC` readings.
 //!
 //! Each payload carries an iceoryx2 type name that embeds [`PAYLOAD_VERSION`]
-//! (e.g. `"pendulum_hil::Measurement::v2"`). iceoryx2 compares type name, size and alignment
+//! (e.g. `"pendulum_hil::Measurement::v3"`). iceoryx2 compares type name, size and alignment
 //! whenever a port opens an existing service, so a peer built with another layout or version is
 //! refused with [`LinkError::IncompatiblePayload`](crate::LinkError::IncompatiblePayload) instead
 //! of silently reading garbage.
@@ -17,7 +17,7 @@
 use core::fmt;
 
 /// Version of the payload layouts in this module; embedded in every payload's iceoryx2 type name.
-pub const PAYLOAD_VERSION: u32 = 2;
+pub const PAYLOAD_VERSION: u32 = 3;
 
 /// [`PlantTruth::command_seq`] value meaning "no command has been applied yet".
 pub const NO_COMMAND: u64 = u64::MAX;
@@ -42,7 +42,7 @@ use iceoryx2::prelude::ZeroCopySend;
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::Measurement::v2")]
+#[type_name("pendulum_hil::Measurement::v3")]
 pub struct Measurement {
     /// Sequence number of this measurement.
     pub seq: u64,
@@ -65,7 +65,7 @@ pub struct Measurement {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::PlantTruth::v2")]
+#[type_name("pendulum_hil::PlantTruth::v3")]
 pub struct PlantTruth {
     /// Sequence number (same as the measurement published on this tick).
     pub seq: u64,
@@ -130,7 +130,7 @@ impl Default for PlantTruth {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::ForceCommand::v2")]
+#[type_name("pendulum_hil::ForceCommand::v3")]
 pub struct ForceCommand {
     /// Sequence number of this command.
     pub seq: u64,
@@ -164,7 +164,7 @@ impl ForceCommand {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::Telemetry::v2")]
+#[type_name("pendulum_hil::Telemetry::v3")]
 pub struct Telemetry {
     /// Sequence number (same as the command of this step).
     pub seq: u64,
@@ -213,7 +213,7 @@ pub struct Telemetry {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::RunEvent::v2")]
+#[type_name("pendulum_hil::RunEvent::v3")]
 pub struct RunEvent {
     /// Sequence number of this event.
     pub seq: u64,
@@ -259,6 +259,9 @@ pub enum RunEventKind {
     MissedCycles = 4,
     /// A process is up and connected.
     Ready = 5,
+    /// The safety supervisor tripped (`value` = the tick; the text starts with the rule's
+    /// name, see `protocol::trip_event`). Added in payload version 3.
+    Trip = 6,
 }
 
 impl RunEventKind {
@@ -275,6 +278,7 @@ impl RunEventKind {
             3 => Some(Self::Fault),
             4 => Some(Self::MissedCycles),
             5 => Some(Self::Ready),
+            6 => Some(Self::Trip),
             _ => None,
         }
     }
@@ -288,6 +292,7 @@ impl fmt::Display for RunEventKind {
             Self::Fault => "fault",
             Self::MissedCycles => "missed-cycles",
             Self::Ready => "ready",
+            Self::Trip => "trip",
         };
         f.write_str(name)
     }
@@ -436,11 +441,12 @@ mod tests {
             RunEventKind::Fault,
             RunEventKind::MissedCycles,
             RunEventKind::Ready,
+            RunEventKind::Trip,
         ] {
             assert_eq!(RunEventKind::from_u32(k.as_u32()), Some(k));
         }
         assert_eq!(RunEventKind::from_u32(0), None);
-        assert_eq!(RunEventKind::from_u32(6), None);
+        assert_eq!(RunEventKind::from_u32(7), None);
     }
 
     #[test]

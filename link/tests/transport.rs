@@ -355,7 +355,7 @@ fn late_subscriber_gets_the_history() {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; sound for this repr(C) POD.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("pendulum_hil::Measurement::v3")]
+#[type_name("pendulum_hil::Measurement::v99")]
 struct MeasurementV2 {
     seq: u64,
     t_ns: u64,
@@ -375,7 +375,7 @@ impl Sequenced for MeasurementV2 {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; sound for this repr(C) POD.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("pendulum_hil::Measurement::v2")]
+#[type_name("pendulum_hil::Measurement::v3")]
 struct ImpostorMeasurement {
     seq: u64,
     t_ns: u64,
@@ -400,7 +400,7 @@ fn assert_incompatible_payload(err: &LinkError, service: &str, op: &str) {
     assert!(msg.contains("different payload layout or version"), "{msg}");
     assert!(msg.contains(service), "{msg}");
     assert!(msg.contains(op), "{msg}");
-    assert!(msg.contains("pendulum_hil::Measurement::v2"), "{msg}");
+    assert!(msg.contains("pendulum_hil::Measurement::v3"), "{msg}");
 }
 
 #[test]

@@ -110,16 +110,24 @@ pub fn run_one(
     }
 }
 
+/// A paper run: the preset, unguarded. The paper's math has no safety supervisor, and a fallen
+/// pendulum is one of its results.
+fn paper_scenario(case: u8, k: ControllerKind) -> Result<Scenario> {
+    let mut s = Scenario::paper(case, k)?;
+    s.safety = common::safety::Safety::OFF;
+    Ok(s)
+}
+
 /// The nine runs of the paper plus the case-3 HRNTSMC with the LESO started
-/// at x(0), run on all cores.
+/// at x(0), run on all cores, unguarded.
 pub fn run_all() -> Result<Vec<PaperRun>> {
     let mut jobs = Vec::new();
     for case in 1..=3u8 {
         for k in ControllerKind::ALL {
-            jobs.push((Scenario::paper(case, k)?, k, case, None));
+            jobs.push((paper_scenario(case, k)?, k, case, None));
         }
     }
-    let mut alt = Scenario::paper(3, ControllerKind::Hrntsmc)?;
+    let mut alt = paper_scenario(3, ControllerKind::Hrntsmc)?;
     alt.readings.leso_init = LesoInit::Measured;
     jobs.push((alt, ControllerKind::Hrntsmc, 3, Some(LESO_FROM_X0)));
 

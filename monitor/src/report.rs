@@ -3,8 +3,10 @@
 use crate::run::LesoErrors;
 use crate::timing::Quantiles;
 use anyhow::{Context, Result};
+use common::safety::TripRule;
 use common::scenario::Scenario;
 use common::sim::RunSummary;
+use link::protocol::{ControllerStats, MonitorLinks, PlantStats};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -24,16 +26,16 @@ pub struct ReportInputs<'a> {
     pub timing: BTreeMap<&'static str, Quantiles>,
     /// Ticks per second of wall time.
     pub achieved_rate_hz: f64,
-    /// Samples lost at the monitor's subscribers, per link.
-    pub monitor_dropped: BTreeMap<String, u64>,
-    /// Samples received by the monitor, per link.
-    pub monitor_received: BTreeMap<String, u64>,
+    /// The monitor's subscribers: samples received and lost, per link.
+    pub monitor_links: MonitorLinks,
     /// Records dropped at the recorder's full queue.
     pub recorder_dropped: u64,
     /// The plant's stats file.
-    pub plant_stats: Option<serde_json::Value>,
+    pub plant_stats: Option<PlantStats>,
     /// The controller's stats file.
-    pub controller_stats: Option<serde_json::Value>,
+    pub controller_stats: Option<ControllerStats>,
+    /// The safety trips announced on the events service: rule, tick, text.
+    pub trips: Vec<(TripRule, u64, String)>,
     /// Stopped by Ctrl-C or SIGTERM.
     pub interrupted: bool,
     /// Why a child crashed, if one did.
@@ -62,6 +64,17 @@ pub struct Leso {
     samples: u64,
 }
 
+/// A safety trip, as reported.
+#[derive(Debug, Serialize)]
+pub struct TripLine {
+    /// The rule that tripped.
+    pub rule: TripRule,
+    /// The tick from which the force was zero.
+    pub tick: u64,
+    /// The plant's description.
+    pub text: String,
+}
+
 /// `report.json`.
 #[derive(Debug, Serialize)]
 pub struct Report {
@@ -86,6 +99,8 @@ pub struct Report {
     max_abs_u: f64,
     peak_cart_error: f64,
     guard_activations: u64,
+    /// The safety supervisor's trips (at most one per run: the trip latches).
+    pub trips: Vec<TripLine>,
     /// Stopped early by Ctrl-C or SIGTERM.
     pub interrupted: bool,
     crash: Option<String>,
@@ -94,40 +109,39 @@ pub struct Report {
     faults: common::faults::Faults,
 }
 
-fn lost(stats: Option<&serde_json::Value>, link: &str) -> Option<u64> {
-    stats?.get("links")?.get(link)?.get("lost")?.as_u64()
-}
-
 impl Report {
     /// Builds the report.
     pub fn build(i: &ReportInputs<'_>) -> Self {
         let ix = &i.summary.indexes;
         let st = &i.summary.stats;
         let n = i.leso.n.max(1) as f64;
-        let mut dropped: BTreeMap<String, u64> = i
-            .monitor_dropped
+        let links = i.monitor_links.each();
+        let mut dropped: BTreeMap<String, u64> = links
             .iter()
-            .map(|(k, v)| (format!("{k}@monitor"), *v))
+            .map(|(k, c)| (format!("{k}@monitor"), c.lost))
             .collect();
         dropped.insert("recorder_queue".to_owned(), i.recorder_dropped);
-        if let Some(v) = lost(i.controller_stats.as_ref(), "measurement") {
-            dropped.insert("measurement@controller".to_owned(), v);
+        if let Some(c) = &i.controller_stats {
+            dropped.insert(
+                "measurement@controller".to_owned(),
+                c.links.measurement.lost,
+            );
         }
-        if let Some(v) = lost(i.plant_stats.as_ref(), "command") {
-            dropped.insert("command@plant".to_owned(), v);
+        if let Some(p) = &i.plant_stats {
+            dropped.insert("command@plant".to_owned(), p.links.command.lost);
         }
         let missed = i
             .plant_stats
             .as_ref()
-            .and_then(|s| s.get("missed_cycles")?.as_u64())
-            .unwrap_or(i.summary.missed_cycles);
+            .map_or(i.summary.missed_cycles, |p| p.missed_cycles);
         let mut rt = BTreeMap::new();
-        for (name, s) in [
-            ("plant", &i.plant_stats),
-            ("controller", &i.controller_stats),
-        ] {
-            if let Some(v) = s.as_ref().and_then(|s| s.get("rt")) {
-                rt.insert(name.to_owned(), v.clone());
+        let rts = [
+            ("plant", i.plant_stats.as_ref().map(|p| &p.rt)),
+            ("controller", i.controller_stats.as_ref().map(|c| &c.rt)),
+        ];
+        for (name, applied) in rts {
+            if let Some(v) = applied.and_then(|r| serde_json::to_value(r).ok()) {
+                rt.insert(name.to_owned(), v);
             }
         }
         Self {
@@ -155,13 +169,25 @@ impl Report {
             achieved_rate_hz: i.achieved_rate_hz,
             missed_cycles: missed,
             dropped,
-            samples: i.monitor_received.clone(),
+            samples: links
+                .iter()
+                .map(|(k, c)| ((*k).to_owned(), c.received))
+                .collect(),
             ticks: i.summary.steps + 1,
             stable: st.stable,
             fell_at_s: st.fell_at_s,
             max_abs_u: st.max_abs_u,
             peak_cart_error: st.peak_cart_error,
             guard_activations: i.summary.guard_activations,
+            trips: i
+                .trips
+                .iter()
+                .map(|(rule, tick, text)| TripLine {
+                    rule: *rule,
+                    tick: *tick,
+                    text: text.clone(),
+                })
+                .collect(),
             interrupted: i.interrupted,
             crash: i.crash.clone(),
             exits: i.exits.clone(),
@@ -218,6 +244,13 @@ impl Report {
             .map(|(k, v)| format!("{k} {v}"))
             .collect();
         let _ = writeln!(o, "- lost samples: {}", drops.join(", "));
+        for t in &self.trips {
+            let _ = writeln!(
+                o,
+                "- SAFETY TRIP: rule {} at tick {}: {}",
+                t.rule, t.tick, t.text
+            );
+        }
         if self.interrupted {
             let _ = writeln!(
                 o,

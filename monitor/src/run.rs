@@ -10,43 +10,13 @@ use common::control::ControllerKind;
 use common::faults::JitterKind;
 use common::scenario::Scenario;
 use common::sim::{Scorer, TickRecord};
-use link::{
-    ForceCommand, Link, LinkOptions, Measurement, PlantTruth, RunEvent, RunEventKind, Rx,
-    ServiceNames, Telemetry, Tx,
-};
+use link::protocol::{ControllerStats, MonitorPorts, PlantStats, read_stats, trip_of};
+use link::{Clock, Link, RunEventKind, Sender, ServiceNames, Wait};
 use runtime::{ChildGuard, Shutdown, now_ns};
 use std::collections::{BTreeMap, VecDeque};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant, SystemTime};
-
-/// Which clock drives the loop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Clock {
-    /// The plant ticks at the scenario's rate on absolute deadlines.
-    Realtime,
-    /// The plant advances when the command the latency calls for has arrived, as fast as possible.
-    Lockstep,
-}
-
-impl Clock {
-    /// The name passed to the children.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Realtime => "realtime",
-            Self::Lockstep => "lockstep",
-        }
-    }
-}
-
-/// How the controller waits for measurements.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Wait {
-    /// Block on the measurement event (about 40 us a wake-up here).
-    Event,
-    /// Busy-poll (lowest latency, one core busy).
-    Spin,
-}
 
 /// Options of `monitor run`.
 #[derive(Debug, clap::Args)]
@@ -232,7 +202,6 @@ pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
     Ok(s)
 }
 
-use link::convert::MONITOR_DEPTH;
 /// How long the monitor sleeps when every queue is empty.
 const IDLE_POLL: Duration = Duration::from_micros(200);
 /// How long a child gets to exit by itself, and again after SIGTERM, at the end of a run.
@@ -241,77 +210,6 @@ const CHILD_EXIT_GRACE: Duration = Duration::from_secs(3);
 const STOP_GRACE: Duration = Duration::from_secs(5);
 /// Truth samples kept to join with telemetry for the LESO errors.
 const JOIN_WINDOW: usize = 8192;
-
-/// The monitor's ports.
-struct Ports {
-    measurement: Rx<Measurement>,
-    truth: Rx<PlantTruth>,
-    command: Rx<ForceCommand>,
-    telemetry: Rx<Telemetry>,
-    events: Rx<RunEvent>,
-    events_tx: Tx<RunEvent>,
-}
-
-impl Ports {
-    fn open(link: &Link, names: &ServiceNames, clock: Clock) -> Result<Self> {
-        let data = match clock {
-            Clock::Lockstep => LinkOptions::block(MONITOR_DEPTH),
-            Clock::Realtime => LinkOptions::overwrite(MONITOR_DEPTH),
-        };
-        let ev = link::convert::EVENT_OPTIONS;
-        Ok(Self {
-            measurement: link
-                .subscriber(names.measurement(), data)
-                .context("opening the measurement service")?,
-            truth: link
-                .subscriber(names.truth(), data)
-                .context("opening the truth service")?,
-            command: link
-                .subscriber(names.command(), data)
-                .context("opening the command service")?,
-            telemetry: link
-                .subscriber(names.telemetry(), data)
-                .context("opening the telemetry service")?,
-            events: link
-                .subscriber(names.events(), ev)
-                .context("opening the events service")?,
-            events_tx: link
-                .publisher(names.events(), ev)
-                .context("opening the events service")?,
-        })
-    }
-
-    fn all_up(&mut self) -> bool {
-        // publisher_count() also attaches to publishers that appeared since the last call.
-        let counts = [
-            self.measurement.publisher_count(),
-            self.truth.publisher_count(),
-            self.command.publisher_count(),
-            self.telemetry.publisher_count(),
-        ];
-        counts.iter().all(|&c| c >= 1)
-    }
-
-    fn dropped(&self) -> BTreeMap<String, u64> {
-        BTreeMap::from([
-            ("measurement".to_owned(), self.measurement.lost()),
-            ("truth".to_owned(), self.truth.lost()),
-            ("command".to_owned(), self.command.lost()),
-            ("telemetry".to_owned(), self.telemetry.lost()),
-            ("events".to_owned(), self.events.lost()),
-        ])
-    }
-
-    fn received(&self) -> BTreeMap<String, u64> {
-        BTreeMap::from([
-            ("measurement".to_owned(), self.measurement.received()),
-            ("truth".to_owned(), self.truth.received()),
-            ("command".to_owned(), self.command.received()),
-            ("telemetry".to_owned(), self.telemetry.received()),
-            ("events".to_owned(), self.events.received()),
-        ])
-    }
-}
 
 /// Streaming LESO estimation errors, joined on the measurement sequence number.
 #[derive(Debug, Default)]
@@ -409,7 +307,8 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
     let prefix = a.prefix.clone().unwrap_or_else(link::fresh_run_id);
     let names = ServiceNames::new(&prefix)?;
     let link = Link::open("monitor")?;
-    let mut ports = Ports::open(&link, &names, a.clock)?;
+    let mut ports =
+        MonitorPorts::open(&link, &names, a.clock).context("opening the monitor's ports")?;
 
     let wait = a.wait.unwrap_or(match a.clock {
         Clock::Realtime => Wait::Event,
@@ -429,10 +328,7 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         ),
         ("seed".to_owned(), scenario.seed.to_string()),
         ("clock".to_owned(), a.clock.name().to_owned()),
-        (
-            "controller_wait".to_owned(),
-            format!("{wait:?}").to_lowercase(),
-        ),
+        ("controller_wait".to_owned(), wait.name().to_owned()),
         ("prefix".to_owned(), prefix.clone()),
         (
             "pendulum_hil_version".to_owned(),
@@ -495,7 +391,7 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         ChildGuard::spawn(proc_name, &mut cmd)
             .with_context(|| format!("starting {}", bin.display()))
     };
-    let mut ctrl_extra = vec!["--wait".to_owned(), format!("{wait:?}").to_lowercase()];
+    let mut ctrl_extra = vec!["--wait".to_owned(), wait.name().to_owned()];
     if let (Some(at), Some(n)) = (a.stall_at, a.stall_ticks) {
         ctrl_extra.extend([
             "--stall-at".to_owned(),
@@ -512,7 +408,7 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         plant_extra.extend(["--cpu".to_owned(), c.to_string()]);
     }
     if a.clock == Clock::Lockstep && wait == Wait::Spin {
-        plant_extra.extend(["--wait".to_owned(), "spin".to_owned()]);
+        plant_extra.extend(["--wait".to_owned(), Wait::Spin.name().to_owned()]);
     }
     let mut children = vec![
         spawn("controller-proc", &ctrl_extra)?,
@@ -535,16 +431,16 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    let mut ready = RunEvent::new(RunEventKind::Ready, "monitor ready");
-    ready.code = link::convert::CODE_MONITOR;
-    ports.events_tx.send(&ready)?;
+    ports
+        .events
+        .publish(RunEventKind::Ready, 0, 0, "monitor ready")?;
 
     let steps = scenario.steps();
     let progress = progress_bar(a, steps);
     let mut scorer = Scorer::new(&scenario);
     let mut leso = LesoErrors::default();
     let mut guard_activations = 0u64;
-    let mut plant_stopped: Option<u64> = None;
+    let mut trips = Vec::new();
     let mut first_truth: Option<u64> = None;
     let mut last_truth = 0u64;
     let mut last_tick = 0u64;
@@ -594,13 +490,12 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
             recorder.push(Record::Telemetry(tel, now));
             any = true;
         }
-        while let Some(e) = ports.events.try_recv()? {
-            if e.event_kind() == Some(RunEventKind::Stop) && e.code == link::convert::CODE_PLANT {
-                plant_stopped = Some(e.value);
-            }
-            recorder.push(Record::Event(e, now_ns()));
+        ports.events.poll_with(|e| {
+            trips.extend(trip_of(e));
+            recorder.push(Record::Event(*e, now_ns()));
             any = true;
-        }
+        })?;
+        let plant_stopped = ports.events.news().stopped(Sender::Plant);
         timing.tick(now_ns());
         if let Some(p) = &progress {
             p.set_position(last_tick);
@@ -655,12 +550,13 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         .collect();
     statuses.reverse();
     // Drain what arrived while the children shut down.
-    while let Some(e) = ports.events.try_recv()? {
-        recorder.push(Record::Event(e, now_ns()));
-    }
+    ports.events.poll_with(|e| {
+        trips.extend(trip_of(e));
+        recorder.push(Record::Event(*e, now_ns()));
+    })?;
     timing.finish()?;
-    let plant_stats = read_stats(&a.out.join("plant.json"));
-    let controller_stats = read_stats(&a.out.join("controller.json"));
+    let plant_stats: Option<PlantStats> = read_stats(&a.out.join("plant.json"));
+    let controller_stats: Option<ControllerStats> = read_stats(&a.out.join("controller.json"));
     let mut provenance = BTreeMap::from([
         (
             "rt_requested".to_owned(),
@@ -671,11 +567,13 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         ),
         ("interrupted".to_owned(), shutdown.requested().to_string()),
     ]);
-    for (name, stats) in [("plant", &plant_stats), ("controller", &controller_stats)] {
-        let rt = stats
-            .as_ref()
-            .and_then(|s| s.get("rt"))
-            .map_or_else(|| "unknown".to_owned(), ToString::to_string);
+    for (name, rt) in [
+        ("plant", plant_stats.as_ref().map(|s| &s.rt)),
+        ("controller", controller_stats.as_ref().map(|s| &s.rt)),
+    ] {
+        let rt = rt
+            .and_then(|rt| serde_json::to_string(rt).ok())
+            .unwrap_or_else(|| "unknown".to_owned());
         provenance.insert(format!("{name}_rt_applied"), rt);
     }
     for (name, status) in &statuses {
@@ -699,11 +597,11 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         } else {
             0.0
         },
-        monitor_dropped: ports.dropped(),
-        monitor_received: ports.received(),
+        monitor_links: ports.counters(),
         recorder_dropped: rec_stats.queue_dropped,
         plant_stats,
         controller_stats,
+        trips,
         interrupted: shutdown.requested(),
         crash: crash.clone(),
         exits: statuses
@@ -777,12 +675,6 @@ fn check_children(children: &mut [ChildGuard], out: &Path) -> Result<()> {
         }
     }
     Ok(())
-}
-
-fn read_stats(p: &Path) -> Option<serde_json::Value> {
-    std::fs::read_to_string(p)
-        .ok()
-        .and_then(|s| serde_json::from_str(&s).ok())
 }
 
 fn progress_bar(a: &RunArgs, steps: u64) -> Option<indicatif::ProgressBar> {

@@ -1,56 +1,15 @@
 //! The command line of `plant-proc`.
 
-use serde::Serialize;
+use link::{Clock, Wait};
 use std::path::PathBuf;
 use std::time::Duration;
-
-/// Which clock drives the plant.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Clock {
-    /// Ticks at the scenario's rate on absolute deadlines; the plant never waits for the controller.
-    Realtime,
-    /// Each tick waits for the answers to its measurements, as fast as they come.
-    Lockstep,
-}
-
-impl Clock {
-    /// The data links' overflow: `Block` in lockstep (nothing lost), `Overwrite` in real time
-    /// (the plant never blocks).
-    pub fn overflow(self) -> link::Overflow {
-        match self {
-            Self::Realtime => link::Overflow::Overwrite,
-            Self::Lockstep => link::Overflow::Block,
-        }
-    }
-
-    /// The options of the plant's data links.
-    pub fn data_options(self) -> link::LinkOptions {
-        link::LinkOptions {
-            depth: link::PEER_DEPTH,
-            overflow: self.overflow(),
-        }
-    }
-}
-
-/// How the lockstep plant waits for each command.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Wait {
-    /// Busy-poll the command link (lowest latency, one core busy).
-    Spin,
-    /// Block on `command.ready`, re-checking about every 100 ms.
-    Event,
-    /// Spin for about 50 us, then block on `command.ready`, re-checking on a short timeout
-    /// (which iceoryx2 stretches to ~8 ms; a notification wakes it at once).
-    Hybrid,
-}
 
 /// `plant-proc`: the plant of a pendulum-hil run.
 ///
 /// Opens the run's services, waits for the controller's Ready (and the monitor's with
-/// --expect-monitor), publishes Start, runs the scenario tick by tick and publishes Stop.
-/// Exit codes: 0 done or interrupted, 1 run-time failure, 2 bad input.
+/// --expect-monitor), publishes Start, runs the scenario tick by tick under the safety
+/// supervisor and publishes Stop. Exit codes: 0 done or interrupted, 1 run-time failure, 2 bad
+/// input.
 #[derive(Debug, Clone, clap::Parser)]
 #[command(name = "plant-proc", version)]
 // Independent command-line switches, one bool each.
@@ -59,13 +18,13 @@ pub struct Args {
     /// Service prefix of the run (ASCII letters, digits and -_/.).
     #[arg(long)]
     pub prefix: String,
-    /// Scenario TOML file; the single source of duration, rate, faults and seed.
+    /// Scenario TOML file; the single source of duration, rate, faults, safety limits and seed.
     #[arg(long, value_name = "FILE")]
     pub scenario: PathBuf,
     /// Clock mode.
     #[arg(long, value_enum, default_value_t = Clock::Realtime)]
     pub clock: Clock,
-    /// Lockstep: how to wait for each command.
+    /// Lockstep: how to wait for each command (spin, event, or spin ~50 us then block).
     #[arg(long, value_enum, default_value_t = Wait::Hybrid)]
     pub wait: Wait,
     /// Lockstep: notify `measurement.ready` after each measurement (needed by a controller

@@ -1,39 +1,42 @@
 //! `plant-proc`: the plant of a pendulum-hil run, as a process.
 //!
-//! It drives a [`rig::Rig`] (the simulated cart-pole [`rig::SimRig`], later perhaps a real
-//! driver) tick by tick, publishes a `Measurement` and a `PlantTruth` per tick and applies the
-//! controller's `ForceCommand`s, over the services of one run prefix (see ARCHITECTURE.md):
+//! It drives a `common::sim::PlantLoop` around a `common::rig::Rig` (the simulated cart-pole,
+//! or a driver for a real one) tick by tick, publishes a `Measurement` and a `PlantTruth` per
+//! tick and applies the controller's `ForceCommand`s, over the services of one run prefix (see
+//! ARCHITECTURE.md):
 //!
 //! * [`lockstep`]: each tick waits for its answers, bit-identical to `common::sim::simulate`;
 //! * [`realtime`]: ticks on absolute deadlines and never waits for the controller.
 //!
+//! The safety supervisor (`common::safety`) guards every rig in both loops. A trip is
+//! published as a `Trip` event the tick it happens; a controller that stopped or died trips it
+//! at the next tick (rule `controller_lost`); whatever ends the run, the rig is left with zero
+//! force and its safe stop.
+//!
 //! Start-up: open the ports, wait for the controller's `Ready` (and the monitor's with
 //! `--expect-monitor`), publish `Start`, loop; at the end or on SIGINT/SIGTERM publish `Stop`
-//! (`value` = ticks finished) and write the `--stats-out` file ([`stats::Stats`]).
+//! (`value` = ticks finished) and write the `--stats-out` file (`link::protocol::PlantStats`).
 //!
 //! Depends on `common` (the loop), `link` (the only transport) and `runtime` (clock, pacing,
 //! real-time settings, signals); it holds no control math and names no iceoryx2 type.
 
 pub mod cli;
 pub mod lockstep;
-pub mod ports;
 pub mod realtime;
 pub mod report;
-pub mod rig;
-pub mod stats;
 
 use anyhow::{Context, Result, bail};
+use common::rig::{Rig, SimRig};
 use common::scenario::Scenario;
-use link::{Link, RunEventKind, ServiceNames};
+use common::sim::{PlantLoop, Timebase};
+use link::protocol::{EndKind, PlantPorts, PlantStats};
+use link::{Clock, Link, RunEventKind, Sender, ServiceNames};
 use runtime::{Shutdown, duration_ns, now_ns};
 use std::time::Duration;
 
-use cli::{Args, Clock, Wait};
+use cli::Args;
 use lockstep::End;
-use ports::Ports;
 use report::Progress;
-use rig::SimRig;
-use stats::{EndKind, Stats};
 
 /// Poll interval while waiting for the peers' Ready.
 const STARTUP_POLL: Duration = Duration::from_millis(1);
@@ -65,10 +68,17 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
         eprintln!("plant-proc: warning: {w}");
     }
     let link = Link::open("plant").context("opening the iceoryx2 node")?;
-    let listen = args.clock == Clock::Lockstep && args.wait != Wait::Spin;
-    let mut ports = Ports::open(&link, &inputs.names, args.clock, listen, args.peer_timeout)?;
+    let mut ports = PlantPorts::open(
+        &link,
+        &inputs.names,
+        args.clock,
+        args.wait,
+        args.peer_timeout,
+    )
+    .context("opening the plant's ports")?;
     let mut progress = Progress::default();
-    let result = session(args, inputs, &mut ports, shutdown, &mut progress);
+    let rig = SimRig::new(&inputs.scenario);
+    let result = session(args, inputs, &mut ports, rig, shutdown, &mut progress);
 
     let t_ns = progress.ticks.saturating_sub(1) * inputs.scenario.tick_ns();
     let (end, error) = match &result {
@@ -78,20 +88,26 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
     };
     if let Some(e) = &error {
         // Best effort: the failure itself is reported by the caller.
-        let _ = ports.publish(RunEventKind::Fault, 0, t_ns, e);
+        let _ = ports.events.publish(RunEventKind::Fault, 0, t_ns, e);
     }
     let text = format!("plant stopped: {end:?} after {} ticks", progress.ticks).to_lowercase();
-    let stopped = ports.publish(RunEventKind::Stop, progress.ticks, t_ns, &text);
+    let stopped = ports
+        .events
+        .publish(RunEventKind::Stop, progress.ticks, t_ns, &text)
+        .context("publishing the stop event");
     let written = args.stats_out.as_deref().map_or(Ok(()), |path| {
         runtime::write_json(
             path,
-            &Stats {
-                process: "plant",
+            &PlantStats {
+                process: Sender::Plant.name().to_owned(),
                 clock: args.clock,
+                rig: "sim".to_owned(),
                 rt,
                 ticks: progress.ticks,
                 missed_cycles: progress.missed_cycles,
                 overruns: progress.overruns,
+                trip: progress.trip,
+                rig_stats: progress.rig_stats,
                 links: ports.counters(),
                 wall_s: progress.wall_s(),
                 end,
@@ -105,42 +121,58 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
     written
 }
 
-/// Waits for the peers, publishes `Start` and runs the loop of the chosen clock.
-fn session(
+/// Waits for the peers, publishes `Start` and runs the loop of the chosen clock around `rig`.
+/// Whatever ends the loop, the rig is left with zero force and its safe stop.
+fn session<R: Rig>(
     args: &Args,
     inputs: &Inputs,
-    ports: &mut Ports,
+    ports: &mut PlantPorts,
+    rig: R,
     shutdown: &Shutdown,
     progress: &mut Progress,
 ) -> Result<End> {
-    if !wait_ready(ports, args.expect_monitor, args.startup_timeout, shutdown)? {
-        return Ok(End::Interrupted);
-    }
     let s = &inputs.scenario;
-    ports.publish(RunEventKind::Start, s.steps() + 1, 0, &s.name)?;
-    match args.clock {
-        Clock::Lockstep => {
-            let opts = lockstep::Options {
-                wait: args.wait,
-                notify_measurements: args.notify_measurements,
-                peer_timeout: args.peer_timeout,
-                tick_ns: s.tick_ns(),
-            };
-            lockstep::run(&mut SimRig::new(s), ports, &opts, shutdown, progress)
-        }
-        Clock::Realtime => {
-            let opts = realtime::Options {
-                sleep: args.sleep(),
-                poll_ns: args.poll_us.saturating_mul(1_000),
-            };
-            realtime::run(&mut SimRig::realtime(s), ports, s, opts, shutdown, progress)
-        }
-    }
+    let timebase = match args.clock {
+        Clock::Lockstep => Timebase::Ticks,
+        Clock::Realtime => Timebase::Nanos,
+    };
+    let mut plant = PlantLoop::with_rig(s, rig, timebase);
+    let result =
+        wait_ready(ports, args.expect_monitor, args.startup_timeout, shutdown).and_then(|ready| {
+            if !ready {
+                return Ok(End::Interrupted);
+            }
+            ports
+                .events
+                .publish(RunEventKind::Start, s.steps() + 1, 0, &s.name)?;
+            match args.clock {
+                Clock::Lockstep => {
+                    let opts = lockstep::Options {
+                        wait: args.wait,
+                        notify_measurements: args.notify_measurements,
+                        peer_timeout: args.peer_timeout,
+                        tick_ns: s.tick_ns(),
+                    };
+                    lockstep::run(&mut plant, ports, &opts, shutdown, progress)
+                }
+                Clock::Realtime => {
+                    let opts = realtime::Options {
+                        sleep: args.sleep(),
+                        poll_ns: args.poll_us.saturating_mul(1_000),
+                        tick_ns: s.tick_ns(),
+                    };
+                    realtime::run(&mut plant, ports, opts, shutdown, progress)
+                }
+            }
+        });
+    plant.shut_down();
+    progress.rig_stats = plant.rig().stats();
+    result
 }
 
 /// Waits for the controller's Ready (and the monitor's); `false` on shutdown.
 fn wait_ready(
-    ports: &mut Ports,
+    ports: &mut PlantPorts,
     expect_monitor: bool,
     timeout: Duration,
     shutdown: &Shutdown,
@@ -149,9 +181,13 @@ fn wait_ready(
     loop {
         // Attaches the command subscriber to the controller's publisher as early as possible.
         ports.command.publisher_count();
-        ports.poll_events()?;
-        let p = ports.peers;
-        if p.controller_ready && (p.monitor_ready || !expect_monitor) {
+        ports.events.poll()?;
+        let news = ports.events.news();
+        let (controller, monitor) = (
+            news.ready(Sender::Controller),
+            news.ready(Sender::Monitor) || !expect_monitor,
+        );
+        if controller && monitor {
             return Ok(true);
         }
         if shutdown.requested() {
@@ -159,19 +195,36 @@ fn wait_ready(
         }
         if now_ns() > deadline {
             let mut missing = Vec::new();
-            if !p.controller_ready {
+            if !controller {
                 missing.push("the controller");
             }
-            if expect_monitor && !p.monitor_ready {
+            if !monitor {
                 missing.push("the monitor");
             }
             bail!(
                 "no Ready from {} within {} on prefix '{}' (--startup-timeout)",
                 missing.join(" and "),
                 humantime::format_duration(timeout),
-                ports.events_rx.service().trim_end_matches("/events"),
+                ports.events.prefix(),
             );
         }
         std::thread::sleep(STARTUP_POLL);
     }
+}
+
+/// Why the controller is lost, if it is: it published Stop, or no live process publishes
+/// commands any more (lists nodes: call at human rates).
+pub fn controller_gone(ports: &mut PlantPorts, tick: u64) -> Result<Option<String>> {
+    ports.events.poll()?;
+    if ports.events.news().stopped(Sender::Controller).is_some() {
+        return Ok(Some(format!(
+            "the controller stopped before the run ended (at tick {tick})"
+        )));
+    }
+    if !ports.controller_alive()? {
+        return Ok(Some(format!(
+            "the controller is gone (at tick {tick}): no live publisher of commands"
+        )));
+    }
+    Ok(None)
 }

@@ -2,18 +2,22 @@
 //!
 //! Each tick: `sense()`, then for each measurement `deliver()`ed, publish it, wait for the
 //! command that answers it and `submit()` it; then `finish_tick()` and publish the truth. The
-//! rig's latencies are whole ticks, so the run is bit-identical to the in-process simulation.
+//! latencies are whole ticks and the supervisor is the same, so the run is bit-identical to the
+//! in-process simulation.
+//!
+//! A controller that stops or dies while the plant waits for it trips the supervisor (rule
+//! `controller_lost`): that tick is finished with zero force and published, then the run fails.
 
 use anyhow::{Result, bail};
-use common::sim::Command;
-use link::{ForceCommand, Measurement, PlantTruth, TruthTiming};
+use common::rig::Rig;
+use common::sim::{Command, PlantLoop};
+use link::protocol::{PlantPorts, pause};
+use link::{ForceCommand, Measurement, PlantTruth, TruthTiming, Wait};
 use runtime::{Shutdown, duration_ns, now_ns};
 use std::time::Duration;
 
-use crate::cli::Wait;
-use crate::ports::Ports;
-use crate::report::{Progress, Throttle, announce};
-use crate::rig::Rig;
+use crate::controller_gone;
+use crate::report::{Progress, Throttle, announce, watch_trip};
 
 /// How the lockstep loop behaves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -39,32 +43,36 @@ pub enum End {
 
 /// Interval of the peer checks (events, controller alive, shutdown) [ns].
 pub const CHECK_NS: u64 = 100_000_000;
-/// `--wait hybrid`: how long to spin before blocking [ns].
-const HYBRID_SPIN_NS: u64 = 50_000;
-/// `--wait hybrid`: block timeout before re-checking.
-const HYBRID_BLOCK: Duration = Duration::from_millis(1);
-/// `--wait event`: block timeout before re-checking.
-const EVENT_BLOCK: Duration = Duration::from_millis(100);
 
-/// Runs `rig` to its end in lockstep, counting into `progress`.
-pub fn run(
-    rig: &mut impl Rig,
-    ports: &mut Ports,
+/// What waiting for a command gave.
+enum Answer {
+    Command(ForceCommand),
+    Interrupted,
+    Lost(String),
+}
+
+/// Runs `plant` to its end in lockstep, counting into `progress`.
+pub fn run<R: Rig>(
+    plant: &mut PlantLoop<R>,
+    ports: &mut PlantPorts,
     opts: &Options,
     shutdown: &Shutdown,
     progress: &mut Progress,
 ) -> Result<End> {
     let mut throttle = Throttle::default();
     let mut next_check = now_ns() + CHECK_NS;
+    let mut lost: Option<String> = None;
     progress.started_ns = now_ns();
     progress.finished_ns = progress.started_ns;
-    while !rig.done() {
+    while !plant.done() {
         if shutdown.requested() {
             return Ok(End::Interrupted);
         }
-        rig.sense();
+        plant.sense();
         let mut round_trip_ns = 0;
-        while let Some(m) = rig.deliver() {
+        while lost.is_none()
+            && let Some(m) = plant.deliver()
+        {
             let stamp = now_ns();
             ports
                 .measurement
@@ -72,22 +80,28 @@ pub fn run(
             if opts.notify_measurements {
                 ports.measurement_ready.notify()?;
             }
-            let Some(c) = wait_command(ports, opts, shutdown, m.seq)? else {
-                return Ok(End::Interrupted);
-            };
-            round_trip_ns = now_ns().saturating_sub(stamp);
-            if c.answers_seq != m.seq {
-                bail!(
-                    "protocol error: command {} answers measurement {} while measurement {} \
-                     awaits its answer",
-                    c.seq,
-                    c.answers_seq,
-                    m.seq
-                );
+            match wait_command(ports, opts, shutdown, m.seq)? {
+                Answer::Command(c) => {
+                    round_trip_ns = now_ns().saturating_sub(stamp);
+                    if c.answers_seq != m.seq {
+                        bail!(
+                            "protocol error: command {} answers measurement {} while measurement \
+                             {} awaits its answer",
+                            c.seq,
+                            c.answers_seq,
+                            m.seq
+                        );
+                    }
+                    plant.submit(Command::from(&c));
+                }
+                Answer::Interrupted => return Ok(End::Interrupted),
+                Answer::Lost(why) => {
+                    plant.controller_lost();
+                    lost = Some(why);
+                }
             }
-            rig.submit(Command::from(&c));
         }
-        let rec = rig.finish_tick();
+        let rec = plant.finish_tick();
         let now = now_ns();
         let timing = TruthTiming {
             stamp_ns: now,
@@ -99,69 +113,64 @@ pub fn run(
         progress.ticks += 1;
         progress.missed_cycles = rec.missed_cycles;
         progress.finished_ns = now;
+        watch_trip(plant, &mut ports.events, progress, opts.tick_ns)?;
+        if let Some(why) = lost {
+            bail!("{why}");
+        }
         if let Some(r) = throttle.observe(now, rec.missed_cycles, 0, 0) {
-            announce(ports, &r, rec.t_ns)?;
+            announce(&mut ports.events, &r, rec.t_ns)?;
         }
         if now >= next_check {
             next_check = now + CHECK_NS;
-            check_controller(ports, rec.tick)?;
+            // Lost between two waits (e.g. while measurements were in flight): the next tick
+            // is finished with zero force, then the run fails.
+            if let Some(why) = controller_gone(ports, rec.tick)? {
+                plant.controller_lost();
+                lost = Some(why);
+            }
         }
     }
     if let Some(r) = throttle.flush(progress.missed_cycles, 0) {
-        announce(ports, &r, progress.ticks.saturating_sub(1) * opts.tick_ns)?;
+        announce(
+            &mut ports.events,
+            &r,
+            progress.ticks.saturating_sub(1) * opts.tick_ns,
+        )?;
+    }
+    if let Some(why) = lost {
+        bail!("{why}");
     }
     Ok(End::Finished)
 }
 
-/// Fails if the controller stopped or went away.
-fn check_controller(ports: &mut Ports, seq: u64) -> Result<()> {
-    ports.poll_events()?;
-    if ports.peers.controller_stopped {
-        bail!("the controller stopped before the run ended (at measurement {seq})");
-    }
-    if !ports.controller_alive()? {
-        bail!("the controller is gone (at measurement {seq}): no live publisher of commands");
-    }
-    Ok(())
-}
-
-/// Waits for the next command; `None` on shutdown. Fails if the controller stops, dies or
-/// stays silent for the peer timeout.
-/// How long a spinning wait spins before it starts yielding the core [ns].
-const YIELD_AFTER_NS: u64 = 5_000;
-
+/// Waits for the next command. Gives up when a shutdown is requested, when the controller
+/// stops or dies, and fails when it stays silent for the peer timeout.
 fn wait_command(
-    ports: &mut Ports,
+    ports: &mut PlantPorts,
     opts: &Options,
     shutdown: &Shutdown,
     seq: u64,
-) -> Result<Option<ForceCommand>> {
+) -> Result<Answer> {
     let start = now_ns();
     let mut next_check = start + CHECK_NS;
     loop {
         if let Some(c) = ports.command.try_recv()? {
-            return Ok(Some(c));
+            return Ok(Answer::Command(c));
         }
         let now = now_ns();
-        match (opts.wait, &ports.command_ready) {
-            (Wait::Event, Some(l)) => {
-                l.wait(EVENT_BLOCK)?;
-            }
-            (Wait::Hybrid, Some(l)) if now - start >= HYBRID_SPIN_NS => {
-                l.wait(HYBRID_BLOCK)?;
-            }
-            // Spinning, but give the core away once the answer is late: with three busy
-            // processes on two cores, a spinner that never yields is preempted for a
-            // whole timeslice instead.
-            _ if now - start >= YIELD_AFTER_NS => std::thread::yield_now(),
-            _ => std::hint::spin_loop(),
-        }
+        pause(opts.wait, ports.command_ready.as_ref(), now - start)?;
         if now >= next_check {
             next_check = now + CHECK_NS;
             if shutdown.requested() {
-                return Ok(None);
+                return Ok(Answer::Interrupted);
             }
-            check_controller(ports, seq)?;
+            if let Some(why) = controller_gone(ports, seq)? {
+                // A command sent just before the controller went is still readable.
+                if let Some(c) = ports.command.try_recv()? {
+                    return Ok(Answer::Command(c));
+                }
+                return Ok(Answer::Lost(why));
+            }
             if now - start > duration_ns(opts.peer_timeout) {
                 bail!(
                     "no command answered measurement {seq} within {}",

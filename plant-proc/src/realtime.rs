@@ -1,36 +1,40 @@
 //! The real-time plant loop: the plant is the master clock and never waits for the controller.
 //!
 //! Tick k is released at `start + k * period` (`runtime::Pacer`, absolute deadlines). Between
-//! releases the plant polls the command link every `--poll-us` (on `clock_nanosleep`, not on
-//! `command.ready`: a timed listener wait lasts at least ~8 ms, see `poll_until`) and stamps
-//! each command as it is taken; a command is due at its receive time plus the drawn command
-//! latency (microseconds, `common::faults::DelayLine` keyed by nanoseconds). At the release of
-//! tick k the plant takes the commands due by then, senses and publishes measurement k (then
-//! notifies), hands the rig the due commands (the newest applies from tick k on, or the last
-//! force is held: a missed cycle), publishes the truth of tick k and integrates to k+1. A
-//! command answering measurement k therefore acts from tick k+1 at the earliest.
+//! releases the plant wakes every `--poll-us` (on `clock_nanosleep`, not on `command.ready`:
+//! a timed listener wait lasts at least ~8 ms, see `poll_until`), and also when a delayed
+//! measurement falls due. At each wake-up it takes the arriving commands, stamping each as it
+//! is taken (`PlantLoop::submit_at`: a command is due at its receive time plus the drawn command
+//! latency), and publishes the measurements that are due (sensed earlier, held back by the drawn
+//! measurement latency). Both latencies are thus injected here, in nanoseconds, by the same
+//! `common::sim::PlantLoop` that lockstep uses in whole ticks.
 //!
-//! In the truth, `u_age_ns` is the actual release of the tick (nominal release plus lateness,
-//! when the due commands are taken) minus the publish stamp of the measurement the applied
-//! command answers; `round_trip_ns` is the receive stamp of the tick's fresh command minus its
-//! measurement's publish stamp (0 without a fresh command).
+//! At the release of tick k the plant takes the commands received so far, reads the rig and
+//! queues measurement k (published at once without measurement latency, then notified),
+//! applies the newest command due by the release or holds the last force (a missed cycle),
+//! lets the supervisor decide the force, writes it, publishes the truth of tick k and moves to
+//! k+1. A command answering measurement k therefore acts from tick k+1 at the earliest.
+//!
+//! In the truth, `u_age_ns` is the actual release of the tick (nominal release plus lateness)
+//! minus the release of the tick whose measurement the applied command answers; `round_trip_ns`
+//! is the receive stamp of the tick's fresh command minus that release (0 without a fresh
+//! command). Both include the injected latencies.
 
 use anyhow::{Result, bail};
-use common::faults::{DelayLine, LatencyModel};
-use common::scenario::Scenario;
-use common::sim::Command;
-use link::{ForceCommand, Measurement, PlantTruth, Rx, TruthTiming};
+use common::rig::Rig;
+use common::sim::{Command, PlantLoop};
+use link::protocol::PlantPorts;
+use link::{Measurement, PlantTruth, TruthTiming};
 use runtime::{Pacer, Shutdown, Sleep, now_ns, sleep_until};
 
+use crate::controller_gone;
 use crate::lockstep::{CHECK_NS, End};
-use crate::ports::Ports;
-use crate::report::{Progress, Throttle, announce};
-use crate::rig::Rig;
+use crate::report::{Progress, Throttle, announce, watch_trip};
 
-/// How many recent publish stamps are kept (by measurement seq).
+/// How many recent stamps are kept (by measurement seq).
 const STAMPS: usize = 4096;
 
-/// Publish stamps of recent measurements, by sequence number.
+/// Stamps of recent measurements, by sequence number.
 #[derive(Debug, Clone)]
 pub struct StampRing {
     slots: Box<[(u64, u64)]>,
@@ -45,33 +49,15 @@ impl Default for StampRing {
 }
 
 impl StampRing {
-    /// Records that measurement `seq` was published at `stamp_ns`.
+    /// Records `stamp_ns` for measurement `seq`.
     pub fn put(&mut self, seq: u64, stamp_ns: u64) {
         self.slots[(seq % STAMPS as u64) as usize] = (seq, stamp_ns);
     }
 
-    /// The publish stamp of measurement `seq`, if still kept.
+    /// The stamp of measurement `seq`, if still kept.
     pub fn get(&self, seq: u64) -> Option<u64> {
         let (s, stamp) = self.slots[(seq % STAMPS as u64) as usize];
         (s == seq).then_some(stamp)
-    }
-}
-
-/// Commands received and not yet due, with their receive stamps.
-struct Inbox {
-    line: DelayLine<(Command, u64)>,
-    latency: LatencyModel,
-}
-
-impl Inbox {
-    /// Takes every command pending on the link, stamping each with its receive time.
-    fn drain(&mut self, rx: &mut Rx<ForceCommand>) -> Result<()> {
-        while let Some(c) = rx.try_recv()? {
-            let recv = now_ns();
-            let latency_ns = (self.latency.draw_us() * 1e3).round() as u64;
-            self.line.push(recv + latency_ns, (Command::from(&c), recv));
-        }
-        Ok(())
     }
 }
 
@@ -82,75 +68,70 @@ pub struct Options {
     pub sleep: Sleep,
     /// Interval of the command polls between releases [ns]; 0 takes commands only at releases.
     pub poll_ns: u64,
+    /// Plant tick [ns].
+    pub tick_ns: u64,
 }
 
-/// Runs `rig` to its end in real time, counting into `progress`.
-pub fn run(
-    rig: &mut impl Rig,
-    ports: &mut Ports,
-    s: &Scenario,
+/// The stamps the truth's timing is computed from.
+#[derive(Default)]
+struct Stamps {
+    /// Release of the tick each measurement was sensed at, by its seq.
+    sensed: StampRing,
+    /// Receive time of the command answering each measurement, by the answered seq.
+    received: StampRing,
+}
+
+/// Runs `plant` to its end in real time, counting into `progress`.
+pub fn run<R: Rig>(
+    plant: &mut PlantLoop<R>,
+    ports: &mut PlantPorts,
     opts: Options,
     shutdown: &Shutdown,
     progress: &mut Progress,
 ) -> Result<End> {
-    let tick_ns = s.tick_ns();
-    let mut inbox = Inbox {
-        line: DelayLine::default(),
-        latency: LatencyModel::command(&s.faults, s.seed),
-    };
-    let mut stamps = StampRing::default();
-    let mut due = Vec::with_capacity(16);
+    let tick_ns = opts.tick_ns;
+    let mut stamps = Stamps::default();
     let mut throttle = Throttle::default();
+    let mut previous_command = None;
+    let mut lost: Option<String> = None;
     let pacer = Pacer::new(now_ns() + tick_ns, tick_ns, opts.sleep);
     let mut next_check = pacer.release(0) + CHECK_NS;
     progress.started_ns = pacer.release(0);
     progress.finished_ns = progress.started_ns;
-    while !rig.done() {
+    while !plant.done() {
         if shutdown.requested() {
             return Ok(End::Interrupted);
         }
-        let k = rig.tick();
-        poll_until(
-            pacer.release(k),
-            opts.poll_ns,
-            &mut inbox,
-            &mut ports.command,
-        )?;
+        let k = plant.tick();
+        poll_until(pacer.release(k), opts.poll_ns, plant, ports, &mut stamps)?;
         let lateness = pacer.wait(k);
         if lateness > tick_ns {
             progress.overruns += 1;
         }
-        inbox.drain(&mut ports.command)?;
+        take_commands(plant, ports, &mut stamps)?;
         // The actual release (nominal + lateness): what is due is decided now.
         let released = now_ns();
-        due.clear();
-        while let Some(c) = inbox.line.pop_due(released) {
-            due.push(c);
-        }
-
-        rig.sense();
-        while let Some(m) = rig.deliver() {
-            let stamp = now_ns();
-            ports
-                .measurement
-                .send(&Measurement::from_measured(&m, stamp))?;
-            stamps.put(m.seq, stamp);
-            ports.measurement_ready.notify()?;
-        }
-        let mut fresh = None;
-        for &(c, recv) in &due {
-            rig.submit(c);
-            if !c.missed {
-                fresh = Some((c.answers, recv));
-            }
-        }
-        let rec = rig.finish_tick();
+        let m = plant.sense_at(released);
+        stamps.sensed.put(m.seq, released);
+        publish_due(plant, ports)?;
+        let rec = plant.finish_tick_at(released);
+        let fresh = rec.command_seq.is_some() && rec.command_seq != previous_command;
+        previous_command = rec.command_seq;
         let u_age_ns = rec
             .command_seq
-            .and_then(|q| stamps.get(q))
+            .and_then(|q| stamps.sensed.get(q))
             .map_or(0, |st| released.saturating_sub(st));
-        let round_trip_ns = fresh
-            .and_then(|(q, recv)| stamps.get(q).map(|st| recv.saturating_sub(st)))
+        let round_trip_ns = rec
+            .command_seq
+            .filter(|_| fresh)
+            .and_then(|q| {
+                Some(
+                    stamps
+                        .received
+                        .get(q)?
+                        .saturating_sub(stamps.sensed.get(q)?),
+                )
+            })
             .unwrap_or(0);
         let now = now_ns();
         let timing = TruthTiming {
@@ -163,44 +144,94 @@ pub fn run(
         progress.ticks += 1;
         progress.missed_cycles = rec.missed_cycles;
         progress.finished_ns = now;
-        if let Some(r) = throttle.observe(now, rec.missed_cycles, progress.overruns, lateness) {
-            announce(ports, &r, rec.t_ns)?;
+        watch_trip(plant, &mut ports.events, progress, tick_ns)?;
+        if let Some(why) = lost {
+            bail!("{why}");
         }
-        if now >= next_check {
+        if let Some(r) = throttle.observe(now, rec.missed_cycles, progress.overruns, lateness) {
+            announce(&mut ports.events, &r, rec.t_ns)?;
+        }
+        // A controller whose publisher is gone is lost at once (cheap); one that stopped or
+        // died is found at the next check. Either way the next tick has zero force.
+        let gone = if ports.command.publisher_count() == 0 {
+            Some(format!(
+                "the controller is gone (at tick {k}): its command publisher left"
+            ))
+        } else if now >= next_check {
             next_check = now + CHECK_NS;
-            ports.poll_events()?;
-            if ports.peers.controller_stopped {
-                bail!("the controller stopped before the run ended (at tick {k})");
-            }
-            if !ports.controller_alive()? {
-                bail!("the controller is gone (at tick {k}): no live publisher of commands");
-            }
+            controller_gone(ports, k)?
+        } else {
+            None
+        };
+        if let Some(why) = gone {
+            plant.controller_lost();
+            lost = Some(why);
         }
     }
     if let Some(r) = throttle.flush(progress.missed_cycles, progress.overruns) {
-        announce(ports, &r, progress.ticks.saturating_sub(1) * tick_ns)?;
+        announce(
+            &mut ports.events,
+            &r,
+            progress.ticks.saturating_sub(1) * tick_ns,
+        )?;
+    }
+    if let Some(why) = lost {
+        bail!("{why}");
     }
     Ok(End::Finished)
 }
 
-/// Takes commands every `poll_ns` until the next poll would pass `until_ns`, so that their
-/// receive stamps are accurate to about `poll_ns` (plus the timer slack).
+/// Takes every command pending on the link, stamped with its receive time.
+fn take_commands<R: Rig>(
+    plant: &mut PlantLoop<R>,
+    ports: &mut PlantPorts,
+    stamps: &mut Stamps,
+) -> Result<()> {
+    while let Some(c) = ports.command.try_recv()? {
+        let recv = now_ns();
+        stamps.received.put(c.answers_seq, recv);
+        plant.submit_at(Command::from(&c), recv);
+    }
+    Ok(())
+}
+
+/// Publishes every measurement due now, and notifies for each.
+fn publish_due<R: Rig>(plant: &mut PlantLoop<R>, ports: &mut PlantPorts) -> Result<()> {
+    while let Some(m) = plant.deliver_at(now_ns()) {
+        ports
+            .measurement
+            .send(&Measurement::from_measured(&m, now_ns()))?;
+        ports.measurement_ready.notify()?;
+    }
+    Ok(())
+}
+
+/// Takes commands every `poll_ns`, and publishes delayed measurements when they fall due,
+/// until the next wake-up would pass `until_ns`. Receive stamps are accurate to about
+/// `poll_ns` (plus the timer slack).
 ///
 /// Not a wait on `command.ready`: iceoryx2's timed listener wait is a socket receive timeout,
 /// which Linux rounds up to whole jiffies (measured here: never under ~8 ms, in 4 ms steps), so
 /// it would make the plant late by several periods.
-fn poll_until(
+fn poll_until<R: Rig>(
     until_ns: u64,
     poll_ns: u64,
-    inbox: &mut Inbox,
-    rx: &mut Rx<ForceCommand>,
+    plant: &mut PlantLoop<R>,
+    ports: &mut PlantPorts,
+    stamps: &mut Stamps,
 ) -> Result<()> {
-    if poll_ns == 0 {
-        return Ok(());
-    }
     loop {
-        inbox.drain(rx)?;
-        let next = now_ns() + poll_ns;
+        take_commands(plant, ports, stamps)?;
+        publish_due(plant, ports)?;
+        let now = now_ns();
+        let poll = (poll_ns > 0).then(|| now + poll_ns);
+        let next = match (poll, plant.next_delivery()) {
+            (Some(p), Some(d)) => p.min(d),
+            (p, d) => match p.or(d) {
+                Some(n) => n,
+                None => return Ok(()),
+            },
+        };
         if next >= until_ns {
             return Ok(());
         }

@@ -1,16 +1,19 @@
 //! Counting the run as it goes, and reporting missed cycles and overruns at human rates:
-//! at most one stderr line and one `MissedCycles` event a second, never one per cycle.
+//! at most one stderr line and one `MissedCycles` event a second, never one per cycle. A
+//! safety trip is reported the tick it happens: one stderr line and one `Trip` event.
 
-use anyhow::Result;
+use anyhow::{Context, Result};
+use common::rig::{Rig, RigStats};
+use common::safety::Trip;
+use common::sim::PlantLoop;
 use link::RunEventKind;
-
-use crate::ports::Ports;
+use link::protocol::{Events, trip_event};
 
 /// Shortest interval between two reports [ns].
 pub const REPORT_INTERVAL_NS: u64 = 1_000_000_000;
 
 /// The run so far. The loops update it in place, so it is complete even when they fail.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Progress {
     /// Ticks finished (truth published).
     pub ticks: u64,
@@ -22,6 +25,10 @@ pub struct Progress {
     pub started_ns: u64,
     /// `CLOCK_MONOTONIC` when the last tick finished [ns].
     pub finished_ns: u64,
+    /// The supervisor's trip, once announced.
+    pub trip: Option<Trip>,
+    /// What the rig counted, at the end.
+    pub rig_stats: RigStats,
 }
 
 impl Progress {
@@ -98,7 +105,7 @@ impl Throttle {
 }
 
 /// Prints `r` on stderr and publishes it as a `MissedCycles` event (`value` = new missed cycles).
-pub fn announce(ports: &mut Ports, r: &MissReport, t_ns: u64) -> Result<()> {
+pub fn announce(events: &mut Events, r: &MissReport, t_ns: u64) -> Result<()> {
     let text = format!(
         "{} missed cycles, {} overruns (totals {}, {})",
         r.missed, r.overruns, r.missed_total, r.overruns_total
@@ -108,7 +115,29 @@ pub fn announce(ports: &mut Ports, r: &MissReport, t_ns: u64) -> Result<()> {
         t_ns as f64 * 1e-9,
         r.worst_lateness_ns / 1_000
     );
-    ports.publish(RunEventKind::MissedCycles, r.missed, t_ns, &text)
+    events
+        .publish(RunEventKind::MissedCycles, r.missed, t_ns, &text)
+        .context("publishing the missed-cycles event")
+}
+
+/// Announces the supervisor's trip once, the tick it happens: a stderr line and a `Trip`
+/// event naming the rule and the tick.
+pub fn watch_trip<R: Rig>(
+    plant: &PlantLoop<R>,
+    events: &mut Events,
+    progress: &mut Progress,
+    tick_ns: u64,
+) -> Result<()> {
+    if progress.trip.is_some() {
+        return Ok(());
+    }
+    let Some(trip) = plant.trip() else {
+        return Ok(());
+    };
+    progress.trip = Some(trip);
+    let e = trip_event(&trip, trip.tick * tick_ns);
+    eprintln!("plant-proc: safety trip: {}", e.text_str());
+    events.send(e).context("publishing the trip event")
 }
 
 #[cfg(test)]

@@ -4,12 +4,16 @@
 //! service first with the monitor's depth and announces itself, so `--expect-monitor` and the
 //! depth rule are exercised too. Nothing here asserts a timing maximum.
 
+// Forces are copied bit for bit or are exactly zero: exact comparison is the point.
+#![allow(clippy::float_cmp)]
+
 use clap::Parser;
+use common::safety::TripRule;
 use common::scenario::Scenario;
 use common::sim::{Command, ControllerLoop, PlantLoop, TickRecord, simulate};
 use link::{
-    CODE_MONITOR, EVENT_OPTIONS, Link, LinkOptions, MONITOR_DEPTH, NO_COMMAND, PlantTruth,
-    RunEvent, RunEventKind, ServiceNames, fresh_run_id,
+    EVENT_OPTIONS, Link, LinkOptions, MONITOR_DEPTH, NO_COMMAND, PlantTruth, RunEvent,
+    RunEventKind, Sender, ServiceNames, fresh_run_id,
 };
 use runtime::Shutdown;
 use std::path::PathBuf;
@@ -17,6 +21,14 @@ use std::time::{Duration, Instant};
 
 /// The in-process reference: `simulate()`, with the answers to `stall` flagged missed.
 fn reference(s: &Scenario, stall: Option<(u64, u64)>) -> Vec<TickRecord> {
+    reference_and_trip(s, stall).0
+}
+
+/// The reference and the supervisor's trip.
+fn reference_and_trip(
+    s: &Scenario,
+    stall: Option<(u64, u64)>,
+) -> (Vec<TickRecord>, Option<common::safety::Trip>) {
     let mut plant = PlantLoop::new(s);
     let mut ctrl = ControllerLoop::new(s);
     let mut out = Vec::new();
@@ -33,7 +45,7 @@ fn reference(s: &Scenario, stall: Option<(u64, u64)>) -> Vec<TickRecord> {
         }
         out.push(plant.finish_tick());
     }
-    out
+    (out, plant.trip())
 }
 
 fn temp(name: &str) -> PathBuf {
@@ -113,7 +125,7 @@ fn run_threads(
         std::thread::sleep(Duration::from_millis(1));
     }
     let mut ready = RunEvent::new(RunEventKind::Ready, "test monitor ready");
-    ready.code = CODE_MONITOR;
+    ready.code = Sender::Monitor.code();
     events_tx.send(&ready).unwrap();
 
     let mut truth = Vec::new();
@@ -173,8 +185,12 @@ burst = 3
 fn lockstep_across_threads_is_bit_identical_to_simulate() {
     let s = Scenario::from_toml_str(FAULTY).unwrap();
     let mut expected = Vec::new();
-    simulate(&s, |step| expected.push(step.plant));
+    let summary = simulate(&s, |step| expected.push(step.plant));
     assert_eq!(reference(&s, None), expected);
+    // The jittered latency leaves single ticks without a fresh command, never two in a row:
+    // the watchdog (2 cycles) holds.
+    assert!(expected.last().unwrap().missed_cycles > 0);
+    assert_eq!(summary.trip, None);
 
     let run = run_threads(FAULTY, "lockstep", "hybrid", "event", &[]);
     assert_identical(&run.truth, &expected, s.tick_ns());
@@ -186,6 +202,7 @@ fn lockstep_across_threads_is_bit_identical_to_simulate() {
     assert_eq!(p["missed_cycles"], expected.last().unwrap().missed_cycles);
     assert_eq!(p["links"]["command"]["lost"], 0);
     assert_eq!(p["links"]["truth"]["sent"], expected.len() as u64);
+    assert!(p["trip"].is_null(), "{p}");
     let c = &run.controller;
     assert_eq!(c["process"], "controller");
     assert_eq!(c["stop"], "plant_stop");
@@ -195,11 +212,16 @@ fn lockstep_across_threads_is_bit_identical_to_simulate() {
 }
 
 #[test]
-fn a_lockstep_stall_misses_exactly_its_ticks() {
+fn a_lockstep_stall_misses_exactly_its_ticks_and_trips_the_watchdog() {
     let text = "base = { case = 2 }\nduration_s = 0.2\n";
     let s = Scenario::from_toml_str(text).unwrap();
-    let expected = reference(&s, Some((50, 5)));
+    let (expected, trip) = reference_and_trip(&s, Some((50, 5)));
     assert_eq!(expected.last().unwrap().missed_cycles, 5);
+    // The answers to 50..55 are missing: the force is held at tick 50 and zero from 51 on.
+    let trip = trip.expect("the watchdog trips");
+    assert_eq!((trip.rule, trip.tick), (TripRule::Watchdog, 51));
+    assert_ne!(expected[50].u_applied, 0.0);
+    assert!(expected[51..].iter().all(|r| r.u_applied == 0.0));
 
     let run = run_threads(
         text,
@@ -210,6 +232,8 @@ fn a_lockstep_stall_misses_exactly_its_ticks() {
     );
     assert_identical(&run.truth, &expected, s.tick_ns());
     assert_eq!(run.plant["missed_cycles"], 5);
+    assert_eq!(run.plant["trip"]["rule"], "watchdog");
+    assert_eq!(run.plant["trip"]["tick"], 51);
     assert_eq!(run.controller["flagged_missed"], 5);
 }
 

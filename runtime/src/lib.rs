@@ -5,7 +5,7 @@
 //!
 //! No control math lives here (that is `common`) and no transport (that is `link`).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -141,7 +141,7 @@ pub fn write_json<T: Serialize>(path: &std::path::Path, value: &T) -> std::io::R
 pub const LOOP_TIMER_SLACK_NS: u64 = 1_000;
 
 /// What was actually applied, for the run's provenance. Each refusal is a warning, not an error.
-#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct RtApplied {
     /// SCHED_FIFO priority in force, if granted.
     pub fifo_priority: Option<u8>,

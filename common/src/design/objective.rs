@@ -320,9 +320,15 @@ pub struct Evaluation {
 
 /// Runs `s` with `gains` in process, stopping once the pendulum has fallen.
 /// Invalid gains (which the box never produces) count as a fall at t = 0.
+///
+/// The search runs the paper's math unguarded, as `monitor paper` does (`Safety::OFF`): a
+/// candidate is scored by what its controller does, a fall included, not cut short by the
+/// safety supervisor. The tuned scenario keeps the scenario's `[safety]`, so `monitor run` of
+/// it is guarded, and bit-identical to the search's run as long as nothing trips.
 pub fn run_candidate(s: &Scenario, gains: &Gains) -> RunOutcome {
     let mut s = s.clone();
     s.controller = *gains;
+    s.safety = crate::safety::Safety::OFF;
     if s.validate().is_err() {
         return RunOutcome {
             indexes: [f64::NAN; 4],

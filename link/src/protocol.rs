@@ -1,0 +1,793 @@
+//! The protocol of a run: everything `plant-proc`, `controller-proc` and `monitor` must agree
+//! on, defined once.
+//!
+//! | what | type | on the command line |
+//! | --- | --- | --- |
+//! | who drives the time | [`Clock`] | `--clock realtime\|lockstep` |
+//! | how a loop waits for its peer | [`Wait`] | `--wait spin\|event\|hybrid` |
+//! | the data links' buffering and overflow rule, per clock | [`Clock::peer_options`], [`Clock::monitor_options`] | (follows `--clock`) |
+//! | who sent a [`RunEvent`] | [`Sender`] (in [`RunEvent::code`]) | |
+//! | the ports of each process | [`PlantPorts`], [`ControllerPorts`], [`MonitorPorts`] | `--prefix` |
+//! | what each process counts and leaves behind | [`PlantStats`], [`ControllerStats`] | `--stats-out FILE` |
+//! | a safety trip | [`trip_event`] / [`trip_of`] | |
+//!
+//! The overflow rule: in lockstep every data link is [`Overflow::Block`], so nothing is ever
+//! lost and a slow reader slows the run down; in real time it is [`Overflow::Overwrite`], so the
+//! plant (the master clock) never waits, and an overwritten sample shows up as a sequence gap
+//! ([`Rx::lost`]). The events service is `Block` for both clocks ([`EVENT_OPTIONS`]).
+//!
+//! The stats files are written by the children with serde and read back by the monitor into
+//! the same types, so no field is looked up by a string key.
+
+use core::fmt;
+use std::time::Duration;
+
+use common::rig::RigStats;
+use common::safety::{Trip, TripRule};
+use runtime::{RtApplied, now_ns};
+use serde::{Deserialize, Serialize};
+
+use crate::Sequenced;
+use crate::convert::{EVENT_OPTIONS, MONITOR_DEPTH, PEER_DEPTH};
+use crate::msg::{ForceCommand, Measurement, PlantTruth, RunEvent, RunEventKind, Telemetry};
+use crate::transport::{
+    Link, LinkError, LinkOptions, Listener, Notifier, Overflow, Payload, Rx, ServiceNames, Tx,
+};
+
+// ---------------------------------------------------------------------------------------------
+// Modes
+// ---------------------------------------------------------------------------------------------
+
+/// Which clock drives a run. The plant is always the master; the others follow.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, clap::ValueEnum, Serialize, Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Clock {
+    /// The plant ticks at the scenario's rate on absolute deadlines and never waits for the
+    /// controller; latencies are applied in microseconds.
+    #[default]
+    Realtime,
+    /// Each plant tick waits for the answers to its measurements, as fast as they come;
+    /// latencies are whole ticks, and a run is bit-identical to `common::sim::simulate`.
+    Lockstep,
+}
+
+impl Clock {
+    /// The name on the command line and in files.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Realtime => "realtime",
+            Self::Lockstep => "lockstep",
+        }
+    }
+
+    /// The data links' overflow rule: `Block` in lockstep (nothing lost), `Overwrite` in real
+    /// time (the plant never blocks).
+    pub const fn overflow(self) -> Overflow {
+        match self {
+            Self::Realtime => Overflow::Overwrite,
+            Self::Lockstep => Overflow::Block,
+        }
+    }
+
+    /// The options of the plant's and the controller's data links ([`PEER_DEPTH`]).
+    pub const fn peer_options(self) -> LinkOptions {
+        LinkOptions {
+            depth: PEER_DEPTH,
+            overflow: self.overflow(),
+        }
+    }
+
+    /// The options of the monitor's data links ([`MONITOR_DEPTH`]).
+    pub const fn monitor_options(self) -> LinkOptions {
+        LinkOptions {
+            depth: MONITOR_DEPTH,
+            overflow: self.overflow(),
+        }
+    }
+}
+
+impl fmt::Display for Clock {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// How a loop waits for its peer's next sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Wait {
+    /// Busy-poll the link (lowest latency, one core busy); yields the core once the peer is
+    /// [`YIELD_AFTER_NS`] late.
+    Spin,
+    /// Block on the peer's wake-up event, re-checking every [`EVENT_BLOCK`].
+    Event,
+    /// Spin for [`HYBRID_SPIN_NS`], then block on the wake-up event, re-checking every
+    /// [`HYBRID_BLOCK`] (which iceoryx2 stretches to ~8 ms; a notification wakes it at once).
+    Hybrid,
+}
+
+impl Wait {
+    /// The name on the command line and in files.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Spin => "spin",
+            Self::Event => "event",
+            Self::Hybrid => "hybrid",
+        }
+    }
+
+    /// Whether this wait blocks on a wake-up event (so the process needs a listener).
+    pub const fn listens(self) -> bool {
+        !matches!(self, Self::Spin)
+    }
+}
+
+impl fmt::Display for Wait {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// [`Wait::Spin`]: how long a spinner spins before it starts yielding the core [ns]. With three
+/// busy processes on two cores, a spinner that never yields is preempted for a whole timeslice.
+pub const YIELD_AFTER_NS: u64 = 5_000;
+/// [`Wait::Hybrid`]: how long to spin before blocking [ns].
+pub const HYBRID_SPIN_NS: u64 = 50_000;
+/// [`Wait::Hybrid`]: the block timeout before re-checking.
+pub const HYBRID_BLOCK: Duration = Duration::from_millis(1);
+/// [`Wait::Event`]: the block timeout before re-checking.
+pub const EVENT_BLOCK: Duration = Duration::from_millis(100);
+
+/// One pause of a loop that waits for its peer, `idle_ns` after it last had work: spin, yield
+/// or block on `listener` as `wait` says. Without a listener, `Event` and `Hybrid` spin.
+pub fn pause(wait: Wait, listener: Option<&Listener>, idle_ns: u64) -> Result<(), LinkError> {
+    match (wait, listener) {
+        (Wait::Event, Some(l)) => {
+            l.wait(EVENT_BLOCK)?;
+        }
+        (Wait::Hybrid, Some(l)) if idle_ns >= HYBRID_SPIN_NS => {
+            l.wait(HYBRID_BLOCK)?;
+        }
+        _ if idle_ns >= YIELD_AFTER_NS => std::thread::yield_now(),
+        _ => std::hint::spin_loop(),
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Events
+// ---------------------------------------------------------------------------------------------
+
+/// Who sent a [`RunEvent`]; stored in [`RunEvent::code`].
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Sender {
+    /// `plant-proc`.
+    Plant = 1,
+    /// `controller-proc`.
+    Controller = 2,
+    /// `monitor`.
+    Monitor = 3,
+}
+
+impl Sender {
+    /// Every sender.
+    pub const ALL: [Self; 3] = [Self::Plant, Self::Controller, Self::Monitor];
+
+    /// The value in [`RunEvent::code`].
+    pub const fn code(self) -> u32 {
+        self as u32
+    }
+
+    /// Decodes [`RunEvent::code`]; `None` for an unknown sender.
+    pub const fn from_code(code: u32) -> Option<Self> {
+        match code {
+            1 => Some(Self::Plant),
+            2 => Some(Self::Controller),
+            3 => Some(Self::Monitor),
+            _ => None,
+        }
+    }
+
+    /// The process name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Plant => "plant",
+            Self::Controller => "controller",
+            Self::Monitor => "monitor",
+        }
+    }
+
+    const fn index(self) -> usize {
+        self as usize - 1
+    }
+}
+
+/// The sender of `e`, if known.
+pub fn sender_of(e: &RunEvent) -> Option<Sender> {
+    Sender::from_code(e.code)
+}
+
+/// What the processes have announced on the events service so far.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PeerNews {
+    ready: [bool; 3],
+    started: bool,
+    stopped: [Option<u64>; 3],
+}
+
+impl PeerNews {
+    /// Folds in one event.
+    pub fn note(&mut self, e: &RunEvent) {
+        let Some(s) = sender_of(e) else { return };
+        match e.event_kind() {
+            Some(RunEventKind::Ready) => self.ready[s.index()] = true,
+            Some(RunEventKind::Start) if s == Sender::Plant => self.started = true,
+            Some(RunEventKind::Stop) => self.stopped[s.index()] = Some(e.value),
+            _ => {}
+        }
+    }
+
+    /// Whether `s` published `Ready`.
+    pub fn ready(&self, s: Sender) -> bool {
+        self.ready[s.index()]
+    }
+
+    /// Whether the plant published `Start`.
+    pub fn started(&self) -> bool {
+        self.started
+    }
+
+    /// The `value` of `s`'s `Stop` (the plant: ticks done; the controller: answers), if it
+    /// stopped.
+    pub fn stopped(&self, s: Sender) -> Option<u64> {
+        self.stopped[s.index()]
+    }
+}
+
+/// Longest a `Block` event send waits for a full subscriber.
+pub const EVENT_SEND_TIMEOUT: Duration = Duration::from_secs(1);
+
+/// One process's end of the events service: it publishes as `sender` and reads everyone's
+/// events (its own included) into [`PeerNews`].
+#[derive(Debug)]
+pub struct Events {
+    rx: Rx<RunEvent>,
+    tx: Tx<RunEvent>,
+    sender: Sender,
+    seq: u64,
+    news: PeerNews,
+}
+
+impl Events {
+    /// Opens the events service. The subscriber comes first, so that it exists before any peer
+    /// sees this process's data ports and announces itself.
+    pub fn open(link: &Link, names: &ServiceNames, sender: Sender) -> Result<Self, LinkError> {
+        let rx = link.subscriber(names.events(), EVENT_OPTIONS)?;
+        let mut tx: Tx<RunEvent> = link.publisher(names.events(), EVENT_OPTIONS)?;
+        tx.set_block_timeout(Some(EVENT_SEND_TIMEOUT));
+        Ok(Self {
+            rx,
+            tx,
+            sender,
+            seq: 0,
+            news: PeerNews::default(),
+        })
+    }
+
+    /// Publishes `e` as this sender: sets its `seq`, `code` and `stamp_ns`.
+    pub fn send(&mut self, mut e: RunEvent) -> Result<(), LinkError> {
+        e.seq = self.seq;
+        e.code = self.sender.code();
+        e.stamp_ns = now_ns();
+        self.seq += 1;
+        self.tx.send(&e)
+    }
+
+    /// Publishes an event of `kind` at plant time `t_ns`.
+    pub fn publish(
+        &mut self,
+        kind: RunEventKind,
+        value: u64,
+        t_ns: u64,
+        text: &str,
+    ) -> Result<(), LinkError> {
+        let mut e = RunEvent::new(kind, text);
+        e.value = value;
+        e.t_ns = t_ns;
+        self.send(e)
+    }
+
+    /// Reads every pending event into [`news`](Self::news). Also keeps this process's own
+    /// subscriber from filling up (the events service blocks).
+    pub fn poll(&mut self) -> Result<(), LinkError> {
+        self.poll_with(|_| {})
+    }
+
+    /// Like [`poll`](Self::poll), handing each event to `f` too (the monitor records them).
+    pub fn poll_with(&mut self, mut f: impl FnMut(&RunEvent)) -> Result<(), LinkError> {
+        while let Some(e) = self.rx.try_recv()? {
+            self.news.note(&e);
+            f(&e);
+        }
+        Ok(())
+    }
+
+    /// What the processes have announced so far.
+    pub fn news(&self) -> &PeerNews {
+        &self.news
+    }
+
+    /// The subscriber (e.g. to attach to a new publisher with `publisher_count`).
+    pub fn rx(&self) -> &Rx<RunEvent> {
+        &self.rx
+    }
+
+    /// The counters of the subscriber.
+    pub fn rx_counters(&self) -> RxCounters {
+        RxCounters::of(&self.rx)
+    }
+
+    /// The run prefix these events belong to.
+    pub fn prefix(&self) -> &str {
+        self.rx.service().trim_end_matches("/events")
+    }
+}
+
+/// The event that reports `trip`: kind [`RunEventKind::Trip`], `value` = the tick, `t_ns` its
+/// plant time, text `"<rule> at tick <tick>: <what>"` (the rule's name first, so that
+/// [`trip_of`] can read it back).
+pub fn trip_event(trip: &Trip, t_ns: u64) -> RunEvent {
+    let mut e = RunEvent::new(
+        RunEventKind::Trip,
+        &format!("{} at tick {}: {}", trip.rule, trip.tick, trip.describe()),
+    );
+    e.value = trip.tick;
+    e.t_ns = t_ns;
+    e
+}
+
+/// The trip an event reports: its rule, tick and text; `None` if it is not a trip event.
+pub fn trip_of(e: &RunEvent) -> Option<(TripRule, u64, String)> {
+    if e.event_kind() != Some(RunEventKind::Trip) {
+        return None;
+    }
+    let text = e.text_str();
+    let rule = TripRule::from_name(text.split_whitespace().next()?)?;
+    Some((rule, e.value, text.to_owned()))
+}
+
+// ---------------------------------------------------------------------------------------------
+// Counters
+// ---------------------------------------------------------------------------------------------
+
+/// Counters of a receiving link.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RxCounters {
+    /// Samples received.
+    pub received: u64,
+    /// Sequence numbers missing (see [`Rx::lost`]).
+    pub lost: u64,
+    /// Samples that went backwards.
+    pub out_of_order: u64,
+}
+
+impl RxCounters {
+    /// The counters of `rx` now.
+    pub fn of<T: Payload + Sequenced>(rx: &Rx<T>) -> Self {
+        Self {
+            received: rx.received(),
+            lost: rx.lost(),
+            out_of_order: rx.out_of_order(),
+        }
+    }
+}
+
+/// Counters of a sending link.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TxCounters {
+    /// Samples sent.
+    pub sent: u64,
+}
+
+impl TxCounters {
+    /// The counters of `tx` now.
+    pub fn of<T: Payload>(tx: &Tx<T>) -> Self {
+        Self { sent: tx.sent() }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Ports
+// ---------------------------------------------------------------------------------------------
+
+/// The plant's ports. Not `Send`: create them on the loop thread.
+#[derive(Debug)]
+pub struct PlantPorts {
+    /// Run events, as [`Sender::Plant`].
+    pub events: Events,
+    /// Commands from the controller.
+    pub command: Rx<ForceCommand>,
+    /// Measurements to the controller (and the monitor).
+    pub measurement: Tx<Measurement>,
+    /// Ground truth to the monitor.
+    pub truth: Tx<PlantTruth>,
+    /// "A measurement was published".
+    pub measurement_ready: Notifier,
+    /// "A command was published"; only in lockstep with a listening [`Wait`].
+    pub command_ready: Option<Listener>,
+}
+
+impl PlantPorts {
+    /// Opens every port of the plant. `peer_timeout` bounds a `Block` send to a full subscriber.
+    pub fn open(
+        link: &Link,
+        names: &ServiceNames,
+        clock: Clock,
+        wait: Wait,
+        peer_timeout: Duration,
+    ) -> Result<Self, LinkError> {
+        let data = clock.peer_options();
+        let events = Events::open(link, names, Sender::Plant)?;
+        let command = link.subscriber(names.command(), data)?;
+        let command_ready = (clock == Clock::Lockstep && wait.listens())
+            .then(|| link.listener(names.command_ready()))
+            .transpose()?;
+        let mut measurement: Tx<Measurement> = link.publisher(names.measurement(), data)?;
+        let mut truth: Tx<PlantTruth> = link.publisher(names.truth(), data)?;
+        measurement.set_block_timeout(Some(peer_timeout));
+        truth.set_block_timeout(Some(peer_timeout));
+        let measurement_ready = link.notifier(names.measurement_ready())?;
+        Ok(Self {
+            events,
+            command,
+            measurement,
+            truth,
+            measurement_ready,
+            command_ready,
+        })
+    }
+
+    /// Whether a live process still publishes commands (lists nodes: call at human rates).
+    pub fn controller_alive(&self) -> Result<bool, LinkError> {
+        Ok(self.command.publishers()?.alive > 0)
+    }
+
+    /// The per-link counters.
+    pub fn counters(&self) -> PlantLinks {
+        PlantLinks {
+            command: RxCounters::of(&self.command),
+            measurement: TxCounters::of(&self.measurement),
+            truth: TxCounters::of(&self.truth),
+        }
+    }
+}
+
+/// The controller's ports. Not `Send`: create them on the loop thread.
+#[derive(Debug)]
+pub struct ControllerPorts {
+    /// Run events, as [`Sender::Controller`].
+    pub events: Events,
+    /// Measurements from the plant.
+    pub measurement: Rx<Measurement>,
+    /// Commands to the plant (and the monitor).
+    pub command: Tx<ForceCommand>,
+    /// Controller internals to the monitor.
+    pub telemetry: Tx<Telemetry>,
+    /// "A command was published".
+    pub command_ready: Notifier,
+    /// "A measurement was published"; with a listening [`Wait`] only.
+    pub measurement_ready: Option<Listener>,
+}
+
+impl ControllerPorts {
+    /// Opens every port of the controller.
+    pub fn open(
+        link: &Link,
+        names: &ServiceNames,
+        clock: Clock,
+        wait: Wait,
+        peer_timeout: Duration,
+    ) -> Result<Self, LinkError> {
+        let data = clock.peer_options();
+        let events = Events::open(link, names, Sender::Controller)?;
+        let measurement = link.subscriber(names.measurement(), data)?;
+        let measurement_ready = wait
+            .listens()
+            .then(|| link.listener(names.measurement_ready()))
+            .transpose()?;
+        let mut command: Tx<ForceCommand> = link.publisher(names.command(), data)?;
+        let mut telemetry: Tx<Telemetry> = link.publisher(names.telemetry(), data)?;
+        command.set_block_timeout(Some(peer_timeout));
+        telemetry.set_block_timeout(Some(peer_timeout));
+        let command_ready = link.notifier(names.command_ready())?;
+        Ok(Self {
+            events,
+            measurement,
+            command,
+            telemetry,
+            command_ready,
+            measurement_ready,
+        })
+    }
+
+    /// Whether a live process still publishes measurements (lists nodes: call at human rates).
+    pub fn plant_alive(&self) -> Result<bool, LinkError> {
+        Ok(self.measurement.publishers()?.alive > 0)
+    }
+
+    /// The per-link counters.
+    pub fn counters(&self) -> ControllerLinks {
+        ControllerLinks {
+            measurement: RxCounters::of(&self.measurement),
+            command: TxCounters::of(&self.command),
+            telemetry: TxCounters::of(&self.telemetry),
+        }
+    }
+}
+
+/// The monitor's ports: a subscriber on every data link, and the events.
+#[derive(Debug)]
+pub struct MonitorPorts {
+    /// Run events, as [`Sender::Monitor`].
+    pub events: Events,
+    /// Measurements.
+    pub measurement: Rx<Measurement>,
+    /// Ground truth.
+    pub truth: Rx<PlantTruth>,
+    /// Commands.
+    pub command: Rx<ForceCommand>,
+    /// Telemetry.
+    pub telemetry: Rx<Telemetry>,
+}
+
+impl MonitorPorts {
+    /// Opens every port of the monitor. Open them before starting the children: the monitor's
+    /// deeper buffers must create the services (see `convert`, "Depths").
+    pub fn open(link: &Link, names: &ServiceNames, clock: Clock) -> Result<Self, LinkError> {
+        let data = clock.monitor_options();
+        Ok(Self {
+            measurement: link.subscriber(names.measurement(), data)?,
+            truth: link.subscriber(names.truth(), data)?,
+            command: link.subscriber(names.command(), data)?,
+            telemetry: link.subscriber(names.telemetry(), data)?,
+            events: Events::open(link, names, Sender::Monitor)?,
+        })
+    }
+
+    /// Whether every data link has its publisher (also attaches to publishers that appeared
+    /// since the last call).
+    pub fn all_up(&mut self) -> bool {
+        let counts = [
+            self.measurement.publisher_count(),
+            self.truth.publisher_count(),
+            self.command.publisher_count(),
+            self.telemetry.publisher_count(),
+        ];
+        counts.iter().all(|&c| c >= 1)
+    }
+
+    /// The per-link counters.
+    pub fn counters(&self) -> MonitorLinks {
+        MonitorLinks {
+            measurement: RxCounters::of(&self.measurement),
+            truth: RxCounters::of(&self.truth),
+            command: RxCounters::of(&self.command),
+            telemetry: RxCounters::of(&self.telemetry),
+            events: self.events.rx_counters(),
+        }
+    }
+}
+
+/// The plant's links.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PlantLinks {
+    /// Commands from the controller.
+    pub command: RxCounters,
+    /// Measurements to the controller.
+    pub measurement: TxCounters,
+    /// Truth to the monitor.
+    pub truth: TxCounters,
+}
+
+/// The controller's links.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ControllerLinks {
+    /// Measurements from the plant.
+    pub measurement: RxCounters,
+    /// Commands to the plant.
+    pub command: TxCounters,
+    /// Telemetry to the monitor.
+    pub telemetry: TxCounters,
+}
+
+/// The monitor's links.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MonitorLinks {
+    /// Measurements.
+    pub measurement: RxCounters,
+    /// Truth.
+    pub truth: RxCounters,
+    /// Commands.
+    pub command: RxCounters,
+    /// Telemetry.
+    pub telemetry: RxCounters,
+    /// Events.
+    pub events: RxCounters,
+}
+
+impl MonitorLinks {
+    /// `(link name, counters)` for every link, in a fixed order.
+    pub fn each(&self) -> [(&'static str, RxCounters); 5] {
+        [
+            ("measurement", self.measurement),
+            ("truth", self.truth),
+            ("command", self.command),
+            ("telemetry", self.telemetry),
+            ("events", self.events),
+        ]
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Stats files
+// ---------------------------------------------------------------------------------------------
+
+/// How the plant's run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EndKind {
+    /// The scenario ran to its end.
+    Finished,
+    /// SIGINT/SIGTERM.
+    Interrupted,
+    /// A failure; see `error`.
+    Error,
+}
+
+/// The plant's `--stats-out` file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlantStats {
+    /// Always `"plant"`.
+    pub process: String,
+    /// The clock mode.
+    pub clock: Clock,
+    /// The rig, as given to `--rig`.
+    pub rig: String,
+    /// The real-time settings actually applied, with warnings.
+    pub rt: RtApplied,
+    /// Ticks finished.
+    pub ticks: u64,
+    /// Missed cycles (ticks without a fresh command, after the first command).
+    pub missed_cycles: u64,
+    /// Real time: ticks released more than a period late.
+    pub overruns: u64,
+    /// The safety trip of the run, if the supervisor tripped.
+    pub trip: Option<Trip>,
+    /// What the rig counted (reads, writes, rejected packets, ...).
+    pub rig_stats: RigStats,
+    /// Per-link counters.
+    pub links: PlantLinks,
+    /// Wall time of the tick loop [s].
+    pub wall_s: f64,
+    /// How the run ended.
+    pub end: EndKind,
+    /// The failure, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+}
+
+/// Why the controller's loop stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// The plant published Stop.
+    PlantStop,
+    /// The plant's measurement publisher went away without a Stop.
+    PlantGone,
+    /// SIGINT/SIGTERM.
+    Shutdown,
+}
+
+/// The controller's `--stats-out` file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ControllerStats {
+    /// Always `"controller"`.
+    pub process: String,
+    /// The clock mode.
+    pub clock: Clock,
+    /// The real-time settings actually applied, with warnings.
+    pub rt: RtApplied,
+    /// Measurements answered.
+    pub answered: u64,
+    /// Lockstep: answers flagged `MISSED` by an injected stall.
+    pub flagged_missed: u64,
+    /// Per-link counters.
+    pub links: ControllerLinks,
+    /// Why the loop stopped; `None` after a failure.
+    pub stop: Option<StopReason>,
+    /// The failure, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+}
+
+/// Reads a stats file written by a child; `None` if it is missing or unreadable (a child that
+/// was killed writes none).
+pub fn read_stats<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> Option<T> {
+    let text = std::fs::read_to_string(path).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use common::safety::TripRule;
+
+    #[test]
+    fn overflow_rule_per_clock() {
+        assert_eq!(
+            Clock::Lockstep.peer_options(),
+            LinkOptions::block(PEER_DEPTH)
+        );
+        assert_eq!(
+            Clock::Realtime.monitor_options(),
+            LinkOptions::overwrite(MONITOR_DEPTH)
+        );
+    }
+
+    #[test]
+    fn names_round_trip_through_clap() {
+        use clap::ValueEnum;
+        for c in Clock::value_variants() {
+            assert_eq!(Clock::from_str(c.name(), false), Ok(*c));
+            assert_eq!(c.to_string(), c.name());
+        }
+        for w in Wait::value_variants() {
+            assert_eq!(Wait::from_str(w.name(), false), Ok(*w));
+        }
+        for s in Sender::ALL {
+            assert_eq!(Sender::from_code(s.code()), Some(s));
+        }
+        assert_eq!(Sender::from_code(0), None);
+    }
+
+    #[test]
+    fn news_follow_the_events() {
+        let mut n = PeerNews::default();
+        let ev = |kind, s: Sender, value| {
+            let mut e = RunEvent::new(kind, "");
+            e.code = s.code();
+            e.value = value;
+            e
+        };
+        n.note(&ev(RunEventKind::Ready, Sender::Controller, 0));
+        n.note(&ev(RunEventKind::Start, Sender::Controller, 0));
+        assert!(n.ready(Sender::Controller) && !n.ready(Sender::Monitor));
+        assert!(!n.started(), "only the plant starts a run");
+        n.note(&ev(RunEventKind::Start, Sender::Plant, 7));
+        n.note(&ev(RunEventKind::Stop, Sender::Plant, 7));
+        assert!(n.started());
+        assert_eq!(n.stopped(Sender::Plant), Some(7));
+        assert_eq!(n.stopped(Sender::Controller), None);
+    }
+
+    #[test]
+    fn a_trip_event_names_its_rule_and_tick() {
+        let trip = Trip {
+            rule: TripRule::Watchdog,
+            tick: 2975,
+            value: 2.0,
+        };
+        let e = trip_event(&trip, 2_975_000_000);
+        let (rule, tick, text) = trip_of(&e).unwrap();
+        assert_eq!((rule, tick), (TripRule::Watchdog, 2975));
+        assert!(text.starts_with("watchdog at tick 2975: "), "{text}");
+        assert_eq!(
+            trip_of(&RunEvent::new(RunEventKind::Stop, "watchdog")),
+            None
+        );
+    }
+}
