@@ -18,7 +18,7 @@
 use crate::control::{Controller, Output, Sample};
 use crate::faults::{ALL_VALID, DelayLine, LatencyModel, Sensor};
 use crate::metrics::{PaperIndexValues, PaperIndexes, RunStatValues, RunStats};
-use crate::rig::{ModelTruth, Rig, SimRig};
+use crate::rig::{ModelTruth, Reading, Rig, SimRig};
 use crate::safety::{Supervisor, Trip};
 use crate::scenario::Scenario;
 use serde::Serialize;
@@ -109,6 +109,7 @@ pub struct PlantLoop<R: Rig = SimRig> {
     meas_line: DelayLine<Measured>,
     cmd_line: DelayLine<Command>,
     truth: ModelTruth,
+    reading: Reading,
     sensed: Measured,
     applied: Option<Command>,
     u: f64,
@@ -143,6 +144,7 @@ impl<R: Rig> PlantLoop<R> {
                 n1: 0.0,
                 n2: 0.0,
             },
+            reading: Reading::MISSING,
             sensed: Measured::default(),
             applied: None,
             u: 0.0,
@@ -176,6 +178,11 @@ impl<R: Rig> PlantLoop<R> {
         &self.rig
     }
 
+    /// What the rig read at the last [`sense_at`](Self::sense_at), before any injected fault.
+    pub fn last_reading(&self) -> Reading {
+        self.reading
+    }
+
     /// The supervisor's latched trip, if it tripped.
     pub fn trip(&self) -> Option<Trip> {
         self.supervisor.trip()
@@ -198,6 +205,7 @@ impl<R: Rig> PlantLoop<R> {
             n2: f64::NAN,
         });
         self.supervisor.check_reading(self.tick, &r);
+        self.reading = r;
         let (x, valid) = self.sensor.sense(&r.x);
         let m = Measured {
             seq: self.tick,

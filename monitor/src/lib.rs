@@ -12,6 +12,7 @@ pub mod linearize;
 pub mod paper;
 pub mod record;
 pub mod report;
+pub mod rig_choice;
 pub mod run;
 pub mod timing;
 pub mod tune;

@@ -4,6 +4,7 @@
 
 use crate::record::{Record, Recorder, WhenFull};
 use crate::report::{Report, ReportInputs};
+use crate::rig_choice::{RigChoice, start_emulator};
 use crate::timing::{Timer, TimingLog};
 use anyhow::{Context, Result, bail};
 use common::control::ControllerKind;
@@ -37,6 +38,10 @@ pub struct RunArgs {
     /// Clock mode.
     #[arg(long, value_enum, default_value_t = Clock::Realtime)]
     pub clock: Clock,
+    /// The rig: sim (simulated in plant-proc), emulator (start rig-emulator on loopback and
+    /// drive it over UDP), or udp://HOST:PORT (a rig or emulator already listening).
+    #[arg(long, value_name = "RIG", default_value = "sim", value_parser = clap::value_parser!(RigChoice))]
+    pub rig: RigChoice,
     /// Run length (e.g. 100s, 2m); defaults to the scenario's.
     #[arg(long, value_parser = humantime::parse_duration)]
     pub duration: Option<Duration>,
@@ -92,6 +97,19 @@ pub struct RunArgs {
     /// Dropout burst length [samples].
     #[arg(long)]
     pub dropout_burst: Option<u32>,
+
+    /// Safety: cycles in a row without a fresh command that trip the watchdog (default 2).
+    #[arg(long, value_name = "N")]
+    pub watchdog_cycles: Option<u32>,
+    /// Safety: the cart track is [-M, M] metres (default 6).
+    #[arg(long, value_name = "M")]
+    pub track_limit_m: Option<f64>,
+    /// Safety: the largest force a command may ask for [N] (default 30).
+    #[arg(long, value_name = "N")]
+    pub force_limit_n: Option<f64>,
+    /// Safety: the angle beyond which the pendulum has fallen [deg] (default 90).
+    #[arg(long, value_name = "DEG")]
+    pub fallen_angle_deg: Option<f64>,
 
     /// Inject a controller stall before answering this measurement sequence number.
     #[arg(long, requires = "stall_ticks")]
@@ -197,6 +215,15 @@ pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
     if s.faults.any() {
         s.name = format!("{}+faults", s.name);
     }
+    let safety = &mut s.safety;
+    if let Some(n) = a.watchdog_cycles {
+        safety.watchdog_cycles = n;
+    }
+    if let Some(m) = a.track_limit_m {
+        safety.track_m = [-m, m];
+    }
+    set(&mut safety.force_limit_n, a.force_limit_n);
+    set(&mut safety.fallen_angle_deg, a.fallen_angle_deg);
     s.validate()
         .context("after applying the command-line options")?;
     Ok(s)
@@ -298,6 +325,9 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
     // Find both children before anything is written.
     let plant_bin = bin_path(a.bin_dir.as_deref(), "plant-proc")?;
     let controller_bin = bin_path(a.bin_dir.as_deref(), "controller-proc")?;
+    let emulator_bin = (a.rig == RigChoice::Emulator)
+        .then(|| bin_path(a.bin_dir.as_deref(), "rig-emulator"))
+        .transpose()?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let scenario_toml = scenario.to_toml_string();
     let scenario_path = a.out.join("scenario.toml");
@@ -328,6 +358,7 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         ),
         ("seed".to_owned(), scenario.seed.to_string()),
         ("clock".to_owned(), a.clock.name().to_owned()),
+        ("rig".to_owned(), a.rig.to_string()),
         ("controller_wait".to_owned(), wait.name().to_owned()),
         ("prefix".to_owned(), prefix.clone()),
         (
@@ -403,7 +434,18 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
     if let Some(c) = a.controller_cpu {
         ctrl_extra.extend(["--cpu".to_owned(), c.to_string()]);
     }
-    let mut plant_extra = vec!["--expect-monitor".to_owned()];
+    // The emulator first: the plant opens its session when it starts.
+    let emulator = emulator_bin
+        .map(|bin| start_emulator(&bin, &scenario_path, &a.out, a.startup_timeout))
+        .transpose()?;
+    let rig = emulator
+        .as_ref()
+        .map_or(a.rig.to_string(), |e| e.spec.to_string());
+    let mut plant_extra = vec![
+        "--expect-monitor".to_owned(),
+        "--rig".to_owned(),
+        rig.clone(),
+    ];
     if let Some(c) = a.plant_cpu {
         plant_extra.extend(["--cpu".to_owned(), c.to_string()]);
     }
@@ -549,6 +591,12 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         .map(|c| (c.name().to_owned(), c.stop(CHILD_EXIT_GRACE)))
         .collect();
     statuses.reverse();
+    // The rig's emulator last, once the plant has left it safe.
+    if let Some(mut e) = emulator {
+        e.child.terminate();
+        let status = e.child.wait_or_kill(CHILD_EXIT_GRACE);
+        statuses.push(("rig-emulator".to_owned(), status));
+    }
     // Drain what arrived while the children shut down.
     ports.events.poll_with(|e| {
         trips.extend(trip_of(e));

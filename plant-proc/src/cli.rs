@@ -1,6 +1,7 @@
 //! The command line of `plant-proc`.
 
 use link::{Clock, Wait};
+use rig::RigSpec;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -24,6 +25,10 @@ pub struct Args {
     /// Clock mode.
     #[arg(long, value_enum, default_value_t = Clock::Realtime)]
     pub clock: Clock,
+    /// The rig: `sim` (the simulated cart-pole) or `udp://HOST:PORT[?reply_us=N&lost_after=N&patience_ms=N]`
+    /// (a rig's microcontroller, or rig-emulator; see docs/rig-contract.md).
+    #[arg(long, value_name = "RIG", default_value = "sim", value_parser = clap::value_parser!(RigSpec))]
+    pub rig: RigSpec,
     /// Lockstep: how to wait for each command (spin, event, or spin ~50 us then block).
     #[arg(long, value_enum, default_value_t = Wait::Hybrid)]
     pub wait: Wait,
@@ -93,6 +98,7 @@ mod tests {
         ])
         .unwrap();
         assert_eq!(a.clock, Clock::Realtime);
+        assert_eq!(a.rig, RigSpec::Sim);
         assert_eq!(a.wait, Wait::Hybrid);
         assert!(a.notify_measurements);
         assert_eq!(a.startup_timeout, Duration::from_secs(10));
@@ -112,8 +118,11 @@ mod tests {
             "30",
             "--startup-timeout",
             "250ms",
+            "--rig",
+            "udp://127.0.0.1:9000",
         ])
         .unwrap();
+        assert!(a.rig.is_hardware());
         assert_eq!(a.clock, Clock::Lockstep);
         assert!(!a.notify_measurements);
         assert_eq!(a.sleep(), runtime::Sleep::Hybrid { spin_ns: 30_000 });

@@ -1,7 +1,8 @@
 //! `plant-proc`: the plant of a pendulum-hil run, as a process.
 //!
-//! It drives a `common::sim::PlantLoop` around a `common::rig::Rig` (the simulated cart-pole,
-//! or a driver for a real one) tick by tick, publishes a `Measurement` and a `PlantTruth` per
+//! It drives a `common::sim::PlantLoop` around a `common::rig::Rig` chosen by `--rig` (`sim`,
+//! the simulated cart-pole; or `udp://ADDR`, `rig::UdpRig` talking to a rig's microcontroller or
+//! to `rig-emulator`) tick by tick, publishes a `Measurement` and a `PlantTruth` per
 //! tick and applies the controller's `ForceCommand`s, over the services of one run prefix (see
 //! ARCHITECTURE.md):
 //!
@@ -17,8 +18,9 @@
 //! `--expect-monitor`), publish `Start`, loop; at the end or on SIGINT/SIGTERM publish `Stop`
 //! (`value` = ticks finished) and write the `--stats-out` file (`link::protocol::PlantStats`).
 //!
-//! Depends on `common` (the loop), `link` (the only transport) and `runtime` (clock, pacing,
-//! real-time settings, signals); it holds no control math and names no iceoryx2 type.
+//! Depends on `common` (the loop), `link` (the only transport), `rig` (the wire driver) and
+//! `runtime` (clock, pacing, real-time settings, signals); it holds no control math and names
+//! no iceoryx2 type.
 
 pub mod cli;
 pub mod lockstep;
@@ -31,6 +33,7 @@ use common::scenario::Scenario;
 use common::sim::{PlantLoop, Timebase};
 use link::protocol::{EndKind, PlantPorts, PlantStats};
 use link::{Clock, Link, RunEventKind, Sender, ServiceNames};
+use rig::{Pacing, RigSpec, UdpRig};
 use runtime::{Shutdown, duration_ns, now_ns};
 use std::time::Duration;
 
@@ -51,10 +54,18 @@ pub struct Inputs {
 }
 
 impl Inputs {
-    /// Loads the scenario and checks the prefix.
+    /// Loads the scenario and checks the prefix; a real rig must run guarded.
     pub fn from_args(args: &Args) -> Result<Self> {
+        let scenario = runtime::load_scenario(&args.scenario)?;
+        if args.rig.is_hardware() && !scenario.safety.enabled {
+            bail!(
+                "scenario field safety.enabled = false: a real rig ({}) never runs without \
+                 the safety supervisor",
+                args.rig
+            );
+        }
         Ok(Self {
-            scenario: runtime::load_scenario(&args.scenario)?,
+            scenario,
             names: ServiceNames::new(&args.prefix).context("--prefix")?,
         })
     }
@@ -77,8 +88,21 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
     )
     .context("opening the plant's ports")?;
     let mut progress = Progress::default();
-    let rig = SimRig::new(&inputs.scenario);
-    let result = session(args, inputs, &mut ports, rig, shutdown, &mut progress);
+    let result = match args.rig {
+        RigSpec::Sim => {
+            let rig = SimRig::new(&inputs.scenario);
+            session(args, inputs, &mut ports, rig, shutdown, &mut progress)
+        }
+        RigSpec::Udp(cfg) => {
+            let pacing = match args.clock {
+                Clock::Lockstep => Pacing::Lockstep,
+                Clock::Realtime => Pacing::Realtime,
+            };
+            UdpRig::connect(cfg, pacing)
+                .context("connecting to the rig")
+                .and_then(|rig| session(args, inputs, &mut ports, rig, shutdown, &mut progress))
+        }
+    };
 
     let t_ns = progress.ticks.saturating_sub(1) * inputs.scenario.tick_ns();
     let (end, error) = match &result {
@@ -101,7 +125,7 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
             &PlantStats {
                 process: Sender::Plant.name().to_owned(),
                 clock: args.clock,
-                rig: "sim".to_owned(),
+                rig: args.rig.to_string(),
                 rt,
                 ticks: progress.ticks,
                 missed_cycles: progress.missed_cycles,

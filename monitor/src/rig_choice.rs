@@ -1,0 +1,132 @@
+//! `monitor run --rig`: which rig the plant drives, and starting `rig-emulator` when asked.
+//!
+//! * `sim`: the simulated cart-pole inside `plant-proc` (the default);
+//! * `emulator`: the monitor starts `rig-emulator` on a free loopback port (its log in
+//!   `DIR/rig.log`, its counters in `DIR/rig.json`) and the plant drives it over UDP, so the
+//!   whole wire path runs on this machine;
+//! * `udp://HOST:PORT[?...]`: a rig (or an emulator someone else started) that is already
+//!   listening.
+
+use anyhow::{Context, Result, bail};
+use core::fmt;
+use rig::{RigSpec, UdpConfig};
+use runtime::ChildGuard;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::str::FromStr;
+use std::time::{Duration, Instant};
+
+/// The rig chosen on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RigChoice {
+    /// A rig `plant-proc` can open by itself.
+    Spec(RigSpec),
+    /// `rig-emulator`, started by the monitor on loopback.
+    Emulator,
+}
+
+impl FromStr for RigChoice {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "emulator" {
+            return Ok(Self::Emulator);
+        }
+        s.parse::<RigSpec>()
+            .map(Self::Spec)
+            .map_err(|e| format!("{e}, or emulator"))
+    }
+}
+
+impl fmt::Display for RigChoice {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Spec(s) => s.fmt(f),
+            Self::Emulator => f.write_str("emulator"),
+        }
+    }
+}
+
+/// A started emulator and the rig spec that reaches it.
+pub struct StartedEmulator {
+    /// The child; stopped (SIGTERM, then SIGKILL) when dropped.
+    pub child: ChildGuard,
+    /// `udp://127.0.0.1:PORT`.
+    pub spec: RigSpec,
+}
+
+/// Starts `bin` (rig-emulator) on the scenario at `scenario`, writing into `out`, and waits up
+/// to `timeout` for the address it listens on.
+pub fn start_emulator(
+    bin: &Path,
+    scenario: &Path,
+    out: &Path,
+    timeout: Duration,
+) -> Result<StartedEmulator> {
+    let addr_file = out.join("rig.addr");
+    let log = out.join("rig.log");
+    let mut cmd = Command::new(bin);
+    std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+    cmd.arg("--scenario")
+        .arg(scenario)
+        .arg("--listen")
+        .arg("127.0.0.1:0")
+        .arg("--stats-out")
+        .arg(out.join("rig.json"))
+        .stdin(Stdio::null())
+        .stdout(
+            std::fs::File::create(&addr_file)
+                .with_context(|| format!("creating {}", addr_file.display()))?,
+        )
+        .stderr(
+            std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?,
+        );
+    let mut child = ChildGuard::spawn("rig-emulator", &mut cmd)
+        .with_context(|| format!("starting {}", bin.display()))?;
+    let start = Instant::now();
+    loop {
+        let text = std::fs::read_to_string(&addr_file).unwrap_or_default();
+        if let Some(line) = text.lines().next().filter(|_| text.contains('\n')) {
+            let cfg = UdpConfig::parse(line.trim())
+                .map_err(|e| anyhow::anyhow!("rig-emulator printed '{line}': {e}"))?;
+            return Ok(StartedEmulator {
+                child,
+                spec: RigSpec::Udp(cfg),
+            });
+        }
+        if let Some(status) = child.try_wait()? {
+            bail!(
+                "rig-emulator exited with {status} before listening (see {})",
+                log.display()
+            );
+        }
+        if start.elapsed() > timeout {
+            bail!(
+                "rig-emulator did not listen within {timeout:?} (see {})",
+                log.display()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn choices_parse() {
+        assert_eq!("emulator".parse(), Ok(RigChoice::Emulator));
+        assert_eq!("sim".parse(), Ok(RigChoice::Spec(RigSpec::Sim)));
+        assert!(matches!(
+            "udp://127.0.0.1:7".parse::<RigChoice>(),
+            Ok(RigChoice::Spec(RigSpec::Udp(_)))
+        ));
+        assert!(
+            "tcp://x"
+                .parse::<RigChoice>()
+                .unwrap_err()
+                .contains("emulator")
+        );
+    }
+}

@@ -1,0 +1,75 @@
+//! `rig-emulator`: the simulated cart-pole behind the UDP protocol of `pendulum-rig`, as a
+//! rig's microcontroller would run it. See `rig::emulator` and `docs/rig-contract.md`.
+//!
+//! Prints the address it listens on as the first line of stdout (so that `--listen
+//! 127.0.0.1:0` can pick a free port), serves until SIGINT/SIGTERM, then writes its counters
+//! to `--stats-out`. Exit codes: 0 stopped by a signal, 1 run-time failure, 2 bad input.
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use rig::emulator::Emulator;
+use std::io::Write as _;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+/// rig-emulator: the cart-pole model on the far side of the wire.
+#[derive(Debug, Parser)]
+#[command(name = "rig-emulator", version)]
+struct Args {
+    /// Scenario TOML file: the plant parameters, disturbance, initial state and rate.
+    #[arg(long, value_name = "FILE")]
+    scenario: PathBuf,
+    /// Address to listen on; port 0 picks a free one.
+    #[arg(long, default_value = "127.0.0.1:0")]
+    listen: SocketAddr,
+    /// A session with no packet for this long ends in the safe state (e.g. 1s, 500ms).
+    #[arg(long, value_name = "DURATION", default_value = "1s", value_parser = humantime::parse_duration)]
+    idle_timeout: Duration,
+    /// Write the counters as JSON to this file at exit.
+    #[arg(long, value_name = "FILE")]
+    stats_out: Option<PathBuf>,
+}
+
+fn serve(args: &Args, mut emulator: Emulator) -> Result<()> {
+    let shutdown = runtime::Shutdown::install().context("installing the signal handler")?;
+    let addr = emulator.local_addr().context("reading the bound address")?;
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{addr}")
+        .and_then(|()| out.flush())
+        .context("writing the address")?;
+    drop(out);
+    eprintln!("rig-emulator: listening on udp://{addr}");
+    let served = emulator.serve(|| shutdown.requested());
+    let stats = emulator.stats();
+    eprintln!("rig-emulator: stopped; {stats:?}");
+    if let Some(p) = &args.stats_out {
+        runtime::write_json(p, &stats).with_context(|| format!("writing {}", p.display()))?;
+    }
+    served.context("receiving")
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    let setup = runtime::load_scenario(&args.scenario)
+        .map_err(anyhow::Error::from)
+        .and_then(|s| {
+            Emulator::bind(args.listen, &s, args.idle_timeout)
+                .with_context(|| format!("binding udp://{}", args.listen))
+        });
+    let emulator = match setup {
+        Ok(e) => e,
+        Err(e) => {
+            eprintln!("rig-emulator: error: {e:#}");
+            return ExitCode::from(2);
+        }
+    };
+    match serve(&args, emulator) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("rig-emulator: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,83 @@
+//! `pendulum-rig` (lib name `rig`): rigs over a real wire, and the suite every rig must pass.
+//!
+//! * [`wire`]: the compact, versioned binary protocol (sequence numbers, CRC-32) between the PC
+//!   and a rig's microcontroller, over UDP;
+//! * [`udp::UdpRig`]: the PC's driver, a `common::rig::Rig`;
+//! * [`emulator::Emulator`]: the far side, the simulated cart-pole behind a socket
+//!   (`rig-emulator`), so the whole path runs on one machine over loopback;
+//! * [`conformance`]: the checks every `Rig` must pass (signs, units, step response, watchdog,
+//!   limit trips, timing counts), run against `SimRig` and against `UdpRig` with the emulator,
+//!   or against real hardware;
+//! * [`RigSpec`]: the rig as chosen on the command line (`--rig sim` or `--rig udp://ADDR`).
+//!
+//! `docs/rig-contract.md` is the driver author's guide. This crate does no control math and
+//! names no iceoryx2 type.
+
+pub mod conformance;
+pub mod emulator;
+pub mod udp;
+pub mod wire;
+
+use core::fmt;
+use std::str::FromStr;
+
+pub use udp::{Pacing, UdpConfig, UdpRig};
+
+/// The rig a plant drives, by its one name on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RigSpec {
+    /// The simulated cart-pole in process (`common::rig::SimRig`): `sim`.
+    #[default]
+    Sim,
+    /// A rig (or `rig-emulator`) over UDP: `udp://HOST:PORT[?reply_us=N&lost_after=N&patience_ms=N]`.
+    Udp(UdpConfig),
+}
+
+impl RigSpec {
+    /// Whether this is a real rig (anything but the simulation), which must run guarded.
+    pub fn is_hardware(&self) -> bool {
+        !matches!(self, Self::Sim)
+    }
+}
+
+impl FromStr for RigSpec {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "sim" {
+            return Ok(Self::Sim);
+        }
+        if let Some(rest) = s.strip_prefix("udp://") {
+            return UdpConfig::parse(rest).map(Self::Udp);
+        }
+        Err(format!("'{s}' is not a rig: use sim or udp://HOST:PORT"))
+    }
+}
+
+impl fmt::Display for RigSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Sim => f.write_str("sim"),
+            Self::Udp(c) => write!(f, "udp://{}", c.to_query()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn specs_parse_and_print_back() {
+        assert_eq!("sim".parse::<RigSpec>(), Ok(RigSpec::Sim));
+        let u: RigSpec = "udp://127.0.0.1:9000".parse().unwrap();
+        assert!(u.is_hardware());
+        assert_eq!(u.to_string().parse::<RigSpec>(), Ok(u));
+        assert!(
+            "serial:///dev/ttyUSB0"
+                .parse::<RigSpec>()
+                .unwrap_err()
+                .contains("not a rig")
+        );
+    }
+}

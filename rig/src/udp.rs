@@ -1,0 +1,410 @@
+//! [`UdpRig`]: a [`Rig`] driver that talks to a rig's microcontroller (or to `rig-emulator`)
+//! over UDP, with the protocol of [`crate::wire`].
+//!
+//! Per tick: [`read`](Rig::read) sends a `Sample` and waits for the `Reading` that answers it
+//! (in lockstep as long as it takes, re-sending the request now and then; in real time at most
+//! [`UdpConfig::reply_timeout`]); [`write`](Rig::write) sends a `Force`; a
+//! [`safe_stop`](Rig::safe_stop) sends a `SafeStop`. Every datagram that is not the awaited
+//! answer is counted in [`RigStats::rejected`] and dropped. A read that gets no answer in time
+//! is [`RigStats::missing`]: it repeats the last values with every channel invalid. After
+//! [`UdpConfig::lost_after`] missing readings in a row the driver reports
+//! [`RigFaults::LINK_LOST`], which trips the supervisor; it then stops waiting for answers.
+
+use std::io::ErrorKind;
+use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
+use std::time::Duration;
+
+use common::rig::{ModelTruth, Reading, Rig, RigFaults, RigStats};
+use runtime::{Sleep, duration_ns, now_ns, sleep_until};
+
+use crate::wire::{Body, MAX_LEN, Packet, ReadingBody, SeqCheck, TRUTH};
+
+/// Where a rig is and how patient its driver is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UdpConfig {
+    /// The rig's address.
+    pub addr: SocketAddr,
+    /// Real time: the longest wait for a reading within a tick (default 500 us).
+    pub reply_timeout: Duration,
+    /// Missing readings in a row that mean the link is lost (default 10).
+    pub lost_after: u32,
+    /// Lockstep: the longest wait for one reading before it counts as missing (default 2 s).
+    pub patience: Duration,
+    /// The longest wait for the answer to the `Hello` that opens a session (default 2 s).
+    pub connect_timeout: Duration,
+}
+
+impl UdpConfig {
+    /// The defaults for a rig at `addr`.
+    pub fn new(addr: SocketAddr) -> Self {
+        Self {
+            addr,
+            reply_timeout: Duration::from_micros(500),
+            lost_after: 10,
+            patience: Duration::from_secs(2),
+            connect_timeout: Duration::from_secs(2),
+        }
+    }
+
+    /// Parses `HOST:PORT[?reply_us=N&lost_after=N&patience_ms=N]` (the part after `udp://`).
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let (host, query) = s.split_once('?').unwrap_or((s, ""));
+        let addr = host
+            .to_socket_addrs()
+            .map_err(|e| format!("'{host}' is not a HOST:PORT address: {e}"))?
+            .next()
+            .ok_or_else(|| format!("'{host}' resolves to no address"))?;
+        let mut c = Self::new(addr);
+        for kv in query.split('&').filter(|kv| !kv.is_empty()) {
+            let (k, v) = kv
+                .split_once('=')
+                .ok_or_else(|| format!("option '{kv}' is not KEY=VALUE"))?;
+            let n: u64 = v
+                .parse()
+                .map_err(|_| format!("option {k} = '{v}': not a whole number"))?;
+            if n == 0 {
+                return Err(format!("option {k} = 0: must be >= 1"));
+            }
+            match k {
+                "reply_us" => c.reply_timeout = Duration::from_micros(n),
+                "lost_after" => {
+                    c.lost_after = u32::try_from(n)
+                        .map_err(|_| format!("option lost_after = {n}: too big"))?;
+                }
+                "patience_ms" => c.patience = Duration::from_millis(n),
+                _ => {
+                    return Err(format!(
+                        "unknown option '{k}' (known: reply_us, lost_after, patience_ms)"
+                    ));
+                }
+            }
+        }
+        Ok(c)
+    }
+
+    /// The canonical `HOST:PORT?...` form (what [`parse`](Self::parse) reads).
+    pub fn to_query(&self) -> String {
+        format!(
+            "{}?reply_us={}&lost_after={}&patience_ms={}",
+            self.addr,
+            self.reply_timeout.as_micros(),
+            self.lost_after,
+            self.patience.as_millis()
+        )
+    }
+}
+
+/// How the driver waits: lockstep waits for each answer, real time at most a fraction of a
+/// tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pacing {
+    /// Wait for every answer (up to [`UdpConfig::patience`]).
+    Lockstep,
+    /// Wait at most [`UdpConfig::reply_timeout`].
+    Realtime,
+}
+
+/// Why a session could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum ConnectError {
+    /// The socket could not be set up.
+    #[error("opening a UDP socket to the rig at {addr}: {error}")]
+    Socket {
+        /// The rig's address.
+        addr: SocketAddr,
+        /// The OS error.
+        error: std::io::Error,
+    },
+    /// No answer to `Hello`.
+    #[error(
+        "no rig answers at udp://{addr} within {timeout:?} (is rig-emulator or the rig running?)"
+    )]
+    NoAnswer {
+        /// The rig's address.
+        addr: SocketAddr,
+        /// How long it was given.
+        timeout: Duration,
+    },
+}
+
+/// Spin this long before sleeping while waiting for an answer [ns].
+const SPIN_NS: u64 = 5_000;
+/// Sleep this long between polls once the answer is late [ns]. A sleep, not a yield: on a
+/// loaded two-core machine the rig (or its emulator) may need this very core to answer, and
+/// `sched_yield` does not give it away.
+const POLL_NS: u64 = 10_000;
+/// Lockstep: re-send an unanswered `Sample` this often [ns].
+const RETRANSMIT_NS: u64 = 50_000_000;
+
+/// The driver.
+#[derive(Debug)]
+pub struct UdpRig {
+    socket: UdpSocket,
+    cfg: UdpConfig,
+    pacing: Pacing,
+    seq: u32,
+    peer: SeqCheck,
+    last: Reading,
+    truth: Option<ModelTruth>,
+    rig_faults: RigFaults,
+    misses: u32,
+    lost: bool,
+    stats: RigStats,
+    out: Vec<u8>,
+    buf: [u8; 256],
+}
+
+impl UdpRig {
+    /// Opens a session with the rig at `cfg.addr`: sends `Hello` until it is answered.
+    pub fn connect(cfg: UdpConfig, pacing: Pacing) -> Result<Self, ConnectError> {
+        let socket_error = |error| ConnectError::Socket {
+            addr: cfg.addr,
+            error,
+        };
+        let local: SocketAddr = if cfg.addr.is_ipv4() {
+            ([0, 0, 0, 0], 0).into()
+        } else {
+            ([0u16; 8], 0).into()
+        };
+        let socket = UdpSocket::bind(local).map_err(socket_error)?;
+        socket.connect(cfg.addr).map_err(socket_error)?;
+        socket.set_nonblocking(true).map_err(socket_error)?;
+        let mut rig = Self {
+            socket,
+            cfg,
+            pacing,
+            seq: 0,
+            peer: SeqCheck::default(),
+            last: Reading::MISSING,
+            truth: None,
+            rig_faults: RigFaults::NONE,
+            misses: 0,
+            lost: false,
+            stats: RigStats::default(),
+            out: Vec::with_capacity(MAX_LEN),
+            buf: [0; 256],
+        };
+        let hello = Packet {
+            seq: 0,
+            tick: 0,
+            body: Body::Hello,
+        };
+        let deadline = now_ns() + duration_ns(cfg.connect_timeout);
+        rig.send(&hello);
+        if let Some(r) = rig.await_answer(0, 0, deadline, Some(Body::Hello)) {
+            rig.take(&r);
+            return Ok(rig);
+        }
+        Err(ConnectError::NoAnswer {
+            addr: cfg.addr,
+            timeout: cfg.connect_timeout,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &UdpConfig {
+        &self.cfg
+    }
+
+    /// The socket's local address.
+    pub fn local_addr(&self) -> Option<SocketAddr> {
+        self.socket.local_addr().ok()
+    }
+
+    fn send(&mut self, p: &Packet) {
+        p.encode(&mut self.out);
+        // A refused or failed send shows up as a missing answer; nothing else to do here.
+        let _ = self.socket.send(&self.out);
+    }
+
+    fn next_seq(&mut self) -> u32 {
+        self.seq = self.seq.wrapping_add(1);
+        self.seq
+    }
+
+    /// Checks one datagram against the awaited answer: to a request of `tick` sent with a `seq`
+    /// in `first..=self.seq` (the request and its re-sends); counts it if refused.
+    fn check(&mut self, n: usize, first: u32, tick: u64) -> Option<ReadingBody> {
+        let last = self.seq;
+        let rejected = &mut self.stats.rejected;
+        let p = match Packet::decode(&self.buf[..n]) {
+            Ok(p) => p,
+            Err(e) => {
+                e.count(rejected);
+                return None;
+            }
+        };
+        let Body::Reading(r) = p.body else {
+            rejected.unexpected += 1;
+            return None;
+        };
+        if !self.peer.accept(p.seq, rejected) {
+            return None;
+        }
+        if r.ack < first {
+            rejected.out_of_order += 1; // a late answer to an earlier request
+            return None;
+        }
+        if r.ack > last || p.tick != tick {
+            rejected.unexpected += 1;
+            return None;
+        }
+        Some(r)
+    }
+
+    /// Waits until `deadline_ns` for the answer to the request `(seq, tick)`; with `resend`,
+    /// re-sends the request now and then, each time as a new packet (a new `seq`: the rig
+    /// refuses a repeated one as a duplicate), any of whose answers will do.
+    fn await_answer(
+        &mut self,
+        seq: u32,
+        tick: u64,
+        deadline_ns: u64,
+        resend: Option<Body>,
+    ) -> Option<ReadingBody> {
+        let start = now_ns();
+        let mut next_resend = start + RETRANSMIT_NS;
+        loop {
+            match self.socket.recv(&mut self.buf) {
+                Ok(n) => {
+                    if let Some(r) = self.check(n, seq, tick) {
+                        return Some(r);
+                    }
+                    continue;
+                }
+                // Nothing yet; or the ICMP "port unreachable" of a rig that is not there yet.
+                Err(e) if e.kind() == ErrorKind::WouldBlock => {}
+                Err(_) => {}
+            }
+            let now = now_ns();
+            if now >= deadline_ns {
+                return None;
+            }
+            if let Some(body) = resend
+                && now >= next_resend
+            {
+                let seq = self.next_seq();
+                self.send(&Packet { seq, tick, body });
+                self.stats.retransmits += 1;
+                next_resend = now + RETRANSMIT_NS;
+            }
+            if now - start < SPIN_NS {
+                std::hint::spin_loop();
+            } else {
+                sleep_until((now + POLL_NS).min(deadline_ns), Sleep::Absolute);
+            }
+        }
+    }
+
+    fn take(&mut self, r: &ReadingBody) {
+        self.last = r.reading;
+        self.rig_faults = r.faults;
+        self.truth = (r.flags & TRUTH != 0).then_some(ModelTruth {
+            x: r.reading.x,
+            n1: r.n1,
+            n2: r.n2,
+        });
+    }
+
+    /// Counts packets that arrived late without waiting (after the link is lost).
+    fn drain(&mut self) {
+        while let Ok(n) = self.socket.recv(&mut self.buf) {
+            let _ = self.check(n, self.seq.wrapping_add(1), u64::MAX);
+        }
+    }
+}
+
+impl Rig for UdpRig {
+    fn read(&mut self, tick: u64) -> Reading {
+        self.stats.reads += 1;
+        let seq = self.next_seq();
+        let request = Packet {
+            seq,
+            tick,
+            body: Body::Sample,
+        };
+        self.send(&request);
+        let answer = if self.lost {
+            self.drain();
+            None
+        } else {
+            let (wait, resend) = match self.pacing {
+                Pacing::Lockstep => (self.cfg.patience, Some(Body::Sample)),
+                Pacing::Realtime => (self.cfg.reply_timeout, None),
+            };
+            self.await_answer(seq, tick, now_ns() + duration_ns(wait), resend)
+        };
+        if let Some(r) = answer {
+            self.misses = 0;
+            self.take(&r);
+            return self.last;
+        }
+        self.stats.missing += 1;
+        self.misses = self.misses.saturating_add(1);
+        if self.misses >= self.cfg.lost_after {
+            self.lost = true;
+        }
+        Reading {
+            valid: 0,
+            force: f64::NAN,
+            ..self.last
+        }
+    }
+
+    fn write(&mut self, tick: u64, u: f64) {
+        self.stats.writes += 1;
+        let seq = self.next_seq();
+        self.send(&Packet {
+            seq,
+            tick,
+            body: Body::Force(u),
+        });
+    }
+
+    fn faults(&self) -> RigFaults {
+        if self.lost {
+            self.rig_faults.with(RigFaults::LINK_LOST)
+        } else {
+            self.rig_faults
+        }
+    }
+
+    fn safe_stop(&mut self) {
+        let seq = self.next_seq();
+        let tick = u64::MAX;
+        self.send(&Packet {
+            seq,
+            tick,
+            body: Body::SafeStop,
+        });
+    }
+
+    fn truth(&self) -> Option<ModelTruth> {
+        self.truth
+    }
+
+    fn stats(&self) -> RigStats {
+        self.stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn addresses_and_options_parse_or_are_named() {
+        let c = UdpConfig::parse("127.0.0.1:9000").unwrap();
+        assert_eq!(c, UdpConfig::new("127.0.0.1:9000".parse().unwrap()));
+        let c =
+            UdpConfig::parse("127.0.0.1:9000?reply_us=300&lost_after=4&patience_ms=50").unwrap();
+        assert_eq!(c.reply_timeout, Duration::from_micros(300));
+        assert_eq!((c.lost_after, c.patience), (4, Duration::from_millis(50)));
+        assert_eq!(UdpConfig::parse(&c.to_query()), Ok(c));
+        let e = |s| UdpConfig::parse(s).unwrap_err();
+        assert!(e("nohost").contains("HOST:PORT"), "{}", e("nohost"));
+        assert!(e("127.0.0.1:1?x=1").contains("unknown option 'x'"));
+        assert!(e("127.0.0.1:1?reply_us=abc").contains("not a whole number"));
+        assert!(e("127.0.0.1:1?lost_after=0").contains(">= 1"));
+    }
+}

@@ -1,0 +1,150 @@
+//! The conformance suite (`rig::conformance`) against every rig we have: the simulated
+//! cart-pole in process, `UdpRig` talking to the emulator over loopback (lockstep and real
+//! time), and real hardware when `PENDULUM_RIG` names one (skipped, with the reason printed,
+//! otherwise). The tests assert signs, units, values and counts, never times.
+
+use common::control::ControllerKind;
+use common::rig::{Rig, SimRig};
+use common::scenario::Scenario;
+use rig::conformance::{self, Subject};
+use rig::emulator::Emulator;
+use rig::{Pacing, UdpConfig, UdpRig};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// The paper's cart-pole at rest at the upright, without disturbance.
+fn at_rest() -> Scenario {
+    let mut s = Scenario::paper(1, ControllerKind::Hrntsmc).unwrap();
+    s.initial_state = [0.0; 4];
+    s
+}
+
+fn sim() -> Subject {
+    let s = at_rest();
+    let model = s.clone();
+    Subject {
+        name: "sim".to_owned(),
+        scenario: s,
+        pacing: Pacing::Lockstep,
+        tolerance: 0.0,
+        make: Box::new(move || Ok(Box::new(SimRig::new(&model)) as Box<dyn Rig>)),
+    }
+}
+
+/// An emulator on a loopback port, served on a thread until dropped.
+struct Served {
+    addr: std::net::SocketAddr,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Served {
+    fn start(s: &Scenario) -> Self {
+        let mut e = Emulator::bind("127.0.0.1:0".parse().unwrap(), s, Duration::from_secs(5))
+            .expect("binding the emulator");
+        let addr = e.local_addr().unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = Arc::clone(&stop);
+        let thread = std::thread::spawn(move || {
+            e.serve(|| flag.load(Ordering::Relaxed)).unwrap();
+        });
+        Self {
+            addr,
+            stop,
+            thread: Some(thread),
+        }
+    }
+}
+
+impl Drop for Served {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// `UdpRig` and the emulator over loopback; the emulator is a bit-identical model, so the
+/// tolerance is zero.
+fn udp(pacing: Pacing) -> (Subject, Served) {
+    let s = at_rest();
+    let served = Served::start(&s);
+    let cfg = UdpConfig::new(served.addr);
+    let subject = Subject {
+        name: format!("udp+emulator ({pacing:?})"),
+        scenario: s,
+        pacing,
+        tolerance: 0.0,
+        make: Box::new(move || {
+            UdpRig::connect(cfg, pacing)
+                .map(|r| Box::new(r) as Box<dyn Rig>)
+                .map_err(|e| e.to_string())
+        }),
+    };
+    (subject, served)
+}
+
+fn check(name: &str, r: conformance::Outcome) {
+    if let Err(e) = r {
+        panic!("{name}: {e}");
+    }
+}
+
+macro_rules! suite {
+    ($($test:ident: $subject:expr => $check:expr;)*) => {$(
+        #[test]
+        fn $test() {
+            let (mut subject, _served) = $subject;
+            check(stringify!($test), $check(&mut subject));
+        }
+    )*};
+}
+
+fn sim_alone() -> (Subject, ()) {
+    (sim(), ())
+}
+
+suite! {
+    conformance_sim_signs_and_units: sim_alone() => conformance::signs_and_units;
+    conformance_sim_step_response: sim_alone() => conformance::step_response;
+    conformance_sim_watchdog: sim_alone() => conformance::watchdog;
+    conformance_sim_limit_trips: sim_alone() => conformance::limit_trips;
+    conformance_sim_timing_counts: sim_alone() => |s| conformance::timing_counts(s, 2000);
+    conformance_udp_signs_and_units: udp(Pacing::Lockstep) => conformance::signs_and_units;
+    conformance_udp_step_response: udp(Pacing::Lockstep) => conformance::step_response;
+    conformance_udp_watchdog: udp(Pacing::Lockstep) => conformance::watchdog;
+    conformance_udp_limit_trips: udp(Pacing::Lockstep) => conformance::limit_trips;
+    conformance_udp_timing_counts: udp(Pacing::Lockstep) => |s| conformance::timing_counts(s, 2000);
+    conformance_udp_realtime_timing_counts: udp(Pacing::Realtime) => |s| conformance::timing_counts(s, 1000);
+}
+
+/// The same suite against the hardware named by `PENDULUM_RIG` (see `rig::conformance`).
+#[test]
+fn conformance_hardware() {
+    let subject = match conformance::hardware_subject() {
+        Ok(Some(s)) => s,
+        Ok(None) => {
+            eprintln!(
+                "conformance_hardware: skipped: PENDULUM_RIG is not set \
+                 (e.g. PENDULUM_RIG=udp://192.168.1.50:9000 PENDULUM_RIG_SCENARIO=rig.toml)"
+            );
+            return;
+        }
+        Err(e) => panic!("conformance_hardware: {e}"),
+    };
+    let mut s = subject;
+    check(
+        "hardware signs_and_units",
+        conformance::signs_and_units(&mut s),
+    );
+    check("hardware step_response", conformance::step_response(&mut s));
+    check("hardware watchdog", conformance::watchdog(&mut s));
+    check("hardware limit_trips", conformance::limit_trips(&mut s));
+    check(
+        "hardware timing_counts",
+        conformance::timing_counts(&mut s, 1000),
+    );
+}
