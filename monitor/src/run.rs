@@ -233,6 +233,8 @@ pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
 const IDLE_POLL: Duration = Duration::from_micros(200);
 /// How long a child gets to exit by itself, and again after SIGTERM, at the end of a run.
 const CHILD_EXIT_GRACE: Duration = Duration::from_secs(3);
+/// How long the monitor keeps recording after a child crashed, waiting for the plant's Stop.
+const CRASH_GRACE: Duration = Duration::from_secs(1);
 /// How long the children get to stop after a Ctrl-C or SIGTERM.
 const STOP_GRACE: Duration = Duration::from_secs(5);
 /// Truth samples kept to join with telemetry for the LESO errors.
@@ -557,8 +559,12 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
             }
             if let Err(e) = check_children(&mut children, &a.out) {
                 crash = Some(format!("{e:#}"));
-                // Keep what is still queued, then stop.
-                if idle_since.elapsed() > Duration::from_millis(20) {
+                // Keep what is still queued, and the plant's last ticks: when its controller
+                // dies it finishes the tick it is in with zero force, publishes it, then Stop.
+                let idle = idle_since.elapsed();
+                if idle > Duration::from_millis(20)
+                    && (plant_stopped.is_some() || idle > CRASH_GRACE)
+                {
                     break;
                 }
             }

@@ -2,6 +2,8 @@
 //! iceoryx2 prefix and output directory per test, and running `monitor run`
 //! with a guard that stops every process even when the test fails.
 
+pub mod layering;
+
 use runtime::ChildGuard;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
@@ -20,7 +22,7 @@ pub fn bin_dir() -> PathBuf {
         .and_then(Path::parent)
         .expect("target/<profile>")
         .to_path_buf();
-    for b in ["monitor", "plant-proc", "controller-proc"] {
+    for b in ["monitor", "plant-proc", "controller-proc", "rig-emulator"] {
         assert!(
             dir.join(b).exists(),
             "{} is missing: run `cargo test --workspace` (or `cargo build --workspace`) first",
@@ -136,4 +138,89 @@ pub fn report(out: &Path) -> serde_json::Value {
     let p = out.join("report.json");
     let s = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
     serde_json::from_str(&s).expect("report.json is JSON")
+}
+
+/// Everything a run recorded in `run.mcap`, by link.
+#[derive(Debug, Default)]
+pub struct Recorded {
+    /// `/measurement`.
+    pub measurement: Vec<link::Measurement>,
+    /// `/truth`.
+    pub truth: Vec<link::PlantTruth>,
+    /// `/command`.
+    pub command: Vec<link::ForceCommand>,
+    /// `/telemetry`.
+    pub telemetry: Vec<link::Telemetry>,
+    /// `/events`.
+    pub events: Vec<link::RunEvent>,
+}
+
+/// Reads `out/run.mcap` back.
+///
+/// # Panics
+/// If the file does not open or a record does not decode.
+pub fn read_run(out: &Path) -> Recorded {
+    use monitor::record::{Record, read_records};
+    let mut r = Recorded::default();
+    for rec in read_records(&out.join("run.mcap")).expect("run.mcap opens") {
+        match rec.expect("every record decodes") {
+            Record::Measurement(m, _) => r.measurement.push(m),
+            Record::Truth(t, _) => r.truth.push(t),
+            Record::Command(c, _) => r.command.push(c),
+            Record::Telemetry(t, _) => r.telemetry.push(t),
+            Record::Event(e, _) => r.events.push(e),
+        }
+    }
+    r
+}
+
+/// Waits until the run is recording (its MCAP grows past 200 kB).
+///
+/// # Panics
+/// If it does not within 30 s.
+pub fn wait_until_running(out: &Path) {
+    for _ in 0..600 {
+        if std::fs::metadata(out.join("run.mcap")).is_ok_and(|m| m.len() > 200_000) {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    panic!("the run did not start recording");
+}
+
+/// Waits until no process of the run (found by its prefix) is left.
+///
+/// # Panics
+/// If some are still there after 5 s.
+pub fn assert_no_children(prefix: &str) {
+    for _ in 0..100 {
+        if pids_with_arg(prefix).is_empty() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    panic!("processes outlived the run: {:?}", pids_with_arg(prefix));
+}
+
+/// The pid of the one process of the run (found by `prefix`) whose command line contains
+/// `program`.
+///
+/// # Panics
+/// If there is not exactly one.
+pub fn pid_of(prefix: &str, program: &str) -> u32 {
+    let pids: Vec<u32> = pids_with_arg(prefix)
+        .into_iter()
+        .filter(|(_, c)| c.contains(program))
+        .map(|(p, _)| p)
+        .collect();
+    assert_eq!(pids.len(), 1, "one {program} for prefix {prefix}");
+    pids[0]
+}
+
+/// Sends SIGKILL to `pid`.
+pub fn kill9(pid: u32) {
+    let _ = std::process::Command::new("kill")
+        .arg("-KILL")
+        .arg(pid.to_string())
+        .status();
 }

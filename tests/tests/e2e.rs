@@ -2,39 +2,20 @@
 //! on a unique iceoryx2 prefix each. They assert counts, gaps and values,
 //! never wall-clock timings.
 
+// Forces are copied bit for bit, or are exactly zero after a trip: exact comparison is the point.
+#![allow(clippy::float_cmp)]
+
 use common::control::ControllerKind;
 use common::scenario::Scenario;
 use common::sim::{Step, simulate};
-use hil_tests::{OutDir, monitor_run, pids_with_arg, report, run_with_limit, unique_prefix};
-use link::{ForceCommand, Measurement, PlantTruth, Telemetry};
-use monitor::record::{Record, read_counts, read_records};
-use std::path::Path;
+use hil_tests::{
+    OutDir, assert_no_children, kill9, monitor_run, pid_of, read_run, report, run_with_limit,
+    unique_prefix, wait_until_running,
+};
+use monitor::record::read_counts;
 use std::time::Duration;
 
 const LIMIT: Duration = Duration::from_secs(300);
-
-#[derive(Default)]
-struct Recorded {
-    measurement: Vec<Measurement>,
-    truth: Vec<PlantTruth>,
-    command: Vec<ForceCommand>,
-    telemetry: Vec<Telemetry>,
-    events: usize,
-}
-
-fn read_run(out: &Path) -> Recorded {
-    let mut r = Recorded::default();
-    for rec in read_records(&out.join("run.mcap")).expect("run.mcap opens") {
-        match rec.expect("every record decodes") {
-            Record::Measurement(m, _) => r.measurement.push(m),
-            Record::Truth(t, _) => r.truth.push(t),
-            Record::Command(c, _) => r.command.push(c),
-            Record::Telemetry(t, _) => r.telemetry.push(t),
-            Record::Event(..) => r.events += 1,
-        }
-    }
-    r
-}
 
 fn assert_gapless(name: &str, seqs: impl Iterator<Item = u64>) -> u64 {
     let mut n = 0;
@@ -214,15 +195,107 @@ fn lockstep_with_latency_noise_quantization_and_dropout_is_bit_identical() {
 }
 
 #[test]
+fn lockstep_over_the_wire_with_the_rig_emulator_is_bit_identical() {
+    // The same faults as above, through UdpRig and rig-emulator instead of the in-process rig.
+    let mut s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+    s.duration_s = 10.0;
+    s.seed = 5;
+    s.faults.measurement_latency.fixed_us = 2000.0;
+    s.faults.noise.std = [1e-4, 1e-3, 1e-4, 1e-3];
+    s.faults.quantization.encoder_counts_per_rev = 4096.0;
+    s.faults.dropout.probability = 0.01;
+    lockstep_matches(
+        "lockstep-wire",
+        &[
+            "--rig",
+            "emulator",
+            "--duration",
+            "10s",
+            "--seed",
+            "5",
+            "--meas-latency-us",
+            "2000",
+            "--noise-angle",
+            "1e-4",
+            "--noise-rate",
+            "1e-3",
+            "--noise-cart",
+            "1e-4",
+            "--noise-cart-vel",
+            "1e-3",
+            "--encoder-cpr",
+            "4096",
+            "--dropout-prob",
+            "0.01",
+        ],
+        &s,
+    );
+}
+
+#[test]
+fn a_bench_track_limit_trips_bit_identically_and_the_report_names_rule_and_tick() {
+    // Case 2 moves the cart by up to 0.54 m: a bench track of +-0.3 m trips.
+    let mut s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+    s.duration_s = 10.0;
+    s.safety.track_m = [-0.3, 0.3];
+    let trip = common::sim::simulate(&s, |_| {})
+        .trip
+        .expect("the track limit trips in process");
+    assert_eq!(trip.rule, common::safety::TripRule::Track);
+    let prefix = unique_prefix("track-limit");
+    let out = OutDir::new(&prefix);
+    let args = [
+        "--clock",
+        "lockstep",
+        "--duration",
+        "10s",
+        "--track-limit-m",
+        "0.3",
+    ];
+    let (status, _, stderr) = run_with_limit(
+        "track-limit",
+        monitor_run(&prefix, out.path(), &args),
+        LIMIT,
+    );
+    assert!(status.success(), "{stderr}");
+    let rep = report(out.path());
+    let trips = rep["trips"].as_array().expect("trips");
+    assert_eq!(trips.len(), 1, "{trips:?}");
+    assert_eq!(trips[0]["rule"], "track");
+    assert_eq!(trips[0]["tick"].as_u64(), Some(trip.tick));
+    let md = std::fs::read_to_string(out.path().join("report.md")).unwrap();
+    assert!(
+        md.contains(&format!("SAFETY TRIP: rule track at tick {}", trip.tick)),
+        "{md}"
+    );
+    let rec = read_run(out.path());
+    let events: Vec<_> = rec
+        .events
+        .iter()
+        .filter(|e| e.event_kind() == Some(link::RunEventKind::Trip))
+        .collect();
+    assert_eq!(events.len(), 1);
+    assert_eq!(events[0].value, trip.tick);
+    assert!(events[0].text_str().starts_with("track at tick"));
+    let t = trip.tick as usize;
+    assert!(rec.truth[t].x[2].abs() > 0.3 && rec.truth[t - 1].x[2].abs() <= 0.3);
+    assert!(rec.truth[t..].iter().all(|r| r.u_applied == 0.0));
+    assert!(rec.truth[t - 1].u_applied != 0.0);
+}
+
+#[test]
 fn an_injected_controller_stall_gives_exactly_the_missed_cycles() {
     for (stall, expect) in [(None, 0u64), (Some(25u64), 25u64)] {
         let prefix = unique_prefix("stall");
         let out = OutDir::new(&prefix);
+        // A watchdog longer than the stall: the force is held over all of it.
         let mut args = vec![
             "--clock".to_owned(),
             "lockstep".to_owned(),
             "--duration".to_owned(),
             "5s".to_owned(),
+            "--watchdog-cycles".to_owned(),
+            "30".to_owned(),
         ];
         if let Some(n) = stall {
             args.extend([
@@ -251,7 +324,43 @@ fn an_injected_controller_stall_gives_exactly_the_missed_cycles() {
             .count() as u64;
         assert_eq!(held, expect);
         assert_eq!(rec.truth.last().map(|t| t.missed_cycles), Some(expect));
+        assert!(
+            rep["trips"].as_array().unwrap().is_empty(),
+            "{}",
+            rep["trips"]
+        );
     }
+}
+
+#[test]
+fn a_lockstep_stall_trips_the_watchdog_at_the_second_missed_cycle() {
+    let prefix = unique_prefix("stall-watchdog");
+    let out = OutDir::new(&prefix);
+    let args = [
+        "--clock",
+        "lockstep",
+        "--duration",
+        "5s",
+        "--stall-at",
+        "2000",
+        "--stall-ticks",
+        "25",
+    ];
+    let (status, _, stderr) = run_with_limit(
+        "stall-watchdog",
+        monitor_run(&prefix, out.path(), &args),
+        LIMIT,
+    );
+    assert!(status.success(), "{stderr}");
+    let rep = report(out.path());
+    assert_eq!(rep["trips"][0]["rule"], "watchdog");
+    assert_eq!(rep["trips"][0]["tick"], 2001);
+    let rec = read_run(out.path());
+    assert!(
+        rec.truth[2000].u_applied != 0.0,
+        "held at the first missed cycle"
+    );
+    assert!(rec.truth[2001..].iter().all(|t| t.u_applied == 0.0));
 }
 
 #[test]
@@ -325,27 +434,6 @@ fn a_short_real_time_run_accounts_for_every_sample() {
     );
 }
 
-fn wait_until_running(out: &Path) {
-    // Wait until the loop is recording: the plant's log shows it started, or the MCAP grows.
-    for _ in 0..600 {
-        if std::fs::metadata(out.join("run.mcap")).is_ok_and(|m| m.len() > 200_000) {
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    panic!("the run did not start recording");
-}
-
-fn assert_no_children(prefix: &str) {
-    for _ in 0..100 {
-        if pids_with_arg(prefix).is_empty() {
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    panic!("processes outlived the run: {:?}", pids_with_arg(prefix));
-}
-
 #[test]
 fn sigterm_stops_cleanly_and_keeps_everything_recorded() {
     let prefix = unique_prefix("sigterm");
@@ -372,16 +460,7 @@ fn a_crashed_plant_leaves_a_readable_recording_and_a_failure() {
     let mut cmd = monitor_run(&prefix, out.path(), &["--duration", "60s"]);
     let mut g = runtime::ChildGuard::spawn("monitor", &mut cmd).unwrap();
     wait_until_running(out.path());
-    let plant: Vec<u32> = pids_with_arg(&prefix)
-        .into_iter()
-        .filter(|(_, c)| c.contains("plant-proc"))
-        .map(|(p, _)| p)
-        .collect();
-    assert_eq!(plant.len(), 1, "one plant-proc for this prefix");
-    let _ = std::process::Command::new("kill")
-        .arg("-KILL")
-        .arg(plant[0].to_string())
-        .status();
+    kill9(pid_of(&prefix, "plant-proc"));
     let status = g
         .wait_or_kill(Duration::from_secs(30))
         .expect("monitor stopped within 30 s");

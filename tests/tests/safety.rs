@@ -1,0 +1,155 @@
+//! End-to-end safety: a controller killed with SIGKILL, a rig emulator killed mid-run, a rig
+//! that never answers. The real binaries run on a unique prefix each; the tests assert ticks,
+//! forces and rules from the recorded truth and the report, never times.
+
+// Forces after a trip are exactly zero: exact comparison is the point.
+#![allow(clippy::float_cmp)]
+
+use hil_tests::{
+    OutDir, assert_no_children, kill9, monitor_run, pid_of, read_run, report, run_with_limit,
+    unique_prefix, wait_until_running,
+};
+use link::{PlantTruth, RunEventKind};
+use std::time::Duration;
+
+const LIMIT: Duration = Duration::from_secs(300);
+
+/// The tick of the last fresh command in the truth: the last tick whose applied command
+/// differs from the tick before's.
+fn last_fresh(truth: &[PlantTruth]) -> usize {
+    truth
+        .windows(2)
+        .rposition(|w| w[1].command_seq != w[0].command_seq)
+        .map(|i| i + 1)
+        .expect("some command was applied")
+}
+
+/// Runs `monitor run` with `args`, kills `victim` once it records, and returns the exit code.
+fn run_and_kill(test: &str, out: &OutDir, prefix: &str, args: &[&str], victim: &str) -> i32 {
+    let mut cmd = monitor_run(prefix, out.path(), args);
+    let mut g = runtime::ChildGuard::spawn("monitor", &mut cmd).unwrap();
+    wait_until_running(out.path());
+    kill9(pid_of(prefix, victim));
+    let status = g
+        .wait_or_kill(Duration::from_secs(60))
+        .unwrap_or_else(|| panic!("{test}: the monitor did not stop within 60 s"));
+    assert_no_children(prefix);
+    status.code().unwrap_or(-1)
+}
+
+#[test]
+fn sigkill_of_the_controller_trips_the_watchdog_and_zeroes_the_force_within_two_cycles() {
+    let prefix = unique_prefix("kill-controller");
+    let out = OutDir::new(&prefix);
+    let code = run_and_kill(
+        "kill-controller",
+        &out,
+        &prefix,
+        &["--duration", "60s"],
+        "controller-proc",
+    );
+    assert_eq!(code, 1, "a killed controller fails the run");
+    let rec = read_run(out.path());
+    let j = last_fresh(&rec.truth);
+    assert!(
+        rec.truth.len() > j + 2,
+        "the plant went on for {} ticks after the last command",
+        rec.truth.len() - j
+    );
+    // The held force at j+1 at most, zero from j+2 on, until the plant stopped.
+    for t in &rec.truth[j + 2..] {
+        assert_eq!(
+            t.u_applied, 0.0,
+            "tick {}: force after the controller died",
+            t.seq
+        );
+    }
+    let rep = report(out.path());
+    let trip = &rep["trips"][0];
+    assert!(
+        trip["tick"].as_u64().unwrap() <= j as u64 + 2,
+        "tripped at {trip}, last command at tick {j}"
+    );
+    assert!(
+        rec.events
+            .iter()
+            .any(|e| e.event_kind() == Some(RunEventKind::Trip)),
+        "a Trip event in the recording"
+    );
+}
+
+#[test]
+fn lockstep_sigkill_of_the_controller_trips_controller_lost_with_zero_force_at_the_next_tick() {
+    let prefix = unique_prefix("kill-controller-lockstep");
+    let out = OutDir::new(&prefix);
+    let code = run_and_kill(
+        "kill-controller-lockstep",
+        &out,
+        &prefix,
+        &["--clock", "lockstep", "--duration", "600s"],
+        "controller-proc",
+    );
+    assert_eq!(code, 1, "a killed controller fails the run");
+    let rec = read_run(out.path());
+    let last = rec.truth.last().expect("truth");
+    // Lockstep: the plant waited for the answer of its last tick, found the controller gone,
+    // and finished that tick with zero force.
+    assert_eq!(last.u_applied, 0.0);
+    assert_eq!(rec.truth.len() - 1, last_fresh(&rec.truth) + 1);
+    let rep = report(out.path());
+    assert_eq!(rep["trips"][0]["rule"], "controller_lost");
+    assert_eq!(rep["trips"][0]["tick"].as_u64(), Some(last.seq));
+}
+
+#[test]
+fn a_killed_rig_emulator_is_a_lost_link_that_trips_the_supervisor() {
+    let prefix = unique_prefix("kill-emulator");
+    let out = OutDir::new(&prefix);
+    // Only the lost link may trip here: a watchdog longer than the run.
+    let code = run_and_kill(
+        "kill-emulator",
+        &out,
+        &prefix,
+        &[
+            "--rig",
+            "emulator",
+            "--duration",
+            "8s",
+            "--watchdog-cycles",
+            "100000",
+        ],
+        "rig-emulator",
+    );
+    assert_eq!(code, 0, "the plant finishes its run, safely");
+    let rep = report(out.path());
+    assert_eq!(rep["trips"][0]["rule"], "link_lost", "{}", rep["trips"]);
+    let tick = rep["trips"][0]["tick"].as_u64().unwrap() as usize;
+    let rec = read_run(out.path());
+    assert!(rec.truth[tick..].iter().all(|t| t.u_applied == 0.0));
+    // The readings that did not come are invalid in the truth, and counted by the plant.
+    let plant: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("plant.json")).unwrap())
+            .unwrap();
+    let missing = plant["rig_stats"]["missing"].as_u64().unwrap();
+    let invalid = rec.truth.iter().filter(|t| t.valid == 0).count() as u64;
+    assert_eq!(invalid, missing);
+    assert!(missing >= 10, "{missing}");
+}
+
+#[test]
+fn a_rig_that_does_not_answer_is_a_clear_failure() {
+    let prefix = unique_prefix("no-rig");
+    let out = OutDir::new(&prefix);
+    // Nothing listens on port 9 (discard) of loopback.
+    let (status, _, stderr) = run_with_limit(
+        "no-rig",
+        monitor_run(&prefix, out.path(), &["--rig", "udp://127.0.0.1:9"]),
+        LIMIT,
+    );
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("no rig answers at udp://127.0.0.1:9"),
+        "{stderr}"
+    );
+    assert_no_children(&prefix);
+}
