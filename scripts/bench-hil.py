@@ -1,12 +1,17 @@
 #!/usr/bin/env python3
 """HIL benchmarks, each against a baseline measured in the same run.
 
-    python3 scripts/bench-hil.py [--quick] [--rt-fifo PRIO] [--out DIR]
+    python3 scripts/bench-hil.py [--quick] [--rt-fifo PRIO] [--out DIR] [--parts lockstep,realtime,wire]
 
 1. Lockstep steps/s with recording on (case 2, HRNTSMC, 100 s), against an
    iceoryx2 two-process ping-pong (spin) measured just before.
 2. Real-time tick lateness and round trip (p50/p99/p99.9/max), against a bare
    timer loop on the same pacer with the same scheduling, measured just before.
+3. The wire: a real-time run through UdpRig and rig-emulator (--rig emulator),
+   whose plant measures the UDP read round trip (Sample -> Reading) while the
+   same run measures the shared-memory round trip (measurement -> command,
+   through the controller); and lockstep steps/s with the sim rig and through
+   the wire, one after the other.
 
 It builds the release binaries first and prints a Markdown table for
 BENCHMARKS.md. Numbers are for this machine and this moment: the ratios are
@@ -39,7 +44,9 @@ def main():
     ap.add_argument("--rt-fifo", type=int, help="SCHED_FIFO priority for the baseline and the real-time run")
     ap.add_argument("--out", default="out/bench")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--parts", default="lockstep,realtime,wire")
     a = ap.parse_args()
+    parts = set(a.parts.split(","))
     out = ROOT / a.out
     out.mkdir(parents=True, exist_ok=True)
 
@@ -53,7 +60,7 @@ def main():
     rows = []
 
     # 1. Lockstep against ping-pong.
-    for i in range(a.repeat):
+    for i in range(a.repeat if "lockstep" in parts else 0):
         pp = json_of([str(REL / "examples" / "pingpong"), "--mode", "spin", "--count", "20000", "--json"])
         d = out / f"lockstep-{i}"
         t0 = time.monotonic()
@@ -72,7 +79,7 @@ def main():
         }))
 
     # 2. Real time against the bare timer loop.
-    for i in range(a.repeat):
+    for i in range(a.repeat if "realtime" in parts else 0):
         base = json_of([str(REL / "monitor"), "baseline", "--duration", rt_s, "--json"] + rt)
         d = out / f"realtime-{i}"
         rep = json_of([str(REL / "monitor"), "run", "--duration", rt_s, "--out", str(d), "--json",
@@ -88,6 +95,30 @@ def main():
             "lost": sum(rep["dropped"].values()),
             "rt": rep.get("rt", {}),
             "base_rt": base["rt"],
+        }))
+
+    # 3. The wire against shared memory, in the same run.
+    for i in range(a.repeat if "wire" in parts else 0):
+        d = out / f"wire-{i}"
+        rep = json_of([str(REL / "monitor"), "run", "--rig", "emulator", "--duration", rt_s,
+                       "--out", str(d), "--json", "--no-progress"] + rt)
+        plant = json.loads((d / "plant.json").read_text())
+        lock = {}
+        for rig in ["sim", "emulator"]:
+            r = json_of([str(REL / "monitor"), "run", "--rig", rig, "--clock", "lockstep",
+                         "--duration", lock_s, "--out", str(out / f"wire-lockstep-{rig}-{i}"),
+                         "--json", "--no-progress"])
+            lock[rig] = r
+        rows.append(("wire", {
+            "wire": plant["rig_round_trip"],
+            "shm": rep["timing"]["round_trip"],
+            "missing": plant["rig_stats"]["missing"],
+            "rejected": plant["rig_stats"]["rejected"],
+            "trips": rep["trips"],
+            "missed": rep["missed_cycles"],
+            "lock_sim": lock["sim"]["achieved_rate_hz"],
+            "lock_wire": lock["emulator"]["achieved_rate_hz"],
+            "same_indexes": lock["sim"]["metrics"] == lock["emulator"]["metrics"],
         }))
 
     print("\n### Lockstep with recording vs iceoryx2 ping-pong (same run)\n")
@@ -107,6 +138,15 @@ def main():
     for i, (_, r) in enumerate(x for x in rows if x[0] == "realtime"):
         print(f"| {i} | {q(r['base'])} | {q(r['plant'])} | {r['ratio_p99']:.2f} | {q(r['rtt'])} | "
               f"{r['exec']['p50']:.1f} / {r['exec']['p99']:.1f} | {r['missed']} | {r['lost']} |")
+    print("\n### The wire vs shared memory (same run)\n")
+    print(f"real time {rt_s}, --rig emulator, {sched}; lockstep {lock_s} with --rig sim and then --rig emulator\n")
+    print("| run | UDP read round trip p50/p99/p99.9/max [us] | shm round trip p50/p99/p99.9/max [us] | missing readings | late answers | trips | lockstep steps/s sim / wire | lockstep indexes identical |")
+    print("|---|---|---|---|---|---|---|---|")
+    w = lambda d: f"{d['p50_us']:.0f} / {d['p99_us']:.0f} / {d['p999_us']:.0f} / {d['max_us']:.0f}"
+    for i, (_, r) in enumerate(x for x in rows if x[0] == "wire"):
+        trips = ", ".join(f"{t['rule']}@{t['tick']}" for t in r["trips"]) or "none"
+        print(f"| {i} | {w(r['wire'])} | {q(r['shm'])} | {r['missing']} | {r['rejected']['out_of_order']} | "
+              f"{trips} | {r['lock_sim']:.0f} / {r['lock_wire']:.0f} | {r['same_indexes']} |")
     (out / "bench.json").write_text(json.dumps(rows, indent=2))
     print(f"\nraw results: {out / 'bench.json'}", file=sys.stderr)
 

@@ -168,6 +168,24 @@ pub struct RigStats {
     pub rejected: Rejected,
 }
 
+/// How long a wire driver's reads took, request to accepted answer [us]: a benchmark number
+/// for the plant's stats file and the benchmarks, never asserted by a test.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct RoundTrip {
+    /// Answered reads.
+    pub count: u64,
+    /// Median [us].
+    pub p50_us: f64,
+    /// 90th percentile [us].
+    pub p90_us: f64,
+    /// 99th percentile [us].
+    pub p99_us: f64,
+    /// 99.9th percentile [us].
+    pub p999_us: f64,
+    /// Largest [us].
+    pub max_us: f64,
+}
+
 /// The thing being controlled. [`PlantLoop`](crate::sim::PlantLoop) calls, for every tick `k`
 /// and in this order, [`read`](Rig::read)`(k)` once, then [`write`](Rig::write)`(k, u)` once;
 /// [`faults`](Rig::faults) between the two; [`safe_stop`](Rig::safe_stop) once the supervisor
@@ -196,6 +214,10 @@ pub trait Rig {
     fn stats(&self) -> RigStats {
         RigStats::default()
     }
+    /// How long its reads took, for a driver over a wire; `None` for a rig in process.
+    fn round_trip(&self) -> Option<RoundTrip> {
+        None
+    }
 }
 
 impl<R: Rig + ?Sized> Rig for Box<R> {
@@ -216,6 +238,9 @@ impl<R: Rig + ?Sized> Rig for Box<R> {
     }
     fn stats(&self) -> RigStats {
         (**self).stats()
+    }
+    fn round_trip(&self) -> Option<RoundTrip> {
+        (**self).round_trip()
     }
 }
 

@@ -42,7 +42,9 @@ pub struct Safety {
     /// The cart track `[min, max]` [m]. The default of +-6 m covers every paper run that stays
     /// up (the HNTSMC of case 3 reaches 5.7 m); a bench rig has well under +-0.5 m.
     pub track_m: [f64; 2],
-    /// |x1| beyond which the pendulum counts as fallen [deg], typically 30-90.
+    /// |x1| beyond which the pendulum counts as fallen [deg], typically 30-90; it must exceed
+    /// the initial angle (a rig that starts hanging sets it above 180, which turns the check
+    /// off).
     pub fallen_angle_deg: f64,
     /// Cycles in a row without a fresh command that trip the watchdog, >= 1.
     pub watchdog_cycles: u32,
@@ -91,8 +93,8 @@ impl Safety {
         Check::rule(
             "fallen_angle_deg",
             self.fallen_angle_deg,
-            self.fallen_angle_deg <= 180.0,
-            "must be <= 180",
+            self.fallen_angle_deg <= 360.0,
+            "must be <= 360",
         )?;
         Check::rule(
             "fallen_angle_deg",

@@ -22,7 +22,7 @@
 use core::fmt;
 use std::time::Duration;
 
-use common::rig::RigStats;
+use common::rig::{RigStats, RoundTrip};
 use common::safety::{Trip, TripRule};
 use runtime::{RtApplied, now_ns};
 use serde::{Deserialize, Serialize};
@@ -669,6 +669,9 @@ pub struct PlantStats {
     pub trip: Option<Trip>,
     /// What the rig counted (reads, writes, rejected packets, ...).
     pub rig_stats: RigStats,
+    /// A wire driver's read round trips (a benchmark number); `None` for the simulation.
+    #[serde(default)]
+    pub rig_round_trip: Option<RoundTrip>,
     /// Per-link counters.
     pub links: PlantLinks,
     /// Wall time of the tick loop [s].

@@ -132,6 +132,7 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
                 overruns: progress.overruns,
                 trip: progress.trip,
                 rig_stats: progress.rig_stats,
+                rig_round_trip: progress.rig_round_trip,
                 links: ports.counters(),
                 wall_s: progress.wall_s(),
                 end,
@@ -191,6 +192,7 @@ fn session<R: Rig>(
         });
     plant.shut_down();
     progress.rig_stats = plant.rig().stats();
+    progress.rig_round_trip = plant.rig().round_trip();
     result
 }
 

@@ -3,7 +3,7 @@
 //! safety trip is reported the tick it happens: one stderr line and one `Trip` event.
 
 use anyhow::{Context, Result};
-use common::rig::{Rig, RigStats};
+use common::rig::{Rig, RigStats, RoundTrip};
 use common::safety::Trip;
 use common::sim::PlantLoop;
 use link::RunEventKind;
@@ -29,6 +29,8 @@ pub struct Progress {
     pub trip: Option<Trip>,
     /// What the rig counted, at the end.
     pub rig_stats: RigStats,
+    /// A wire driver's read round trips, at the end.
+    pub rig_round_trip: Option<RoundTrip>,
 }
 
 impl Progress {

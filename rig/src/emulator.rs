@@ -12,8 +12,10 @@
 //! `RigFaults::SAFE_STATE`). A PC packet whose `seq` is not newer than the last accepted one is
 //! a duplicate or out of order: counted, never applied.
 //!
-//! A session with no packet for `idle_timeout` ends with the safe state, as a microcontroller's
-//! own watchdog would stop the motor when its PC goes silent.
+//! A real-time session with no packet for `idle_timeout` ends with the safe state, as a
+//! microcontroller's own watchdog would stop the motor when its PC goes silent. A lockstep
+//! session (`Hello` with `wire::LOCKSTEP`) has no such watchdog: there the PC drives the model
+//! time, and a plant held up by a slow recorder is silent without being gone.
 
 use std::io::ErrorKind;
 use std::net::{SocketAddr, UdpSocket};
@@ -23,7 +25,7 @@ use common::rig::{Rejected, Rig, RigFaults, SimRig};
 use common::scenario::Scenario;
 use serde::Serialize;
 
-use crate::wire::{Body, MAX_LEN, Packet, ReadingBody, SeqCheck, TRUTH};
+use crate::wire::{Body, LOCKSTEP, MAX_LEN, Packet, ReadingBody, SeqCheck, TRUTH};
 
 /// How long a blocking receive waits before the serve loop re-checks its stop flag.
 const RECV_TIMEOUT: Duration = Duration::from_millis(50);
@@ -51,6 +53,7 @@ struct Session {
     check: SeqCheck,
     seq: u32,
     last_packet: Instant,
+    lockstep: bool,
 }
 
 /// The rig emulator.
@@ -123,8 +126,11 @@ impl Emulator {
         Ok(())
     }
 
-    fn check_idle(&mut self) {
+    /// Ends a real-time session that has been silent for longer than `idle_timeout` with the
+    /// safe state (the serve loop calls it after every packet and every 50 ms).
+    pub fn check_idle(&mut self) {
         if let Some(s) = &mut self.session
+            && !s.lockstep
             && s.last_packet.elapsed() > self.idle_timeout
             && !s.rig.stopped()
         {
@@ -143,7 +149,7 @@ impl Emulator {
                 return None;
             }
         };
-        if p.body == Body::Hello {
+        if let Body::Hello(flags) = p.body {
             self.stats.sessions += 1;
             let mut check = SeqCheck::default();
             check.restart(p.seq);
@@ -153,6 +159,7 @@ impl Emulator {
                 check,
                 seq: 0,
                 last_packet: Instant::now(),
+                lockstep: flags & LOCKSTEP != 0,
             });
             return self.answer(p.seq, p.tick);
         }
@@ -179,7 +186,7 @@ impl Emulator {
                 s.rig.safe_stop();
                 None
             }
-            Body::Hello | Body::Reading(_) => {
+            Body::Hello(_) | Body::Reading(_) => {
                 rejected.unexpected += 1;
                 None
             }

@@ -14,10 +14,11 @@ use std::io::ErrorKind;
 use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
 use std::time::Duration;
 
-use common::rig::{ModelTruth, Reading, Rig, RigFaults, RigStats};
+use common::rig::{ModelTruth, Reading, Rig, RigFaults, RigStats, RoundTrip};
+use hdrhistogram::Histogram;
 use runtime::{Sleep, duration_ns, now_ns, sleep_until};
 
-use crate::wire::{Body, MAX_LEN, Packet, ReadingBody, SeqCheck, TRUTH};
+use crate::wire::{Body, LOCKSTEP, MAX_LEN, Packet, ReadingBody, SeqCheck, TRUTH};
 
 /// Where a rig is and how patient its driver is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -150,6 +151,7 @@ pub struct UdpRig {
     misses: u32,
     lost: bool,
     stats: RigStats,
+    round_trips: Option<Histogram<u64>>,
     out: Vec<u8>,
     buf: [u8; 256],
 }
@@ -181,17 +183,24 @@ impl UdpRig {
             misses: 0,
             lost: false,
             stats: RigStats::default(),
+            // 1 ns to 60 s at 3 significant digits; `None` only if hdrhistogram refused it.
+            round_trips: Histogram::new_with_bounds(1, 60_000_000_000, 3).ok(),
             out: Vec::with_capacity(MAX_LEN),
             buf: [0; 256],
+        };
+        let flags = if pacing == Pacing::Lockstep {
+            LOCKSTEP
+        } else {
+            0
         };
         let hello = Packet {
             seq: 0,
             tick: 0,
-            body: Body::Hello,
+            body: Body::Hello(flags),
         };
         let deadline = now_ns() + duration_ns(cfg.connect_timeout);
         rig.send(&hello);
-        if let Some(r) = rig.await_answer(0, 0, deadline, Some(Body::Hello)) {
+        if let Some(r) = rig.await_answer(0, 0, deadline, Some(Body::Hello(flags))) {
             rig.take(&r);
             return Ok(rig);
         }
@@ -323,6 +332,7 @@ impl Rig for UdpRig {
             tick,
             body: Body::Sample,
         };
+        let sent = now_ns();
         self.send(&request);
         let answer = if self.lost {
             self.drain();
@@ -335,6 +345,9 @@ impl Rig for UdpRig {
             self.await_answer(seq, tick, now_ns() + duration_ns(wait), resend)
         };
         if let Some(r) = answer {
+            if let Some(h) = &mut self.round_trips {
+                h.saturating_record(now_ns().saturating_sub(sent).max(1));
+            }
             self.misses = 0;
             self.take(&r);
             return self.last;
@@ -385,6 +398,19 @@ impl Rig for UdpRig {
 
     fn stats(&self) -> RigStats {
         self.stats
+    }
+
+    fn round_trip(&self) -> Option<RoundTrip> {
+        let h = self.round_trips.as_ref()?;
+        let us = |q: f64| h.value_at_quantile(q) as f64 / 1_000.0;
+        Some(RoundTrip {
+            count: h.len(),
+            p50_us: us(0.5),
+            p90_us: us(0.9),
+            p99_us: us(0.99),
+            p999_us: us(0.999),
+            max_us: h.max() as f64 / 1_000.0,
+        })
     }
 }
 

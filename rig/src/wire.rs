@@ -15,7 +15,7 @@
 //!
 //! | kind | direction | body | length | meaning |
 //! | --- | --- | --- | --- | --- |
-//! | 1 `Hello` | PC -> rig | - | 20 | start a session: reset the model / clear the safe state; answered by a `Reading` of `tick` |
+//! | 1 `Hello` | PC -> rig | `flags: u32` | 24 | start a session: reset the model / clear the safe state; answered by a `Reading` of `tick`; `flags` bit 0 [`LOCKSTEP`]: the PC drives a model tick by tick and may fall silent for long (a rig's own silence watchdog is then off; real hardware refuses such a session) |
 //! | 2 `Sample` | PC -> rig | - | 20 | read the sensors for `tick`; answered by a `Reading` |
 //! | 3 `Force` | PC -> rig | `u: f64` [N] | 28 | apply `u` from `tick` until the next `Force` |
 //! | 4 `SafeStop` | PC -> rig | - | 20 | zero force and the safe state, latched until the next `Hello` |
@@ -46,6 +46,8 @@ pub const HEADER: usize = 16;
 pub const CRC: usize = 4;
 /// [`ReadingBody::flags`]: the reading carries a model's truth (`x` exact, `n1`, `n2` set).
 pub const TRUTH: u32 = 1;
+/// `Hello` flags: a lockstep session (see the module docs).
+pub const LOCKSTEP: u32 = 1;
 /// The longest packet [bytes] (a `Reading`).
 pub const MAX_LEN: usize = HEADER + READING_BODY + CRC;
 const READING_BODY: usize = 72;
@@ -81,7 +83,8 @@ impl Kind {
     /// The body length of this kind [bytes].
     pub const fn body_len(self) -> usize {
         match self {
-            Self::Hello | Self::Sample | Self::SafeStop => 0,
+            Self::Sample | Self::SafeStop => 0,
+            Self::Hello => 4,
             Self::Force => 8,
             Self::Reading => READING_BODY,
         }
@@ -113,8 +116,8 @@ pub struct ReadingBody {
 /// What a packet says.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Body {
-    /// `Hello`.
-    Hello,
+    /// `Hello` with its flags ([`LOCKSTEP`]).
+    Hello(u32),
     /// `Sample`.
     Sample,
     /// `Force` of `u` [N].
@@ -129,7 +132,7 @@ impl Body {
     /// The kind.
     pub const fn kind(&self) -> Kind {
         match self {
-            Self::Hello => Kind::Hello,
+            Self::Hello(_) => Kind::Hello,
             Self::Sample => Kind::Sample,
             Self::Force(_) => Kind::Force,
             Self::SafeStop => Kind::SafeStop,
@@ -199,7 +202,8 @@ impl Packet {
         out.extend_from_slice(&self.seq.to_le_bytes());
         out.extend_from_slice(&self.tick.to_le_bytes());
         match &self.body {
-            Body::Hello | Body::Sample | Body::SafeStop => {}
+            Body::Sample | Body::SafeStop => {}
+            Body::Hello(flags) => out.extend_from_slice(&flags.to_le_bytes()),
             Body::Force(u) => out.extend_from_slice(&u.to_le_bytes()),
             Body::Reading(r) => {
                 for v in [r.ack, r.reading.valid, r.faults.0, r.flags] {
@@ -255,7 +259,7 @@ impl Packet {
         let seq = u32_at(4);
         let tick = u64::from_le_bytes(data[8..16].try_into().unwrap_or_default());
         let body = match kind {
-            Kind::Hello => Body::Hello,
+            Kind::Hello => Body::Hello(u32_at(HEADER)),
             Kind::Sample => Body::Sample,
             Kind::SafeStop => Body::SafeStop,
             Kind::Force => Body::Force(f64_at(HEADER)),
@@ -347,7 +351,7 @@ mod tests {
             Packet {
                 seq: 0,
                 tick: 0,
-                body: Body::Hello,
+                body: Body::Hello(LOCKSTEP),
             },
             Packet {
                 seq: 1,

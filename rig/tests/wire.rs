@@ -43,7 +43,7 @@ fn the_emulator_counts_and_refuses_bad_packets_and_never_applies_them() {
         Duration::from_secs(5),
     )
     .unwrap();
-    assert_eq!(force_of(e.handle(&packet(0, 0, Body::Hello), pc)), 0.0);
+    assert_eq!(force_of(e.handle(&packet(0, 0, Body::Hello(0)), pc)), 0.0);
 
     let good = packet(2, 0, Body::Force(9.0));
     let mut corrupt = good.clone();
@@ -96,7 +96,7 @@ fn a_safe_stop_latches_zero_force_in_the_emulator_until_the_next_hello() {
         Duration::from_secs(5),
     )
     .unwrap();
-    e.handle(&packet(0, 0, Body::Hello), pc);
+    e.handle(&packet(0, 0, Body::Hello(0)), pc);
     e.handle(&packet(1, 0, Body::Force(3.0)), pc);
     e.handle(&packet(2, 0, Body::SafeStop), pc);
     e.handle(&packet(3, 1, Body::Force(3.0)), pc);
@@ -105,9 +105,29 @@ fn a_safe_stop_latches_zero_force_in_the_emulator_until_the_next_hello() {
         panic!("{reply:?}")
     };
     assert_eq!((r.reading.force, r.faults), (0.0, RigFaults::SAFE_STATE));
-    e.handle(&packet(0, 0, Body::Hello), pc);
+    e.handle(&packet(0, 0, Body::Hello(0)), pc);
     e.handle(&packet(1, 0, Body::Force(3.0)), pc);
     assert_eq!(force_of(e.handle(&packet(2, 1, Body::Sample), pc)), 3.0);
+}
+
+#[test]
+fn a_silent_real_time_session_ends_in_the_safe_state_but_a_lockstep_one_does_not() {
+    let pc: SocketAddr = "127.0.0.1:40003".parse().unwrap();
+    for (flags, stops) in [(0, true), (rig::wire::LOCKSTEP, false)] {
+        let mut e = Emulator::bind(
+            "127.0.0.1:0".parse().unwrap(),
+            &at_rest(),
+            Duration::from_millis(5),
+        )
+        .unwrap();
+        e.handle(&packet(0, 0, Body::Hello(flags)), pc);
+        e.handle(&packet(1, 0, Body::Force(3.0)), pc);
+        std::thread::sleep(Duration::from_millis(20));
+        e.check_idle();
+        assert_eq!(e.stats().idle_stops, u64::from(stops), "flags {flags}");
+        let f = force_of(e.handle(&packet(2, 1, Body::Sample), pc));
+        assert_eq!(f, if stops { 0.0 } else { 3.0 }, "flags {flags}");
+    }
 }
 
 /// A fake rig on loopback: answers `Hello`, then for the first `Sample` sends every kind of

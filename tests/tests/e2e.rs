@@ -150,86 +150,54 @@ fn lockstep_case2_is_bit_identical_to_the_in_process_simulation() {
     lockstep_matches("lockstep-case2", &["--case", "2"], &s);
 }
 
+/// The faulty case-2 scenario of the fault tests, and the `monitor run` flags that give it.
+fn faulty(duration_s: f64, seed: u64) -> (Scenario, Vec<String>) {
+    let mut s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+    s.duration_s = duration_s;
+    s.seed = seed;
+    let f = &mut s.faults;
+    f.measurement_latency.fixed_us = 3000.0;
+    f.command_latency.fixed_us = 2000.0;
+    f.noise.std = [1e-4, 1e-3, 1e-4, 1e-3];
+    f.quantization.encoder_counts_per_rev = 4096.0;
+    f.quantization.cart_resolution_m = 1e-4;
+    f.dropout.probability = 0.01;
+    f.dropout.burst = 3;
+    let flags = [
+        ("--duration", format!("{duration_s}s")),
+        ("--seed", seed.to_string()),
+        ("--meas-latency-us", "3000".to_owned()),
+        ("--cmd-latency-us", "2000".to_owned()),
+        ("--noise-angle", "1e-4".to_owned()),
+        ("--noise-rate", "1e-3".to_owned()),
+        ("--noise-cart", "1e-4".to_owned()),
+        ("--noise-cart-vel", "1e-3".to_owned()),
+        ("--encoder-cpr", "4096".to_owned()),
+        ("--cart-resolution", "1e-4".to_owned()),
+        ("--dropout-prob", "0.01".to_owned()),
+        ("--dropout-burst", "3".to_owned()),
+    ];
+    let args = flags
+        .into_iter()
+        .flat_map(|(k, v)| [k.to_owned(), v])
+        .collect();
+    (s, args)
+}
+
 #[test]
 fn lockstep_with_latency_noise_quantization_and_dropout_is_bit_identical() {
-    let mut s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
-    s.duration_s = 20.0;
-    s.seed = 11;
-    s.faults.measurement_latency.fixed_us = 3000.0;
-    s.faults.command_latency.fixed_us = 2000.0;
-    s.faults.noise.std = [1e-4, 1e-3, 1e-4, 1e-3];
-    s.faults.quantization.encoder_counts_per_rev = 4096.0;
-    s.faults.quantization.cart_resolution_m = 1e-4;
-    s.faults.dropout.probability = 0.01;
-    s.faults.dropout.burst = 3;
-    lockstep_matches(
-        "lockstep-faults",
-        &[
-            "--duration",
-            "20s",
-            "--seed",
-            "11",
-            "--meas-latency-us",
-            "3000",
-            "--cmd-latency-us",
-            "2000",
-            "--noise-angle",
-            "1e-4",
-            "--noise-rate",
-            "1e-3",
-            "--noise-cart",
-            "1e-4",
-            "--noise-cart-vel",
-            "1e-3",
-            "--encoder-cpr",
-            "4096",
-            "--cart-resolution",
-            "1e-4",
-            "--dropout-prob",
-            "0.01",
-            "--dropout-burst",
-            "3",
-        ],
-        &s,
-    );
+    let (s, args) = faulty(20.0, 11);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    lockstep_matches("lockstep-faults", &args, &s);
 }
 
 #[test]
 fn lockstep_over_the_wire_with_the_rig_emulator_is_bit_identical() {
-    // The same faults as above, through UdpRig and rig-emulator instead of the in-process rig.
-    let mut s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
-    s.duration_s = 10.0;
-    s.seed = 5;
-    s.faults.measurement_latency.fixed_us = 2000.0;
-    s.faults.noise.std = [1e-4, 1e-3, 1e-4, 1e-3];
-    s.faults.quantization.encoder_counts_per_rev = 4096.0;
-    s.faults.dropout.probability = 0.01;
-    lockstep_matches(
-        "lockstep-wire",
-        &[
-            "--rig",
-            "emulator",
-            "--duration",
-            "10s",
-            "--seed",
-            "5",
-            "--meas-latency-us",
-            "2000",
-            "--noise-angle",
-            "1e-4",
-            "--noise-rate",
-            "1e-3",
-            "--noise-cart",
-            "1e-4",
-            "--noise-cart-vel",
-            "1e-3",
-            "--encoder-cpr",
-            "4096",
-            "--dropout-prob",
-            "0.01",
-        ],
-        &s,
-    );
+    // The same faults, through UdpRig and rig-emulator instead of the in-process rig.
+    let (s, mut args) = faulty(10.0, 5);
+    args.extend(["--rig".to_owned(), "emulator".to_owned()]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    lockstep_matches("lockstep-wire", &args, &s);
 }
 
 #[test]
