@@ -30,6 +30,7 @@ fn help_lists_the_options() {
         "--prefix",
         "--scenario",
         "--clock",
+        "--rig",
         "--wait",
         "--expect-monitor",
         "--startup-timeout",
@@ -71,6 +72,32 @@ fn a_missing_file_or_bad_prefix_exits_2() {
     let _ = std::fs::remove_file(&p);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--prefix"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_real_rig_without_the_supervisor_is_refused_with_exit_2() {
+    let p = scenario_file(
+        "unguarded",
+        "base = { case = 1 }\n[safety]\nenabled = false\n",
+    );
+    let o = plant(&[
+        "--prefix",
+        "cli-test",
+        "--scenario",
+        p.to_str().unwrap(),
+        "--rig",
+        "udp://127.0.0.1:9",
+    ]);
+    let _ = std::fs::remove_file(&p);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("safety.enabled = false"),
+        "{}",
+        stderr(&o)
+    );
+    let o = plant(&["--prefix", "p", "--scenario", "s.toml", "--rig", "tcp://x"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("not a rig"), "{}", stderr(&o));
 }
 
 #[test]

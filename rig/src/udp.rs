@@ -8,7 +8,9 @@
 //! answer is counted in [`RigStats::rejected`] and dropped. A read that gets no answer in time
 //! is [`RigStats::missing`]: it repeats the last values with every channel invalid. After
 //! [`UdpConfig::lost_after`] missing readings in a row the driver reports
-//! [`RigFaults::LINK_LOST`], which trips the supervisor; it then stops waiting for answers.
+//! [`RigFaults::LINK_LOST`] for the rest of the session, which trips the supervisor; it goes on
+//! reading (the record then shows what the rig says if it comes back), waiting at most
+//! [`UdpConfig::reply_timeout`] in either pacing.
 
 use std::io::ErrorKind;
 use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
@@ -314,13 +316,6 @@ impl UdpRig {
             n2: r.n2,
         });
     }
-
-    /// Counts packets that arrived late without waiting (after the link is lost).
-    fn drain(&mut self) {
-        while let Ok(n) = self.socket.recv(&mut self.buf) {
-            let _ = self.check(n, self.seq.wrapping_add(1), u64::MAX);
-        }
-    }
 }
 
 impl Rig for UdpRig {
@@ -334,16 +329,14 @@ impl Rig for UdpRig {
         };
         let sent = now_ns();
         self.send(&request);
-        let answer = if self.lost {
-            self.drain();
-            None
-        } else {
-            let (wait, resend) = match self.pacing {
-                Pacing::Lockstep => (self.cfg.patience, Some(Body::Sample)),
-                Pacing::Realtime => (self.cfg.reply_timeout, None),
-            };
-            self.await_answer(seq, tick, now_ns() + duration_ns(wait), resend)
+        // Once the link is lost (a latched fault), reads go on so that the record shows what
+        // the rig says if it comes back, but never wait longer than in real time: a dead rig
+        // must not hold a lockstep run up for `patience` a tick.
+        let (wait, resend) = match self.pacing {
+            Pacing::Lockstep if !self.lost => (self.cfg.patience, Some(Body::Sample)),
+            _ => (self.cfg.reply_timeout, None),
         };
+        let answer = self.await_answer(seq, tick, sent + duration_ns(wait), resend);
         if let Some(r) = answer {
             if let Some(h) = &mut self.round_trips {
                 h.saturating_record(now_ns().saturating_sub(sent).max(1));

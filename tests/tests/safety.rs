@@ -66,6 +66,13 @@ fn sigkill_of_the_controller_trips_the_watchdog_and_zeroes_the_force_within_two_
     }
     let rep = report(out.path());
     let trip = &rep["trips"][0];
+    println!(
+        "last fresh command at tick {j} ({} N); tick {}: {} N; {} ticks recorded after it; trip: {trip}",
+        rec.truth[j].u_applied,
+        j + 1,
+        rec.truth[j + 1].u_applied,
+        rec.truth.len() - 1 - j
+    );
     assert!(
         trip["tick"].as_u64().unwrap() <= j as u64 + 2,
         "tripped at {trip}, last command at tick {j}"
