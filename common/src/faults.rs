@@ -26,6 +26,8 @@ pub struct Faults {
     pub quantization: Quantization,
     /// Whole-sample sensor dropout.
     pub dropout: Dropout,
+    /// A controller stall; none by default.
+    pub stall: Option<Stall>,
 }
 
 impl Faults {
@@ -65,7 +67,48 @@ impl Faults {
             f64::from(self.dropout.burst),
             self.dropout.burst >= 1,
             "must be >= 1 sample",
+        )?;
+        match &self.stall {
+            Some(stall) => stall.validate().map_err(|e| e.within("stall")),
+            None => Ok(()),
+        }
+    }
+}
+
+/// An injected controller stall: the controller stops answering for `ticks` periods at the
+/// measurement with sequence number `at_seq`.
+///
+/// * **Lockstep** (and the in-process [`simulate`](crate::sim::simulate)): the answers to
+///   measurements `at_seq..at_seq + ticks` are flagged missed. The controller still updates on
+///   each of them (its state advances exactly as without the stall); only its force is withheld,
+///   so the plant holds the last force and counts exactly `ticks` missed cycles (once a first
+///   command has been applied: `at_seq` must be past the first answer to count all of them).
+/// * **Real time**: the controller sleeps `ticks` periods before answering the first measurement
+///   with `seq >= at_seq`, as a real stalled controller would; what the plant misses then depends
+///   on timing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stall {
+    /// Sequence number of the measurement the stall starts at (= its tick).
+    pub at_seq: u64,
+    /// Length of the stall [ticks], >= 1.
+    pub ticks: u64,
+}
+
+impl Stall {
+    /// Validates the stall.
+    pub fn validate(&self) -> Result<(), GainError> {
+        Check::rule(
+            "ticks",
+            self.ticks as f64,
+            self.ticks >= 1,
+            "must be >= 1 tick",
         )
+    }
+
+    /// Lockstep: whether the answer to measurement `seq` is withheld (flagged missed).
+    pub fn withholds(&self, seq: u64) -> bool {
+        (self.at_seq..self.at_seq.saturating_add(self.ticks)).contains(&seq)
     }
 }
 
@@ -339,6 +382,31 @@ impl<T> DelayLine<T> {
 #[allow(clippy::float_cmp)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_stall_withholds_exactly_its_ticks_and_needs_one() {
+        let s = Stall {
+            at_seq: 10,
+            ticks: 3,
+        };
+        let withheld: Vec<u64> = (0..20).filter(|&q| s.withholds(q)).collect();
+        assert_eq!(withheld, [10, 11, 12]);
+        let far = Stall {
+            at_seq: u64::MAX - 1,
+            ticks: 5,
+        };
+        assert!(far.withholds(u64::MAX - 1) && !far.withholds(3));
+        let faults = Faults {
+            stall: Some(Stall {
+                at_seq: 5,
+                ticks: 0,
+            }),
+            ..Faults::default()
+        };
+        assert!(faults.any());
+        let e = faults.validate().unwrap_err();
+        assert_eq!(e.to_string(), "stall.ticks = 0: must be >= 1 tick");
+    }
 
     #[test]
     fn quantization_by_hand() {

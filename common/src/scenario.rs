@@ -302,6 +302,33 @@ mod tests {
     }
 
     #[test]
+    fn a_stall_is_part_of_the_scenario_file() {
+        let s = Scenario::from_toml_str(
+            "base = { case = 2 }\n[faults.stall]\nat_seq = 2000\nticks = 25\n",
+        )
+        .unwrap();
+        let stall = s.faults.stall.expect("stall");
+        assert_eq!((stall.at_seq, stall.ticks), (2000, 25));
+        // It survives the round trip through the TOML the monitor writes and records.
+        let text = s.to_toml_string();
+        assert!(text.contains("[faults.stall]"), "{text}");
+        assert_eq!(Scenario::from_toml_str(&text).unwrap(), s);
+        // No stall: no table at all.
+        let plain = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+        assert!(!plain.to_toml_string().contains("stall"));
+        let e =
+            Scenario::from_toml_str("base = { case = 2 }\n[faults.stall]\nat_seq = 1\nticks = 0\n")
+                .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "scenario field faults.stall.ticks = 0: must be >= 1 tick"
+        );
+        let e = Scenario::from_toml_str("base = { case = 2 }\n[faults.stall]\nat = 1\nticks = 2\n")
+            .unwrap_err();
+        assert!(e.to_string().contains("at"), "{e}");
+    }
+
+    #[test]
     fn errors_name_field_and_rule() {
         let e =
             Scenario::from_toml_str("base = { case = 1 }\n[controller]\nr1 = 0.9\n").unwrap_err();

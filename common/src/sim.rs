@@ -455,7 +455,8 @@ impl Scorer {
 }
 
 /// Runs a validated scenario in process, calling `observe` once per tick.
-/// Deterministic: the same scenario gives bit-identical results.
+/// Deterministic: the same scenario gives bit-identical results. An injected stall
+/// ([`Stall`](crate::faults::Stall)) withholds forces exactly as it does in lockstep.
 pub fn simulate(s: &Scenario, mut observe: impl FnMut(&Step)) -> RunSummary {
     simulate_until(s, |step| {
         observe(step);
@@ -473,6 +474,7 @@ pub fn simulate_until(
     let mut plant = PlantLoop::new(s);
     let mut ctrl = ControllerLoop::new(s);
     let mut score = Scorer::new(s);
+    let stall = s.faults.stall;
     while !plant.done() {
         plant.sense();
         let mut output = None;
@@ -481,7 +483,8 @@ pub fn simulate_until(
             plant.submit(Command {
                 answers: m.seq,
                 u: out.u,
-                missed: false,
+                // A stall withholds the force, as in lockstep; the controller still updated.
+                missed: stall.is_some_and(|st| st.withholds(m.seq)),
             });
             output = Some(out);
         }
@@ -500,4 +503,37 @@ pub fn simulate_until(
 /// Whether `valid` marks every channel valid.
 pub fn all_valid(valid: u32) -> bool {
     valid & ALL_VALID == ALL_VALID
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::ControllerKind;
+    use crate::faults::Stall;
+
+    #[test]
+    fn a_stall_in_the_scenario_gives_exactly_its_missed_cycles() {
+        let mut s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+        s.duration_s = 3.0;
+        // A watchdog longer than the stall: the force is held over all of it.
+        s.safety.watchdog_cycles = 30;
+        let plain = simulate(&s, |_| {});
+        assert_eq!(plain.missed_cycles, 0);
+        s.faults.stall = Some(Stall {
+            at_seq: 1000,
+            ticks: 25,
+        });
+        let mut held = 0;
+        let mut last = None;
+        let stalled = simulate(&s, |st| {
+            if st.plant.command_seq == last && last.is_some() {
+                held += 1;
+            }
+            last = st.plant.command_seq;
+        });
+        assert_eq!(stalled.missed_cycles, 25);
+        assert_eq!(held, 25);
+        // The forces differ only from the stall on.
+        assert_ne!(stalled.indexes.eci.to_bits(), plain.indexes.eci.to_bits());
+    }
 }

@@ -27,7 +27,8 @@ pub struct Args {
     /// How to wait for measurements (spin, event, or spin ~50 us then block).
     #[arg(long, value_enum, default_value_t = Wait::Event)]
     pub wait: Wait,
-    /// Fault injection: stall on the measurement with this sequence number.
+    /// Fault injection: stall on the measurement with this sequence number (overrides the
+    /// scenario's `faults.stall`).
     #[arg(long, value_name = "SEQ")]
     pub stall_at: Option<u64>,
     /// Length of the stall [ticks]: lockstep flags the answers to SEQ..SEQ+N-1 MISSED, real
@@ -49,10 +50,11 @@ pub struct Args {
 }
 
 impl Args {
-    /// The injected stall, if any (`--stall-ticks` defaults to 1).
+    /// The stall the flags inject, if any (`--stall-ticks` defaults to 1); the scenario's
+    /// `faults.stall` applies when there is none.
     pub fn stall(&self) -> Option<Stall> {
-        self.stall_at.map(|at| Stall {
-            at,
+        self.stall_at.map(|at_seq| Stall {
+            at_seq,
             ticks: self.stall_ticks.unwrap_or(1),
         })
     }
@@ -75,7 +77,13 @@ mod tests {
         assert_eq!((a.clock, a.wait), (Clock::Realtime, Wait::Event));
         assert_eq!(a.stall(), None);
         let a = Args::try_parse_from(base.iter().copied().chain(["--stall-at", "100"])).unwrap();
-        assert_eq!(a.stall(), Some(Stall { at: 100, ticks: 1 }));
+        assert_eq!(
+            a.stall(),
+            Some(Stall {
+                at_seq: 100,
+                ticks: 1
+            })
+        );
         let a = Args::try_parse_from(base.iter().copied().chain([
             "--stall-at",
             "100",
@@ -83,7 +91,13 @@ mod tests {
             "5",
         ]))
         .unwrap();
-        assert_eq!(a.stall(), Some(Stall { at: 100, ticks: 5 }));
+        assert_eq!(
+            a.stall(),
+            Some(Stall {
+                at_seq: 100,
+                ticks: 5
+            })
+        );
         assert!(Args::try_parse_from(base.iter().copied().chain(["--stall-ticks", "5"])).is_err());
         assert!(
             Args::try_parse_from(base.iter().copied().chain([

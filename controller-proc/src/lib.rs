@@ -117,7 +117,8 @@ fn session(
     let opts = serve::Options {
         clock: args.clock,
         wait: args.wait,
-        stall: args.stall(),
+        // The flags override the scenario's stall.
+        stall: args.stall().or(inputs.scenario.faults.stall),
     };
     serve::serve(ports, &inputs.scenario, &opts, shutdown, counts)
 }

@@ -90,7 +90,7 @@ impl Server {
         let seq = counts.answered;
         let mut c = ForceCommand::from_output(&out, seq, &measured);
         c.recv_stamp_ns = recv_ns;
-        if self.flag.is_some_and(|s| s.flags(m.seq)) {
+        if self.flag.is_some_and(|s| s.withholds(m.seq)) {
             c.flags |= ForceCommand::MISSED;
             counts.flagged_missed += 1;
         }

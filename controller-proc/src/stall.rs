@@ -1,30 +1,13 @@
-//! Fault injection: a controller that stalls for N ticks at a given measurement.
+//! Fault injection: a controller that stalls for N ticks at a given measurement, as the
+//! scenario's `faults.stall` ([`Stall`], defined in `common` with its semantics) or the
+//! `--stall-at/--stall-ticks` flags say.
 //!
-//! * **Lockstep**: the answers to measurements `at..at+N` carry `ForceCommand::MISSED`. The
-//!   controller still updates on each of them (its state advances exactly as without the
-//!   stall), only its force is withheld: the plant holds the last force and counts exactly N
-//!   missed cycles. This keeps the run deterministic and equal to an in-process run whose plant
-//!   drops those N commands. (A missed cycle is counted only after the plant has applied a first
-//!   command, so `at` must be past the first answer to count all N.)
+//! * **Lockstep**: the answers to the stalled measurements carry `ForceCommand::MISSED`
+//!   ([`Stall::withholds`]), exactly as `common::sim::simulate` withholds them.
 //! * **Real time**: the controller sleeps N periods before answering the first measurement
-//!   with `seq >= at`, as a real stalled controller would; what the plant misses then depends on
-//!   timing.
+//!   with `seq >= at_seq` ([`StallOnce`]).
 
-/// An injected stall.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Stall {
-    /// The measurement sequence number it starts at.
-    pub at: u64,
-    /// Its length [ticks], >= 1.
-    pub ticks: u64,
-}
-
-impl Stall {
-    /// Lockstep: whether the answer to measurement `seq` is flagged missed.
-    pub fn flags(&self, seq: u64) -> bool {
-        (self.at..self.at.saturating_add(self.ticks)).contains(&seq)
-    }
-}
+pub use common::faults::Stall;
 
 /// Real time: the one sleep of a stall.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -40,10 +23,10 @@ impl StallOnce {
     }
 
     /// How long to sleep before answering measurement `seq` [ns] with a tick of `tick_ns`:
-    /// `ticks * tick_ns` for the first `seq >= at` (so a lost measurement `at` does not cancel
+    /// `ticks * tick_ns` for the first `seq >= at_seq` (so a lost measurement `at` does not cancel
     /// the stall), 0 otherwise.
     pub fn sleep_ns(&mut self, seq: u64, tick_ns: u64) -> u64 {
-        if self.done || seq < self.stall.at {
+        if self.done || seq < self.stall.at_seq {
             return 0;
         }
         self.done = true;
@@ -56,15 +39,11 @@ mod tests {
     use super::*;
 
     #[test]
-    fn lockstep_flags_exactly_n_answers() {
-        let s = Stall { at: 10, ticks: 3 };
-        let flagged: Vec<u64> = (0..20).filter(|&q| s.flags(q)).collect();
-        assert_eq!(flagged, [10, 11, 12]);
-    }
-
-    #[test]
     fn real_time_sleeps_once() {
-        let mut s = StallOnce::new(Stall { at: 10, ticks: 3 });
+        let mut s = StallOnce::new(Stall {
+            at_seq: 10,
+            ticks: 3,
+        });
         assert_eq!(s.sleep_ns(9, 1_000_000), 0);
         // 11 arrives first (10 was lost): the stall still happens, once.
         assert_eq!(s.sleep_ns(11, 1_000_000), 3_000_000);

@@ -111,10 +111,11 @@ pub struct RunArgs {
     #[arg(long, value_name = "DEG")]
     pub fallen_angle_deg: Option<f64>,
 
-    /// Inject a controller stall before answering this measurement sequence number.
+    /// Inject a controller stall before answering this measurement sequence number (the
+    /// scenario's `faults.stall.at_seq`).
     #[arg(long, requires = "stall_ticks")]
     pub stall_at: Option<u64>,
-    /// Length of the injected stall [ticks].
+    /// Length of the injected stall [ticks] (`faults.stall.ticks`).
     #[arg(long, requires = "stall_at")]
     pub stall_ticks: Option<u64>,
 
@@ -211,6 +212,9 @@ pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
     set(&mut f.dropout.probability, a.dropout_prob);
     if let Some(b) = a.dropout_burst {
         f.dropout.burst = b;
+    }
+    if let (Some(at_seq), Some(ticks)) = (a.stall_at, a.stall_ticks) {
+        f.stall = Some(common::faults::Stall { at_seq, ticks });
     }
     if s.faults.any() {
         s.name = format!("{}+faults", s.name);
@@ -424,15 +428,8 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         ChildGuard::spawn(proc_name, &mut cmd)
             .with_context(|| format!("starting {}", bin.display()))
     };
+    // The stall, like every fault, reaches the controller through the scenario file.
     let mut ctrl_extra = vec!["--wait".to_owned(), wait.name().to_owned()];
-    if let (Some(at), Some(n)) = (a.stall_at, a.stall_ticks) {
-        ctrl_extra.extend([
-            "--stall-at".to_owned(),
-            at.to_string(),
-            "--stall-ticks".to_owned(),
-            n.to_string(),
-        ]);
-    }
     if let Some(c) = a.controller_cpu {
         ctrl_extra.extend(["--cpu".to_owned(), c.to_string()]);
     }

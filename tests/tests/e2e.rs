@@ -297,6 +297,20 @@ fn an_injected_controller_stall_gives_exactly_the_missed_cycles() {
             "{}",
             rep["trips"]
         );
+        // The stall is part of the scenario the MCAP carries, and the in-process simulation of
+        // that scenario withholds the same forces: the indexes are bit-identical.
+        let toml = monitor::record::read_scenario(&out.path().join("run.mcap")).expect("scenario");
+        let recorded = Scenario::from_toml_str(&toml).expect("the recorded scenario parses");
+        assert_eq!(
+            recorded.faults.stall.map(|s| (s.at_seq, s.ticks)),
+            stall.map(|n| (2000, n))
+        );
+        let (_, summary) = in_process(&recorded);
+        assert_eq!(summary.missed_cycles, expect);
+        assert_eq!(
+            rep["metrics"]["iae_x1"].as_f64().map(f64::to_bits),
+            Some(summary.indexes.iae_x1.to_bits())
+        );
     }
 }
 
