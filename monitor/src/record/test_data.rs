@@ -1,0 +1,158 @@
+//! Records and files for the recording module's tests.
+
+use std::path::PathBuf;
+
+use link::{ForceCommand, Measurement, NO_COMMAND, PlantTruth, RunEvent, RunEventKind, Telemetry};
+
+use super::{Record, Recorder, RunMetadata};
+
+/// A fresh, empty directory for one test.
+pub(crate) fn scratch_dir(name: &str) -> PathBuf {
+    let dir =
+        std::env::temp_dir().join(format!("pendulum-hil-record-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+pub(crate) fn meta() -> RunMetadata {
+    RunMetadata::from([
+        ("scenario".to_owned(), "nominal".to_owned()),
+        ("seed".to_owned(), "42".to_owned()),
+        ("clock".to_owned(), "CLOCK_MONOTONIC".to_owned()),
+    ])
+}
+
+pub(crate) const SCENARIO: &str = "name = \"nominal\"\nduration_s = 10.0\n";
+
+/// Awkward f64s: bit-identical round trips must keep them exactly.
+pub(crate) const ODD: [f64; 8] = [
+    -0.0,
+    f64::INFINITY,
+    f64::NEG_INFINITY,
+    f64::MIN_POSITIVE / 4.0, // subnormal
+    f64::MAX,
+    1.0e-300,
+    -std::f64::consts::PI,
+    0.1,
+];
+
+pub(crate) fn odd(i: u64, k: u64) -> f64 {
+    if (i + k).is_multiple_of(9) {
+        // A NaN with a payload (and sign) that must survive bit for bit.
+        f64::from_bits(0xfff8_0000_0000_0000 | (i * 31 + k))
+    } else {
+        ODD[((i + k) % 8) as usize] * (1.0 + i as f64 * 1.0e-3)
+    }
+}
+
+pub(crate) fn measurement(i: u64) -> Measurement {
+    Measurement {
+        seq: i,
+        t_ns: i * 1_000_000,
+        stamp_ns: 5_000_000_000 + i * 1_000_003,
+        x: [odd(i, 0), odd(i, 1), odd(i, 2), odd(i, 3)],
+        valid: (i % 16) as u32,
+        _pad: 0,
+    }
+}
+
+pub(crate) fn truth(i: u64) -> PlantTruth {
+    PlantTruth {
+        seq: i,
+        t_ns: i * 1_000_000,
+        stamp_ns: 5_000_000_000 + i * 1_000_001,
+        x: [odd(i, 4), odd(i, 5), odd(i, 6), odd(i, 7)],
+        sensed: [odd(i, 8), odd(i, 9), odd(i, 10), odd(i, 11)],
+        valid: 0b1111,
+        _pad: 0,
+        n1: odd(i, 12),
+        n2: odd(i, 13),
+        u_applied: odd(i, 14),
+        u_age_ns: 1_234 + i,
+        command_seq: if i == 0 { NO_COMMAND } else { i - 1 },
+        missed_cycles: i / 100,
+        tick_lateness_ns: 17 * i,
+        round_trip_ns: 900_000 + i,
+    }
+}
+
+pub(crate) fn command(i: u64) -> ForceCommand {
+    ForceCommand {
+        seq: i,
+        answers_seq: i,
+        t_ns: i * 1_000_000,
+        u: odd(i, 15),
+        u_unsat: odd(i, 16),
+        recv_stamp_ns: 5_000_100_000 + i * 1_000_000,
+        send_stamp_ns: 5_000_150_000 + i * 1_000_000,
+        flags: if i.is_multiple_of(5) {
+            ForceCommand::MISSED
+        } else {
+            0
+        },
+        _pad: 0,
+    }
+}
+
+pub(crate) fn telemetry(i: u64) -> Telemetry {
+    Telemetry {
+        seq: i,
+        answers_seq: i,
+        t_ns: i * 1_000_000,
+        s1: odd(i, 17),
+        s2: odd(i, 18),
+        sigma1: odd(i, 19),
+        sigma2: odd(i, 20),
+        s_total: odd(i, 21),
+        n1_hat: odd(i, 22),
+        n2_hat: odd(i, 23),
+        x_hat: [odd(i, 24), odd(i, 25), odd(i, 26), odd(i, 27)],
+        ueq: odd(i, 28),
+        usw: odd(i, 29),
+        u: odd(i, 30),
+        u_unsat: odd(i, 31),
+        guard_active: (i % 2) as u32,
+        _pad: 0,
+        exec_ns: 20_000 + i,
+    }
+}
+
+pub(crate) fn event(i: u64) -> RunEvent {
+    let mut e = RunEvent::new(RunEventKind::MissedCycles, &format!("event {i}: überlauf"));
+    e.seq = i;
+    e.t_ns = i * 1_000_000;
+    e.stamp_ns = 5_000_000_000 + i;
+    e.code = (i % 7) as u32;
+    e.value = i * 3;
+    e
+}
+
+/// `n` records of each kind, interleaved as they would arrive; `seq` of the first is `base`.
+pub(crate) fn records(n: u64, base: u64) -> Vec<Record> {
+    let mut out = Vec::new();
+    for i in base..base + n {
+        let t = 6_000_000_000 + i * 1_000_000;
+        out.push(Record::Measurement(measurement(i), t + 10));
+        out.push(Record::Command(command(i), t + 20));
+        out.push(Record::Telemetry(telemetry(i), t + 30));
+        out.push(Record::Truth(truth(i), t + 40));
+        out.push(Record::Event(event(i), t + 50));
+    }
+    out
+}
+
+/// Bit-level equality: the CDR encoding holds every field's bits (see `encoding_layout`).
+pub(crate) fn same_bits(a: &Record, b: &Record) -> bool {
+    let (mut ea, mut eb) = (Vec::new(), Vec::new());
+    a.encode_into(&mut ea);
+    b.encode_into(&mut eb);
+    a.topic() == b.topic() && a.log_time_ns() == b.log_time_ns() && ea == eb
+}
+
+pub(crate) fn push_all(rec: &mut Recorder, records: &[Record]) {
+    for r in records {
+        // The default queue is far larger than these tests; a drop is a bug here.
+        assert!(rec.push(*r), "record dropped");
+    }
+}

@@ -1,0 +1,661 @@
+//! [`Recorder`]: the writer thread, the only code that writes MCAP.
+
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow, ensure};
+use link::PAYLOAD_VERSION;
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{Attachment, Compression, WriteOptions};
+use serde::Serialize;
+
+use super::{
+    MESSAGE_ENCODING, RUN_METADATA_NAME, Record, RunMetadata, SCENARIO_ATTACHMENT,
+    SCENARIO_MEDIA_TYPE, SCHEMA_ENCODING, Topic,
+};
+
+/// Default capacity of the queue between [`Recorder::push`] and the writer thread, in records
+/// (≈ 13 s of all five links at 1 kHz).
+pub const DEFAULT_QUEUE_CAPACITY: usize = 65_536;
+
+/// Name of the metadata record written at the end of a run: what was learned while it ran
+/// (the real-time settings actually applied, exit statuses).
+pub const PROVENANCE_METADATA_NAME: &str = "provenance";
+
+/// What [`Recorder::push`] does when the queue to the writer thread is full.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WhenFull {
+    /// Drop the batch and count it: the producer never waits (real time).
+    Drop,
+    /// Wait until the writer has room: nothing is dropped, the producer slows down (lockstep).
+    Wait,
+}
+
+/// What the writer thread is handed.
+enum Batch {
+    /// Messages, in order.
+    Records(Vec<Record>),
+    /// A metadata record (name, key/values).
+    Metadata(String, RunMetadata),
+}
+
+/// Records per hand-over to the writer thread: one channel operation (and at most one
+/// wake-up of the writer) per batch instead of per record.
+pub const BATCH: usize = 256;
+
+/// The writer thread ends the current chunk and flushes the file once this much time has passed
+/// since the oldest unflushed message was written.
+pub const FLUSH_INTERVAL: Duration = Duration::from_secs(1);
+
+/// What [`Recorder::finish`] reports.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct RecordStats {
+    /// Messages written per topic (every topic present, possibly 0).
+    pub messages: BTreeMap<String, u64>,
+    /// Records dropped at [`Recorder::push`] because the queue was full (or the writer thread
+    /// had stopped after an error).
+    pub queue_dropped: u64,
+    /// Size of the finished file in bytes.
+    pub bytes: u64,
+}
+
+impl RecordStats {
+    /// Messages written over all topics.
+    pub fn total_messages(&self) -> u64 {
+        self.messages.values().sum()
+    }
+}
+
+/// Recorder settings beyond the public constructors' (tests shorten the flush interval and
+/// hold the writer thread back).
+struct Options {
+    capacity: usize,
+    when_full: WhenFull,
+    flush_interval: Duration,
+    /// If set, the writer thread waits for a message (or hang-up) on it before reading the queue.
+    gate: Option<Receiver<()>>,
+    /// Records handed to the writer thread at once.
+    batch: usize,
+}
+
+/// What the writer thread hands back.
+struct WriterReport {
+    counts: [u64; Topic::ALL.len()],
+    bytes: u64,
+}
+
+type McapWriter = mcap::Writer<BufWriter<File>>;
+
+/// Writes `run.mcap` on a background thread; see the module docs.
+///
+/// Call [`finish`](Self::finish) to close the file and get its [`RecordStats`]. Dropping a
+/// `Recorder` without it still drains the queue and finishes the file (errors are then printed
+/// to stderr).
+pub struct Recorder {
+    tx: Option<SyncSender<Batch>>,
+    thread: Option<JoinHandle<Result<WriterReport>>>,
+    dropped: u64,
+    path: PathBuf,
+    batch: Vec<Record>,
+    batch_len: usize,
+    when_full: WhenFull,
+}
+
+impl Recorder {
+    /// Creates `path` (normally `<run dir>/run.mcap`), writes the run metadata, the scenario
+    /// attachment, schemas and channels, and starts the writer thread behind a queue of
+    /// [`DEFAULT_QUEUE_CAPACITY`] records, full as `when_full` says.
+    pub fn create(
+        path: &Path,
+        meta: RunMetadata,
+        scenario_toml: &str,
+        when_full: WhenFull,
+    ) -> Result<Self> {
+        Self::create_with_capacity(path, meta, scenario_toml, DEFAULT_QUEUE_CAPACITY, when_full)
+    }
+
+    /// [`create`](Self::create) with a queue of `capacity` records (at least 1).
+    pub fn create_with_capacity(
+        path: &Path,
+        meta: RunMetadata,
+        scenario_toml: &str,
+        capacity: usize,
+        when_full: WhenFull,
+    ) -> Result<Self> {
+        Self::create_with_options(
+            path,
+            meta,
+            scenario_toml,
+            Options {
+                capacity,
+                when_full,
+                flush_interval: FLUSH_INTERVAL,
+                gate: None,
+                batch: BATCH,
+            },
+        )
+    }
+
+    fn create_with_options(
+        path: &Path,
+        meta: RunMetadata,
+        scenario_toml: &str,
+        options: Options,
+    ) -> Result<Self> {
+        ensure!(
+            options.capacity > 0,
+            "recorder queue capacity must be at least 1"
+        );
+        let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let (writer, channels) = start_file(file, meta, scenario_toml)
+            .with_context(|| format!("writing {}", path.display()))?;
+        let batch = options.batch.clamp(1, options.capacity);
+        let (tx, rx) = mpsc::sync_channel(options.capacity / batch);
+        let thread = WriterThread {
+            writer,
+            channels,
+            counts: [0; Topic::ALL.len()],
+            rx,
+            flush_interval: options.flush_interval,
+            buf: Vec::with_capacity(256),
+        };
+        let gate = options.gate;
+        let handle = std::thread::Builder::new()
+            .name("mcap-writer".into())
+            .spawn(move || thread.run(gate))
+            .context("starting the MCAP writer thread")?;
+        Ok(Self {
+            tx: Some(tx),
+            thread: Some(handle),
+            dropped: 0,
+            path: path.to_owned(),
+            batch: Vec::with_capacity(batch),
+            batch_len: batch,
+            when_full: options.when_full,
+        })
+    }
+
+    /// Queues `record` for writing. Returns `false` if it was dropped (queue full with
+    /// [`WhenFull::Drop`], or the writer thread stopped after an error); drops are counted in
+    /// [`dropped`](Self::dropped). With [`WhenFull::Wait`] a full queue makes it wait.
+    ///
+    /// Records are handed to the writer thread in batches of [`BATCH`] (one channel operation
+    /// and at most one wake-up per batch, not per record); call
+    /// [`flush_batch`](Self::flush_batch) when the producer goes idle. With
+    /// [`WhenFull::Drop`], a batch that does not fit in the queue is dropped whole and counted.
+    pub fn push(&mut self, record: Record) -> bool {
+        self.batch.push(record);
+        if self.batch.len() >= self.batch_len {
+            self.flush_batch()
+        } else {
+            true
+        }
+    }
+
+    /// Hands the records pushed since the last batch to the writer thread (waiting for room
+    /// with [`WhenFull::Wait`]). Returns `false` if they were dropped (queue full with
+    /// [`WhenFull::Drop`], or the writer stopped after an error).
+    pub fn flush_batch(&mut self) -> bool {
+        if self.batch.is_empty() {
+            return true;
+        }
+        let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(self.batch_len));
+        let n = batch.len() as u64;
+        let sent = self.tx.as_ref().is_some_and(|tx| match self.when_full {
+            WhenFull::Drop => tx.try_send(Batch::Records(batch)).is_ok(),
+            // Fails only when the writer thread has stopped.
+            WhenFull::Wait => tx.send(Batch::Records(batch)).is_ok(),
+        });
+        if !sent {
+            self.dropped += n;
+        }
+        sent
+    }
+
+    /// Writes a metadata record after the messages pushed so far (e.g.
+    /// [`PROVENANCE_METADATA_NAME`] at the end of a run). Waits for room in the queue: a
+    /// metadata record is never dropped. Returns `false` if the writer has stopped.
+    pub fn metadata(&mut self, name: &str, metadata: RunMetadata) -> bool {
+        self.flush_batch();
+        self.tx
+            .as_ref()
+            .is_some_and(|tx| tx.send(Batch::Metadata(name.to_owned(), metadata)).is_ok())
+    }
+
+    /// Records dropped at [`push`](Self::push) so far.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+
+    /// Closes the queue, lets the writer thread write what is queued, finishes the file (summary
+    /// and footer; also after a write error, as far as possible) and returns the counts.
+    pub fn finish(mut self) -> Result<RecordStats> {
+        let report = self.stop();
+        let report = report.with_context(|| format!("writing {}", self.path.display()))?;
+        Ok(RecordStats {
+            messages: Topic::ALL
+                .into_iter()
+                .map(|t| (t.name().to_owned(), report.counts[t.index()]))
+                .collect(),
+            queue_dropped: self.dropped,
+            bytes: report.bytes,
+        })
+    }
+
+    /// Hangs up the queue and joins the writer thread (once; later calls fail).
+    fn stop(&mut self) -> Result<WriterReport> {
+        self.flush_batch();
+        drop(self.tx.take());
+        let handle = self
+            .thread
+            .take()
+            .ok_or_else(|| anyhow!("the recorder was already stopped"))?;
+        handle
+            .join()
+            .map_err(|_| anyhow!("the MCAP writer thread panicked"))?
+    }
+}
+
+impl Drop for Recorder {
+    /// Fallback when [`finish`](Recorder::finish) was not called: finishes the file anyway.
+    fn drop(&mut self) {
+        if self.thread.is_some()
+            && let Err(e) = self.stop()
+        {
+            eprintln!("monitor: writing {}: {e:#}", self.path.display());
+        }
+    }
+}
+
+/// Writes everything that precedes the messages and flushes it to the file.
+fn start_file(
+    file: File,
+    meta: RunMetadata,
+    scenario_toml: &str,
+) -> Result<(McapWriter, [u16; Topic::ALL.len()])> {
+    let options = WriteOptions::new()
+        .compression(Some(Compression::Zstd))
+        // Compress on the writer thread itself: no zstd worker threads on a 2-core HIL host.
+        .compression_threads(0)
+        .library(format!(
+            "pendulum-hil monitor {}; {}",
+            env!("CARGO_PKG_VERSION"),
+            mcap::LIBRARY_IDENTIFIER
+        ));
+    let mut writer = options.create(BufWriter::with_capacity(1 << 18, file))?;
+    writer.write_metadata(&Metadata {
+        name: RUN_METADATA_NAME.to_owned(),
+        metadata: meta,
+    })?;
+    writer.attach(&Attachment {
+        log_time: 0,
+        create_time: 0,
+        name: SCENARIO_ATTACHMENT.to_owned(),
+        media_type: SCENARIO_MEDIA_TYPE.to_owned(),
+        data: Cow::Borrowed(scenario_toml.as_bytes()),
+    })?;
+    let channel_meta =
+        BTreeMap::from([("payload_version".to_owned(), PAYLOAD_VERSION.to_string())]);
+    let mut channels = [0_u16; Topic::ALL.len()];
+    for topic in Topic::ALL {
+        let schema = writer.add_schema(
+            topic.schema_name(),
+            SCHEMA_ENCODING,
+            topic.schema_text().as_bytes(),
+        )?;
+        channels[topic.index()] =
+            writer.add_channel(schema, topic.name(), MESSAGE_ENCODING, &channel_meta)?;
+    }
+    writer.flush()?;
+    Ok((writer, channels))
+}
+
+/// The writer thread's state.
+struct WriterThread {
+    writer: McapWriter,
+    channels: [u16; Topic::ALL.len()],
+    counts: [u64; Topic::ALL.len()],
+    rx: Receiver<Batch>,
+    flush_interval: Duration,
+    buf: Vec<u8>,
+}
+
+impl WriterThread {
+    fn run(mut self, gate: Option<Receiver<()>>) -> Result<WriterReport> {
+        if let Some(gate) = gate {
+            // Either a message or a hang-up opens the gate.
+            let _ = gate.recv();
+        }
+        let pumped = self.pump();
+        // Always finish the file, also after an error (then the first error is reported).
+        let finished = self.writer.finish().context("finishing the file");
+        pumped?;
+        finished?;
+        let mut out = self.writer.into_inner();
+        out.flush().context("flushing")?;
+        let file = out.get_ref();
+        file.sync_all().context("syncing")?;
+        let bytes = file.metadata().context("reading the file size")?.len();
+        Ok(WriterReport {
+            counts: self.counts,
+            bytes,
+        })
+    }
+
+    /// Writes records until the queue is hung up and empty.
+    fn pump(&mut self) -> Result<()> {
+        // When the oldest message not yet flushed was written.
+        let mut dirty_since: Option<Instant> = None;
+        loop {
+            let received = match dirty_since {
+                None => self.rx.recv().map_err(|_| RecvTimeoutError::Disconnected),
+                Some(since) => self
+                    .rx
+                    .recv_timeout(self.flush_interval.saturating_sub(since.elapsed())),
+            };
+            match received {
+                Ok(Batch::Records(records)) => {
+                    for record in &records {
+                        self.write(record)?;
+                    }
+                    dirty_since.get_or_insert_with(Instant::now);
+                }
+                Ok(Batch::Metadata(name, metadata)) => {
+                    self.writer
+                        .write_metadata(&Metadata { name, metadata })
+                        .context("writing a metadata record")?;
+                    dirty_since.get_or_insert_with(Instant::now);
+                }
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => return Ok(()),
+            }
+            if dirty_since.is_some_and(|since| since.elapsed() >= self.flush_interval) {
+                self.writer.flush().context("flushing a chunk")?;
+                dirty_since = None;
+            }
+        }
+    }
+
+    fn write(&mut self, record: &Record) -> Result<()> {
+        let topic = record.topic();
+        self.buf.clear();
+        record.encode_into(&mut self.buf);
+        let header = MessageHeader {
+            channel_id: self.channels[topic.index()],
+            // MCAP sequences are u32: the low 32 bits of `seq` (documented in the module docs).
+            sequence: record.seq() as u32,
+            log_time: record.log_time_ns(),
+            publish_time: record.publish_time_ns(),
+        };
+        self.writer
+            .write_to_known_channel(&header, &self.buf)
+            .with_context(|| format!("writing a message to {}", topic.name()))?;
+        self.counts[topic.index()] += 1;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::test_data::{SCENARIO, meta, push_all, records, same_bits, scratch_dir};
+    use crate::record::{
+        StoredMessage, read_counts, read_messages, read_metadata, read_records, read_scenario,
+    };
+
+    #[test]
+    fn round_trip_through_the_mcap_crate() {
+        let dir = scratch_dir("round-trip");
+        let path = dir.join("run.mcap");
+        let written = records(300, 0);
+        let mut rec = Recorder::create(&path, meta(), SCENARIO, WhenFull::Drop).unwrap();
+        push_all(&mut rec, &written);
+        let stats = rec.finish().unwrap();
+
+        for topic in Topic::ALL {
+            assert_eq!(stats.messages[topic.name()], 300, "{}", topic.name());
+        }
+        assert_eq!(stats.total_messages(), 1500);
+        assert_eq!(stats.queue_dropped, 0);
+        let bytes = std::fs::read(&path).unwrap();
+        assert_eq!(stats.bytes, bytes.len() as u64);
+        assert_eq!(read_counts(&path).unwrap(), stats.messages);
+
+        // Summary: channels, schemas, encodings, counts, chunks, metadata, attachment.
+        let summary = mcap::Summary::read(&bytes).unwrap().expect("summary");
+        assert_eq!(summary.channels.len(), 5);
+        for channel in summary.channels.values() {
+            let topic = Topic::from_name(&channel.topic).expect("known topic");
+            assert_eq!(channel.message_encoding, "cdr");
+            assert_eq!(
+                channel.metadata.get("payload_version"),
+                Some(&PAYLOAD_VERSION.to_string())
+            );
+            let schema = channel.schema.as_ref().expect("schema");
+            assert_eq!(schema.encoding, "ros2msg");
+            assert_eq!(schema.name, topic.schema_name());
+            assert_eq!(&*schema.data, topic.schema_text().as_bytes());
+        }
+        let stats_rec = summary.stats.as_ref().expect("statistics");
+        assert_eq!(stats_rec.message_count, 1500);
+        assert_eq!(stats_rec.metadata_count, 1);
+        assert_eq!(stats_rec.attachment_count, 1);
+        assert!(!summary.chunk_indexes.is_empty());
+        assert!(
+            summary
+                .chunk_indexes
+                .iter()
+                .all(|c| c.compression == "zstd")
+        );
+
+        let [meta_index] = summary.metadata_indexes.as_slice() else {
+            panic!("one metadata record expected");
+        };
+        let stored = mcap::read::metadata(&bytes, meta_index).unwrap();
+        assert_eq!(stored.name, "run");
+        assert_eq!(stored.metadata, meta());
+        let [att_index] = summary.attachment_indexes.as_slice() else {
+            panic!("one attachment expected");
+        };
+        let att = mcap::read::attachment(&bytes, att_index).unwrap();
+        assert_eq!(att.name, "scenario.toml");
+        assert_eq!(att.media_type, "application/toml");
+        assert_eq!(&*att.data, SCENARIO.as_bytes());
+
+        // Messages in order through the mcap crate, decoded with our decoder.
+        let mut n = 0;
+        for (m, w) in mcap::MessageStream::new(&bytes).unwrap().zip(&written) {
+            let m = m.unwrap();
+            let topic = Topic::from_name(&m.channel.topic).unwrap();
+            assert_eq!(topic, w.topic());
+            assert_eq!(m.log_time, w.log_time_ns());
+            assert_eq!(m.publish_time, w.publish_time_ns());
+            assert_eq!(u64::from(m.sequence), w.seq());
+            let back = Record::decode(topic, m.log_time, &m.data).unwrap();
+            assert!(same_bits(&back, w), "{back:?} != {w:?}");
+            n += 1;
+        }
+        assert_eq!(n, written.len());
+
+        // And through our own readers.
+        let back: Vec<Record> = read_records(&path).unwrap().map(Result::unwrap).collect();
+        assert_eq!(back.len(), written.len());
+        assert!(back.iter().zip(&written).all(|(a, b)| same_bits(a, b)));
+        // PartialEq agrees wherever there is no NaN.
+        for (a, b) in back.iter().zip(&written) {
+            if !format!("{b:?}").contains("NaN") {
+                assert_eq!(a, b);
+            }
+        }
+        let stored: Vec<StoredMessage> =
+            read_messages(&path).unwrap().map(Result::unwrap).collect();
+        assert_eq!(stored.len(), written.len());
+        assert_eq!(stored[2].topic, "/telemetry");
+        assert_eq!(stored[2].publish_time_ns, stored[2].log_time_ns);
+        assert_eq!(read_metadata(&path).unwrap(), meta());
+        assert_eq!(read_scenario(&path).unwrap(), SCENARIO);
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn full_queue_counts_drops() {
+        let dir = scratch_dir("full-queue");
+        let path = dir.join("run.mcap");
+        let (open, gate) = mpsc::channel();
+        let options = Options {
+            capacity: 4,
+            when_full: WhenFull::Drop,
+            flush_interval: FLUSH_INTERVAL,
+            gate: Some(gate),
+            batch: 1,
+        };
+        let mut rec = Recorder::create_with_options(&path, meta(), SCENARIO, options).unwrap();
+        // The writer thread waits at the gate, so exactly `capacity` records fit.
+        let pushed = records(20, 0);
+        let accepted = pushed.iter().filter(|r| rec.push(**r)).count();
+        assert_eq!(accepted, 4);
+        assert_eq!(rec.dropped(), 96);
+        open.send(()).unwrap();
+        let stats = rec.finish().unwrap();
+        assert_eq!(stats.queue_dropped, 96);
+        assert_eq!(stats.total_messages(), 4);
+        assert_eq!(read_counts(&path).unwrap().values().sum::<u64>(), 4);
+        // The public constructor rejects a zero capacity.
+        assert!(
+            Recorder::create_with_capacity(&path, meta(), SCENARIO, 0, WhenFull::Drop).is_err()
+        );
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_waiting_recorder_blocks_on_a_full_queue_and_drops_nothing() {
+        let dir = scratch_dir("wait-queue");
+        let path = dir.join("run.mcap");
+        let (open, gate) = mpsc::channel();
+        let options = Options {
+            capacity: 4,
+            when_full: WhenFull::Wait,
+            flush_interval: FLUSH_INTERVAL,
+            gate: Some(gate),
+            batch: 1,
+        };
+        let mut rec = Recorder::create_with_options(&path, meta(), SCENARIO, options).unwrap();
+        let (progress_tx, progress) = mpsc::channel();
+        let pusher = std::thread::spawn(move || {
+            let mut accepted = 0;
+            for r in records(20, 0) {
+                accepted += usize::from(rec.push(r));
+                progress_tx.send(()).unwrap();
+            }
+            (rec, accepted)
+        });
+        // The writer waits at the gate: exactly `capacity` pushes return, the next one waits.
+        for _ in 0..4 {
+            progress.recv().unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(50));
+        assert!(
+            progress.try_recv().is_err(),
+            "a push returned although the queue was full"
+        );
+        open.send(()).unwrap();
+        let (rec, accepted) = pusher.join().unwrap();
+        assert_eq!(accepted, 100);
+        assert_eq!(rec.dropped(), 0);
+        let stats = rec.finish().unwrap();
+        assert_eq!(stats.queue_dropped, 0);
+        assert_eq!(stats.total_messages(), 100);
+        assert_eq!(read_counts(&path).unwrap().values().sum::<u64>(), 100);
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn dropping_without_finish_leaves_a_complete_file() {
+        let dir = scratch_dir("drop");
+        let path = dir.join("run.mcap");
+        {
+            let mut rec = Recorder::create(&path, meta(), SCENARIO, WhenFull::Drop).unwrap();
+            push_all(&mut rec, &records(50, 0));
+        }
+        let bytes = std::fs::read(&path).unwrap();
+        let summary = mcap::Summary::read(&bytes)
+            .unwrap()
+            .expect("summary written by Drop");
+        assert_eq!(summary.stats.unwrap().message_count, 250);
+        let counts = read_counts(&path).unwrap();
+        assert!(Topic::ALL.iter().all(|t| counts[t.name()] == 50));
+        assert_eq!(
+            read_records(&path).unwrap().map(Result::unwrap).count(),
+            250
+        );
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn flushed_chunks_are_readable_before_finish() {
+        let dir = scratch_dir("flush");
+        let path = dir.join("run.mcap");
+        let options = Options {
+            capacity: 64,
+            when_full: WhenFull::Drop,
+            flush_interval: Duration::ZERO,
+            gate: None,
+            batch: 1,
+        };
+        let mut rec = Recorder::create_with_options(&path, meta(), SCENARIO, options).unwrap();
+        // Metadata and attachment are on disk before any message.
+        assert_eq!(read_metadata(&path).unwrap(), meta());
+        assert_eq!(read_scenario(&path).unwrap(), SCENARIO);
+        push_all(&mut rec, &records(2, 0));
+        // An unfinished file reads like one cut short by a crash: the flushed messages, then an
+        // error for the missing end. Wait (generously; no timing is asserted) for all 10.
+        let deadline = Instant::now() + Duration::from_secs(60);
+        loop {
+            let mut ok = 0;
+            let mut tail_error = false;
+            for m in read_messages(&path).unwrap() {
+                match m {
+                    Ok(_) => ok += 1,
+                    Err(_) => tail_error = true,
+                }
+            }
+            if ok == 10 {
+                assert!(tail_error, "an unfinished file has no end");
+                break;
+            }
+            assert!(Instant::now() < deadline, "flushed messages never appeared");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let stats = rec.finish().unwrap();
+        assert_eq!(stats.total_messages(), 10);
+        assert!(read_messages(&path).unwrap().all(|m| m.is_ok()));
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn create_errors_name_the_file() {
+        let path = Path::new("/nonexistent-dir-for-pendulum-hil/run.mcap");
+        let err = Recorder::create(path, meta(), SCENARIO, WhenFull::Drop).err();
+        let err = format!("{:#}", err.unwrap());
+        assert!(
+            err.contains(&format!("creating {}", path.display())),
+            "{err}"
+        );
+        // /dev/full takes the open but refuses the first flush.
+        let err = Recorder::create(Path::new("/dev/full"), meta(), SCENARIO, WhenFull::Drop).err();
+        let err = format!("{:#}", err.unwrap());
+        assert!(err.contains("writing /dev/full"), "{err}");
+    }
+
+    #[test]
+    fn recorder_can_move_to_another_thread() {
+        fn assert_send<T: Send>() {}
+        assert_send::<Recorder>();
+    }
+}
