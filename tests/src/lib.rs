@@ -158,12 +158,12 @@ pub struct Recorded {
 /// Reads `out/run.mcap` back.
 ///
 /// # Panics
-/// If the file does not open or a record does not decode.
+/// If the file does not read back (`monitor::record::RunFile` checks every byte).
 pub fn read_run(out: &Path) -> Recorded {
     use monitor::record::{Record, read_records};
     let mut r = Recorded::default();
-    for rec in read_records(&out.join("run.mcap")).expect("run.mcap opens") {
-        match rec.expect("every record decodes") {
+    for rec in read_records(&out.join("run.mcap")).expect("run.mcap reads back") {
+        match rec {
             Record::Measurement(m, _) => r.measurement.push(m),
             Record::Truth(t, _) => r.truth.push(t),
             Record::Command(c, _) => r.command.push(c),

@@ -1,287 +1,1242 @@
-//! Reading a recorded file back.
+//! Reading a finished recording back: [`RunFile`], a reader that no damaged file can crash or
+//! fool.
+//!
+//! Opening a file reads its footer and summary (the index), and checks them:
+//! * the magic at both ends, and a footer of the one valid shape;
+//! * the summary's CRC (pendulum-hil files always carry one; a file without it is refused, since
+//!   nothing could then vouch for its index), then every record of the summary;
+//! * the chunk index: chunks inside the data section, in order, not overlapping, each below
+//!   [`MAX_CHUNK_BYTES`];
+//! * the five channels of a pendulum-hil recording, each with the schema this build writes (or
+//!   the earlier `RunEvent` layout, see [`codec`](super::codec)); a file of another program is
+//!   an error that lists what it has.
+//!
+//! Reading its records ([`RunFile::for_each`]) then decodes the chunks on every core, in
+//! parallel, and hands the records to the caller in file order. Each chunk's CRC is checked
+//! (an error names the chunk), every length is bounded before anything is allocated
+//! ([`parse`](super::parse)), and the CRC of the whole data section (stored in its `DataEnd`
+//! record) is computed from the pieces the workers read, so a flipped bit anywhere in the file,
+//! inside a chunk or between chunks, is an error. The counts it returns are those of the
+//! messages actually decoded, and they must agree with the summary's statistics.
+//!
+//! A file cut short (no footer: the writer was killed) is refused with a pointer to
+//! `monitor recover`, which scans it linearly ([`scan`](super::scan)).
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{self, BufReader, Read, Seek};
+use std::os::unix::fs::FileExt;
 use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+use std::sync::{Arc, Mutex};
 
-use anyhow::{Context, Result, anyhow, bail, ensure};
-use mcap::sans_io::{
-    LinearReadEvent, LinearReader, LinearReaderOptions, SummaryReadEvent, SummaryReader,
-    SummaryReaderOptions,
+use mcap::records::{self, op};
+
+use super::codec::{legacy_event_fields, schema_fields};
+use super::parse::{
+    self, BadRecord, Decoded, Decoder, MAX_CHUNK_BYTES, MAX_RECORD_BYTES, RECORD_PREFIX,
+};
+use super::{
+    MESSAGE_ENCODING, RUN_METADATA_NAME, Record, RunMetadata, SCENARIO_ATTACHMENT, SCHEMA_ENCODING,
+    Topic,
 };
 
-use super::{RUN_METADATA_NAME, Record, RunMetadata, SCENARIO_ATTACHMENT, SCHEMA_ENCODING, Topic};
+/// The MCAP magic, at both ends of a file.
+pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
-/// One message as stored in the file.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct StoredMessage {
+/// Footer record (opcode, length, 20-byte body) and the end magic [bytes].
+const FOOTER_AND_MAGIC: u64 = 9 + 20 + 8;
+
+/// The `DataEnd` record (opcode, length, CRC) [bytes].
+const DATA_END_LEN: u64 = 9 + 4;
+
+/// The largest summary accepted [bytes]: an hour at 1 kHz has about 300 KiB.
+pub const MAX_SUMMARY_BYTES: u64 = 256 << 20;
+
+/// Why a recording could not be read. Each names the file and what is wrong with it.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    /// The file could not be opened or read.
+    #[error("{path}: {what}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What was being done.
+        what: &'static str,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// A directory, a device, an empty or too short file.
+    #[error("{path}: {what}")]
+    NotARecording {
+        /// The file.
+        path: PathBuf,
+        /// What it is instead.
+        what: String,
+    },
+    /// No valid footer: unfinished (its writer was killed) or damaged at its end.
+    #[error(
+        "{path}: {what}: the file is unfinished (its writer was killed?) or damaged at its end; \
+         `monitor recover {path} FIXED.mcap` rebuilds a finished file from its complete chunks"
+    )]
+    Unfinished {
+        /// The file.
+        path: PathBuf,
+        /// What is missing.
+        what: String,
+    },
+    /// The footer or summary (the index) is damaged.
+    #[error(
+        "{path}: the index (summary section) is damaged: {what}; `monitor recover {path} \
+         FIXED.mcap` rebuilds it from the data"
+    )]
+    Index {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        what: String,
+    },
+    /// A chunk is damaged.
+    #[error("{path}: chunk {index} (at byte {offset}): {what}")]
+    Chunk {
+        /// The file.
+        path: PathBuf,
+        /// Position of the chunk in the file (0 = first).
+        index: usize,
+        /// Its byte offset.
+        offset: u64,
+        /// What is wrong.
+        what: String,
+    },
+    /// The data section's CRC does not match: bytes outside the chunks' own CRCs changed.
+    #[error(
+        "{path}: the data section's CRC does not match (stored {saved:#010x}, computed \
+         {calculated:#010x}): some byte outside the chunks changed"
+    )]
+    DataCrc {
+        /// The file.
+        path: PathBuf,
+        /// Stored in the `DataEnd` record.
+        saved: u32,
+        /// Computed over the data section.
+        calculated: u32,
+    },
+    /// Not a pendulum-hil recording, or one with a channel missing or another layout.
+    #[error("{path}: {what}")]
+    Layout {
+        /// The file.
+        path: PathBuf,
+        /// What does not match.
+        what: String,
+    },
+    /// A record (metadata, attachment) is damaged.
+    #[error("{path}: {what} at byte {offset}: {reason}")]
+    Record {
+        /// The file.
+        path: PathBuf,
+        /// Which record.
+        what: String,
+        /// Its byte offset.
+        offset: u64,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// One channel of the file.
+#[derive(Debug, Clone)]
+pub struct ChannelInfo {
     /// Topic name.
     pub topic: String,
-    /// MCAP `sequence` (low 32 bits of the payload's `seq`).
-    pub sequence: u32,
-    /// MCAP `log_time` (monitor receive time, ns).
-    pub log_time_ns: u64,
-    /// MCAP `publish_time` (sender stamp, ns).
-    pub publish_time_ns: u64,
-    /// The CDR payload, header included.
-    pub data: Vec<u8>,
+    /// Schema name (empty without a schema).
+    pub schema_name: String,
+    /// How its messages decode.
+    pub decoder: Decoder,
+    /// Messages on it per the summary's statistics.
+    pub stated_count: Option<u64>,
 }
 
-/// Iterator over the messages of a file in file order; see [`read_messages`].
-pub struct Messages {
-    inner: mcap::io::MessageReader<BufReader<File>>,
+/// A chunk's place in the file.
+#[derive(Debug, Clone, Copy)]
+struct Span {
+    /// Offset of the chunk record.
+    offset: u64,
+    /// Length of the chunk record (opcode and length included).
+    chunk_len: u64,
+    /// End of the bytes up to the next chunk (or the `DataEnd` record): message indexes and
+    /// metadata records after the chunk are hashed by the same worker.
+    end: u64,
+}
+
+/// Messages read, per topic and in all.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Counts {
+    /// Messages decoded per topic (every topic present, possibly 0).
+    pub per_topic: BTreeMap<Topic, u64>,
+    /// Messages on channels this build does not know.
+    pub other: u64,
+    /// Chunks read.
+    pub chunks: usize,
+}
+
+impl Counts {
+    /// Messages decoded per topic name (`/truth`, …).
+    pub fn by_name(&self) -> BTreeMap<String, u64> {
+        self.per_topic
+            .iter()
+            .map(|(t, n)| (t.name().to_owned(), *n))
+            .collect()
+    }
+
+    /// All messages decoded.
+    pub fn total(&self) -> u64 {
+        self.per_topic.values().sum()
+    }
+}
+
+/// An opened, checked recording; see the module docs.
+#[derive(Debug)]
+pub struct RunFile {
     path: PathBuf,
+    file: File,
+    channels: BTreeMap<u16, ChannelInfo>,
+    decoders: Arc<BTreeMap<u16, Decoder>>,
+    spans: Vec<Span>,
+    first_span_start: u64,
+    data_crc: u32,
+    stated_total: Option<u64>,
+    metadata: Vec<records::MetadataIndex>,
+    attachments: Vec<records::AttachmentIndex>,
 }
 
-impl Iterator for Messages {
-    type Item = Result<StoredMessage>;
+impl RunFile {
+    /// Opens `path` and checks its footer, index and channels (see the module docs).
+    pub fn open(path: &Path) -> Result<Self, ReadError> {
+        let (file, len) = open_mcap(path)?;
+        let footer = Footer::read(&file, len, path)?;
+        let index = |what: String| ReadError::Index {
+            path: path.to_owned(),
+            what,
+        };
+        let summary = footer.summary(&file, path)?;
+        // The DataEnd record just before the summary holds the data section's CRC.
+        let data_end = footer.summary_start - DATA_END_LEN;
+        let mut de = [0; DATA_END_LEN as usize];
+        file.read_exact_at(&mut de, data_end)
+            .map_err(io_error(path, "reading the end of the data section"))?;
+        if de[0] != op::DATA_END || le64(&de[1..]) != 4 {
+            return Err(index(format!(
+                "no DataEnd record before the summary (opcode {:#04x}, length {})",
+                de[0],
+                le64(&de[1..])
+            )));
+        }
+        let data_crc = u32::from_le_bytes([de[9], de[10], de[11], de[12]]);
 
-    fn next(&mut self) -> Option<Self::Item> {
-        Some(match self.inner.next()? {
-            Ok(m) => Ok(StoredMessage {
-                topic: m.channel.topic.clone(),
-                sequence: m.sequence,
-                log_time_ns: m.log_time,
-                publish_time_ns: m.publish_time,
-                data: m.data.into_owned(),
-            }),
-            Err(e) => {
-                Err(anyhow::Error::new(e).context(format!("reading {}", self.path.display())))
+        let parsed = Summary::parse(&summary).map_err(|e| index(e.0))?;
+        let channels = channels(&parsed, path)?;
+        let spans = spans(&parsed.chunks, data_end).map_err(|e| index(e.0))?;
+        for (offset, length) in parsed
+            .metadata
+            .iter()
+            .map(|m| (m.offset, m.length))
+            .chain(parsed.attachments.iter().map(|a| (a.offset, a.length)))
+        {
+            if offset < 8 || offset.saturating_add(length) > data_end {
+                return Err(index(format!(
+                    "a metadata or attachment index points at bytes {offset}..{}, outside the \
+                     data",
+                    offset.saturating_add(length)
+                )));
             }
+        }
+        Ok(Self {
+            path: path.to_owned(),
+            file,
+            decoders: Arc::new(channels.iter().map(|(id, c)| (*id, c.decoder)).collect()),
+            channels,
+            first_span_start: spans.first().map_or(data_end, |s| s.offset),
+            spans,
+            data_crc,
+            stated_total: parsed.stats.as_ref().map(|s| s.message_count),
+            metadata: parsed.metadata,
+            attachments: parsed.attachments,
         })
     }
-}
 
-/// Streams the messages of an MCAP file (memory use is one chunk, not the file).
-///
-/// A file cut short (the monitor crashed) yields every message up to its last complete chunk,
-/// then an error for the missing end.
-pub fn read_messages(path: &Path) -> Result<Messages> {
-    let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
-    Ok(Messages {
-        inner: mcap::io::MessageReader::new(BufReader::with_capacity(1 << 16, file)),
-        path: path.to_owned(),
-    })
-}
-
-/// Iterator over the decoded records of a file; see [`read_records`].
-pub struct Records {
-    messages: Messages,
-    /// Topics whose channel schema has been checked against this build's.
-    checked: [bool; Topic::ALL.len()],
-}
-
-impl Iterator for Records {
-    type Item = Result<Record>;
-
-    fn next(&mut self) -> Option<Self::Item> {
-        loop {
-            let m = match self.messages.inner.next()? {
-                Ok(m) => m,
-                Err(e) => {
-                    let path = self.messages.path.display();
-                    return Some(Err(anyhow::Error::new(e).context(format!("reading {path}"))));
-                }
-            };
-            // Topics this build does not know are skipped.
-            let Some(topic) = Topic::from_name(&m.channel.topic) else {
-                continue;
-            };
-            if !self.checked[topic.index()] {
-                if let Err(e) = check_schema(topic, m.channel.schema.as_deref()) {
-                    let path = self.messages.path.display();
-                    return Some(Err(e.context(format!("reading {path}"))));
-                }
-                self.checked[topic.index()] = true;
-            }
-            return Some(
-                Record::decode(topic, m.log_time, &m.data)
-                    .with_context(|| format!("{} message seq {}", topic.name(), m.sequence)),
-            );
+    fn index_error(&self, what: String) -> ReadError {
+        ReadError::Index {
+            path: self.path.clone(),
+            what,
         }
     }
-}
 
-/// Checks that a channel's schema is the one this build writes for `topic`.
-fn check_schema(topic: Topic, schema: Option<&mcap::Schema<'_>>) -> Result<()> {
-    let Some(schema) = schema else {
-        bail!("channel {} has no schema", topic.name());
-    };
-    ensure!(
-        schema.encoding == SCHEMA_ENCODING
-            && schema.name == topic.schema_name()
-            && *schema.data == *topic.schema_text().as_bytes(),
-        "channel {} has schema {} ({}) that differs from this build's {} \
-         (written with another payload layout?):\n{}",
-        topic.name(),
-        schema.name,
-        schema.encoding,
-        topic.schema_name(),
-        String::from_utf8_lossy(&schema.data)
-    );
-    Ok(())
-}
+    /// The file's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
 
-/// Streams and decodes the records of a file written by [`Recorder`].
-///
-/// Channels of unknown topics are skipped; a known topic whose schema differs from this build's
-/// (another payload layout) is an error. Truncated files behave as in [`read_messages`].
-pub fn read_records(path: &Path) -> Result<Records> {
-    Ok(Records {
-        messages: read_messages(path)?,
-        checked: [false; Topic::ALL.len()],
-    })
-}
+    /// The channels by id.
+    pub fn channels(&self) -> &BTreeMap<u16, ChannelInfo> {
+        &self.channels
+    }
 
-/// Messages per topic: from the summary's statistics when the file has them (every channel
-/// listed, possibly with 0), otherwise by reading every message (topics with at least one).
-pub fn read_counts(path: &Path) -> Result<BTreeMap<String, u64>> {
-    if let Ok(Some(summary)) = read_summary(path)
-        && let Some(stats) = &summary.stats
-    {
-        return Ok(summary
-            .channels
-            .values()
-            .map(|c| {
-                let n = stats.channel_message_counts.get(&c.id).copied();
-                (c.topic.clone(), n.unwrap_or(0))
+    /// Number of chunks.
+    pub fn chunk_count(&self) -> usize {
+        self.spans.len()
+    }
+
+    /// The messages the summary's statistics count, if it has statistics.
+    pub fn stated_messages(&self) -> Option<u64> {
+        self.stated_total
+    }
+
+    /// Reads every record and calls `f` with each, in file order, while the chunks are decoded
+    /// on up to `workers` threads (0: one per core, at most 4). Returns the counts of what was
+    /// decoded. Any damage is an error; `f` has then seen the records before the damaged chunk.
+    pub fn for_each_with(
+        &self,
+        workers: usize,
+        mut f: impl FnMut(&Record),
+    ) -> Result<Counts, ReadError> {
+        let workers = match workers {
+            0 => std::thread::available_parallelism().map_or(2, |n| n.get().min(4)),
+            n => n,
+        }
+        .clamp(1, self.spans.len().max(1));
+        let mut counts = Counts {
+            per_topic: Topic::ALL.into_iter().map(|t| (t, 0)).collect(),
+            ..Counts::default()
+        };
+        let mut per_channel: BTreeMap<u16, u64> = BTreeMap::new();
+        // The bytes before the first chunk (magic, header, run metadata, scenario attachment).
+        let mut data_hasher = self.hash_range(0, self.first_span_start)?;
+        // In flight at once: enough to keep every worker busy while the caller folds.
+        let window = workers * 2;
+        std::thread::scope(|scope| -> Result<(), ReadError> {
+            let (job_tx, job_rx) = mpsc::sync_channel::<usize>(window);
+            let job_rx = Arc::new(Mutex::new(job_rx));
+            let (done_tx, done_rx) = mpsc::sync_channel::<(usize, ChunkResult)>(window);
+            for _ in 0..workers {
+                let job_rx = Arc::clone(&job_rx);
+                let done_tx = done_tx.clone();
+                scope.spawn(move || {
+                    loop {
+                        let job = job_rx.lock().map_or(None, |rx| rx.recv().ok());
+                        let Some(i) = job else { break };
+                        if done_tx.send((i, self.read_span(i))).is_err() {
+                            break;
+                        }
+                    }
+                });
+            }
+            drop(done_tx);
+            let mut next_job = 0;
+            let queue = |next_job: &mut usize| {
+                while *next_job < self.spans.len() && job_tx.try_send(*next_job).is_ok() {
+                    *next_job += 1;
+                }
+            };
+            queue(&mut next_job);
+            let mut pending: BTreeMap<usize, ChunkResult> = BTreeMap::new();
+            let mut next = 0;
+            while next < self.spans.len() {
+                let Ok((i, result)) = done_rx.recv() else {
+                    break;
+                };
+                pending.insert(i, result);
+                while let Some(result) = pending.remove(&next) {
+                    let (decoded, hasher) = result?;
+                    for r in &decoded.records {
+                        f(r);
+                    }
+                    for (id, n) in decoded.per_channel {
+                        *per_channel.entry(id).or_insert(0) += n;
+                    }
+                    data_hasher.combine(&hasher);
+                    next += 1;
+                    counts.chunks += 1;
+                }
+                queue(&mut next_job);
+            }
+            drop(job_tx);
+            Ok(())
+        })?;
+        if data_hasher.clone().finalize() != self.data_crc && self.data_crc != 0 {
+            return Err(ReadError::DataCrc {
+                path: self.path.clone(),
+                saved: self.data_crc,
+                calculated: data_hasher.finalize(),
+            });
+        }
+        for (id, n) in &per_channel {
+            match self.channels.get(id).map(|c| c.decoder) {
+                Some(Decoder::Current(t)) => *counts.per_topic.entry(t).or_insert(0) += n,
+                Some(Decoder::LegacyEvents) => {
+                    *counts.per_topic.entry(Topic::Events).or_insert(0) += n;
+                }
+                _ => counts.other += n,
+            }
+        }
+        // What was read must be what the index says is there.
+        let total: u64 = per_channel.values().sum();
+        if let Some(stated) = self.stated_total
+            && stated != total
+        {
+            return Err(self.index_error(format!(
+                "its statistics count {stated} messages, but the chunks hold {total}"
+            )));
+        }
+        for (id, c) in &self.channels {
+            let read = per_channel.get(id).copied().unwrap_or(0);
+            if let Some(stated) = c.stated_count
+                && stated != read
+            {
+                return Err(self.index_error(format!(
+                    "its statistics count {stated} messages on {}, but the chunks hold {read}",
+                    c.topic
+                )));
+            }
+        }
+        Ok(counts)
+    }
+
+    /// [`for_each_with`](Self::for_each_with) on every core.
+    pub fn for_each(&self, f: impl FnMut(&Record)) -> Result<Counts, ReadError> {
+        self.for_each_with(0, f)
+    }
+
+    /// Every record, in file order.
+    pub fn read_all(&self) -> Result<Vec<Record>, ReadError> {
+        let mut out = Vec::new();
+        self.for_each(|r| out.push(*r))?;
+        Ok(out)
+    }
+
+    /// Reads, hashes and decodes chunk `i` (on a worker thread).
+    fn read_span(&self, i: usize) -> ChunkResult {
+        let span = self.spans[i];
+        let chunk_error = |what: String| ReadError::Chunk {
+            path: self.path.clone(),
+            index: i,
+            offset: span.offset,
+            what,
+        };
+        let mut bytes = vec![0; (span.end - span.offset) as usize];
+        self.file
+            .read_exact_at(&mut bytes, span.offset)
+            .map_err(|source| ReadError::Io {
+                path: self.path.clone(),
+                what: "reading a chunk",
+                source,
+            })?;
+        let mut hasher = crc32fast::Hasher::new();
+        hasher.update(&bytes);
+        let record = &bytes[..span.chunk_len as usize];
+        let (opcode, body, rest) = parse::split_record(record).map_err(|e| chunk_error(e.0))?;
+        if opcode != op::CHUNK || !rest.is_empty() {
+            return Err(chunk_error(format!(
+                "the index points at a record with opcode {opcode:#04x} of {} bytes, not at \
+                 a chunk of {}",
+                body.len() as u64 + RECORD_PREFIX,
+                span.chunk_len
+            )));
+        }
+        let chunk = parse::chunk(body).map_err(|e| chunk_error(e.0))?;
+        let decoded = parse::decode_chunk(&chunk, &self.decoders).map_err(|e| chunk_error(e.0))?;
+        Ok((decoded, hasher))
+    }
+
+    /// The CRC hasher state over bytes `from..to`, read in pieces.
+    fn hash_range(&self, from: u64, to: u64) -> Result<crc32fast::Hasher, ReadError> {
+        let mut hasher = crc32fast::Hasher::new();
+        let mut buf = vec![0; 1 << 16];
+        let mut at = from;
+        while at < to {
+            let n = ((to - at) as usize).min(buf.len());
+            self.file
+                .read_exact_at(&mut buf[..n], at)
+                .map_err(|source| ReadError::Io {
+                    path: self.path.clone(),
+                    what: "reading the data section",
+                    source,
+                })?;
+            hasher.update(&buf[..n]);
+            at += n as u64;
+        }
+        Ok(hasher)
+    }
+
+    /// Reads the record at `offset` of at most `length` bytes (opcode and length included), as
+    /// an index says, and checks its opcode.
+    fn record_at(
+        &self,
+        offset: u64,
+        length: u64,
+        opcode: u8,
+        what: &str,
+    ) -> Result<Vec<u8>, ReadError> {
+        let record_error = |reason: String| ReadError::Record {
+            path: self.path.clone(),
+            what: what.to_owned(),
+            offset,
+            reason,
+        };
+        if !(RECORD_PREFIX..=MAX_RECORD_BYTES).contains(&length) {
+            return Err(record_error(format!(
+                "the index gives it {length} bytes (at most {MAX_RECORD_BYTES})"
+            )));
+        }
+        let mut bytes = vec![0; length as usize];
+        self.file
+            .read_exact_at(&mut bytes, offset)
+            .map_err(|source| ReadError::Io {
+                path: self.path.clone(),
+                what: "reading a record",
+                source,
+            })?;
+        let (op_found, body, rest) = parse::split_record(&bytes).map_err(|e| record_error(e.0))?;
+        if op_found != opcode || !rest.is_empty() {
+            return Err(record_error(format!(
+                "the index points at a record with opcode {op_found:#04x}, not {opcode:#04x}"
+            )));
+        }
+        Ok(body.to_vec())
+    }
+
+    /// The first metadata record called `name`, if any.
+    pub fn metadata(&self, name: &str) -> Result<Option<RunMetadata>, ReadError> {
+        if let Some(m) = self.metadata.iter().find(|m| m.name == name) {
+            let what = format!("metadata record `{name}`");
+            let body = self.record_at(m.offset, m.length, op::METADATA, &what)?;
+            let (found, map) = parse::metadata(&body).map_err(|e| ReadError::Record {
+                path: self.path.clone(),
+                what: what.clone(),
+                offset: m.offset,
+                reason: e.0,
+            })?;
+            if found != name {
+                return Err(ReadError::Record {
+                    path: self.path.clone(),
+                    what,
+                    offset: m.offset,
+                    reason: format!("it is called `{found}`"),
+                });
+            }
+            return Ok(Some(map));
+        }
+        Ok(None)
+    }
+
+    /// The run metadata ([`RUN_METADATA_NAME`]).
+    pub fn run_metadata(&self) -> Result<RunMetadata, ReadError> {
+        self.metadata(RUN_METADATA_NAME)?
+            .ok_or_else(|| ReadError::Layout {
+                path: self.path.clone(),
+                what: format!("has no `{RUN_METADATA_NAME}` metadata record"),
             })
-            .collect());
     }
-    let mut counts = BTreeMap::new();
-    for m in read_messages(path)? {
-        *counts.entry(m?.topic).or_insert(0) += 1;
+
+    /// The attachment called `name`, if any.
+    pub fn attachment(&self, name: &str) -> Result<Option<Vec<u8>>, ReadError> {
+        if let Some(a) = self.attachments.iter().find(|a| a.name == name) {
+            let what = format!("attachment `{name}`");
+            let body = self.record_at(a.offset, a.length, op::ATTACHMENT, &what)?;
+            let (_, _, data) = parse::attachment(&body).map_err(|e| ReadError::Record {
+                path: self.path.clone(),
+                what,
+                offset: a.offset,
+                reason: e.0,
+            })?;
+            return Ok(Some(data.to_vec()));
+        }
+        Ok(None)
     }
-    Ok(counts)
+
+    /// The attached scenario file ([`SCENARIO_ATTACHMENT`]).
+    pub fn scenario_toml(&self) -> Result<String, ReadError> {
+        let layout = |what: String| ReadError::Layout {
+            path: self.path.clone(),
+            what,
+        };
+        let data = self
+            .attachment(SCENARIO_ATTACHMENT)?
+            .ok_or_else(|| layout(format!("has no {SCENARIO_ATTACHMENT} attachment")))?;
+        String::from_utf8(data)
+            .map_err(|_| layout(format!("its {SCENARIO_ATTACHMENT} is not UTF-8")))
+    }
 }
 
-/// The [`RunMetadata`] stored in the file's [`RUN_METADATA_NAME`] metadata record.
-pub fn read_metadata(path: &Path) -> Result<RunMetadata> {
-    read_metadata_named(path, RUN_METADATA_NAME)
+/// An I/O error on `path` while doing `what`.
+fn io_error<'a>(path: &'a Path, what: &'static str) -> impl Fn(std::io::Error) -> ReadError + 'a {
+    move |source| ReadError::Io {
+        path: path.to_owned(),
+        what,
+        source,
+    }
+}
+
+fn le64(b: &[u8]) -> u64 {
+    let mut raw = [0; 8];
+    raw.copy_from_slice(&b[..8]);
+    u64::from_le_bytes(raw)
+}
+
+/// Opens `path` and checks that it is a regular, non-empty file starting with the MCAP magic;
+/// returns it and its length.
+pub(super) fn open_mcap(path: &Path) -> Result<(File, u64), ReadError> {
+    let not = |what: String| ReadError::NotARecording {
+        path: path.to_owned(),
+        what,
+    };
+    let file = File::open(path).map_err(io_error(path, "opening"))?;
+    let meta = file
+        .metadata()
+        .map_err(io_error(path, "reading its size"))?;
+    if meta.is_dir() {
+        return Err(not("is a directory, not an MCAP file".into()));
+    }
+    if !meta.is_file() {
+        return Err(not("is not a regular file".into()));
+    }
+    let len = meta.len();
+    if len == 0 {
+        return Err(not("is empty".into()));
+    }
+    if len < 8 {
+        return Err(not(format!("has {len} bytes, fewer than an MCAP magic")));
+    }
+    let mut magic = [0; 8];
+    file.read_exact_at(&mut magic, 0)
+        .map_err(io_error(path, "reading the magic"))?;
+    if &magic != MAGIC {
+        return Err(not(format!(
+            "is not an MCAP file (it starts with {magic:02x?}, not the MCAP magic)"
+        )));
+    }
+    Ok((file, len))
+}
+
+/// The footer, checked.
+struct Footer {
+    /// Its bytes (record and end magic).
+    bytes: [u8; FOOTER_AND_MAGIC as usize],
+    /// Where it starts.
+    at: u64,
+    summary_start: u64,
+    summary_crc: u32,
+}
+
+impl Footer {
+    fn read(file: &File, len: u64, path: &Path) -> Result<Self, ReadError> {
+        let unfinished = |what: &str| ReadError::Unfinished {
+            path: path.to_owned(),
+            what: what.to_owned(),
+        };
+        let index = |what: String| ReadError::Index {
+            path: path.to_owned(),
+            what,
+        };
+        if len < 8 + FOOTER_AND_MAGIC {
+            return Err(unfinished("too short for a footer"));
+        }
+        let at = len - FOOTER_AND_MAGIC;
+        let mut bytes = [0; FOOTER_AND_MAGIC as usize];
+        file.read_exact_at(&mut bytes, at)
+            .map_err(io_error(path, "reading the footer"))?;
+        if &bytes[29..] != MAGIC {
+            return Err(unfinished("no MCAP magic at the end"));
+        }
+        if bytes[0] != op::FOOTER || le64(&bytes[1..]) != 20 {
+            return Err(index(format!(
+                "the footer record is malformed (opcode {:#04x}, length {}; a footer has \
+                 opcode 0x02 and length 20)",
+                bytes[0],
+                le64(&bytes[1..])
+            )));
+        }
+        let summary_start = le64(&bytes[9..]);
+        let summary_offset_start = le64(&bytes[17..]);
+        let summary_crc = u32::from_le_bytes([bytes[25], bytes[26], bytes[27], bytes[28]]);
+        if summary_start == 0 {
+            return Err(index("the file has no summary section".into()));
+        }
+        if summary_start < 8 + DATA_END_LEN || summary_start > at {
+            return Err(index(format!(
+                "the footer puts the summary at byte {summary_start}, outside the file's \
+                 {at} bytes before its footer"
+            )));
+        }
+        if summary_offset_start != 0 && !(summary_start..=at).contains(&summary_offset_start) {
+            return Err(index(format!(
+                "the footer puts the summary offsets at byte {summary_offset_start}, outside \
+                 the summary"
+            )));
+        }
+        if summary_crc == 0 {
+            return Err(index(
+                "the footer has no summary CRC (every pendulum-hil file has one), so nothing \
+                 vouches for its index"
+                    .into(),
+            ));
+        }
+        Ok(Self {
+            bytes,
+            at,
+            summary_start,
+            summary_crc,
+        })
+    }
+
+    /// The summary section's bytes, checked against the CRC in the footer.
+    fn summary(&self, file: &File, path: &Path) -> Result<Vec<u8>, ReadError> {
+        let index = |what: String| ReadError::Index {
+            path: path.to_owned(),
+            what,
+        };
+        let len = self.at - self.summary_start;
+        if len > MAX_SUMMARY_BYTES {
+            return Err(index(format!(
+                "a summary of {len} bytes, above the {MAX_SUMMARY_BYTES}-byte limit"
+            )));
+        }
+        let mut summary = vec![0; len as usize];
+        file.read_exact_at(&mut summary, self.summary_start)
+            .map_err(io_error(path, "reading the summary"))?;
+        // The CRC covers the summary and the footer up to its CRC field.
+        let mut hasher = crc32fast::Hasher::new();
+        hasher.update(&summary);
+        hasher.update(&self.bytes[..25]);
+        let calculated = hasher.finalize();
+        if calculated != self.summary_crc {
+            return Err(index(format!(
+                "its CRC does not match (stored {:#010x}, computed {calculated:#010x})",
+                self.summary_crc
+            )));
+        }
+        Ok(summary)
+    }
+}
+
+/// What a worker hands back for one chunk.
+type ChunkResult = Result<(Decoded, crc32fast::Hasher), ReadError>;
+
+/// The records of a (CRC-checked) summary section.
+struct Summary {
+    schemas: BTreeMap<u16, (String, String, Vec<u8>)>,
+    channels: BTreeMap<u16, records::Channel>,
+    chunks: Vec<records::ChunkIndex>,
+    stats: Option<records::Statistics>,
+    metadata: Vec<records::MetadataIndex>,
+    attachments: Vec<records::AttachmentIndex>,
+}
+
+impl Summary {
+    fn parse(mut buf: &[u8]) -> Result<Self, BadRecord> {
+        let mut s = Self {
+            schemas: BTreeMap::new(),
+            channels: BTreeMap::new(),
+            chunks: Vec::new(),
+            stats: None,
+            metadata: Vec::new(),
+            attachments: Vec::new(),
+        };
+        while !buf.is_empty() {
+            let (opcode, body, rest) = parse::split_record(buf)?;
+            buf = rest;
+            // The summary's CRC matched: mcap's own parser is safe here.
+            let record = mcap::parse_record(opcode, body)
+                .map_err(|e| BadRecord(format!("a record with opcode {opcode:#04x}: {e}")))?;
+            match record {
+                records::Record::Schema { header, data } => {
+                    s.schemas
+                        .insert(header.id, (header.name, header.encoding, data.into_owned()));
+                }
+                records::Record::Channel(c) => {
+                    s.channels.insert(c.id, c);
+                }
+                records::Record::ChunkIndex(c) => s.chunks.push(c),
+                records::Record::Statistics(st) => s.stats = Some(st),
+                records::Record::MetadataIndex(m) => s.metadata.push(m),
+                records::Record::AttachmentIndex(a) => s.attachments.push(a),
+                _ => {}
+            }
+        }
+        Ok(s)
+    }
+}
+
+/// The chunks' places, checked to lie in order inside the data section.
+fn spans(chunks: &[records::ChunkIndex], data_end: u64) -> Result<Vec<Span>, BadRecord> {
+    let mut out: Vec<Span> = Vec::with_capacity(chunks.len());
+    let mut sorted: Vec<&records::ChunkIndex> = chunks.iter().collect();
+    sorted.sort_by_key(|c| c.chunk_start_offset);
+    for c in sorted {
+        let end = c.chunk_start_offset.saturating_add(c.chunk_length);
+        if c.chunk_start_offset < 8 || end > data_end || c.chunk_length < RECORD_PREFIX {
+            return Err(BadRecord(format!(
+                "a chunk index points at bytes {}..{end}, outside the data section (8..{data_end})",
+                c.chunk_start_offset
+            )));
+        }
+        if c.chunk_length > MAX_CHUNK_BYTES || c.uncompressed_size > MAX_CHUNK_BYTES {
+            return Err(BadRecord(format!(
+                "a chunk of {} bytes ({} uncompressed), above the {MAX_CHUNK_BYTES}-byte limit",
+                c.chunk_length, c.uncompressed_size
+            )));
+        }
+        if let Some(prev) = out.last_mut() {
+            if c.chunk_start_offset < prev.offset + prev.chunk_len {
+                return Err(BadRecord(format!(
+                    "chunks at bytes {} and {} overlap",
+                    prev.offset, c.chunk_start_offset
+                )));
+            }
+            prev.end = c.chunk_start_offset;
+        }
+        out.push(Span {
+            offset: c.chunk_start_offset,
+            chunk_len: c.chunk_length,
+            end: data_end,
+        });
+    }
+    // Each worker reads its chunk and what follows it; keep those reads bounded too.
+    for s in &out {
+        if s.end - s.offset > MAX_CHUNK_BYTES + MAX_RECORD_BYTES {
+            return Err(BadRecord(format!(
+                "{} bytes between the chunk at byte {} and the next, above the limit",
+                s.end - s.offset,
+                s.offset
+            )));
+        }
+    }
+    Ok(out)
+}
+
+/// The channels, each checked against this build's topics and schemas.
+fn channels(s: &Summary, path: &Path) -> Result<BTreeMap<u16, ChannelInfo>, ReadError> {
+    let layout = |what: String| ReadError::Layout {
+        path: path.to_owned(),
+        what,
+    };
+    let stated = |id: u16| {
+        s.stats
+            .as_ref()
+            .map(|st| st.channel_message_counts.get(&id).copied().unwrap_or(0))
+    };
+    let mut out = BTreeMap::new();
+    let mut seen: BTreeMap<Topic, u16> = BTreeMap::new();
+    for (id, c) in &s.channels {
+        let schema = s.schemas.get(&c.schema_id);
+        let schema_name = schema.map(|(n, ..)| n.clone()).unwrap_or_default();
+        let decoder = match Topic::from_name(&c.topic) {
+            None => Decoder::Skip,
+            Some(topic) => {
+                let decoder = check_schema(topic, &c.message_encoding, schema)
+                    .map_err(|e| layout(format!("channel {}: {e}", c.topic)))?;
+                if let Some(other) = seen.insert(topic, *id) {
+                    return Err(layout(format!(
+                        "has two channels for {} (ids {other} and {id})",
+                        c.topic
+                    )));
+                }
+                decoder
+            }
+        };
+        out.insert(
+            *id,
+            ChannelInfo {
+                topic: c.topic.clone(),
+                schema_name,
+                decoder,
+                stated_count: stated(*id),
+            },
+        );
+    }
+    let missing: Vec<&str> = Topic::ALL
+        .iter()
+        .filter(|t| !seen.contains_key(t))
+        .map(|t| t.name())
+        .collect();
+    if seen.is_empty() {
+        let have: Vec<&str> = out.values().map(|c| c.topic.as_str()).collect();
+        return Err(layout(format!(
+            "is not a pendulum-hil recording: it has none of the channels {} (it has: {}); \
+             written by another program?",
+            Topic::ALL.map(Topic::name).join(", "),
+            if have.is_empty() {
+                "no channel".to_owned()
+            } else {
+                have.join(", ")
+            }
+        )));
+    }
+    if !missing.is_empty() {
+        return Err(layout(format!(
+            "has no {} channel (a pendulum-hil recording has all of {})",
+            missing.join(", "),
+            Topic::ALL.map(Topic::name).join(", ")
+        )));
+    }
+    Ok(out)
+}
+
+/// Checks that a channel's encodings and schema are the ones this build writes for `topic` (or
+/// the earlier layout of `/events`), and says how to decode it.
+fn check_schema(
+    topic: Topic,
+    message_encoding: &str,
+    schema: Option<&(String, String, Vec<u8>)>,
+) -> Result<Decoder, String> {
+    if message_encoding != MESSAGE_ENCODING {
+        return Err(format!(
+            "message encoding {message_encoding:?}, not {MESSAGE_ENCODING:?}"
+        ));
+    }
+    let Some((name, encoding, data)) = schema else {
+        return Err("no schema".to_owned());
+    };
+    if encoding != SCHEMA_ENCODING || name != topic.schema_name() {
+        return Err(format!(
+            "schema {name} ({encoding}), not this build's {} ({SCHEMA_ENCODING})",
+            topic.schema_name()
+        ));
+    }
+    let text = String::from_utf8_lossy(data);
+    let fields = schema_fields(&text);
+    if fields == schema_fields(&topic.schema_text()) {
+        return Ok(Decoder::Current(topic));
+    }
+    if topic == Topic::Events && fields == legacy_event_fields() {
+        return Ok(Decoder::LegacyEvents);
+    }
+    Err(format!(
+        "schema {name} has fields that differ from this build's (written with another payload \
+         layout?):\n{text}"
+    ))
+}
+
+/// Every record of a finished file, in file order.
+pub fn read_records(path: &Path) -> Result<Vec<Record>, ReadError> {
+    RunFile::open(path)?.read_all()
+}
+
+/// Messages decoded per topic (every pendulum-hil topic listed, possibly with 0). It reads the
+/// whole file: the counts are what is there, not what the index says.
+pub fn read_counts(path: &Path) -> Result<BTreeMap<String, u64>, ReadError> {
+    Ok(RunFile::open(path)?.for_each(|_| {})?.by_name())
+}
+
+/// The run metadata ([`RUN_METADATA_NAME`]).
+pub fn read_metadata(path: &Path) -> Result<RunMetadata, ReadError> {
+    RunFile::open(path)?.run_metadata()
 }
 
 /// The first metadata record called `name`.
-pub fn read_metadata_named(path: &Path, name: &str) -> Result<RunMetadata> {
-    scan_records(path, |record| match record {
-        mcap::records::Record::Metadata(m) if m.name == name => Some(m.metadata),
-        _ => None,
-    })?
-    .ok_or_else(|| anyhow!("{} has no `{name}` metadata record", path.display()))
+pub fn read_metadata_named(path: &Path, name: &str) -> Result<RunMetadata, ReadError> {
+    let f = RunFile::open(path)?;
+    f.metadata(name)?.ok_or_else(|| ReadError::Layout {
+        path: path.to_owned(),
+        what: format!("has no `{name}` metadata record"),
+    })
 }
 
 /// The scenario file attached to the file ([`SCENARIO_ATTACHMENT`]).
-pub fn read_scenario(path: &Path) -> Result<String> {
-    let data = scan_records(path, |record| match record {
-        mcap::records::Record::Attachment { header, data, .. }
-            if header.name == SCENARIO_ATTACHMENT =>
-        {
-            Some(data.into_owned())
-        }
-        _ => None,
-    })?
-    .ok_or_else(|| anyhow!("{} has no {SCENARIO_ATTACHMENT} attachment", path.display()))?;
-    String::from_utf8(data).with_context(|| format!("{SCENARIO_ATTACHMENT} in {}", path.display()))
-}
-
-/// Reads the summary section by seeking to the footer, without reading the data section.
-fn read_summary(path: &Path) -> Result<Option<mcap::Summary>> {
-    let mut file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
-    let len = file.metadata()?.len();
-    let mut reader =
-        SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(len));
-    while let Some(event) = reader.next_event() {
-        match event? {
-            SummaryReadEvent::ReadRequest(n) => {
-                let read = read_retrying(&mut file, reader.insert(n))?;
-                reader.notify_read(read);
-            }
-            SummaryReadEvent::SeekRequest(to) => {
-                let pos = file.seek(to)?;
-                reader.notify_seeked(pos);
-            }
-        }
-    }
-    Ok(reader.finish())
-}
-
-/// Reads records (chunks decompressed) from the start until `f` returns `Some`.
-fn scan_records<T>(
-    path: &Path,
-    mut f: impl FnMut(mcap::records::Record<'_>) -> Option<T>,
-) -> Result<Option<T>> {
-    let context = || format!("reading {}", path.display());
-    let mut file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
-    let mut reader = LinearReader::new_with_options(LinearReaderOptions::default());
-    while let Some(event) = reader.next_event() {
-        match event.with_context(context)? {
-            LinearReadEvent::ReadRequest(n) => {
-                let read = read_retrying(&mut file, reader.insert(n)).with_context(context)?;
-                reader.notify_read(read);
-            }
-            LinearReadEvent::Record { opcode, data } => {
-                let record = mcap::parse_record(opcode, data).with_context(context)?;
-                if let Some(found) = f(record) {
-                    return Ok(Some(found));
-                }
-            }
-        }
-    }
-    Ok(None)
-}
-
-/// `read`, retried on `Interrupted` (a signal during the read).
-fn read_retrying(source: &mut impl Read, buf: &mut [u8]) -> io::Result<usize> {
-    loop {
-        match source.read(buf) {
-            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
-            other => return other,
-        }
-    }
+pub fn read_scenario(path: &Path) -> Result<String, ReadError> {
+    RunFile::open(path)?.scenario_toml()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::test_data::scratch_dir;
-    use crate::record::{CdrMessage, MESSAGE_ENCODING};
-    use link::Measurement;
+    use crate::record::test_data::{SCENARIO, meta, push_all, records, same_bits, scratch_dir};
+    use crate::record::{CdrMessage, Recorder, WhenFull};
+    use link::{Measurement, RunEvent};
     use mcap::records::MessageHeader;
     use std::io::BufWriter;
 
-    #[test]
-    fn read_records_refuses_another_layout() {
-        let dir = scratch_dir("other-layout");
+    /// A finished recording of `n` ticks of every topic, and its records.
+    fn recording(dir: &Path, n: u64) -> (PathBuf, Vec<Record>) {
         let path = dir.join("run.mcap");
-        {
-            let mut w = mcap::Writer::new(BufWriter::new(File::create(&path).unwrap())).unwrap();
-            let schema = w
-                .add_schema(Measurement::SCHEMA_NAME, SCHEMA_ENCODING, b"uint64 seq\n")
-                .unwrap();
-            let channel = w
-                .add_channel(schema, "/measurement", MESSAGE_ENCODING, &BTreeMap::new())
-                .unwrap();
-            let other = w
-                .add_channel(0, "/someone-else", "json", &BTreeMap::new())
-                .unwrap();
-            let header = |channel_id| MessageHeader {
-                channel_id,
-                sequence: 0,
-                log_time: 1,
-                publish_time: 1,
-            };
-            w.write_to_known_channel(&header(other), b"{}").unwrap();
-            w.write_to_known_channel(&header(channel), &[0, 1, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0])
-                .unwrap();
-            w.finish().unwrap();
+        let written = records(n, 0);
+        let mut rec = Recorder::create(&path, meta(), SCENARIO, WhenFull::Wait).unwrap();
+        push_all(&mut rec, &written);
+        rec.finish().unwrap();
+        (path, written)
+    }
+
+    fn flipped(path: &Path, at: u64, bit: u8, name: &str) -> PathBuf {
+        let mut bytes = std::fs::read(path).unwrap();
+        bytes[at as usize] ^= 1 << bit;
+        let out = path.with_file_name(name);
+        std::fs::write(&out, bytes).unwrap();
+        out
+    }
+
+    #[test]
+    fn a_finished_file_reads_back_bit_for_bit_in_order() {
+        let dir = scratch_dir("reader-ok");
+        let (path, written) = recording(&dir, 3000);
+        let f = RunFile::open(&path).unwrap();
+        assert!(f.chunk_count() >= 1);
+        for workers in [1, 2, 3] {
+            let mut back = Vec::new();
+            let counts = f.for_each_with(workers, |r| back.push(*r)).unwrap();
+            assert_eq!(back.len(), written.len());
+            assert!(back.iter().zip(&written).all(|(a, b)| same_bits(a, b)));
+            assert!(counts.per_topic.values().all(|&n| n == 3000));
+            assert_eq!(counts.other, 0);
         }
-        let results: Vec<Result<Record>> = read_records(&path).unwrap().collect();
-        // The unknown topic is skipped; the known one with another schema is refused.
-        assert_eq!(results.len(), 1);
-        let err = format!("{:#}", results[0].as_ref().unwrap_err());
-        assert!(err.contains("differs from this build's"), "{err}");
-        assert_eq!(read_counts(&path).unwrap()["/someone-else"], 1);
-        assert!(read_metadata(&path).is_err());
+        assert_eq!(f.run_metadata().unwrap(), meta());
+        assert_eq!(f.scenario_toml().unwrap(), SCENARIO);
+        assert_eq!(f.stated_messages(), Some(15_000));
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_flipped_bit_in_the_footer_length_is_an_error_not_an_abort() {
+        // Measured before this reader: bit 52 of the footer's length made mcap's linear reader
+        // allocate 4.5 PB and abort the process.
+        let dir = scratch_dir("reader-footer");
+        let (path, _) = recording(&dir, 100);
+        let len = std::fs::metadata(&path).unwrap().len();
+        let bad = flipped(&path, len - FOOTER_AND_MAGIC + 1 + 6, 4, "footer.mcap");
+        let err = RunFile::open(&bad).unwrap_err();
+        assert!(matches!(err, ReadError::Index { .. }), "{err}");
+        assert!(
+            err.to_string().contains("footer record is malformed"),
+            "{err}"
+        );
+        assert!(read_counts(&bad).is_err());
+        // The footer's summary offset and CRC fields too.
+        for at in [9, 17, 25] {
+            let bad = flipped(&path, len - FOOTER_AND_MAGIC + at, 1, "footer2.mcap");
+            assert!(RunFile::open(&bad).is_err(), "footer byte {at}");
+        }
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_flipped_bit_inside_a_chunk_is_an_error_naming_the_chunk() {
+        // Measured before this reader: such a file read back without an error, with a changed
+        // value.
+        let dir = scratch_dir("reader-chunk");
+        let (path, _) = recording(&dir, 2000);
+        let f = RunFile::open(&path).unwrap();
+        let span = *f.spans.last().unwrap();
+        let i = f.spans.len() - 1;
+        let mut errors = 0;
+        // From past the chunk header (opcode, length, 36 bytes, "zstd", compressed size) to its end.
+        // About 200 bytes spread over the chunk (a prime stride varies the bit and phase).
+        let stride = (span.chunk_len / 200).max(1) | 1;
+        for at in (span.offset + 9 + 48..span.offset + span.chunk_len).step_by(stride as usize) {
+            let bad = flipped(&path, at, (at % 8) as u8, "chunk.mcap");
+            let err = RunFile::open(&bad)
+                .unwrap()
+                .for_each(|_| {})
+                .expect_err("a flipped bit is an error");
+            match &err {
+                ReadError::Chunk { index, offset, .. } => {
+                    assert_eq!((*index, *offset), (i, span.offset), "{err}");
+                    errors += 1;
+                }
+                // A bit that zstd ignores (a window size, padding) leaves the records and their
+                // CRC intact: the data section's CRC still catches it.
+                ReadError::DataCrc { .. } => {}
+                other => panic!("{other}"),
+            }
+        }
+        assert!(errors > 10);
+        // Counts come from what was read, not from the summary.
+        let bad = flipped(&path, span.offset + 200, 3, "chunk2.mcap");
+        assert!(read_counts(&bad).is_err());
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_flipped_bit_between_chunks_or_in_metadata_is_an_error() {
+        let dir = scratch_dir("reader-between");
+        let (path, _) = recording(&dir, 2000);
+        let f = RunFile::open(&path).unwrap();
+        // The message index after the first chunk, and the run metadata before it: outside any
+        // chunk CRC, but inside the data section's.
+        let span = f.spans[0];
+        let bad = flipped(&path, span.offset + span.chunk_len + 20, 0, "index.mcap");
+        let err = RunFile::open(&bad).unwrap().for_each(|_| {}).unwrap_err();
+        assert!(matches!(err, ReadError::DataCrc { .. }), "{err}");
+        let m = &f.metadata[0];
+        let bad = flipped(&path, m.offset + m.length - 3, 0, "meta.mcap");
+        let bad_file = RunFile::open(&bad).unwrap();
+        assert!(bad_file.for_each(|_| {}).is_err());
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn damaged_and_foreign_files_are_clear_errors() {
+        let dir = scratch_dir("reader-bad");
+        let (path, _) = recording(&dir, 200);
+        let bytes = std::fs::read(&path).unwrap();
+        let write = |name: &str, b: &[u8]| {
+            let p = dir.join(name);
+            std::fs::write(&p, b).unwrap();
+            p
+        };
+        let msg = |p: &Path| RunFile::open(p).unwrap_err().to_string();
+        assert!(msg(&dir).contains("is a directory"));
+        assert!(msg(&write("empty.mcap", b"")).contains("is empty"));
+        assert!(msg(&write("short.mcap", b"\x89MC")).contains("fewer than an MCAP magic"));
+        let random: Vec<u8> = (0..5000_u32)
+            .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8)
+            .collect();
+        assert!(msg(&write("random.mcap", &random)).contains("is not an MCAP file"));
+        let mut magic = bytes.clone();
+        magic[0] ^= 1;
+        assert!(msg(&write("magic.mcap", &magic)).contains("is not an MCAP file"));
+        // Cut short: no footer.
+        let half = write("half.mcap", &bytes[..bytes.len() / 2]);
+        let e = msg(&half);
+        assert!(
+            e.contains("unfinished") && e.contains("monitor recover"),
+            "{e}"
+        );
+        assert!(msg(&dir.join("missing.mcap")).contains("opening"));
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    /// Writes an MCAP file with the given channels: `(topic, schema name, schema text)`.
+    fn foreign(path: &Path, channels: &[(&str, &str, &str)]) {
+        let mut w = mcap::Writer::new(BufWriter::new(File::create(path).unwrap())).unwrap();
+        for (i, (topic, schema, text)) in channels.iter().enumerate() {
+            let s = w
+                .add_schema(schema, SCHEMA_ENCODING, text.as_bytes())
+                .unwrap();
+            let c = w
+                .add_channel(s, topic, MESSAGE_ENCODING, &BTreeMap::new())
+                .unwrap();
+            let header = MessageHeader {
+                channel_id: c,
+                sequence: 0,
+                log_time: i as u64,
+                publish_time: i as u64,
+            };
+            let data = match Topic::from_name(topic) {
+                Some(Topic::Measurement) => crate::record::encode(&Measurement::default()),
+                Some(t) => {
+                    let mut out = Vec::new();
+                    records(1, 0)
+                        .iter()
+                        .find(|r| r.topic() == t)
+                        .unwrap()
+                        .encode_into(&mut out);
+                    out
+                }
+                None => vec![0, 1, 0, 0],
+            };
+            w.write_to_known_channel(&header, &data).unwrap();
+        }
+        w.finish().unwrap();
+    }
+
+    #[test]
+    fn another_programs_file_a_missing_channel_or_an_unknown_schema_is_refused() {
+        let dir = scratch_dir("reader-foreign");
+        let ours: Vec<(String, &str, String)> = Topic::ALL
+            .iter()
+            .map(|t| (t.name().to_owned(), t.schema_name(), t.schema_text()))
+            .collect();
+        let all: Vec<(&str, &str, &str)> = ours
+            .iter()
+            .map(|(a, b, c)| (a.as_str(), *b, c.as_str()))
+            .collect();
+
+        let other = dir.join("other.mcap");
+        foreign(&other, &[("/imu", "sensor_msgs/msg/Imu", "float64 x\n")]);
+        let e = RunFile::open(&other).unwrap_err().to_string();
+        assert!(
+            e.contains("is not a pendulum-hil recording") && e.contains("/imu"),
+            "{e}"
+        );
+
+        let missing = dir.join("missing.mcap");
+        foreign(&missing, &all[..4]);
+        let e = RunFile::open(&missing).unwrap_err().to_string();
+        assert!(e.contains("has no /events channel"), "{e}");
+
+        let mut changed = all.clone();
+        changed[0].2 = "uint64 seq\nfloat64 x\n";
+        let layout = dir.join("layout.mcap");
+        foreign(&layout, &changed);
+        let e = RunFile::open(&layout).unwrap_err().to_string();
+        assert!(
+            e.contains("channel /measurement") && e.contains("differ"),
+            "{e}"
+        );
+
+        let mut unknown = all.clone();
+        unknown[1].1 = "pendulum_hil/msg/Nope";
+        let schema = dir.join("schema.mcap");
+        foreign(&schema, &unknown);
+        let e = RunFile::open(&schema).unwrap_err().to_string();
+        assert!(e.contains("pendulum_hil/msg/Nope"), "{e}");
+
+        // A sixth channel of another program is read past and counted.
+        let mut extra = all.clone();
+        extra.push(("/camera", "foo/msg/Image", "uint8[] data\n"));
+        let with_extra = dir.join("extra.mcap");
+        foreign(&with_extra, &extra);
+        let counts = RunFile::open(&with_extra)
+            .unwrap()
+            .for_each(|_| {})
+            .unwrap();
+        assert_eq!(counts.other, 1);
+        assert_eq!(counts.per_topic[&Topic::Measurement], 1);
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn files_with_the_earlier_event_layout_still_read() {
+        let dir = scratch_dir("reader-legacy");
+        let legacy_schema = legacy_event_fields().join("\n") + "\n";
+        let mut chans: Vec<(String, &str, String)> = Topic::ALL
+            .iter()
+            .map(|t| (t.name().to_owned(), t.schema_name(), t.schema_text()))
+            .collect();
+        chans[4].2 = legacy_schema;
+        let path = dir.join("legacy.mcap");
+        let mut w = mcap::Writer::new(BufWriter::new(File::create(&path).unwrap())).unwrap();
+        let mut ids = Vec::new();
+        for (topic, schema, text) in &chans {
+            let s = w
+                .add_schema(schema, SCHEMA_ENCODING, text.as_bytes())
+                .unwrap();
+            ids.push(
+                w.add_channel(s, topic, MESSAGE_ENCODING, &BTreeMap::new())
+                    .unwrap(),
+            );
+        }
+        let e = RunEvent::new(link::RunEventKind::Stop, "plant stopped");
+        let mut data = crate::record::CDR_LE_HEADER.to_vec();
+        for v in [e.seq, e.t_ns, e.stamp_ns] {
+            data.extend_from_slice(&v.to_le_bytes());
+        }
+        data.extend_from_slice(&e.kind.to_le_bytes());
+        data.extend_from_slice(&e.code.to_le_bytes());
+        data.extend_from_slice(&e.value.to_le_bytes());
+        data.extend_from_slice(&e.text);
+        let header = MessageHeader {
+            channel_id: ids[4],
+            sequence: 0,
+            log_time: 5,
+            publish_time: 5,
+        };
+        w.write_to_known_channel(&header, &data).unwrap();
+        w.finish().unwrap();
+        let back = read_records(&path).unwrap();
+        assert_eq!(back, [Record::Event(e, 5)]);
+        assert_eq!(
+            RunFile::open(&path).unwrap().channels()[&ids[4]].decoder,
+            Decoder::LegacyEvents
+        );
+        assert!(RunEvent::schema_text().contains("string text"));
         std::fs::remove_dir_all(dir).unwrap();
     }
 }

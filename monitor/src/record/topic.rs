@@ -1,9 +1,9 @@
 //! The recorded links ([`Topic`]) and one recorded sample ([`Record`]).
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use link::{ForceCommand, Measurement, PlantTruth, RunEvent, Telemetry};
 
-use super::codec::{CdrMessage, decode};
+use super::codec::{CdrMessage, Column, Value, decode, decode_event_legacy};
 
 /// One recorded link (one MCAP channel).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -66,6 +66,22 @@ impl Topic {
             Self::Telemetry => Telemetry::schema_text(),
             Self::Events => RunEvent::schema_text(),
         }
+    }
+
+    /// The flat columns of this topic's payload (names and units).
+    pub fn columns(self) -> Vec<Column> {
+        match self {
+            Self::Measurement => Measurement::columns(),
+            Self::Truth => PlantTruth::columns(),
+            Self::Command => ForceCommand::columns(),
+            Self::Telemetry => Telemetry::columns(),
+            Self::Events => RunEvent::columns(),
+        }
+    }
+
+    /// The topic name without the slash (`measurement`, …): a file stem or report key.
+    pub fn stem(self) -> &'static str {
+        &self.name()[1..]
     }
 
     /// Index into per-topic arrays (the position in [`Topic::ALL`]).
@@ -136,6 +152,29 @@ impl Record {
         }
     }
 
+    /// Plant time of the sample [ns]: of the tick (`/measurement`, `/truth`, `/events`), or of
+    /// the measurement answered (`/command`, `/telemetry`).
+    pub const fn t_ns(&self) -> u64 {
+        match self {
+            Self::Measurement(m, _) => m.t_ns,
+            Self::Truth(m, _) => m.t_ns,
+            Self::Command(m, _) => m.t_ns,
+            Self::Telemetry(m, _) => m.t_ns,
+            Self::Event(m, _) => m.t_ns,
+        }
+    }
+
+    /// Calls `f` with each column's value, in [`Topic::columns`] order.
+    pub fn visit(&self, f: &mut dyn FnMut(Value<'_>)) {
+        match self {
+            Self::Measurement(m, _) => m.visit(f),
+            Self::Truth(m, _) => m.visit(f),
+            Self::Command(m, _) => m.visit(f),
+            Self::Telemetry(m, _) => m.visit(f),
+            Self::Event(m, _) => m.visit(f),
+        }
+    }
+
     /// Appends the CDR encoding of the payload (header included) to `out`.
     pub fn encode_into(&self, out: &mut Vec<u8>) {
         match self {
@@ -156,6 +195,15 @@ impl Record {
             Topic::Telemetry => Self::Telemetry(decode(data)?, log_time_ns),
             Topic::Events => Self::Event(decode(data)?, log_time_ns),
         })
+    }
+
+    /// Decodes an `/events` payload in the layout of files written before events had a
+    /// `string` text (see [`decode_event_legacy`]).
+    pub fn decode_legacy_event(log_time_ns: u64, data: &[u8]) -> Result<Self> {
+        Ok(Self::Event(
+            decode_event_legacy(data).context("decoding a pre-string RunEvent from CDR")?,
+            log_time_ns,
+        ))
     }
 }
 

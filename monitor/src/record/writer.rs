@@ -1,4 +1,18 @@
 //! [`Recorder`]: the writer thread, the only code that writes MCAP.
+//!
+//! # Threading
+//!
+//! [`Recorder::push`] hands records to a bounded queue in front of a single writer thread, which
+//! encodes, compresses (single-threaded Zstd, no extra worker threads) and writes. What a full
+//! queue does is the caller's choice ([`WhenFull`]):
+//! * [`WhenFull::Drop`] (real time): `push` never blocks; a record that does not fit is dropped
+//!   and counted ([`Recorder::dropped`], [`RecordStats::queue_dropped`]). A real-time loop must
+//!   not wait for a disk.
+//! * [`WhenFull::Wait`] (lockstep): `push` waits for the writer, so nothing is ever dropped and a
+//!   slow disk or a starved writer thread slows the producer down instead (backpressure).
+//!
+//! Either way, a record that cannot be queued because the writer thread stopped after an I/O
+//! error is dropped and counted.
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
@@ -406,7 +420,7 @@ mod tests {
     use super::*;
     use crate::record::test_data::{SCENARIO, meta, push_all, records, same_bits, scratch_dir};
     use crate::record::{
-        StoredMessage, read_counts, read_messages, read_metadata, read_records, read_scenario,
+        Item, ReadError, read_counts, read_metadata, read_records, read_scenario, scan,
     };
 
     #[test]
@@ -484,7 +498,7 @@ mod tests {
         assert_eq!(n, written.len());
 
         // And through our own readers.
-        let back: Vec<Record> = read_records(&path).unwrap().map(Result::unwrap).collect();
+        let back: Vec<Record> = read_records(&path).unwrap();
         assert_eq!(back.len(), written.len());
         assert!(back.iter().zip(&written).all(|(a, b)| same_bits(a, b)));
         // PartialEq agrees wherever there is no NaN.
@@ -493,11 +507,22 @@ mod tests {
                 assert_eq!(a, b);
             }
         }
-        let stored: Vec<StoredMessage> =
-            read_messages(&path).unwrap().map(Result::unwrap).collect();
-        assert_eq!(stored.len(), written.len());
-        assert_eq!(stored[2].topic, "/telemetry");
-        assert_eq!(stored[2].publish_time_ns, stored[2].log_time_ns);
+        // The linear scan finds the same messages, and Telemetry's publish_time is its log_time.
+        let mut scanned = Vec::new();
+        let end = scan(&path, |item| {
+            if let Item::Message {
+                log_time,
+                publish_time,
+                ..
+            } = item
+            {
+                scanned.push((log_time, publish_time));
+            }
+        })
+        .unwrap();
+        assert!(end.finished && end.stopped.is_none() && end.damaged.is_empty());
+        assert_eq!(scanned.len(), written.len());
+        assert_eq!(scanned[2].0, scanned[2].1);
         assert_eq!(read_metadata(&path).unwrap(), meta());
         assert_eq!(read_scenario(&path).unwrap(), SCENARIO);
         std::fs::remove_dir_all(dir).unwrap();
@@ -590,10 +615,7 @@ mod tests {
         assert_eq!(summary.stats.unwrap().message_count, 250);
         let counts = read_counts(&path).unwrap();
         assert!(Topic::ALL.iter().all(|t| counts[t.name()] == 50));
-        assert_eq!(
-            read_records(&path).unwrap().map(Result::unwrap).count(),
-            250
-        );
+        assert_eq!(read_records(&path).unwrap().len(), 250);
         std::fs::remove_dir_all(dir).unwrap();
     }
 
@@ -609,24 +631,34 @@ mod tests {
             batch: 1,
         };
         let mut rec = Recorder::create_with_options(&path, meta(), SCENARIO, options).unwrap();
-        // Metadata and attachment are on disk before any message.
-        assert_eq!(read_metadata(&path).unwrap(), meta());
-        assert_eq!(read_scenario(&path).unwrap(), SCENARIO);
+        // An unfinished file is refused by the reader, with a pointer to `monitor recover`.
+        let err = read_records(&path).unwrap_err();
+        assert!(matches!(err, ReadError::Unfinished { .. }), "{err}");
+        assert!(err.to_string().contains("monitor recover"), "{err}");
+        // The scan finds the metadata and the attachment on disk before any message, then the
+        // flushed messages, and says that the end is missing. Wait (generously; no timing is
+        // asserted) for all 10.
         push_all(&mut rec, &records(2, 0));
-        // An unfinished file reads like one cut short by a crash: the flushed messages, then an
-        // error for the missing end. Wait (generously; no timing is asserted) for all 10.
         let deadline = Instant::now() + Duration::from_secs(60);
         loop {
-            let mut ok = 0;
-            let mut tail_error = false;
-            for m in read_messages(&path).unwrap() {
-                match m {
-                    Ok(_) => ok += 1,
-                    Err(_) => tail_error = true,
+            let (mut messages, mut meta_found, mut scenario_found) = (0, None, None);
+            let end = scan(&path, |item| match item {
+                Item::Message { .. } => messages += 1,
+                Item::Metadata(name, map) => meta_found = Some((name.to_owned(), map.clone())),
+                Item::Attachment(name, _, data) => {
+                    scenario_found = Some((name.to_owned(), data.to_vec()));
                 }
-            }
-            if ok == 10 {
-                assert!(tail_error, "an unfinished file has no end");
+                _ => {}
+            })
+            .unwrap();
+            assert_eq!(meta_found, Some(("run".to_owned(), meta())));
+            assert_eq!(
+                scenario_found,
+                Some(("scenario.toml".to_owned(), SCENARIO.as_bytes().to_vec()))
+            );
+            if messages == 10 {
+                assert!(!end.finished, "an unfinished file has no end");
+                assert!(end.stopped.is_some());
                 break;
             }
             assert!(Instant::now() < deadline, "flushed messages never appeared");
@@ -634,7 +666,7 @@ mod tests {
         }
         let stats = rec.finish().unwrap();
         assert_eq!(stats.total_messages(), 10);
-        assert!(read_messages(&path).unwrap().all(|m| m.is_ok()));
+        assert_eq!(read_records(&path).unwrap().len(), 10);
         std::fs::remove_dir_all(dir).unwrap();
     }
 
