@@ -1,4 +1,5 @@
-//! The indexes of eqs 66-68 as streaming folds, and per-run statistics.
+//! The indexes of eqs 66-68 as streaming folds, per-run statistics, the LESO's estimation
+//! errors joined against the true disturbances, and sequence-gap counts.
 //!
 //! The indexes are means over N samples, exactly as eqs 66-68 write them:
 //! `IAE = (1/N) sum |e(k)|`, `ECI = (1/N) sum |u(k)|`,
@@ -8,6 +9,7 @@
 //! rate, the only one that matches the published AICE).
 
 use serde::Serialize;
+use std::collections::VecDeque;
 
 /// One streaming accumulator of IAE x1, IAE x3, ECI and AICE.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -251,6 +253,120 @@ impl RunStats {
     }
 }
 
+/// Samples kept on each side of the LESO join while waiting for their partner.
+const JOIN_WINDOW: usize = 8192;
+
+/// The LESO's estimation errors `n_hat - n`, joined on the measurement sequence number: the
+/// truth of tick k (`n1`, `n2`) against the estimate made when the controller answered
+/// measurement k. Either side may arrive first; each waits up to 8192 samples for its partner.
+#[derive(Debug, Clone, Default)]
+pub struct LesoErrors {
+    truth: VecDeque<(u64, f64, f64)>,
+    pending: VecDeque<(u64, f64, f64)>,
+    sum_sq: [f64; 2],
+    max: [f64; 2],
+    n: u64,
+}
+
+/// Summary of [`LesoErrors`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LesoErrorValues {
+    /// RMS of n1_hat - n1 [rad/s^2].
+    pub n1_err_rms: f64,
+    /// RMS of n2_hat - n2 [m/s^2].
+    pub n2_err_rms: f64,
+    /// Largest |n1_hat - n1| [rad/s^2].
+    pub n1_err_max: f64,
+    /// Largest |n2_hat - n2| [m/s^2].
+    pub n2_err_max: f64,
+    /// Samples joined.
+    pub samples: u64,
+}
+
+impl LesoErrors {
+    /// The true disturbances at tick `seq`.
+    pub fn truth(&mut self, seq: u64, n1: f64, n2: f64) {
+        self.truth.push_back((seq, n1, n2));
+        if self.truth.len() > JOIN_WINDOW {
+            self.truth.pop_front();
+        }
+        self.join();
+    }
+
+    /// The estimates made when answering measurement `seq`.
+    pub fn estimate(&mut self, seq: u64, n1_hat: f64, n2_hat: f64) {
+        self.pending.push_back((seq, n1_hat, n2_hat));
+        if self.pending.len() > JOIN_WINDOW {
+            self.pending.pop_front();
+        }
+        self.join();
+    }
+
+    fn join(&mut self) {
+        while let Some(&(seq, h1, h2)) = self.pending.front() {
+            let Some(&(tseq, n1, n2)) = self.truth.iter().find(|t| t.0 >= seq) else {
+                break;
+            };
+            self.pending.pop_front();
+            if tseq != seq {
+                continue;
+            }
+            for (i, e) in [h1 - n1, h2 - n2].into_iter().enumerate() {
+                self.sum_sq[i] += e * e;
+                self.max[i] = self.max[i].max(e.abs());
+            }
+            self.n += 1;
+        }
+        // Truth older than every pending estimate can never be joined again.
+        if let Some(&(seq, ..)) = self.pending.front() {
+            while self.truth.front().is_some_and(|t| t.0 < seq) {
+                self.truth.pop_front();
+            }
+        }
+    }
+
+    /// The errors so far (all 0 before any join).
+    pub fn values(&self) -> LesoErrorValues {
+        let n = self.n.max(1) as f64;
+        LesoErrorValues {
+            n1_err_rms: (self.sum_sq[0] / n).sqrt(),
+            n2_err_rms: (self.sum_sq[1] / n).sqrt(),
+            n1_err_max: self.max[0],
+            n2_err_max: self.max[1],
+            samples: self.n,
+        }
+    }
+}
+
+/// Sequence-gap accounting of one stream whose numbers should be 0, 1, 2, …: missing numbers
+/// are lost (counting from 0, so a stream first seen at 5 has lost 5), numbers below the next
+/// expected one are out of order (and leave the expectation alone).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct SeqGaps {
+    /// Samples seen.
+    pub received: u64,
+    /// Missing sequence numbers.
+    pub lost: u64,
+    /// Samples with a number below the next expected one.
+    pub out_of_order: u64,
+    #[serde(skip)]
+    expected_next: Option<u64>,
+}
+
+impl SeqGaps {
+    /// Folds in one sample numbered `seq`.
+    pub fn push(&mut self, seq: u64) {
+        self.received += 1;
+        let expected = self.expected_next.unwrap_or(0);
+        if self.expected_next.is_some() && seq < expected {
+            self.out_of_order += 1;
+            return;
+        }
+        self.lost = self.lost.saturating_add(seq - expected);
+        self.expected_next = Some(seq.saturating_add(1));
+    }
+}
+
 #[cfg(test)]
 // Expected values here are exact by construction (0, +-1, clamps, powers of two).
 #[allow(clippy::float_cmp)]
@@ -301,5 +417,35 @@ mod tests {
         assert_eq!(v.settle_1cm_s, Some(0.002));
         s.push(0.003, 2.0, 0.0, 0.0);
         assert_eq!(s.values().fell_at_s, Some(0.003));
+    }
+
+    #[test]
+    fn leso_errors_join_on_the_sequence_number_whichever_side_comes_first() {
+        let mut j = LesoErrors::default();
+        // Estimate 0 before its truth, truth 1 before its estimate; truth 2 is never estimated.
+        j.estimate(0, 1.0, 0.0); // error 1 - 0.5 = 0.5, and 0 - 0 = 0
+        j.truth(0, 0.5, 0.0);
+        j.truth(1, 0.0, 2.0);
+        j.truth(2, 0.0, 0.0);
+        j.estimate(1, -1.0, 2.0); // error -1, and 0
+        j.estimate(3, 0.0, 0.0); // no truth 3 yet
+        let v = j.values();
+        assert_eq!(v.samples, 2);
+        // rms n1 = sqrt((0.25 + 1) / 2)
+        assert!((v.n1_err_rms - (1.25_f64 / 2.0).sqrt()).abs() < 1e-15);
+        assert_eq!((v.n1_err_max, v.n2_err_max, v.n2_err_rms), (1.0, 0.0, 0.0));
+        j.truth(3, 0.0, 4.0);
+        assert_eq!(j.values().samples, 3);
+        assert_eq!(j.values().n2_err_max, 4.0);
+    }
+
+    #[test]
+    fn sequence_gaps_count_lost_and_out_of_order() {
+        let mut g = SeqGaps::default();
+        for s in [2, 3, 5, 4, 9] {
+            g.push(s);
+        }
+        // Lost: 0, 1 (before the first), 4 (jumped over, then late), 6, 7, 8.
+        assert_eq!((g.received, g.lost, g.out_of_order), (5, 6, 1));
     }
 }

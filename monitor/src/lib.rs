@@ -5,11 +5,14 @@
 //! The `monitor` binary is a thin command line over these; the end-to-end
 //! tests and the offline tools read recorded files back through `record`.
 
+pub mod analysis;
+pub mod analyze;
 pub mod baseline;
 pub mod case_args;
 pub mod figures;
 pub mod linearize;
 pub mod paper;
+pub mod provenance;
 pub mod record;
 pub mod report;
 pub mod rig_choice;

@@ -4,7 +4,7 @@
 //! The binary is thin: it parses options, calls into `common` for the math
 //! and into its own modules for reports, figures and recording.
 
-use monitor::{baseline, figures, linearize, paper, run, tune};
+use monitor::{analyze, baseline, figures, linearize, paper, run, tune};
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -39,6 +39,9 @@ enum Cmd {
     /// equivalent-control loop, the modes only the non-Lipschitz terms damp;
     /// writes linearize.json and pole_zero.png.
     Linearize(linearize::LinearizeArgs),
+    /// Recomputes a run's report from its recording alone (the same analysis
+    /// `run` does live; equal to its report.json on the same run).
+    Analyze(analyze::AnalyzeArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -110,6 +113,22 @@ fn run_cmd(a: &run::RunArgs) -> Result<ExitCode> {
     }
 }
 
+fn analyze_cmd(a: &analyze::AnalyzeArgs) -> Result<ExitCode> {
+    let (report, counts) = analyze::run(a)?;
+    if a.json {
+        emit(&format!("{}\n", report.json()?))?;
+    } else {
+        emit(&report.markdown())?;
+        emit(&format!(
+            "\nread {} messages in {} chunks from {}\n",
+            counts.total() + counts.other,
+            counts.chunks,
+            a.file.display()
+        ))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn baseline_cmd(a: &baseline::BaselineArgs) -> Result<ExitCode> {
     let shutdown = runtime::Shutdown::install().context("installing the signal handler")?;
     let b = baseline::run(a, &shutdown)?;
@@ -174,12 +193,14 @@ fn main() -> ExitCode {
         Cmd::Baseline(a) => baseline_cmd(a),
         Cmd::Tune(a) => tune_cmd(a),
         Cmd::Linearize(a) => linearize_cmd(a).map(|()| ExitCode::SUCCESS),
+        Cmd::Analyze(a) => analyze_cmd(a),
     };
     match r {
         Ok(code) => code,
         Err(e) => {
             eprintln!("monitor: error: {e:#}");
-            // Bad input (a scenario or option that breaks a rule) is 2; anything else 1.
+            // Bad input (a scenario or option that breaks a rule, a file that is not a
+            // readable recording) is 2; anything else 1.
             let bad_input = e.chain().any(|c| {
                 c.downcast_ref::<common::scenario::ScenarioError>()
                     .is_some()
@@ -187,6 +208,8 @@ fn main() -> ExitCode {
                     || c.downcast_ref::<common::design::ObjectiveError>().is_some()
                     || c.downcast_ref::<common::design::SpaceError>().is_some()
                     || c.downcast_ref::<runtime::LoadError>().is_some()
+                    || c.downcast_ref::<monitor::record::ReadError>().is_some()
+                    || c.downcast_ref::<analyze::BadInput>().is_some()
             });
             ExitCode::from(if bad_input { 2 } else { 1 })
         }

@@ -1,71 +1,38 @@
-//! `report.json` and `report.md` of a run, and the summary printed at the end.
+//! `report.json` and `report.md` of a run, and the summary printed at the end: the run's
+//! [`Analysis`] (the fold over its records) and its [`RunFacts`] (the supervisor's provenance),
+//! the same whether built live by `monitor run` or from the file by `monitor analyze`.
 
-use crate::run::LesoErrors;
+use crate::analysis::events::EventSummary;
+use crate::analysis::{Analysis, Window};
+use crate::provenance::RunFacts;
 use crate::timing::Quantiles;
 use anyhow::{Context, Result};
+use common::metrics::LesoErrorValues;
 use common::safety::TripRule;
 use common::scenario::Scenario;
-use common::sim::RunSummary;
-use link::protocol::{ControllerStats, MonitorLinks, PlantStats};
+use link::Clock;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// Everything the report is built from.
-pub struct ReportInputs<'a> {
-    /// The scenario that ran.
-    pub scenario: &'a Scenario,
-    /// "realtime" or "lockstep".
-    pub clock: &'static str,
-    /// Indexes and statistics from the recorded truth.
-    pub summary: RunSummary,
-    /// LESO errors joined from telemetry and truth.
-    pub leso: &'a LesoErrors,
-    /// Timing quantiles [us] by histogram tag.
-    pub timing: BTreeMap<&'static str, Quantiles>,
-    /// Ticks per second of wall time.
-    pub achieved_rate_hz: f64,
-    /// The monitor's subscribers: samples received and lost, per link.
-    pub monitor_links: MonitorLinks,
-    /// Records dropped at the recorder's full queue.
-    pub recorder_dropped: u64,
-    /// The plant's stats file.
-    pub plant_stats: Option<PlantStats>,
-    /// The controller's stats file.
-    pub controller_stats: Option<ControllerStats>,
-    /// The safety trips announced on the events service: rule, tick, text.
-    pub trips: Vec<(TripRule, u64, String)>,
-    /// Stopped by Ctrl-C or SIGTERM.
-    pub interrupted: bool,
-    /// Why a child crashed, if one did.
-    pub crash: Option<String>,
-    /// Exit status of each child.
-    pub exits: BTreeMap<String, String>,
-}
-
 /// The indexes of eqs 66-68.
-#[derive(Debug, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Metrics {
-    iae_x1: f64,
-    iae_x3: f64,
-    eci: f64,
-    aice_100ms: f64,
-    aice_1ms: f64,
-}
-
-/// LESO estimation errors over the run.
-#[derive(Debug, Serialize)]
-pub struct Leso {
-    n1_err_rms: f64,
-    n2_err_rms: f64,
-    n1_err_max: f64,
-    n2_err_max: f64,
-    samples: u64,
+    /// IAE of x1 over the 1 ms samples [rad].
+    pub iae_x1: f64,
+    /// IAE of x3 over the 1 ms samples [m].
+    pub iae_x3: f64,
+    /// ECI over the 1 ms samples [N].
+    pub eci: f64,
+    /// AICE with u sampled every 100 ms [N].
+    pub aice_100ms: f64,
+    /// AICE with u sampled every 1 ms [N].
+    pub aice_1ms: f64,
 }
 
 /// A safety trip, as reported.
-#[derive(Debug, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TripLine {
     /// The rule that tripped.
     pub rule: TripRule,
@@ -76,81 +43,137 @@ pub struct TripLine {
 }
 
 /// `report.json`.
-#[derive(Debug, Serialize)]
+#[derive(Debug, Clone, Serialize)]
 pub struct Report {
-    scenario: String,
-    controller: &'static str,
-    case: Option<u8>,
-    clock: &'static str,
-    duration_s: f64,
-    seed: u64,
-    metrics: Metrics,
-    leso: Leso,
-    timing: BTreeMap<&'static str, Quantiles>,
-    achieved_rate_hz: f64,
+    /// Scenario name.
+    pub scenario: String,
+    /// Controller name.
+    pub controller: &'static str,
+    /// Paper case, if any.
+    pub case: Option<u8>,
+    /// `realtime` or `lockstep`.
+    pub clock: &'static str,
+    /// Scenario duration [s].
+    pub duration_s: f64,
+    /// Seed of every random stream.
+    pub seed: u64,
+    /// The indexes.
+    pub metrics: Metrics,
+    /// LESO estimation errors.
+    pub leso: LesoErrorValues,
+    /// Timing quantiles [us] by tag.
+    pub timing: BTreeMap<&'static str, Quantiles>,
+    /// Ticks per second of wall time.
+    pub achieved_rate_hz: f64,
     /// Missed cycles counted by the plant.
     pub missed_cycles: u64,
     /// Samples lost per link, from sequence gaps at every subscriber, and at the recorder.
     pub dropped: BTreeMap<String, u64>,
-    samples: BTreeMap<String, u64>,
-    ticks: u64,
-    stable: bool,
-    fell_at_s: Option<f64>,
-    max_abs_u: f64,
-    peak_cart_error: f64,
-    guard_activations: u64,
-    /// The safety supervisor's trips (at most one per run: the trip latches).
+    /// Samples received by the monitor per link.
+    pub samples: BTreeMap<String, u64>,
+    /// Ticks.
+    pub ticks: u64,
+    /// The pendulum stayed up.
+    pub stable: bool,
+    /// When it fell [s], if it did.
+    pub fell_at_s: Option<f64>,
+    /// Largest |u| applied [N].
+    pub max_abs_u: f64,
+    /// Largest |e3| [m].
+    pub peak_cart_error: f64,
+    /// Eq-24 singularity-guard activations.
+    pub guard_activations: u64,
+    /// The safety supervisor's trips (at most one per run: the trip latches), from the trip
+    /// events of the run.
     pub trips: Vec<TripLine>,
     /// Stopped early by Ctrl-C or SIGTERM.
     pub interrupted: bool,
-    crash: Option<String>,
-    exits: BTreeMap<String, String>,
-    rt: BTreeMap<String, serde_json::Value>,
-    faults: common::faults::Faults,
+    /// Why a child crashed, if one did.
+    pub crash: Option<String>,
+    /// Exit status of each child.
+    pub exits: BTreeMap<String, String>,
+    /// The real-time settings each child applied.
+    pub rt: BTreeMap<String, serde_json::Value>,
+    /// The injected faults (the stall included).
+    pub faults: common::faults::Faults,
+    /// Every event of the run.
+    pub events: EventSummary,
+    /// The plant-time window analysed, when not the whole run.
+    #[serde(skip_serializing_if = "Window::is_all")]
+    pub window: Window,
+    /// What this report could not know, or where it differs from the live one.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
 }
 
+/// Events other than start, ready and stop listed in `report.md` (all are in `report.json`).
+const MARKDOWN_EVENTS: usize = 20;
+
 impl Report {
-    /// Builds the report.
-    pub fn build(i: &ReportInputs<'_>) -> Self {
-        let ix = &i.summary.indexes;
-        let st = &i.summary.stats;
-        let n = i.leso.n.max(1) as f64;
-        let links = i.monitor_links.each();
-        let mut dropped: BTreeMap<String, u64> = links
+    /// Builds the report of a run of `scenario` under `clock` from its analysis and, when they
+    /// are known, the supervisor's facts (a file whose writer was killed has none).
+    pub fn build(
+        scenario: &Scenario,
+        clock: Clock,
+        a: &Analysis,
+        facts: Option<&RunFacts>,
+    ) -> Self {
+        let ix = &a.summary.indexes;
+        let st = &a.summary.stats;
+        let mut dropped: BTreeMap<String, u64> = a
+            .links
             .iter()
-            .map(|(k, c)| (format!("{k}@monitor"), c.lost))
+            .map(|(k, v)| (format!("{k}@monitor"), v.lost))
             .collect();
-        dropped.insert("recorder_queue".to_owned(), i.recorder_dropped);
-        if let Some(c) = &i.controller_stats {
+        let mut notes = Vec::new();
+        let plant_stats = facts.and_then(|f| f.plant_stats.as_ref());
+        let controller_stats = facts.and_then(|f| f.controller_stats.as_ref());
+        match facts {
+            Some(f) => {
+                dropped.insert("recorder_queue".to_owned(), f.recorder_dropped);
+            }
+            None => notes.push(
+                "no provenance record (the monitor did not finish the file: it was killed, or \
+                 the file was recovered): the processes' own counters, exit statuses and \
+                 real-time settings are unknown, and the losses are only those the recording \
+                 shows"
+                    .to_owned(),
+            ),
+        }
+        if let Some(c) = controller_stats {
             dropped.insert(
                 "measurement@controller".to_owned(),
                 c.links.measurement.lost,
             );
         }
-        if let Some(p) = &i.plant_stats {
+        if let Some(p) = plant_stats {
             dropped.insert("command@plant".to_owned(), p.links.command.lost);
         }
-        let missed = i
-            .plant_stats
-            .as_ref()
-            .map_or(i.summary.missed_cycles, |p| p.missed_cycles);
+        let missed = plant_stats.map_or(a.summary.missed_cycles, |p| p.missed_cycles);
         let mut rt = BTreeMap::new();
         let rts = [
-            ("plant", i.plant_stats.as_ref().map(|p| &p.rt)),
-            ("controller", i.controller_stats.as_ref().map(|c| &c.rt)),
+            ("plant", plant_stats.map(|p| &p.rt)),
+            ("controller", controller_stats.map(|c| &c.rt)),
         ];
         for (name, applied) in rts {
             if let Some(v) = applied.and_then(|r| serde_json::to_value(r).ok()) {
                 rt.insert(name.to_owned(), v);
             }
         }
+        if !a.window.is_all() {
+            notes.push(
+                "restricted to a window of plant time: the indexes are means over its samples, \
+                 the processes' counters are for the whole run"
+                    .to_owned(),
+            );
+        }
         Self {
-            scenario: i.scenario.name.clone(),
-            controller: i.scenario.controller.kind().name(),
-            case: i.scenario.case,
-            clock: i.clock,
-            duration_s: i.scenario.duration_s,
-            seed: i.scenario.seed,
+            scenario: scenario.name.clone(),
+            controller: scenario.controller.kind().name(),
+            case: scenario.case,
+            clock: clock.name(),
+            duration_s: scenario.duration_s,
+            seed: scenario.seed,
             metrics: Metrics {
                 iae_x1: ix.iae_x1,
                 iae_x3: ix.iae_x3,
@@ -158,28 +181,23 @@ impl Report {
                 aice_100ms: ix.aice_100ms,
                 aice_1ms: ix.aice_1ms,
             },
-            leso: Leso {
-                n1_err_rms: (i.leso.sum_sq[0] / n).sqrt(),
-                n2_err_rms: (i.leso.sum_sq[1] / n).sqrt(),
-                n1_err_max: i.leso.max[0],
-                n2_err_max: i.leso.max[1],
-                samples: i.leso.n,
-            },
-            timing: i.timing.clone(),
-            achieved_rate_hz: i.achieved_rate_hz,
+            leso: a.leso,
+            timing: a.timing.clone(),
+            achieved_rate_hz: a.achieved_rate_hz,
             missed_cycles: missed,
             dropped,
-            samples: links
+            samples: a
+                .links
                 .iter()
-                .map(|(k, c)| ((*k).to_owned(), c.received))
+                .map(|(k, v)| ((*k).to_owned(), v.received))
                 .collect(),
-            ticks: i.summary.steps + 1,
+            ticks: a.ticks,
             stable: st.stable,
             fell_at_s: st.fell_at_s,
             max_abs_u: st.max_abs_u,
             peak_cart_error: st.peak_cart_error,
-            guard_activations: i.summary.guard_activations,
-            trips: i
+            guard_activations: a.guard_activations,
+            trips: a
                 .trips
                 .iter()
                 .map(|(rule, tick, text)| TripLine {
@@ -188,11 +206,14 @@ impl Report {
                     text: text.clone(),
                 })
                 .collect(),
-            interrupted: i.interrupted,
-            crash: i.crash.clone(),
-            exits: i.exits.clone(),
+            interrupted: facts.is_some_and(|f| f.interrupted),
+            crash: facts.and_then(|f| f.crash.clone()),
+            exits: facts.map(|f| f.exits.clone()).unwrap_or_default(),
             rt,
-            faults: i.scenario.faults,
+            faults: scenario.faults,
+            events: a.events.clone(),
+            window: a.window,
+            notes,
         }
     }
 
@@ -260,6 +281,7 @@ impl Report {
         if let Some(c) = &self.crash {
             let _ = writeln!(o, "- CRASH: {c}");
         }
+        self.markdown_notes_and_events(&mut o);
         let _ = writeln!(
             o,
             "\n| timing [us] | p50 | p90 | p99 | p99.9 | max | count |\n|---|---|---|---|---|---|---|"
@@ -288,6 +310,35 @@ impl Report {
             }
         }
         o
+    }
+
+    /// The notes and the events, for [`markdown`](Self::markdown).
+    fn markdown_notes_and_events(&self, o: &mut String) {
+        for n in &self.notes {
+            let _ = writeln!(o, "- note: {n}");
+        }
+        let kinds: Vec<String> = self
+            .events
+            .by_kind
+            .iter()
+            .map(|(k, n)| format!("{k} {n}"))
+            .collect();
+        let _ = writeln!(o, "- events: {} ({})", self.events.count, kinds.join(", "));
+        // Every event that is not part of the start-up and stop handshake, one line each.
+        let routine = ["ready", "start", "stop"];
+        for e in self
+            .events
+            .list
+            .iter()
+            .filter(|e| !routine.contains(&e.kind.as_str()))
+            .take(MARKDOWN_EVENTS)
+        {
+            let _ = writeln!(
+                o,
+                "  - {:.3} s, {} {}: {} (value {})",
+                e.t_s, e.sender, e.kind, e.text, e.value
+            );
+        }
     }
 
     /// Writes `report.json` and `report.md` into `dir`.

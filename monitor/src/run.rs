@@ -2,19 +2,20 @@
 //! `plant-proc`, waits for every link, records everything until the plant
 //! stops, and writes the report.
 
-use crate::record::{Record, Recorder, WhenFull};
-use crate::report::{Report, ReportInputs};
+use crate::analysis::RunAnalysis;
+use crate::provenance::RunFacts;
+use crate::record::{PROVENANCE_METADATA_NAME, Record, Recorder, WhenFull};
+use crate::report::Report;
 use crate::rig_choice::{RigChoice, start_emulator};
-use crate::timing::{Timer, TimingLog};
+use crate::timing::TimingLog;
 use anyhow::{Context, Result, bail};
 use common::control::ControllerKind;
 use common::faults::JitterKind;
 use common::scenario::Scenario;
-use common::sim::{Scorer, TickRecord};
-use link::protocol::{ControllerStats, MonitorPorts, PlantStats, read_stats, trip_of};
+use link::protocol::{ControllerStats, MonitorPorts, PlantStats, read_stats};
 use link::{Clock, Link, RunEventKind, Sender, ServiceNames, Wait};
 use runtime::{ChildGuard, Shutdown, now_ns};
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant, SystemTime};
@@ -241,60 +242,21 @@ const CHILD_EXIT_GRACE: Duration = Duration::from_secs(3);
 const CRASH_GRACE: Duration = Duration::from_secs(1);
 /// How long the children get to stop after a Ctrl-C or SIGTERM.
 const STOP_GRACE: Duration = Duration::from_secs(5);
-/// Truth samples kept to join with telemetry for the LESO errors.
-const JOIN_WINDOW: usize = 8192;
 
-/// Streaming LESO estimation errors, joined on the measurement sequence number.
-#[derive(Debug, Default)]
-pub struct LesoErrors {
-    truth: VecDeque<(u64, f64, f64, f64)>,
-    pending: VecDeque<(u64, f64, f64)>,
-    /// Sums of squares, maxima and counts for n1 and n2.
-    pub sum_sq: [f64; 2],
-    /// Largest |n_hat - n|.
-    pub max: [f64; 2],
-    /// Samples joined.
-    pub n: u64,
+/// Where every received sample goes, in order: the analysis, the timing log, the recorder.
+struct Sink {
+    analysis: RunAnalysis,
+    timing: TimingLog,
+    recorder: Recorder,
+    clock: Clock,
 }
 
-impl LesoErrors {
-    fn truth(&mut self, seq: u64, t: f64, n1: f64, n2: f64) {
-        self.truth.push_back((seq, t, n1, n2));
-        if self.truth.len() > JOIN_WINDOW {
-            self.truth.pop_front();
-        }
-        self.join();
-    }
-
-    fn estimate(&mut self, seq: u64, n1_hat: f64, n2_hat: f64) {
-        self.pending.push_back((seq, n1_hat, n2_hat));
-        if self.pending.len() > JOIN_WINDOW {
-            self.pending.pop_front();
-        }
-        self.join();
-    }
-
-    fn join(&mut self) {
-        while let Some(&(seq, h1, h2)) = self.pending.front() {
-            let Some(&(tseq, _, n1, n2)) = self.truth.iter().find(|t| t.0 >= seq) else {
-                break;
-            };
-            self.pending.pop_front();
-            if tseq != seq {
-                continue;
-            }
-            for (i, e) in [h1 - n1, h2 - n2].into_iter().enumerate() {
-                self.sum_sq[i] += e * e;
-                self.max[i] = self.max[i].max(e.abs());
-            }
-            self.n += 1;
-        }
-        // Truth older than every pending estimate can never be joined again.
-        if let Some(&(seq, ..)) = self.pending.front() {
-            while self.truth.front().is_some_and(|t| t.0 < seq) {
-                self.truth.pop_front();
-            }
-        }
+impl Sink {
+    fn take(&mut self, r: Record) {
+        self.timing
+            .record_samples(&crate::timing::samples(&r, self.clock));
+        self.analysis.push(&r);
+        self.recorder.push(r);
     }
 }
 
@@ -385,8 +347,8 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         Clock::Lockstep => WhenFull::Wait,
         Clock::Realtime => WhenFull::Drop,
     };
-    let mut recorder = Recorder::create(&a.out.join("run.mcap"), meta, &scenario_toml, when_full)?;
-    let mut timing = TimingLog::create(&a.out.join("timing.hlog"), SystemTime::now())?;
+    let recorder = Recorder::create(&a.out.join("run.mcap"), meta, &scenario_toml, when_full)?;
+    let timing = TimingLog::create(&a.out.join("timing.hlog"), SystemTime::now())?;
 
     let spawn = |proc_name: &str, extra: &[String]| -> Result<ChildGuard> {
         let bin = if proc_name == "plant-proc" {
@@ -472,19 +434,23 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         }
         std::thread::sleep(Duration::from_millis(1));
     }
+    // Every sample goes, in the order received, to the analysis, the timing log and the recorder.
+    let mut sink = Sink {
+        analysis: RunAnalysis::new(&scenario, a.clock),
+        timing,
+        recorder,
+        clock: a.clock,
+    };
+    // The monitor's own events (real stamps, its own sequence numbers) come back through its
+    // events subscriber and are recorded like everyone's.
     ports
         .events
         .publish(RunEventKind::Ready, 0, 0, "monitor ready")?;
 
     let steps = scenario.steps();
     let progress = progress_bar(a, steps);
-    let mut scorer = Scorer::new(&scenario);
-    let mut leso = LesoErrors::default();
-    let mut guard_activations = 0u64;
-    let mut trips = Vec::new();
-    let mut first_truth: Option<u64> = None;
-    let mut last_truth = 0u64;
     let mut last_tick = 0u64;
+    let mut last_t_ns = 0u64;
     let mut forwarded_stop: Option<Instant> = None;
     let mut idle_since = Instant::now();
     let mut crash: Option<String> = None;
@@ -492,59 +458,36 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
     loop {
         let mut any = false;
         while let Some(m) = ports.measurement.try_recv()? {
-            let now = now_ns();
-            timing.record(Timer::MonitorLag, now.saturating_sub(m.stamp_ns));
-            recorder.push(Record::Measurement(m, now));
+            sink.take(Record::Measurement(m, now_ns()));
             any = true;
         }
         while let Some(t) = ports.truth.try_recv()? {
-            let now = now_ns();
-            timing.record(Timer::MonitorLag, now.saturating_sub(t.stamp_ns));
-            if a.clock == Clock::Realtime {
-                timing.record(Timer::TickLateness, t.tick_lateness_ns);
-            }
-            if t.command_seq != link::NO_COMMAND {
-                timing.record(Timer::ForceAge, t.u_age_ns);
-            }
-            if t.round_trip_ns > 0 {
-                timing.record(Timer::RoundTrip, t.round_trip_ns);
-            }
-            scorer.push(&TickRecord::from(&t));
-            leso.truth(t.seq, t.t_ns as f64 * 1e-9, t.n1, t.n2);
-            first_truth.get_or_insert(t.stamp_ns);
-            last_truth = t.stamp_ns;
             last_tick = t.seq;
-            recorder.push(Record::Truth(t, now));
+            last_t_ns = t.t_ns;
+            sink.take(Record::Truth(t, now_ns()));
             any = true;
         }
         while let Some(c) = ports.command.try_recv()? {
-            let now = now_ns();
-            timing.record(Timer::MonitorLag, now.saturating_sub(c.send_stamp_ns));
-            recorder.push(Record::Command(c, now));
+            sink.take(Record::Command(c, now_ns()));
             any = true;
         }
         while let Some(tel) = ports.telemetry.try_recv()? {
-            let now = now_ns();
-            timing.record(Timer::ControllerExec, tel.exec_ns);
-            guard_activations += u64::from(tel.guard_active != 0);
-            leso.estimate(tel.answers_seq, tel.n1_hat, tel.n2_hat);
-            recorder.push(Record::Telemetry(tel, now));
+            sink.take(Record::Telemetry(tel, now_ns()));
             any = true;
         }
         ports.events.poll_with(|e| {
-            trips.extend(trip_of(e));
-            recorder.push(Record::Event(*e, now_ns()));
+            sink.take(Record::Event(*e, now_ns()));
             any = true;
         })?;
         let plant_stopped = ports.events.news().stopped(Sender::Plant);
-        timing.tick(now_ns());
+        sink.timing.tick(now_ns());
         if let Some(p) = &progress {
             p.set_position(last_tick);
         }
         if any {
             idle_since = Instant::now();
         } else {
-            recorder.flush_batch();
+            sink.recorder.flush_batch();
             if let Some(ticks) = plant_stopped {
                 // The plant has stopped: finish once its last tick is in and the queues stay empty.
                 if (last_tick + 1 >= ticks || ticks == 0)
@@ -555,7 +498,14 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
                 }
             }
             if let Err(e) = check_children(&mut children, &a.out) {
-                crash = Some(format!("{e:#}"));
+                if crash.is_none() {
+                    let text = format!("{e:#}");
+                    // Informational, to the recording: a failed send must not hide the crash.
+                    let _ = ports
+                        .events
+                        .publish(RunEventKind::Fault, 0, last_t_ns, &text);
+                    crash = Some(text);
+                }
                 // Keep what is still queued, and the plant's last ticks: when its controller
                 // dies it finishes the tick it is in with zero force, publishes it, then Stop.
                 let idle = idle_since.elapsed();
@@ -570,6 +520,12 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         if shutdown.requested() {
             match forwarded_stop {
                 None => {
+                    let _ = ports.events.publish(
+                        RunEventKind::Stop,
+                        0,
+                        last_t_ns,
+                        "monitor: stop requested (Ctrl-C or SIGTERM); stopping the plant",
+                    );
                     // Stop the plant; it publishes Stop, on which the controller stops too.
                     for c in children.iter().filter(|c| c.name() == "plant-proc") {
                         c.terminate();
@@ -601,58 +557,23 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         statuses.push(("rig-emulator".to_owned(), status));
     }
     // Drain what arrived while the children shut down.
-    ports.events.poll_with(|e| {
-        trips.extend(trip_of(e));
-        recorder.push(Record::Event(*e, now_ns()));
-    })?;
+    ports
+        .events
+        .poll_with(|e| sink.take(Record::Event(*e, now_ns())))?;
+    let Sink {
+        analysis,
+        mut timing,
+        mut recorder,
+        ..
+    } = sink;
     timing.finish()?;
-    let plant_stats: Option<PlantStats> = read_stats(&a.out.join("plant.json"));
-    let controller_stats: Option<ControllerStats> = read_stats(&a.out.join("controller.json"));
-    let mut provenance = BTreeMap::from([
-        (
-            "rt_requested".to_owned(),
-            format!(
-                "fifo={:?} mlockall={} plant_cpu={:?} controller_cpu={:?}",
-                a.rt_fifo, a.mlockall, a.plant_cpu, a.controller_cpu
-            ),
+    // Everything is pushed: what the recorder dropped is final.
+    recorder.flush_batch();
+    let facts = RunFacts {
+        rt_requested: format!(
+            "fifo={:?} mlockall={} plant_cpu={:?} controller_cpu={:?}",
+            a.rt_fifo, a.mlockall, a.plant_cpu, a.controller_cpu
         ),
-        ("interrupted".to_owned(), shutdown.requested().to_string()),
-    ]);
-    for (name, rt) in [
-        ("plant", plant_stats.as_ref().map(|s| &s.rt)),
-        ("controller", controller_stats.as_ref().map(|s| &s.rt)),
-    ] {
-        let rt = rt
-            .and_then(|rt| serde_json::to_string(rt).ok())
-            .unwrap_or_else(|| "unknown".to_owned());
-        provenance.insert(format!("{name}_rt_applied"), rt);
-    }
-    for (name, status) in &statuses {
-        provenance.insert(
-            format!("{name}_exit"),
-            status.map_or_else(|| "killed".to_owned(), |s| s.to_string()),
-        );
-    }
-    recorder.metadata(crate::record::PROVENANCE_METADATA_NAME, provenance);
-    let rec_stats = recorder.finish()?;
-
-    let wall_s = (last_truth.saturating_sub(first_truth.unwrap_or(last_truth))) as f64 * 1e-9;
-    let inputs = ReportInputs {
-        scenario: &scenario,
-        clock: a.clock.name(),
-        summary: scorer.summary(guard_activations),
-        leso: &leso,
-        timing: timing.summary(),
-        achieved_rate_hz: if wall_s > 0.0 {
-            last_tick as f64 / wall_s
-        } else {
-            0.0
-        },
-        monitor_links: ports.counters(),
-        recorder_dropped: rec_stats.queue_dropped,
-        plant_stats,
-        controller_stats,
-        trips,
         interrupted: shutdown.requested(),
         crash: crash.clone(),
         exits: statuses
@@ -664,8 +585,14 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
                 )
             })
             .collect(),
+        plant_stats: read_stats::<PlantStats>(&a.out.join("plant.json")),
+        controller_stats: read_stats::<ControllerStats>(&a.out.join("controller.json")),
+        recorder_dropped: recorder.dropped(),
     };
-    let report = Report::build(&inputs);
+    recorder.metadata(PROVENANCE_METADATA_NAME, facts.to_metadata());
+    recorder.finish()?;
+
+    let report = Report::build(&scenario, a.clock, &analysis.analysis(), Some(&facts));
     report.write(&a.out)?;
     if let Some(c) = crash {
         bail!("{c}; what was recorded is in {}", a.out.display());

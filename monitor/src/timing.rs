@@ -8,8 +8,12 @@
 //! [`TimingLog::tick`] (so, relative to `BaseTime`), written with millisecond resolution.
 //!
 //! Values are nanoseconds, tracked from 1 ns to 60 s with 3 significant digits. Larger values
-//! are clamped to 60 s and counted ([`Quantiles::clamped`]). A cumulative copy of every
-//! histogram feeds [`TimingLog::summary`], whose [`Quantiles`] are in microseconds.
+//! are clamped to 60 s and counted ([`Quantiles::clamped`]).
+//!
+//! What each timer measures is defined once, from the records ([`samples`]): the live monitor
+//! feeds the same samples to this log and to the run's analysis (whose cumulative
+//! [`Histograms`] give the report's [`Quantiles`], in microseconds), and `monitor analyze`
+//! recomputes them from the file.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -24,7 +28,11 @@ use hdrhistogram::serialization::interval_log::{
     IntervalLogIterator, IntervalLogWriterBuilder, LogEntry, Tag,
 };
 use hdrhistogram::serialization::{Deserializer, V2DeflateSerializer};
+use link::NO_COMMAND;
 use serde::{Deserialize, Serialize};
+
+use crate::record::Record;
+use link::Clock;
 
 /// Lowest discernible value (ns).
 pub const LOWEST_NS: u64 = 1;
@@ -63,7 +71,7 @@ impl Timer {
         Self::MonitorLag,
     ];
 
-    /// The interval-log tag (and [`TimingLog::summary`] key).
+    /// The interval-log tag (and [`Histograms::quantiles`] key).
     pub const fn tag(self) -> &'static str {
         match self {
             Self::TickLateness => "tick_lateness",
@@ -126,14 +134,107 @@ fn new_histogram() -> Result<Histogram<u64>> {
         .context("creating a histogram")
 }
 
-/// The histograms of one timer.
-struct TimerHistograms {
-    /// Values since the current interval started.
-    interval: Histogram<u64>,
-    /// Values since the log started.
-    total: Histogram<u64>,
-    /// Values above [`HIGHEST_NS`] since the log started.
-    clamped: u64,
+/// One histogram per [`Timer`], values above [`HIGHEST_NS`] clamped and counted.
+#[derive(Debug, Clone)]
+pub struct Histograms {
+    timers: Vec<(Histogram<u64>, u64)>,
+}
+
+impl Histograms {
+    /// Empty histograms.
+    pub fn new() -> Result<Self> {
+        Ok(Self {
+            timers: Timer::ALL
+                .iter()
+                .map(|_| Ok((new_histogram()?, 0)))
+                .collect::<Result<_>>()?,
+        })
+    }
+
+    /// Records `ns` nanoseconds for `timer`; values above 60 s are recorded as 60 s and counted.
+    pub fn record(&mut self, timer: Timer, ns: u64) {
+        let (h, clamped) = &mut self.timers[timer.index()];
+        if ns > HIGHEST_NS {
+            *clamped += 1;
+        }
+        h.saturating_record(ns.min(HIGHEST_NS));
+    }
+
+    /// The histogram of `timer`.
+    pub fn histogram(&self, timer: Timer) -> &Histogram<u64> {
+        &self.timers[timer.index()].0
+    }
+
+    /// Values of `timer` clamped to 60 s so far.
+    pub fn clamped(&self, timer: Timer) -> u64 {
+        self.timers[timer.index()].1
+    }
+
+    /// The quantiles of every timer, keyed by tag.
+    pub fn quantiles(&self) -> BTreeMap<&'static str, Quantiles> {
+        Timer::ALL
+            .iter()
+            .zip(&self.timers)
+            .map(|(t, (h, clamped))| (t.tag(), Quantiles::of(h, *clamped)))
+            .collect()
+    }
+
+    /// Empties every histogram (the clamp counts too).
+    fn reset(&mut self) {
+        for (h, clamped) in &mut self.timers {
+            h.reset();
+            *clamped = 0;
+        }
+    }
+}
+
+/// The timing values one record carries: up to four `(timer, ns)`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Samples {
+    values: [(Option<Timer>, u64); 4],
+}
+
+impl Samples {
+    fn push(&mut self, timer: Timer, ns: u64) {
+        if let Some(slot) = self.values.iter_mut().find(|v| v.0.is_none()) {
+            *slot = (Some(timer), ns);
+        }
+    }
+
+    /// The values, in the order pushed.
+    pub fn iter(&self) -> impl Iterator<Item = (Timer, u64)> + '_ {
+        self.values.iter().filter_map(|(t, ns)| t.map(|t| (t, *ns)))
+    }
+}
+
+/// What each timer measures, from one record (its `log_time` is the monitor's receive time):
+/// * `monitor_lag`: receive time minus the sender's stamp, for measurements, truth and
+///   commands;
+/// * `tick_lateness` (real time only: lockstep ticks are not paced), `force_age` (once a command
+///   has been applied) and `round_trip` (on ticks with a fresh command): as the plant stamped
+///   them in its truth;
+/// * `controller_exec`: as the controller stamped it in its telemetry.
+pub fn samples(r: &Record, clock: Clock) -> Samples {
+    let mut s = Samples::default();
+    match r {
+        Record::Measurement(m, now) => s.push(Timer::MonitorLag, now.saturating_sub(m.stamp_ns)),
+        Record::Truth(t, now) => {
+            s.push(Timer::MonitorLag, now.saturating_sub(t.stamp_ns));
+            if clock == Clock::Realtime {
+                s.push(Timer::TickLateness, t.tick_lateness_ns);
+            }
+            if t.command_seq != NO_COMMAND {
+                s.push(Timer::ForceAge, t.u_age_ns);
+            }
+            if t.round_trip_ns > 0 {
+                s.push(Timer::RoundTrip, t.round_trip_ns);
+            }
+        }
+        Record::Command(c, now) => s.push(Timer::MonitorLag, now.saturating_sub(c.send_stamp_ns)),
+        Record::Telemetry(tel, _) => s.push(Timer::ControllerExec, tel.exec_ns),
+        Record::Event(..) => {}
+    }
+    s
 }
 
 /// Writes `timing.hlog`; see the module docs.
@@ -148,7 +249,10 @@ pub struct TimingLog {
     out: BufWriter<File>,
     serializer: V2DeflateSerializer,
     path: PathBuf,
-    timers: Vec<TimerHistograms>,
+    /// Values of the current interval.
+    interval: Histograms,
+    /// Values above 60 s since the log started, per timer.
+    clamped: [u64; Timer::ALL.len()],
     /// Monotonic time of the first tick (interval timestamps are relative to it).
     origin_ns: Option<u64>,
     /// Monotonic start of the current interval.
@@ -171,16 +275,8 @@ impl TimingLog {
             out: BufWriter::new(file),
             serializer: V2DeflateSerializer::new(),
             path: path.to_owned(),
-            timers: Timer::ALL
-                .iter()
-                .map(|_| {
-                    Ok(TimerHistograms {
-                        interval: new_histogram()?,
-                        total: new_histogram()?,
-                        clamped: 0,
-                    })
-                })
-                .collect::<Result<_>>()?,
+            interval: Histograms::new()?,
+            clamped: [0; Timer::ALL.len()],
             origin_ns: None,
             interval_start_ns: 0,
             last_ns: 0,
@@ -216,14 +312,18 @@ impl TimingLog {
 
     /// Records `ns` nanoseconds for `timer`; values above 60 s are recorded as 60 s and counted.
     pub fn record(&mut self, timer: Timer, ns: u64) {
-        let h = &mut self.timers[timer.index()];
         if ns > HIGHEST_NS {
-            h.clamped += 1;
+            self.clamped[timer.index()] += 1;
         }
-        let ns = ns.min(HIGHEST_NS);
-        h.interval.saturating_record(ns);
-        h.total.saturating_record(ns);
+        self.interval.record(timer, ns);
         self.pending += 1;
+    }
+
+    /// Records the timing [`samples`] of `r`.
+    pub fn record_samples(&mut self, samples: &Samples) {
+        for (timer, ns) in samples.iter() {
+            self.record(timer, ns);
+        }
     }
 
     /// Advances the log to `now_mono_ns` (`CLOCK_MONOTONIC` ns). The first call opens the first
@@ -259,36 +359,26 @@ impl TimingLog {
         // A builder without headers writes nothing: it only wraps the open file again.
         let mut writer =
             IntervalLogWriterBuilder::new().begin_log_with(&mut self.out, &mut self.serializer)?;
-        for (timer, h) in Timer::ALL.iter().zip(&mut self.timers) {
+        for timer in Timer::ALL {
             let tag = Tag::new(timer.tag()).ok_or_else(|| anyhow!("bad tag {}", timer.tag()))?;
             writer
-                .write_histogram(&h.interval, start, length, Some(tag))
+                .write_histogram(self.interval.histogram(timer), start, length, Some(tag))
                 .with_context(|| format!("writing interval of {}", timer.tag()))?;
-            h.interval.reset();
         }
+        self.interval.reset();
         self.out.flush()?;
         self.interval_start_ns = self.last_ns;
         self.pending = 0;
         Ok(())
     }
 
-    /// The cumulative quantiles of every timer, keyed by tag.
-    pub fn summary(&self) -> BTreeMap<&'static str, Quantiles> {
-        Timer::ALL
-            .iter()
-            .zip(&self.timers)
-            .map(|(t, h)| (t.tag(), Quantiles::of(&h.total, h.clamped)))
-            .collect()
-    }
-
     /// Values of `timer` clamped to 60 s so far.
     pub fn clamped(&self, timer: Timer) -> u64 {
-        self.timers[timer.index()].clamped
+        self.clamped[timer.index()]
     }
 
     /// Writes the last, partial interval (up to the latest tick) and flushes; returns the first
-    /// write error of the run, if any. Later calls do nothing; [`summary`](Self::summary) stays
-    /// available.
+    /// write error of the run, if any. Later calls do nothing.
     pub fn finish(&mut self) -> Result<()> {
         if self.finished {
             return Ok(());
@@ -419,7 +509,6 @@ mod tests {
         assert_eq!(log.clamped(Timer::MonitorLag), 1);
         log.finish().unwrap();
         log.finish().unwrap(); // a second call does nothing
-        let summary = log.summary();
 
         let intervals = read_log(&path).unwrap();
         assert_eq!(intervals.len(), 4 * Timer::ALL.len());
@@ -440,7 +529,6 @@ mod tests {
         ];
         for (tag, count) in expect {
             assert_eq!(per_tag[tag], (4, count), "{tag}");
-            assert_eq!(summary[tag].count, count, "{tag}");
         }
 
         // Interval timestamps are relative to the first tick; lengths as ticked.
@@ -455,9 +543,13 @@ mod tests {
         let counts: Vec<u64> = tick_lateness.iter().map(|i| i.histogram.len()).collect();
         assert_eq!(counts, [1_000, 1_000, 1_000, 500]);
 
-        assert_eq!(summary["monitor_lag"].clamped, 1);
-        assert!(close(summary["monitor_lag"].max, 60e6, 1e-3));
-        assert!(close(summary["round_trip"].p50, 1_500.0, 1e-3));
+        // The clamped value is in the log as 60 s.
+        let lag_max = intervals
+            .iter()
+            .filter(|i| i.tag.as_deref() == Some("monitor_lag"))
+            .map(|i| i.histogram.max())
+            .max();
+        assert!(close(lag_max.unwrap() as f64, 60e9, 1e-3));
 
         // Header: StartTime and BaseTime are the run's start (ms resolution).
         let text = std::fs::read(&path).unwrap();
@@ -481,10 +573,13 @@ mod tests {
         let dir = scratch_dir("uniform");
         let path = dir.join("timing.hlog");
         let mut log = TimingLog::create(&path, SystemTime::now()).unwrap();
+        let mut h = Histograms::new().unwrap();
         for us in 1..=1_000 {
             log.record(Timer::ControllerExec, us * 1_000);
+            h.record(Timer::ControllerExec, us * 1_000);
         }
-        let q = log.summary()["controller_exec"];
+        h.record(Timer::MonitorLag, HIGHEST_NS + 1);
+        let q = h.quantiles()["controller_exec"];
         // HdrHistogram with 3 significant digits: within 0.1 % (plus one value's step).
         assert_eq!(q.count, 1_000);
         assert!(close(q.p50, 500.0, 2e-3), "{q:?}");
@@ -493,12 +588,13 @@ mod tests {
         assert!(close(q.p999, 999.0, 2e-3), "{q:?}");
         assert!(close(q.max, 1_000.0, 2e-3), "{q:?}");
         assert_eq!(q.clamped, 0);
-        let empty = log.summary()["round_trip"];
+        let empty = h.quantiles()["round_trip"];
         assert_eq!(
             (empty.count, empty.p50, empty.max, empty.clamped),
             (0, 0.0, 0.0, 0)
         );
-        assert_eq!(log.summary().keys().count(), 5);
+        assert_eq!(h.quantiles()["monitor_lag"].clamped, 1);
+        assert_eq!(h.quantiles().keys().count(), 5);
         // Never ticked: finish still writes the values, as one interval at 0.
         log.finish().unwrap();
         drop(log);

@@ -85,6 +85,16 @@ pub fn monitor_run(prefix: &str, out: &Path, args: &[&str]) -> Command {
     c
 }
 
+/// A `monitor` command with `args` (an offline subcommand: `analyze`, `replay`, …).
+pub fn monitor_cmd<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Command {
+    let mut c = Command::new(bin_dir().join("monitor"));
+    c.args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    c
+}
+
 /// Runs a command to completion under a guard, with a time limit after which it is killed.
 ///
 /// # Panics

@@ -1,0 +1,126 @@
+//! The run's events, as the report lists them: every event, of a kind this build knows (by
+//! name) or not (by number), so that events added later (a safety supervisor's trips, say)
+//! show up in reports without a change here.
+
+use std::collections::BTreeMap;
+
+use link::protocol::Sender;
+use link::{RunEvent, RunEventKind};
+use serde::Serialize;
+
+/// Events listed one by one in a report; more are counted (`omitted`).
+pub const MAX_LISTED: usize = 1000;
+
+/// One event, as listed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EventEntry {
+    /// Plant time of the event [s].
+    pub t_s: f64,
+    /// The sender's `CLOCK_MONOTONIC` stamp [ns].
+    pub stamp_ns: u64,
+    /// The monitor's receive time [ns].
+    pub log_time_ns: u64,
+    /// `plant`, `controller`, `monitor`, or `code N` for a sender this build does not know.
+    pub sender: String,
+    /// The kind's name (`start`, `stop`, …), or `kind N` for one this build does not know.
+    pub kind: String,
+    /// The sender's sequence number.
+    pub seq: u64,
+    /// Event-specific value.
+    pub value: u64,
+    /// Its text.
+    pub text: String,
+}
+
+/// The events of a run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct EventSummary {
+    /// Events seen.
+    pub count: u64,
+    /// Events per kind name.
+    pub by_kind: BTreeMap<String, u64>,
+    /// The first [`MAX_LISTED`] events, in order.
+    pub list: Vec<EventEntry>,
+    /// Events beyond [`MAX_LISTED`].
+    pub omitted: u64,
+}
+
+/// The name of a sender code.
+pub fn sender_name(code: u32) -> String {
+    Sender::from_code(code).map_or_else(|| format!("code {code}"), |s| s.name().to_owned())
+}
+
+/// The name of a kind value.
+pub fn kind_name(kind: u32) -> String {
+    RunEventKind::from_u32(kind).map_or_else(|| format!("kind {kind}"), |k| k.to_string())
+}
+
+/// The fold over events.
+#[derive(Debug, Clone, Default)]
+pub struct EventLog {
+    summary: EventSummary,
+}
+
+impl EventLog {
+    /// Folds in one event received at `log_time_ns`.
+    pub fn push(&mut self, e: &RunEvent, log_time_ns: u64) {
+        let kind = kind_name(e.kind);
+        self.summary.count += 1;
+        *self.summary.by_kind.entry(kind.clone()).or_insert(0) += 1;
+        if self.summary.list.len() < MAX_LISTED {
+            self.summary.list.push(EventEntry {
+                t_s: e.t_ns as f64 * 1e-9,
+                stamp_ns: e.stamp_ns,
+                log_time_ns,
+                sender: sender_name(e.code),
+                kind,
+                seq: e.seq,
+                value: e.value,
+                text: e.text_str().to_owned(),
+            });
+        } else {
+            self.summary.omitted += 1;
+        }
+    }
+
+    /// The events so far.
+    pub fn summary(&self) -> EventSummary {
+        self.summary.clone()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_kinds_and_senders_are_listed_by_number() {
+        let mut log = EventLog::default();
+        let mut stop = RunEvent::new(RunEventKind::Stop, "plant stopped after 3 ticks");
+        stop.code = Sender::Plant.code();
+        stop.t_ns = 3_000_000;
+        log.push(&stop, 10);
+        // A kind this build does not know (a supervisor's trip, say), from a new sender.
+        let mut trip = RunEvent::new(RunEventKind::Fault, "track limit: x3 = 0.41 m at tick 2");
+        trip.kind = 42;
+        trip.code = 9;
+        trip.value = 2;
+        log.push(&trip, 11);
+        let s = log.summary();
+        assert_eq!(s.count, 2);
+        assert_eq!(s.by_kind["stop"], 1);
+        assert_eq!(s.by_kind["kind 42"], 1);
+        assert_eq!(s.list[0].sender, "plant");
+        assert!((s.list[0].t_s - 0.003).abs() < 1e-15);
+        assert_eq!(
+            (s.list[1].kind.as_str(), s.list[1].sender.as_str()),
+            ("kind 42", "code 9")
+        );
+        assert_eq!(s.list[1].text, "track limit: x3 = 0.41 m at tick 2");
+        for _ in 0..MAX_LISTED {
+            log.push(&stop, 12);
+        }
+        let s = log.summary();
+        assert_eq!((s.list.len(), s.omitted), (MAX_LISTED, 2));
+    }
+}

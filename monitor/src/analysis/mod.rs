@@ -1,0 +1,293 @@
+//! The analysis of a run: one fold over its records, used live by `monitor run` (receive →
+//! analysis → recorder) and offline by `monitor analyze` (file → analysis), so both give the
+//! same numbers, bit for bit.
+//!
+//! [`RunAnalysis::push`] takes the records in the order they were received (which is the order
+//! the recorder writes them, and so the order a reader returns them). It owns:
+//! * the scorer of eqs 66-68 and the run statistics, from the plant's truth
+//!   (`common::sim::Scorer`);
+//! * the LESO errors, truth joined with telemetry on the measurement sequence number
+//!   (`common::metrics::LesoErrors`);
+//! * the timing quantiles, from the stamps in the records ([`crate::timing::samples`]);
+//! * the sequence gaps per link (`common::metrics::SeqGaps`: what the monitor's subscribers
+//!   count live is what a reader finds in the file);
+//! * the singularity-guard activations, from the telemetry;
+//! * every event, known kinds by name and unknown ones by number ([`events`]), and the safety
+//!   supervisor's trips among them.
+//!
+//! [`RunAnalysis::analysis`] takes a snapshot at any time without ending the fold (a live status
+//! line can show the quantiles so far); `crate::report::Report::build` turns a snapshot and the
+//! run's provenance into `report.json`.
+
+pub mod events;
+
+use std::collections::BTreeMap;
+
+use common::metrics::{LesoErrorValues, LesoErrors, SeqGaps};
+use common::safety::TripRule;
+use common::scenario::Scenario;
+use common::sim::{RunSummary, Scorer, TickRecord};
+use link::protocol::trip_of;
+use serde::Serialize;
+
+use crate::record::{Record, Topic};
+use crate::timing::{Histograms, Quantiles};
+use events::{EventLog, EventSummary};
+use link::Clock;
+
+/// A window of plant time: only records whose plant time (`Record::t_ns`) lies in
+/// `[from, to]` enter the fold.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Window {
+    /// Start [s], inclusive; `None`: from the start.
+    pub from_s: Option<f64>,
+    /// End [s], inclusive; `None`: to the end.
+    pub to_s: Option<f64>,
+}
+
+impl Window {
+    /// Whether the window is the whole run.
+    pub fn is_all(&self) -> bool {
+        self.from_s.is_none() && self.to_s.is_none()
+    }
+
+    /// The window in plant nanoseconds.
+    fn bounds_ns(&self) -> (u64, u64) {
+        let ns = |s: f64| (s * 1e9).round() as u64;
+        (self.from_s.map_or(0, ns), self.to_s.map_or(u64::MAX, ns))
+    }
+}
+
+/// What the fold found so far; see [`RunAnalysis::analysis`].
+#[derive(Debug, Clone)]
+pub struct Analysis {
+    /// Indexes and statistics from the truth.
+    pub summary: RunSummary,
+    /// LESO errors.
+    pub leso: LesoErrorValues,
+    /// Timing quantiles [us] by tag.
+    pub timing: BTreeMap<&'static str, Quantiles>,
+    /// Sequence accounting per link, by topic stem (`measurement`, …).
+    pub links: BTreeMap<&'static str, SeqGaps>,
+    /// Ticks per second of the monitor's clock between the first and the last truth.
+    pub achieved_rate_hz: f64,
+    /// Ticks seen (the last truth's tick + 1; 0 without truth).
+    pub ticks: u64,
+    /// Telemetry samples with the singularity guard active.
+    pub guard_activations: u64,
+    /// The events.
+    pub events: EventSummary,
+    /// The safety trips the events announce: rule, tick, text (`link::protocol::trip_of`).
+    pub trips: Vec<(TripRule, u64, String)>,
+    /// The window the fold was restricted to.
+    pub window: Window,
+    /// Records that entered the fold.
+    pub records: u64,
+}
+
+/// The fold; see the module docs.
+#[derive(Debug, Clone)]
+pub struct RunAnalysis {
+    clock: Clock,
+    window: (u64, u64),
+    window_s: Window,
+    scorer: Scorer,
+    leso: LesoErrors,
+    timing: Histograms,
+    links: [SeqGaps; Topic::ALL.len()],
+    guard_activations: u64,
+    events: EventLog,
+    trips: Vec<(TripRule, u64, String)>,
+    first_truth_stamp: Option<u64>,
+    last_truth_stamp: u64,
+    last_tick: Option<u64>,
+    records: u64,
+}
+
+impl RunAnalysis {
+    /// A fold for a run of the validated `scenario` under `clock`.
+    ///
+    /// # Panics
+    /// Never in practice: the histograms' bounds are constants that hdrhistogram accepts.
+    pub fn new(scenario: &Scenario, clock: Clock) -> Self {
+        Self {
+            clock,
+            window: Window::default().bounds_ns(),
+            window_s: Window::default(),
+            scorer: Scorer::new(scenario),
+            leso: LesoErrors::default(),
+            timing: Histograms::new().expect("constant histogram bounds"),
+            links: [SeqGaps::default(); Topic::ALL.len()],
+            guard_activations: 0,
+            events: EventLog::default(),
+            trips: Vec::new(),
+            first_truth_stamp: None,
+            last_truth_stamp: 0,
+            last_tick: None,
+            records: 0,
+        }
+    }
+
+    /// The same fold restricted to `window` of plant time.
+    #[must_use]
+    pub fn with_window(mut self, window: Window) -> Self {
+        self.window = window.bounds_ns();
+        self.window_s = window;
+        self
+    }
+
+    /// Folds in one record.
+    pub fn push(&mut self, r: &Record) {
+        let t = r.t_ns();
+        if t < self.window.0 || t > self.window.1 {
+            return;
+        }
+        self.records += 1;
+        self.links[r.topic().index()].push(r.seq());
+        for (timer, ns) in crate::timing::samples(r, self.clock).iter() {
+            self.timing.record(timer, ns);
+        }
+        match r {
+            Record::Truth(truth, _) => {
+                self.scorer.push(&TickRecord::from(truth));
+                self.leso.truth(truth.seq, truth.n1, truth.n2);
+                self.first_truth_stamp.get_or_insert(truth.stamp_ns);
+                self.last_truth_stamp = truth.stamp_ns;
+                self.last_tick = Some(truth.seq);
+            }
+            Record::Telemetry(tel, _) => {
+                self.guard_activations += u64::from(tel.guard_active != 0);
+                self.leso.estimate(tel.answers_seq, tel.n1_hat, tel.n2_hat);
+            }
+            Record::Event(e, log_time) => {
+                self.events.push(e, *log_time);
+                self.trips.extend(trip_of(e));
+            }
+            Record::Measurement(..) | Record::Command(..) => {}
+        }
+    }
+
+    /// The analysis so far (the fold goes on).
+    pub fn analysis(&self) -> Analysis {
+        let last_tick = self.last_tick.unwrap_or(0);
+        let wall_s = self
+            .last_truth_stamp
+            .saturating_sub(self.first_truth_stamp.unwrap_or(self.last_truth_stamp))
+            as f64
+            * 1e-9;
+        Analysis {
+            summary: self.scorer.summary(self.guard_activations),
+            leso: self.leso.values(),
+            timing: self.timing.quantiles(),
+            links: Topic::ALL
+                .iter()
+                .map(|t| (t.stem(), self.links[t.index()]))
+                .collect(),
+            achieved_rate_hz: if wall_s > 0.0 {
+                last_tick as f64 / wall_s
+            } else {
+                0.0
+            },
+            ticks: self.last_tick.map_or(0, |t| t + 1),
+            guard_activations: self.guard_activations,
+            events: self.events.summary(),
+            trips: self.trips.clone(),
+            window: self.window_s,
+            records: self.records,
+        }
+    }
+}
+
+#[cfg(test)]
+// Expected values here are exact by construction (0.5 = 1.0 - 0.5).
+#[allow(clippy::float_cmp)]
+mod tests {
+    use super::*;
+    use common::control::ControllerKind;
+    use link::{PlantTruth, RunEvent, RunEventKind, Telemetry};
+
+    fn truth(seq: u64, stamp_ns: u64) -> PlantTruth {
+        PlantTruth {
+            seq,
+            t_ns: seq * 1_000_000,
+            stamp_ns,
+            x: [0.1, 0.0, -0.2, 0.0],
+            n1: 0.5,
+            n2: 0.25,
+            u_applied: 2.0,
+            command_seq: seq.checked_sub(1).unwrap_or(link::NO_COMMAND),
+            u_age_ns: 1_000_000,
+            round_trip_ns: if seq > 0 { 70_000 } else { 0 },
+            tick_lateness_ns: 5_000,
+            ..PlantTruth::default()
+        }
+    }
+
+    #[test]
+    fn the_fold_counts_gaps_joins_the_leso_and_times_the_links() {
+        let s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+        let mut a = RunAnalysis::new(&s, Clock::Realtime);
+        // Ticks 0..10 with tick 4 lost; telemetry answers ticks 0..10 with n1_hat off by 0.5.
+        for k in (0..10).filter(|&k| k != 4) {
+            let stamp = 1_000_000_000 + k * 1_000_000;
+            a.push(&Record::Truth(truth(k, stamp), stamp + 40_000));
+            let tel = Telemetry {
+                seq: k,
+                answers_seq: k,
+                t_ns: k * 1_000_000,
+                n1_hat: 1.0,
+                n2_hat: 0.25,
+                guard_active: u32::from(k == 7),
+                exec_ns: 20_000,
+                ..Telemetry::default()
+            };
+            a.push(&Record::Telemetry(tel, stamp + 50_000));
+        }
+        let mut e = RunEvent::new(RunEventKind::Stop, "plant stopped");
+        e.code = link::protocol::Sender::Plant.code();
+        a.push(&Record::Event(e, 2_000_000_000));
+        let v = a.analysis();
+        assert_eq!(v.ticks, 10);
+        assert_eq!(v.links["truth"].lost, 1);
+        assert_eq!(v.links["truth"].received, 9);
+        // Telemetry numbers itself 0..10 with 4 missing too.
+        assert_eq!(v.links["telemetry"].lost, 1);
+        assert_eq!(v.leso.samples, 9);
+        assert_eq!(v.leso.n1_err_max, 0.5);
+        assert_eq!(v.leso.n2_err_max, 0.0);
+        assert_eq!(v.guard_activations, 1);
+        // 9 ticks over 9 ms of truth stamps.
+        assert!((v.achieved_rate_hz - 1000.0).abs() < 1e-9);
+        assert_eq!(v.timing["tick_lateness"].count, 9);
+        assert_eq!(v.timing["round_trip"].count, 8);
+        assert_eq!(v.timing["force_age"].count, 8);
+        assert_eq!(v.timing["monitor_lag"].count, 9);
+        assert_eq!(v.timing["controller_exec"].count, 9);
+        assert_eq!(v.events.count, 1);
+        assert_eq!(v.events.by_kind["stop"], 1);
+        // In lockstep, ticks are not paced: no lateness.
+        let mut l = RunAnalysis::new(&s, Clock::Lockstep);
+        l.push(&Record::Truth(truth(0, 5), 6));
+        assert_eq!(l.analysis().timing["tick_lateness"].count, 0);
+    }
+
+    #[test]
+    fn a_window_keeps_only_its_plant_time() {
+        let s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+        let window = Window {
+            from_s: Some(0.003),
+            to_s: Some(0.006),
+        };
+        let mut a = RunAnalysis::new(&s, Clock::Lockstep).with_window(window);
+        for k in 0..10 {
+            a.push(&Record::Truth(truth(k, k), k));
+        }
+        let v = a.analysis();
+        assert_eq!(v.records, 4);
+        assert_eq!(v.ticks, 7);
+        assert_eq!(v.summary.indexes.at_1ms.n, 4);
+        // Seen from the window, ticks 0..3 are missing.
+        assert_eq!(v.links["truth"].lost, 3);
+        assert!(!v.window.is_all());
+    }
+}

@@ -1,0 +1,150 @@
+//! What a run's records cannot tell, learned by the supervisor while it ran: the processes'
+//! own counters and real-time settings, how they exited, what the recorder dropped. It is
+//! written as the last metadata record of `run.mcap` ([`PROVENANCE_METADATA_NAME`]) and read
+//! back by `monitor analyze`, so that everything `report.json` says comes from the file alone.
+
+use std::collections::BTreeMap;
+
+use anyhow::{Context, Result};
+use link::protocol::{ControllerStats, PlantStats};
+
+use crate::record::{PROVENANCE_METADATA_NAME, RunMetadata};
+
+/// The supervisor's facts about a run; see the module docs.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunFacts {
+    /// The real-time options asked for (`fifo=… mlockall=… …`).
+    pub rt_requested: String,
+    /// Stopped by Ctrl-C or SIGTERM.
+    pub interrupted: bool,
+    /// Why a child crashed, if one did.
+    pub crash: Option<String>,
+    /// Exit status of each child, by process name (`killed` if it had to be).
+    pub exits: BTreeMap<String, String>,
+    /// The plant's `--stats-out` file.
+    pub plant_stats: Option<PlantStats>,
+    /// The controller's `--stats-out` file.
+    pub controller_stats: Option<ControllerStats>,
+    /// Records dropped at the recorder's full queue.
+    pub recorder_dropped: u64,
+}
+
+const EXIT_SUFFIX: &str = "_exit";
+
+/// `v` as JSON (the stats types always serialize).
+fn json<T: serde::Serialize>(v: &T) -> String {
+    serde_json::to_string(v).unwrap_or_default()
+}
+
+impl RunFacts {
+    /// The key/values of the provenance record. The children's stats are stored whole, as
+    /// JSON; the real-time settings they applied also get a key of their own each, for a reader
+    /// of the file.
+    pub fn to_metadata(&self) -> RunMetadata {
+        let mut m = BTreeMap::from([
+            ("rt_requested".to_owned(), self.rt_requested.clone()),
+            ("interrupted".to_owned(), self.interrupted.to_string()),
+            (
+                "recorder_dropped".to_owned(),
+                self.recorder_dropped.to_string(),
+            ),
+        ]);
+        if let Some(c) = &self.crash {
+            m.insert("crash".to_owned(), c.clone());
+        }
+        for (name, rt, stats) in [
+            (
+                "plant",
+                self.plant_stats.as_ref().map(|s| json(&s.rt)),
+                self.plant_stats.as_ref().map(|s| json(s)),
+            ),
+            (
+                "controller",
+                self.controller_stats.as_ref().map(|s| json(&s.rt)),
+                self.controller_stats.as_ref().map(|s| json(s)),
+            ),
+        ] {
+            m.insert(
+                format!("{name}_rt_applied"),
+                rt.unwrap_or_else(|| "unknown".to_owned()),
+            );
+            if let Some(s) = stats {
+                m.insert(format!("{name}_stats"), s);
+            }
+        }
+        for (name, status) in &self.exits {
+            m.insert(format!("{name}{EXIT_SUFFIX}"), status.clone());
+        }
+        m
+    }
+
+    /// Reads the facts back from a provenance record.
+    pub fn from_metadata(m: &RunMetadata) -> Result<Self> {
+        fn stats<T: serde::de::DeserializeOwned>(m: &RunMetadata, name: &str) -> Result<Option<T>> {
+            let key = format!("{name}_stats");
+            m.get(&key)
+                .map(|s| serde_json::from_str(s))
+                .transpose()
+                .with_context(|| format!("the `{PROVENANCE_METADATA_NAME}` record's {key}"))
+        }
+        Ok(Self {
+            rt_requested: m.get("rt_requested").cloned().unwrap_or_default(),
+            interrupted: m.get("interrupted").is_some_and(|v| v == "true"),
+            crash: m.get("crash").cloned(),
+            exits: m
+                .iter()
+                .filter_map(|(k, v)| Some((k.strip_suffix(EXIT_SUFFIX)?.to_owned(), v.clone())))
+                .collect(),
+            plant_stats: stats(m, "plant")?,
+            controller_stats: stats(m, "controller")?,
+            recorder_dropped: m
+                .get("recorder_dropped")
+                .map(|v| v.parse())
+                .transpose()
+                .context("the provenance record's recorder_dropped")?
+                .unwrap_or(0),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn facts_round_trip_through_the_metadata_record() {
+        let controller = ControllerStats {
+            process: "controller".to_owned(),
+            clock: link::Clock::Lockstep,
+            rt: runtime::RtApplied {
+                warnings: vec!["no CAP_SYS_NICE".to_owned()],
+                ..runtime::RtApplied::default()
+            },
+            answered: 10_001,
+            flagged_missed: 25,
+            links: link::protocol::ControllerLinks::default(),
+            stop: None,
+            error: Some("a failure".to_owned()),
+        };
+        let facts = RunFacts {
+            rt_requested: "fifo=None mlockall=false".to_owned(),
+            interrupted: true,
+            crash: Some("plant-proc exited with signal: 9".to_owned()),
+            exits: BTreeMap::from([
+                ("plant-proc".to_owned(), "killed".to_owned()),
+                ("controller-proc".to_owned(), "exit status: 0".to_owned()),
+            ]),
+            plant_stats: None,
+            controller_stats: Some(controller),
+            recorder_dropped: 17,
+        };
+        let m = facts.to_metadata();
+        assert_eq!(m["plant-proc_exit"], "killed");
+        assert!(m["controller_rt_applied"].contains("no CAP_SYS_NICE"));
+        assert_eq!(m["plant_rt_applied"], "unknown");
+        assert_eq!(RunFacts::from_metadata(&m).unwrap(), facts);
+        let mut bad = m;
+        bad.insert("controller_stats".to_owned(), "{".to_owned());
+        assert!(RunFacts::from_metadata(&bad).is_err());
+    }
+}
