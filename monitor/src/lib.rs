@@ -14,6 +14,7 @@ pub mod linearize;
 pub mod paper;
 pub mod provenance;
 pub mod record;
+pub mod recover;
 pub mod report;
 pub mod rig_choice;
 pub mod run;

@@ -4,7 +4,7 @@
 //! The binary is thin: it parses options, calls into `common` for the math
 //! and into its own modules for reports, figures and recording.
 
-use monitor::{analyze, baseline, figures, linearize, paper, run, tune};
+use monitor::{analyze, baseline, figures, linearize, paper, recover, run, tune};
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -42,6 +42,10 @@ enum Cmd {
     /// Recomputes a run's report from its recording alone (the same analysis
     /// `run` does live; equal to its report.json on the same run).
     Analyze(analyze::AnalyzeArgs),
+    /// Rebuilds a recording whose writer was killed (no footer, a torn last
+    /// chunk) or whose index is damaged into a finished, indexed file with
+    /// every complete chunk, and says how many messages it kept.
+    Recover(recover::RecoverArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -129,6 +133,16 @@ fn analyze_cmd(a: &analyze::AnalyzeArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+fn recover_cmd(a: &recover::RecoverArgs) -> Result<ExitCode> {
+    let r = recover::run(a)?;
+    if a.json {
+        emit(&format!("{}\n", recover::json(&r)?))?;
+    } else {
+        emit(&r.summary())?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn baseline_cmd(a: &baseline::BaselineArgs) -> Result<ExitCode> {
     let shutdown = runtime::Shutdown::install().context("installing the signal handler")?;
     let b = baseline::run(a, &shutdown)?;
@@ -194,6 +208,7 @@ fn main() -> ExitCode {
         Cmd::Tune(a) => tune_cmd(a),
         Cmd::Linearize(a) => linearize_cmd(a).map(|()| ExitCode::SUCCESS),
         Cmd::Analyze(a) => analyze_cmd(a),
+        Cmd::Recover(a) => recover_cmd(a),
     };
     match r {
         Ok(code) => code,

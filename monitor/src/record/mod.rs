@@ -58,8 +58,8 @@ pub use reader::{
 pub use scan::{Item, ScanEnd, scan};
 pub use topic::{Record, Topic};
 pub use writer::{
-    BATCH, DEFAULT_QUEUE_CAPACITY, FLUSH_INTERVAL, PROVENANCE_METADATA_NAME, RecordStats, Recorder,
-    WhenFull,
+    BATCH, DEFAULT_QUEUE_CAPACITY, FLUSH_INTERVAL, PROVENANCE_METADATA_NAME, RebuildStats,
+    Rebuilder, RecordStats, Recorder, WhenFull,
 };
 
 use std::collections::BTreeMap;

@@ -55,8 +55,8 @@ pub const MAX_SUMMARY_BYTES: u64 = 256 << 20;
 /// Why a recording could not be read. Each names the file and what is wrong with it.
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
-    /// The file could not be opened or read.
-    #[error("{path}: {what}: {source}")]
+    /// The file could not be opened or read (the I/O error is its source).
+    #[error("{path}: {what}")]
     Io {
         /// The file.
         path: PathBuf,

@@ -1,0 +1,186 @@
+//! `monitor recover BROKEN.mcap FIXED.mcap`: a recording whose writer was killed (no footer,
+//! a torn last chunk) or whose index is damaged, rebuilt into a finished, indexed file with every
+//! complete chunk.
+//!
+//! The broken file is scanned from its start ([`record::scan`](crate::record::scan)); every
+//! schema, channel, metadata record, attachment and every message of every complete,
+//! CRC-checked chunk is written, as it was, to a new file ([`Rebuilder`]), which is then
+//! finished with its summary and indexes. A damaged chunk in the middle is skipped and
+//! reported; the scan stops at the first record it cannot frame (the torn end).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use mcap::records::MessageHeader;
+use serde::Serialize;
+
+use crate::analyze::BadInput;
+use crate::record::{Item, RebuildStats, Rebuilder, ScanEnd, scan};
+
+/// Options of `monitor recover`.
+#[derive(Debug, clap::Args)]
+pub struct RecoverArgs {
+    /// The damaged or unfinished recording.
+    pub broken: PathBuf,
+    /// The file to write (it must not exist).
+    pub fixed: PathBuf,
+    /// Print what was kept as JSON on stdout instead of the summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// What `monitor recover` did.
+#[derive(Debug, Clone, Serialize)]
+pub struct Recovery {
+    /// The file read.
+    pub broken: PathBuf,
+    /// The file written.
+    pub fixed: PathBuf,
+    /// What was written.
+    pub kept: RebuildStats,
+    /// Bytes of the broken file that were complete records.
+    pub clean_bytes: u64,
+    /// Its length.
+    pub file_bytes: u64,
+    /// Complete chunks read.
+    pub chunks: u64,
+    /// Whether the broken file's data section ended properly (nothing was torn).
+    pub was_finished: bool,
+    /// Why the scan stopped early, if it did.
+    pub stopped: Option<String>,
+    /// Chunks and records skipped as damaged: byte offset and why.
+    pub damaged: Vec<(u64, String)>,
+}
+
+impl Recovery {
+    /// A human summary.
+    pub fn summary(&self) -> String {
+        let per_topic: Vec<String> = self
+            .kept
+            .messages
+            .iter()
+            .map(|(t, n)| format!("{t} {n}"))
+            .collect();
+        let mut o = format!(
+            "kept {} messages ({}) from {} complete chunks, {} metadata records and {} \
+             attachments: {} of {} bytes of {} were complete\nwrote {} ({} bytes)\n",
+            self.kept.total_messages(),
+            per_topic.join(", "),
+            self.chunks,
+            self.kept.metadata,
+            self.kept.attachments,
+            self.clean_bytes,
+            self.file_bytes,
+            self.broken.display(),
+            self.fixed.display(),
+            self.kept.bytes
+        );
+        match &self.stopped {
+            Some(why) => {
+                let _ = writeln!(
+                    o,
+                    "dropped the last {} bytes: {why}",
+                    self.file_bytes - self.clean_bytes
+                );
+            }
+            None if self.was_finished => o.push_str("the file's data section was complete\n"),
+            None => {}
+        }
+        for (at, why) in &self.damaged {
+            let _ = writeln!(o, "skipped a damaged record at byte {at}: {why}");
+        }
+        if self.kept.orphans > 0 {
+            let _ = writeln!(
+                o,
+                "skipped {} messages on channels never declared before them",
+                self.kept.orphans
+            );
+        }
+        o
+    }
+}
+
+/// Runs `monitor recover`.
+pub fn run(a: &RecoverArgs) -> Result<Recovery> {
+    if same_file(&a.broken, &a.fixed) {
+        bail!(BadInput(format!(
+            "{} is the file to recover: write the recovered file elsewhere",
+            a.fixed.display()
+        )));
+    }
+    if a.fixed.exists() {
+        bail!(BadInput(format!(
+            "{} exists: remove it or name another file",
+            a.fixed.display()
+        )));
+    }
+    let mut out = Rebuilder::create(&a.fixed)?;
+    let mut first_error: Option<anyhow::Error> = None;
+    let end: ScanEnd = scan(&a.broken, |item| {
+        if first_error.is_some() {
+            return;
+        }
+        let r = match item {
+            Item::Schema(id, name, encoding, data) => out.schema(id, name, encoding, data),
+            Item::Channel(c) => out.channel(
+                c.id,
+                c.schema_id,
+                &c.topic,
+                &c.message_encoding,
+                &c.metadata,
+            ),
+            Item::Message {
+                channel,
+                sequence,
+                log_time,
+                publish_time,
+                data,
+            } => out.message(
+                &MessageHeader {
+                    channel_id: channel,
+                    sequence,
+                    log_time,
+                    publish_time,
+                },
+                data,
+            ),
+            Item::Metadata(name, map) => out.metadata(name, map),
+            Item::Attachment(name, media, data) => out.attachment(name, media, data),
+        };
+        if let Err(e) = r {
+            first_error = Some(e);
+        }
+    })
+    .inspect_err(|_| {
+        let _ = std::fs::remove_file(&a.fixed);
+    })?;
+    if let Some(e) = first_error {
+        let _ = std::fs::remove_file(&a.fixed);
+        return Err(e.context(format!("writing {}", a.fixed.display())));
+    }
+    let kept = out.finish()?;
+    Ok(Recovery {
+        broken: a.broken.clone(),
+        fixed: a.fixed.clone(),
+        kept,
+        clean_bytes: end.clean_bytes,
+        file_bytes: end.file_bytes,
+        chunks: end.chunks,
+        was_finished: end.finished,
+        stopped: end.stopped,
+        damaged: end.damaged,
+    })
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
+/// `Recovery` as JSON.
+pub fn json(r: &Recovery) -> Result<String> {
+    serde_json::to_string_pretty(r).context("writing JSON")
+}
