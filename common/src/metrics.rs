@@ -259,6 +259,8 @@ const JOIN_WINDOW: usize = 8192;
 /// The LESO's estimation errors `n_hat - n`, joined on the measurement sequence number: the
 /// truth of tick k (`n1`, `n2`) against the estimate made when the controller answered
 /// measurement k. Either side may arrive first; each waits up to 8192 samples for its partner.
+/// Truth comes in tick order and estimates in answer order (the controller answers in order), so
+/// once tick k is joined, no truth before it is kept.
 #[derive(Debug, Clone, Default)]
 pub struct LesoErrors {
     truth: VecDeque<(u64, f64, f64)>,
@@ -304,7 +306,9 @@ impl LesoErrors {
 
     fn join(&mut self) {
         while let Some(&(seq, h1, h2)) = self.pending.front() {
-            let Some(&(tseq, n1, n2)) = self.truth.iter().find(|t| t.0 >= seq) else {
+            // The truth is in tick order: the first at or after `seq`.
+            let i = self.truth.partition_point(|t| t.0 < seq);
+            let Some(&(tseq, n1, n2)) = self.truth.get(i) else {
                 break;
             };
             self.pending.pop_front();
@@ -316,6 +320,8 @@ impl LesoErrors {
                 self.max[i] = self.max[i].max(e.abs());
             }
             self.n += 1;
+            // The controller answers in order: truth up to this tick is done with.
+            self.truth.drain(..=i);
         }
         // Truth older than every pending estimate can never be joined again.
         if let Some(&(seq, ..)) = self.pending.front() {

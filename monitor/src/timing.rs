@@ -189,21 +189,26 @@ impl Histograms {
 }
 
 /// The timing values one record carries: up to four `(timer, ns)`.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Samples {
-    values: [(Option<Timer>, u64); 4],
+    values: [(Timer, u64); 4],
+    len: usize,
 }
 
 impl Samples {
+    const NONE: Self = Self {
+        values: [(Timer::MonitorLag, 0); 4],
+        len: 0,
+    };
+
     fn push(&mut self, timer: Timer, ns: u64) {
-        if let Some(slot) = self.values.iter_mut().find(|v| v.0.is_none()) {
-            *slot = (Some(timer), ns);
-        }
+        self.values[self.len] = (timer, ns);
+        self.len += 1;
     }
 
     /// The values, in the order pushed.
     pub fn iter(&self) -> impl Iterator<Item = (Timer, u64)> + '_ {
-        self.values.iter().filter_map(|(t, ns)| t.map(|t| (t, *ns)))
+        self.values[..self.len].iter().copied()
     }
 }
 
@@ -215,7 +220,7 @@ impl Samples {
 ///   them in its truth;
 /// * `controller_exec`: as the controller stamped it in its telemetry.
 pub fn samples(r: &Record, clock: Clock) -> Samples {
-    let mut s = Samples::default();
+    let mut s = Samples::NONE;
     match r {
         Record::Measurement(m, now) => s.push(Timer::MonitorLag, now.saturating_sub(m.stamp_ns)),
         Record::Truth(t, now) => {

@@ -1,7 +1,11 @@
 //! End-to-end tests of the offline tools on runs recorded by the real processes: `monitor
-//! analyze` gives the live report bit for bit, in lockstep and in real time.
+//! analyze` gives the live report bit for bit, in lockstep and in real time; `monitor recover`
+//! keeps all but about the last second of a monitor killed with SIGKILL.
 
-use hil_tests::{OutDir, monitor_cmd, monitor_run, report, run_with_limit, unique_prefix};
+use hil_tests::{
+    OutDir, assert_no_children, monitor_cmd, monitor_run, pids_with_arg, report, run_with_limit,
+    unique_prefix, wait_until_running,
+};
 use std::path::Path;
 use std::time::Duration;
 
@@ -111,4 +115,122 @@ fn analyze_gives_the_live_report_bit_for_bit_in_real_time() {
             .unwrap()
             > 0
     );
+}
+
+/// Sends `signal` to `pid` with kill(1).
+fn signal(pid: u32, signal: &str) {
+    let _ = std::process::Command::new("kill")
+        .arg(format!("-{signal}"))
+        .arg(pid.to_string())
+        .status();
+}
+
+/// Kills every process of a run (resuming stopped ones first) when dropped, so a failed test
+/// leaves nothing behind.
+struct KillOnDrop(String);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        for (pid, _) in pids_with_arg(&self.0) {
+            signal(pid, "KILL");
+            signal(pid, "CONT");
+        }
+    }
+}
+
+#[test]
+fn recover_keeps_all_but_about_the_last_second_of_a_monitor_killed_with_sigkill() {
+    let prefix = unique_prefix("sigkill");
+    let _cleanup = KillOnDrop(prefix.clone());
+    let out = OutDir::new(&prefix);
+    let mut cmd = monitor_run(&prefix, out.path(), &["--duration", "60s"]);
+    let mut monitor = runtime::ChildGuard::spawn("monitor", &mut cmd).unwrap();
+    wait_until_running(out.path());
+    // A few flush intervals of data.
+    std::thread::sleep(Duration::from_secs(3));
+    let plant: Vec<u32> = pids_with_arg(&prefix)
+        .into_iter()
+        .filter(|(_, c)| c.contains("plant-proc"))
+        .map(|(p, _)| p)
+        .collect();
+    assert_eq!(plant.len(), 1, "one plant-proc for this prefix");
+    // Freeze the plant's tick count, then kill the recording monitor outright: no finish, no
+    // footer, whatever it had not flushed is gone.
+    signal(plant[0], "STOP");
+    signal(monitor.id().expect("monitor pid"), "KILL");
+    let status = monitor
+        .wait_or_kill(Duration::from_secs(30))
+        .expect("the monitor died");
+    assert!(!status.success());
+    // Let the plant stop (it writes its counters), and the controller after it.
+    signal(plant[0], "TERM");
+    signal(plant[0], "CONT");
+    for _ in 0..600 {
+        if pids_with_arg(&prefix).is_empty() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert_no_children(&prefix);
+    let plant_stats: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.path().join("plant.json")).expect("plant.json"),
+    )
+    .expect("plant.json is JSON");
+    let sent = plant_stats["links"]["truth"]["sent"]
+        .as_u64()
+        .expect("truth samples the plant sent");
+
+    // The killed file is refused, with a pointer to recover.
+    let broken = out.path().join("run.mcap");
+    let (status, _, stderr) = run_with_limit(
+        "analyze-broken",
+        monitor_cmd(&["analyze".to_owned(), broken.display().to_string()]),
+        LIMIT,
+    );
+    assert_eq!(status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("monitor recover"), "{stderr}");
+
+    let fixed = out.path().join("fixed.mcap");
+    let (status, stdout, stderr) = run_with_limit(
+        "recover",
+        monitor_cmd(&[
+            "recover".to_owned(),
+            broken.display().to_string(),
+            fixed.display().to_string(),
+            "--json".to_owned(),
+        ]),
+        LIMIT,
+    );
+    assert!(status.success(), "{stderr}");
+    let r: serde_json::Value = serde_json::from_str(&stdout).expect("stdout is only JSON");
+    let kept = r["kept"]["messages"]["/truth"]
+        .as_u64()
+        .expect("truth kept");
+    let lost = sent - kept;
+    println!(
+        "the plant sent {sent} truth samples; recover kept {kept} ({lost} lost, {:.2} s at 1 kHz)",
+        lost as f64 / 1000.0
+    );
+    assert!(kept > 2000, "kept only {kept} of {sent}");
+    // A file flushed every second loses about a second: 1000 ticks, plus the records still in
+    // the monitor's hand-over batch and its subscribers' queues.
+    assert!(
+        lost <= 1250,
+        "{lost} of {sent} truth samples lost: more than about a second"
+    );
+    // Everything kept is a gapless prefix of the run: every complete chunk, in order.
+    let records = monitor::record::read_records(&fixed).expect("the fixed file reads back");
+    let truth: Vec<u64> = records
+        .iter()
+        .filter_map(|r| match r {
+            monitor::record::Record::Truth(t, _) => Some(t.seq),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(truth.len() as u64, kept);
+    assert!(truth.iter().enumerate().all(|(i, s)| *s == i as u64));
+    // And it analyses, saying what it cannot know.
+    let rep = analyze(&fixed, &[]);
+    assert_eq!(rep["ticks"].as_u64(), Some(kept));
+    assert!(rep["notes"][0].as_str().unwrap().contains("no provenance"));
 }

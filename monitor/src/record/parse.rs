@@ -254,28 +254,43 @@ impl Decoder {
     }
 }
 
-/// What one chunk held.
-#[derive(Debug, Default)]
-pub struct Decoded {
-    /// Its records in file order.
-    pub records: Vec<Record>,
-    /// Messages per channel id (decoded or skipped).
-    pub per_channel: BTreeMap<u16, u64>,
+/// Reusable buffers for decoding chunks (one set per worker thread): nothing is allocated per
+/// chunk once they have grown.
+#[derive(Default)]
+pub struct Scratch {
+    zstd: Option<zstd::bulk::Decompressor<'static>>,
+    plain: Vec<u8>,
 }
 
 /// Decompresses `chunk`, checks its CRC and decodes its messages with `decoders` (by channel
-/// id). Schema and channel records inside the chunk are checked to be well-formed and must agree
-/// with `decoders` (a channel there that is not in it is an error).
+/// id) into `records` (cleared first). Schema and channel records inside the chunk are checked
+/// to be well-formed and must agree with `decoders` (a channel there that is not in it is an
+/// error). Returns the messages per channel id.
 pub fn decode_chunk(
     chunk: &Chunk<'_>,
     decoders: &BTreeMap<u16, Decoder>,
-) -> Result<Decoded, BadRecord> {
-    decode_records(&decompress(chunk)?, decoders)
+    scratch: &mut Scratch,
+    records: &mut Vec<Record>,
+) -> Result<BTreeMap<u16, u64>, BadRecord> {
+    records.clear();
+    let plain = decompress_into(chunk, scratch)?;
+    decode_records(plain, decoders, records)
 }
 
 /// The records of `chunk`, decompressed (at most [`MAX_CHUNK_BYTES`]) and checked against its
 /// CRC.
 pub fn decompress<'a>(chunk: &Chunk<'a>) -> Result<Cow<'a, [u8]>, BadRecord> {
+    if chunk.compression.is_empty() {
+        check_plain(chunk, chunk.data)?;
+        return Ok(Cow::Borrowed(chunk.data));
+    }
+    let mut scratch = Scratch::default();
+    decompress_into(chunk, &mut scratch)?;
+    Ok(Cow::Owned(scratch.plain))
+}
+
+/// [`decompress`] into the scratch buffers.
+fn decompress_into<'a>(chunk: &Chunk<'a>, scratch: &'a mut Scratch) -> Result<&'a [u8], BadRecord> {
     if chunk.uncompressed_size > MAX_CHUNK_BYTES {
         return Err(bad(format!(
             "{} bytes uncompressed, above the {MAX_CHUNK_BYTES}-byte limit",
@@ -283,36 +298,46 @@ pub fn decompress<'a>(chunk: &Chunk<'a>) -> Result<Cow<'a, [u8]>, BadRecord> {
         )));
     }
     let size = chunk.uncompressed_size as usize;
-    let plain: Cow<'a, [u8]> = match chunk.compression.as_str() {
+    match chunk.compression.as_str() {
         "" => {
-            if chunk.data.len() != size {
-                return Err(bad(format!(
-                    "uncompressed, but {} bytes for a stated {size}",
-                    chunk.data.len()
-                )));
-            }
-            Cow::Borrowed(chunk.data)
+            check_plain(chunk, chunk.data)?;
+            Ok(chunk.data)
         }
         "zstd" => {
-            let mut out = Vec::with_capacity(size);
-            let n = zstd::bulk::Decompressor::new()
-                .and_then(|mut d| d.decompress_to_buffer(chunk.data, &mut out))
+            let out = &mut scratch.plain;
+            out.clear();
+            out.reserve(size);
+            let d = match &mut scratch.zstd {
+                Some(d) => d,
+                slot @ None => slot.insert(
+                    zstd::bulk::Decompressor::new().map_err(|e| bad(format!("zstd: {e}")))?,
+                ),
+            };
+            // The output is bounded by the buffer's capacity (at most the largest chunk seen,
+            // itself at most MAX_CHUNK_BYTES): a chunk that inflates past its stated size is an
+            // error, not an allocation.
+            d.decompress_to_buffer(chunk.data, out)
                 .map_err(|e| bad(format!("zstd: {e}")))?;
-            if n != size {
-                return Err(bad(format!(
-                    "decompressed to {n} bytes, but the header says {size}"
-                )));
-            }
-            Cow::Owned(out)
+            check_plain(chunk, out)?;
+            Ok(out.as_slice())
         }
-        other => {
-            return Err(bad(format!(
-                "compression {other:?} is not supported (zstd or none)"
-            )));
-        }
-    };
+        other => Err(bad(format!(
+            "compression {other:?} is not supported (zstd or none)"
+        ))),
+    }
+}
+
+/// Checks the size and CRC of decompressed records.
+fn check_plain(chunk: &Chunk<'_>, plain: &[u8]) -> Result<(), BadRecord> {
+    let size = chunk.uncompressed_size;
+    if plain.len() as u64 != size {
+        return Err(bad(format!(
+            "decompressed to {} bytes, but the header says {size}",
+            plain.len()
+        )));
+    }
     if chunk.uncompressed_crc != 0 {
-        let calculated = crc32fast::hash(&plain);
+        let calculated = crc32fast::hash(plain);
         if calculated != chunk.uncompressed_crc {
             return Err(bad(format!(
                 "CRC mismatch (stored {:#010x}, computed {calculated:#010x})",
@@ -320,7 +345,7 @@ pub fn decompress<'a>(chunk: &Chunk<'a>) -> Result<Cow<'a, [u8]>, BadRecord> {
             )));
         }
     }
-    Ok(plain)
+    Ok(())
 }
 
 /// The header of a message record and its data.
@@ -351,12 +376,12 @@ pub fn message(body: &[u8]) -> Result<(MessageHeader, &[u8]), BadRecord> {
 fn decode_records(
     mut plain: &[u8],
     decoders: &BTreeMap<u16, Decoder>,
-) -> Result<Decoded, BadRecord> {
-    let mut out = Decoded {
-        // Our messages take 90-190 bytes each.
-        records: Vec::with_capacity(plain.len() / 96),
-        per_channel: BTreeMap::new(),
-    };
+    records: &mut Vec<Record>,
+) -> Result<BTreeMap<u16, u64>, BadRecord> {
+    // Our messages take 90-190 bytes each.
+    records.reserve(plain.len() / 96);
+    // Messages per channel: a chunk holds a handful of channels.
+    let mut counts: Vec<(u16, u64)> = Vec::new();
     // A small cache: chunks hold a handful of channels, looked up once per message.
     let mut last: Option<(u16, Decoder)> = None;
     let mut at = 0_u64;
@@ -381,14 +406,17 @@ fn decode_records(
                         d
                     }
                 };
-                *out.per_channel.entry(channel).or_insert(0) += 1;
+                match counts.iter_mut().find(|c| c.0 == channel) {
+                    Some(c) => c.1 += 1,
+                    None => counts.push((channel, 1)),
+                }
                 if let Some(record) = decoder.decode(log_time, data) {
                     let record = record.map_err(|e| {
                         bad(format!(
                             "message seq {sequence} on channel {channel}: {e:#}"
                         ))
                     })?;
-                    out.records.push(record);
+                    records.push(record);
                 }
             }
             op::SCHEMA => {
@@ -410,7 +438,7 @@ fn decode_records(
             }
         }
     }
-    Ok(out)
+    Ok(counts.into_iter().collect())
 }
 
 /// Splits one record off the front of `buf`: `(opcode, body, rest)`, the length checked against

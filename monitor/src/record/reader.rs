@@ -33,7 +33,7 @@ use mcap::records::{self, op};
 
 use super::codec::{legacy_event_fields, schema_fields};
 use super::parse::{
-    self, BadRecord, Decoded, Decoder, MAX_CHUNK_BYTES, MAX_RECORD_BYTES, RECORD_PREFIX,
+    self, BadRecord, Decoder, MAX_CHUNK_BYTES, MAX_RECORD_BYTES, RECORD_PREFIX, Scratch,
 };
 use super::{
     MESSAGE_ENCODING, RUN_METADATA_NAME, Record, RunMetadata, SCENARIO_ATTACHMENT, SCHEMA_ENCODING,
@@ -303,6 +303,7 @@ impl RunFile {
             n => n,
         }
         .clamp(1, self.spans.len().max(1));
+        // Chunks read here; messages per topic in `check_what_was_read`.
         let mut counts = Counts {
             per_topic: Topic::ALL.into_iter().map(|t| (t, 0)).collect(),
             ..Counts::default()
@@ -316,14 +317,27 @@ impl RunFile {
             let (job_tx, job_rx) = mpsc::sync_channel::<usize>(window);
             let job_rx = Arc::new(Mutex::new(job_rx));
             let (done_tx, done_rx) = mpsc::sync_channel::<(usize, ChunkResult)>(window);
+            // Emptied record buffers go back to the workers, so that steady state allocates
+            // nothing per chunk.
+            let pool: Arc<Mutex<Vec<Vec<Record>>>> = Arc::default();
             for _ in 0..workers {
                 let job_rx = Arc::clone(&job_rx);
                 let done_tx = done_tx.clone();
+                let pool = Arc::clone(&pool);
                 scope.spawn(move || {
+                    let mut bufs = Buffers::default();
                     loop {
                         let job = job_rx.lock().map_or(None, |rx| rx.recv().ok());
                         let Some(i) = job else { break };
-                        if done_tx.send((i, self.read_span(i))).is_err() {
+                        let records = pool
+                            .lock()
+                            .ok()
+                            .and_then(|mut p| p.pop())
+                            .unwrap_or_default();
+                        if done_tx
+                            .send((i, self.read_span(i, &mut bufs, records)))
+                            .is_err()
+                        {
                             break;
                         }
                     }
@@ -345,14 +359,17 @@ impl RunFile {
                 };
                 pending.insert(i, result);
                 while let Some(result) = pending.remove(&next) {
-                    let (decoded, hasher) = result?;
-                    for r in &decoded.records {
+                    let chunk = result?;
+                    for r in &chunk.records {
                         f(r);
                     }
-                    for (id, n) in decoded.per_channel {
+                    for (id, n) in chunk.per_channel {
                         *per_channel.entry(id).or_insert(0) += n;
                     }
-                    data_hasher.combine(&hasher);
+                    data_hasher.combine(&chunk.hasher);
+                    if let Ok(mut p) = pool.lock() {
+                        p.push(chunk.records);
+                    }
                     next += 1;
                     counts.chunks += 1;
                 }
@@ -361,14 +378,25 @@ impl RunFile {
             drop(job_tx);
             Ok(())
         })?;
+        self.check_what_was_read(&data_hasher, &per_channel, counts)
+    }
+
+    /// Checks the data section's CRC and the counts read against the summary's, and adds the
+    /// messages per channel to `counts` by topic.
+    fn check_what_was_read(
+        &self,
+        data_hasher: &crc32fast::Hasher,
+        per_channel: &BTreeMap<u16, u64>,
+        mut counts: Counts,
+    ) -> Result<Counts, ReadError> {
         if data_hasher.clone().finalize() != self.data_crc && self.data_crc != 0 {
             return Err(ReadError::DataCrc {
                 path: self.path.clone(),
                 saved: self.data_crc,
-                calculated: data_hasher.finalize(),
+                calculated: data_hasher.clone().finalize(),
             });
         }
-        for (id, n) in &per_channel {
+        for (id, n) in per_channel {
             match self.channels.get(id).map(|c| c.decoder) {
                 Some(Decoder::Current(t)) => *counts.per_topic.entry(t).or_insert(0) += n,
                 Some(Decoder::LegacyEvents) => {
@@ -412,8 +440,8 @@ impl RunFile {
         Ok(out)
     }
 
-    /// Reads, hashes and decodes chunk `i` (on a worker thread).
-    fn read_span(&self, i: usize) -> ChunkResult {
+    /// Reads, hashes and decodes chunk `i` into `records` (on a worker thread).
+    fn read_span(&self, i: usize, bufs: &mut Buffers, mut records: Vec<Record>) -> ChunkResult {
         let span = self.spans[i];
         let chunk_error = |what: String| ReadError::Chunk {
             path: self.path.clone(),
@@ -421,16 +449,18 @@ impl RunFile {
             offset: span.offset,
             what,
         };
-        let mut bytes = vec![0; (span.end - span.offset) as usize];
+        let bytes = &mut bufs.file;
+        bytes.clear();
+        bytes.resize((span.end - span.offset) as usize, 0);
         self.file
-            .read_exact_at(&mut bytes, span.offset)
+            .read_exact_at(bytes, span.offset)
             .map_err(|source| ReadError::Io {
                 path: self.path.clone(),
                 what: "reading a chunk",
                 source,
             })?;
         let mut hasher = crc32fast::Hasher::new();
-        hasher.update(&bytes);
+        hasher.update(bytes);
         let record = &bytes[..span.chunk_len as usize];
         let (opcode, body, rest) = parse::split_record(record).map_err(|e| chunk_error(e.0))?;
         if opcode != op::CHUNK || !rest.is_empty() {
@@ -442,8 +472,14 @@ impl RunFile {
             )));
         }
         let chunk = parse::chunk(body).map_err(|e| chunk_error(e.0))?;
-        let decoded = parse::decode_chunk(&chunk, &self.decoders).map_err(|e| chunk_error(e.0))?;
-        Ok((decoded, hasher))
+        let per_channel =
+            parse::decode_chunk(&chunk, &self.decoders, &mut bufs.scratch, &mut records)
+                .map_err(|e| chunk_error(e.0))?;
+        Ok(ChunkOut {
+            records,
+            per_channel,
+            hasher,
+        })
     }
 
     /// The CRC hasher state over bytes `from..to`, read in pieces.
@@ -717,8 +753,25 @@ impl Footer {
     }
 }
 
-/// What a worker hands back for one chunk.
-type ChunkResult = Result<(Decoded, crc32fast::Hasher), ReadError>;
+/// What a worker hands back for one chunk: its records in file order, its messages per
+/// channel id (decoded or skipped), and the CRC state of its bytes and those up to the next.
+struct ChunkOut {
+    records: Vec<Record>,
+    per_channel: BTreeMap<u16, u64>,
+    hasher: crc32fast::Hasher,
+}
+
+/// A worker's result for one chunk.
+type ChunkResult = Result<ChunkOut, ReadError>;
+
+/// A worker's reusable buffers.
+#[derive(Default)]
+struct Buffers {
+    /// The chunk's bytes and those up to the next chunk.
+    file: Vec<u8>,
+    /// Decompression.
+    scratch: Scratch,
+}
 
 /// The records of a (CRC-checked) summary section.
 struct Summary {
