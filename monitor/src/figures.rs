@@ -11,6 +11,10 @@
 //!
 //! Text is set in DejaVu Sans, embedded by the `dejavu` crate: no font is read
 //! from the system.
+//!
+//! The chart drawing here (a time series with a legend, and a percentile chart) is also what
+//! `monitor plot` draws a recorded run with; a path ending in `.svg` gets an SVG file, any
+//! other a PNG.
 
 use crate::paper::{PaperRun, Trace};
 use anyhow::{Context, Result};
@@ -52,19 +56,19 @@ const SIGNALS: [Signal; 3] = [
 ];
 
 /// One labelled curve of a chart.
-struct Series<'a> {
+pub(crate) struct Series<'a> {
     /// Legend entry.
-    label: String,
+    pub label: String,
     /// Time [s].
-    t: &'a [f64],
+    pub t: &'a [f64],
     /// Values, one per time.
-    y: &'a [f64],
+    pub y: &'a [f64],
     /// Line colour.
-    color: RGBColor,
+    pub color: RGBColor,
     /// Dashed instead of solid.
-    dashed: bool,
+    pub dashed: bool,
     /// Whether the curve sets the y range (false for a run that fell).
-    bounds: bool,
+    pub bounds: bool,
 }
 
 /// Writes Figures 4-14 into `dir` (which must exist) and returns the paths written.
@@ -193,14 +197,45 @@ fn controller_color(k: ControllerKind) -> RGBColor {
     }
 }
 
-/// Draws `series` on one chart with a title, axis labels, fine grid and legend.
-fn plot(
+/// Draws `series` on one chart with a title, axis labels, fine grid and legend, into `path`
+/// (SVG if it ends in `.svg`, else PNG).
+pub(crate) fn plot(
     path: &Path,
     size: (u32, u32),
     title: &str,
     y_label: &str,
     series: &[Series],
 ) -> Result<()> {
+    if path.extension().is_some_and(|e| e == "svg") {
+        draw(
+            &SVGBackend::new(path, size).into_drawing_area(),
+            size,
+            title,
+            y_label,
+            series,
+        )
+    } else {
+        draw(
+            &BitMapBackend::new(path, size).into_drawing_area(),
+            size,
+            title,
+            y_label,
+            series,
+        )
+    }
+}
+
+/// [`plot`] on any backend.
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    size: (u32, u32),
+    title: &str,
+    y_label: &str,
+    series: &[Series],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
     let ts = || {
         series
             .iter()
@@ -209,7 +244,6 @@ fn plot(
     };
     let (t0, t1) = (ts().fold(0.0_f64, f64::min), ts().fold(0.0_f64, f64::max));
     let t1 = if t1 > t0 { t1 } else { t0 + 1.0 };
-    let root = BitMapBackend::new(path, size).into_drawing_area();
     root.fill(&WHITE)?;
     // The legend box as fractions of the plot area (about the size left by the
     // margins, label areas and caption below), to keep the curves clear of it.
@@ -225,7 +259,7 @@ fn plot(
     let box_w = (f64::from(text_w) + 60.0) / plot_w.max(1.0);
     let box_h = (20.0 * series.len() as f64 + 32.0) / plot_h.max(1.0);
     let (lo, hi) = y_range(series, (t1 - box_w * (t1 - t0), box_h.min(0.5)));
-    let mut chart = ChartBuilder::on(&root)
+    let mut chart = ChartBuilder::on(root)
         .caption(title, (FONT, 26))
         .margin(18)
         .margin_right(35)
@@ -273,6 +307,109 @@ fn plot(
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// One curve of a percentile chart: `(percentile as 1/(1-q), value)` points.
+pub(crate) struct Percentiles {
+    /// Legend entry.
+    pub label: String,
+    /// The points, `x = 1/(1-q)` (1 at the median's left end, 10 at p90, 100 at p99, ...).
+    pub points: Vec<(f64, f64)>,
+    /// Line colour.
+    pub color: RGBColor,
+}
+
+/// Draws latency distributions as HdrHistogram's percentile plots: the value against the
+/// percentile, on a log axis of `1/(1-q)` labelled 0 %, 90 %, 99 %, 99.9 %, ..., into `path`
+/// (SVG if it ends in `.svg`, else PNG).
+pub(crate) fn plot_percentiles(
+    path: &Path,
+    size: (u32, u32),
+    title: &str,
+    y_label: &str,
+    curves: &[Percentiles],
+) -> Result<()> {
+    if path.extension().is_some_and(|e| e == "svg") {
+        draw_percentiles(
+            &SVGBackend::new(path, size).into_drawing_area(),
+            title,
+            y_label,
+            curves,
+        )
+    } else {
+        draw_percentiles(
+            &BitMapBackend::new(path, size).into_drawing_area(),
+            title,
+            y_label,
+            curves,
+        )
+    }
+}
+
+fn draw_percentiles<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    y_label: &str,
+    curves: &[Percentiles],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let x_max = curves
+        .iter()
+        .flat_map(|c| c.points.iter().map(|p| p.0))
+        .fold(100.0_f64, f64::max)
+        .min(1e7);
+    let decades = x_max.log10().ceil().max(2.0);
+    let x_max = 10_f64.powf(decades);
+    let y_max = curves
+        .iter()
+        .flat_map(|c| c.points.iter().map(|p| p.1))
+        .filter(|v| v.is_finite())
+        .fold(0.0_f64, f64::max)
+        .max(1e-3)
+        * 1.05;
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, (FONT, 26))
+        .margin(18)
+        .margin_right(35)
+        .x_label_area_size(55)
+        .y_label_area_size(90)
+        .build_cartesian_2d((1.0..x_max).log_scale(), 0.0..y_max)?;
+    chart
+        .configure_mesh()
+        .x_desc("percentile")
+        .y_desc(y_label)
+        .axis_desc_style((FONT, 20))
+        .label_style((FONT, 15))
+        .x_labels(decades as usize + 1)
+        .x_label_formatter(&|x| {
+            // x = 1/(1-q): 1 -> 0 %, 10 -> 90 %, 100 -> 99 %, ...
+            let q = 100.0 * (1.0 - 1.0 / x);
+            let decimals = (x.log10().round() as usize).saturating_sub(2);
+            format!("{q:.decimals$} %")
+        })
+        .y_label_formatter(&|v| tick_label(*v, y_max))
+        .bold_line_style(RGBColor(190, 190, 190))
+        .light_line_style(RGBColor(232, 232, 232))
+        .draw()?;
+    for c in curves {
+        let style = c.color.stroke_width(2);
+        chart
+            .draw_series(std::iter::once(PathElement::new(c.points.clone(), style)))?
+            .label(&c.label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+    }
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
         .draw()?;
     root.present()?;
     Ok(())

@@ -4,7 +4,9 @@
 //! The binary is thin: it parses options, calls into `common` for the math
 //! and into its own modules for reports, figures and recording.
 
-use monitor::{analyze, baseline, figures, linearize, paper, recover, run, tune};
+use monitor::{
+    analyze, baseline, compare, export, figures, linearize, paper, plot, recover, replay, run, tune,
+};
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -46,6 +48,19 @@ enum Cmd {
     /// chunk) or whose index is damaged into a finished, indexed file with
     /// every complete chunk, and says how many messages it kept.
     Recover(recover::RecoverArgs),
+    /// Sets several recorded runs side by side: indexes, LESO errors, timing
+    /// and losses, with their differences from the first run.
+    Compare(compare::CompareArgs),
+    /// Feeds a run's recorded measurements into a controller: the recorded
+    /// one reproduces its forces bit for bit; another shows what it would have
+    /// commanded on the same data.
+    Replay(replay::ReplayArgs),
+    /// Draws a recorded run's figures (errors, force, LESO estimates, timing
+    /// percentiles) as PNG and SVG.
+    Plot(plot::PlotArgs),
+    /// Writes one CSV file per channel of a recorded run, with a header row
+    /// naming each field and unit.
+    Export(export::ExportArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -143,6 +158,48 @@ fn recover_cmd(a: &recover::RecoverArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+fn compare_cmd(a: &compare::CompareArgs) -> Result<ExitCode> {
+    let c = compare::run(a)?;
+    if a.json {
+        emit(&format!("{}\n", serde_json::to_string_pretty(&c)?))?;
+    } else {
+        emit(&c.markdown())?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Exit code 4: the recorded controller was replayed and did not reproduce its forces.
+fn replay_cmd(a: &replay::ReplayArgs) -> Result<ExitCode> {
+    let r = replay::run(a)?;
+    if a.json {
+        emit(&format!("{}\n", serde_json::to_string_pretty(&r)?))?;
+    } else {
+        emit(&r.summary())?;
+    }
+    Ok(if r.same_controller && !r.reproduced {
+        ExitCode::from(4)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+fn plot_cmd(a: &plot::PlotArgs) -> Result<ExitCode> {
+    let files = plot::run(a)?;
+    emit(&format!(
+        "wrote {} figures to {}\n",
+        files.len(),
+        a.out.display()
+    ))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn export_cmd(a: &export::ExportArgs) -> Result<ExitCode> {
+    for w in export::run(a)? {
+        emit(&format!("{} ({} rows)\n", w.path.display(), w.rows))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn baseline_cmd(a: &baseline::BaselineArgs) -> Result<ExitCode> {
     let shutdown = runtime::Shutdown::install().context("installing the signal handler")?;
     let b = baseline::run(a, &shutdown)?;
@@ -209,6 +266,10 @@ fn main() -> ExitCode {
         Cmd::Linearize(a) => linearize_cmd(a).map(|()| ExitCode::SUCCESS),
         Cmd::Analyze(a) => analyze_cmd(a),
         Cmd::Recover(a) => recover_cmd(a),
+        Cmd::Compare(a) => compare_cmd(a),
+        Cmd::Replay(a) => replay_cmd(a),
+        Cmd::Plot(a) => plot_cmd(a),
+        Cmd::Export(a) => export_cmd(a),
     };
     match r {
         Ok(code) => code,

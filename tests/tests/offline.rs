@@ -234,3 +234,254 @@ fn recover_keeps_all_but_about_the_last_second_of_a_monitor_killed_with_sigkill(
     assert_eq!(rep["ticks"].as_u64(), Some(kept));
     assert!(rep["notes"][0].as_str().unwrap().contains("no provenance"));
 }
+
+/// `monitor ARGS`; its exit code and stdout.
+fn monitor(args: &[String]) -> (Option<i32>, String, String) {
+    let (status, stdout, stderr) = run_with_limit("monitor", monitor_cmd(args), LIMIT);
+    (status.code(), stdout, stderr)
+}
+
+fn args(a: &[&str]) -> Vec<String> {
+    a.iter().map(|s| (*s).to_owned()).collect()
+}
+
+fn json(stdout: &str) -> serde_json::Value {
+    serde_json::from_str(stdout).expect("stdout is only JSON")
+}
+
+#[test]
+fn replay_compare_export_and_plot_on_lockstep_runs() {
+    let common = [
+        "--clock",
+        "lockstep",
+        "--duration",
+        "5s",
+        "--seed",
+        "3",
+        "--noise-angle",
+        "1e-3",
+        "--meas-latency-us",
+        "2000",
+        "--dropout-prob",
+        "0.01",
+        "--stall-at",
+        "1000",
+        "--stall-ticks",
+        "5",
+    ];
+    let a = recorded_run("tools-hrntsmc", &common);
+    let mut with_chsmc = common.to_vec();
+    with_chsmc.extend(["--controller", "chsmc"]);
+    let b = recorded_run("tools-chsmc", &with_chsmc);
+    check_replay(&a);
+    check_compare(&a, &b);
+    check_export(&a);
+    check_plot(&a);
+}
+
+fn check_replay(a: &OutDir) {
+    let fa = a.path().join("run.mcap");
+    let fa_s = fa.display().to_string();
+    let commands = monitor::record::read_counts(&fa).unwrap()["/command"];
+    // Replay into the recorded controller: every force and telemetry sample, bit for bit.
+    let (code, out, err) = monitor(&args(&["replay", &fa_s, "--json"]));
+    assert_eq!(code, Some(0), "{err}");
+    let r = json(&out);
+    assert_eq!(r["same_controller"], true);
+    assert_eq!(r["reproduced"], true, "{r}");
+    assert_eq!(r["replayed"].as_u64(), Some(commands));
+    assert_eq!(r["identical_forces"].as_u64(), Some(commands));
+    assert_eq!(r["missing_measurements"].as_u64(), Some(0));
+    let (code, out, _) = monitor(&args(&["replay", &fa_s]));
+    assert_eq!(code, Some(0));
+    assert!(out.contains("REPRODUCED"), "{out}");
+
+    // Into another controller: what it would have commanded on the same data.
+    let (code, out, err) = monitor(&args(&["replay", &fa_s, "--controller", "chsmc", "--json"]));
+    assert_eq!(code, Some(0), "{err}");
+    let r = json(&out);
+    assert_eq!(r["same_controller"], false);
+    assert_eq!(r["replayed_controller"], "chsmc");
+    assert_eq!(r["replayed"].as_u64(), Some(commands));
+    assert!(r["identical_forces"].as_u64().unwrap() < commands);
+    assert!(r["max_abs_du"].as_f64().unwrap() > 0.0);
+    assert_ne!(r["replayed_indexes"]["eci"], r["recorded_indexes"]["eci"]);
+    // Other gains from a scenario file.
+    let gains = a.path().join("gains.toml");
+    std::fs::write(&gains, "base = { case = 2 }\n[controller]\nkappa2 = 0.05\n").unwrap();
+    let csv = a.path().join("forces.csv");
+    let (code, out, err) = monitor(&args(&[
+        "replay",
+        &fa_s,
+        "--scenario",
+        &gains.display().to_string(),
+        "--csv",
+        &csv.display().to_string(),
+        "--json",
+    ]));
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(json(&out)["same_controller"], false);
+    let lines = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(lines.lines().count() as u64, commands + 1);
+    assert!(lines.starts_with("seq,t [s],u_recorded [N],u_replayed [N]\n"));
+    // A bad controller name is bad input.
+    let (code, _, err) = monitor(&args(&["replay", &fa_s, "--controller", "pid"]));
+    assert_eq!(code, Some(2), "{err}");
+}
+
+fn check_compare(a: &OutDir, b: &OutDir) {
+    let fa_s = a.path().join("run.mcap").display().to_string();
+    let fb = b.path().join("run.mcap");
+    // Compare: the numbers side by side, the differences from the first, what differs.
+    let (code, out, err) = monitor(&args(&[
+        "compare",
+        &fa_s,
+        &fb.display().to_string(),
+        "--json",
+    ]));
+    assert_eq!(code, Some(0), "{err}");
+    let c = json(&out);
+    let row = c["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["metric"] == "IAE x1 [rad]")
+        .expect("an IAE x1 row");
+    let (va, vb) = (
+        row["values"][0].as_f64().unwrap(),
+        row["values"][1].as_f64().unwrap(),
+    );
+    assert_eq!(
+        va.to_bits(),
+        report(a.path())["metrics"]["iae_x1"]
+            .as_f64()
+            .unwrap()
+            .to_bits()
+    );
+    assert_eq!(
+        vb.to_bits(),
+        report(b.path())["metrics"]["iae_x1"]
+            .as_f64()
+            .unwrap()
+            .to_bits()
+    );
+    assert_eq!(row["delta"][1].as_f64(), Some(vb - va));
+    let differs: Vec<&str> = c["scenario_differences"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|d| d[0].as_str().unwrap())
+        .collect();
+    assert!(differs.contains(&"controller.kind"), "{differs:?}");
+    assert!(!differs.contains(&"seed"), "{differs:?}");
+    let (code, out, _) = monitor(&args(&["compare", &fa_s, &fb.display().to_string()]));
+    assert_eq!(code, Some(0));
+    assert!(
+        out.contains("| IAE x1 [rad] |") && out.contains("controller.kind"),
+        "{out}"
+    );
+    let (code, _, _) = monitor(&args(&["compare", &fa_s]));
+    assert_eq!(code, Some(2), "one file is not a comparison");
+}
+
+fn check_export(a: &OutDir) {
+    let fa = a.path().join("run.mcap");
+    let fa_s = fa.display().to_string();
+    let counts = monitor::record::read_counts(&fa).unwrap();
+    // Export: one CSV per channel, a header naming fields and units, every value exact.
+    let dir = a.path().join("csv");
+    let (code, _, err) = monitor(&args(&[
+        "export",
+        &fa_s,
+        "--csv",
+        &dir.display().to_string(),
+    ]));
+    assert_eq!(code, Some(0), "{err}");
+    let records = monitor::record::read_records(&fa).unwrap();
+    for (stem, topic) in [
+        ("measurement", "/measurement"),
+        ("truth", "/truth"),
+        ("command", "/command"),
+        ("telemetry", "/telemetry"),
+        ("events", "/events"),
+    ] {
+        let text = std::fs::read_to_string(dir.join(format!("{stem}.csv"))).unwrap();
+        assert_eq!(text.lines().count() as u64, counts[topic] + 1, "{stem}");
+        assert!(text.starts_with("log_time_ns [ns],seq,"), "{stem}");
+    }
+    let truth = std::fs::read_to_string(dir.join("truth.csv")).unwrap();
+    let header: Vec<&str> = truth.lines().next().unwrap().split(',').collect();
+    assert_eq!(
+        &header[4..8],
+        ["x[0] [rad]", "x[1] [rad/s]", "x[2] [m]", "x[3] [m/s]"]
+    );
+    assert!(header.contains(&"u_applied [N]"));
+    let last: Vec<&str> = truth.lines().last().unwrap().split(',').collect();
+    let recorded_last = records
+        .iter()
+        .rev()
+        .find_map(|r| match r {
+            monitor::record::Record::Truth(t, _) => Some(*t),
+            _ => None,
+        })
+        .unwrap();
+    for (i, x) in recorded_last.x.iter().enumerate() {
+        assert_eq!(last[4 + i].parse::<f64>().unwrap().to_bits(), x.to_bits());
+    }
+}
+
+fn check_plot(a: &OutDir) {
+    let fa_s = a.path().join("run.mcap").display().to_string();
+    // Plot: PNG and SVG of each figure.
+    let figs = a.path().join("figures");
+    let (code, _, err) = monitor(&args(&[
+        "plot",
+        &fa_s,
+        "--out",
+        &figs.display().to_string(),
+    ]));
+    assert_eq!(code, Some(0), "{err}");
+    for name in [
+        "angle_error",
+        "cart_error",
+        "force",
+        "leso_n1",
+        "leso_n2",
+        "timing",
+    ] {
+        let png = std::fs::read(figs.join(format!("{name}.png"))).unwrap();
+        assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "{name}.png");
+        let svg = std::fs::read_to_string(figs.join(format!("{name}.svg"))).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.contains("</svg>"),
+            "{name}.svg"
+        );
+    }
+}
+
+#[test]
+fn replay_of_a_real_time_run_reproduces_every_force_it_can_feed() {
+    let out = recorded_run("replay-realtime", &["--duration", "2s"]);
+    let file = out.path().join("run.mcap");
+    let (code, stdout, err) = monitor(&args(&["replay", &file.display().to_string(), "--json"]));
+    let r = json(&stdout);
+    let missing = r["missing_measurements"].as_u64().unwrap();
+    // The controller's state follows from the measurements it answered: with every one of them
+    // recorded, the replay reproduces every force; a lost one is counted (and then exit 4).
+    if missing == 0 {
+        assert_eq!(code, Some(0), "{err}");
+        assert_eq!(r["reproduced"], true, "{r}");
+    } else {
+        assert_eq!(code, Some(4), "{err}");
+        assert!(
+            report(out.path())["dropped"]["measurement@monitor"]
+                .as_u64()
+                .unwrap()
+                > 0
+        );
+    }
+    assert_eq!(
+        r["replayed"].as_u64().unwrap() + missing,
+        monitor::record::read_counts(&file).unwrap()["/command"]
+    );
+}

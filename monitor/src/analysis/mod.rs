@@ -52,7 +52,7 @@ impl Window {
     }
 
     /// The window in plant nanoseconds.
-    fn bounds_ns(&self) -> (u64, u64) {
+    pub fn bounds_ns(&self) -> (u64, u64) {
         let ns = |s: f64| (s * 1e9).round() as u64;
         (self.from_s.map_or(0, ns), self.to_s.map_or(u64::MAX, ns))
     }
@@ -165,6 +165,11 @@ impl RunAnalysis {
             }
             Record::Measurement(..) | Record::Command(..) => {}
         }
+    }
+
+    /// The timing histograms so far (values in ns).
+    pub fn histograms(&self) -> &Histograms {
+        &self.timing
     }
 
     /// The analysis so far (the fold goes on).
