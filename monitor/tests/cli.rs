@@ -101,3 +101,171 @@ fn missing_children_are_reported_before_anything_is_written() {
     );
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// Ticks in [`recording`]: enough for several chunks.
+const TICKS: u64 = 9000;
+
+/// A small finished recording of a real scenario, written by the recorder.
+fn recording(dir: &std::path::Path) -> std::path::PathBuf {
+    use monitor::record::{Record, Recorder, RunMetadata, WhenFull};
+    let s = common::scenario::Scenario::paper(2, common::control::ControllerKind::Hrntsmc).unwrap();
+    let path = dir.join("run.mcap");
+    let meta = RunMetadata::from([("clock".to_owned(), "lockstep".to_owned())]);
+    let mut rec = Recorder::create(&path, meta, &s.to_toml_string(), WhenFull::Wait).unwrap();
+    for k in 0..TICKS {
+        let t = link::PlantTruth {
+            seq: k,
+            t_ns: k * 1_000_000,
+            stamp_ns: 1_000 + k * 1_000_000,
+            x: [0.1 * (k as f64 * 1e-3).cos(), 0.0, 0.01, 0.0],
+            ..link::PlantTruth::default()
+        };
+        let m = link::Measurement {
+            seq: k,
+            t_ns: k * 1_000_000,
+            stamp_ns: t.stamp_ns,
+            x: t.x,
+            valid: 0b1111,
+            _pad: 0,
+        };
+        assert!(rec.push(Record::Measurement(m, t.stamp_ns + 10)));
+        assert!(rec.push(Record::Truth(t, t.stamp_ns + 20)));
+    }
+    let mut e = link::RunEvent::new(link::RunEventKind::Start, "case2-hrntsmc");
+    e.code = link::convert::CODE_PLANT;
+    assert!(rec.push(Record::Event(e, 5)));
+    rec.finish().unwrap();
+    path
+}
+
+#[test]
+fn offline_commands_refuse_bad_files_with_exit_2_and_a_clear_message() {
+    let dir = tmp("bad-files");
+    let good = recording(&dir);
+    let bytes = std::fs::read(&good).unwrap();
+    let write = |name: &str, b: &[u8]| {
+        let p = dir.join(name);
+        std::fs::write(&p, b).unwrap();
+        p
+    };
+    let mut flipped = bytes.clone();
+    flipped[bytes.len() / 3] ^= 0x20;
+    let mut footer = bytes.clone();
+    let n = footer.len();
+    footer[n - 37 + 7] ^= 0x10; // the footer's length field
+    let random: Vec<u8> = (0..4096_u32)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 11) as u8)
+        .collect();
+    let cases = [
+        (write("empty.mcap", b""), "is empty"),
+        (write("random.mcap", &random), "is not an MCAP file"),
+        (
+            write("cut.mcap", &bytes[..bytes.len() / 2]),
+            "monitor recover",
+        ),
+        (write("flipped.mcap", &flipped), "run.mcap"),
+        (write("footer.mcap", &footer), "footer record is malformed"),
+        (dir.clone(), "is a directory"),
+        (dir.join("missing.mcap"), "No such file"),
+    ];
+    let out = dir.join("out");
+    for (file, expect) in &cases {
+        let f = file.display().to_string();
+        let o_s = out.display().to_string();
+        let commands: [Vec<&str>; 6] = [
+            vec!["analyze", &f],
+            vec!["compare", &f, &f],
+            vec!["replay", &f],
+            vec!["plot", &f, "--out", &o_s],
+            vec!["export", &f, "--csv", &o_s],
+            vec!["recover", &f, "ignored.mcap"],
+        ];
+        for args in commands {
+            if args[0] == "recover" && !expect.contains("directory") && !expect.contains("No such")
+            {
+                continue; // recover takes damaged files: tested below
+            }
+            let o = monitor().args(&args).output().unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+            assert!(err.starts_with("monitor: error: "), "{args:?}: {err}");
+            let expect = if *expect == "run.mcap" {
+                "chunk"
+            } else {
+                expect
+            };
+            assert!(err.contains(expect), "{args:?}: {err}");
+            assert!(!err.contains("panicked"), "{args:?}: {err}");
+        }
+    }
+    // A window that ends before it starts is bad input too.
+    let g = good.display().to_string();
+    let o = monitor()
+        .args(["analyze", &g, "--from", "5", "--to", "2"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--from 5 s is after --to 2 s"));
+    // The good file analyses, as JSON only on stdout.
+    let o = monitor().args(["analyze", &g, "--json"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("only JSON");
+    assert_eq!(v["ticks"].as_u64(), Some(TICKS));
+    assert_eq!(v["events"]["by_kind"]["start"].as_u64(), Some(1));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn recover_rebuilds_a_cut_file_and_refuses_to_overwrite() {
+    let dir = tmp("recover");
+    let good = recording(&dir);
+    let bytes = std::fs::read(&good).unwrap();
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let fixed = dir.join("fixed.mcap");
+    let o = monitor()
+        .arg("recover")
+        .arg(&cut)
+        .arg(&fixed)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.starts_with("kept ") && out.contains("dropped the last"),
+        "{out}"
+    );
+    let counts = monitor::record::read_counts(&fixed).unwrap();
+    assert!(counts["/truth"] > 0 && counts["/truth"] < TICKS);
+    // The output exists now: refused, and the input is never the output.
+    let o = monitor()
+        .arg("recover")
+        .arg(&cut)
+        .arg(&fixed)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("exists"));
+    let o = monitor()
+        .arg("recover")
+        .arg(&cut)
+        .arg(&cut)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    // A finished file recovers to an equal one.
+    let again = dir.join("again.mcap");
+    let o = monitor()
+        .arg("recover")
+        .arg(&good)
+        .arg(&again)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("data section was complete"));
+    assert_eq!(
+        monitor::record::read_records(&again).unwrap(),
+        monitor::record::read_records(&good).unwrap()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
