@@ -371,6 +371,11 @@ impl SeqGaps {
         self.lost = self.lost.saturating_add(seq - expected);
         self.expected_next = Some(seq.saturating_add(1));
     }
+
+    /// The sequence number expected next; `None` before the first sample.
+    pub fn expected_next(&self) -> Option<u64> {
+        self.expected_next
+    }
 }
 
 #[cfg(test)]

@@ -546,10 +546,7 @@ impl Link {
             port,
             factory,
             service: service.to_owned(),
-            expected_next: None,
-            received: 0,
-            lost: 0,
-            out_of_order: 0,
+            gaps: common::metrics::SeqGaps::default(),
         })
     }
 
@@ -984,20 +981,16 @@ pub struct Rx<T: Payload + Sequenced> {
     port: Subscriber<Svc, T, ()>,
     factory: PubSubFactory<Svc, T, ()>,
     service: String,
-    expected_next: Option<u64>,
-    received: u64,
-    lost: u64,
-    out_of_order: u64,
+    /// The gap accounting (`common::metrics::SeqGaps`, the same fold the monitor's analysis
+    /// runs on recorded samples).
+    gaps: common::metrics::SeqGaps,
 }
 
 impl<T: Payload + Sequenced> fmt::Debug for Rx<T> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("Rx")
             .field("service", &self.service)
-            .field("expected_next", &self.expected_next)
-            .field("received", &self.received)
-            .field("lost", &self.lost)
-            .field("out_of_order", &self.out_of_order)
+            .field("gaps", &self.gaps)
             .finish_non_exhaustive()
     }
 }
@@ -1030,34 +1023,27 @@ impl<T: Payload + Sequenced> Rx<T> {
     }
 
     fn track(&mut self, seq: u64) {
-        self.received += 1;
-        let expected = self.expected_next.unwrap_or(0);
-        if self.expected_next.is_some() && seq < expected {
-            self.out_of_order += 1;
-            return;
-        }
-        self.lost = self.lost.saturating_add(seq - expected);
-        self.expected_next = Some(seq.saturating_add(1));
+        self.gaps.push(seq);
     }
 
     /// Samples returned by [`try_recv`](Self::try_recv) so far.
     pub fn received(&self) -> u64 {
-        self.received
+        self.gaps.received
     }
 
     /// Total number of missing sequence numbers (see the type docs).
     pub fn lost(&self) -> u64 {
-        self.lost
+        self.gaps.lost
     }
 
     /// Samples that arrived with a sequence number below [`expected_next`](Self::expected_next).
     pub fn out_of_order(&self) -> u64 {
-        self.out_of_order
+        self.gaps.out_of_order
     }
 
     /// The sequence number expected next; `None` before the first sample.
     pub fn expected_next(&self) -> Option<u64> {
-        self.expected_next
+        self.gaps.expected_next()
     }
 
     /// The service name.

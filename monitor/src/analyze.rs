@@ -24,15 +24,30 @@ pub struct AnalyzeArgs {
     /// Print report.json on stdout instead of the summary.
     #[arg(long)]
     pub json: bool,
-    /// Analyse plant time from here on (seconds, or a duration such as 50s or 1m).
-    #[arg(long, value_parser = parse_time, value_name = "T")]
-    pub from: Option<f64>,
-    /// Analyse plant time up to here (seconds, or a duration such as 50s or 1m).
-    #[arg(long, value_parser = parse_time, value_name = "T")]
-    pub to: Option<f64>,
+    /// The window of plant time.
+    #[command(flatten)]
+    pub window: WindowArgs,
     /// Also write report.json and report.md into this directory.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+}
+
+/// `--from T --to T`: a window of plant time, for every offline command that takes one.
+#[derive(Debug, Clone, Copy, Default, clap::Args)]
+pub struct WindowArgs {
+    /// Only plant time from here on (seconds, or a duration such as 50s or 1m).
+    #[arg(long, value_parser = parse_time, value_name = "T")]
+    pub from: Option<f64>,
+    /// Only plant time up to here (seconds, or a duration such as 50s or 1m).
+    #[arg(long, value_parser = parse_time, value_name = "T")]
+    pub to: Option<f64>,
+}
+
+impl WindowArgs {
+    /// The window, checked.
+    pub fn window(&self) -> Result<Window, BadInput> {
+        window(self.from, self.to)
+    }
 }
 
 /// A time on the command line: seconds (`12.5`) or a duration (`50s`, `1m30s`, `250ms`).
@@ -140,7 +155,7 @@ impl RecordedRun {
 
 /// Runs `monitor analyze`: the report, and the counts of what was read.
 pub fn run(a: &AnalyzeArgs) -> Result<(Report, Counts)> {
-    let w = window(a.from, a.to)?;
+    let w = a.window.window()?;
     let run = RecordedRun::open(&a.file)?;
     let (report, counts) = run.report(w)?;
     if let Some(dir) = &a.out {

@@ -14,7 +14,7 @@ use anyhow::Result;
 use serde::Serialize;
 
 use crate::analysis::Window;
-use crate::analyze::{BadInput, RecordedRun, parse_time, window};
+use crate::analyze::{BadInput, RecordedRun, WindowArgs};
 use crate::report::Report;
 
 /// Options of `monitor compare`.
@@ -26,12 +26,9 @@ pub struct CompareArgs {
     /// Print the comparison as JSON on stdout instead of the table.
     #[arg(long)]
     pub json: bool,
-    /// Compare plant time from here on (seconds, or a duration such as 50s).
-    #[arg(long, value_parser = parse_time, value_name = "T")]
-    pub from: Option<f64>,
-    /// Compare plant time up to here.
-    #[arg(long, value_parser = parse_time, value_name = "T")]
-    pub to: Option<f64>,
+    /// The window of plant time.
+    #[command(flatten)]
+    pub window: WindowArgs,
 }
 
 /// One compared number.
@@ -66,7 +63,7 @@ pub fn run(a: &CompareArgs) -> Result<Comparison> {
     if a.files.len() < 2 {
         return Err(BadInput("compare needs two or more recordings".to_owned()).into());
     }
-    let w: Window = window(a.from, a.to)?;
+    let w: Window = a.window.window()?;
     let mut reports = Vec::new();
     let mut scenarios = Vec::new();
     for f in &a.files {

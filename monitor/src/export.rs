@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 
 use crate::analysis::Window;
-use crate::analyze::{parse_time, window};
+use crate::analyze::WindowArgs;
 use crate::record::{Record, RunFile, Topic, Value};
 
 /// Options of `monitor export`.
@@ -26,12 +26,9 @@ pub struct ExportArgs {
     /// The directory to write the CSV files into (created if needed).
     #[arg(long, value_name = "DIR")]
     pub csv: PathBuf,
-    /// Export plant time from here on (seconds, or a duration such as 50s).
-    #[arg(long, value_parser = parse_time, value_name = "T")]
-    pub from: Option<f64>,
-    /// Export plant time up to here.
-    #[arg(long, value_parser = parse_time, value_name = "T")]
-    pub to: Option<f64>,
+    /// The window of plant time.
+    #[command(flatten)]
+    pub window: WindowArgs,
 }
 
 /// One file written.
@@ -45,7 +42,7 @@ pub struct Written {
 
 /// Writes the CSV files; returns them in topic order.
 pub fn run(a: &ExportArgs) -> Result<Vec<Written>> {
-    let w = window(a.from, a.to)?;
+    let w = a.window.window()?;
     let file = RunFile::open(&a.file)?;
     export(&file, &a.csv, w)
 }

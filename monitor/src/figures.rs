@@ -197,6 +197,45 @@ fn controller_color(k: ControllerKind) -> RGBColor {
     }
 }
 
+/// A chart that can be drawn on any plotters backend.
+trait Chart {
+    fn draw_on<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<()>
+    where
+        DB::ErrorType: 'static;
+}
+
+/// Draws `chart` into `path`: SVG if it ends in `.svg`, else PNG.
+fn render(path: &Path, size: (u32, u32), chart: &impl Chart) -> Result<()> {
+    if path.extension().is_some_and(|e| e == "svg") {
+        chart.draw_on(&SVGBackend::new(path, size).into_drawing_area())
+    } else {
+        chart.draw_on(&BitMapBackend::new(path, size).into_drawing_area())
+    }
+}
+
+/// A time-series chart (see [`plot`]).
+struct TimeChart<'a> {
+    size: (u32, u32),
+    title: &'a str,
+    y_label: &'a str,
+    series: &'a [Series<'a>],
+}
+
+impl Chart for TimeChart<'_> {
+    fn draw_on<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw(root, self.size, self.title, self.y_label, self.series)
+    }
+}
+
 /// Draws `series` on one chart with a title, axis labels, fine grid and legend, into `path`
 /// (SVG if it ends in `.svg`, else PNG).
 pub(crate) fn plot(
@@ -206,23 +245,13 @@ pub(crate) fn plot(
     y_label: &str,
     series: &[Series],
 ) -> Result<()> {
-    if path.extension().is_some_and(|e| e == "svg") {
-        draw(
-            &SVGBackend::new(path, size).into_drawing_area(),
-            size,
-            title,
-            y_label,
-            series,
-        )
-    } else {
-        draw(
-            &BitMapBackend::new(path, size).into_drawing_area(),
-            size,
-            title,
-            y_label,
-            series,
-        )
-    }
+    let chart = TimeChart {
+        size,
+        title,
+        y_label,
+        series,
+    };
+    render(path, size, &chart)
 }
 
 /// [`plot`] on any backend.
@@ -322,6 +351,25 @@ pub(crate) struct Percentiles {
     pub color: RGBColor,
 }
 
+/// A percentile chart (see [`plot_percentiles`]).
+struct PercentileChart<'a> {
+    title: &'a str,
+    y_label: &'a str,
+    curves: &'a [Percentiles],
+}
+
+impl Chart for PercentileChart<'_> {
+    fn draw_on<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw_percentiles(root, self.title, self.y_label, self.curves)
+    }
+}
+
 /// Draws latency distributions as HdrHistogram's percentile plots: the value against the
 /// percentile, on a log axis of `1/(1-q)` labelled 0 %, 90 %, 99 %, 99.9 %, ..., into `path`
 /// (SVG if it ends in `.svg`, else PNG).
@@ -332,21 +380,12 @@ pub(crate) fn plot_percentiles(
     y_label: &str,
     curves: &[Percentiles],
 ) -> Result<()> {
-    if path.extension().is_some_and(|e| e == "svg") {
-        draw_percentiles(
-            &SVGBackend::new(path, size).into_drawing_area(),
-            title,
-            y_label,
-            curves,
-        )
-    } else {
-        draw_percentiles(
-            &BitMapBackend::new(path, size).into_drawing_area(),
-            title,
-            y_label,
-            curves,
-        )
-    }
+    let chart = PercentileChart {
+        title,
+        y_label,
+        curves,
+    };
+    render(path, size, &chart)
 }
 
 fn draw_percentiles<DB: DrawingBackend>(

@@ -19,7 +19,7 @@ use anyhow::{Context, Result};
 use plotters::style::RGBColor;
 
 use crate::analysis::RunAnalysis;
-use crate::analyze::{RecordedRun, parse_time, window};
+use crate::analyze::{RecordedRun, WindowArgs};
 use crate::figures::{Percentiles, Series, plot, plot_percentiles, register_font};
 use crate::record::Record;
 use crate::timing::Timer;
@@ -32,12 +32,9 @@ pub struct PlotArgs {
     /// The directory to write the figures into (created if needed).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
-    /// Plot plant time from here on (seconds, or a duration such as 50s).
-    #[arg(long, value_parser = parse_time, value_name = "T")]
-    pub from: Option<f64>,
-    /// Plot plant time up to here.
-    #[arg(long, value_parser = parse_time, value_name = "T")]
-    pub to: Option<f64>,
+    /// The window of plant time.
+    #[command(flatten)]
+    pub window: WindowArgs,
 }
 
 /// Size of every figure [px].
@@ -183,7 +180,7 @@ struct Figure<'a> {
 
 /// Runs `monitor plot`: returns the files written.
 pub fn run(a: &PlotArgs) -> Result<Vec<PathBuf>> {
-    let w = window(a.from, a.to)?;
+    let w = a.window.window()?;
     let recorded = RecordedRun::open(&a.file)?;
     let s = &recorded.scenario;
     let t0 = w.from_s.unwrap_or(0.0);

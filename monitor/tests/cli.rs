@@ -132,7 +132,7 @@ fn recording(dir: &std::path::Path) -> std::path::PathBuf {
         assert!(rec.push(Record::Truth(t, t.stamp_ns + 20)));
     }
     let mut e = link::RunEvent::new(link::RunEventKind::Start, "case2-hrntsmc");
-    e.code = link::convert::CODE_PLANT;
+    e.code = link::protocol::Sender::Plant.code();
     assert!(rec.push(Record::Event(e, 5)));
     rec.finish().unwrap();
     path

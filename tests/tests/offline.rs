@@ -3,8 +3,8 @@
 //! keeps all but about the last second of a monitor killed with SIGKILL.
 
 use hil_tests::{
-    OutDir, assert_no_children, monitor_cmd, monitor_run, pids_with_arg, report, run_with_limit,
-    unique_prefix, wait_until_running,
+    OutDir, assert_no_children, monitor_cmd, monitor_run, pid_of, pids_with_arg, report,
+    run_with_limit, unique_prefix, wait_until_running,
 };
 use std::path::Path;
 use std::time::Duration;
@@ -148,23 +148,18 @@ fn recover_keeps_all_but_about_the_last_second_of_a_monitor_killed_with_sigkill(
     wait_until_running(out.path());
     // A few flush intervals of data.
     std::thread::sleep(Duration::from_secs(3));
-    let plant: Vec<u32> = pids_with_arg(&prefix)
-        .into_iter()
-        .filter(|(_, c)| c.contains("plant-proc"))
-        .map(|(p, _)| p)
-        .collect();
-    assert_eq!(plant.len(), 1, "one plant-proc for this prefix");
+    let plant = pid_of(&prefix, "plant-proc");
     // Freeze the plant's tick count, then kill the recording monitor outright: no finish, no
     // footer, whatever it had not flushed is gone.
-    signal(plant[0], "STOP");
+    signal(plant, "STOP");
     signal(monitor.id().expect("monitor pid"), "KILL");
     let status = monitor
         .wait_or_kill(Duration::from_secs(30))
         .expect("the monitor died");
     assert!(!status.success());
     // Let the plant stop (it writes its counters), and the controller after it.
-    signal(plant[0], "TERM");
-    signal(plant[0], "CONT");
+    signal(plant, "TERM");
+    signal(plant, "CONT");
     for _ in 0..600 {
         if pids_with_arg(&prefix).is_empty() {
             break;
