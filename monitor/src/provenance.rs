@@ -56,12 +56,12 @@ impl RunFacts {
             (
                 "plant",
                 self.plant_stats.as_ref().map(|s| json(&s.rt)),
-                self.plant_stats.as_ref().map(|s| json(s)),
+                self.plant_stats.as_ref().map(json),
             ),
             (
                 "controller",
                 self.controller_stats.as_ref().map(|s| json(&s.rt)),
-                self.controller_stats.as_ref().map(|s| json(s)),
+                self.controller_stats.as_ref().map(json),
             ),
         ] {
             m.insert(
