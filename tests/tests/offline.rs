@@ -84,8 +84,15 @@ fn analyze_gives_the_live_report_bit_for_bit_in_lockstep_with_faults_and_a_stall
     assert_eq!(live["missed_cycles"].as_u64(), Some(20));
     let offline = analyze(&out.path().join("run.mcap"), &[]);
     assert_same_report(&live, &offline);
-    // The stall is in the report, from the scenario the file carries.
+    // The stall is in the report, from the scenario the file carries; the 20-tick stall trips
+    // the 2-cycle watchdog, and the trip comes back from the file's events.
     assert_eq!(offline["faults"]["stall"]["ticks"].as_u64(), Some(20));
+    assert_eq!(
+        offline["trips"][0]["rule"], "watchdog",
+        "{}",
+        offline["trips"]
+    );
+    assert_eq!(offline["events"]["by_kind"]["trip"].as_u64(), Some(1));
     // The events are listed, the monitor's own with a real stamp.
     let events = offline["events"]["list"].as_array().expect("events");
     let ready = events
