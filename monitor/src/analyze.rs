@@ -95,6 +95,8 @@ pub struct RecordedRun {
     pub clock: Clock,
     /// The supervisor's facts, if the file has its provenance record.
     pub facts: Option<RunFacts>,
+    /// What in the provenance record could not be read.
+    pub unread: Vec<String>,
 }
 
 impl RecordedRun {
@@ -115,17 +117,20 @@ impl RecordedRun {
         let toml = file.scenario_toml()?;
         let scenario = Scenario::from_toml_str(&toml)
             .with_context(|| format!("the scenario recorded in {}", path.display()))?;
-        let facts = file
-            .metadata(PROVENANCE_METADATA_NAME)?
-            .map(|m| RunFacts::from_metadata(&m))
-            .transpose()
-            .map_err(|e| BadInput(format!("{}: {e:#}", path.display())))?;
+        let (facts, unread) = match file.metadata(PROVENANCE_METADATA_NAME)? {
+            Some(m) => {
+                let (facts, unread) = RunFacts::from_metadata(&m);
+                (Some(facts), unread)
+            }
+            None => (None, Vec::new()),
+        };
         Ok(Self {
             file,
             meta,
             scenario,
             clock,
             facts,
+            unread,
         })
     }
 
@@ -140,6 +145,7 @@ impl RecordedRun {
             &fold.analysis(),
             self.facts.as_ref(),
         );
+        report.notes.extend(self.unread.iter().cloned());
         if let Some(f) = &self.facts
             && f.recorder_dropped > 0
         {

@@ -5,7 +5,6 @@
 
 use std::collections::BTreeMap;
 
-use anyhow::{Context, Result};
 use link::protocol::{ControllerStats, PlantStats};
 
 use crate::record::{PROVENANCE_METADATA_NAME, RunMetadata};
@@ -78,16 +77,43 @@ impl RunFacts {
         m
     }
 
-    /// Reads the facts back from a provenance record.
-    pub fn from_metadata(m: &RunMetadata) -> Result<Self> {
-        fn stats<T: serde::de::DeserializeOwned>(m: &RunMetadata, name: &str) -> Result<Option<T>> {
+    /// Reads the facts back from a provenance record, and says what in it could not be read
+    /// (a child's stats in another version's shape, say): those facts are then unknown, the
+    /// rest is kept.
+    pub fn from_metadata(m: &RunMetadata) -> (Self, Vec<String>) {
+        fn stats<T: serde::de::DeserializeOwned>(
+            m: &RunMetadata,
+            name: &str,
+            unread: &mut Vec<String>,
+        ) -> Option<T> {
             let key = format!("{name}_stats");
-            m.get(&key)
-                .map(|s| serde_json::from_str(s))
-                .transpose()
-                .with_context(|| format!("the `{PROVENANCE_METADATA_NAME}` record's {key}"))
+            match m.get(&key).map(|s| serde_json::from_str(s)).transpose() {
+                Ok(v) => v,
+                Err(e) => {
+                    unread.push(format!(
+                        "the `{PROVENANCE_METADATA_NAME}` record's {key} could not be read \
+                         ({e}; written by another version?): the {name}'s own counters are \
+                         unknown"
+                    ));
+                    None
+                }
+            }
         }
-        Ok(Self {
+        let mut unread = Vec::new();
+        let plant_stats: Option<PlantStats> = stats(m, "plant", &mut unread);
+        let controller_stats: Option<ControllerStats> = stats(m, "controller", &mut unread);
+        let recorder_dropped = match m.get("recorder_dropped").map(|v| v.parse::<u64>()) {
+            None => 0,
+            Some(Ok(n)) => n,
+            Some(Err(e)) => {
+                unread.push(format!(
+                    "the `{PROVENANCE_METADATA_NAME}` record's recorder_dropped could not be \
+                     read ({e})"
+                ));
+                0
+            }
+        };
+        let facts = Self {
             rt_requested: m.get("rt_requested").cloned().unwrap_or_default(),
             interrupted: m.get("interrupted").is_some_and(|v| v == "true"),
             crash: m.get("crash").cloned(),
@@ -95,15 +121,11 @@ impl RunFacts {
                 .iter()
                 .filter_map(|(k, v)| Some((k.strip_suffix(EXIT_SUFFIX)?.to_owned(), v.clone())))
                 .collect(),
-            plant_stats: stats(m, "plant")?,
-            controller_stats: stats(m, "controller")?,
-            recorder_dropped: m
-                .get("recorder_dropped")
-                .map(|v| v.parse())
-                .transpose()
-                .context("the provenance record's recorder_dropped")?
-                .unwrap_or(0),
-        })
+            plant_stats,
+            controller_stats,
+            recorder_dropped,
+        };
+        (facts, unread)
     }
 }
 
@@ -142,9 +164,20 @@ mod tests {
         assert_eq!(m["plant-proc_exit"], "killed");
         assert!(m["controller_rt_applied"].contains("no CAP_SYS_NICE"));
         assert_eq!(m["plant_rt_applied"], "unknown");
-        assert_eq!(RunFacts::from_metadata(&m).unwrap(), facts);
+        assert_eq!(RunFacts::from_metadata(&m), (facts.clone(), vec![]));
+        // Stats that do not parse (another version's shape) are unknown, and said to be.
         let mut bad = m;
-        bad.insert("controller_stats".to_owned(), "{".to_owned());
-        assert!(RunFacts::from_metadata(&bad).is_err());
+        bad.insert(
+            "controller_stats".to_owned(),
+            "{\"answered\": 3}".to_owned(),
+        );
+        let (read, unread) = RunFacts::from_metadata(&bad);
+        assert_eq!(read.controller_stats, None);
+        assert_eq!(read.exits, facts.exits);
+        assert_eq!(unread.len(), 1);
+        assert!(
+            unread[0].contains("controller_stats could not be read"),
+            "{unread:?}"
+        );
     }
 }
