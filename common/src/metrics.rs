@@ -360,6 +360,15 @@ pub struct SeqGaps {
 }
 
 impl SeqGaps {
+    /// Accounting that expects `seq` first: nothing before it counts as lost (a stream seen
+    /// from the middle, such as a window of a recording).
+    pub fn starting_at(seq: u64) -> Self {
+        Self {
+            expected_next: Some(seq),
+            ..Self::default()
+        }
+    }
+
     /// Folds in one sample numbered `seq`.
     pub fn push(&mut self, seq: u64) {
         self.received += 1;
@@ -458,5 +467,11 @@ mod tests {
         }
         // Lost: 0, 1 (before the first), 4 (jumped over, then late), 6, 7, 8.
         assert_eq!((g.received, g.lost, g.out_of_order), (5, 6, 1));
+        // Seen from 2 on, 0 and 1 are not lost.
+        let mut g = SeqGaps::starting_at(2);
+        for s in [2, 3, 5, 4, 9] {
+            g.push(s);
+        }
+        assert_eq!((g.received, g.lost, g.out_of_order), (5, 4, 1));
     }
 }

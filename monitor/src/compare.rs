@@ -105,12 +105,16 @@ fn flatten(v: &toml::Value) -> BTreeMap<String, String> {
     out
 }
 
-/// The keys whose values are not the same in every run.
+/// The keys whose values are not the same in every run. Runs of different controllers differ in
+/// `controller.kind`; their gains (which differ in kind, not value) are then not listed.
 fn differences(runs: &[BTreeMap<String, String>]) -> Vec<(String, Vec<String>)> {
     let mut keys: Vec<&String> = runs.iter().flat_map(BTreeMap::keys).collect();
     keys.sort();
     keys.dedup();
+    let kind = |r: &BTreeMap<String, String>| r.get("controller.kind").cloned();
+    let kinds_differ = runs.iter().any(|r| kind(r) != kind(&runs[0]));
     keys.into_iter()
+        .filter(|k| !kinds_differ || !k.starts_with("controller.") || *k == "controller.kind")
         .filter_map(|k| {
             let values: Vec<String> = runs
                 .iter()
@@ -297,6 +301,14 @@ mod tests {
         let d = differences(&[a, b]);
         assert_eq!(d.len(), 1);
         assert_eq!(d[0].0, "faults.noise.std");
+        // Another controller: its kind, not each gain.
+        let a = flatten(&toml::from_str("[controller]\nkind = \"hrntsmc\"\nk1 = 2.0\n").unwrap());
+        let b = flatten(&toml::from_str("[controller]\nkind = \"chsmc\"\nc1 = 2.0\n").unwrap());
+        let d = differences(&[a, b]);
+        assert_eq!(
+            d.iter().map(|x| x.0.as_str()).collect::<Vec<_>>(),
+            ["controller.kind"]
+        );
         assert_eq!(num(Some(0.153_412)), "0.1534");
         assert_eq!(num(Some(1234.5)), "1234");
         assert_eq!(num(Some(2.0e-5)), "2.000e-5");

@@ -71,7 +71,7 @@ pub struct Analysis {
     pub links: BTreeMap<&'static str, SeqGaps>,
     /// Ticks per second of the monitor's clock between the first and the last truth.
     pub achieved_rate_hz: f64,
-    /// Ticks seen (the last truth's tick + 1; 0 without truth).
+    /// Ticks from the first truth to the last, both included (0 without truth).
     pub ticks: u64,
     /// Telemetry samples with the singularity guard active.
     pub guard_activations: u64,
@@ -100,6 +100,7 @@ pub struct RunAnalysis {
     trips: Vec<(TripRule, u64, String)>,
     first_truth_stamp: Option<u64>,
     last_truth_stamp: u64,
+    first_tick: Option<u64>,
     last_tick: Option<u64>,
     records: u64,
 }
@@ -123,6 +124,7 @@ impl RunAnalysis {
             trips: Vec::new(),
             first_truth_stamp: None,
             last_truth_stamp: 0,
+            first_tick: None,
             last_tick: None,
             records: 0,
         }
@@ -143,7 +145,12 @@ impl RunAnalysis {
             return;
         }
         self.records += 1;
-        self.links[r.topic().index()].push(r.seq());
+        let gaps = &mut self.links[r.topic().index()];
+        if gaps.received == 0 && !self.window_s.is_all() {
+            // Seen through a window, a link starts at its first sample in it.
+            *gaps = SeqGaps::starting_at(r.seq());
+        }
+        gaps.push(r.seq());
         for (timer, ns) in crate::timing::samples(r, self.clock).iter() {
             self.timing.record(timer, ns);
         }
@@ -153,6 +160,7 @@ impl RunAnalysis {
                 self.leso.truth(truth.seq, truth.n1, truth.n2);
                 self.first_truth_stamp.get_or_insert(truth.stamp_ns);
                 self.last_truth_stamp = truth.stamp_ns;
+                self.first_tick.get_or_insert(truth.seq);
                 self.last_tick = Some(truth.seq);
             }
             Record::Telemetry(tel, _) => {
@@ -174,6 +182,7 @@ impl RunAnalysis {
 
     /// The analysis so far (the fold goes on).
     pub fn analysis(&self) -> Analysis {
+        let first_tick = self.first_tick.unwrap_or(0);
         let last_tick = self.last_tick.unwrap_or(0);
         let wall_s = self
             .last_truth_stamp
@@ -189,11 +198,11 @@ impl RunAnalysis {
                 .map(|t| (t.stem(), self.links[t.index()]))
                 .collect(),
             achieved_rate_hz: if wall_s > 0.0 {
-                last_tick as f64 / wall_s
+                (last_tick - first_tick) as f64 / wall_s
             } else {
                 0.0
             },
-            ticks: self.last_tick.map_or(0, |t| t + 1),
+            ticks: self.last_tick.map_or(0, |t| t - first_tick + 1),
             guard_activations: self.guard_activations,
             events: self.events.summary(),
             trips: self.trips.clone(),
@@ -289,10 +298,11 @@ mod tests {
         }
         let v = a.analysis();
         assert_eq!(v.records, 4);
-        assert_eq!(v.ticks, 7);
+        assert_eq!(v.ticks, 4);
         assert_eq!(v.summary.indexes.at_1ms.n, 4);
-        // Seen from the window, ticks 0..3 are missing.
-        assert_eq!(v.links["truth"].lost, 3);
+        // Seen through the window, the link starts at tick 3: nothing is lost.
+        assert_eq!(v.links["truth"].lost, 0);
+        assert_eq!(v.links["truth"].received, 4);
         assert!(!v.window.is_all());
     }
 }
