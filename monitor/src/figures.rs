@@ -254,6 +254,20 @@ pub(crate) fn plot(
     render(path, size, &chart)
 }
 
+/// A chart's frame: its title, margins and label areas.
+fn builder<'a, 'b, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+) -> ChartBuilder<'a, 'b, DB> {
+    let mut b = ChartBuilder::on(root);
+    b.caption(title, (FONT, 26))
+        .margin(18)
+        .margin_right(35)
+        .x_label_area_size(55)
+        .y_label_area_size(90);
+    b
+}
+
 /// [`plot`] on any backend.
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, plotters::coord::Shift>,
@@ -288,13 +302,7 @@ where
     let box_w = (f64::from(text_w) + 60.0) / plot_w.max(1.0);
     let box_h = (20.0 * series.len() as f64 + 32.0) / plot_h.max(1.0);
     let (lo, hi) = y_range(series, (t1 - box_w * (t1 - t0), box_h.min(0.5)));
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, (FONT, 26))
-        .margin(18)
-        .margin_right(35)
-        .x_label_area_size(55)
-        .y_label_area_size(90)
-        .build_cartesian_2d(t0..t1, lo..hi)?;
+    let mut chart = builder(root, title).build_cartesian_2d(t0..t1, lo..hi)?;
     chart
         .configure_mesh()
         .x_desc("t [s]")
@@ -412,13 +420,8 @@ where
         .fold(0.0_f64, f64::max)
         .max(1e-3)
         * 1.05;
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, (FONT, 26))
-        .margin(18)
-        .margin_right(35)
-        .x_label_area_size(55)
-        .y_label_area_size(90)
-        .build_cartesian_2d((1.0..x_max).log_scale(), 0.0..y_max)?;
+    let mut chart =
+        builder(root, title).build_cartesian_2d((1.0..x_max).log_scale(), 0.0..y_max)?;
     chart
         .configure_mesh()
         .x_desc("percentile")

@@ -62,14 +62,17 @@ impl Recovery {
             .iter()
             .map(|(t, n)| format!("{t} {n}"))
             .collect();
+        let n = |count: u64, one: &str, many: &str| {
+            format!("{count} {}", if count == 1 { one } else { many })
+        };
         let mut o = format!(
-            "kept {} messages ({}) from {} complete chunks, {} metadata records and {} \
-             attachments: {} of {} bytes of {} were complete\nwrote {} ({} bytes)\n",
-            self.kept.total_messages(),
+            "kept {} ({}) from {}, {} and {}: {} of {} bytes of {} were complete\nwrote {} ({} \
+             bytes)\n",
+            n(self.kept.total_messages(), "message", "messages"),
             per_topic.join(", "),
-            self.chunks,
-            self.kept.metadata,
-            self.kept.attachments,
+            n(self.chunks, "complete chunk", "complete chunks"),
+            n(self.kept.metadata, "metadata record", "metadata records"),
+            n(self.kept.attachments, "attachment", "attachments"),
             self.clean_bytes,
             self.file_bytes,
             self.broken.display(),
