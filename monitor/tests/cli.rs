@@ -215,6 +215,152 @@ fn offline_commands_refuse_bad_files_with_exit_2_and_a_clear_message() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `good` rewritten by the `mcap` crate's own writer with each channel passed through `keep`
+/// (which may rename its schema, or drop the channel: `None`). Metadata and attachments are
+/// copied.
+fn rewritten(
+    good: &std::path::Path,
+    out: &std::path::Path,
+    keep: impl Fn(&mcap::Channel) -> Option<std::sync::Arc<mcap::Channel<'static>>>,
+) {
+    let bytes = std::fs::read(good).unwrap();
+    let mut w =
+        mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(out).unwrap())).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let mut ids: Vec<u16> = summary.channels.keys().copied().collect();
+    ids.sort_unstable();
+    let mut new_id = std::collections::HashMap::new();
+    for id in ids {
+        let Some(c) = keep(&summary.channels[&id]) else {
+            continue;
+        };
+        let s = c.schema.as_ref().expect("our channels have schemas");
+        let schema = w.add_schema(&s.name, &s.encoding, &s.data).unwrap();
+        let channel = w
+            .add_channel(schema, &c.topic, &c.message_encoding, &c.metadata)
+            .unwrap();
+        new_id.insert(id, channel);
+    }
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        if let Some(&channel_id) = new_id.get(&m.channel.id) {
+            let header = mcap::records::MessageHeader {
+                channel_id,
+                sequence: m.sequence,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+            };
+            w.write_to_known_channel(&header, &m.data).unwrap();
+        }
+    }
+    for index in &summary.attachment_indexes {
+        w.attach(&mcap::read::attachment(&bytes, index).unwrap())
+            .unwrap();
+    }
+    for index in &summary.metadata_indexes {
+        w.write_metadata(&mcap::read::metadata(&bytes, index).unwrap())
+            .unwrap();
+    }
+    w.finish().unwrap();
+}
+
+/// An owned copy of a channel, with its schema renamed by `rename`.
+fn owned(
+    c: &mcap::Channel,
+    rename: impl Fn(&str) -> String,
+) -> std::sync::Arc<mcap::Channel<'static>> {
+    std::sync::Arc::new(mcap::Channel {
+        id: c.id,
+        topic: c.topic.clone(),
+        schema: c.schema.as_ref().map(|s| {
+            std::sync::Arc::new(mcap::Schema {
+                id: s.id,
+                name: rename(&s.name),
+                encoding: s.encoding.clone(),
+                data: std::borrow::Cow::Owned(s.data.to_vec()),
+            })
+        }),
+        message_encoding: c.message_encoding.clone(),
+        metadata: c.metadata.clone(),
+    })
+}
+
+#[test]
+fn another_programs_file_a_missing_channel_and_an_unknown_schema_are_refused_by_name() {
+    let dir = tmp("foreign");
+    let good = recording(&dir);
+    // Another program's file: JSON on a channel of its own.
+    let other = dir.join("other.mcap");
+    {
+        let mut w = mcap::Writer::new(std::io::BufWriter::new(
+            std::fs::File::create(&other).unwrap(),
+        ))
+        .unwrap();
+        let schema = w
+            .add_schema("Foo", "jsonschema", br#"{"type":"object"}"#)
+            .unwrap();
+        let ch = w
+            .add_channel(schema, "/foo", "json", &std::collections::BTreeMap::new())
+            .unwrap();
+        for i in 0..100_u32 {
+            let header = mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence: i,
+                log_time: u64::from(i),
+                publish_time: u64::from(i),
+            };
+            w.write_to_known_channel(&header, format!("{{\"a\":{i}}}").as_bytes())
+                .unwrap();
+        }
+        w.finish().unwrap();
+    }
+    // Our file without its /truth channel.
+    let no_truth = dir.join("no-truth.mcap");
+    rewritten(&good, &no_truth, |c| {
+        (c.topic != "/truth").then(|| owned(c, str::to_owned))
+    });
+    // Our file with the measurement's schema renamed (another build's, or another program's).
+    let renamed = dir.join("renamed.mcap");
+    rewritten(&good, &renamed, |c| {
+        Some(owned(c, |n| {
+            if n.ends_with("Measurement") {
+                format!("{n}9")
+            } else {
+                n.to_owned()
+            }
+        }))
+    });
+    // The copy with nothing changed still reads: the refusals are about what was changed.
+    let same = dir.join("same.mcap");
+    rewritten(&good, &same, |c| Some(owned(c, str::to_owned)));
+    let o = monitor().arg("analyze").arg(&same).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cases = [
+        (&other, "is not a pendulum-hil recording"),
+        (&no_truth, "has no /truth channel"),
+        (&renamed, "schema pendulum_hil/msg/Measurement9"),
+    ];
+    for (file, expect) in cases {
+        for command in ["analyze", "replay", "export"] {
+            let mut c = monitor();
+            c.arg(command).arg(file);
+            if command == "export" {
+                c.arg("--csv").arg(dir.join("csv"));
+            }
+            let o = c.output().unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(
+                o.status.code(),
+                Some(2),
+                "{command} {}: {err}",
+                file.display()
+            );
+            assert!(err.contains(expect), "{command} {}: {err}", file.display());
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn recover_rebuilds_a_cut_file_and_refuses_to_overwrite() {
     let dir = tmp("recover");
