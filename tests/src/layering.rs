@@ -247,9 +247,13 @@ pub fn check(root: &Path) -> Result<Vec<Violation>, String> {
                 }
             }
         }
+        // Outside the recording module only the monitor's tests may write MCAP themselves: they
+        // fabricate files of other programs, which our writer cannot make.
         let recording = |f: &&PathBuf| {
             let rel = f.strip_prefix(root).unwrap_or(f);
-            !(rel.starts_with("monitor/src/record") || rel == Path::new("monitor/src/record.rs"))
+            !(rel.starts_with("monitor/src/record")
+                || rel == Path::new("monitor/src/record.rs")
+                || rel.starts_with("monitor/tests"))
         };
         let outside: Vec<PathBuf> = files.iter().filter(recording).cloned().collect();
         for hit in find(
