@@ -1,5 +1,6 @@
-//! Benchmarks of the pure math: one HRNTSMC update, one RK4 step, and whole
-//! simulated runs (steps per second). Run with `cargo bench -p pendulum-common`.
+//! Benchmarks of the pure math: one HRNTSMC update, one RK4 step, whole
+//! simulated runs (steps per second), and the floor set by the libm calls one
+//! HRNTSMC closed-loop step makes. Run with `cargo bench -p pendulum-common`.
 
 use common::control::{ControllerKind, Sample};
 use common::model::{Plant, State};
@@ -48,5 +49,66 @@ fn closed_loop(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, hrntsmc_update, rk4_step, closed_loop);
+/// The transcendental calls of one HRNTSMC closed-loop step, and nothing
+/// else, on the arguments of a real case-2 run: 5 `sin_cos` (four RK4 stages
+/// and the controller's eq-5 terms), 7 `sin` (`sin x3` in each stage for
+/// eq 57, `sin(w t)` at t, t + dt/2 and t + dt) and 4 `powf` (the two terminal
+/// surfaces and the two `sig(s)^r`). The calls are independent here, so this
+/// measures their throughput: a lower bound of what they cost in the loop,
+/// where each stage waits for the previous one.
+fn libm_floor(c: &mut Criterion) {
+    let mut s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+    s.duration_s = 10.0;
+    let mut args = Vec::new();
+    simulate(&s, |step| {
+        let r = &step.plant;
+        let tel = step.output.map(|o| o.telemetry).unwrap_or_default();
+        args.push([r.x[0], r.x[2], r.t_ns as f64 * 1e-9, tel.s1, tel.s2]);
+    });
+    let mut g = c.benchmark_group("libm_floor");
+    g.throughput(Throughput::Elements(args.len() as u64));
+    let (r1, r2) = (5.0_f64 / 3.0, 0.7_f64);
+    g.bench_function("hrntsmc_step_calls", |b| {
+        b.iter(|| {
+            let mut acc = 0.0;
+            for a in &args {
+                let [x1, x3, t, s1, s2] = black_box(*a);
+                for k in 0..5 {
+                    let (sn, cs) = black_box(x1 + f64::from(k) * 1e-9).sin_cos();
+                    acc += sn + cs;
+                }
+                for k in 0..4 {
+                    acc += black_box(x3 + f64::from(k) * 1e-9).sin();
+                }
+                for dt in [0.0, 5e-4, 1e-3] {
+                    acc += black_box(t + dt).sin();
+                }
+                acc += x1.abs().powf(r1 - 1.0) + x3.abs().powf(r1 - 1.0);
+                acc += s1.abs().powf(r2) + s2.abs().powf(r2);
+            }
+            black_box(acc)
+        });
+    });
+    for (name, f) in [
+        ("sin", (|x: f64| x.sin()) as fn(f64) -> f64),
+        ("sin_cos", |x: f64| {
+            let (a, b) = x.sin_cos();
+            a + b
+        }),
+        ("powf_0.7", |x: f64| x.abs().powf(0.7)),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let mut acc = 0.0;
+                for a in &args {
+                    acc += f(black_box(a[0]));
+                }
+                black_box(acc)
+            });
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, hrntsmc_update, rk4_step, closed_loop, libm_floor);
 criterion_main!(benches);

@@ -220,6 +220,8 @@ fn stream(seed: u64, id: u64) -> ChaCha8Rng {
 #[derive(Debug, Clone)]
 pub struct Sensor {
     faults: Faults,
+    /// No noise, quantization or dropout: the sensed state is the true one.
+    clean: bool,
     noise: [Option<Normal<f64>>; 4],
     noise_rng: ChaCha8Rng,
     dropout_rng: ChaCha8Rng,
@@ -232,8 +234,12 @@ impl Sensor {
     /// # Panics
     /// If a noise standard deviation is negative or not finite (validation refuses both).
     pub fn new(faults: &Faults, seed: u64) -> Self {
+        let clean = faults.noise == Noise::default()
+            && faults.quantization == Quantization::default()
+            && faults.dropout.probability == 0.0;
         Self {
             faults: *faults,
+            clean,
             noise: faults
                 .noise
                 .std
@@ -248,6 +254,9 @@ impl Sensor {
     /// perturbed channels and their validity mask. Invalid channels carry the
     /// perturbed value anyway, so that the record is complete.
     pub fn sense(&mut self, x: &[f64; 4]) -> ([f64; 4], u32) {
+        if self.clean {
+            return (*x, ALL_VALID);
+        }
         let mut y = *x;
         for (v, n) in y.iter_mut().zip(&self.noise) {
             if let Some(n) = n {
@@ -277,11 +286,24 @@ impl Sensor {
 pub struct LatencyModel {
     latency: Latency,
     rng: ChaCha8Rng,
+    /// Without jitter every draw is the same and takes nothing from the
+    /// stream: the last `(period_ns, samples)` asked for.
+    fixed_samples: Option<(u64, u64)>,
 }
 
 impl LatencyModel {
     fn new(latency: Latency, rng: ChaCha8Rng) -> Self {
-        Self { latency, rng }
+        Self {
+            latency,
+            rng,
+            fixed_samples: None,
+        }
+    }
+
+    /// Whether draws are constant (no jitter): `draw_us` is then `fixed_us`
+    /// and draws nothing from the random stream.
+    fn jitter_free(&self) -> bool {
+        self.latency.jitter_us <= 0.0 || self.latency.jitter == JitterKind::None
     }
 
     /// The measurement link's model.
@@ -316,8 +338,17 @@ impl LatencyModel {
 
     /// The next sample's latency in whole samples of `period_ns` (lockstep), rounded to nearest.
     pub fn draw_samples(&mut self, period_ns: u64) -> u64 {
-        let us = self.draw_us();
-        (us * 1e3 / period_ns as f64).round() as u64
+        match self.fixed_samples {
+            Some((p, n)) if p == period_ns => n,
+            _ => {
+                let us = self.draw_us();
+                let n = (us * 1e3 / period_ns as f64).round() as u64;
+                if self.jitter_free() {
+                    self.fixed_samples = Some((period_ns, n));
+                }
+                n
+            }
+        }
     }
 }
 
@@ -462,6 +493,55 @@ mod tests {
         assert!(!runs.is_empty());
         // Back-to-back bursts merge into multiples of 7.
         assert!(runs.iter().all(|r| r % 7 == 0), "{runs:?}");
+    }
+
+    #[test]
+    fn a_jitter_free_latency_is_the_same_every_draw_and_cached_per_period() {
+        let f = Faults {
+            measurement_latency: Latency {
+                fixed_us: 2600.0,
+                // A scale without a distribution is no jitter at all.
+                jitter_us: 500.0,
+                jitter: JitterKind::None,
+            },
+            ..Faults::default()
+        };
+        let mut m = LatencyModel::measurement(&f, 3);
+        // 2600 us at 1 ms is 2.6 -> 3 samples; at 0.5 ms 5.2 -> 5.
+        assert_eq!(m.draw_samples(1_000_000), 3);
+        assert_eq!(m.draw_samples(1_000_000), 3);
+        assert_eq!(m.draw_samples(500_000), 5);
+        assert_eq!(m.draw_samples(1_000_000), 3);
+        // With jitter every draw is fresh, and the same seed repeats them.
+        let mut f = f;
+        f.measurement_latency.jitter = JitterKind::Uniform;
+        let draws = |seed| {
+            let mut m = LatencyModel::measurement(&f, seed);
+            (0..50).map(|_| m.draw_samples(100_000)).collect::<Vec<_>>()
+        };
+        let a = draws(3);
+        assert_eq!(a, draws(3));
+        assert!(a.iter().any(|&n| n != a[0]), "{a:?}");
+        // 2600..3100 us at 0.1 ms: 26..31 samples.
+        assert!(a.iter().all(|n| (26..=31).contains(n)), "{a:?}");
+    }
+
+    #[test]
+    fn a_sensor_without_faults_passes_the_state_through() {
+        let mut s = Sensor::new(&Faults::default(), 1);
+        let x = [0.1, -0.2, 0.3, -0.0];
+        let (y, valid) = s.sense(&x);
+        assert_eq!(y.map(f64::to_bits), x.map(f64::to_bits));
+        assert_eq!(valid, ALL_VALID);
+        // A burst length alone (no probability) is no fault either.
+        let f = Faults {
+            dropout: Dropout {
+                probability: 0.0,
+                burst: 9,
+            },
+            ..Faults::default()
+        };
+        assert_eq!(Sensor::new(&f, 1).sense(&x).1, ALL_VALID);
     }
 
     #[test]

@@ -24,6 +24,12 @@ pub struct Indexes {
     win_e1: f64,
     win_e3: f64,
     last_u: Option<f64>,
+    /// The tick after the last one pushed, and the first multiple of the
+    /// interval after the last one pushed: a tick that follows its
+    /// predecessor is sampled exactly when it reaches that multiple, so the
+    /// usual push needs no integer division.
+    expected: u64,
+    next_sample: u64,
 }
 
 /// The values of one accumulator.
@@ -66,12 +72,26 @@ impl Indexes {
             win_e1: 0.0,
             win_e3: 0.0,
             last_u: None,
+            expected: 0,
+            next_sample: 0,
         }
     }
 
     /// Folds in tick `tick` with errors `e1`, `e3` and applied force `u`.
+    /// Only ticks that are multiples of the interval count, in any order.
     pub fn push(&mut self, tick: u64, e1: f64, e3: f64, u: f64) {
-        if !tick.is_multiple_of(self.interval) {
+        let sampled = if tick == self.expected {
+            tick == self.next_sample
+        } else {
+            tick.is_multiple_of(self.interval)
+        };
+        if sampled {
+            self.next_sample = tick.saturating_add(self.interval);
+        } else if tick != self.expected {
+            self.next_sample = (tick / self.interval).saturating_add(1) * self.interval;
+        }
+        self.expected = tick.saturating_add(1);
+        if !sampled {
             return;
         }
         self.n += 1;
@@ -406,6 +426,21 @@ mod tests {
         assert!((v.eci - 2.0).abs() < 1e-15); // (1+3+2)/3
         assert!((v.aice - 1.0).abs() < 1e-15); // (|3-1| + |2-3|)/3
         assert!((v.window_iae_x1 - 1.0).abs() < 1e-15); // 3/3
+    }
+
+    #[test]
+    fn ticks_with_gaps_and_out_of_order_are_sampled_by_their_number() {
+        // Every 3rd tick: 0, 3, 6, 9, 12 are sampled whatever came before them.
+        let mut ix = Indexes::new(3, 0);
+        let mut taken = Vec::new();
+        for t in [0, 1, 2, 3, 5, 6, 7, 9, 4, 12, 13, 15, 15, 16] {
+            let before = ix.values().n;
+            ix.push(t, 1.0, 0.0, 0.0);
+            if ix.values().n > before {
+                taken.push(t);
+            }
+        }
+        assert_eq!(taken, [0, 3, 6, 9, 12, 15, 15]);
     }
 
     #[test]

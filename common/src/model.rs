@@ -54,6 +54,13 @@ impl Params {
     /// Evaluates f1, b1, f2, b2 (eqs 5-8) at angle `x1` and rate `x2`.
     pub fn terms(&self, x1: f64, x2: f64) -> Terms {
         let (s, c) = x1.sin_cos();
+        self.terms_sin_cos(s, c, x2)
+    }
+
+    /// [`Params::terms`] from `sin x1` and `cos x1` already computed (the
+    /// plant shares `sin x1` with the disturbance of eq 56).
+    #[inline]
+    pub fn terms_sin_cos(&self, s: f64, c: f64, x2: f64) -> Terms {
         let d = 4.0 / 3.0 * self.m_t - self.m_p * c * c;
         Terms {
             f1: (self.m_t * self.g * s - self.m_p * self.l * s * c * x2 * x2) / (self.l * d),
@@ -117,10 +124,21 @@ impl Disturbance {
 
     /// `(n1, n2)` at time `t` [s] and state `x`.
     pub fn eval(&self, t: f64, x: &State) -> (f64, f64) {
-        let common = self.amplitude * (self.omega * t).sin();
+        self.from_parts(self.time_part(t), x[0].sin(), x[2].sin())
+    }
+
+    /// The time-varying part `A sin(w t)`, shared by n1 and n2.
+    #[inline]
+    pub fn time_part(&self, t: f64) -> f64 {
+        self.amplitude * (self.omega * t).sin()
+    }
+
+    /// `(n1, n2)` from the time part and `sin x1`, `sin x3` already computed.
+    #[inline]
+    pub fn from_parts(&self, time_part: f64, sin_x1: f64, sin_x3: f64) -> (f64, f64) {
         (
-            common + self.state_gain * x[0].sin(),
-            common + self.state_gain * x[2].sin(),
+            time_part + self.state_gain * sin_x1,
+            time_part + self.state_gain * sin_x3,
         )
     }
 }
@@ -134,22 +152,73 @@ pub struct Plant {
     pub disturbance: Disturbance,
 }
 
+/// The part of `dx/dt` at one time and state that does not depend on the force: the terms of
+/// eqs 5-8 and the disturbances of eqs 56-57. `sin x1` is computed once for both:
+/// `f64::sin_cos` is `(sin, cos)`, so sharing it changes no bit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stage {
+    /// The terms of eqs 5-8.
+    pub terms: Terms,
+    /// The matched disturbance n1 [rad/s^2], eq 56.
+    pub n1: f64,
+    /// The unmatched disturbance n2 [m/s^2], eq 57.
+    pub n2: f64,
+}
+
+impl Stage {
+    /// `dx/dt` at this stage's state `x` with force `u` [N].
+    #[inline]
+    pub fn derivative(&self, x: &State, u: f64) -> State {
+        let k = &self.terms;
+        State::new(
+            x[1],
+            k.f1 + k.b1 * u + self.n1,
+            x[3],
+            k.f2 + k.b2 * u + self.n2,
+        )
+    }
+}
+
 impl Plant {
     /// `dx/dt` at time `t` [s] with force `u` [N].
     pub fn derivative(&self, t: f64, x: &State, u: f64) -> State {
-        let k = self.params.terms(x[0], x[1]);
-        let (n1, n2) = self.disturbance.eval(t, x);
-        State::new(x[1], k.f1 + k.b1 * u + n1, x[3], k.f2 + k.b2 * u + n2)
+        self.stage(t, x).derivative(x, u)
+    }
+
+    /// The force-free part of `dx/dt` at time `t` [s] and state `x`.
+    pub fn stage(&self, t: f64, x: &State) -> Stage {
+        self.stage_with(self.disturbance.time_part(t), x)
+    }
+
+    /// [`Plant::stage`] with the disturbance's time part already computed.
+    #[inline]
+    fn stage_with(&self, time_part: f64, x: &State) -> Stage {
+        let (s, c) = x[0].sin_cos();
+        let terms = self.params.terms_sin_cos(s, c, x[1]);
+        let (n1, n2) = self.disturbance.from_parts(time_part, s, x[2].sin());
+        Stage { terms, n1, n2 }
     }
 
     /// One classic RK4 step of length `dt` [s] from time `t` with `u` held
     /// constant over the step (zero-order hold).
     pub fn rk4_step(&self, t: f64, x: &State, u: f64, dt: f64) -> State {
+        self.rk4_step_from(t, x, &self.stage(t, x), u, dt)
+    }
+
+    /// [`Plant::rk4_step`] with its first stage, `self.stage(t, x)`, already evaluated (the
+    /// simulated rig evaluates it when it reads the state, for the true disturbances). The two
+    /// half-step stages share `sin(w (t + h))`.
+    pub fn rk4_step_from(&self, t: f64, x: &State, first: &Stage, u: f64, dt: f64) -> State {
         let h = 0.5 * dt;
-        let k1 = self.derivative(t, x, u);
-        let k2 = self.derivative(t + h, &(x + k1 * h), u);
-        let k3 = self.derivative(t + h, &(x + k2 * h), u);
-        let k4 = self.derivative(t + dt, &(x + k3 * dt), u);
+        let d = &self.disturbance;
+        let k1 = first.derivative(x, u);
+        let mid = d.time_part(t + h);
+        let x2 = x + k1 * h;
+        let k2 = self.stage_with(mid, &x2).derivative(&x2, u);
+        let x3 = x + k2 * h;
+        let k3 = self.stage_with(mid, &x3).derivative(&x3, u);
+        let x4 = x + k3 * dt;
+        let k4 = self.stage_with(d.time_part(t + dt), &x4).derivative(&x4, u);
         x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0)
     }
 }
@@ -185,6 +254,46 @@ mod tests {
         assert_relative_eq!(a.to_degrees(), 76.9, epsilon = 0.05);
         let k = Params::default().terms(a, 0.0);
         assert!((-2.0 * k.b1 + k.b2).abs() < 1e-12);
+    }
+
+    /// The RK4 step as first written: eq 5-8 and eqs 56-57 evaluated apart at
+    /// every stage. The shared `sin x1` and time part must not change a bit.
+    fn rk4_as_written(p: &Plant, t: f64, x: &State, u: f64, dt: f64) -> State {
+        let der = |t: f64, x: &State| {
+            let k = p.params.terms(x[0], x[1]);
+            let (n1, n2) = p.disturbance.eval(t, x);
+            State::new(x[1], k.f1 + k.b1 * u + n1, x[3], k.f2 + k.b2 * u + n2)
+        };
+        let h = 0.5 * dt;
+        let k1 = der(t, x);
+        let k2 = der(t + h, &(x + k1 * h));
+        let k3 = der(t + h, &(x + k2 * h));
+        let k4 = der(t + dt, &(x + k3 * dt));
+        x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0)
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn rk4_keeps_every_bit_of_the_step_as_written(
+            x1 in -3.0..3.0f64, x2 in -5.0..5.0f64, x3 in -2.0..2.0f64, x4 in -3.0..3.0f64,
+            u in -30.0..30.0f64, k in 0u64..200_000,
+        ) {
+            let p = Plant { params: Params::default(), disturbance: Disturbance::PAPER };
+            let x = State::new(x1, x2, x3, x4);
+            let t = (k * 1_000_000) as f64 * 1e-9;
+            let next = p.rk4_step(t, &x, u, 1e-3);
+            let want = rk4_as_written(&p, t, &x, u, 1e-3);
+            for i in 0..4 {
+                proptest::prop_assert_eq!(next[i].to_bits(), want[i].to_bits());
+            }
+            let Stage { n1, n2, .. } = p.stage(t, &x);
+            let (w1, w2) = p.disturbance.eval(t, &x);
+            proptest::prop_assert_eq!((n1.to_bits(), n2.to_bits()), (w1.to_bits(), w2.to_bits()));
+            proptest::prop_assert_eq!(p.derivative(t, &x, u), {
+                let k = p.params.terms(x1, x2);
+                State::new(x2, k.f1 + k.b1 * u + w1, x4, k.f2 + k.b2 * u + w2)
+            });
+        }
     }
 
     #[test]

@@ -19,7 +19,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::faults::ALL_VALID;
-use crate::model::{Plant, State};
+use crate::model::{Plant, Stage, State};
 use crate::scenario::Scenario;
 
 /// What a rig's sensors read at one tick.
@@ -257,6 +257,9 @@ pub struct SimRig {
     u: f64,
     stopped: bool,
     truth: ModelTruth,
+    /// The force-free part of `dx/dt` at the current tick, once a read has evaluated it (for
+    /// the true disturbances): the first RK4 stage of the next step.
+    stage: Option<Stage>,
     stats: RigStats,
 }
 
@@ -278,6 +281,7 @@ impl SimRig {
                 n1: 0.0,
                 n2: 0.0,
             },
+            stage: None,
             stats: RigStats::default(),
         }
     }
@@ -297,7 +301,11 @@ impl SimRig {
         let dt = self.tick_ns as f64 * 1e-9;
         while self.tick < tick {
             let t = (self.tick * self.tick_ns) as f64 * 1e-9;
-            self.x = self.plant.rk4_step(t, &self.x, self.u, dt);
+            let first = self
+                .stage
+                .take()
+                .unwrap_or_else(|| self.plant.stage(t, &self.x));
+            self.x = self.plant.rk4_step_from(t, &self.x, &first, self.u, dt);
             self.tick += 1;
         }
     }
@@ -308,11 +316,13 @@ impl Rig for SimRig {
         self.advance_to(tick);
         self.stats.reads += 1;
         let t = (self.tick * self.tick_ns) as f64 * 1e-9;
-        let (n1, n2) = self.plant.disturbance.eval(t, &self.x);
+        // Eqs 56-57 at this tick are also the next step's first RK4 stage: evaluated once.
+        let stage = self.plant.stage(t, &self.x);
+        self.stage = Some(stage);
         self.truth = ModelTruth {
             x: self.x.into(),
-            n1,
-            n2,
+            n1: stage.n1,
+            n2: stage.n2,
         };
         Reading {
             x: self.truth.x,

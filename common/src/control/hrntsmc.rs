@@ -240,7 +240,7 @@ impl Hrntsmc {
 impl Controller for Hrntsmc {
     fn update(&mut self, y: &Sample) -> Output {
         self.advance_to(y);
-        let g = self.gains;
+        let g = &self.gains;
         let (h1, h2) = (self.leso1.estimate(), self.leso2.estimate());
         let (de1, de3) = match self.readings.velocity {
             VelocitySource::Measured => (y.x[1], y.x[3]),
