@@ -37,6 +37,44 @@ impl Default for Params {
     }
 }
 
+/// The controller's model of the plant, off from the plant's own parameters
+/// by a percentage each: what a controller tuned on a mis-measured rig sees.
+/// `Default` is no error: the controller's model is the plant, bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelError {
+    /// Error of the controller's pendulum mass m_p [%], typically -30..30:
+    /// +10 means the controller takes the pendulum for 10% heavier than it is.
+    pub m_p_pct: f64,
+    /// Error of the controller's total mass m_t [%], typically -30..30.
+    pub m_t_pct: f64,
+    /// Error of the controller's half-length L [%], typically -30..30.
+    pub l_pct: f64,
+}
+
+impl ModelError {
+    /// Whether the controller's model is the plant's.
+    pub fn is_zero(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// The controller's parameters for a plant with `plant`: each of m_p,
+    /// m_t and L scaled by `1 + pct/100` (g is known). No error returns
+    /// `plant` exactly.
+    pub fn apply(&self, plant: Params) -> Params {
+        if self.is_zero() {
+            return plant;
+        }
+        let scale = |v: f64, pct: f64| v * (1.0 + pct / 100.0);
+        Params {
+            g: plant.g,
+            m_t: scale(plant.m_t, self.m_t_pct),
+            m_p: scale(plant.m_p, self.m_p_pct),
+            l: scale(plant.l, self.l_pct),
+        }
+    }
+}
+
 /// The nominal terms of eqs 5-8 at one state: `x2' = f1 + b1 u`, `x4' = f2 + b2 u`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Terms {
@@ -246,6 +284,23 @@ mod tests {
         assert_relative_eq!(k.b1, 3.323_507_7, max_relative = 1e-7);
         assert_relative_eq!(k.f2, 0.205_427_3, max_relative = 1e-6);
         assert_relative_eq!(k.b2, 1.514_221_6, max_relative = 1e-7);
+    }
+
+    #[test]
+    fn model_error_scales_each_parameter_and_none_is_the_plant_itself() {
+        let p = Params::default();
+        assert_eq!(ModelError::default().apply(p), p);
+        let e = ModelError {
+            m_p_pct: 10.0,
+            m_t_pct: -25.0,
+            l_pct: 50.0,
+        };
+        let c = e.apply(p);
+        // 0.188 * 1.1 = 0.2068; 0.8 * 0.75 = 0.6; 0.34 * 1.5 = 0.51; g is known.
+        assert_relative_eq!(c.m_p, 0.2068, max_relative = 1e-15);
+        assert_relative_eq!(c.m_t, 0.6, max_relative = 1e-15);
+        assert_relative_eq!(c.l, 0.51, max_relative = 1e-15);
+        assert_eq!(c.g, p.g);
     }
 
     #[test]

@@ -8,7 +8,7 @@ use crate::control::{
     Check, ChsmcGains, ControllerKind, GainError, Gains, HntsmcGains, HrntsmcGains, Readings,
 };
 use crate::faults::Faults;
-use crate::model::{Disturbance, Params};
+use crate::model::{Disturbance, ModelError, Params};
 use crate::safety::Safety;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -62,6 +62,10 @@ pub struct Scenario {
     /// Physical parameters.
     #[serde(default)]
     pub plant: Params,
+    /// The controller's model of the plant, off from `plant` by a percentage
+    /// per parameter; none by default (and then left out of the file).
+    #[serde(default, skip_serializing_if = "ModelError::is_zero")]
+    pub model_error: ModelError,
     /// Lumped disturbances; `None` for case 1.
     #[serde(default)]
     pub disturbance: Option<Disturbance>,
@@ -116,6 +120,7 @@ impl Scenario {
             seed: 0,
             initial_state: [x1, 0.0, 0.0, 0.0],
             plant: Params::default(),
+            model_error: ModelError::default(),
             disturbance: (case != 1).then_some(Disturbance::PAPER),
             controller,
             readings: Readings::default(),
@@ -200,6 +205,27 @@ impl Scenario {
             p.m_p < p.m_t,
             "must be < plant.m_t (m_t includes the pendulum)",
         )?;
+        let e = &self.model_error;
+        for (name, pct) in [
+            ("model_error.m_p_pct", e.m_p_pct),
+            ("model_error.m_t_pct", e.m_t_pct),
+            ("model_error.l_pct", e.l_pct),
+        ] {
+            Check::finite(name, pct)?;
+            Check::rule(
+                name,
+                pct,
+                pct > -100.0,
+                "must be > -100 (the controller's parameter must stay positive)",
+            )?;
+        }
+        let c = self.controller_params();
+        Check::rule(
+            "model_error.m_p_pct",
+            e.m_p_pct,
+            c.m_p < c.m_t,
+            "gives the controller an m_p that is not < its m_t (m_t includes the pendulum)",
+        )?;
         if let Some(d) = &self.disturbance {
             Check::finite("disturbance.amplitude", d.amplitude)?;
             Check::finite("disturbance.omega", d.omega)?;
@@ -233,6 +259,11 @@ impl Scenario {
     /// Number of integration steps; samples are taken at ticks `0..=steps`.
     pub fn steps(&self) -> u64 {
         (self.duration_s * self.rate_hz).round() as u64
+    }
+
+    /// The parameters the controller is built with: the plant's, with the model error.
+    pub fn controller_params(&self) -> Params {
+        self.model_error.apply(self.plant)
     }
 
     /// The disturbance acting on the plant (zero when absent).
@@ -326,6 +357,40 @@ mod tests {
         let e = Scenario::from_toml_str("base = { case = 2 }\n[faults.stall]\nat = 1\nticks = 2\n")
             .unwrap_err();
         assert!(e.to_string().contains("at"), "{e}");
+    }
+
+    #[test]
+    fn a_model_error_is_part_of_the_file_and_validated() {
+        let s = Scenario::from_toml_str(
+            "base = { case = 2 }\n[model_error]\nm_p_pct = 20\nl_pct = -10\n",
+        )
+        .unwrap();
+        assert_eq!(s.model_error.m_p_pct, 20.0);
+        assert_eq!(s.model_error.m_t_pct, 0.0);
+        // The plant keeps its parameters; only the controller's model is off.
+        assert_eq!(s.plant, Params::default());
+        assert!((s.controller_params().m_p - 0.188 * 1.2).abs() < 1e-15);
+        assert!((s.controller_params().l - 0.34 * 0.9).abs() < 1e-15);
+        let text = s.to_toml_string();
+        assert!(text.contains("[model_error]"), "{text}");
+        assert_eq!(Scenario::from_toml_str(&text).unwrap(), s);
+        // No error: no table, and the controller gets the plant's own parameters.
+        let plain = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+        assert!(!plain.to_toml_string().contains("model_error"));
+        assert_eq!(plain.controller_params(), plain.plant);
+        let e = Scenario::from_toml_str("base = { case = 2 }\n[model_error]\nl_pct = -100\n")
+            .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "scenario field model_error.l_pct = -100: must be > -100 (the controller's parameter must stay positive)"
+        );
+        // 0.188 * 5 = 0.94 > 0.8
+        let e = Scenario::from_toml_str("base = { case = 2 }\n[model_error]\nm_p_pct = 400\n")
+            .unwrap_err();
+        assert!(e.to_string().contains("model_error.m_p_pct = 400"), "{e}");
+        let e =
+            Scenario::from_toml_str("base = { case = 2 }\n[model_error]\nm_p = 4\n").unwrap_err();
+        assert!(e.to_string().contains("m_p"), "{e}");
     }
 
     #[test]

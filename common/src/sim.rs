@@ -358,11 +358,12 @@ pub struct ControllerLoop {
 }
 
 impl ControllerLoop {
-    /// A controller for a validated scenario. Invalid channels before the
+    /// A controller for a validated scenario, built on its model of the
+    /// plant ([`Scenario::controller_params`]). Invalid channels before the
     /// first valid one read as zero.
     pub fn new(s: &Scenario) -> Self {
         Self {
-            controller: s.controller.build(s.plant, s.readings),
+            controller: s.controller.build(s.controller_params(), s.readings),
             hold: SensorHold::new([0.0; 4]),
         }
     }

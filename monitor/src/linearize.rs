@@ -38,6 +38,23 @@ pub struct Linearized {
 /// Runs the analysis and writes `linearize.json` and `pole_zero.png` into `a.out`.
 pub fn linearize(a: &LinearizeArgs) -> Result<(Linearized, Vec<PathBuf>)> {
     let s = a.base.load()?;
+    if !s.model_error.is_zero() {
+        let e = s.model_error;
+        let (field, value) = [
+            ("m_p_pct", e.m_p_pct),
+            ("m_t_pct", e.m_t_pct),
+            ("l_pct", e.l_pct),
+        ]
+        .into_iter()
+        .find(|(_, v)| *v != 0.0)
+        .unwrap_or(("m_p_pct", e.m_p_pct));
+        return Err(common::control::GainError {
+            field: format!("model_error.{field}"),
+            rule: "linearize analyses a controller whose model is the plant itself: remove model_error",
+            value,
+        }
+        .into());
+    }
     let l = Linearized {
         scenario: s.name.clone(),
         analysis: analyse(s.plant, s.plant_disturbance(), &s.controller),

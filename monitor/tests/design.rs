@@ -189,3 +189,25 @@ fn linearize_json_is_clean_and_names_the_undamped_pair() {
     );
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn linearize_refuses_a_controller_model_error_by_name() {
+    let out = tmp("linearize-model-error");
+    let scenario = out.join("off.toml");
+    std::fs::write(
+        &scenario,
+        "base = { case = 2 }\n[model_error]\nl_pct = 15\n",
+    )
+    .unwrap();
+    let o = monitor()
+        .args(["linearize", "--scenario"])
+        .arg(&scenario)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("model_error.l_pct = 15"), "{err}");
+    assert!(!out.join("linearize.json").exists());
+}
