@@ -236,7 +236,7 @@ impl RunStats {
 
     /// Folds in one sample at time `t` [s].
     pub fn push(&mut self, t: f64, e1: f64, e3: f64, u: f64) {
-        if self.fell_at.is_none() && !(e1.abs() <= self.fall_angle && e3.is_finite()) {
+        if self.fell_at.is_none() && fallen(e1, e3, self.fall_angle) {
             self.fell_at = Some(t);
         }
         self.max_abs_u = self.max_abs_u.max(u.abs());
@@ -273,6 +273,14 @@ impl RunStats {
     }
 }
 
+/// Whether the pendulum counts as fallen: |e1| beyond `fall_angle` [rad], or
+/// a state that is no longer a number. The one definition the statistics,
+/// the tuner and the campaigns stop on.
+#[inline]
+pub fn fallen(e1: f64, e3: f64, fall_angle: f64) -> bool {
+    !(e1.abs() <= fall_angle && e3.is_finite())
+}
+
 /// Samples kept on each side of the LESO join while waiting for their partner.
 const JOIN_WINDOW: usize = 8192;
 
@@ -280,7 +288,8 @@ const JOIN_WINDOW: usize = 8192;
 /// truth of tick k (`n1`, `n2`) against the estimate made when the controller answered
 /// measurement k. Either side may arrive first; each waits up to 8192 samples for its partner.
 /// Truth comes in tick order and estimates in answer order (the controller answers in order), so
-/// once tick k is joined, no truth before it is kept.
+/// once tick k is joined, no truth before it is kept. The monitor's analysis folds recorded truth
+/// and telemetry (live and offline), the campaigns the in-process run's: one join for both.
 #[derive(Debug, Clone, Default)]
 pub struct LesoErrors {
     truth: VecDeque<(u64, f64, f64)>,
@@ -426,6 +435,15 @@ mod tests {
         assert!((v.eci - 2.0).abs() < 1e-15); // (1+3+2)/3
         assert!((v.aice - 1.0).abs() < 1e-15); // (|3-1| + |2-3|)/3
         assert!((v.window_iae_x1 - 1.0).abs() < 1e-15); // 3/3
+    }
+
+    #[test]
+    fn fallen_beyond_the_angle_or_not_a_number() {
+        let fall = std::f64::consts::FRAC_PI_2;
+        assert!(!fallen(1.5, 0.3, fall));
+        assert!(fallen(-1.6, 0.3, fall));
+        assert!(fallen(f64::NAN, 0.0, fall));
+        assert!(fallen(0.0, f64::INFINITY, fall));
     }
 
     #[test]

@@ -468,8 +468,17 @@ pub fn simulate(s: &Scenario, mut observe: impl FnMut(&Step)) -> RunSummary {
 /// [`simulate`], stopped early when `observe` breaks (the tuner stops a run
 /// once the pendulum has fallen). The summary covers the ticks run; its
 /// `steps` is the last of them.
-pub fn simulate_until(
+pub fn simulate_until(s: &Scenario, observe: impl FnMut(&Step) -> ControlFlow<()>) -> RunSummary {
+    simulate_observed(s, |_, _| {}, observe)
+}
+
+/// [`simulate_until`], also handing `answered` every measurement the
+/// controller answers with its output, in order (a tick can answer several,
+/// or none, when the latency jitters): what `controller-proc` publishes as
+/// telemetry.
+pub fn simulate_observed(
     s: &Scenario,
+    mut answered: impl FnMut(&Measured, &Output),
     mut observe: impl FnMut(&Step) -> ControlFlow<()>,
 ) -> RunSummary {
     let mut plant = PlantLoop::new(s);
@@ -481,6 +490,7 @@ pub fn simulate_until(
         let mut output = None;
         while let Some(m) = plant.deliver() {
             let out = ctrl.answer(&m);
+            answered(&m, &out);
             plant.submit(Command {
                 answers: m.seq,
                 u: out.u,

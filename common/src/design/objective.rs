@@ -343,11 +343,10 @@ pub fn run_candidate(s: &Scenario, gains: &Gains) -> RunOutcome {
     }
     let fall = s.fall_angle_deg.to_radians();
     let summary = simulate_until(&s, |step| {
-        let e1 = step.plant.x[0];
-        if e1.abs() <= fall && step.plant.x[2].is_finite() {
-            ControlFlow::Continue(())
-        } else {
+        if crate::metrics::fallen(step.plant.x[0], step.plant.x[2], fall) {
             ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
         }
     });
     RunOutcome::from_summary(&s, &summary)
