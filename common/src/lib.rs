@@ -23,6 +23,7 @@
 //! assert!(next[0] > x[0]); // pushed back towards the upright
 //! ```
 
+pub mod campaign;
 pub mod control;
 pub mod design;
 pub mod estimation;

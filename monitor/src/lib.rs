@@ -15,6 +15,7 @@ pub mod export;
 pub mod figures;
 pub mod linearize;
 pub mod paper;
+pub mod parallel;
 pub mod plot;
 pub mod provenance;
 pub mod record;

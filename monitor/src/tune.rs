@@ -391,17 +391,8 @@ pub fn tune(a: &TuneArgs, shutdown: &Shutdown) -> Result<Outcome> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
 
     // The start's runs give the references.
-    let start_runs: Vec<RunOutcome> = std::thread::scope(|scope| {
-        let handles: Vec<_> = named
-            .iter()
-            .map(|(s, _)| scope.spawn(|| common::design::run_candidate(s, &base)))
-            .collect();
-        handles
-            .into_iter()
-            .map(std::thread::ScopedJoinHandle::join)
-            .collect::<Result<_, _>>()
-    })
-    .map_err(|_| anyhow::anyhow!("a simulation thread panicked"))?;
+    let start_runs: Vec<RunOutcome> =
+        crate::parallel::map(&named, 0, |(s, _)| common::design::run_candidate(s, &base))?;
     let mut references = Vec::new();
     let mut entries = Vec::new();
     for ((s, source), r) in named.iter().zip(&start_runs) {
