@@ -24,5 +24,6 @@ pub mod replay;
 pub mod report;
 pub mod rig_choice;
 pub mod run;
+pub mod sweep;
 pub mod timing;
 pub mod tune;

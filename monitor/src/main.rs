@@ -5,7 +5,8 @@
 //! and into its own modules for reports, figures and recording.
 
 use monitor::{
-    analyze, baseline, compare, export, figures, linearize, paper, plot, recover, replay, run, tune,
+    analyze, baseline, compare, export, figures, linearize, paper, plot, recover, replay, run, sweep,
+    tune,
 };
 
 use anyhow::{Context, Result};
@@ -61,6 +62,14 @@ enum Cmd {
     /// Writes one CSV file per channel of a recorded run, with a header row
     /// naming each field and unit.
     Export(export::ExportArgs),
+    /// Runs a stress campaign over latency, noise, quantization, dropout and
+    /// the controller's model error, in process on every core; checks a
+    /// sample in lockstep through the real processes; writes sweep.csv,
+    /// sweep.json, points.csv, summary.txt and heat maps.
+    Sweep(Box<sweep::SweepArgs>),
+    /// Merges the directories of a sharded sweep into the files one
+    /// unsharded run writes, byte for byte.
+    Merge(sweep::MergeArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -245,6 +254,82 @@ fn linearize_cmd(a: &linearize::LinearizeArgs) -> Result<()> {
     }
 }
 
+/// Exit codes: 0 done (and every lockstep check matched), 1 an error or a
+/// lockstep check that did not match, 2 bad input, 130 stopped by Ctrl-C or
+/// SIGTERM (every finished run is kept; `--resume` continues).
+fn sweep_cmd(a: &sweep::SweepArgs) -> Result<ExitCode> {
+    let shutdown = runtime::Shutdown::install().context("installing the signal handler")?;
+    let o = sweep::sweep(a, &shutdown)?;
+    let dir = a.out.display();
+    if o.finished == o.total {
+        let summary = std::fs::read_to_string(a.out.join("summary.txt")).unwrap_or_default();
+        emit(&summary)?;
+    }
+    let t = &o.timing;
+    emit(&format!(
+        "\n{} of {} runs in {dir} (shard {}/{}); this time {} runs in {:.1} s on {} threads: \
+         {:.0} runs/min, {:.0} runs of 100 s/min, {:.2} M ticks/s per thread\n",
+        o.finished,
+        o.total,
+        o.shard.index,
+        o.shard.count,
+        t.runs,
+        t.wall_s,
+        t.threads,
+        t.runs_per_min,
+        t.runs_of_100s_per_min,
+        t.ticks_per_s_per_thread / 1e6
+    ))?;
+    if !o.checks.is_empty() {
+        let ok = o.checks.iter().filter(|c| c.matched()).count();
+        emit(&format!(
+            "lockstep check: {ok} of {} re-runs through plant-proc and controller-proc match their rows bit for bit ({dir}/check.json)\n",
+            o.checks.len()
+        ))?;
+    }
+    if o.interrupted {
+        eprintln!(
+            "monitor: interrupted; {} of {} runs are kept in {dir}/rows.jsonl: continue with --resume",
+            o.finished, o.total
+        );
+        return Ok(ExitCode::from(130));
+    }
+    let failed = o.failed_checks();
+    if failed.is_empty() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        for c in failed {
+            let what = c.error.clone().unwrap_or_else(|| {
+                c.mismatches
+                    .iter()
+                    .map(|(k, ours, theirs)| {
+                        format!("{k}: {ours} in process, {theirs} in lockstep")
+                    })
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            });
+            eprintln!(
+                "monitor: lockstep check of run {} does not match: {what}",
+                c.run
+            );
+        }
+        Ok(ExitCode::from(1))
+    }
+}
+
+fn merge_cmd(a: &sweep::MergeArgs) -> Result<()> {
+    let files = sweep::merge(a)?;
+    if let Ok(summary) = std::fs::read_to_string(a.out.join("summary.txt")) {
+        emit(&summary)?;
+    }
+    emit(&format!(
+        "\nmerged {} shards into {} ({} files)\n",
+        a.dirs.len(),
+        a.out.display(),
+        files.len()
+    ))
+}
+
 /// Writes to stdout. A closed pipe (`monitor paper | head`) means the reader is done, not
 /// an error.
 fn emit(text: &str) -> Result<()> {
@@ -270,6 +355,8 @@ fn main() -> ExitCode {
         Cmd::Replay(a) => replay_cmd(a),
         Cmd::Plot(a) => plot_cmd(a),
         Cmd::Export(a) => export_cmd(a),
+        Cmd::Sweep(a) => sweep_cmd(a),
+        Cmd::Merge(a) => merge_cmd(a).map(|()| ExitCode::SUCCESS),
     };
     match r {
         Ok(code) => code,
@@ -286,6 +373,9 @@ fn main() -> ExitCode {
                     || c.downcast_ref::<runtime::LoadError>().is_some()
                     || c.downcast_ref::<monitor::record::ReadError>().is_some()
                     || c.downcast_ref::<analyze::BadInput>().is_some()
+                    || c.downcast_ref::<common::campaign::CampaignError>()
+                        .is_some()
+                    || c.downcast_ref::<sweep::InputError>().is_some()
             });
             ExitCode::from(if bad_input { 2 } else { 1 })
         }
