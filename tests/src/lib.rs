@@ -234,3 +234,59 @@ pub fn kill9(pid: u32) {
         .arg(pid.to_string())
         .status();
 }
+
+/// Every file under `dir` (relative path -> bytes), leaving out those that
+/// record one particular invocation of `monitor sweep` (its wall time, its
+/// lockstep re-runs).
+///
+/// # Panics
+/// If the directory cannot be read.
+pub fn sweep_files(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d)
+            .expect("reading a sweep directory")
+            .flatten()
+        {
+            let p = e.path();
+            let rel = p
+                .strip_prefix(dir)
+                .expect("under the directory")
+                .to_string_lossy()
+                .into_owned();
+            if ["sweep-timing.json", "check.json", "check"].contains(&rel.as_str()) {
+                continue;
+            }
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.insert(rel, std::fs::read(&p).expect("reading a result file"));
+            }
+        }
+    }
+    out
+}
+
+/// Asserts that two sweep directories hold the same result files, byte for byte.
+///
+/// # Panics
+/// If they differ.
+pub fn assert_same_files(a: &Path, b: &Path) {
+    let (fa, fb) = (sweep_files(a), sweep_files(b));
+    assert_eq!(
+        fa.keys().collect::<Vec<_>>(),
+        fb.keys().collect::<Vec<_>>(),
+        "the same files in {} and {}",
+        a.display(),
+        b.display()
+    );
+    for (name, bytes) in &fa {
+        assert!(
+            bytes == &fb[name],
+            "{name} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
+    }
+}

@@ -1,14 +1,14 @@
 //! `monitor sweep` and `monitor merge`, run as a user would (in process
 //! only: the lockstep check through the real processes is tested in
-//! tests/tests/sweep_lockstep.rs).
+//! sweep_lockstep.rs, the Slurm array job in slurm.rs).
 
-use std::collections::BTreeMap;
+use hil_tests::{assert_same_files, bin_dir};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 fn monitor() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_monitor"));
+    let mut c = Command::new(bin_dir().join("monitor"));
     c.stdin(Stdio::null());
     c
 }
@@ -39,45 +39,6 @@ fn ok(o: &Output) {
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr)
     );
-}
-
-/// Every file under `dir` (relative path -> bytes), leaving out the ones that
-/// record a particular invocation (wall time, lockstep re-runs).
-fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    let mut out = BTreeMap::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap().flatten() {
-            let p = e.path();
-            let rel = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
-            if ["sweep-timing.json", "check.json", "check"].contains(&rel.as_str()) {
-                continue;
-            }
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                out.insert(rel, std::fs::read(&p).unwrap());
-            }
-        }
-    }
-    out
-}
-
-fn assert_same_files(a: &Path, b: &Path) {
-    let (fa, fb) = (files(a), files(b));
-    assert_eq!(
-        fa.keys().collect::<Vec<_>>(),
-        fb.keys().collect::<Vec<_>>(),
-        "the same files"
-    );
-    for (name, bytes) in &fa {
-        assert!(
-            bytes == &fb[name],
-            "{name} differs between {} and {}",
-            a.display(),
-            b.display()
-        );
-    }
 }
 
 /// A campaign with two axes (so there are maps), three controllers and two

@@ -1,0 +1,121 @@
+//! The Slurm array job of deploy/slurm/ on a real (single-node) Slurm: three
+//! array tasks run three shards of a campaign, the merge job combines them,
+//! and the result is the unsharded run's, byte for byte. Skipped, saying why,
+//! where no Slurm answers (`bash scripts/cluster/slurm-single-node.sh` sets
+//! one up; .ci/run does).
+
+use hil_tests::{OutDir, assert_same_files, bin_dir, run_with_limit, unique_prefix};
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+const LIMIT: Duration = Duration::from_secs(900);
+
+const CAMPAIGN: [&str; 10] = [
+    "--controller",
+    "hrntsmc,chsmc",
+    "--duration",
+    "3s",
+    "--latency",
+    "0ms,20ms,150ms",
+    "--noise-angle",
+    "0,1e-3",
+    "--seeds",
+    "2",
+];
+
+/// Why Slurm cannot be used here, if it cannot.
+fn slurm_missing() -> Option<String> {
+    let up = Command::new("sinfo")
+        .args(["-h", "-o", "%T"])
+        .stdin(Stdio::null())
+        .output();
+    match up {
+        Err(e) => Some(format!("no sinfo ({e})")),
+        Ok(o) if !o.status.success() => Some(format!(
+            "sinfo fails: {}",
+            String::from_utf8_lossy(&o.stderr).trim()
+        )),
+        Ok(o) => {
+            let states = String::from_utf8_lossy(&o.stdout).into_owned();
+            let usable = states
+                .lines()
+                .any(|s| s.starts_with("idle") || s.starts_with("mixed") || s.starts_with("alloc"));
+            (!usable).then(|| format!("no node takes jobs (states: {})", states.trim()))
+        }
+    }
+}
+
+fn script(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../deploy/slurm")
+        .join(name)
+}
+
+#[test]
+fn the_slurm_array_job_merges_into_the_unsharded_files() {
+    if let Some(why) = slurm_missing() {
+        println!(
+            "skipping the Slurm test: {why} (bash scripts/cluster/slurm-single-node.sh sets one up)"
+        );
+        return;
+    }
+    let out = OutDir::new(&unique_prefix("slurm"));
+    let root = out.path().join("campaign");
+    let monitor = bin_dir().join("monitor");
+    let mut sbatch = Command::new("sbatch");
+    sbatch
+        .args(["--wait", "--array=0-2", "--cpus-per-task=1"])
+        .arg(format!("--output={}/task-%a.out", out.path().display()))
+        .env("MONITOR", &monitor)
+        .arg(script("sweep-array.sbatch"))
+        .arg(&root)
+        .args(CAMPAIGN)
+        .arg("--check")
+        .arg("1");
+    let (st, stdout, stderr) = run_with_limit("sbatch-array", sbatch, LIMIT);
+    let logs: String = (0..3)
+        .map(|i| {
+            std::fs::read_to_string(out.path().join(format!("task-{i}.out"))).unwrap_or_default()
+        })
+        .collect();
+    assert!(
+        st.success(),
+        "the array job failed: {stdout}{stderr}\n{logs}"
+    );
+    for i in 0..3 {
+        assert!(logs.contains(&format!("shard {i}/3")), "{logs}");
+    }
+    let mut merge = Command::new("sbatch");
+    merge
+        .arg("--wait")
+        .arg(format!("--output={}/merge.out", out.path().display()))
+        .env("MONITOR", &monitor)
+        .arg(script("merge.sbatch"))
+        .arg(&root);
+    let (st, stdout, stderr) = run_with_limit("sbatch-merge", merge, LIMIT);
+    let log = std::fs::read_to_string(out.path().join("merge.out")).unwrap_or_default();
+    assert!(
+        st.success(),
+        "the merge job failed: {stdout}{stderr}\n{log}"
+    );
+
+    // The same campaign, unsharded, on this machine.
+    let whole = out.path().join("whole");
+    let mut one = Command::new(&monitor);
+    one.arg("sweep")
+        .args(CAMPAIGN)
+        .args(["--no-check", "--quiet", "--out"])
+        .arg(&whole);
+    let (st, _, stderr) = run_with_limit("sweep", one, LIMIT);
+    assert!(st.success(), "{stderr}");
+    assert_same_files(&whole, &root.join("merged"));
+    // The one lockstep re-run of the sample was done by the task that owns it, and matched.
+    let checks: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("merged/check.json")).unwrap())
+            .unwrap();
+    let checks = checks.as_array().unwrap();
+    assert_eq!(checks.len(), 1, "{checks:?}");
+    assert_eq!(checks[0]["mismatches"], serde_json::json!([]));
+    assert!(checks[0]["error"].is_null(), "{}", checks[0]);
+}
