@@ -5,8 +5,8 @@
 //! and into its own modules for reports, figures and recording.
 
 use monitor::{
-    analyze, baseline, compare, export, figures, linearize, paper, plot, recover, replay, run, sweep,
-    tune,
+    analyze, baseline, compare, export, figures, linearize, paper, plot, recover, replay, run,
+    sweep, tune,
 };
 
 use anyhow::{Context, Result};
