@@ -167,3 +167,38 @@ fn picked_runs_give_their_rows_bit_for_bit_through_the_real_processes() {
         }
     }
 }
+
+#[test]
+fn a_guarded_base_trips_in_process_and_in_lockstep_alike() {
+    let out = OutDir::new(&unique_prefix("sweep-trip"));
+    // A scenario file keeps its [safety] (on by default): jittered command latency leaves
+    // ticks without a fresh command, and two in a row trip the watchdog.
+    let scenario = out.path().join("guarded.toml");
+    std::fs::write(&scenario, "base = { case = 2 }\n").unwrap();
+    let dir = out.path().join("sweep");
+    let mut c = Command::new(bin_dir().join("monitor"));
+    c.arg("sweep")
+        .arg("--scenario")
+        .arg(&scenario)
+        .args(["--duration", "2s", "--cmd-jitter", "3ms", "--jitter"])
+        .args(["exponential", "--check", "1", "--quiet", "--out"])
+        .arg(&dir);
+    let (st, stdout, err) = run_with_limit("sweep-trip", c, LIMIT);
+    assert!(st.success(), "{err}\n{stdout}");
+    let csv = std::fs::read_to_string(dir.join("sweep.csv")).unwrap();
+    let all = rows(&csv);
+    assert_eq!(all.len(), 1);
+    assert_eq!(all[0]["trip_rule"], "watchdog", "{csv}");
+    let tick: u64 = all[0]["trip_tick"].parse().unwrap();
+    let checks: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("check.json")).unwrap()).unwrap();
+    let c = &checks[0];
+    assert_eq!(c["mismatches"], serde_json::json!([]), "{c}");
+    assert!(c["error"].is_null(), "{c}");
+    let rep: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("check/run-0/report.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(rep["trips"][0]["rule"], "watchdog", "{rep}");
+    assert_eq!(rep["trips"][0]["tick"].as_u64(), Some(tick));
+}

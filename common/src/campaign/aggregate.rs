@@ -614,6 +614,7 @@ mod tests {
             ticks: 1001,
             guard_activations: 0,
             missed_cycles: 0,
+            trip: None,
         }
     }
 

@@ -6,6 +6,7 @@
 use super::spec::Campaign;
 use crate::control::ControllerKind;
 use crate::metrics::{LesoErrors, fallen};
+use crate::safety::TripRule;
 use crate::scenario::Scenario;
 use crate::sim::{RunSummary, simulate_observed};
 use serde::{Deserialize, Serialize};
@@ -29,6 +30,15 @@ pub struct LesoRow {
     pub n2_max: f64,
     /// Estimates joined with their truth.
     pub samples: u64,
+}
+
+/// The safety supervisor's trip in one run: the rule and the tick from which the force was zero.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TripRow {
+    /// The rule that broke.
+    pub rule: TripRule,
+    /// The tick from which the force was zero.
+    pub tick: u64,
 }
 
 /// What one run gives. Numbers that are not finite (a run that fell to a
@@ -68,6 +78,9 @@ pub struct Outcome {
     pub guard_activations: u64,
     /// Missed cycles counted by the plant.
     pub missed_cycles: u64,
+    /// The safety supervisor's trip, if the base scenario is guarded and it tripped (the
+    /// campaigns of a paper case run unguarded, as `monitor paper` does).
+    pub trip: Option<TripRow>,
 }
 
 /// One row of a campaign's results.
@@ -153,6 +166,10 @@ fn outcome(r: &RunSummary, leso: Option<crate::metrics::LesoErrorValues>) -> Out
         ticks: r.steps + 1,
         guard_activations: r.guard_activations,
         missed_cycles: r.missed_cycles,
+        trip: r.trip.map(|t| TripRow {
+            rule: t.rule,
+            tick: t.tick,
+        }),
     }
 }
 
@@ -184,9 +201,11 @@ mod tests {
     use crate::faults::JitterKind;
     use crate::sim::simulate;
 
+    /// A short paper run, unguarded as the campaigns of a paper case run.
     fn short(kind: ControllerKind) -> Scenario {
         let mut s = Scenario::paper(2, kind).unwrap();
         s.duration_s = 3.0;
+        s.safety = crate::safety::Safety::OFF;
         s
     }
 
@@ -215,6 +234,26 @@ mod tests {
         assert!(!o.stable);
         // The tick of the fall is the last one run.
         assert_eq!(o.ticks, (at * 1000.0).round() as u64 + 1);
+    }
+
+    #[test]
+    fn a_guarded_base_records_the_supervisors_trip() {
+        // Jittered command latency bunches the commands: ticks without a fresh one.
+        let mut s = short(ControllerKind::Hrntsmc);
+        s.faults.command_latency.jitter_us = 3000.0;
+        s.faults.command_latency.jitter = JitterKind::Exponential;
+        s.safety = crate::safety::Safety::default();
+        let o = evaluate(&s);
+        let t = o
+            .trip
+            .expect("two cycles without a fresh command trip the watchdog");
+        assert_eq!(t.rule, TripRule::Watchdog);
+        assert!(o.missed_cycles >= 2);
+        // Unguarded, the same run holds the force instead and stays up.
+        s.safety = crate::safety::Safety::OFF;
+        let o = evaluate(&s);
+        assert_eq!(o.trip, None);
+        assert!(o.stable && o.missed_cycles > 0, "{o:?}");
     }
 
     #[test]

@@ -20,6 +20,6 @@ pub mod spec;
 
 pub use aggregate::{ControllerSummary, Group, Levels, Metric, Stat, summarise};
 pub use axis::{Axis, Values};
-pub use evaluate::{LesoRow, Outcome, Row, evaluate, run};
+pub use evaluate::{LesoRow, Outcome, Row, TripRow, evaluate, run};
 pub use sampling::{Method, Sampling};
 pub use spec::{Campaign, CampaignError, RunId, Shard, Spec};

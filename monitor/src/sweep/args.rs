@@ -6,6 +6,7 @@ use anyhow::{Context, Result};
 use common::campaign::{Axis, Campaign, Method, Sampling, Shard, Spec, Values};
 use common::control::ControllerKind;
 use common::faults::JitterKind;
+use common::safety::Safety;
 use common::scenario::Scenario;
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -366,8 +367,8 @@ fn controllers(flag: Option<&str>, file: Option<&ControllerList>) -> Result<Vec<
 }
 
 /// One base scenario per controller: the paper case with that controller's
-/// gains, or the scenario file with its own gains (the others' from the
-/// paper's table of the file's case).
+/// gains, unguarded, or the scenario file with its own gains (the others' from the
+/// paper's table of the file's case) and its own `[safety]` (a trip is then in the rows).
 fn bases(
     scenario: Option<&Path>,
     case: u8,
@@ -377,7 +378,14 @@ fn bases(
     let mut out = Vec::new();
     for &k in kinds {
         let mut s = match scenario {
-            None => Scenario::paper(case, k)?,
+            // Unguarded, as `monitor paper` and `monitor tune` run the paper's math: the campaign
+            // maps where the controller breaks, not where the supervisor steps in (its watchdog
+            // trips on two cycles without a fresh command, which jittered latency gives).
+            None => {
+                let mut s = Scenario::paper(case, k)?;
+                s.safety = Safety::OFF;
+                s
+            }
             Some(p) => {
                 let mut s = runtime::load_scenario(p)?;
                 if s.controller.kind() != k {

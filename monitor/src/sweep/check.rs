@@ -75,6 +75,19 @@ fn pairs(row: &Row) -> Vec<(&'static str, Value, &'static [&'static str])> {
             &["missed_cycles"],
         ),
     ];
+    // No trip is an empty list of trips in the report.
+    v.extend([
+        (
+            "trip_rule",
+            o.trip.map_or(Value::Null, |t| Value::from(t.rule.name())),
+            &["trips", "0", "rule"][..],
+        ),
+        (
+            "trip_tick",
+            o.trip.map_or(Value::Null, |t| Value::from(t.tick)),
+            &["trips", "0", "tick"],
+        ),
+    ]);
     if let Some(l) = o.leso {
         v.extend([
             ("leso_n1_rms", f(l.n1_rms), &["leso", "n1_err_rms"][..]),
@@ -108,7 +121,10 @@ pub fn compare(row: &Row, report: &Value) -> (usize, Vec<(String, Value, Value)>
     for (name, ours, path) in &pairs {
         let theirs = path
             .iter()
-            .try_fold(report, |v, k| v.get(*k))
+            .try_fold(report, |v, k| match k.parse::<usize>() {
+                Ok(i) => v.get(i),
+                Err(_) => v.get(*k),
+            })
             .cloned()
             .unwrap_or(Value::Null);
         if !same(ours, &theirs) {
@@ -238,6 +254,7 @@ mod tests {
                 ticks: 1000,
                 guard_activations: 0,
                 missed_cycles: 2,
+                trip: None,
             },
         }
     }
@@ -247,14 +264,14 @@ mod tests {
             "metrics": {"iae_x1": 0.1, "iae_x3": 0.2, "eci": 1.5, "aice_100ms": 0.25, "aice_1ms": 0.01},
             "leso": {"n1_err_rms": 0.5, "n2_err_rms": 0.6, "n1_err_max": 1.0, "n2_err_max": 1.2, "samples": 1001},
             "max_abs_u": 3.0, "peak_cart_error": 0.7, "stable": false, "fell_at_s": 0.999,
-            "ticks": 1000, "guard_activations": 0, "missed_cycles": 2
+            "ticks": 1000, "guard_activations": 0, "missed_cycles": 2, "trips": []
         })
     }
 
     #[test]
     fn a_report_with_the_same_numbers_matches_in_every_field() {
         let (n, m) = compare(&row(), &report());
-        assert_eq!((n, m.len()), (17, 0), "{m:?}");
+        assert_eq!((n, m.len()), (19, 0), "{m:?}");
     }
 
     #[test]
@@ -265,6 +282,21 @@ mod tests {
         let (_, m) = compare(&row(), &rep);
         let names: Vec<&str> = m.iter().map(|x| x.0.as_str()).collect();
         assert_eq!(names, ["eci", "leso_samples"]);
+        // A trip is the report's first (and only: it latches) trip, by rule and tick.
+        let mut r = row();
+        r.outcome.trip = Some(common::campaign::TripRow {
+            rule: common::safety::TripRule::Watchdog,
+            tick: 500,
+        });
+        let mut rep = report();
+        rep["trips"] = serde_json::json!([{"rule": "watchdog", "tick": 500, "text": "no fresh command for 2 cycles"}]);
+        assert!(compare(&r, &rep).1.is_empty());
+        rep["trips"][0]["tick"] = serde_json::json!(501);
+        let names: Vec<String> = compare(&r, &rep).1.into_iter().map(|x| x.0).collect();
+        assert_eq!(names, ["trip_tick"]);
+        // A trip in process that the report lacks, and the other way round.
+        assert_eq!(compare(&r, &report()).1.len(), 2);
+        assert_eq!(compare(&row(), &rep).1.len(), 2);
         // NaN in process is null in the row's JSON, and so in the report's.
         let mut r = row();
         r.outcome.iae_x1 = f64::NAN;

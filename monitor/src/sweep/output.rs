@@ -31,7 +31,7 @@ fn opt(v: Option<f64>) -> String {
 }
 
 /// The per-run columns after the axes.
-const RESULT_COLUMNS: [&str; 17] = [
+const RESULT_COLUMNS: [&str; 19] = [
     "iae_x1",
     "iae_x3",
     "eci",
@@ -49,6 +49,8 @@ const RESULT_COLUMNS: [&str; 17] = [
     "ticks",
     "guard_activations",
     "missed_cycles",
+    "trip_rule",
+    "trip_tick",
 ];
 
 /// `sweep.csv`.
@@ -86,6 +88,8 @@ pub fn csv(c: &Campaign, rows: &[Row]) -> String {
             o.ticks.to_string(),
             o.guard_activations.to_string(),
             o.missed_cycles.to_string(),
+            o.trip.map(|t| t.rule.name().to_owned()).unwrap_or_default(),
+            o.trip.map(|t| t.tick.to_string()).unwrap_or_default(),
         ];
         for cell in cells {
             let _ = write!(t, ",{cell}");
