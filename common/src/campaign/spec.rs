@@ -42,7 +42,10 @@ pub enum CampaignError {
 /// specs are equal.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Spec {
-    /// One base scenario per controller, in the order the runs take them.
+    /// One base scenario per controller, in the order the runs take them. Serialised as each
+    /// scenario's TOML text, the file `monitor run` records: TOML writes the infinite limits
+    /// of an unguarded supervisor, which JSON cannot.
+    #[serde(with = "scenario_text")]
     pub bases: Vec<Scenario>,
     /// The swept axes in [`Axis::ALL`] order, each with its values.
     pub axes: Vec<(Axis, Values)>,
@@ -52,6 +55,23 @@ pub struct Spec {
     pub sampling: Sampling,
     /// Jitter distribution of the jitter axes, where the base has none.
     pub jitter: JitterKind,
+}
+
+/// Scenarios as their TOML text (validated when read back).
+mod scenario_text {
+    use crate::scenario::Scenario;
+    use serde::{Deserialize, Deserializer, Serializer, de::Error};
+
+    pub fn serialize<S: Serializer>(v: &[Scenario], s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(v.iter().map(Scenario::to_toml_string))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<Scenario>, D::Error> {
+        Vec::<String>::deserialize(d)?
+            .iter()
+            .map(|t| Scenario::from_toml_str(t).map_err(D::Error::custom))
+            .collect()
+    }
 }
 
 /// A validated campaign with its points.
@@ -290,6 +310,21 @@ mod tests {
             sampling: Sampling::default(),
             jitter: JitterKind::Uniform,
         }
+    }
+
+    #[test]
+    fn a_spec_reads_back_from_its_json_unguarded_bases_included() {
+        let mut sp = spec(2);
+        // The unguarded supervisor's limits are infinite: JSON numbers cannot hold them.
+        sp.bases[1].safety = crate::safety::Safety::OFF;
+        let text = serde_json::to_string(&sp).unwrap();
+        let back: Spec = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, sp);
+        assert!(back.bases[1].safety.force_limit_n.is_infinite());
+        // A base that breaks a rule is refused by name when read back.
+        let bad = text.replace("r1 = 1.", "r1 = 0.");
+        let e = serde_json::from_str::<Spec>(&bad).unwrap_err().to_string();
+        assert!(e.contains("r1"), "{e}");
     }
 
     #[test]
