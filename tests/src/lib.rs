@@ -104,8 +104,12 @@ pub fn run_with_limit(
     mut cmd: Command,
     limit: Duration,
 ) -> (ExitStatus, String, String) {
-    let out_path = std::env::temp_dir().join(format!("{name}-{}.out", std::process::id()));
-    let err_path = std::env::temp_dir().join(format!("{name}-{}.err", std::process::id()));
+    // One pair of files per call: tests of one binary run in parallel, often under one name.
+    static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let stem = format!("{name}-{}-{call}", std::process::id());
+    let out_path = std::env::temp_dir().join(format!("{stem}.out"));
+    let err_path = std::env::temp_dir().join(format!("{stem}.err"));
     cmd.stdout(std::fs::File::create(&out_path).expect("stdout file"));
     cmd.stderr(std::fs::File::create(&err_path).expect("stderr file"));
     let mut g = ChildGuard::spawn(name, &mut cmd).expect("starting the command");
