@@ -3,13 +3,23 @@
 //! and the result is the unsharded run's, byte for byte. Skipped, saying why,
 //! where no Slurm answers (`bash scripts/cluster/slurm-single-node.sh` sets
 //! one up; .ci/run does).
+//!
+//! Bounded in time however Slurm behaves: every Slurm command runs under a limit, the jobs carry
+//! a Slurm time limit, and the test's jobs are cancelled (by their unique name) when it ends,
+//! passed or not, so a node that never takes them cannot hold the suite.
 
 use hil_tests::{OutDir, assert_same_files, bin_dir, run_with_limit, unique_prefix};
+use runtime::ChildGuard;
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::Duration;
 
-const LIMIT: Duration = Duration::from_secs(900);
+/// How long a job may take, waiting in the queue included (the campaign takes seconds).
+const LIMIT: Duration = Duration::from_secs(600);
+/// The same for Slurm, which kills a job past it: `--time` in minutes.
+const SLURM_TIME: &str = "--time=10";
+/// A query of the controller (it gives up by itself after its MessageTimeout, 10 s by default).
+const QUERY_LIMIT: Duration = Duration::from_secs(60);
 
 const CAMPAIGN: [&str; 10] = [
     "--controller",
@@ -26,18 +36,18 @@ const CAMPAIGN: [&str; 10] = [
 
 /// Why Slurm cannot be used here, if it cannot.
 fn slurm_missing() -> Option<String> {
-    let up = Command::new("sinfo")
-        .args(["-h", "-o", "%T"])
-        .stdin(Stdio::null())
-        .output();
-    match up {
-        Err(e) => Some(format!("no sinfo ({e})")),
-        Ok(o) if !o.status.success() => Some(format!(
-            "sinfo fails: {}",
-            String::from_utf8_lossy(&o.stderr).trim()
-        )),
-        Ok(o) => {
-            let states = String::from_utf8_lossy(&o.stdout).into_owned();
+    // Found on PATH first: run_with_limit panics on a program it cannot start.
+    let found = std::env::var_os("PATH").is_some_and(|p| {
+        std::env::split_paths(&p).any(|d| d.join("sinfo").is_file() && d.join("sbatch").is_file())
+    });
+    if !found {
+        return Some("no sinfo and sbatch on PATH".to_owned());
+    }
+    let mut sinfo = Command::new("sinfo");
+    sinfo.args(["-h", "-o", "%T"]);
+    match run_with_limit("sinfo", sinfo, QUERY_LIMIT) {
+        (st, _, err) if !st.success() => Some(format!("sinfo fails: {}", err.trim())),
+        (_, states, _) => {
             let usable = states
                 .lines()
                 .any(|s| s.starts_with("idle") || s.starts_with("mixed") || s.starts_with("alloc"));
@@ -52,6 +62,20 @@ fn script(name: &str) -> std::path::PathBuf {
         .join(name)
 }
 
+/// Cancels every job of this name when dropped: nothing the test submitted outlives it.
+struct CancelOnDrop(String);
+
+impl Drop for CancelOnDrop {
+    fn drop(&mut self) {
+        let mut c = Command::new("scancel");
+        c.arg(format!("--name={}", self.0));
+        // No panic in a drop: a scancel that cannot start or does not return is let go.
+        if let Ok(mut g) = ChildGuard::spawn("scancel", &mut c) {
+            let _ = g.wait_or_kill(QUERY_LIMIT);
+        }
+    }
+}
+
 #[test]
 fn the_slurm_array_job_merges_into_the_unsharded_files() {
     if let Some(why) = slurm_missing() {
@@ -60,12 +84,15 @@ fn the_slurm_array_job_merges_into_the_unsharded_files() {
         );
         return;
     }
-    let out = OutDir::new(&unique_prefix("slurm"));
+    let name = unique_prefix("slurm");
+    let _cancel = CancelOnDrop(name.clone());
+    let out = OutDir::new(&name);
     let root = out.path().join("campaign");
     let monitor = bin_dir().join("monitor");
     let mut sbatch = Command::new("sbatch");
     sbatch
-        .args(["--wait", "--array=0-2", "--cpus-per-task=1"])
+        .args(["--wait", "--array=0-2", "--cpus-per-task=1", SLURM_TIME])
+        .arg(format!("--job-name={name}"))
         .arg(format!("--output={}/task-%a.out", out.path().display()))
         .env("MONITOR", &monitor)
         .arg(script("sweep-array.sbatch"))
@@ -88,7 +115,8 @@ fn the_slurm_array_job_merges_into_the_unsharded_files() {
     }
     let mut merge = Command::new("sbatch");
     merge
-        .arg("--wait")
+        .args(["--wait", SLURM_TIME])
+        .arg(format!("--job-name={name}"))
         .arg(format!("--output={}/merge.out", out.path().display()))
         .env("MONITOR", &monitor)
         .arg(script("merge.sbatch"))
