@@ -325,12 +325,17 @@ impl Values {
         Ok(values)
     }
 
-    /// The discrete values, in order; `None` for a continuous range.
+    /// The discrete values, in order; `None` for a continuous range. The steps of a range are
+    /// the decimals they name: `0..2e-2:2e-3` has 0.018, not `9 * 0.002` = 0.018000000000000002.
     pub fn grid(&self) -> Option<Vec<f64>> {
         match self {
             Self::Grid {
                 start, step, count, ..
-            } => Some((0..*count).map(|i| start + i as f64 * step).collect()),
+            } => Some(
+                (0..*count)
+                    .map(|i| decimal(start + i as f64 * step))
+                    .collect(),
+            ),
             Self::List(v) => Some(v.clone()),
             Self::Continuous { .. } => None,
         }
@@ -383,6 +388,12 @@ fn parse_number(axis: Axis, t: &str) -> Result<f64, String> {
     }
 }
 
+/// `v` rounded to 15 significant digits (as many as an f64 always holds): the decimal a sum of
+/// decimal steps was meant to be.
+fn decimal(v: f64) -> f64 {
+    format!("{v:.14e}").parse().unwrap_or(v)
+}
+
 #[cfg(test)]
 // Expected values here are exact by construction.
 #[allow(clippy::float_cmp)]
@@ -399,6 +410,10 @@ mod tests {
         assert_eq!(v.grid().unwrap(), [0.5, 2.0]);
         let v = Values::parse(Axis::NoiseAngle, "0..2e-3:5e-4").unwrap();
         assert_eq!(v.grid().unwrap().len(), 5);
+        // The decimals named, not the sums of steps: 9 * 0.002 is 0.018000000000000002.
+        let v = Values::parse(Axis::NoiseAngle, "0..2e-2:2e-3").unwrap();
+        assert_eq!(v.grid().unwrap()[9], 0.018);
+        assert_eq!(v.grid().unwrap()[3], 0.006);
         let v = Values::parse(Axis::QuantCpr, "1024,4096,16384").unwrap();
         assert_eq!(v.bounds(), (1024.0, 16384.0));
         assert_eq!(
