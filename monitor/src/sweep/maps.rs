@@ -30,6 +30,7 @@ const MAPPED: [Metric; 7] = [
 /// Pixels per panel, and of the colour bar.
 const PANEL: (u32, u32) = (430, 470);
 const BAR: u32 = 150;
+const MIN_WIDTH: u32 = 800;
 const FELL: RGBColor = RGBColor(85, 85, 85);
 
 /// What a map shows.
@@ -160,7 +161,8 @@ fn colour(what: Shown, v: f64, (lo, hi): (f64, f64)) -> RGBColor {
 
 fn draw(path: &Path, what: Shown, panels: &[&Panel], lx: &Levels, ly: &Levels) -> Result<()> {
     let n = panels.len() as u32;
-    let size = (PANEL.0 * n + BAR, PANEL.1 + 70);
+    // Wide enough for the title and the note above the panels, whatever their number.
+    let size = ((PANEL.0 * n + BAR).max(MIN_WIDTH), PANEL.1 + 70);
     let root = BitMapBackend::new(path, size).into_drawing_area();
     root.fill(&WHITE)?;
     let title = match what {
@@ -178,7 +180,8 @@ fn draw(path: &Path, what: Shown, panels: &[&Panel], lx: &Levels, ly: &Levels) -
         (16, 42),
         (FONT, 13).into_font().color(&RGBColor(90, 90, 90)),
     ))?;
-    let (maps, bar) = body.split_horizontally(PANEL.0 * n);
+    let (maps, rest) = body.split_horizontally(PANEL.0 * n);
+    let (bar, _) = rest.split_horizontally(BAR);
     let range = scale(what, panels);
     let (nx, ny) = (lx.len(), ly.len());
     for (p, area) in panels.iter().zip(maps.split_evenly((1, n as usize))) {
