@@ -80,10 +80,12 @@ fn shards_merge_into_the_files_of_one_run_byte_for_byte() {
         let d = root.join(format!("shard{i}"));
         let shard = format!("{i}/3");
         let mut args = SMALL.to_vec();
-        args.extend(["--shard", &shard]);
+        // Every task of an array gets the same options: run 7 is checked by shard 1, its owner.
+        args.extend(["--shard", &shard, "--check-runs", "7"]);
         ok(&sweep(&d, &args));
         let rows = std::fs::read_to_string(d.join("rows.jsonl")).unwrap();
         assert_eq!(rows.lines().count(), 12, "shard {i} has every third run");
+        assert_eq!(d.join("check.json").exists(), i == 1, "shard {i}");
         dirs.push(d);
     }
     let merged = root.join("merged");
@@ -96,6 +98,12 @@ fn shards_merge_into_the_files_of_one_run_byte_for_byte() {
         .unwrap();
     ok(&o);
     assert_same_files(&whole, &merged);
+    let checks: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(merged.join("check.json")).unwrap()).unwrap();
+    assert_eq!(checks.as_array().map(Vec::len), Some(1), "{checks}");
+    assert_eq!(checks[0]["run"], 7);
+    assert_eq!(checks[0]["mismatches"], serde_json::json!([]), "{checks}");
+    assert!(checks[0]["error"].is_null(), "{checks}");
     // A shard left out, or given twice, is refused by name.
     let o = monitor()
         .arg("merge")

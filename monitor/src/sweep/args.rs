@@ -121,7 +121,8 @@ pub struct SweepArgs {
     #[arg(long, conflicts_with = "check")]
     pub no_check: bool,
     /// These runs (by number, comma-separated) are checked in lockstep too,
-    /// e.g. one that fell: `monitor sweep --resume --check 0 --check-runs 41 ...`.
+    /// e.g. one that fell: `monitor sweep --resume --check 0 --check-runs 41 ...`;
+    /// with --shard, each shard checks those it owns.
     #[arg(long, value_delimiter = ',')]
     pub check_runs: Vec<u64>,
     /// Skip the heat maps.
@@ -168,6 +169,8 @@ struct CampaignFile {
     sample_seed: Option<u64>,
     jitter: Option<String>,
     check: Option<u64>,
+    /// Runs checked in lockstep too, by number (`--check-runs` replaces them).
+    check_runs: Option<Vec<u64>>,
     /// Axis name -> values ("0ms..20ms:1ms", or a list of numbers or strings).
     #[serde(default)]
     axes: BTreeMap<String, AxisValues>,
@@ -215,18 +218,33 @@ fn input(m: impl Into<String>) -> anyhow::Error {
     InputError(m.into()).into()
 }
 
+/// Which runs the lockstep check re-runs.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CheckPlan {
+    /// The size of the sample drawn over the whole campaign.
+    pub sample: u64,
+    /// Runs asked for by number.
+    pub runs: Vec<u64>,
+}
+
 impl SweepArgs {
-    /// The lockstep runs to check.
-    pub fn check_count(&self, file: Option<u64>) -> u64 {
-        if self.no_check {
+    /// The lockstep runs to check: the flags', or else the campaign file's.
+    fn check_plan(&self, file: &CampaignFile) -> CheckPlan {
+        let sample = if self.no_check {
             0
         } else {
-            self.check.or(file).unwrap_or(2)
-        }
+            self.check.or(file.check).unwrap_or(2)
+        };
+        let runs = if self.check_runs.is_empty() {
+            file.check_runs.clone().unwrap_or_default()
+        } else {
+            self.check_runs.clone()
+        };
+        CheckPlan { sample, runs }
     }
 
-    /// The campaign these options describe, and how many runs to check.
-    pub fn campaign(&self) -> Result<(Campaign, u64)> {
+    /// The campaign these options describe, and the runs to check.
+    pub fn campaign(&self) -> Result<(Campaign, CheckPlan)> {
         let (file, dir) = match &self.campaign {
             Some(p) => {
                 let text = std::fs::read_to_string(p)
@@ -307,7 +325,8 @@ impl SweepArgs {
             jitter,
         };
         let campaign = Campaign::new(spec)?;
-        Ok((campaign, self.check_count(file.check)))
+        let plan = self.check_plan(&file);
+        Ok((campaign, plan))
     }
 
     fn axis_flags(&self) -> Vec<(Axis, &'static str, String)> {
@@ -410,4 +429,51 @@ fn bases(
         out.push(s);
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        sweep: SweepArgs,
+    }
+
+    fn args(flags: &[&str]) -> SweepArgs {
+        Cli::parse_from(std::iter::once("sweep").chain(flags.iter().copied())).sweep
+    }
+
+    #[test]
+    fn the_check_plan_comes_from_the_flags_or_else_the_file() {
+        let file: CampaignFile = toml::from_str("check = 3\ncheck_runs = [5, 9]\n").unwrap();
+        let plan = |flags: &[&str]| args(flags).check_plan(&file);
+        assert_eq!(
+            plan(&[]),
+            CheckPlan {
+                sample: 3,
+                runs: vec![5, 9]
+            }
+        );
+        assert_eq!(
+            plan(&["--check", "1", "--check-runs", "7"]),
+            CheckPlan {
+                sample: 1,
+                runs: vec![7]
+            }
+        );
+        // --no-check drops the sample, not the runs asked for by number.
+        assert_eq!(plan(&["--no-check"]).sample, 0);
+        assert_eq!(plan(&["--no-check"]).runs, [5, 9]);
+        let none = args(&[]).check_plan(&CampaignFile::default());
+        assert_eq!(
+            none,
+            CheckPlan {
+                sample: 2,
+                runs: vec![]
+            }
+        );
+    }
 }

@@ -14,7 +14,7 @@ pub mod journal;
 pub mod maps;
 pub mod output;
 
-pub use args::{InputError, SweepArgs};
+pub use args::{CheckPlan, InputError, SweepArgs};
 
 use anyhow::{Context, Result};
 use common::campaign::{self, Campaign, Row, Shard};
@@ -93,18 +93,16 @@ fn progress(quiet: bool, total: u64, done: u64) -> indicatif::ProgressBar {
 
 /// Runs `monitor sweep`.
 pub fn sweep(a: &SweepArgs, shutdown: &Shutdown) -> Result<Outcome> {
-    let (c, check_count) = a.campaign()?;
+    let (c, plan) = a.campaign()?;
     let shard = a.shard.unwrap_or(Shard::ALL);
-    for &r in &a.check_runs {
-        if r >= c.runs() || !shard.owns(r) {
-            return Err(InputError(format!(
-                "--check-runs {r}: not a run of shard {}/{} of this campaign ({} runs)",
-                shard.index,
-                shard.count,
-                c.runs()
-            ))
-            .into());
-        }
+    // A run of another shard is checked by the shard that owns it: every task of a cluster
+    // array gets the same options.
+    if let Some(&r) = plan.runs.iter().find(|&&r| r >= c.runs()) {
+        return Err(InputError(format!(
+            "--check-runs {r}: not a run of this campaign (runs 0 to {})",
+            c.runs() - 1
+        ))
+        .into());
     }
     let (mut journal, mut rows) = Journal::open(&a.out, &c, shard, a.resume)?;
     let mine: Vec<u64> = c.shard_runs(shard).collect();
@@ -167,7 +165,7 @@ pub fn sweep(a: &SweepArgs, shutdown: &Shutdown) -> Result<Outcome> {
         journal.finish(&rows)?;
     }
     let checks = if complete && !shutdown.requested() {
-        checks(a, &c, shard, &rows, check_count, shutdown)?
+        checks(a, &c, shard, &rows, &plan, shutdown)?
     } else {
         Vec::new()
     };
@@ -190,14 +188,14 @@ fn checks(
     c: &Campaign,
     shard: Shard,
     rows: &BTreeMap<u64, Row>,
-    check_count: u64,
+    plan: &CheckPlan,
     shutdown: &Shutdown,
 ) -> Result<Vec<check::Check>> {
     let mut wanted: Vec<u64> = c
-        .check_sample(check_count)
+        .check_sample(plan.sample)
         .into_iter()
+        .chain(plan.runs.iter().copied())
         .filter(|r| shard.owns(*r))
-        .chain(a.check_runs.iter().copied())
         .collect();
     wanted.sort_unstable();
     wanted.dedup();
