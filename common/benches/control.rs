@@ -53,9 +53,10 @@ fn closed_loop(c: &mut Criterion) {
 /// else, on the arguments of a real case-2 run: 5 `sin_cos` (four RK4 stages
 /// and the controller's eq-5 terms), 7 `sin` (`sin x3` in each stage for
 /// eq 57, `sin(w t)` at t, t + dt/2 and t + dt) and 4 `powf` (the two terminal
-/// surfaces and the two `sig(s)^r`). The calls are independent here, so this
-/// measures their throughput: a lower bound of what they cost in the loop,
-/// where each stage waits for the previous one.
+/// surfaces and the two `sig(s)^r`). `hrntsmc_step_calls` makes them
+/// independent, so it measures their throughput: a lower bound of what they
+/// cost in the loop. `hrntsmc_step_calls_chained` makes each wait for what it
+/// waits for in the step: what the libm calls cost on the step's critical path.
 fn libm_floor(c: &mut Criterion) {
     let mut s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
     s.duration_s = 10.0;
@@ -87,6 +88,39 @@ fn libm_floor(c: &mut Criterion) {
                 acc += s1.abs().powf(r2) + s2.abs().powf(r2);
             }
             black_box(acc)
+        });
+    });
+    // The same calls in the order the step's data makes them wait for each other (its critical
+    // path): tick k's state feeds the first RK4 stage and the controller alike, the controller's
+    // terminal powers wait for its eq-5 terms and the sig(s)^r2 powers for those, the force for
+    // all of them, RK4's stages 2-4 for the force and each other, and tick k+1 for stage 4.
+    // `z = prev * 0.0` adds each wait (a multiply and an add) without changing an argument. The
+    // time parts sin(w t) depend on t alone and stay off the path.
+    g.bench_function("hrntsmc_step_calls_chained", |b| {
+        b.iter(|| {
+            let (mut prev, mut acc) = (0.0_f64, 0.0_f64);
+            for a in &args {
+                let [x1, x3, t, s1, s2] = black_box(*a);
+                for dt in [0.0, 5e-4, 1e-3] {
+                    acc += (t + dt).sin();
+                }
+                let z = prev * 0.0;
+                let (sn, cs) = (x1 + z).sin_cos();
+                let stage1 = sn + cs + (x3 + z).sin();
+                let (sn, cs) = (x1 + z + 1e-12).sin_cos();
+                let z = (sn + cs) * 0.0;
+                let p = (x1.abs() + z).powf(r1 - 1.0) + (x3.abs() + z).powf(r1 - 1.0);
+                let z = p * 0.0;
+                let u = (s1.abs() + z).powf(r2) + (s2.abs() + z).powf(r2);
+                let mut stage = stage1 + u;
+                for k in 1..4 {
+                    let z = stage * 0.0;
+                    let (sn, cs) = (x1 + z + f64::from(k) * 1e-9).sin_cos();
+                    stage = sn + cs + (x3 + z + f64::from(k) * 1e-9).sin();
+                }
+                prev = stage;
+            }
+            black_box(acc + prev)
         });
     });
     for (name, f) in [
