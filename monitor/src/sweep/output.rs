@@ -284,6 +284,29 @@ fn stat(s: Option<&Stat>) -> String {
     }
 }
 
+/// A Markdown table of an axis's levels: the level, the runs that stayed up, then `columns`.
+fn level_table(
+    t: &mut String,
+    axis: Axis,
+    levels: &[aggregate::Level],
+    columns: &[&str],
+    cells: impl Fn(&aggregate::Group) -> Vec<String>,
+) {
+    let _ = writeln!(t, "| {} | up | {} |", axis.name(), columns.join(" | "));
+    let _ = writeln!(t, "|---|---{}|", "|---".repeat(columns.len()));
+    for lv in levels {
+        let g = &lv.group;
+        let _ = writeln!(
+            t,
+            "| {} | {}/{} | {} |",
+            lv.label,
+            g.stable,
+            g.runs,
+            cells(g).join(" | ")
+        );
+    }
+}
+
 fn base_description(c: &Campaign) -> String {
     let b = &c.spec().bases[0];
     let what = b.case.map_or_else(
@@ -375,25 +398,20 @@ pub fn summary_text(c: &Campaign, rows: &[Row], summaries: &[ControllerSummary])
                 (None, None) => "no runs".into(),
             };
             let _ = writeln!(t, "Largest {} tolerated: {answer}.\n", axis.name());
-            let _ = writeln!(
-                t,
-                "| {} | up | fell at [s] | IAE x1 [rad] | ECI [N] | AICE@100ms [N] |\n|---|---|---|---|---|---|",
-                axis.name()
+            level_table(
+                &mut t,
+                axis,
+                &lat.profile.levels,
+                &["fell at [s]", "IAE x1 [rad]", "ECI [N]", "AICE@100ms [N]"],
+                |g| {
+                    vec![
+                        stat(g.fell_at_s.as_ref()),
+                        stat(g.metrics.get(&Metric::IaeX1)),
+                        stat(g.metrics.get(&Metric::Eci)),
+                        stat(g.metrics.get(&Metric::Aice100ms)),
+                    ]
+                },
             );
-            for lv in &lat.profile.levels {
-                let g = &lv.group;
-                let _ = writeln!(
-                    t,
-                    "| {} | {}/{} | {} | {} | {} | {} |",
-                    lv.label,
-                    g.stable,
-                    g.runs,
-                    stat(g.fell_at_s.as_ref()),
-                    stat(g.metrics.get(&Metric::IaeX1)),
-                    stat(g.metrics.get(&Metric::Eci)),
-                    stat(g.metrics.get(&Metric::Aice100ms)),
-                );
-            }
             t.push('\n');
         }
         if s.noise.is_empty() {
@@ -402,25 +420,27 @@ pub fn summary_text(c: &Campaign, rows: &[Row], summaries: &[ControllerSummary])
         for n in &s.noise {
             let axis = n.profile.axis;
             let _ = writeln!(t, "Against {} [{}]:\n", axis.name(), axis.unit());
-            let _ = writeln!(
-                t,
-                "| {} | up | LESO n1 RMS [rad/s^2] | LESO n2 RMS [m/s^2] | AICE@100ms [N] | AICE@1ms [N] |\n|---|---|---|---|---|---|",
-                axis.name()
+            level_table(
+                &mut t,
+                axis,
+                &n.profile.levels,
+                &[
+                    "LESO n1 RMS [rad/s^2]",
+                    "LESO n2 RMS [m/s^2]",
+                    "AICE@100ms [N]",
+                    "AICE@1ms [N]",
+                ],
+                |g| {
+                    [
+                        Metric::LesoN1Rms,
+                        Metric::LesoN2Rms,
+                        Metric::Aice100ms,
+                        Metric::Aice1ms,
+                    ]
+                    .map(|m| stat(g.metrics.get(&m)))
+                    .to_vec()
+                },
             );
-            for lv in &n.profile.levels {
-                let g = &lv.group;
-                let _ = writeln!(
-                    t,
-                    "| {} | {}/{} | {} | {} | {} | {} |",
-                    lv.label,
-                    g.stable,
-                    g.runs,
-                    stat(g.metrics.get(&Metric::LesoN1Rms)),
-                    stat(g.metrics.get(&Metric::LesoN2Rms)),
-                    stat(g.metrics.get(&Metric::Aice100ms)),
-                    stat(g.metrics.get(&Metric::Aice1ms)),
-                );
-            }
             match (n.leso_slope, n.leso_growth) {
                 (Some([a, b]), Some([ga, gb])) => {
                     let _ = writeln!(
