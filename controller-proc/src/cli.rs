@@ -38,6 +38,9 @@ pub struct Args {
     /// Real-time settings (SCHED_FIFO, mlockall, CPU pinning), applied when permitted.
     #[command(flatten)]
     pub rt: runtime::RtArgs,
+    /// The supervising monitor (`--parent-pid`).
+    #[command(flatten)]
+    pub parent: runtime::ParentArgs,
     /// Write the run's statistics as JSON to this file.
     #[arg(long, value_name = "FILE")]
     pub stats_out: Option<PathBuf>,

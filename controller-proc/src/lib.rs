@@ -65,8 +65,16 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
         args.peer_timeout,
     )
     .context("opening the controller's ports")?;
+    ports.abort_sends_on(shutdown);
     let mut counts = Counts::default();
-    let result = session(args, inputs, &mut ports, shutdown, &mut counts);
+    let result = session(args, inputs, &mut ports, shutdown, &mut counts).or_else(|e| {
+        // A send given up on a stop request (a dead monitor's full queue) is an interruption.
+        if shutdown.requested() && link::protocol::interrupted(e.chain()) {
+            Ok(StopReason::Shutdown)
+        } else {
+            Err(e)
+        }
+    });
 
     let error = result.as_ref().err().map(|e| format!("{e:#}"));
     if let Some(e) = &error {

@@ -451,6 +451,12 @@ impl PlantPorts {
         })
     }
 
+    /// Makes the data sends give up at once when `shutdown` is requested ([`Tx::abort_on`]).
+    pub fn abort_sends_on(&mut self, shutdown: &runtime::Shutdown) {
+        self.measurement.abort_on(shutdown);
+        self.truth.abort_on(shutdown);
+    }
+
     /// Whether a live process still publishes commands (lists nodes: call at human rates).
     pub fn controller_alive(&self) -> Result<bool, LinkError> {
         Ok(self.command.publishers()?.alive > 0)
@@ -512,6 +518,12 @@ impl ControllerPorts {
             command_ready,
             measurement_ready,
         })
+    }
+
+    /// Makes the data sends give up at once when `shutdown` is requested ([`Tx::abort_on`]).
+    pub fn abort_sends_on(&mut self, shutdown: &runtime::Shutdown) {
+        self.command.abort_on(shutdown);
+        self.telemetry.abort_on(shutdown);
     }
 
     /// Whether a live process still publishes measurements (lists nodes: call at human rates).
@@ -715,6 +727,15 @@ pub struct ControllerStats {
     /// The failure, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
+}
+
+/// Whether `e` is a send given up because a stop was requested ([`LinkError::Interrupted`]):
+/// the loop was interrupted, it did not fail.
+/// `chain` is an error's chain of causes (`anyhow::Error::chain`).
+pub fn interrupted<'a>(
+    mut chain: impl Iterator<Item = &'a (dyn std::error::Error + 'static)>,
+) -> bool {
+    chain.any(|c| matches!(c.downcast_ref(), Some(LinkError::Interrupted { .. })))
 }
 
 /// Reads a stats file written by a child; `None` if it is missing or unreadable (a child that

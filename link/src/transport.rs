@@ -54,8 +54,8 @@
 //! [`Listener::wait`] is reported as "not woken" so the caller can check its own stop flag.
 
 use core::fmt;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, OnceLock};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use iceoryx2::config::Config;
@@ -209,6 +209,15 @@ pub enum LinkError {
         service: String,
         /// The configured block timeout.
         timeout: Duration,
+    },
+    /// [`Overflow::Block`]: a send waiting for a full subscriber was given up because a stop
+    /// was requested (see [`Tx::abort_on`]).
+    #[error(
+        "sending on service '{service}': given up waiting for a full subscriber: a stop was requested"
+    )]
+    Interrupted {
+        /// The service name.
+        service: String,
     },
     /// Receiving failed.
     #[error("receiving on service '{service}': {reason}")]
@@ -491,15 +500,21 @@ impl Link {
         const OP: &str = "publishing";
         let factory = self.open_pubsub::<T>(service, options, OP)?;
         let block_timeout = Arc::new(AtomicU64::new(NO_TIMEOUT));
+        let abort = Arc::new(OnceLock::<runtime::Shutdown>::new());
         let builder = factory.publisher_builder().max_loaned_samples(1);
         let builder = match options.overflow {
             Overflow::Block => {
                 let limit = Arc::clone(&block_timeout);
+                let abort = Arc::clone(&abort);
                 builder
                     .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
                     .set_backpressure_handler(move |info: &BackpressureInfo| {
                         let limit = limit.load(Ordering::Relaxed);
-                        if limit != NO_TIMEOUT && info.elapsed_time >= Duration::from_nanos(limit) {
+                        let aborted = abort.get().is_some_and(runtime::Shutdown::requested);
+                        if aborted
+                            || limit != NO_TIMEOUT
+                                && info.elapsed_time >= Duration::from_nanos(limit)
+                        {
                             BackpressureAction::DiscardDataAndFail
                         } else {
                             BackpressureAction::Retry
@@ -518,6 +533,7 @@ impl Link {
             factory,
             service: service.to_owned(),
             block_timeout,
+            abort,
             sent: 0,
             unreceived: 0,
             missed_deliveries: 0,
@@ -831,6 +847,8 @@ pub struct Tx<T: Payload> {
     factory: PubSubFactory<Svc, T, ()>,
     service: String,
     block_timeout: Arc<AtomicU64>,
+    /// A stop request that ends a blocked [`Tx::send`] at once ([`Tx::abort_on`]).
+    abort: Arc<OnceLock<runtime::Shutdown>>,
     sent: u64,
     unreceived: u64,
     missed_deliveries: u64,
@@ -871,6 +889,13 @@ impl<T: Payload> Tx<T> {
                     u64::try_from(registered.saturating_sub(recipients)).unwrap_or(u64::MAX);
                 Ok(())
             }
+            Err(SendError::UnableToDeliver)
+                if self.abort.get().is_some_and(runtime::Shutdown::requested) =>
+            {
+                Err(LinkError::Interrupted {
+                    service: self.service.clone(),
+                })
+            }
             Err(SendError::UnableToDeliver) => Err(LinkError::SendTimeout {
                 service: self.service.clone(),
                 timeout: self.block_timeout().unwrap_or(Duration::MAX),
@@ -890,6 +915,14 @@ impl<T: Payload> Tx<T> {
             u64::try_from(t.as_nanos()).unwrap_or(NO_TIMEOUT - 1)
         });
         self.block_timeout.store(nanos, Ordering::Relaxed);
+    }
+
+    /// Makes a [`send`](Self::send) that waits for a full subscriber under [`Overflow::Block`]
+    /// give up as soon as `shutdown` is requested ([`LinkError::Interrupted`]): a process asked
+    /// to stop (its monitor died, say) must not wait out the block timeout on a reader that
+    /// is gone. Set once; later calls are ignored.
+    pub fn abort_on(&mut self, shutdown: &runtime::Shutdown) {
+        let _ = self.abort.set(shutdown.clone());
     }
 
     /// The current block timeout (see [`set_block_timeout`](Self::set_block_timeout)).

@@ -344,10 +344,11 @@ impl Report {
     /// Writes `report.json` and `report.md` into `dir`.
     pub fn write(&self, dir: &Path) -> Result<()> {
         let j = dir.join("report.json");
-        std::fs::write(&j, serde_json::to_string_pretty(self)?)
+        runtime::write_whole(&j, serde_json::to_string_pretty(self)?.as_bytes())
             .with_context(|| format!("writing {}", j.display()))?;
         let m = dir.join("report.md");
-        std::fs::write(&m, self.markdown()).with_context(|| format!("writing {}", m.display()))?;
+        runtime::write_whole(&m, self.markdown().as_bytes())
+            .with_context(|| format!("writing {}", m.display()))?;
         Ok(())
     }
 

@@ -73,6 +73,8 @@ pub fn start_emulator(
         .arg("127.0.0.1:0")
         .arg("--stats-out")
         .arg(out.join("rig.json"))
+        .arg("--parent-pid")
+        .arg(std::process::id().to_string())
         .stdin(Stdio::null())
         .stdout(
             std::fs::File::create(&addr_file)

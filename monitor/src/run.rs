@@ -238,6 +238,8 @@ pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
 const IDLE_POLL: Duration = Duration::from_micros(200);
 /// How long a child gets to exit by itself, and again after SIGTERM, at the end of a run.
 const CHILD_EXIT_GRACE: Duration = Duration::from_secs(3);
+/// How often the monitor checks whether a child has died, whether data arrives or not.
+const CHILD_CHECK: Duration = Duration::from_millis(20);
 /// How long the monitor keeps recording after a child crashed, waiting for the plant's Stop.
 const CRASH_GRACE: Duration = Duration::from_secs(1);
 /// How long the children get to stop after a Ctrl-C or SIGTERM.
@@ -252,6 +254,14 @@ struct Sink {
 }
 
 impl Sink {
+    /// The first write error of the recording or the timing log, naming the file.
+    fn failure(&self) -> Option<String> {
+        self.recorder
+            .failure()
+            .map(str::to_owned)
+            .or_else(|| self.timing.failure())
+    }
+
     fn take(&mut self, r: Record) {
         self.timing
             .record_samples(&crate::timing::samples(&r, self.clock));
@@ -378,6 +388,9 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
                     .join(format!("{}.json", proc_name.trim_end_matches("-proc"))),
             )
             .args(extra)
+            // Its parent-death signal: a monitor killed outright takes its children with it.
+            .arg("--parent-pid")
+            .arg(std::process::id().to_string())
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(log);
@@ -421,7 +434,9 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
     // Wait until every link is up, then say so.
     let t_up = Instant::now();
     while !ports.all_up() {
-        check_children(&mut children, &a.out)?;
+        if let Some(text) = failed_children(&mut children, &a.out)? {
+            bail!("{text}");
+        }
         if shutdown.requested() {
             bail!("interrupted before the links came up");
         }
@@ -452,8 +467,10 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
     let mut last_tick = 0u64;
     let mut last_t_ns = 0u64;
     let mut forwarded_stop: Option<Instant> = None;
+    let mut write_error: Option<String> = None;
     let mut idle_since = Instant::now();
     let mut crash: Option<String> = None;
+    let mut children_checked = Instant::now();
 
     loop {
         let mut any = false;
@@ -484,6 +501,18 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         if let Some(p) = &progress {
             p.set_position(last_tick);
         }
+        // The children are checked at a fixed interval, busy or not: a dead child is noticed
+        // within CHILD_CHECK even while the other one still sends.
+        if crash.is_none() && children_checked.elapsed() >= CHILD_CHECK {
+            children_checked = Instant::now();
+            if let Some(text) = failed_children(&mut children, &a.out)? {
+                // Informational, to the recording: a failed send must not hide the crash.
+                let _ = ports
+                    .events
+                    .publish(RunEventKind::Fault, 0, last_t_ns, &text);
+                crash = Some(text);
+            }
+        }
         if any {
             idle_since = Instant::now();
         } else {
@@ -497,15 +526,7 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
                     break;
                 }
             }
-            if let Err(e) = check_children(&mut children, &a.out) {
-                if crash.is_none() {
-                    let text = format!("{e:#}");
-                    // Informational, to the recording: a failed send must not hide the crash.
-                    let _ = ports
-                        .events
-                        .publish(RunEventKind::Fault, 0, last_t_ns, &text);
-                    crash = Some(text);
-                }
+            if crash.is_some() {
                 // Keep what is still queued, and the plant's last ticks: when its controller
                 // dies it finishes the tick it is in with zero force, publishes it, then Stop.
                 let idle = idle_since.elapsed();
@@ -517,14 +538,24 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
             }
             std::thread::sleep(IDLE_POLL);
         }
-        if shutdown.requested() {
+        // The first write error stops the run: nothing more could be recorded.
+        if write_error.is_none()
+            && let Some(e) = sink.failure()
+        {
+            write_error = Some(e);
+        }
+        if shutdown.requested() || write_error.is_some() {
             match forwarded_stop {
                 None => {
+                    let why = write_error.as_ref().map_or_else(
+                        || "stop requested (Ctrl-C or SIGTERM)".to_owned(),
+                        |e| format!("recording failed ({e})"),
+                    );
                     let _ = ports.events.publish(
                         RunEventKind::Stop,
                         0,
                         last_t_ns,
-                        "monitor: stop requested (Ctrl-C or SIGTERM); stopping the plant",
+                        &format!("monitor: {why}; stopping the plant"),
                     );
                     // Stop the plant; it publishes Stop, on which the controller stops too.
                     for c in children.iter().filter(|c| c.name() == "plant-proc") {
@@ -566,7 +597,9 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         mut recorder,
         ..
     } = sink;
-    timing.finish()?;
+    // A write error does not end the run's bookkeeping: everything that can still be written
+    // is, and the first error is reported below.
+    let timing_finished = timing.finish();
     // Everything is pushed: what the recorder dropped is final.
     recorder.flush_batch();
     let facts = RunFacts {
@@ -574,8 +607,8 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
             "fifo={:?} mlockall={} plant_cpu={:?} controller_cpu={:?}",
             a.rt_fifo, a.mlockall, a.plant_cpu, a.controller_cpu
         ),
-        interrupted: shutdown.requested(),
-        crash: crash.clone(),
+        interrupted: shutdown.requested() && write_error.is_none(),
+        crash: write_error.clone().or_else(|| crash.clone()),
         exits: statuses
             .iter()
             .map(|(n, s)| {
@@ -590,10 +623,21 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         recorder_dropped: recorder.dropped(),
     };
     recorder.metadata(PROVENANCE_METADATA_NAME, facts.to_metadata());
-    recorder.finish()?;
+    let recorded = recorder.finish();
 
     let report = Report::build(&scenario, a.clock, &analysis.analysis(), Some(&facts));
-    report.write(&a.out)?;
+    let reported = report.write(&a.out);
+    if let Some(e) = write_error {
+        bail!(
+            "{e}; the run was stopped at tick {last_tick}, the plant in its safe state; the files \
+             in {} are readable up to the error (`monitor recover` finishes an unfinished \
+             run.mcap)",
+            a.out.display()
+        );
+    }
+    timing_finished?;
+    recorded?;
+    reported?;
     if let Some(c) = crash {
         bail!("{c}; what was recorded is in {}", a.out.display());
     }
@@ -635,24 +679,50 @@ fn losses(dropped: &BTreeMap<String, u64>) -> Option<String> {
     (!lost.is_empty()).then(|| lost.join(", "))
 }
 
-fn check_children(children: &mut [ChildGuard], out: &Path) -> Result<()> {
+/// The children that exited with a failure, each named with how it ended and the last error
+/// line of its log (routine status lines are left out: they would bury the cause); `None`
+/// while every child runs or succeeded.
+fn failed_children(children: &mut [ChildGuard], out: &Path) -> Result<Option<String>> {
+    let mut failed = Vec::new();
     for c in children.iter_mut() {
         if let Some(status) = c.try_wait()?
             && !status.success()
         {
-            {
-                let log = out.join(format!("{}.log", c.name().trim_end_matches("-proc")));
-                let tail = std::fs::read_to_string(&log).unwrap_or_default();
-                let tail: Vec<&str> = tail.lines().rev().take(5).collect();
-                bail!(
-                    "{} exited with {status}: {}",
-                    c.name(),
-                    tail.into_iter().rev().collect::<Vec<_>>().join(" | ")
-                );
-            }
+            let log = out.join(format!("{}.log", c.name().trim_end_matches("-proc")));
+            failed.push(describe_exit(c.name(), status, &log));
         }
     }
-    Ok(())
+    Ok((!failed.is_empty()).then(|| failed.join("; ")))
+}
+
+/// `"controller-proc was killed by signal 9 (SIGKILL) (log: DIR/controller.log)"`, or
+/// `"plant-proc exited with code 1: plant-proc: error: ... (log: DIR/plant.log)"`: how the
+/// child ended, then its last error line if its log has one.
+fn describe_exit(name: &str, status: std::process::ExitStatus, log: &Path) -> String {
+    let how = format!("{name} {}", runtime::describe_exit(status));
+    let text = std::fs::read_to_string(log).unwrap_or_default();
+    let error = text
+        .lines()
+        .rev()
+        .find(|l| l.contains(": error: "))
+        .map(|l| format!(": {}", excerpt(l.trim(), 500)));
+    format!(
+        "{how}{} (log: {})",
+        error.unwrap_or_default(),
+        log.display()
+    )
+}
+
+/// At most `max` bytes of `text` (cut at a character boundary, marked with `...`).
+fn excerpt(text: &str, max: usize) -> String {
+    if text.len() <= max {
+        return text.to_owned();
+    }
+    let mut end = max;
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    format!("{}...", &text[..end])
 }
 
 fn progress_bar(a: &RunArgs, steps: u64) -> Option<indicatif::ProgressBar> {

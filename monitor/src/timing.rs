@@ -377,6 +377,14 @@ impl TimingLog {
         Ok(())
     }
 
+    /// The first write error (naming the file), as soon as it happened: no interval is
+    /// written after it.
+    pub fn failure(&self) -> Option<String> {
+        self.error
+            .as_ref()
+            .map(|e| format!("writing {}: {e:#}", self.path.display()))
+    }
+
     /// Values of `timer` clamped to 60 s so far.
     pub fn clamped(&self, timer: Timer) -> u64 {
         self.clamped[timer.index()]
@@ -430,9 +438,13 @@ pub struct LoggedInterval {
     pub histogram: Histogram<u64>,
 }
 
-/// Reads every interval of an interval log, in file order.
+/// Reads every interval of an interval log, in file order. A last line without its newline
+/// (its writer was stopped in the middle of it: a full disk, a kill) is not an interval and is
+/// left out; every complete line before it is read.
 pub fn read_log(path: &Path) -> Result<Vec<LoggedInterval>> {
-    let text = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut text = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let complete = text.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+    text.truncate(complete);
     let mut deserializer = Deserializer::new();
     let mut out = Vec::new();
     for entry in IntervalLogIterator::new(&text) {

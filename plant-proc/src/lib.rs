@@ -87,6 +87,7 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
         args.peer_timeout,
     )
     .context("opening the plant's ports")?;
+    ports.abort_sends_on(shutdown);
     let mut progress = Progress::default();
     let result = match args.rig {
         RigSpec::Sim => {
@@ -104,6 +105,14 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
         }
     };
 
+    // A send given up on a stop request (a dead monitor's full queue) is an interruption.
+    let result = result.or_else(|e| {
+        if shutdown.requested() && link::protocol::interrupted(e.chain()) {
+            Ok(End::Interrupted)
+        } else {
+            Err(e)
+        }
+    });
     let t_ns = progress.ticks.saturating_sub(1) * inputs.scenario.tick_ns();
     let (end, error) = match &result {
         Ok(End::Finished) => (EndKind::Finished, None),

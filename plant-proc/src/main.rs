@@ -17,7 +17,7 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let result = Shutdown::install()
+    let result = Shutdown::install_with_parent(args.parent.parent_pid)
         .map_err(anyhow::Error::from)
         .and_then(|shutdown| run(&args, &inputs, &shutdown));
     match result {

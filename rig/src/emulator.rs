@@ -108,21 +108,47 @@ impl Emulator {
     pub fn serve(&mut self, stop: impl Fn() -> bool) -> std::io::Result<()> {
         let mut buf = [0u8; 512];
         while !stop() {
-            match self.socket.recv_from(&mut buf) {
-                Ok((n, from)) => {
-                    if self.handle(&buf[..n], from).is_some() {
-                        // A lost answer is the PC's to count; nothing to do here.
-                        let _ = self.socket.send_to(&self.out, from);
-                    }
-                }
-                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
-                Err(e) if e.kind() == ErrorKind::Interrupted => {}
-                // The ICMP "port unreachable" of a PC that went away: keep serving.
-                Err(e) if e.kind() == ErrorKind::ConnectionRefused => {}
-                Err(e) => return Err(e),
-            }
-            self.check_idle();
+            self.serve_one(&mut buf)?;
         }
+        Ok(())
+    }
+
+    /// Shuts down as a microcontroller asked to stop would: keeps serving until its session
+    /// is in the safe state, waiting for the PC's `SafeStop` at most `idle_timeout`, then
+    /// enters the safe state by itself (counted in `idle_stops`). A plant stopped together with
+    /// its emulator (their monitor died) thus still lands its `SafeStop`.
+    pub fn shut_down(&mut self) -> std::io::Result<()> {
+        let mut buf = [0u8; 512];
+        let since = Instant::now();
+        while self.session.as_ref().is_some_and(|s| !s.rig.stopped()) {
+            if since.elapsed() > self.idle_timeout {
+                if let Some(s) = &mut self.session {
+                    s.rig.safe_stop();
+                    self.stats.idle_stops += 1;
+                }
+                break;
+            }
+            self.serve_one(&mut buf)?;
+        }
+        Ok(())
+    }
+
+    /// Receives and answers one datagram (or times out after 50 ms), then checks for idleness.
+    fn serve_one(&mut self, buf: &mut [u8]) -> std::io::Result<()> {
+        match self.socket.recv_from(buf) {
+            Ok((n, from)) => {
+                if self.handle(&buf[..n], from).is_some() {
+                    // A lost answer is the PC's to count; nothing to do here.
+                    let _ = self.socket.send_to(&self.out, from);
+                }
+            }
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
+            Err(e) if e.kind() == ErrorKind::Interrupted => {}
+            // The ICMP "port unreachable" of a PC that went away: keep serving.
+            Err(e) if e.kind() == ErrorKind::ConnectionRefused => {}
+            Err(e) => return Err(e),
+        }
+        self.check_idle();
         Ok(())
     }
 

@@ -131,10 +131,32 @@ impl RtArgs {
     }
 }
 
-/// Writes `value` to `path` as pretty JSON with a final newline (the stats files).
+/// Writes `value` to `path` as pretty JSON with a final newline (the stats files), whole or
+/// not at all ([`write_whole`]).
 pub fn write_json<T: Serialize>(path: &std::path::Path, value: &T) -> std::io::Result<()> {
     let json = serde_json::to_string_pretty(value).map_err(std::io::Error::other)?;
-    std::fs::write(path, json + "\n")
+    write_whole(path, (json + "\n").as_bytes())
+}
+
+/// Writes `bytes` to `path` whole or not at all: into `path` + `.tmp`, synced, then renamed
+/// over `path`. A write that fails (a full disk) removes the temporary file and leaves no
+/// cut-off file behind.
+pub fn write_whole(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write as _;
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = std::path::PathBuf::from(tmp);
+    let written = std::fs::File::create(&tmp).and_then(|mut f| {
+        f.write_all(bytes)?;
+        f.sync_all()
+    });
+    match written.and_then(|()| std::fs::rename(&tmp, path)) {
+        Ok(()) => Ok(()),
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
 }
 
 /// The timer slack the loops ask for [ns].
@@ -230,6 +252,23 @@ impl Shutdown {
         Ok(Self(flag))
     }
 
+    /// [`install`](Self::install), and with `parent_pid` also a stop request (exactly as a
+    /// SIGTERM) when that process dies: the kernel's parent-death signal (`PR_SET_PDEATHSIG`),
+    /// so a child never outlives the monitor that started it, even one killed with SIGKILL. A
+    /// parent already gone when this runs (the child was re-parented) is a stop request at once.
+    pub fn install_with_parent(parent_pid: Option<u32>) -> Result<Self, ShutdownError> {
+        let shutdown = Self::install().map_err(ShutdownError::Handler)?;
+        if let Some(pid) = parent_pid {
+            nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGTERM)
+                .map_err(ShutdownError::ParentDeathSignal)?;
+            // After the signal is armed: a parent that died before it can no longer be missed.
+            if u32::try_from(nix::unistd::getppid().as_raw()) != Ok(pid) {
+                shutdown.request();
+            }
+        }
+        Ok(shutdown)
+    }
+
     /// A flag with no handler behind it (tests, in-process use).
     pub fn manual() -> Self {
         Self(Arc::new(AtomicBool::new(false)))
@@ -244,6 +283,26 @@ impl Shutdown {
     pub fn request(&self) {
         self.0.store(true, Ordering::SeqCst);
     }
+}
+
+/// Why [`Shutdown::install_with_parent`] failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ShutdownError {
+    /// The signal handler could not be installed.
+    #[error("installing the signal handler: {0}")]
+    Handler(ctrlc::Error),
+    /// `PR_SET_PDEATHSIG` was refused.
+    #[error("asking for SIGTERM when the parent dies (PR_SET_PDEATHSIG): {0}")]
+    ParentDeathSignal(nix::Error),
+}
+
+/// The option of every process the monitor starts: `--parent-pid PID`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::Args)]
+pub struct ParentArgs {
+    /// Stop (as on SIGTERM) when the process PID dies: the monitor that starts this process
+    /// passes its own pid, so that nothing outlives it, not even after a SIGKILL.
+    #[arg(long, value_name = "PID")]
+    pub parent_pid: Option<u32>,
 }
 
 /// Why a scenario file could not be loaded: the file, and the field with its rule.
@@ -332,6 +391,21 @@ mod tests {
         .apply();
         assert!(out.cpus.is_empty());
         assert_eq!(out.warnings.len(), 1, "{:?}", out.warnings);
+    }
+}
+
+/// How a process ended, for a message: `"exited with code 1"` or `"was killed by signal 9
+/// (SIGKILL)"`.
+pub fn describe_exit(status: std::process::ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt as _;
+    match (status.code(), status.signal()) {
+        (Some(code), _) => format!("exited with code {code}"),
+        (None, Some(sig)) => {
+            let name = nix::sys::signal::Signal::try_from(sig)
+                .map_or_else(|_| String::new(), |s| format!(" ({s})"));
+            format!("was killed by signal {sig}{name}")
+        }
+        (None, None) => format!("ended with {status}"),
     }
 }
 

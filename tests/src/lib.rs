@@ -234,3 +234,46 @@ pub fn kill9(pid: u32) {
         .arg(pid.to_string())
         .status();
 }
+
+/// Sends `signal` (a name such as `"STOP"`) to `pid` with kill(1).
+pub fn signal(pid: u32, signal: &str) {
+    let _ = std::process::Command::new("kill")
+        .arg(format!("-{signal}"))
+        .arg(pid.to_string())
+        .status();
+}
+
+/// Kills every process of a run (found by its prefix; stopped ones are resumed after the
+/// SIGKILL) when dropped, so that a failed test leaves nothing behind.
+pub struct KillOnDrop(pub String);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        for (pid, _) in pids_with_arg(&self.0) {
+            signal(pid, "KILL");
+            signal(pid, "CONT");
+        }
+    }
+}
+
+/// Waits up to `limit` until no process of the run (found by `prefix`) is left; how long that
+/// took, or `None` if some were still there (a hang guard, never a timing assertion).
+pub fn wait_no_children(prefix: &str, limit: Duration) -> Option<Duration> {
+    let t0 = std::time::Instant::now();
+    while t0.elapsed() < limit {
+        if pids_with_arg(prefix).is_empty() {
+            return Some(t0.elapsed());
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    None
+}
+
+/// Reads a JSON file of a run (`plant.json`, `rig.json`, ...).
+///
+/// # Panics
+/// If it is missing or not JSON.
+pub fn json_file(path: &Path) -> serde_json::Value {
+    let s = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&s).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}

@@ -3,8 +3,8 @@
 //! keeps all but about the last second of a monitor killed with SIGKILL.
 
 use hil_tests::{
-    OutDir, assert_no_children, monitor_cmd, monitor_run, pid_of, pids_with_arg, report,
-    run_with_limit, unique_prefix, wait_until_running,
+    KillOnDrop, OutDir, assert_no_children, monitor_cmd, monitor_run, pid_of, pids_with_arg,
+    report, run_with_limit, signal, unique_prefix, wait_until_running,
 };
 use std::path::Path;
 use std::time::Duration;
@@ -122,27 +122,6 @@ fn analyze_gives_the_live_report_bit_for_bit_in_real_time() {
             .unwrap()
             > 0
     );
-}
-
-/// Sends `signal` to `pid` with kill(1).
-fn signal(pid: u32, signal: &str) {
-    let _ = std::process::Command::new("kill")
-        .arg(format!("-{signal}"))
-        .arg(pid.to_string())
-        .status();
-}
-
-/// Kills every process of a run (resuming stopped ones first) when dropped, so a failed test
-/// leaves nothing behind.
-struct KillOnDrop(String);
-
-impl Drop for KillOnDrop {
-    fn drop(&mut self) {
-        for (pid, _) in pids_with_arg(&self.0) {
-            signal(pid, "KILL");
-            signal(pid, "CONT");
-        }
-    }
 }
 
 #[test]

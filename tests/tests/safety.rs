@@ -24,24 +24,56 @@ fn last_fresh(truth: &[PlantTruth]) -> usize {
         .expect("some command was applied")
 }
 
-/// Runs `monitor run` with `args`, kills `victim` once it records, and returns the exit code.
-fn run_and_kill(test: &str, out: &OutDir, prefix: &str, args: &[&str], victim: &str) -> i32 {
+/// Runs `monitor run` with `args`, kills `victim` once it records, and returns the exit code
+/// and the monitor's stderr; prints how long the monitor took to exit after the kill.
+fn run_and_kill(
+    test: &str,
+    out: &OutDir,
+    prefix: &str,
+    args: &[&str],
+    victim: &str,
+) -> (i32, String) {
+    let err = out.path().join("monitor.err");
     let mut cmd = monitor_run(prefix, out.path(), args);
+    cmd.stdout(std::process::Stdio::null());
+    cmd.stderr(std::fs::File::create(&err).unwrap());
     let mut g = runtime::ChildGuard::spawn("monitor", &mut cmd).unwrap();
     wait_until_running(out.path());
+    let t0 = std::time::Instant::now();
     kill9(pid_of(prefix, victim));
     let status = g
         .wait_or_kill(Duration::from_secs(60))
         .unwrap_or_else(|| panic!("{test}: the monitor did not stop within 60 s"));
+    println!(
+        "{test}: the monitor exited {:?} after the SIGKILL of {victim}",
+        t0.elapsed()
+    );
     assert_no_children(prefix);
-    status.code().unwrap_or(-1)
+    (
+        status.code().unwrap_or(-1),
+        std::fs::read_to_string(err).unwrap(),
+    )
+}
+
+/// The crash is named by the monitor on stderr and in a `Fault` event of its own in the file.
+fn assert_crash_named(victim: &str, stderr: &str, events: &[link::RunEvent]) {
+    let named = format!("{victim} was killed by signal 9 (SIGKILL)");
+    assert!(stderr.contains(&named), "{stderr}");
+    assert!(
+        events
+            .iter()
+            .any(|e| e.event_kind() == Some(RunEventKind::Fault)
+                && e.code == link::Sender::Monitor.code()
+                && e.text_str().starts_with(&named)),
+        "no Fault event of the monitor naming {victim}"
+    );
 }
 
 #[test]
 fn sigkill_of_the_controller_trips_the_watchdog_and_zeroes_the_force_within_two_cycles() {
     let prefix = unique_prefix("kill-controller");
     let out = OutDir::new(&prefix);
-    let code = run_and_kill(
+    let (code, stderr) = run_and_kill(
         "kill-controller",
         &out,
         &prefix,
@@ -50,6 +82,7 @@ fn sigkill_of_the_controller_trips_the_watchdog_and_zeroes_the_force_within_two_
     );
     assert_eq!(code, 1, "a killed controller fails the run");
     let rec = read_run(out.path());
+    assert_crash_named("controller-proc", &stderr, &rec.events);
     let j = last_fresh(&rec.truth);
     assert!(
         rec.truth.len() > j + 2,
@@ -89,7 +122,7 @@ fn sigkill_of_the_controller_trips_the_watchdog_and_zeroes_the_force_within_two_
 fn lockstep_sigkill_of_the_controller_trips_controller_lost_with_zero_force_at_the_next_tick() {
     let prefix = unique_prefix("kill-controller-lockstep");
     let out = OutDir::new(&prefix);
-    let code = run_and_kill(
+    let (code, stderr) = run_and_kill(
         "kill-controller-lockstep",
         &out,
         &prefix,
@@ -98,6 +131,7 @@ fn lockstep_sigkill_of_the_controller_trips_controller_lost_with_zero_force_at_t
     );
     assert_eq!(code, 1, "a killed controller fails the run");
     let rec = read_run(out.path());
+    assert_crash_named("controller-proc", &stderr, &rec.events);
     let last = rec.truth.last().expect("truth");
     // Lockstep: the plant waited for the answer of its last tick, found the controller gone,
     // and finished that tick with zero force.
@@ -113,7 +147,7 @@ fn a_killed_rig_emulator_is_a_lost_link_that_trips_the_supervisor() {
     let prefix = unique_prefix("kill-emulator");
     let out = OutDir::new(&prefix);
     // Only the lost link may trip here: a watchdog longer than the run.
-    let code = run_and_kill(
+    let (code, _) = run_and_kill(
         "kill-emulator",
         &out,
         &prefix,

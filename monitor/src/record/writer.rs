@@ -19,7 +19,9 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender};
+use std::sync::{Arc, OnceLock};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -119,6 +121,11 @@ pub struct Recorder {
     batch: Vec<Record>,
     batch_len: usize,
     when_full: WhenFull,
+    capacity: usize,
+    /// Records handed to the writer thread and not yet written.
+    queued: Arc<AtomicUsize>,
+    /// The writer thread's first error, set the moment it happens.
+    failure: Arc<OnceLock<String>>,
 }
 
 impl Recorder {
@@ -170,7 +177,15 @@ impl Recorder {
         let (writer, channels) = start_file(file, meta, scenario_toml)
             .with_context(|| format!("writing {}", path.display()))?;
         let batch = options.batch.clamp(1, options.capacity);
-        let (tx, rx) = mpsc::sync_channel(options.capacity / batch);
+        // Drop: the bound is in records (`queued`), so that the small batches of an idle
+        // producer do not use up the queue; Wait: in batches, which the sender waits for.
+        let slots = match options.when_full {
+            WhenFull::Drop => options.capacity,
+            WhenFull::Wait => options.capacity / batch,
+        };
+        let (tx, rx) = mpsc::sync_channel(slots);
+        let queued = Arc::new(AtomicUsize::new(0));
+        let failure = Arc::new(OnceLock::new());
         let thread = WriterThread {
             writer,
             channels,
@@ -178,6 +193,9 @@ impl Recorder {
             rx,
             flush_interval: options.flush_interval,
             buf: Vec::with_capacity(256),
+            queued: Arc::clone(&queued),
+            failure: Arc::clone(&failure),
+            path: path.to_owned(),
         };
         let gate = options.gate;
         let handle = std::thread::Builder::new()
@@ -192,6 +210,9 @@ impl Recorder {
             batch: Vec::with_capacity(batch),
             batch_len: batch,
             when_full: options.when_full,
+            capacity: options.capacity,
+            queued,
+            failure,
         })
     }
 
@@ -222,7 +243,18 @@ impl Recorder {
         let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(self.batch_len));
         let n = batch.len() as u64;
         let sent = self.tx.as_ref().is_some_and(|tx| match self.when_full {
-            WhenFull::Drop => tx.try_send(Batch::Records(batch)).is_ok(),
+            WhenFull::Drop => {
+                let len = batch.len();
+                if self.queued.load(Ordering::Acquire) + len > self.capacity {
+                    return false;
+                }
+                self.queued.fetch_add(len, Ordering::AcqRel);
+                let sent = tx.try_send(Batch::Records(batch)).is_ok();
+                if !sent {
+                    self.queued.fetch_sub(len, Ordering::AcqRel);
+                }
+                sent
+            }
             // Fails only when the writer thread has stopped.
             WhenFull::Wait => tx.send(Batch::Records(batch)).is_ok(),
         });
@@ -240,6 +272,12 @@ impl Recorder {
         self.tx
             .as_ref()
             .is_some_and(|tx| tx.send(Batch::Metadata(name.to_owned(), metadata)).is_ok())
+    }
+
+    /// The writer thread's first error (naming the file), as soon as it happened: after it
+    /// nothing more is written, and every later record is dropped and counted.
+    pub fn failure(&self) -> Option<&str> {
+        self.failure.get().map(String::as_str)
     }
 
     /// Records dropped at [`push`](Self::push) so far.
@@ -338,6 +376,9 @@ struct WriterThread {
     rx: Receiver<Batch>,
     flush_interval: Duration,
     buf: Vec<u8>,
+    queued: Arc<AtomicUsize>,
+    failure: Arc<OnceLock<String>>,
+    path: PathBuf,
 }
 
 impl WriterThread {
@@ -347,6 +388,13 @@ impl WriterThread {
             let _ = gate.recv();
         }
         let pumped = self.pump();
+        if let Err(e) = &pumped {
+            let _ = self
+                .failure
+                .set(format!("writing {}: {e:#}", self.path.display()));
+            // Nothing more is read: every later push is dropped and counted.
+            drop(std::mem::replace(&mut self.rx, mpsc::sync_channel(0).1));
+        }
         // Always finish the file, also after an error (then the first error is reported).
         let finished = self.writer.finish().context("finishing the file");
         pumped?;
@@ -378,6 +426,7 @@ impl WriterThread {
                     for record in &records {
                         self.write(record)?;
                     }
+                    self.queued.fetch_sub(records.len(), Ordering::AcqRel);
                     dirty_since.get_or_insert_with(Instant::now);
                 }
                 Ok(Batch::Metadata(name, metadata)) => {

@@ -2,8 +2,9 @@
 //! rig's microcontroller would run it. See `rig::emulator` and `docs/rig-contract.md`.
 //!
 //! Prints the address it listens on as the first line of stdout (so that `--listen
-//! 127.0.0.1:0` can pick a free port), serves until SIGINT/SIGTERM, then writes its counters
-//! to `--stats-out`. Exit codes: 0 stopped by a signal, 1 run-time failure, 2 bad input.
+//! 127.0.0.1:0` can pick a free port), serves until SIGINT/SIGTERM (or, with `--parent-pid`,
+//! the death of that process), waits up to `--idle-timeout` for an open session's `SafeStop`
+//! (then enters the safe state by itself), then writes its counters to `--stats-out`. Exit codes: 0 stopped by a signal, 1 run-time failure, 2 bad input.
 
 use anyhow::{Context, Result};
 use clap::Parser;
@@ -30,10 +31,13 @@ struct Args {
     /// Write the counters as JSON to this file at exit.
     #[arg(long, value_name = "FILE")]
     stats_out: Option<PathBuf>,
+    /// The supervising monitor (`--parent-pid`).
+    #[command(flatten)]
+    parent: runtime::ParentArgs,
 }
 
 fn serve(args: &Args, mut emulator: Emulator) -> Result<()> {
-    let shutdown = runtime::Shutdown::install().context("installing the signal handler")?;
+    let shutdown = runtime::Shutdown::install_with_parent(args.parent.parent_pid)?;
     let addr = emulator.local_addr().context("reading the bound address")?;
     let mut out = std::io::stdout().lock();
     writeln!(out, "{addr}")
@@ -41,7 +45,9 @@ fn serve(args: &Args, mut emulator: Emulator) -> Result<()> {
         .context("writing the address")?;
     drop(out);
     eprintln!("rig-emulator: listening on udp://{addr}");
-    let served = emulator.serve(|| shutdown.requested());
+    let served = emulator
+        .serve(|| shutdown.requested())
+        .and_then(|()| emulator.shut_down());
     let stats = emulator.stats();
     eprintln!("rig-emulator: stopped; {stats:?}");
     if let Some(p) = &args.stats_out {
