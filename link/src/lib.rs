@@ -32,6 +32,7 @@
 //! ```
 
 pub mod convert;
+pub mod foreign;
 pub mod msg;
 pub mod protocol;
 mod transport;
@@ -43,7 +44,7 @@ pub use msg::{
 };
 pub use protocol::{Clock, Sender, Wait};
 pub use transport::{
-    CleanupReport, Link, LinkError, LinkOptions, Listener, MAX_DEPTH, MAX_LISTENERS, MAX_NODES,
-    MAX_NOTIFIERS, MAX_PREFIX_LEN, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Notifier, Overflow, Payload,
-    PeerStatus, Rx, ServiceNames, TRANSPORT_VERSION, Tx, fresh_run_id,
+    CleanupReport, Holder, Link, LinkError, LinkOptions, Listener, MAX_DEPTH, MAX_LISTENERS,
+    MAX_NODES, MAX_NOTIFIERS, MAX_PREFIX_LEN, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Notifier, Overflow,
+    Payload, PeerStatus, Rx, ServiceNames, TRANSPORT_VERSION, Tx, fresh_run_id,
 };

@@ -431,6 +431,8 @@ impl PlantPorts {
         peer_timeout: Duration,
     ) -> Result<Self, LinkError> {
         let data = clock.peer_options();
+        // Another plant on this prefix: refused before this one joins anything.
+        link.claim_role(names)?;
         let events = Events::open(link, names, Sender::Plant)?;
         let command = link.subscriber(names.command(), data)?;
         let command_ready = (clock == Clock::Lockstep && wait.listens())
@@ -499,6 +501,8 @@ impl ControllerPorts {
         peer_timeout: Duration,
     ) -> Result<Self, LinkError> {
         let data = clock.peer_options();
+        // Another controller on this prefix: refused before this one joins anything.
+        link.claim_role(names)?;
         let events = Events::open(link, names, Sender::Controller)?;
         let measurement = link.subscriber(names.measurement(), data)?;
         let measurement_ready = wait

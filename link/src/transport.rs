@@ -243,6 +243,17 @@ pub enum LinkError {
         /// The underlying failure.
         reason: String,
     },
+    /// A run's prefix, or one of its services, is held by live processes of another run.
+    #[error(
+        "prefix '{prefix}' is in use by a live run: {holders}; choose another --prefix (or \
+         none: every run gets a fresh one), or stop that run first"
+    )]
+    PrefixInUse {
+        /// The prefix.
+        prefix: String,
+        /// The live processes that hold it, each with its pid and command line.
+        holders: String,
+    },
     /// The peers of a service could not be listed.
     #[error("checking the peers of service '{service}': {reason}")]
     Peers {
@@ -338,6 +349,72 @@ impl ServiceNames {
     /// `{prefix}/command.ready`: event service, "a command was published".
     pub fn command_ready(&self) -> &str {
         &self.command_ready
+    }
+
+    /// Every service of the run, with whether it is publish/subscribe (or an event service).
+    fn all(&self) -> [(&str, bool); 7] {
+        [
+            (&self.measurement, true),
+            (&self.truth, true),
+            (&self.command, true),
+            (&self.telemetry, true),
+            (&self.events, true),
+            (&self.measurement_ready, false),
+            (&self.command_ready, false),
+        ]
+    }
+}
+
+/// A live process that has a service of a run open: its node name, pid and command line.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Holder {
+    /// The iceoryx2 node name (`monitor`, `plant`, `controller`, ...).
+    pub node: String,
+    /// Its process id.
+    pub pid: i32,
+}
+
+impl fmt::Display for Holder {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} (pid {}", self.node, self.pid)?;
+        // Its command line says which run it is (`--out DIR`), where this machine tells it.
+        if let Ok(cmd) = std::fs::read(format!("/proc/{}/cmdline", self.pid)) {
+            let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+            let cmd = cmd.trim();
+            let cut: String = cmd.chars().take(300).collect();
+            let more = if cut.len() < cmd.len() { "..." } else { "" };
+            write!(f, ": {cut}{more}")?;
+        }
+        f.write_str(")")
+    }
+}
+
+/// The live nodes among `states` other than `own`, added to `out` once each.
+fn alive_holders<S: iceoryx2::service::Service>(
+    states: &[NodeState<S>],
+    own: &iceoryx2::identifiers::UniqueNodeId,
+    out: &mut Vec<(iceoryx2::identifiers::UniqueNodeId, Holder)>,
+) {
+    use iceoryx2::node::NodeView as _;
+    for state in states {
+        let NodeState::Alive(view) = state else {
+            continue;
+        };
+        let id = *view.id();
+        if id == *own || out.iter().any(|(i, _)| *i == id) {
+            continue;
+        }
+        let holder = view.details().as_ref().map_or_else(
+            || Holder {
+                node: "an unknown node".to_owned(),
+                pid: 0,
+            },
+            |d| Holder {
+                node: d.name().to_string(),
+                pid: d.process_id().value(),
+            },
+        );
+        out.push((id, holder));
     }
 }
 
@@ -489,6 +566,69 @@ impl Link {
             cleaned: state.cleanups,
             failed: state.failed_cleanups,
         }
+    }
+
+    /// The live processes other than this one that have any service of the run open, without
+    /// opening or changing any of them (a run that holds them is left untouched).
+    pub fn holders(&self, names: &ServiceNames) -> Result<Vec<Holder>, LinkError> {
+        let mut out = Vec::new();
+        for (service, pubsub) in names.all() {
+            let name = Self::service_name(service, "checking")?;
+            let pattern = if pubsub {
+                MessagingPattern::PublishSubscribe
+            } else {
+                MessagingPattern::Event
+            };
+            let details =
+                Svc::details(&name, self.node.config(), pattern).map_err(|e| LinkError::Peers {
+                    service: service.to_owned(),
+                    reason: format!("{e:?}"),
+                })?;
+            if let Some(nodes) = details.and_then(|d| d.dynamic_details) {
+                alive_holders(&nodes.nodes, self.node.id(), &mut out);
+            }
+        }
+        Ok(out.into_iter().map(|(_, h)| h).collect())
+    }
+
+    /// Fails with [`LinkError::PrefixInUse`] if any live process other than this one has a
+    /// service of the run open.
+    pub fn claim(&self, names: &ServiceNames) -> Result<(), LinkError> {
+        let holders = self.holders(names)?;
+        if holders.is_empty() {
+            return Ok(());
+        }
+        Err(LinkError::PrefixInUse {
+            prefix: names.prefix().to_owned(),
+            holders: holders
+                .iter()
+                .map(ToString::to_string)
+                .collect::<Vec<_>>()
+                .join(", "),
+        })
+    }
+
+    /// Fails with [`LinkError::PrefixInUse`] if a live process other than this one with this
+    /// node's name (another `plant`, another `controller`) has a service of the run open:
+    /// another run on the same prefix. A dead one does not count. Call it before opening any
+    /// port, so that a refused process never joins the other run.
+    pub fn claim_role(&self, names: &ServiceNames) -> Result<(), LinkError> {
+        let same: Vec<Holder> = self
+            .holders(names)?
+            .into_iter()
+            .filter(|h| h.node == self.name)
+            .collect();
+        if same.is_empty() {
+            return Ok(());
+        }
+        Err(LinkError::PrefixInUse {
+            prefix: names.prefix().to_owned(),
+            holders: same
+                .iter()
+                .map(ToString::to_string)
+                .collect::<Vec<_>>()
+                .join(", "),
+        })
     }
 
     /// Opens (or creates) the publish/subscribe service `service` for `T` and a publisher on it.

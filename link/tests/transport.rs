@@ -6,7 +6,7 @@ use std::sync::mpsc;
 use std::thread;
 use std::time::{Duration, Instant};
 
-use iceoryx2::prelude::ZeroCopySend;
+use link::foreign::{ImpostorMeasurement, OtherVersionMeasurement};
 use link::{
     ForceCommand, Link, LinkError, LinkOptions, Measurement, Payload, PlantTruth, RunEvent,
     RunEventKind, Rx, Sequenced, ServiceNames, Telemetry, fresh_run_id,
@@ -351,46 +351,6 @@ fn late_subscriber_gets_the_history() {
     assert_eq!(rx.lost(), 0);
 }
 
-/// Same layout as `Measurement` but another payload version.
-#[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; sound for this repr(C) POD.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("pendulum_hil::Measurement::v99")]
-struct MeasurementV2 {
-    seq: u64,
-    t_ns: u64,
-    stamp_ns: u64,
-    x: [f64; 4],
-    valid: u32,
-    pad: u32,
-}
-
-impl Sequenced for MeasurementV2 {
-    fn seq(&self) -> u64 {
-        self.seq
-    }
-}
-
-/// Claims to be the current `Measurement` but has another layout (an extra field).
-#[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; sound for this repr(C) POD.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("pendulum_hil::Measurement::v3")]
-struct ImpostorMeasurement {
-    seq: u64,
-    t_ns: u64,
-    stamp_ns: u64,
-    x: [f64; 5],
-    valid: u32,
-    pad: u32,
-}
-
-impl Sequenced for ImpostorMeasurement {
-    fn seq(&self) -> u64 {
-        self.seq
-    }
-}
-
 fn assert_incompatible_payload(err: &LinkError, service: &str, op: &str) {
     let msg = err.to_string();
     assert!(
@@ -412,7 +372,7 @@ fn a_peer_with_another_payload_version_or_layout_is_refused() {
         .unwrap();
 
     let err = link
-        .subscriber::<MeasurementV2>(n.measurement(), LinkOptions::block(4))
+        .subscriber::<OtherVersionMeasurement>(n.measurement(), LinkOptions::block(4))
         .unwrap_err();
     assert_incompatible_payload(&err, n.measurement(), "subscribing");
 

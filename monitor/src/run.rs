@@ -3,6 +3,7 @@
 //! stops, and writes the report.
 
 use crate::analysis::RunAnalysis;
+use crate::analyze::BadInput;
 use crate::provenance::RunFacts;
 use crate::record::{PROVENANCE_METADATA_NAME, Record, Recorder, WhenFull};
 use crate::report::Report;
@@ -24,7 +25,15 @@ use std::time::{Duration, Instant, SystemTime};
 #[derive(Debug, clap::Args)]
 // A negative value must reach validation, which names the field, instead of
 // being mistaken for a flag.
-#[command(allow_negative_numbers = true)]
+#[command(
+    allow_negative_numbers = true,
+    after_help = "Exit codes: 0 success; 1 a failed run (a crashed peer, a failed write, a \
+                  lockstep run that lost a sample; what was recorded stays readable); 2 bad \
+                  input (an option, a scenario file, a prefix in use by a live run, an output \
+                  directory holding another run; nothing is started or written); 3 a --max-* \
+                  limit exceeded; 130 stopped by Ctrl-C or SIGTERM (everything up to the stop \
+                  is recorded)."
+)]
 #[allow(clippy::struct_excessive_bools)] // independent command-line switches
 pub struct RunArgs {
     /// Paper case 1, 2 or 3 (ignored with --scenario).
@@ -49,9 +58,12 @@ pub struct RunArgs {
     /// Seed of every random stream; defaults to the scenario's.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Output directory.
+    /// Output directory. One that holds another run's files is refused (see --force).
     #[arg(long, default_value = "out/run")]
     pub out: PathBuf,
+    /// Remove another run's files from the output directory first, instead of refusing it.
+    #[arg(long)]
+    pub force: bool,
     /// iceoryx2 service prefix; a fresh run id by default.
     #[arg(long)]
     pub prefix: Option<String>,
@@ -114,14 +126,14 @@ pub struct RunArgs {
 
     /// Inject a controller stall before answering this measurement sequence number (the
     /// scenario's `faults.stall.at_seq`).
-    #[arg(long, requires = "stall_ticks")]
+    #[arg(long)]
     pub stall_at: Option<u64>,
-    /// Length of the injected stall [ticks] (`faults.stall.ticks`).
-    #[arg(long, requires = "stall_at")]
+    /// Length of the injected stall [ticks] (`faults.stall.ticks`), 1 by default.
+    #[arg(long, requires = "stall_at", value_parser = clap::value_parser!(u64).range(1..))]
     pub stall_ticks: Option<u64>,
 
-    /// Ask for SCHED_FIFO at this priority in both children.
-    #[arg(long, value_name = "PRIO")]
+    /// Ask for SCHED_FIFO at this priority (1-99) in both children.
+    #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(1..=99))]
     pub rt_fifo: Option<u8>,
     /// Ask for mlockall in both children.
     #[arg(long)]
@@ -164,7 +176,7 @@ pub enum JitterArg {
 
 /// Parses a controller name for the command line.
 pub fn parse_controller(s: &str) -> Result<ControllerKind, String> {
-    ControllerKind::from_name(s)
+    ControllerKind::from_name(&s.to_ascii_lowercase())
         .ok_or_else(|| format!("'{s}' is not one of chsmc, hntsmc, hrntsmc"))
 }
 
@@ -214,8 +226,11 @@ pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
     if let Some(b) = a.dropout_burst {
         f.dropout.burst = b;
     }
-    if let (Some(at_seq), Some(ticks)) = (a.stall_at, a.stall_ticks) {
-        f.stall = Some(common::faults::Stall { at_seq, ticks });
+    if let Some(at_seq) = a.stall_at {
+        f.stall = Some(common::faults::Stall {
+            at_seq,
+            ticks: a.stall_ticks.unwrap_or(1),
+        });
     }
     if s.faults.any() {
         s.name = format!("{}+faults", s.name);
@@ -296,6 +311,55 @@ pub struct Outcome {
     pub violations: Vec<String>,
 }
 
+/// Every file `monitor run` writes into its output directory.
+pub const RUN_FILES: [&str; 12] = [
+    "run.mcap",
+    "timing.hlog",
+    "report.json",
+    "report.md",
+    "scenario.toml",
+    "plant.json",
+    "controller.json",
+    "plant.log",
+    "controller.log",
+    "rig.json",
+    "rig.log",
+    "rig.addr",
+];
+
+/// Makes `dir` ready for a run: refuses one holding another run's files (any of
+/// [`RUN_FILES`], or a temporary file of one) unless `force`, in which case they are removed
+/// first, so that no file of another run is left beside the new ones. Other files are left
+/// alone.
+fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        bail!(BadInput(format!(
+            "--out {}: is a file, not a directory",
+            dir.display()
+        )));
+    }
+    let found: Vec<String> = RUN_FILES
+        .iter()
+        .flat_map(|f| [(*f).to_owned(), format!("{f}.tmp")])
+        .filter(|f| dir.join(f).exists())
+        .collect();
+    if !found.is_empty() {
+        if !force {
+            bail!(BadInput(format!(
+                "--out {} holds another run's files ({}): choose another --out, or pass --force \
+                 to remove them first",
+                dir.display(),
+                found.join(", ")
+            )));
+        }
+        for f in &found {
+            let p = dir.join(f);
+            std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
+        }
+    }
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))
+}
+
 /// Runs `monitor run`.
 #[allow(clippy::too_many_lines)] // one linear sequence: start, wait, record, stop, report
 pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
@@ -306,17 +370,22 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
     let emulator_bin = (a.rig == RigChoice::Emulator)
         .then(|| bin_path(a.bin_dir.as_deref(), "rig-emulator"))
         .transpose()?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let prefix = a.prefix.clone().unwrap_or_else(link::fresh_run_id);
+    let names = ServiceNames::new(&prefix).map_err(|e| BadInput(format!("--prefix: {e}")))?;
+    let link = Link::open("monitor")?;
+    // A prefix held by a live run is refused before anything of this run exists: the other
+    // run is not touched.
+    link.claim(&names).map_err(|e| BadInput(e.to_string()))?;
+    prepare_out_dir(&a.out, a.force)?;
     let scenario_toml = scenario.to_toml_string();
     let scenario_path = a.out.join("scenario.toml");
     std::fs::write(&scenario_path, &scenario_toml)
         .with_context(|| format!("writing {}", scenario_path.display()))?;
 
-    let prefix = a.prefix.clone().unwrap_or_else(link::fresh_run_id);
-    let names = ServiceNames::new(&prefix)?;
-    let link = Link::open("monitor")?;
     let mut ports =
         MonitorPorts::open(&link, &names, a.clock).context("opening the monitor's ports")?;
+    // Two monitors started on one prefix at the same instant both got past the first check.
+    link.claim(&names).map_err(|e| BadInput(e.to_string()))?;
 
     let wait = a.wait.unwrap_or(match a.clock {
         Clock::Realtime => Wait::Event,
