@@ -51,6 +51,12 @@ impl Faults {
             "quantization.encoder_counts_per_rev",
             self.quantization.encoder_counts_per_rev,
         )?;
+        Check::rule(
+            "quantization.encoder_counts_per_rev",
+            self.quantization.encoder_counts_per_rev,
+            self.quantization.encoder_counts_per_rev.fract() == 0.0,
+            "must be a whole number of counts",
+        )?;
         Check::non_negative(
             "quantization.cart_resolution_m",
             self.quantization.cart_resolution_m,

@@ -317,7 +317,7 @@ pub enum LoadError {
         error: std::io::Error,
     },
     /// The file did not parse or broke a rule.
-    #[error("scenario file {}: {error}", path.display())]
+    #[error("scenario file {}, {error}", path.display())]
     Invalid {
         /// The file.
         path: std::path::PathBuf,

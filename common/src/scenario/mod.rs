@@ -13,20 +13,140 @@ use crate::safety::Safety;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-/// Why a scenario could not be loaded.
+mod source;
+
+use source::Source;
+pub use source::{EXCERPT_CHARS, excerpt};
+
+/// Largest scenario file accepted [bytes]: a scenario is a few kB.
+pub const MAX_SCENARIO_BYTES: usize = 1 << 20;
+/// Longest scenario name [characters]: it goes into every output.
+pub const MAX_NAME_CHARS: usize = 128;
+
+/// Why a scenario could not be loaded. Each names the field (or the place) and, where the
+/// file says it, the line; none quotes more than [`EXCERPT_CHARS`] characters of the input.
 #[derive(Debug, Error)]
 pub enum ScenarioError {
-    /// The TOML did not parse, or had an unknown or mistyped key.
-    #[error("scenario file: {0}")]
-    Parse(String),
+    /// The text is not TOML.
+    #[error("line {line}, column {column}: {message}: `{excerpt}`")]
+    Syntax {
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// What the TOML parser expected.
+        message: String,
+        /// The line around the error, cut to a short excerpt.
+        excerpt: String,
+    },
+    /// A key is unknown, missing or of the wrong type.
+    #[error("field {field}{}: {message}", at(*line))]
+    Field {
+        /// The dotted path of the key (`controller.k1`; empty for the top level).
+        field: String,
+        /// Its line, if the file has it.
+        line: Option<usize>,
+        /// What is wrong with it.
+        message: String,
+    },
     /// A value breaks a rule. (Shown, not chained: the message already names the field.)
-    #[error("scenario field {0}")]
-    Invalid(GainError),
+    #[error("field {error}{}", at(*line))]
+    Invalid {
+        /// The field, its value and the rule.
+        error: GainError,
+        /// Its line, if the file sets it (else it comes from the `base` preset).
+        line: Option<usize>,
+    },
+    /// The file is far larger than any scenario.
+    #[error("is {bytes} bytes long; a scenario file has at most {MAX_SCENARIO_BYTES}")]
+    TooLarge {
+        /// Its size.
+        bytes: usize,
+    },
+}
+
+fn at(line: Option<usize>) -> String {
+    line.map_or_else(String::new, |l| format!(" (line {l})"))
 }
 
 impl From<GainError> for ScenarioError {
-    fn from(e: GainError) -> Self {
-        Self::Invalid(e)
+    fn from(error: GainError) -> Self {
+        Self::Invalid { error, line: None }
+    }
+}
+
+impl Source<'_> {
+    /// A TOML syntax error, with its line, column and a short excerpt.
+    fn syntax(&self, e: &toml::de::Error) -> ScenarioError {
+        let offset = e.span().map_or(0, |s| s.start);
+        let (column, excerpt) = self.around(offset);
+        ScenarioError::Syntax {
+            line: self.line_at(offset),
+            column,
+            message: source::excerpt(e.message(), 200),
+            excerpt,
+        }
+    }
+
+    /// A deserialization error below `within` (`base`, or the top level), with the field it is
+    /// about and its line.
+    fn field(&self, within: &str, e: &toml::de::Error) -> ScenarioError {
+        // toml names the keys down to the failing value in a last line "in `a.b`".
+        let shown = e.to_string();
+        let keys = shown
+            .lines()
+            .rev()
+            .find_map(|l| l.strip_prefix("in `").and_then(|l| l.strip_suffix('`')))
+            .unwrap_or_default();
+        let mut field = [within, keys]
+            .iter()
+            .filter(|p| !p.is_empty())
+            .copied()
+            .collect::<Vec<_>>()
+            .join(".");
+        let mut message = e.message().to_owned();
+        // The key itself, for an unknown or missing one.
+        for what in ["unknown field `", "missing field `"] {
+            if let Some(rest) = message.strip_prefix(what)
+                && let Some(key) = rest.split('`').next()
+            {
+                field = if field.is_empty() {
+                    key.to_owned()
+                } else {
+                    format!("{field}.{key}")
+                };
+            }
+        }
+        if field == "controller" && message.starts_with("invalid type") {
+            // The controller's gains are a tagged table, which toml cannot see into.
+            if let Some(f) = self.non_number_in("controller") {
+                field = f;
+            }
+        }
+        if within.is_empty() && keys.is_empty() {
+            if message.starts_with("unknown field") {
+                // `base` is taken out before the rest is read: it is a key all the same.
+                message.push_str(", or `base`");
+            } else if message.starts_with("missing field") {
+                message.push_str(
+                    " (a file without `base = { case = N }` must give every field; with a base, \
+                     only those it changes)",
+                );
+            }
+        }
+        ScenarioError::Field {
+            line: self.line_of(&field),
+            field,
+            message: source::excerpt(&message, 300),
+        }
+    }
+
+    /// A value that breaks a rule, with its line.
+    fn invalid(&self, error: GainError) -> ScenarioError {
+        ScenarioError::Invalid {
+            line: self.line_of(&error.field),
+            error,
+        }
     }
 }
 
@@ -125,28 +245,47 @@ impl Scenario {
         })
     }
 
-    /// Parses and validates a scenario from TOML text.
+    /// Parses and validates a scenario from TOML text. Errors name the field and its line
+    /// and quote at most a short excerpt of the text ([`ScenarioError`]).
     pub fn from_toml_str(text: &str) -> Result<Self, ScenarioError> {
-        let mut table: toml::Table =
-            toml::from_str(text).map_err(|e| ScenarioError::Parse(e.to_string()))?;
+        if text.len() > MAX_SCENARIO_BYTES {
+            return Err(ScenarioError::TooLarge { bytes: text.len() });
+        }
+        let src = Source::new(text);
+        let mut table: toml::Table = toml::from_str(text).map_err(|e| src.syntax(&e))?;
         let merged = match table.remove("base") {
             None => table,
             Some(base) => {
                 let base: Base = base
                     .try_into()
-                    .map_err(|e: toml::de::Error| ScenarioError::Parse(format!("base: {e}")))?;
+                    .map_err(|e: toml::de::Error| src.field("base", &e))?;
                 let preset = Self::paper(base.case, base.controller)
-                    .map_err(|e| ScenarioError::Invalid(e.within("base")))?;
-                let mut preset_table = toml::Table::try_from(&preset)
-                    .map_err(|e| ScenarioError::Parse(e.to_string()))?;
+                    .map_err(|e| src.invalid(e.within("base")))?;
+                let mut preset_table =
+                    toml::Table::try_from(&preset).map_err(|e| ScenarioError::Field {
+                        field: "base".to_owned(),
+                        line: src.line_of("base"),
+                        message: e.to_string(),
+                    })?;
                 merge(&mut preset_table, table);
                 preset_table
             }
         };
         let s: Self = merged
             .try_into()
-            .map_err(|e: toml::de::Error| ScenarioError::Parse(e.to_string()))?;
-        s.validate()?;
+            .map_err(|e: toml::de::Error| src.field("", &e))?;
+        let chars = s.name.chars().count();
+        if chars > MAX_NAME_CHARS {
+            return Err(ScenarioError::Field {
+                field: "name".to_owned(),
+                line: src.line_of("name"),
+                message: format!(
+                    "is {chars} characters long; a name has at most {MAX_NAME_CHARS} (it goes \
+                     into every output)"
+                ),
+            });
+        }
+        s.validate().map_err(|e| src.invalid(e))?;
         Ok(s)
     }
 
@@ -219,6 +358,24 @@ impl Scenario {
             });
         }
         self.faults.validate().map_err(|e| e.within("faults"))?;
+        // A latency as long as the run delivers nothing: every index would be of an open loop.
+        let run_us = self.duration_s * 1e6;
+        for (name, l) in [
+            (
+                "faults.measurement_latency",
+                &self.faults.measurement_latency,
+            ),
+            ("faults.command_latency", &self.faults.command_latency),
+        ] {
+            let longest = l.fixed_us + l.jitter_us;
+            Check::rule(
+                &format!("{name}.fixed_us"),
+                l.fixed_us,
+                longest < run_us,
+                "plus jitter_us must be below the run length (duration_s in us): no sample \
+                 would arrive in time",
+            )?;
+        }
         self.safety
             .validate(&self.initial_state)
             .map_err(|e| e.within("safety"))?;
@@ -321,7 +478,7 @@ mod tests {
                 .unwrap_err();
         assert_eq!(
             e.to_string(),
-            "scenario field faults.stall.ticks = 0: must be >= 1 tick"
+            "field faults.stall.ticks = 0: must be >= 1 tick (line 4)"
         );
         let e = Scenario::from_toml_str("base = { case = 2 }\n[faults.stall]\nat = 1\nticks = 2\n")
             .unwrap_err();
@@ -334,7 +491,7 @@ mod tests {
             Scenario::from_toml_str("base = { case = 1 }\n[controller]\nr1 = 0.9\n").unwrap_err();
         assert_eq!(
             e.to_string(),
-            "scenario field controller.r1 = 0.9: must be > 1"
+            "field controller.r1 = 0.9: must be > 1 (line 3)"
         );
         let e =
             Scenario::from_toml_str("base = { case = 1 }\n[controller]\nr2 = 1.5\n").unwrap_err();
@@ -350,5 +507,114 @@ mod tests {
         let e =
             Scenario::from_toml_str("base = { case = 1 }\n[controller]\nbogus = 1\n").unwrap_err();
         assert!(e.to_string().contains("bogus"), "{e}");
+    }
+
+    #[test]
+    fn errors_give_the_line_and_the_field_of_mistyped_and_unknown_keys() {
+        let e = |text: &str| Scenario::from_toml_str(text).unwrap_err().to_string();
+        assert_eq!(
+            e("base = { case = 2 }\n\n[controller]\nk1 = \"x\"\n"),
+            "field controller.k1 (line 4): invalid type: string \"x\", expected f64"
+        );
+        assert_eq!(
+            e("base = { case = 2 }\n[faults.dropout]\nburst = 4.5\n"),
+            "field faults.dropout.burst (line 3): invalid type: floating point `4.5`, expected u32"
+        );
+        let unknown = e("base = { case = 2 }\nduraton_s = 5\n");
+        assert!(
+            unknown.starts_with("field duraton_s (line 2): unknown field `duraton_s`, expected"),
+            "{unknown}"
+        );
+        assert!(unknown.ends_with(", or `base`"), "{unknown}");
+        assert!(
+            !unknown.contains("scenario file"),
+            "no doubled prefix: {unknown}"
+        );
+        // A value from the preset has no line; one in the file has.
+        assert_eq!(
+            e("base = { case = 2 }\n[faults.noise]\nstd = [1, 2, 3, -1]\n"),
+            "field faults.noise.std[3] = -1: must be >= 0 (line 3)"
+        );
+        assert_eq!(
+            e("base = { case = 7 }\n"),
+            "field base.case = 7: must be 1, 2 or 3 (line 1)"
+        );
+        // Without a base, the first missing field is named, with what a file must give.
+        let missing = e("duration_s = 5\n");
+        assert!(
+            missing.starts_with("field name: missing field `name`"),
+            "{missing}"
+        );
+        assert!(missing.contains("without `base"), "{missing}");
+    }
+
+    #[test]
+    fn values_have_bounds() {
+        let e = |text: &str| Scenario::from_toml_str(text).unwrap_err().to_string();
+        // 1e8 us of latency on a 3 s run: nothing would ever arrive.
+        assert_eq!(
+            e(
+                "base = { case = 2 }\nduration_s = 3\n[faults.measurement_latency]\nfixed_us = 1e8\n"
+            ),
+            "field faults.measurement_latency.fixed_us = 100000000: plus jitter_us must be below \
+             the run length (duration_s in us): no sample would arrive in time (line 4)"
+        );
+        assert!(
+            e("base = { case = 2 }\nduration_s = 3\n[faults.command_latency]\nfixed_us = 2e6\njitter_us = 1e6\n")
+                .starts_with("field faults.command_latency.fixed_us = 2000000: plus jitter_us")
+        );
+        Scenario::from_toml_str(
+            "base = { case = 2 }\nduration_s = 3\n[faults.measurement_latency]\nfixed_us = 2e6\n",
+        )
+        .unwrap();
+        assert_eq!(
+            e("base = { case = 2 }\n[faults.quantization]\nencoder_counts_per_rev = 4096.5\n"),
+            "field faults.quantization.encoder_counts_per_rev = 4096.5: must be a whole number \
+             of counts (line 3)"
+        );
+        let long = format!("base = {{ case = 2 }}\nname = \"{}\"\n", "n".repeat(129));
+        assert_eq!(
+            e(&long),
+            "field name (line 2): is 129 characters long; a name has at most 128 (it goes into \
+             every output)"
+        );
+        let ok = format!("base = {{ case = 2 }}\nname = \"{}\"\n", "n".repeat(128));
+        Scenario::from_toml_str(&ok).unwrap();
+    }
+
+    #[test]
+    fn errors_quote_only_a_short_excerpt_of_a_huge_input() {
+        // 1 MB of text on one line, and a 1 MB string value: the message stays short.
+        let text = "x".repeat(1 << 20);
+        let msg = Scenario::from_toml_str(&text).unwrap_err().to_string();
+        assert!(msg.len() < 200, "{} bytes: {msg}", msg.len());
+        assert!(msg.starts_with("line 1, column "), "{msg}");
+        let text = format!(
+            "base = {{ case = 2 }}\nseed = \"{}\"\n",
+            "s".repeat(1 << 19)
+        );
+        let msg = Scenario::from_toml_str(&text).unwrap_err().to_string();
+        assert!(msg.len() < 400, "{} bytes: {msg}", msg.len());
+        assert!(
+            msg.starts_with("field seed (line 2): invalid type"),
+            "{msg}"
+        );
+        // Past 1 MiB, a file is refused by its size alone.
+        let msg = Scenario::from_toml_str(&"#".repeat(MAX_SCENARIO_BYTES + 1))
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            msg,
+            "is 1048577 bytes long; a scenario file has at most 1048576"
+        );
+        // A syntax error in the middle of a long line shows the place, not the line.
+        let text = format!(
+            "name = \"a\"\nseed = {}!{}\n",
+            "1".repeat(500),
+            "2".repeat(500)
+        );
+        let msg = Scenario::from_toml_str(&text).unwrap_err().to_string();
+        assert!(msg.starts_with("line 2, column "), "{msg}");
+        assert!(msg.len() < 250, "{msg}");
     }
 }
