@@ -544,7 +544,7 @@ impl Link {
             .name(&node_name)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Svc>()
-            .map_err(|e| node_error(e.to_string()))?;
+            .map_err(|e| node_error(format!("{e}{}", access_hint(&Config::default()))))?;
         let link = Self {
             node,
             name: name.to_owned(),
@@ -925,6 +925,41 @@ impl Link {
                     }
                 }
             })
+    }
+}
+
+/// Why a node could not be created, where the cause is the usual one: iceoryx2's directory
+/// of node files exists but this user cannot write it (it was created by another user, root
+/// say, with mode 0750). Empty when that is not the cause.
+fn access_hint(config: &Config) -> String {
+    let root = config.global.root_path().to_string();
+    let root = std::path::PathBuf::from(root.trim_end_matches('/'));
+    let nodes = root.join("nodes");
+    let probe = nodes.join(format!(".pendulum-hil-probe-{}", std::process::id()));
+    match std::fs::File::create(&probe) {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            String::new()
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::PermissionDenied => {
+            use std::os::unix::fs::MetadataExt as _;
+            let owner = std::fs::metadata(&root)
+                .map(|m| {
+                    format!(
+                        " (it belongs to uid {}, mode {:o})",
+                        m.uid(),
+                        m.mode() & 0o7777
+                    )
+                })
+                .unwrap_or_default();
+            format!(
+                ": iceoryx2 keeps its node files in {}, which this user cannot write{owner}; run \
+                 as the user that owns it, or have it removed (the first user of iceoryx2 on this \
+                 machine creates it again, for that user alone)",
+                root.display()
+            )
+        }
+        Err(_) => String::new(),
     }
 }
 

@@ -23,7 +23,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Cmd {
-    /// Runs the nine (controller, case) runs of the paper in process and
+    /// Runs the nine (controller, case) runs of the paper in process (and case 3's HRNTSMC
+    /// again with its LESO started at x(0): ten runs in all) and
     /// prints their indexes beside Tables 3-5; writes paper.json and figures.
     Paper(PaperArgs),
     /// Starts plant-proc and controller-proc on a scenario, records every link

@@ -105,9 +105,12 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
         }
     };
 
-    // A send given up on a stop request (a dead monitor's full queue) is an interruption.
+    // A send given up on a stop request (a dead monitor's full queue), or a controller that
+    // stopped on the same request (both children of a dead monitor), is an interruption.
     let result = result.or_else(|e| {
-        if shutdown.requested() && link::protocol::interrupted(e.chain()) {
+        if shutdown.requested()
+            && (link::protocol::interrupted(e.chain()) || e.is::<ControllerLost>())
+        {
             Ok(End::Interrupted)
         } else {
             Err(e)
@@ -246,6 +249,19 @@ fn wait_ready(
         std::thread::sleep(STARTUP_POLL);
     }
 }
+
+/// The controller stopped or died before the run ended (the run then fails, after a tick of
+/// zero force).
+#[derive(Debug)]
+pub struct ControllerLost(pub String);
+
+impl std::fmt::Display for ControllerLost {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for ControllerLost {}
 
 /// Why the controller is lost, if it is: it published Stop, or no live process publishes
 /// commands any more (lists nodes: call at human rates).

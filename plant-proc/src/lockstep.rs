@@ -16,8 +16,8 @@ use link::{ForceCommand, Measurement, PlantTruth, TruthTiming, Wait};
 use runtime::{Shutdown, duration_ns, now_ns};
 use std::time::Duration;
 
-use crate::controller_gone;
 use crate::report::{Progress, Throttle, announce, watch_trip};
+use crate::{ControllerLost, controller_gone};
 
 /// How the lockstep loop behaves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -115,7 +115,7 @@ pub fn run<R: Rig>(
         progress.finished_ns = now;
         watch_trip(plant, &mut ports.events, progress, opts.tick_ns)?;
         if let Some(why) = lost {
-            bail!("{why}");
+            return Err(ControllerLost(why).into());
         }
         if let Some(r) = throttle.observe(now, rec.missed_cycles, 0, 0) {
             announce(&mut ports.events, &r, rec.t_ns)?;
@@ -138,7 +138,7 @@ pub fn run<R: Rig>(
         )?;
     }
     if let Some(why) = lost {
-        bail!("{why}");
+        return Err(ControllerLost(why).into());
     }
     Ok(End::Finished)
 }

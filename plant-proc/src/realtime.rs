@@ -20,16 +20,16 @@
 //! is the receive stamp of the tick's fresh command minus that release (0 without a fresh
 //! command). Both include the injected latencies.
 
-use anyhow::{Result, bail};
+use anyhow::Result;
 use common::rig::Rig;
 use common::sim::{Command, PlantLoop};
 use link::protocol::PlantPorts;
 use link::{Measurement, PlantTruth, TruthTiming};
 use runtime::{Pacer, Shutdown, Sleep, now_ns, sleep_until};
 
-use crate::controller_gone;
 use crate::lockstep::{CHECK_NS, End};
 use crate::report::{Progress, Throttle, announce, watch_trip};
+use crate::{ControllerLost, controller_gone};
 
 /// How many recent stamps are kept (by measurement seq).
 const STAMPS: usize = 4096;
@@ -146,7 +146,7 @@ pub fn run<R: Rig>(
         progress.finished_ns = now;
         watch_trip(plant, &mut ports.events, progress, tick_ns)?;
         if let Some(why) = lost {
-            bail!("{why}");
+            return Err(ControllerLost(why).into());
         }
         if let Some(r) = throttle.observe(now, rec.missed_cycles, progress.overruns, lateness) {
             announce(&mut ports.events, &r, rec.t_ns)?;
@@ -176,7 +176,7 @@ pub fn run<R: Rig>(
         )?;
     }
     if let Some(why) = lost {
-        bail!("{why}");
+        return Err(ControllerLost(why).into());
     }
     Ok(End::Finished)
 }

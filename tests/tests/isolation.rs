@@ -273,3 +273,36 @@ fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
     }
     out
 }
+
+#[test]
+fn a_user_who_cannot_use_iceoryx2s_directory_is_told_why() {
+    let root = Command::new("id").arg("-u").output().unwrap();
+    let iox = std::path::Path::new("/tmp/iceoryx2");
+    let others_locked_out =
+        std::fs::metadata(iox).is_ok_and(|m| m.permissions().mode() & 0o002 == 0);
+    if String::from_utf8_lossy(&root.stdout).trim() != "0"
+        || Command::new("setpriv").arg("--version").output().is_err()
+        || !others_locked_out
+    {
+        println!(
+            "skipped: needs root and setpriv, to run the monitor as another user while \
+             /tmp/iceoryx2 belongs to root"
+        );
+        return;
+    }
+    let dir = std::env::temp_dir().join(unique_prefix("nobody"));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
+    let mut c = Command::new("setpriv");
+    c.args(["--reuid", "65534", "--regid", "65534", "--clear-groups"])
+        .arg(bin_dir().join("monitor"))
+        .args(["run", "--duration", "1s", "--no-progress", "--out"])
+        .arg(dir.join("run"));
+    let (status, _, stderr) = run_with_limit("nobody", c, LIMIT);
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("iceoryx2 keeps its node files in /tmp/iceoryx2, which this user cannot write (it belongs to uid 0"),
+        "{stderr}"
+    );
+}
