@@ -594,18 +594,7 @@ impl Link {
     /// Fails with [`LinkError::PrefixInUse`] if any live process other than this one has a
     /// service of the run open.
     pub fn claim(&self, names: &ServiceNames) -> Result<(), LinkError> {
-        let holders = self.holders(names)?;
-        if holders.is_empty() {
-            return Ok(());
-        }
-        Err(LinkError::PrefixInUse {
-            prefix: names.prefix().to_owned(),
-            holders: holders
-                .iter()
-                .map(ToString::to_string)
-                .collect::<Vec<_>>()
-                .join(", "),
-        })
+        self.claim_among(names, |_| true)
     }
 
     /// Fails with [`LinkError::PrefixInUse`] if a live process other than this one with this
@@ -613,21 +602,26 @@ impl Link {
     /// another run on the same prefix. A dead one does not count. Call it before opening any
     /// port, so that a refused process never joins the other run.
     pub fn claim_role(&self, names: &ServiceNames) -> Result<(), LinkError> {
-        let same: Vec<Holder> = self
+        self.claim_among(names, |h| h.node == self.name)
+    }
+
+    fn claim_among(
+        &self,
+        names: &ServiceNames,
+        counts: impl Fn(&Holder) -> bool,
+    ) -> Result<(), LinkError> {
+        let holders: Vec<String> = self
             .holders(names)?
-            .into_iter()
-            .filter(|h| h.node == self.name)
+            .iter()
+            .filter(|h| counts(h))
+            .map(ToString::to_string)
             .collect();
-        if same.is_empty() {
+        if holders.is_empty() {
             return Ok(());
         }
         Err(LinkError::PrefixInUse {
             prefix: names.prefix().to_owned(),
-            holders: same
-                .iter()
-                .map(ToString::to_string)
-                .collect::<Vec<_>>()
-                .join(", "),
+            holders: holders.join(", "),
         })
     }
 
