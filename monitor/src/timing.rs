@@ -624,6 +624,37 @@ mod tests {
     }
 
     #[test]
+    fn a_log_cut_in_the_middle_of_a_line_reads_its_complete_intervals() {
+        let dir = scratch_dir("cut");
+        let path = dir.join("timing.hlog");
+        let mut log = TimingLog::create(&path, SystemTime::now()).unwrap();
+        assert!(!log.tick(T0));
+        for second in 1..=3 {
+            log.record(Timer::RoundTrip, 1_000 * second);
+            assert!(log.tick(T0 + second * 1_000 * MS));
+        }
+        log.finish().unwrap();
+        drop(log);
+        let whole = read_log(&path).unwrap();
+        // A full disk cut the last line in the middle (the writer had no room for the rest).
+        let bytes = std::fs::read(&path).unwrap();
+        let last_line = bytes[..bytes.len() - 1]
+            .iter()
+            .rposition(|&b| b == b'\n')
+            .unwrap();
+        std::fs::write(&path, &bytes[..last_line + 20]).unwrap();
+        let cut = read_log(&path).unwrap();
+        assert_eq!(cut.len(), whole.len() - 1);
+        for (a, b) in cut.iter().zip(&whole) {
+            assert_eq!(
+                (&a.tag, a.start, a.histogram.len()),
+                (&b.tag, b.start, b.histogram.len())
+            );
+        }
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
     fn gaps_and_drop_without_finish() {
         let dir = scratch_dir("gaps");
         let path = dir.join("timing.hlog");

@@ -144,6 +144,25 @@ fn bad_scenario_files_exit_2_naming_the_field_and_its_line() {
 }
 
 #[test]
+fn monitor_run_help_lists_the_exit_codes() {
+    let (status, stdout, _) = run_with_limit("help", monitor_cmd(&["run", "--help"]), LIMIT);
+    assert!(status.success());
+    let codes = stdout
+        .split("Exit codes: ")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no exit codes in:\n{stdout}"));
+    for code in [
+        "0 success",
+        "1 a failed run",
+        "2 bad input",
+        "3 a --max-* limit",
+        "130 stopped",
+    ] {
+        assert!(codes.contains(code), "{code}: {codes}");
+    }
+}
+
+#[test]
 fn options_the_help_spells_are_accepted_as_spelled() {
     let prefix = unique_prefix("spelled");
     let out = OutDir::new(&prefix);
