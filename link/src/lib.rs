@@ -16,7 +16,8 @@
 //! **This is the only code in the workspace that may name iceoryx2.** Everything else uses the
 //! types here, so the middleware (and its version) can change in one place. The public API does
 //! not expose iceoryx2 types, except that [`Payload`] is implemented for types deriving
-//! iceoryx2's `ZeroCopySend`, which only [`msg`] (and this crate's tests) do.
+//! iceoryx2's `ZeroCopySend`, which only [`msg`] and [`foreign`] (stand-ins for a peer built from
+//! another payload version, for the tests of its refusal) do.
 //!
 //! ```no_run
 //! use link::{Link, LinkOptions, Measurement, ServiceNames, fresh_run_id};

@@ -34,10 +34,21 @@ fn kill_the_monitor(test: &str, clock: &str) {
     let prefix = unique_prefix(test);
     let _cleanup = KillOnDrop(prefix.clone());
     let out = OutDir::new(&prefix);
+    // A watchdog that cannot trip: the plant's safe stop is the one it makes when it stops (or,
+    // if its controller is seen gone first, the `controller_lost` trip's).
     let mut monitor = start(
         &prefix,
         &out,
-        &["--clock", clock, "--rig", "emulator", "--duration", "600s"],
+        &[
+            "--clock",
+            clock,
+            "--rig",
+            "emulator",
+            "--duration",
+            "600s",
+            "--watchdog-cycles",
+            "1000000",
+        ],
     );
     let t0 = Instant::now();
     kill9(monitor.id().unwrap());
