@@ -650,6 +650,17 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         .map(|c| (c.name().to_owned(), c.stop(CHILD_EXIT_GRACE)))
         .collect();
     statuses.reverse();
+    // A child that failed just before the loop ended (it published its Stop, then exited 1)
+    // is a crash all the same. (The emulator is the rig: its loss is the supervisor's
+    // `link_lost` trip, not a crash of the run.)
+    if crash.is_none() {
+        crash = failures(&statuses, &a.out);
+        if let Some(text) = &crash {
+            let _ = ports
+                .events
+                .publish(RunEventKind::Fault, 0, last_t_ns, text);
+        }
+    }
     // The rig's emulator last, once the plant has left it safe.
     if let Some(mut e) = emulator {
         e.child.terminate();
@@ -752,16 +763,27 @@ fn losses(dropped: &BTreeMap<String, u64>) -> Option<String> {
 /// line of its log (routine status lines are left out: they would bury the cause); `None`
 /// while every child runs or succeeded.
 fn failed_children(children: &mut [ChildGuard], out: &Path) -> Result<Option<String>> {
-    let mut failed = Vec::new();
+    let mut exited = Vec::new();
     for c in children.iter_mut() {
-        if let Some(status) = c.try_wait()?
-            && !status.success()
-        {
-            let log = out.join(format!("{}.log", c.name().trim_end_matches("-proc")));
-            failed.push(describe_exit(c.name(), status, &log));
+        if let Some(status) = c.try_wait()? {
+            exited.push((c.name().to_owned(), Some(status)));
         }
     }
-    Ok((!failed.is_empty()).then(|| failed.join("; ")))
+    Ok(failures(&exited, out))
+}
+
+/// The children among `exited` (name, exit status; `None` if the monitor had to kill it)
+/// that failed, described as by [`failed_children`].
+fn failures(exited: &[(String, Option<std::process::ExitStatus>)], out: &Path) -> Option<String> {
+    let failed: Vec<String> = exited
+        .iter()
+        .filter_map(|(name, status)| {
+            let status = status.filter(|s| !s.success())?;
+            let log = out.join(format!("{}.log", name.trim_end_matches("-proc")));
+            Some(describe_exit(name, status, &log))
+        })
+        .collect();
+    (!failed.is_empty()).then(|| failed.join("; "))
 }
 
 /// `"controller-proc was killed by signal 9 (SIGKILL) (log: DIR/controller.log)"`, or

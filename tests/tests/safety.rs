@@ -59,6 +59,11 @@ fn run_and_kill(
 fn assert_crash_named(victim: &str, stderr: &str, events: &[link::RunEvent]) {
     let named = format!("{victim} was killed by signal 9 (SIGKILL)");
     assert!(stderr.contains(&named), "{stderr}");
+    // The cause, not buried: no routine status lines joined to it, no empty log tail.
+    assert!(
+        !stderr.contains("missed cycles") && !stderr.contains(" | ") && !stderr.contains(": ;"),
+        "{stderr}"
+    );
     assert!(
         events
             .iter()
