@@ -296,6 +296,11 @@ impl<R: Rig> PlantLoop<R> {
         rec
     }
 
+    /// Whether the rig has had its safe stop (from a trip, or from [`shut_down`](Self::shut_down)).
+    pub fn safe_stopped(&self) -> bool {
+        self.stopped
+    }
+
     /// Leaves the rig safe at the end of a run, whatever ended it: zero force, safe stop.
     pub fn shut_down(&mut self) {
         if !self.stopped {

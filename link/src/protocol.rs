@@ -688,6 +688,10 @@ pub struct PlantStats {
     /// A wire driver's read round trips (a benchmark number); `None` for the simulation.
     #[serde(default)]
     pub rig_round_trip: Option<RoundTrip>,
+    /// Whether the rig was left with zero force and its safe stop at the end (whatever ended
+    /// the run; `false` only if the plant failed before it had a rig).
+    #[serde(default)]
+    pub safe_stopped: bool,
     /// Per-link counters.
     pub links: PlantLinks,
     /// Wall time of the tick loop [s].

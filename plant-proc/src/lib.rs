@@ -145,6 +145,7 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
                 trip: progress.trip,
                 rig_stats: progress.rig_stats,
                 rig_round_trip: progress.rig_round_trip,
+                safe_stopped: progress.safe_stopped,
                 links: ports.counters(),
                 wall_s: progress.wall_s(),
                 end,
@@ -204,6 +205,7 @@ fn session<R: Rig>(
         });
     plant.shut_down();
     progress.rig_stats = plant.rig().stats();
+    progress.safe_stopped = plant.safe_stopped();
     progress.rig_round_trip = plant.rig().round_trip();
     result
 }

@@ -31,6 +31,8 @@ pub struct Progress {
     pub rig_stats: RigStats,
     /// A wire driver's read round trips, at the end.
     pub rig_round_trip: Option<RoundTrip>,
+    /// Whether the rig was left with its safe stop, at the end.
+    pub safe_stopped: bool,
 }
 
 impl Progress {

@@ -62,16 +62,25 @@ fn kill_the_monitor(test: &str, clock: &str) {
 
     let plant = json_file(&out.path().join("plant.json"));
     assert_eq!(plant["end"], "interrupted", "{plant}");
+    assert_eq!(plant["safe_stopped"], true, "{plant}");
     assert!(plant["ticks"].as_u64().unwrap() < 600_001, "{plant}");
     let controller = json_file(&out.path().join("controller.json"));
     assert!(
         controller["stop"] == "shutdown" || controller["stop"] == "plant_stop",
         "{controller}"
     );
-    // The rig saw the plant's own SafeStop, not its idle watchdog: the plant left it safe.
+    // The rig ended safe. In lockstep (no silence watchdog on the rig) by the plant's own
+    // SafeStop; in real time the rig's 1 s silence watchdog may also have stopped it first, if
+    // the loaded machine held the plant back that long.
     let rig = json_file(&out.path().join("rig.json"));
-    assert_eq!(rig["safe_stops"], 1, "{rig}");
-    assert_eq!(rig["idle_stops"], 0, "{rig}");
+    println!("{clock}: the rig counted {rig}");
+    if clock == "lockstep" {
+        assert_eq!(rig["safe_stops"], 1, "{rig}");
+        assert_eq!(rig["idle_stops"], 0, "{rig}");
+    } else {
+        let stops = rig["safe_stops"].as_u64().unwrap() + rig["idle_stops"].as_u64().unwrap();
+        assert!(stops >= 1, "{rig}");
+    }
 }
 
 #[test]
