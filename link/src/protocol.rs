@@ -431,6 +431,8 @@ impl PlantPorts {
         peer_timeout: Duration,
     ) -> Result<Self, LinkError> {
         let data = clock.peer_options();
+        // Another plant on this prefix: refused before this one joins anything.
+        link.claim_role(names)?;
         let events = Events::open(link, names, Sender::Plant)?;
         let command = link.subscriber(names.command(), data)?;
         let command_ready = (clock == Clock::Lockstep && wait.listens())
@@ -449,6 +451,12 @@ impl PlantPorts {
             measurement_ready,
             command_ready,
         })
+    }
+
+    /// Makes the data sends give up at once when `shutdown` is requested ([`Tx::abort_on`]).
+    pub fn abort_sends_on(&mut self, shutdown: &runtime::Shutdown) {
+        self.measurement.abort_on(shutdown);
+        self.truth.abort_on(shutdown);
     }
 
     /// Whether a live process still publishes commands (lists nodes: call at human rates).
@@ -493,6 +501,8 @@ impl ControllerPorts {
         peer_timeout: Duration,
     ) -> Result<Self, LinkError> {
         let data = clock.peer_options();
+        // Another controller on this prefix: refused before this one joins anything.
+        link.claim_role(names)?;
         let events = Events::open(link, names, Sender::Controller)?;
         let measurement = link.subscriber(names.measurement(), data)?;
         let measurement_ready = wait
@@ -512,6 +522,12 @@ impl ControllerPorts {
             command_ready,
             measurement_ready,
         })
+    }
+
+    /// Makes the data sends give up at once when `shutdown` is requested ([`Tx::abort_on`]).
+    pub fn abort_sends_on(&mut self, shutdown: &runtime::Shutdown) {
+        self.command.abort_on(shutdown);
+        self.telemetry.abort_on(shutdown);
     }
 
     /// Whether a live process still publishes measurements (lists nodes: call at human rates).
@@ -672,6 +688,10 @@ pub struct PlantStats {
     /// A wire driver's read round trips (a benchmark number); `None` for the simulation.
     #[serde(default)]
     pub rig_round_trip: Option<RoundTrip>,
+    /// Whether the rig was left with zero force and its safe stop at the end (whatever ended
+    /// the run; `false` only if the plant failed before it had a rig).
+    #[serde(default)]
+    pub safe_stopped: bool,
     /// Per-link counters.
     pub links: PlantLinks,
     /// Wall time of the tick loop [s].
@@ -715,6 +735,15 @@ pub struct ControllerStats {
     /// The failure, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
+}
+
+/// Whether `e` is a send given up because a stop was requested ([`LinkError::Interrupted`]):
+/// the loop was interrupted, it did not fail.
+/// `chain` is an error's chain of causes (`anyhow::Error::chain`).
+pub fn interrupted<'a>(
+    mut chain: impl Iterator<Item = &'a (dyn std::error::Error + 'static)>,
+) -> bool {
+    chain.any(|c| matches!(c.downcast_ref(), Some(LinkError::Interrupted { .. })))
 }
 
 /// Reads a stats file written by a child; `None` if it is missing or unreadable (a child that

@@ -54,8 +54,8 @@
 //! [`Listener::wait`] is reported as "not woken" so the caller can check its own stop flag.
 
 use core::fmt;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, OnceLock};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use iceoryx2::config::Config;
@@ -210,6 +210,15 @@ pub enum LinkError {
         /// The configured block timeout.
         timeout: Duration,
     },
+    /// [`Overflow::Block`]: a send waiting for a full subscriber was given up because a stop
+    /// was requested (see [`Tx::abort_on`]).
+    #[error(
+        "sending on service '{service}': given up waiting for a full subscriber: a stop was requested"
+    )]
+    Interrupted {
+        /// The service name.
+        service: String,
+    },
     /// Receiving failed.
     #[error("receiving on service '{service}': {reason}")]
     Receive {
@@ -233,6 +242,17 @@ pub enum LinkError {
         service: String,
         /// The underlying failure.
         reason: String,
+    },
+    /// A run's prefix, or one of its services, is held by live processes of another run.
+    #[error(
+        "prefix '{prefix}' is in use by a live run: {holders}; choose another --prefix (or \
+         none: every run gets a fresh one), or stop that run first"
+    )]
+    PrefixInUse {
+        /// The prefix.
+        prefix: String,
+        /// The live processes that hold it, each with its pid and command line.
+        holders: String,
     },
     /// The peers of a service could not be listed.
     #[error("checking the peers of service '{service}': {reason}")]
@@ -329,6 +349,72 @@ impl ServiceNames {
     /// `{prefix}/command.ready`: event service, "a command was published".
     pub fn command_ready(&self) -> &str {
         &self.command_ready
+    }
+
+    /// Every service of the run, with whether it is publish/subscribe (or an event service).
+    fn all(&self) -> [(&str, bool); 7] {
+        [
+            (&self.measurement, true),
+            (&self.truth, true),
+            (&self.command, true),
+            (&self.telemetry, true),
+            (&self.events, true),
+            (&self.measurement_ready, false),
+            (&self.command_ready, false),
+        ]
+    }
+}
+
+/// A live process that has a service of a run open: its node name, pid and command line.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Holder {
+    /// The iceoryx2 node name (`monitor`, `plant`, `controller`, ...).
+    pub node: String,
+    /// Its process id.
+    pub pid: i32,
+}
+
+impl fmt::Display for Holder {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} (pid {}", self.node, self.pid)?;
+        // Its command line says which run it is (`--out DIR`), where this machine tells it.
+        if let Ok(cmd) = std::fs::read(format!("/proc/{}/cmdline", self.pid)) {
+            let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+            let cmd = cmd.trim();
+            let cut: String = cmd.chars().take(300).collect();
+            let more = if cut.len() < cmd.len() { "..." } else { "" };
+            write!(f, ": {cut}{more}")?;
+        }
+        f.write_str(")")
+    }
+}
+
+/// The live nodes among `states` other than `own`, added to `out` once each.
+fn alive_holders<S: iceoryx2::service::Service>(
+    states: &[NodeState<S>],
+    own: &iceoryx2::identifiers::UniqueNodeId,
+    out: &mut Vec<(iceoryx2::identifiers::UniqueNodeId, Holder)>,
+) {
+    use iceoryx2::node::NodeView as _;
+    for state in states {
+        let NodeState::Alive(view) = state else {
+            continue;
+        };
+        let id = *view.id();
+        if id == *own || out.iter().any(|(i, _)| *i == id) {
+            continue;
+        }
+        let holder = view.details().as_ref().map_or_else(
+            || Holder {
+                node: "an unknown node".to_owned(),
+                pid: 0,
+            },
+            |d| Holder {
+                node: d.name().to_string(),
+                pid: d.process_id().value(),
+            },
+        );
+        out.push((id, holder));
     }
 }
 
@@ -458,7 +544,7 @@ impl Link {
             .name(&node_name)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Svc>()
-            .map_err(|e| node_error(e.to_string()))?;
+            .map_err(|e| node_error(format!("{e}{}", access_hint(&Config::default()))))?;
         let link = Self {
             node,
             name: name.to_owned(),
@@ -482,6 +568,63 @@ impl Link {
         }
     }
 
+    /// The live processes other than this one that have any service of the run open, without
+    /// opening or changing any of them (a run that holds them is left untouched).
+    pub fn holders(&self, names: &ServiceNames) -> Result<Vec<Holder>, LinkError> {
+        let mut out = Vec::new();
+        for (service, pubsub) in names.all() {
+            let name = Self::service_name(service, "checking")?;
+            let pattern = if pubsub {
+                MessagingPattern::PublishSubscribe
+            } else {
+                MessagingPattern::Event
+            };
+            let details =
+                Svc::details(&name, self.node.config(), pattern).map_err(|e| LinkError::Peers {
+                    service: service.to_owned(),
+                    reason: format!("{e:?}"),
+                })?;
+            if let Some(nodes) = details.and_then(|d| d.dynamic_details) {
+                alive_holders(&nodes.nodes, self.node.id(), &mut out);
+            }
+        }
+        Ok(out.into_iter().map(|(_, h)| h).collect())
+    }
+
+    /// Fails with [`LinkError::PrefixInUse`] if any live process other than this one has a
+    /// service of the run open.
+    pub fn claim(&self, names: &ServiceNames) -> Result<(), LinkError> {
+        self.claim_among(names, |_| true)
+    }
+
+    /// Fails with [`LinkError::PrefixInUse`] if a live process other than this one with this
+    /// node's name (another `plant`, another `controller`) has a service of the run open:
+    /// another run on the same prefix. A dead one does not count. Call it before opening any
+    /// port, so that a refused process never joins the other run.
+    pub fn claim_role(&self, names: &ServiceNames) -> Result<(), LinkError> {
+        self.claim_among(names, |h| h.node == self.name)
+    }
+
+    fn claim_among(
+        &self,
+        names: &ServiceNames,
+        counts: impl Fn(&Holder) -> bool,
+    ) -> Result<(), LinkError> {
+        let holders: Vec<String> = self
+            .holders(names)?
+            .iter()
+            .filter(|h| counts(h))
+            .map(ToString::to_string)
+            .collect();
+        if holders.is_empty() {
+            return Ok(());
+        }
+        Err(LinkError::PrefixInUse {
+            prefix: names.prefix().to_owned(),
+            holders: holders.join(", "),
+        })
+    }
+
     /// Opens (or creates) the publish/subscribe service `service` for `T` and a publisher on it.
     pub fn publisher<T: Payload>(
         &self,
@@ -491,15 +634,21 @@ impl Link {
         const OP: &str = "publishing";
         let factory = self.open_pubsub::<T>(service, options, OP)?;
         let block_timeout = Arc::new(AtomicU64::new(NO_TIMEOUT));
+        let abort = Arc::new(OnceLock::<runtime::Shutdown>::new());
         let builder = factory.publisher_builder().max_loaned_samples(1);
         let builder = match options.overflow {
             Overflow::Block => {
                 let limit = Arc::clone(&block_timeout);
+                let abort = Arc::clone(&abort);
                 builder
                     .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
                     .set_backpressure_handler(move |info: &BackpressureInfo| {
                         let limit = limit.load(Ordering::Relaxed);
-                        if limit != NO_TIMEOUT && info.elapsed_time >= Duration::from_nanos(limit) {
+                        let aborted = abort.get().is_some_and(runtime::Shutdown::requested);
+                        if aborted
+                            || limit != NO_TIMEOUT
+                                && info.elapsed_time >= Duration::from_nanos(limit)
+                        {
                             BackpressureAction::DiscardDataAndFail
                         } else {
                             BackpressureAction::Retry
@@ -518,6 +667,7 @@ impl Link {
             factory,
             service: service.to_owned(),
             block_timeout,
+            abort,
             sent: 0,
             unreceived: 0,
             missed_deliveries: 0,
@@ -772,6 +922,41 @@ impl Link {
     }
 }
 
+/// Why a node could not be created, where the cause is the usual one: iceoryx2's directory
+/// of node files exists but this user cannot write it (it was created by another user, root
+/// say, with mode 0750). Empty when that is not the cause.
+fn access_hint(config: &Config) -> String {
+    let root = config.global.root_path().to_string();
+    let root = std::path::PathBuf::from(root.trim_end_matches('/'));
+    let nodes = root.join("nodes");
+    let probe = nodes.join(format!(".pendulum-hil-probe-{}", std::process::id()));
+    match std::fs::File::create(&probe) {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            String::new()
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::PermissionDenied => {
+            use std::os::unix::fs::MetadataExt as _;
+            let owner = std::fs::metadata(&root)
+                .map(|m| {
+                    format!(
+                        " (it belongs to uid {}, mode {:o})",
+                        m.uid(),
+                        m.mode() & 0o7777
+                    )
+                })
+                .unwrap_or_default();
+            format!(
+                ": iceoryx2 keeps its node files in {}, which this user cannot write{owner}; run \
+                 as the user that owns it, or have it removed (the first user of iceoryx2 on this \
+                 machine creates it again, for that user alone)",
+                root.display()
+            )
+        }
+        Err(_) => String::new(),
+    }
+}
+
 /// `u64::MAX` nanoseconds in [`Tx::block_timeout`] storage means "no timeout".
 const NO_TIMEOUT: u64 = u64::MAX;
 /// Wake-ups use the notifier's default event id (0); no other ids are needed.
@@ -831,6 +1016,8 @@ pub struct Tx<T: Payload> {
     factory: PubSubFactory<Svc, T, ()>,
     service: String,
     block_timeout: Arc<AtomicU64>,
+    /// A stop request that ends a blocked [`Tx::send`] at once ([`Tx::abort_on`]).
+    abort: Arc<OnceLock<runtime::Shutdown>>,
     sent: u64,
     unreceived: u64,
     missed_deliveries: u64,
@@ -871,6 +1058,13 @@ impl<T: Payload> Tx<T> {
                     u64::try_from(registered.saturating_sub(recipients)).unwrap_or(u64::MAX);
                 Ok(())
             }
+            Err(SendError::UnableToDeliver)
+                if self.abort.get().is_some_and(runtime::Shutdown::requested) =>
+            {
+                Err(LinkError::Interrupted {
+                    service: self.service.clone(),
+                })
+            }
             Err(SendError::UnableToDeliver) => Err(LinkError::SendTimeout {
                 service: self.service.clone(),
                 timeout: self.block_timeout().unwrap_or(Duration::MAX),
@@ -890,6 +1084,14 @@ impl<T: Payload> Tx<T> {
             u64::try_from(t.as_nanos()).unwrap_or(NO_TIMEOUT - 1)
         });
         self.block_timeout.store(nanos, Ordering::Relaxed);
+    }
+
+    /// Makes a [`send`](Self::send) that waits for a full subscriber under [`Overflow::Block`]
+    /// give up as soon as `shutdown` is requested ([`LinkError::Interrupted`]): a process asked
+    /// to stop (its monitor died, say) must not wait out the block timeout on a reader that
+    /// is gone. Set once; later calls are ignored.
+    pub fn abort_on(&mut self, shutdown: &runtime::Shutdown) {
+        let _ = self.abort.set(shutdown.clone());
     }
 
     /// The current block timeout (see [`set_block_timeout`](Self::set_block_timeout)).

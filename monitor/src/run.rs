@@ -3,6 +3,7 @@
 //! stops, and writes the report.
 
 use crate::analysis::RunAnalysis;
+use crate::analyze::BadInput;
 use crate::provenance::RunFacts;
 use crate::record::{PROVENANCE_METADATA_NAME, Record, Recorder, WhenFull};
 use crate::report::Report;
@@ -24,7 +25,15 @@ use std::time::{Duration, Instant, SystemTime};
 #[derive(Debug, clap::Args)]
 // A negative value must reach validation, which names the field, instead of
 // being mistaken for a flag.
-#[command(allow_negative_numbers = true)]
+#[command(
+    allow_negative_numbers = true,
+    after_help = "Exit codes: 0 success; 1 a failed run (a crashed peer, a failed write, a \
+                  lockstep run that lost a sample; what was recorded stays readable); 2 bad \
+                  input (an option, a scenario file, a prefix in use by a live run, an output \
+                  directory holding another run; nothing is started or written); 3 a --max-* \
+                  limit exceeded; 130 stopped by Ctrl-C or SIGTERM (everything up to the stop \
+                  is recorded)."
+)]
 #[allow(clippy::struct_excessive_bools)] // independent command-line switches
 pub struct RunArgs {
     /// Paper case 1, 2 or 3 (ignored with --scenario).
@@ -49,9 +58,12 @@ pub struct RunArgs {
     /// Seed of every random stream; defaults to the scenario's.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Output directory.
+    /// Output directory. One that holds another run's files is refused (see --force).
     #[arg(long, default_value = "out/run")]
     pub out: PathBuf,
+    /// Remove another run's files from the output directory first, instead of refusing it.
+    #[arg(long)]
+    pub force: bool,
     /// iceoryx2 service prefix; a fresh run id by default.
     #[arg(long)]
     pub prefix: Option<String>,
@@ -114,14 +126,14 @@ pub struct RunArgs {
 
     /// Inject a controller stall before answering this measurement sequence number (the
     /// scenario's `faults.stall.at_seq`).
-    #[arg(long, requires = "stall_ticks")]
+    #[arg(long)]
     pub stall_at: Option<u64>,
-    /// Length of the injected stall [ticks] (`faults.stall.ticks`).
-    #[arg(long, requires = "stall_at")]
+    /// Length of the injected stall [ticks] (`faults.stall.ticks`), 1 by default.
+    #[arg(long, requires = "stall_at", value_parser = clap::value_parser!(u64).range(1..))]
     pub stall_ticks: Option<u64>,
 
-    /// Ask for SCHED_FIFO at this priority in both children.
-    #[arg(long, value_name = "PRIO")]
+    /// Ask for SCHED_FIFO at this priority (1-99) in both children.
+    #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(1..=99))]
     pub rt_fifo: Option<u8>,
     /// Ask for mlockall in both children.
     #[arg(long)]
@@ -164,7 +176,7 @@ pub enum JitterArg {
 
 /// Parses a controller name for the command line.
 pub fn parse_controller(s: &str) -> Result<ControllerKind, String> {
-    ControllerKind::from_name(s)
+    ControllerKind::from_name(&s.to_ascii_lowercase())
         .ok_or_else(|| format!("'{s}' is not one of chsmc, hntsmc, hrntsmc"))
 }
 
@@ -214,8 +226,11 @@ pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
     if let Some(b) = a.dropout_burst {
         f.dropout.burst = b;
     }
-    if let (Some(at_seq), Some(ticks)) = (a.stall_at, a.stall_ticks) {
-        f.stall = Some(common::faults::Stall { at_seq, ticks });
+    if let Some(at_seq) = a.stall_at {
+        f.stall = Some(common::faults::Stall {
+            at_seq,
+            ticks: a.stall_ticks.unwrap_or(1),
+        });
     }
     if s.faults.any() {
         s.name = format!("{}+faults", s.name);
@@ -238,6 +253,8 @@ pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
 const IDLE_POLL: Duration = Duration::from_micros(200);
 /// How long a child gets to exit by itself, and again after SIGTERM, at the end of a run.
 const CHILD_EXIT_GRACE: Duration = Duration::from_secs(3);
+/// How often the monitor checks whether a child has died, whether data arrives or not.
+const CHILD_CHECK: Duration = Duration::from_millis(20);
 /// How long the monitor keeps recording after a child crashed, waiting for the plant's Stop.
 const CRASH_GRACE: Duration = Duration::from_secs(1);
 /// How long the children get to stop after a Ctrl-C or SIGTERM.
@@ -252,6 +269,14 @@ struct Sink {
 }
 
 impl Sink {
+    /// The first write error of the recording or the timing log, naming the file.
+    fn failure(&self) -> Option<String> {
+        self.recorder
+            .failure()
+            .map(str::to_owned)
+            .or_else(|| self.timing.failure())
+    }
+
     fn take(&mut self, r: Record) {
         self.timing
             .record_samples(&crate::timing::samples(&r, self.clock));
@@ -286,6 +311,55 @@ pub struct Outcome {
     pub violations: Vec<String>,
 }
 
+/// Every file `monitor run` writes into its output directory.
+pub const RUN_FILES: [&str; 12] = [
+    "run.mcap",
+    "timing.hlog",
+    "report.json",
+    "report.md",
+    "scenario.toml",
+    "plant.json",
+    "controller.json",
+    "plant.log",
+    "controller.log",
+    "rig.json",
+    "rig.log",
+    "rig.addr",
+];
+
+/// Makes `dir` ready for a run: refuses one holding another run's files (any of
+/// [`RUN_FILES`], or a temporary file of one) unless `force`, in which case they are removed
+/// first, so that no file of another run is left beside the new ones. Other files are left
+/// alone.
+fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        bail!(BadInput(format!(
+            "--out {}: is a file, not a directory",
+            dir.display()
+        )));
+    }
+    let found: Vec<String> = RUN_FILES
+        .iter()
+        .flat_map(|f| [(*f).to_owned(), format!("{f}.tmp")])
+        .filter(|f| dir.join(f).exists())
+        .collect();
+    if !found.is_empty() {
+        if !force {
+            bail!(BadInput(format!(
+                "--out {} holds another run's files ({}): choose another --out, or pass --force \
+                 to remove them first",
+                dir.display(),
+                found.join(", ")
+            )));
+        }
+        for f in &found {
+            let p = dir.join(f);
+            std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
+        }
+    }
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))
+}
+
 /// Runs `monitor run`.
 #[allow(clippy::too_many_lines)] // one linear sequence: start, wait, record, stop, report
 pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
@@ -296,17 +370,22 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
     let emulator_bin = (a.rig == RigChoice::Emulator)
         .then(|| bin_path(a.bin_dir.as_deref(), "rig-emulator"))
         .transpose()?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let prefix = a.prefix.clone().unwrap_or_else(link::fresh_run_id);
+    let names = ServiceNames::new(&prefix).map_err(|e| BadInput(format!("--prefix: {e}")))?;
+    let link = Link::open("monitor")?;
+    // A prefix held by a live run is refused before anything of this run exists: the other
+    // run is not touched.
+    link.claim(&names).map_err(|e| BadInput(e.to_string()))?;
+    prepare_out_dir(&a.out, a.force)?;
     let scenario_toml = scenario.to_toml_string();
     let scenario_path = a.out.join("scenario.toml");
     std::fs::write(&scenario_path, &scenario_toml)
         .with_context(|| format!("writing {}", scenario_path.display()))?;
 
-    let prefix = a.prefix.clone().unwrap_or_else(link::fresh_run_id);
-    let names = ServiceNames::new(&prefix)?;
-    let link = Link::open("monitor")?;
     let mut ports =
         MonitorPorts::open(&link, &names, a.clock).context("opening the monitor's ports")?;
+    // Two monitors started on one prefix at the same instant both got past the first check.
+    link.claim(&names).map_err(|e| BadInput(e.to_string()))?;
 
     let wait = a.wait.unwrap_or(match a.clock {
         Clock::Realtime => Wait::Event,
@@ -378,6 +457,9 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
                     .join(format!("{}.json", proc_name.trim_end_matches("-proc"))),
             )
             .args(extra)
+            // Its parent-death signal: a monitor killed outright takes its children with it.
+            .arg("--parent-pid")
+            .arg(std::process::id().to_string())
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(log);
@@ -421,7 +503,9 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
     // Wait until every link is up, then say so.
     let t_up = Instant::now();
     while !ports.all_up() {
-        check_children(&mut children, &a.out)?;
+        if let Some(text) = failed_children(&mut children, &a.out)? {
+            bail!("{text}");
+        }
         if shutdown.requested() {
             bail!("interrupted before the links came up");
         }
@@ -452,8 +536,10 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
     let mut last_tick = 0u64;
     let mut last_t_ns = 0u64;
     let mut forwarded_stop: Option<Instant> = None;
+    let mut write_error: Option<String> = None;
     let mut idle_since = Instant::now();
     let mut crash: Option<String> = None;
+    let mut children_checked = Instant::now();
 
     loop {
         let mut any = false;
@@ -484,6 +570,18 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         if let Some(p) = &progress {
             p.set_position(last_tick);
         }
+        // The children are checked at a fixed interval, busy or not: a dead child is noticed
+        // within CHILD_CHECK even while the other one still sends.
+        if crash.is_none() && children_checked.elapsed() >= CHILD_CHECK {
+            children_checked = Instant::now();
+            if let Some(text) = failed_children(&mut children, &a.out)? {
+                // Informational, to the recording: a failed send must not hide the crash.
+                let _ = ports
+                    .events
+                    .publish(RunEventKind::Fault, 0, last_t_ns, &text);
+                crash = Some(text);
+            }
+        }
         if any {
             idle_since = Instant::now();
         } else {
@@ -497,15 +595,7 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
                     break;
                 }
             }
-            if let Err(e) = check_children(&mut children, &a.out) {
-                if crash.is_none() {
-                    let text = format!("{e:#}");
-                    // Informational, to the recording: a failed send must not hide the crash.
-                    let _ = ports
-                        .events
-                        .publish(RunEventKind::Fault, 0, last_t_ns, &text);
-                    crash = Some(text);
-                }
+            if crash.is_some() {
                 // Keep what is still queued, and the plant's last ticks: when its controller
                 // dies it finishes the tick it is in with zero force, publishes it, then Stop.
                 let idle = idle_since.elapsed();
@@ -517,14 +607,24 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
             }
             std::thread::sleep(IDLE_POLL);
         }
-        if shutdown.requested() {
+        // The first write error stops the run: nothing more could be recorded.
+        if write_error.is_none()
+            && let Some(e) = sink.failure()
+        {
+            write_error = Some(e);
+        }
+        if shutdown.requested() || write_error.is_some() {
             match forwarded_stop {
                 None => {
+                    let why = write_error.as_ref().map_or_else(
+                        || "stop requested (Ctrl-C or SIGTERM)".to_owned(),
+                        |e| format!("recording failed ({e})"),
+                    );
                     let _ = ports.events.publish(
                         RunEventKind::Stop,
                         0,
                         last_t_ns,
-                        "monitor: stop requested (Ctrl-C or SIGTERM); stopping the plant",
+                        &format!("monitor: {why}; stopping the plant"),
                     );
                     // Stop the plant; it publishes Stop, on which the controller stops too.
                     for c in children.iter().filter(|c| c.name() == "plant-proc") {
@@ -550,6 +650,17 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         .map(|c| (c.name().to_owned(), c.stop(CHILD_EXIT_GRACE)))
         .collect();
     statuses.reverse();
+    // A child that failed just before the loop ended (it published its Stop, then exited 1)
+    // is a crash all the same. (The emulator is the rig: its loss is the supervisor's
+    // `link_lost` trip, not a crash of the run.)
+    if crash.is_none() {
+        crash = failures(&statuses, &a.out);
+        if let Some(text) = &crash {
+            let _ = ports
+                .events
+                .publish(RunEventKind::Fault, 0, last_t_ns, text);
+        }
+    }
     // The rig's emulator last, once the plant has left it safe.
     if let Some(mut e) = emulator {
         e.child.terminate();
@@ -566,7 +677,9 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         mut recorder,
         ..
     } = sink;
-    timing.finish()?;
+    // A write error does not end the run's bookkeeping: everything that can still be written
+    // is, and the first error is reported below.
+    let timing_finished = timing.finish();
     // Everything is pushed: what the recorder dropped is final.
     recorder.flush_batch();
     let facts = RunFacts {
@@ -574,8 +687,8 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
             "fifo={:?} mlockall={} plant_cpu={:?} controller_cpu={:?}",
             a.rt_fifo, a.mlockall, a.plant_cpu, a.controller_cpu
         ),
-        interrupted: shutdown.requested(),
-        crash: crash.clone(),
+        interrupted: shutdown.requested() && write_error.is_none(),
+        crash: write_error.clone().or_else(|| crash.clone()),
         exits: statuses
             .iter()
             .map(|(n, s)| {
@@ -590,10 +703,21 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         recorder_dropped: recorder.dropped(),
     };
     recorder.metadata(PROVENANCE_METADATA_NAME, facts.to_metadata());
-    recorder.finish()?;
+    let recorded = recorder.finish();
 
     let report = Report::build(&scenario, a.clock, &analysis.analysis(), Some(&facts));
-    report.write(&a.out)?;
+    let reported = report.write(&a.out);
+    if let Some(e) = write_error {
+        bail!(
+            "{e}; the run was stopped at tick {last_tick}, the plant in its safe state; the files \
+             in {} are readable up to the error (`monitor recover` finishes an unfinished \
+             run.mcap)",
+            a.out.display()
+        );
+    }
+    timing_finished?;
+    recorded?;
+    reported?;
     if let Some(c) = crash {
         bail!("{c}; what was recorded is in {}", a.out.display());
     }
@@ -635,24 +759,61 @@ fn losses(dropped: &BTreeMap<String, u64>) -> Option<String> {
     (!lost.is_empty()).then(|| lost.join(", "))
 }
 
-fn check_children(children: &mut [ChildGuard], out: &Path) -> Result<()> {
+/// The children that exited with a failure, each named with how it ended and the last error
+/// line of its log (routine status lines are left out: they would bury the cause); `None`
+/// while every child runs or succeeded.
+fn failed_children(children: &mut [ChildGuard], out: &Path) -> Result<Option<String>> {
+    let mut exited = Vec::new();
     for c in children.iter_mut() {
-        if let Some(status) = c.try_wait()?
-            && !status.success()
-        {
-            {
-                let log = out.join(format!("{}.log", c.name().trim_end_matches("-proc")));
-                let tail = std::fs::read_to_string(&log).unwrap_or_default();
-                let tail: Vec<&str> = tail.lines().rev().take(5).collect();
-                bail!(
-                    "{} exited with {status}: {}",
-                    c.name(),
-                    tail.into_iter().rev().collect::<Vec<_>>().join(" | ")
-                );
-            }
+        if let Some(status) = c.try_wait()? {
+            exited.push((c.name().to_owned(), Some(status)));
         }
     }
-    Ok(())
+    Ok(failures(&exited, out))
+}
+
+/// The children among `exited` (name, exit status; `None` if the monitor had to kill it)
+/// that failed, described as by [`failed_children`].
+fn failures(exited: &[(String, Option<std::process::ExitStatus>)], out: &Path) -> Option<String> {
+    let failed: Vec<String> = exited
+        .iter()
+        .filter_map(|(name, status)| {
+            let status = status.filter(|s| !s.success())?;
+            let log = out.join(format!("{}.log", name.trim_end_matches("-proc")));
+            Some(describe_exit(name, status, &log))
+        })
+        .collect();
+    (!failed.is_empty()).then(|| failed.join("; "))
+}
+
+/// `"controller-proc was killed by signal 9 (SIGKILL) (log: DIR/controller.log)"`, or
+/// `"plant-proc exited with code 1: plant-proc: error: ... (log: DIR/plant.log)"`: how the
+/// child ended, then its last error line if its log has one.
+fn describe_exit(name: &str, status: std::process::ExitStatus, log: &Path) -> String {
+    let how = format!("{name} {}", runtime::describe_exit(status));
+    let text = std::fs::read_to_string(log).unwrap_or_default();
+    let error = text
+        .lines()
+        .rev()
+        .find(|l| l.contains(": error: "))
+        .map(|l| format!(": {}", excerpt(l.trim(), 500)));
+    format!(
+        "{how}{} (log: {})",
+        error.unwrap_or_default(),
+        log.display()
+    )
+}
+
+/// At most `max` bytes of `text` (cut at a character boundary, marked with `...`).
+fn excerpt(text: &str, max: usize) -> String {
+    if text.len() <= max {
+        return text.to_owned();
+    }
+    let mut end = max;
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    format!("{}...", &text[..end])
 }
 
 fn progress_bar(a: &RunArgs, steps: u64) -> Option<indicatif::ProgressBar> {

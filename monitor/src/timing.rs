@@ -377,6 +377,14 @@ impl TimingLog {
         Ok(())
     }
 
+    /// The first write error (naming the file), as soon as it happened: no interval is
+    /// written after it.
+    pub fn failure(&self) -> Option<String> {
+        self.error
+            .as_ref()
+            .map(|e| format!("writing {}: {e:#}", self.path.display()))
+    }
+
     /// Values of `timer` clamped to 60 s so far.
     pub fn clamped(&self, timer: Timer) -> u64 {
         self.clamped[timer.index()]
@@ -430,9 +438,13 @@ pub struct LoggedInterval {
     pub histogram: Histogram<u64>,
 }
 
-/// Reads every interval of an interval log, in file order.
+/// Reads every interval of an interval log, in file order. A last line without its newline
+/// (its writer was stopped in the middle of it: a full disk, a kill) is not an interval and is
+/// left out; every complete line before it is read.
 pub fn read_log(path: &Path) -> Result<Vec<LoggedInterval>> {
-    let text = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut text = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let complete = text.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+    text.truncate(complete);
     let mut deserializer = Deserializer::new();
     let mut out = Vec::new();
     for entry in IntervalLogIterator::new(&text) {
@@ -608,6 +620,37 @@ mod tests {
         assert!(intervals.iter().all(|i| i.start == Duration::ZERO));
         let json = serde_json::to_string(&q).unwrap();
         assert!(json.contains("\"p999\""), "{json}");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_log_cut_in_the_middle_of_a_line_reads_its_complete_intervals() {
+        let dir = scratch_dir("cut");
+        let path = dir.join("timing.hlog");
+        let mut log = TimingLog::create(&path, SystemTime::now()).unwrap();
+        assert!(!log.tick(T0));
+        for second in 1..=3 {
+            log.record(Timer::RoundTrip, 1_000 * second);
+            assert!(log.tick(T0 + second * 1_000 * MS));
+        }
+        log.finish().unwrap();
+        drop(log);
+        let whole = read_log(&path).unwrap();
+        // A full disk cut the last line in the middle (the writer had no room for the rest).
+        let bytes = std::fs::read(&path).unwrap();
+        let last_line = bytes[..bytes.len() - 1]
+            .iter()
+            .rposition(|&b| b == b'\n')
+            .unwrap();
+        std::fs::write(&path, &bytes[..last_line + 20]).unwrap();
+        let cut = read_log(&path).unwrap();
+        assert_eq!(cut.len(), whole.len() - 1);
+        for (a, b) in cut.iter().zip(&whole) {
+            assert_eq!(
+                (&a.tag, a.start, a.histogram.len()),
+                (&b.tag, b.start, b.histogram.len())
+            );
+        }
         std::fs::remove_dir_all(dir).unwrap();
     }
 

@@ -87,6 +87,7 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
         args.peer_timeout,
     )
     .context("opening the plant's ports")?;
+    ports.abort_sends_on(shutdown);
     let mut progress = Progress::default();
     let result = match args.rig {
         RigSpec::Sim => {
@@ -104,6 +105,17 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
         }
     };
 
+    // A send given up on a stop request (a dead monitor's full queue), or a controller that
+    // stopped on the same request (both children of a dead monitor), is an interruption.
+    let result = result.or_else(|e| {
+        if shutdown.requested()
+            && (link::protocol::interrupted(e.chain()) || e.is::<ControllerLost>())
+        {
+            Ok(End::Interrupted)
+        } else {
+            Err(e)
+        }
+    });
     let t_ns = progress.ticks.saturating_sub(1) * inputs.scenario.tick_ns();
     let (end, error) = match &result {
         Ok(End::Finished) => (EndKind::Finished, None),
@@ -133,6 +145,7 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
                 trip: progress.trip,
                 rig_stats: progress.rig_stats,
                 rig_round_trip: progress.rig_round_trip,
+                safe_stopped: progress.safe_stopped,
                 links: ports.counters(),
                 wall_s: progress.wall_s(),
                 end,
@@ -192,6 +205,7 @@ fn session<R: Rig>(
         });
     plant.shut_down();
     progress.rig_stats = plant.rig().stats();
+    progress.safe_stopped = plant.safe_stopped();
     progress.rig_round_trip = plant.rig().round_trip();
     result
 }
@@ -237,6 +251,19 @@ fn wait_ready(
         std::thread::sleep(STARTUP_POLL);
     }
 }
+
+/// The controller stopped or died before the run ended (the run then fails, after a tick of
+/// zero force).
+#[derive(Debug)]
+pub struct ControllerLost(pub String);
+
+impl std::fmt::Display for ControllerLost {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for ControllerLost {}
 
 /// Why the controller is lost, if it is: it published Stop, or no live process publishes
 /// commands any more (lists nodes: call at human rates).
