@@ -546,7 +546,8 @@ mod tests {
             .unwrap_err();
         assert_eq!(
             e.to_string(),
-            "scenario field model_error.l_pct = -100: must be > -100 (the controller's parameter must stay positive)"
+            "field model_error.l_pct = -100: must be > -100 (the controller's parameter must stay \
+             positive) (line 3)"
         );
         // 0.188 * 5 = 0.94 > 0.8
         let e = Scenario::from_toml_str("base = { case = 2 }\n[model_error]\nm_p_pct = 400\n")
