@@ -7,7 +7,7 @@ use crate::timing::Quantiles;
 use anyhow::{Context, Result};
 use hdrhistogram::Histogram;
 use runtime::{Pacer, RtApplied, RtRequest, Shutdown, Sleep, now_ns};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::time::Duration;
 
 /// Options of `monitor baseline`.
@@ -41,7 +41,7 @@ pub struct BaselineArgs {
 }
 
 /// The result of a baseline run.
-#[derive(Debug, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Baseline {
     /// Ticks released.
     pub ticks: u64,

@@ -6,7 +6,7 @@
 
 use monitor::{
     analyze, baseline, compare, export, figures, linearize, paper, plot, recover, replay, run,
-    sweep, tune,
+    soak, sweep, tune,
 };
 
 use anyhow::{Context, Result};
@@ -32,6 +32,14 @@ enum Cmd {
     /// to DIR/run.mcap and the loop timing to DIR/timing.hlog, and writes
     /// DIR/report.json and DIR/report.md. Default: case 2, HRNTSMC, real time.
     Run(Box<run::RunArgs>),
+    /// Runs the real-time loop for as long as asked (default 1h) with a live
+    /// status, after measuring the machine's floor, and judges it against
+    /// tail limits (lateness, round trip, missed cycles, drops, overruns,
+    /// trips, the fall): exit 0 when every limit held, 3 when one broke.
+    Soak(Box<soak::SoakArgs>),
+    /// One process of `monitor soak --load cpu:N` (spins until stopped).
+    #[command(hide = true)]
+    LoadWorker(runtime::ParentArgs),
     /// Measures the machine's own timer jitter: a bare loop on the plant's
     /// pacer with the same real-time options, and nothing else.
     Baseline(baseline::BaselineArgs),
@@ -140,6 +148,45 @@ fn run_cmd(a: &run::RunArgs) -> Result<ExitCode> {
         }
         Ok(ExitCode::from(3))
     }
+}
+
+/// Exit codes as `monitor run`'s; Ctrl-C gives the verdict so far (3 if a limit is broken
+/// already, else 130).
+fn soak_cmd(a: &soak::SoakArgs) -> Result<ExitCode> {
+    let shutdown = runtime::Shutdown::install().context("installing the signal handler")?;
+    let outcome = soak::soak(a, &shutdown)?;
+    let out = if a.run.out == std::path::Path::new(run::DEFAULT_OUT) {
+        std::path::PathBuf::from(soak::DEFAULT_OUT)
+    } else {
+        a.run.out.clone()
+    };
+    if a.run.json {
+        emit(&format!("{}\n", outcome.report.json()?))?;
+    } else {
+        emit(&outcome.report.markdown())?;
+        emit(&format!(
+            "\nwrote {}/{{run.mcap, timing.hlog, report.json, report.md}}\n",
+            out.display()
+        ))?;
+    }
+    for v in &outcome.violations {
+        eprintln!("monitor: limit broken: {v}");
+    }
+    Ok(if !outcome.violations.is_empty() {
+        ExitCode::from(3)
+    } else if outcome.report.interrupted {
+        eprintln!("monitor: interrupted; every limit held so far");
+        ExitCode::from(130)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+fn load_worker_cmd(a: runtime::ParentArgs) -> Result<ExitCode> {
+    let shutdown = runtime::Shutdown::install_with_parent(a.parent_pid)
+        .context("installing the signal handler")?;
+    soak::load_worker(&shutdown);
+    Ok(ExitCode::SUCCESS)
 }
 
 fn analyze_cmd(a: &analyze::AnalyzeArgs) -> Result<ExitCode> {
@@ -347,6 +394,8 @@ fn main() -> ExitCode {
     let r = match &cli.cmd {
         Cmd::Paper(a) => paper(a).map(|()| ExitCode::SUCCESS),
         Cmd::Run(a) => run_cmd(a),
+        Cmd::Soak(a) => soak_cmd(a),
+        Cmd::LoadWorker(a) => load_worker_cmd(*a),
         Cmd::Baseline(a) => baseline_cmd(a),
         Cmd::Tune(a) => tune_cmd(a),
         Cmd::Linearize(a) => linearize_cmd(a).map(|()| ExitCode::SUCCESS),

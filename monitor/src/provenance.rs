@@ -6,6 +6,10 @@
 use std::collections::BTreeMap;
 
 use link::protocol::{ControllerStats, PlantStats};
+use runtime::{InForce, Machine};
+use serde::{Deserialize, Serialize};
+
+use crate::baseline::Baseline;
 
 use crate::record::{PROVENANCE_METADATA_NAME, RunMetadata};
 
@@ -26,6 +30,25 @@ pub struct RunFacts {
     pub controller_stats: Option<ControllerStats>,
     /// Records dropped at the recorder's full queue.
     pub recorder_dropped: u64,
+    /// The machine the run ran on.
+    pub machine: Option<Machine>,
+    /// The monitor's own scheduling, read back from the OS.
+    pub monitor_in_force: Option<InForce>,
+    /// Resident memory of each process at the start and at the end of the run.
+    pub resident: BTreeMap<String, Resident>,
+    /// The bare loop measured just before the run, in the same sitting (`monitor soak`).
+    pub baseline: Option<Baseline>,
+    /// The competing load that ran beside the loop (`--load`), if any.
+    pub load: Option<String>,
+}
+
+/// Resident set of one process [kB], when the links were up and when the plant stopped.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Resident {
+    /// At the start of the run [kB].
+    pub start_kb: u64,
+    /// At the end of the run [kB].
+    pub end_kb: u64,
 }
 
 const EXIT_SUFFIX: &str = "_exit";
@@ -74,6 +97,21 @@ impl RunFacts {
         for (name, status) in &self.exits {
             m.insert(format!("{name}{EXIT_SUFFIX}"), status.clone());
         }
+        if let Some(v) = &self.machine {
+            m.insert("machine".to_owned(), json(v));
+        }
+        if let Some(v) = &self.monitor_in_force {
+            m.insert("monitor_in_force".to_owned(), json(v));
+        }
+        if !self.resident.is_empty() {
+            m.insert("resident_kb".to_owned(), json(&self.resident));
+        }
+        if let Some(v) = &self.baseline {
+            m.insert("baseline".to_owned(), json(v));
+        }
+        if let Some(v) = &self.load {
+            m.insert("load".to_owned(), v.clone());
+        }
         m
     }
 
@@ -81,27 +119,46 @@ impl RunFacts {
     /// (a child's stats in another version's shape, say): those facts are then unknown, the
     /// rest is kept.
     pub fn from_metadata(m: &RunMetadata) -> (Self, Vec<String>) {
-        fn stats<T: serde::de::DeserializeOwned>(
+        fn read<T: serde::de::DeserializeOwned>(
             m: &RunMetadata,
-            name: &str,
+            key: &str,
+            what: &str,
             unread: &mut Vec<String>,
         ) -> Option<T> {
-            let key = format!("{name}_stats");
-            match m.get(&key).map(|s| serde_json::from_str(s)).transpose() {
+            match m.get(key).map(|s| serde_json::from_str(s)).transpose() {
                 Ok(v) => v,
                 Err(e) => {
                     unread.push(format!(
                         "the `{PROVENANCE_METADATA_NAME}` record's {key} could not be read \
-                         ({e}; written by another version?): the {name}'s own counters are \
-                         unknown"
+                         ({e}; written by another version?): {what} unknown"
                     ));
                     None
                 }
             }
         }
         let mut unread = Vec::new();
-        let plant_stats: Option<PlantStats> = stats(m, "plant", &mut unread);
-        let controller_stats: Option<ControllerStats> = stats(m, "controller", &mut unread);
+        let plant_stats: Option<PlantStats> = read(
+            m,
+            "plant_stats",
+            "the plant's own counters are",
+            &mut unread,
+        );
+        let controller_stats: Option<ControllerStats> = read(
+            m,
+            "controller_stats",
+            "the controller's own counters are",
+            &mut unread,
+        );
+        let machine = read(m, "machine", "the machine is", &mut unread);
+        let monitor_in_force = read(
+            m,
+            "monitor_in_force",
+            "the monitor's scheduling is",
+            &mut unread,
+        );
+        let resident =
+            read(m, "resident_kb", "the resident memory is", &mut unread).unwrap_or_default();
+        let baseline = read(m, "baseline", "the machine floor is", &mut unread);
         let recorder_dropped = match m.get("recorder_dropped").map(|v| v.parse::<u64>()) {
             None => 0,
             Some(Ok(n)) => n,
@@ -124,6 +181,11 @@ impl RunFacts {
             plant_stats,
             controller_stats,
             recorder_dropped,
+            machine,
+            monitor_in_force,
+            resident,
+            baseline,
+            load: m.get("load").cloned(),
         };
         (facts, unread)
     }
@@ -159,6 +221,17 @@ mod tests {
             plant_stats: None,
             controller_stats: Some(controller),
             recorder_dropped: 17,
+            machine: Some(runtime::Machine::probe()),
+            monitor_in_force: Some(runtime::InForce::probe()),
+            resident: BTreeMap::from([(
+                "plant".to_owned(),
+                Resident {
+                    start_kb: 100,
+                    end_kb: 104,
+                },
+            )]),
+            baseline: None,
+            load: Some("cpu:2".to_owned()),
         };
         let m = facts.to_metadata();
         assert_eq!(m["plant-proc_exit"], "killed");

@@ -4,13 +4,17 @@
 
 use crate::analysis::events::EventSummary;
 use crate::analysis::{Analysis, Window};
-use crate::provenance::RunFacts;
+use crate::baseline::Baseline;
+use crate::provenance::{Resident, RunFacts};
 use crate::timing::Quantiles;
+use crate::verdict::Verdict;
 use anyhow::{Context, Result};
 use common::metrics::LesoErrorValues;
 use common::safety::TripRule;
 use common::scenario::Scenario;
 use link::Clock;
+use link::protocol::{ControllerStats, PlantStats};
+use runtime::{InForce, Machine};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -101,9 +105,111 @@ pub struct Report {
     /// The plant-time window analysed, when not the whole run.
     #[serde(skip_serializing_if = "Window::is_all")]
     pub window: Window,
+    /// Plant ticks released more than one period late (real time), from the plant's counters.
+    pub overruns: u64,
+    /// The machine the run ran on, when known.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub machine: Option<Machine>,
+    /// Each process's scheduling as the OS reported it (policy, priority, affinity, locked
+    /// memory, timer slack, debug build), when known.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub in_force: BTreeMap<String, InForce>,
+    /// Resident memory of each process at the start and at the end [kB].
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub resident_kb: BTreeMap<String, Resident>,
+    /// The machine's floor measured just before, in the same sitting (`monitor soak`), and the
+    /// plant's lateness as a ratio to it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub floor: Option<Floor>,
+    /// The competing load that ran beside the loop (`--load`), if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub load: Option<String>,
+    /// The verdict against the run's limits, when it was judged.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub verdict: Option<Verdict>,
     /// What this report could not know, or where it differs from the live one.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub notes: Vec<String>,
+}
+
+/// The bare loop's lateness beside the plant's: how much of the plant's lateness is the
+/// machine's own.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Floor {
+    /// The bare loop (`monitor baseline`), run just before with the plant's settings.
+    pub baseline: Baseline,
+    /// Plant lateness / bare-loop lateness at p50, p99, p99.9 and max (`None` where the bare
+    /// loop measured 0).
+    pub lateness_ratio: BTreeMap<&'static str, Option<f64>>,
+}
+
+impl Floor {
+    fn of(baseline: &Baseline, plant: Option<&Quantiles>) -> Self {
+        let b = &baseline.lateness;
+        let ratio = |p: f64, f: f64| (f > 0.0).then(|| p / f);
+        let lateness_ratio = plant.map_or_else(BTreeMap::new, |p| {
+            BTreeMap::from([
+                ("p50", ratio(p.p50, b.p50)),
+                ("p99", ratio(p.p99, b.p99)),
+                ("p99.9", ratio(p.p999, b.p999)),
+                ("max", ratio(p.max, b.max)),
+            ])
+        });
+        Self {
+            baseline: baseline.clone(),
+            lateness_ratio,
+        }
+    }
+}
+
+/// Samples lost per link: from sequence gaps at the monitor, at each child (from its counters),
+/// and at the recorder.
+fn losses(a: &Analysis, facts: Option<&RunFacts>) -> BTreeMap<String, u64> {
+    let mut dropped: BTreeMap<String, u64> = a
+        .links
+        .iter()
+        .map(|(k, v)| (format!("{k}@monitor"), v.lost))
+        .collect();
+    if let Some(f) = facts {
+        dropped.insert("recorder_queue".to_owned(), f.recorder_dropped);
+    }
+    if let Some(c) = facts.and_then(|f| f.controller_stats.as_ref()) {
+        dropped.insert(
+            "measurement@controller".to_owned(),
+            c.links.measurement.lost,
+        );
+    }
+    if let Some(p) = facts.and_then(|f| f.plant_stats.as_ref()) {
+        dropped.insert("command@plant".to_owned(), p.links.command.lost);
+    }
+    dropped
+}
+
+/// Each process's scheduling in force, and a note for each debug build.
+fn in_force(
+    plant: Option<&PlantStats>,
+    controller: Option<&ControllerStats>,
+    facts: Option<&RunFacts>,
+    notes: &mut Vec<String>,
+) -> BTreeMap<String, InForce> {
+    let mut in_force = BTreeMap::new();
+    let forces = [
+        ("plant", plant.and_then(|p| p.rt.in_force.clone())),
+        ("controller", controller.and_then(|c| c.rt.in_force.clone())),
+        ("monitor", facts.and_then(|f| f.monitor_in_force.clone())),
+    ];
+    for (name, f) in forces {
+        if let Some(f) = f {
+            if f.debug_build {
+                notes.push(format!(
+                    "DEBUG BUILD: the {name} was built without optimisation; its timing \
+                     says little about a release build (cargo build --release)"
+                ));
+            }
+            in_force.insert(name.to_owned(), f);
+        }
+    }
+    in_force
 }
 
 /// Events other than start, ready and stop listed in `report.md` (all are in `report.json`).
@@ -120,46 +226,28 @@ impl Report {
     ) -> Self {
         let ix = &a.summary.indexes;
         let st = &a.summary.stats;
-        let mut dropped: BTreeMap<String, u64> = a
-            .links
-            .iter()
-            .map(|(k, v)| (format!("{k}@monitor"), v.lost))
-            .collect();
         let mut notes = Vec::new();
         let plant_stats = facts.and_then(|f| f.plant_stats.as_ref());
         let controller_stats = facts.and_then(|f| f.controller_stats.as_ref());
-        match facts {
-            Some(f) => {
-                dropped.insert("recorder_queue".to_owned(), f.recorder_dropped);
-            }
-            None => notes.push(
+        if facts.is_none() {
+            notes.push(
                 "no provenance record (the monitor did not finish the file: it was killed, or \
                  the file was recovered): the processes' own counters, exit statuses and \
                  real-time settings are unknown, and the losses are only those the recording \
                  shows"
                     .to_owned(),
-            ),
-        }
-        if let Some(c) = controller_stats {
-            dropped.insert(
-                "measurement@controller".to_owned(),
-                c.links.measurement.lost,
             );
         }
-        if let Some(p) = plant_stats {
-            dropped.insert("command@plant".to_owned(), p.links.command.lost);
-        }
+        let dropped = losses(a, facts);
         let missed = plant_stats.map_or(a.summary.missed_cycles, |p| p.missed_cycles);
-        let mut rt = BTreeMap::new();
-        let rts = [
+        let in_force = in_force(plant_stats, controller_stats, facts, &mut notes);
+        let rt = [
             ("plant", plant_stats.map(|p| &p.rt)),
             ("controller", controller_stats.map(|c| &c.rt)),
-        ];
-        for (name, applied) in rts {
-            if let Some(v) = applied.and_then(|r| serde_json::to_value(r).ok()) {
-                rt.insert(name.to_owned(), v);
-            }
-        }
+        ]
+        .into_iter()
+        .filter_map(|(name, applied)| Some((name.to_owned(), serde_json::to_value(applied?).ok()?)))
+        .collect();
         if !a.window.is_all() {
             notes.push(
                 "restricted to a window of plant time: the indexes are means over its samples, \
@@ -213,6 +301,15 @@ impl Report {
             faults: scenario.faults,
             events: a.events.clone(),
             window: a.window,
+            overruns: plant_stats.map_or(0, |p| p.overruns),
+            machine: facts.and_then(|f| f.machine.clone()),
+            in_force,
+            resident_kb: facts.map(|f| f.resident.clone()).unwrap_or_default(),
+            floor: facts
+                .and_then(|f| f.baseline.as_ref())
+                .map(|b| Floor::of(b, a.timing.get("tick_lateness"))),
+            load: facts.and_then(|f| f.load.clone()),
+            verdict: None,
             notes,
         }
     }
@@ -256,8 +353,8 @@ impl Report {
         );
         let _ = writeln!(
             o,
-            "- ticks {}; achieved rate {:.1} Hz; missed cycles {}",
-            self.ticks, self.achieved_rate_hz, self.missed_cycles
+            "- ticks {}; achieved rate {:.1} Hz; missed cycles {}; overruns {}",
+            self.ticks, self.achieved_rate_hz, self.missed_cycles, self.overruns
         );
         let drops: Vec<String> = self
             .dropped
@@ -293,6 +390,7 @@ impl Report {
                 q.p50, q.p90, q.p99, q.p999, q.max, q.count
             );
         }
+        self.markdown_conditions(&mut o);
         for (name, rt) in &self.rt {
             if let Some(w) = rt
                 .get("warnings")
@@ -309,7 +407,56 @@ impl Report {
                 );
             }
         }
+        if let Some(v) = &self.verdict {
+            let _ = write!(o, "\n{}", v.markdown());
+        }
         o
+    }
+
+    /// The conditions of the run (machine, scheduling in force, memory, floor, load), for
+    /// [`markdown`](Self::markdown).
+    fn markdown_conditions(&self, o: &mut String) {
+        if let Some(m) = &self.machine {
+            let _ = writeln!(o, "\n- machine: {}", m.summary());
+        }
+        for (name, f) in &self.in_force {
+            let _ = writeln!(o, "- {name}: {}", f.summary());
+        }
+        for (name, r) in &self.resident_kb {
+            let _ = writeln!(
+                o,
+                "- {name} resident memory: {} kB at the start, {} kB at the end",
+                r.start_kb, r.end_kb
+            );
+        }
+        if let Some(l) = &self.load {
+            let _ = writeln!(o, "- competing load: {l}");
+        }
+        if let Some(f) = &self.floor {
+            let b = &f.baseline.lateness;
+            let r = |k: &str| {
+                f.lateness_ratio
+                    .get(k)
+                    .copied()
+                    .flatten()
+                    .map_or_else(|| "-".to_owned(), |x| format!("{x:.1}x"))
+            };
+            let _ = writeln!(
+                o,
+                "- machine floor (bare loop, {} ticks, {} overruns): lateness p50 {:.1} us, \
+                 p99 {:.1} us, p99.9 {:.1} us, max {:.1} us; the plant's is {}, {}, {}, {} of it",
+                f.baseline.ticks,
+                f.baseline.overruns,
+                b.p50,
+                b.p99,
+                b.p999,
+                b.max,
+                r("p50"),
+                r("p99"),
+                r("p99.9"),
+                r("max")
+            );
+        }
     }
 
     /// The notes and the events, for [`markdown`](Self::markdown).

@@ -4,11 +4,14 @@
 
 use crate::analysis::RunAnalysis;
 use crate::analyze::BadInput;
-use crate::provenance::RunFacts;
+use crate::baseline::Baseline;
+use crate::provenance::{Resident, RunFacts};
 use crate::record::{PROVENANCE_METADATA_NAME, Record, Recorder, WhenFull};
 use crate::report::Report;
 use crate::rig_choice::{RigChoice, start_emulator};
+use crate::status::Status;
 use crate::timing::TimingLog;
+use crate::verdict::Limits;
 use anyhow::{Context, Result, bail};
 use common::control::ControllerKind;
 use common::faults::JitterKind;
@@ -21,6 +24,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant, SystemTime};
 
+/// Where a run writes by default.
+pub const DEFAULT_OUT: &str = "out/run";
+
 /// Options of `monitor run`.
 #[derive(Debug, clap::Args)]
 // A negative value must reach validation, which names the field, instead of
@@ -30,11 +36,12 @@ use std::time::{Duration, Instant, SystemTime};
     after_help = "Exit codes: 0 success; 1 a failed run (a crashed peer, a failed write, a \
                   lockstep run that lost a sample; what was recorded stays readable); 2 bad \
                   input (an option, a scenario file, a prefix in use by a live run, an output \
-                  directory holding another run; nothing is started or written); 3 a --max-* \
-                  limit exceeded; 130 stopped by Ctrl-C or SIGTERM (everything up to the stop \
+                  directory holding another run; nothing is started or written); 3 a limit \
+                  broken (a --max-* option, or a fallen pendulum without --allow-fall); 130 stopped by Ctrl-C or SIGTERM (everything up to the stop \
                   is recorded)."
 )]
 #[allow(clippy::struct_excessive_bools)] // independent command-line switches
+#[derive(Clone)]
 pub struct RunArgs {
     /// Paper case 1, 2 or 3 (ignored with --scenario).
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=3))]
@@ -59,7 +66,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Output directory. One that holds another run's files is refused (see --force).
-    #[arg(long, default_value = "out/run")]
+    #[arg(long, default_value = DEFAULT_OUT)]
     pub out: PathBuf,
     /// Remove another run's files from the output directory first, instead of refusing it.
     #[arg(long)]
@@ -146,17 +153,23 @@ pub struct RunArgs {
     pub controller_cpu: Option<usize>,
 
     /// Exit with code 3 if more cycles than this were missed.
-    #[arg(long)]
+    #[arg(long, visible_alias = "max-missed", value_name = "N")]
     pub max_missed_cycles: Option<u64>,
     /// Exit with code 3 if more samples than this were lost on any link.
-    #[arg(long)]
+    #[arg(long, value_name = "N")]
     pub max_dropped: Option<u64>,
+    /// A fallen pendulum is not a broken limit (by default it is: exit code 3).
+    #[arg(long)]
+    pub allow_fall: bool,
     /// Print report.json on stdout instead of the summary.
     #[arg(long)]
     pub json: bool,
-    /// No progress bar.
+    /// No progress bar and no status lines.
     #[arg(long)]
     pub no_progress: bool,
+    /// How often a plain status line goes to stderr when it is not a terminal (a CI log).
+    #[arg(long, value_parser = humantime::parse_duration, default_value = "10s", value_name = "DURATION")]
+    pub status_every: Duration,
     /// Directory of plant-proc and controller-proc (default: next to this binary).
     #[arg(long)]
     pub bin_dir: Option<PathBuf>,
@@ -257,6 +270,8 @@ const CHILD_EXIT_GRACE: Duration = Duration::from_secs(3);
 const CHILD_CHECK: Duration = Duration::from_millis(20);
 /// How long the monitor keeps recording after a child crashed, waiting for the plant's Stop.
 const CRASH_GRACE: Duration = Duration::from_secs(1);
+/// How often the resident memory of the processes is read.
+const RESIDENT_EVERY: Duration = Duration::from_secs(1);
 /// How long the children get to stop after a Ctrl-C or SIGTERM.
 const STOP_GRACE: Duration = Duration::from_secs(5);
 
@@ -301,6 +316,29 @@ fn bin_path(dir: Option<&Path>, name: &str) -> Result<PathBuf> {
         p.display()
     );
     Ok(p)
+}
+
+impl RunArgs {
+    /// The limits these options ask for: `--max-missed-cycles`, `--max-dropped` and the fall.
+    pub fn limits(&self) -> Limits {
+        Limits {
+            max_missed: self.max_missed_cycles,
+            max_dropped: self.max_dropped,
+            allow_fall: Some(self.allow_fall),
+            ..Limits::default()
+        }
+    }
+}
+
+/// What a run is judged against and measured beside, beyond its options (`monitor soak`).
+#[derive(Debug, Clone, Default)]
+pub struct Extras {
+    /// The limits of the verdict.
+    pub limits: Limits,
+    /// The bare loop measured just before, in the same sitting.
+    pub baseline: Option<Baseline>,
+    /// The competing load that runs beside the loop, described.
+    pub load: Option<String>,
 }
 
 /// What a run ended with.
@@ -361,9 +399,19 @@ fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
 }
 
 /// Runs `monitor run`.
-#[allow(clippy::too_many_lines)] // one linear sequence: start, wait, record, stop, report
 pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
+    let extras = Extras {
+        limits: a.limits(),
+        ..Extras::default()
+    };
+    run_with(a, shutdown, &extras)
+}
+
+/// Runs as [`run`] does, judged against `extras.limits` and with its other facts in the report.
+#[allow(clippy::too_many_lines)] // one linear sequence: start, wait, record, stop, report
+pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Outcome> {
     let scenario = build_scenario(a)?;
+    let machine = runtime::Machine::probe();
     // Find both children before anything is written.
     let plant_bin = bin_path(a.bin_dir.as_deref(), "plant-proc")?;
     let controller_bin = bin_path(a.bin_dir.as_deref(), "controller-proc")?;
@@ -532,7 +580,28 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         .publish(RunEventKind::Ready, 0, 0, "monitor ready")?;
 
     let steps = scenario.steps();
-    let progress = progress_bar(a, steps);
+    let mut status = Status::new(a.no_progress, a.status_every, steps, scenario.tick_ns());
+    let mut last_missed = 0u64;
+    // Resident memory of every process, at the start and (refreshed while they run) the end.
+    let pids: Vec<(String, u32)> = children
+        .iter()
+        .filter_map(|c| Some((c.name().trim_end_matches("-proc").to_owned(), c.id()?)))
+        .chain([("monitor".to_owned(), std::process::id())])
+        .collect();
+    let mut resident: BTreeMap<String, Resident> = pids
+        .iter()
+        .filter_map(|(n, pid)| {
+            let kb = runtime::machine::resident_kb(*pid)?;
+            Some((
+                n.clone(),
+                Resident {
+                    start_kb: kb,
+                    end_kb: kb,
+                },
+            ))
+        })
+        .collect();
+    let mut resident_read = Instant::now();
     let mut last_tick = 0u64;
     let mut last_t_ns = 0u64;
     let mut forwarded_stop: Option<Instant> = None;
@@ -550,6 +619,7 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         while let Some(t) = ports.truth.try_recv()? {
             last_tick = t.seq;
             last_t_ns = t.t_ns;
+            last_missed = t.missed_cycles;
             sink.take(Record::Truth(t, now_ns()));
             any = true;
         }
@@ -567,8 +637,16 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         })?;
         let plant_stopped = ports.events.news().stopped(Sender::Plant);
         sink.timing.tick(now_ns());
-        if let Some(p) = &progress {
-            p.set_position(last_tick);
+        status.update(&sink.analysis, last_tick, last_missed);
+        if plant_stopped.is_none() && resident_read.elapsed() >= RESIDENT_EVERY {
+            resident_read = Instant::now();
+            for (n, pid) in &pids {
+                if let (Some(r), Some(kb)) =
+                    (resident.get_mut(n), runtime::machine::resident_kb(*pid))
+                {
+                    r.end_kb = kb;
+                }
+            }
         }
         // The children are checked at a fixed interval, busy or not: a dead child is noticed
         // within CHILD_CHECK even while the other one still sends.
@@ -639,9 +717,7 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
             }
         }
     }
-    if let Some(p) = progress {
-        p.finish_and_clear();
-    }
+    status.finish();
     // The plant first (it is the master clock), then the controller, which stops on the
     // plant's Stop; each gets SIGTERM and then SIGKILL if it does not stop by itself.
     let mut statuses: Vec<_> = children
@@ -701,11 +777,19 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         plant_stats: read_stats::<PlantStats>(&a.out.join("plant.json")),
         controller_stats: read_stats::<ControllerStats>(&a.out.join("controller.json")),
         recorder_dropped: recorder.dropped(),
+        machine: Some(machine),
+        monitor_in_force: Some(runtime::InForce::probe()),
+        resident,
+        baseline: extras.baseline.clone(),
+        load: extras.load.clone(),
     };
     recorder.metadata(PROVENANCE_METADATA_NAME, facts.to_metadata());
     let recorded = recorder.finish();
 
-    let report = Report::build(&scenario, a.clock, &analysis.analysis(), Some(&facts));
+    let mut report = Report::build(&scenario, a.clock, &analysis.analysis(), Some(&facts));
+    let verdict = extras.limits.judge(&report);
+    let violations = verdict.broken();
+    report.verdict = Some(verdict);
     let reported = report.write(&a.out);
     if let Some(e) = write_error {
         bail!(
@@ -728,22 +812,6 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
             "a lockstep run must lose nothing, but lost {lost}; what was recorded is in {}",
             a.out.display()
         );
-    }
-    let mut violations = Vec::new();
-    if let Some(max) = a.max_missed_cycles
-        && report.missed_cycles > max
-    {
-        violations.push(format!(
-            "{} missed cycles > limit {max}",
-            report.missed_cycles
-        ));
-    }
-    if let Some(max) = a.max_dropped {
-        for (k, v) in &report.dropped {
-            if *v > max {
-                violations.push(format!("{v} samples lost on {k} > limit {max}"));
-            }
-        }
     }
     Ok(Outcome { report, violations })
 }
@@ -814,21 +882,6 @@ fn excerpt(text: &str, max: usize) -> String {
         end -= 1;
     }
     format!("{}...", &text[..end])
-}
-
-fn progress_bar(a: &RunArgs, steps: u64) -> Option<indicatif::ProgressBar> {
-    if a.no_progress || a.json {
-        return None;
-    }
-    let p = indicatif::ProgressBar::new(steps + 1);
-    p.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} ticks ({per_sec}, eta {eta})",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-        .progress_chars("=> "),
-    );
-    Some(p)
 }
 
 #[cfg(test)]

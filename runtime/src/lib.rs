@@ -5,6 +5,9 @@
 //!
 //! No control math lives here (that is `common`) and no transport (that is `link`).
 
+pub mod machine;
+
+pub use machine::{InForce, Machine};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -175,6 +178,10 @@ pub struct RtApplied {
     pub timer_slack_ns: Option<u64>,
     /// One line per refused request, naming it and the OS's reason.
     pub warnings: Vec<String>,
+    /// The settings read back from the OS afterwards (policy, priority, affinity, locked
+    /// memory, timer slack, build); `None` in stats files of older builds.
+    #[serde(default)]
+    pub in_force: Option<InForce>,
 }
 
 impl RtRequest {
@@ -235,6 +242,7 @@ impl RtRequest {
                     .push(format!("SCHED_FIFO priority {p} refused: {e:?}")),
             }
         }
+        out.in_force = Some(InForce::probe());
         out
     }
 }

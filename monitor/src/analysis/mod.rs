@@ -180,15 +180,29 @@ impl RunAnalysis {
         &self.timing
     }
 
+    /// Wall time between the first and the last truth so far [s] (the plant's stamps).
+    pub fn truth_span_s(&self) -> f64 {
+        self.last_truth_stamp
+            .saturating_sub(self.first_truth_stamp.unwrap_or(self.last_truth_stamp)) as f64
+            * 1e-9
+    }
+
+    /// Ticks from the first truth to the last so far, both included (0 without truth).
+    pub fn ticks_so_far(&self) -> u64 {
+        self.last_tick
+            .map_or(0, |t| t - self.first_tick.unwrap_or(t) + 1)
+    }
+
+    /// Samples lost so far on the links the monitor receives (cheap, for a live status).
+    pub fn lost_so_far(&self) -> u64 {
+        self.links.iter().map(|g| g.lost).sum()
+    }
+
     /// The analysis so far (the fold goes on).
     pub fn analysis(&self) -> Analysis {
         let first_tick = self.first_tick.unwrap_or(0);
         let last_tick = self.last_tick.unwrap_or(0);
-        let wall_s = self
-            .last_truth_stamp
-            .saturating_sub(self.first_truth_stamp.unwrap_or(self.last_truth_stamp))
-            as f64
-            * 1e-9;
+        let wall_s = self.truth_span_s();
         Analysis {
             summary: self.scorer.summary(self.guard_activations),
             leso: self.leso.values(),
@@ -202,7 +216,7 @@ impl RunAnalysis {
             } else {
                 0.0
             },
-            ticks: self.last_tick.map_or(0, |t| t - first_tick + 1),
+            ticks: self.ticks_so_far(),
             guard_activations: self.guard_activations,
             events: self.events.summary(),
             trips: self.trips.clone(),

@@ -1,0 +1,291 @@
+//! The verdict of a run against its limits: each limit named, held or broken, with the measured
+//! value beside it. `monitor run` judges its `--max-*` options and the fall; `monitor soak`
+//! judges the soak's tail limits too. A broken limit makes either exit with code 3.
+//!
+//! The limits come from a TOML file (`--limits FILE`, every key optional, an unknown key is an
+//! error naming it) with command-line options over it:
+//!
+//! ```toml
+//! max_lateness_p999 = "300us"   # plant tick lateness, 99.9th percentile
+//! max_round_trip_p99 = "250us"  # measurement published -> command at the plant, 99th percentile
+//! max_missed = 0                # missed cycles
+//! max_dropped = 0               # samples lost, on the worst link
+//! max_overruns = 0              # plant ticks released more than one period late
+//! max_trips = 0                 # safety supervisor trips
+//! allow_fall = false            # a fallen pendulum is a broken limit unless allowed
+//! ```
+//!
+//! The judgement is a pure function of the [`Report`]: `monitor analyze` of a recorded run gives
+//! the same verdict as the live one for the same limits.
+
+use crate::report::Report;
+use anyhow::{Context, Result};
+use serde::{Deserialize, Deserializer, Serialize};
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Duration;
+
+/// The limits a run is judged against; `None` is not judged.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Limits {
+    /// Plant tick lateness, 99th percentile.
+    #[serde(default, deserialize_with = "duration")]
+    pub max_lateness_p99: Option<Duration>,
+    /// Plant tick lateness, 99.9th percentile.
+    #[serde(default, deserialize_with = "duration")]
+    pub max_lateness_p999: Option<Duration>,
+    /// Round trip (measurement published -> command at the plant), 99th percentile.
+    #[serde(default, deserialize_with = "duration")]
+    pub max_round_trip_p99: Option<Duration>,
+    /// Round trip, 99.9th percentile.
+    #[serde(default, deserialize_with = "duration")]
+    pub max_round_trip_p999: Option<Duration>,
+    /// Missed cycles.
+    pub max_missed: Option<u64>,
+    /// Samples lost on any one link (the worst is judged).
+    pub max_dropped: Option<u64>,
+    /// Plant ticks released more than one period late.
+    pub max_overruns: Option<u64>,
+    /// Safety supervisor trips.
+    pub max_trips: Option<u64>,
+    /// Whether a fallen pendulum is allowed (not allowed unless `true`).
+    pub allow_fall: Option<bool>,
+}
+
+fn duration<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Duration>, D::Error> {
+    let s = String::deserialize(d)?;
+    humantime::parse_duration(&s).map(Some).map_err(|e| {
+        serde::de::Error::custom(format!(
+            "{s:?} is not a duration ({e}); write e.g. \"250us\""
+        ))
+    })
+}
+
+impl Limits {
+    /// Reads a limits file; an error names the file, the key and the line.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading the limits file {}", path.display()))?;
+        toml::from_str(&text).map_err(|e| {
+            anyhow::Error::new(crate::analyze::BadInput(format!(
+                "limits file {}: {e}",
+                path.display()
+            )))
+        })
+    }
+
+    /// `self` with every limit `over` sets replacing this one's.
+    #[must_use]
+    pub fn overridden_by(self, over: &Self) -> Self {
+        Self {
+            max_lateness_p99: over.max_lateness_p99.or(self.max_lateness_p99),
+            max_lateness_p999: over.max_lateness_p999.or(self.max_lateness_p999),
+            max_round_trip_p99: over.max_round_trip_p99.or(self.max_round_trip_p99),
+            max_round_trip_p999: over.max_round_trip_p999.or(self.max_round_trip_p999),
+            max_missed: over.max_missed.or(self.max_missed),
+            max_dropped: over.max_dropped.or(self.max_dropped),
+            max_overruns: over.max_overruns.or(self.max_overruns),
+            max_trips: over.max_trips.or(self.max_trips),
+            allow_fall: over.allow_fall.or(self.allow_fall),
+        }
+    }
+
+    /// Judges `report` against these limits.
+    pub fn judge(&self, report: &Report) -> Verdict {
+        let mut checks = Vec::new();
+        let quantile = |tag: &str, q: fn(&crate::timing::Quantiles) -> f64| {
+            report.timing.get(tag).filter(|v| v.count > 0).map(q)
+        };
+        let timed = [
+            (
+                "lateness p99",
+                self.max_lateness_p99,
+                quantile("tick_lateness", |q| q.p99),
+            ),
+            (
+                "lateness p99.9",
+                self.max_lateness_p999,
+                quantile("tick_lateness", |q| q.p999),
+            ),
+            (
+                "round trip p99",
+                self.max_round_trip_p99,
+                quantile("round_trip", |q| q.p99),
+            ),
+            (
+                "round trip p99.9",
+                self.max_round_trip_p999,
+                quantile("round_trip", |q| q.p999),
+            ),
+        ];
+        for (name, limit, measured_us) in timed {
+            let Some(limit) = limit else { continue };
+            let limit_us = limit.as_secs_f64() * 1e6;
+            checks.push(match measured_us {
+                Some(us) => Check {
+                    limit: name.to_owned(),
+                    bound: format!("<= {limit_us:.0} us"),
+                    measured: format!("{us:.1} us"),
+                    held: us <= limit_us,
+                },
+                // A tail limit with nothing measured cannot be said to hold.
+                None => Check {
+                    limit: name.to_owned(),
+                    bound: format!("<= {limit_us:.0} us"),
+                    measured: "nothing measured".to_owned(),
+                    held: false,
+                },
+            });
+        }
+        if let Some(max) = self.max_missed {
+            checks.push(Check::count("missed cycles", report.missed_cycles, max));
+        }
+        if let Some(max) = self.max_dropped {
+            let (link, worst) = report
+                .dropped
+                .iter()
+                .max_by_key(|(_, n)| **n)
+                .map_or(("any link", 0), |(k, n)| (k.as_str(), *n));
+            let mut c = Check::count("dropped samples", worst, max);
+            if worst > 0 {
+                let total: u64 = report.dropped.values().sum();
+                c.measured = format!("{worst} on {link} ({total} in all)");
+            }
+            checks.push(c);
+        }
+        if let Some(max) = self.max_overruns {
+            checks.push(Check::count("overruns", report.overruns, max));
+        }
+        if let Some(max) = self.max_trips {
+            let mut c = Check::count("safety trips", report.trips.len() as u64, max);
+            if let Some(t) = report.trips.first() {
+                c.measured = format!("{} ({} at tick {})", report.trips.len(), t.rule, t.tick);
+            }
+            checks.push(c);
+        }
+        if !self.allow_fall.unwrap_or(false) {
+            checks.push(Check {
+                limit: "pendulum upright".to_owned(),
+                bound: "never falls (--allow-fall to allow)".to_owned(),
+                measured: report
+                    .fell_at_s
+                    .map_or_else(|| "upright".to_owned(), |t| format!("fell at {t:.3} s")),
+                held: report.fell_at_s.is_none(),
+            });
+        }
+        Verdict { checks }
+    }
+}
+
+/// One limit, judged.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Check {
+    /// What is limited (`"lateness p99.9"`, `"missed cycles"`, ...).
+    pub limit: String,
+    /// The bound (`"<= 300 us"`).
+    pub bound: String,
+    /// What was measured.
+    pub measured: String,
+    /// Whether the limit held.
+    pub held: bool,
+}
+
+impl Check {
+    fn count(name: &str, measured: u64, max: u64) -> Self {
+        Self {
+            limit: name.to_owned(),
+            bound: format!("<= {max}"),
+            measured: measured.to_string(),
+            held: measured <= max,
+        }
+    }
+
+    /// `held   lateness p99.9 <= 300 us: 165.2 us`.
+    pub fn line(&self) -> String {
+        format!(
+            "{:<6} {} {}: {}",
+            if self.held { "held" } else { "BROKEN" },
+            self.limit,
+            self.bound,
+            self.measured
+        )
+    }
+}
+
+/// Every limit of a run, judged.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Verdict {
+    /// The checks, in a fixed order.
+    pub checks: Vec<Check>,
+}
+
+impl Verdict {
+    /// Whether every limit held.
+    pub fn held(&self) -> bool {
+        self.checks.iter().all(|c| c.held)
+    }
+
+    /// The broken limits, one line each.
+    pub fn broken(&self) -> Vec<String> {
+        self.checks
+            .iter()
+            .filter(|c| !c.held)
+            .map(|c| format!("{} {}: {}", c.limit, c.bound, c.measured))
+            .collect()
+    }
+
+    /// The Markdown section.
+    pub fn markdown(&self) -> String {
+        let mut o = format!(
+            "verdict: {}\n",
+            if self.held() {
+                "every limit held"
+            } else {
+                "LIMIT BROKEN"
+            }
+        );
+        for c in &self.checks {
+            let _ = writeln!(o, "  {}", c.line());
+        }
+        o
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn limits(text: &str) -> Result<Limits, String> {
+        toml::from_str(text).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn a_limits_file_reads_durations_and_counts_and_names_a_bad_key() {
+        let l =
+            limits("max_lateness_p999 = \"300us\"\nmax_missed = 0\nallow_fall = true\n").unwrap();
+        assert_eq!(l.max_lateness_p999, Some(Duration::from_micros(300)));
+        assert_eq!(l.max_missed, Some(0));
+        assert_eq!(l.allow_fall, Some(true));
+        let e = limits("max_mised = 0\n").unwrap_err();
+        assert!(e.contains("max_mised") && e.contains("line 1"), "{e}");
+        let e = limits("max_round_trip_p99 = \"fast\"\n").unwrap_err();
+        assert!(
+            e.contains("max_round_trip_p99") && e.contains("not a duration"),
+            "{e}"
+        );
+        let e = limits("max_missed = -1\n").unwrap_err();
+        assert!(e.contains("max_missed"), "{e}");
+    }
+
+    #[test]
+    fn options_override_the_file() {
+        let file = limits("max_missed = 5\nmax_dropped = 1\n").unwrap();
+        let over = Limits {
+            max_missed: Some(0),
+            ..Limits::default()
+        };
+        let l = file.overridden_by(&over);
+        assert_eq!((l.max_missed, l.max_dropped), (Some(0), Some(1)));
+    }
+}

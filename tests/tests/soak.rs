@@ -1,0 +1,214 @@
+//! End-to-end tests of `monitor soak`: a short soak with generous limits passes (exit 0) with
+//! its verdict, its floor, what was in force and its status lines; a plant stopped for 1.5 s in
+//! the middle of a soak breaks the overrun limit, which the verdict names (exit 3); a bad limits
+//! file is refused before anything runs (exit 2).
+//!
+//! No time is asserted: the stall is a SIGSTOP of 1.5 s, which makes at least ~1500 periods
+//! late whatever the machine's load, and the generous limits hold on any machine.
+
+use hil_tests::{
+    KillOnDrop, OutDir, bin_dir, pid_of, report, run_with_limit, signal, unique_prefix,
+};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const LIMIT: Duration = Duration::from_secs(300);
+
+/// Limits no machine breaks, however loaded, except on the fall (allowed) and the trips.
+const GENEROUS: [&str; 13] = [
+    "--max-lateness-p999",
+    "60s",
+    "--max-round-trip-p99",
+    "60s",
+    "--max-missed",
+    "100000000",
+    "--max-dropped",
+    "100000000",
+    "--max-overruns",
+    "100000000",
+    "--max-trips",
+    "1",
+    "--allow-fall",
+];
+
+fn soak(prefix: &str, out: &OutDir, args: &[&str]) -> Command {
+    let mut c = Command::new(bin_dir().join("monitor"));
+    c.arg("soak")
+        .arg("--prefix")
+        .arg(prefix)
+        .arg("--out")
+        .arg(out.path())
+        .args(args)
+        .stdin(Stdio::null());
+    c
+}
+
+fn checks(r: &serde_json::Value) -> Vec<(String, bool)> {
+    r["verdict"]["checks"]
+        .as_array()
+        .expect("a verdict")
+        .iter()
+        .map(|c| {
+            (
+                c["limit"].as_str().unwrap().to_owned(),
+                c["held"].as_bool().unwrap(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn a_short_soak_with_generous_limits_passes_with_its_verdict_floor_and_status() {
+    let prefix = unique_prefix("soak_pass");
+    let _cleanup = KillOnDrop(prefix.clone());
+    let out = OutDir::new(&prefix);
+    let mut args = vec![
+        "--duration",
+        "4s",
+        "--baseline",
+        "1s",
+        "--status-every",
+        "500ms",
+    ];
+    args.extend(GENEROUS);
+    let (status, stdout, stderr) = run_with_limit("monitor", soak(&prefix, &out, &args), LIMIT);
+    assert_eq!(status.code(), Some(0), "{stdout}\n{stderr}");
+    let r = report(out.path());
+    let c = checks(&r);
+    let names: Vec<&str> = c.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "lateness p99.9",
+            "round trip p99",
+            "missed cycles",
+            "dropped samples",
+            "overruns",
+            "safety trips"
+        ],
+        "{r:#}"
+    );
+    assert!(c.iter().all(|(_, held)| *held), "{r:#}");
+    assert!(stdout.contains("verdict: every limit held"), "{stdout}");
+    // The floor: the bare loop ran for its second, in the same sitting.
+    assert_eq!(r["floor"]["baseline"]["ticks"], 1000, "{r:#}");
+    assert!(r["floor"]["lateness_ratio"]["p99"].is_number(), "{r:#}");
+    // What was in force, for every process, and the machine.
+    for p in ["plant", "controller", "monitor"] {
+        assert!(r["in_force"][p]["policy"].is_string(), "{p}: {r:#}");
+        assert!(
+            r["resident_kb"][p]["end_kb"].as_u64().unwrap() > 0,
+            "{p}: {r:#}"
+        );
+    }
+    assert!(r["machine"]["cpus"].as_u64().unwrap() >= 1, "{r:#}");
+    // Off a terminal, the status is plain lines on stderr.
+    let lines: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("monitor: ") && l.contains(" Hz") && l.contains("| missed "))
+        .collect();
+    assert!(lines.len() >= 2, "status lines: {stderr}");
+}
+
+#[test]
+fn a_plant_stalled_in_a_soak_breaks_the_overrun_limit_with_exit_3() {
+    let prefix = unique_prefix("soak_stall");
+    let _cleanup = KillOnDrop(prefix.clone());
+    let out = OutDir::new(&prefix);
+    let mut args = vec![
+        "--duration",
+        "8s",
+        "--baseline",
+        "0s",
+        "--status-every",
+        "100ms",
+    ];
+    // The one limit a stall of 1.5 s must break, whatever the load (it alone is ~1500 periods).
+    for pair in GENEROUS[..12].chunks(2) {
+        let limit = if pair[0] == "--max-overruns" {
+            "500"
+        } else {
+            pair[1]
+        };
+        args.extend([pair[0], limit]);
+    }
+    args.push("--allow-fall");
+    let err = out.path().join("monitor.err");
+    std::fs::create_dir_all(out.path()).unwrap();
+    let mut cmd = soak(&prefix, &out, &args);
+    cmd.stdout(Stdio::null())
+        .stderr(std::fs::File::create(&err).unwrap());
+    let mut monitor = runtime::ChildGuard::spawn("monitor", &mut cmd).unwrap();
+    // Wait for the loop to run (a status line past tick 500), then stop the plant for 1.5 s.
+    let t0 = Instant::now();
+    loop {
+        let text = std::fs::read_to_string(&err).unwrap_or_default();
+        let running = text.lines().any(|l| {
+            l.split(" tick ")
+                .nth(1)
+                .and_then(|t| t.split('/').next())
+                .and_then(|t| t.parse::<u64>().ok())
+                .is_some_and(|t| t > 500)
+        });
+        if running {
+            break;
+        }
+        assert!(
+            monitor.try_wait().unwrap().is_none() && t0.elapsed() < Duration::from_secs(120),
+            "never ran:\n{text}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let plant = pid_of(&prefix, "plant-proc");
+    signal(plant, "STOP");
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(plant, "CONT");
+    let status = monitor.wait_or_kill(LIMIT).expect("the soak ends");
+    let text = std::fs::read_to_string(&err).unwrap_or_default();
+    assert_eq!(status.code(), Some(3), "{text}");
+    let r = report(out.path());
+    assert!(r["overruns"].as_u64().unwrap() >= 1400, "{r:#}");
+    let broken: Vec<String> = checks(&r)
+        .into_iter()
+        .filter(|(_, held)| !held)
+        .map(|(n, _)| n)
+        .collect();
+    assert_eq!(broken, ["overruns"], "{r:#}");
+    assert!(text.contains("limit broken: overruns <= 500"), "{text}");
+}
+
+#[test]
+fn a_bad_limits_file_is_refused_before_anything_runs() {
+    let prefix = unique_prefix("soak_bad");
+    let _cleanup = KillOnDrop(prefix.clone());
+    let out = OutDir::new(&prefix);
+    std::fs::create_dir_all(out.path()).unwrap();
+    let limits = out.path().join("limits.toml");
+    std::fs::write(&limits, "max_lateness_p999 = \"soon\"\n").unwrap();
+    let (status, _, stderr) = run_with_limit(
+        "monitor",
+        soak(
+            &prefix,
+            &out,
+            &["--limits", limits.to_str().unwrap(), "--duration", "1s"],
+        ),
+        LIMIT,
+    );
+    assert_eq!(status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("max_lateness_p999") && stderr.contains("not a duration"),
+        "{stderr}"
+    );
+    assert!(!out.path().join("run.mcap").exists());
+    let (status, _, stderr) = run_with_limit(
+        "monitor",
+        soak(&prefix, &out, &["--clock", "lockstep"]),
+        LIMIT,
+    );
+    assert_eq!(status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("--clock lockstep"), "{stderr}");
+    let (status, _, stderr) =
+        run_with_limit("monitor", soak(&prefix, &out, &["--load", "gpu:1"]), LIMIT);
+    assert_eq!(status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("gpu"), "{stderr}");
+}
