@@ -10,6 +10,7 @@ use runtime::{InForce, Machine};
 use serde::{Deserialize, Serialize};
 
 use crate::baseline::Baseline;
+use crate::verdict::Limits;
 
 use crate::record::{PROVENANCE_METADATA_NAME, RunMetadata};
 
@@ -40,6 +41,8 @@ pub struct RunFacts {
     pub baseline: Option<Baseline>,
     /// The competing load that ran beside the loop (`--load`), if any.
     pub load: Option<String>,
+    /// The limits the run was judged against.
+    pub limits: Option<Limits>,
 }
 
 /// Resident set of one process [kB], when the links were up and when the plant stopped.
@@ -112,6 +115,9 @@ impl RunFacts {
         if let Some(v) = &self.load {
             m.insert("load".to_owned(), v.clone());
         }
+        if let Some(v) = &self.limits {
+            m.insert("limits".to_owned(), json(v));
+        }
         m
     }
 
@@ -159,6 +165,7 @@ impl RunFacts {
         let resident =
             read(m, "resident_kb", "the resident memory is", &mut unread).unwrap_or_default();
         let baseline = read(m, "baseline", "the machine floor is", &mut unread);
+        let limits = read(m, "limits", "the run's limits are", &mut unread);
         let recorder_dropped = match m.get("recorder_dropped").map(|v| v.parse::<u64>()) {
             None => 0,
             Some(Ok(n)) => n,
@@ -186,6 +193,7 @@ impl RunFacts {
             resident,
             baseline,
             load: m.get("load").cloned(),
+            limits,
         };
         (facts, unread)
     }
@@ -232,6 +240,7 @@ mod tests {
             )]),
             baseline: None,
             load: Some("cpu:2".to_owned()),
+            limits: Some(crate::soak::default_limits()),
         };
         let m = facts.to_metadata();
         assert_eq!(m["plant-proc_exit"], "killed");

@@ -255,7 +255,7 @@ impl Report {
                     .to_owned(),
             );
         }
-        Self {
+        let mut report = Self {
             scenario: scenario.name.clone(),
             controller: scenario.controller.kind().name(),
             case: scenario.case,
@@ -311,7 +311,12 @@ impl Report {
             load: facts.and_then(|f| f.load.clone()),
             verdict: None,
             notes,
-        }
+        };
+        // Judged last, from the report itself: the same verdict live and offline.
+        report.verdict = facts
+            .and_then(|f| f.limits.as_ref())
+            .map(|l| l.judge(&report));
+        report
     }
 
     /// The Markdown summary (also what is printed).

@@ -782,14 +782,17 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
         resident,
         baseline: extras.baseline.clone(),
         load: extras.load.clone(),
+        limits: Some(extras.limits.clone()),
     };
     recorder.metadata(PROVENANCE_METADATA_NAME, facts.to_metadata());
     let recorded = recorder.finish();
 
-    let mut report = Report::build(&scenario, a.clock, &analysis.analysis(), Some(&facts));
-    let verdict = extras.limits.judge(&report);
-    let violations = verdict.broken();
-    report.verdict = Some(verdict);
+    let report = Report::build(&scenario, a.clock, &analysis.analysis(), Some(&facts));
+    let violations = report
+        .verdict
+        .as_ref()
+        .map(crate::verdict::Verdict::broken)
+        .unwrap_or_default();
     let reported = report.write(&a.out);
     if let Some(e) = write_error {
         bail!(

@@ -20,36 +20,62 @@
 
 use crate::report::Report;
 use anyhow::{Context, Result};
-use serde::{Deserialize, Deserializer, Serialize};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Duration;
 
-/// The limits a run is judged against; `None` is not judged.
-#[derive(Debug, Clone, Default, PartialEq, Eq, Deserialize)]
+/// The limits a run is judged against; `None` is not judged. They are kept in the run's
+/// provenance, so that `monitor analyze` judges the recording by the same limits.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Limits {
     /// Plant tick lateness, 99th percentile.
-    #[serde(default, deserialize_with = "duration")]
+    #[serde(
+        default,
+        deserialize_with = "duration",
+        serialize_with = "write_duration",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub max_lateness_p99: Option<Duration>,
     /// Plant tick lateness, 99.9th percentile.
-    #[serde(default, deserialize_with = "duration")]
+    #[serde(
+        default,
+        deserialize_with = "duration",
+        serialize_with = "write_duration",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub max_lateness_p999: Option<Duration>,
     /// Round trip (measurement published -> command at the plant), 99th percentile.
-    #[serde(default, deserialize_with = "duration")]
+    #[serde(
+        default,
+        deserialize_with = "duration",
+        serialize_with = "write_duration",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub max_round_trip_p99: Option<Duration>,
     /// Round trip, 99.9th percentile.
-    #[serde(default, deserialize_with = "duration")]
+    #[serde(
+        default,
+        deserialize_with = "duration",
+        serialize_with = "write_duration",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub max_round_trip_p999: Option<Duration>,
     /// Missed cycles.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub max_missed: Option<u64>,
     /// Samples lost on any one link (the worst is judged).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub max_dropped: Option<u64>,
     /// Plant ticks released more than one period late.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub max_overruns: Option<u64>,
     /// Safety supervisor trips.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub max_trips: Option<u64>,
     /// Whether a fallen pendulum is allowed (not allowed unless `true`).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub allow_fall: Option<bool>,
 }
 
@@ -60,6 +86,15 @@ fn duration<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Duration>, D::Erro
             "{s:?} is not a duration ({e}); write e.g. \"250us\""
         ))
     })
+}
+
+// serde's `serialize_with` hands the field by reference.
+#[allow(clippy::ref_option)]
+fn write_duration<S: Serializer>(d: &Option<Duration>, s: S) -> Result<S::Ok, S::Error> {
+    match d {
+        Some(d) => s.serialize_str(&humantime::format_duration(*d).to_string()),
+        None => s.serialize_none(),
+    }
 }
 
 impl Limits {
@@ -287,5 +322,84 @@ mod tests {
         };
         let l = file.overridden_by(&over);
         assert_eq!((l.max_missed, l.max_dropped), (Some(0), Some(1)));
+    }
+
+    fn report() -> Report {
+        let s =
+            common::scenario::Scenario::paper(2, common::control::ControllerKind::Hrntsmc).unwrap();
+        let a = crate::analysis::RunAnalysis::new(&s, link::Clock::Realtime).analysis();
+        let mut r = Report::build(&s, link::Clock::Realtime, &a, None);
+        let q = |p99: f64, p999: f64| crate::timing::Quantiles {
+            p50: 1.0,
+            p90: 2.0,
+            p99,
+            p999,
+            max: 2000.0,
+            count: 1000,
+            clamped: 0,
+        };
+        r.timing.insert("tick_lateness", q(20.0, 150.0));
+        r.timing.insert("round_trip", q(260.0, 900.0));
+        r.missed_cycles = 3;
+        r.dropped = std::collections::BTreeMap::from([
+            ("measurement@monitor".to_owned(), 0),
+            ("truth@monitor".to_owned(), 2),
+        ]);
+        r
+    }
+
+    #[test]
+    fn each_limit_is_judged_against_its_measured_value() {
+        let mut r = report();
+        let v = crate::soak::default_limits().judge(&r);
+        let lines: Vec<String> = v.checks.iter().map(Check::line).collect();
+        assert_eq!(
+            lines,
+            [
+                "held   lateness p99.9 <= 300 us: 150.0 us",
+                "BROKEN round trip p99 <= 250 us: 260.0 us",
+                "BROKEN missed cycles <= 0: 3",
+                "BROKEN dropped samples <= 0: 2 on truth@monitor (2 in all)",
+                "held   overruns <= 0: 0",
+                "held   safety trips <= 0: 0",
+                "held   pendulum upright never falls (--allow-fall to allow): upright",
+            ]
+        );
+        assert!(!v.held());
+        assert_eq!(v.broken().len(), 3);
+        // A fall breaks the default limits, unless allowed; no limits at all judge only the fall.
+        r.fell_at_s = Some(1.5);
+        assert!(!Limits::default().judge(&r).held());
+        let allowed = Limits {
+            allow_fall: Some(true),
+            ..Limits::default()
+        };
+        assert!(allowed.judge(&r).checks.is_empty());
+        // A tail limit with nothing measured does not hold.
+        r.timing.clear();
+        let v = Limits {
+            max_round_trip_p99: Some(Duration::from_micros(250)),
+            allow_fall: Some(true),
+            ..Limits::default()
+        }
+        .judge(&r);
+        assert_eq!(v.checks[0].measured, "nothing measured");
+        assert!(!v.held());
+    }
+
+    #[test]
+    fn limits_round_trip_through_json_for_the_provenance() {
+        let l = Limits {
+            max_round_trip_p99: Some(Duration::from_micros(250)),
+            max_missed: Some(0),
+            allow_fall: Some(false),
+            ..Limits::default()
+        };
+        let j = serde_json::to_string(&l).unwrap();
+        assert_eq!(
+            j,
+            r#"{"max_round_trip_p99":"250us","max_missed":0,"allow_fall":false}"#
+        );
+        assert_eq!(serde_json::from_str::<Limits>(&j).unwrap(), l);
     }
 }

@@ -69,7 +69,9 @@ impl Drop for OutDir {
     }
 }
 
-/// A `monitor run` command on a unique prefix writing into `out`.
+/// A `monitor run` command on a unique prefix writing into `out`, with `--allow-fall`: the
+/// tests of a run's behaviour (trips, stalls, crashes, a loaded machine's real time) let the
+/// pendulum fall; the fall as a broken limit is tested on its own (tests/soak.rs).
 pub fn monitor_run(prefix: &str, out: &Path, args: &[&str]) -> Command {
     let mut c = Command::new(bin_dir().join("monitor"));
     c.arg("run")
@@ -78,6 +80,7 @@ pub fn monitor_run(prefix: &str, out: &Path, args: &[&str]) -> Command {
         .arg("--out")
         .arg(out)
         .arg("--no-progress")
+        .arg("--allow-fall")
         .args(args)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())

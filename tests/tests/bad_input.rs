@@ -155,7 +155,7 @@ fn monitor_run_help_lists_the_exit_codes() {
         "0 success",
         "1 a failed run",
         "2 bad input",
-        "3 a --max-* limit",
+        "3 a limit broken",
         "130 stopped",
     ] {
         assert!(codes.contains(code), "{code}: {codes}");

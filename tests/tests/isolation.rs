@@ -101,6 +101,8 @@ fn two_runs_with_default_prefixes_at_once_are_isolated_with_full_counts() {
             "--duration",
             "5s",
             "--no-progress",
+            // Case 3's paper gains fall with the LESO from zero: a run all the same.
+            "--allow-fall",
         ])
         .args(["--case", case, "--out"])
         .arg(out.path())
@@ -296,7 +298,14 @@ fn a_user_who_cannot_use_iceoryx2s_directory_is_told_why() {
     let mut c = Command::new("setpriv");
     c.args(["--reuid", "65534", "--regid", "65534", "--clear-groups"])
         .arg(bin_dir().join("monitor"))
-        .args(["run", "--duration", "1s", "--no-progress", "--out"])
+        .args([
+            "run",
+            "--duration",
+            "1s",
+            "--no-progress",
+            "--allow-fall",
+            "--out",
+        ])
         .arg(dir.join("run"));
     let (status, _, stderr) = run_with_limit("nobody", c, LIMIT);
     let _ = std::fs::remove_dir_all(&dir);

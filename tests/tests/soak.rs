@@ -178,6 +178,55 @@ fn a_plant_stalled_in_a_soak_breaks_the_overrun_limit_with_exit_3() {
 }
 
 #[test]
+fn a_fall_is_a_broken_limit_of_monitor_run_unless_allowed() {
+    let prefix = unique_prefix("run_fall");
+    let _cleanup = KillOnDrop(prefix.clone());
+    let out = OutDir::new(&prefix);
+    // A controller stall of 5 ticks trips the 2-cycle watchdog: zero force, and the pendulum
+    // falls (deterministically, in lockstep).
+    let run = |extra: &[&str]| {
+        let mut c = Command::new(bin_dir().join("monitor"));
+        c.args([
+            "run",
+            "--clock",
+            "lockstep",
+            "--duration",
+            "5s",
+            "--stall-at",
+            "500",
+        ])
+        .args([
+            "--stall-ticks",
+            "5",
+            "--no-progress",
+            "--force",
+            "--prefix",
+            &prefix,
+        ])
+        .arg("--out")
+        .arg(out.path())
+        .args(extra);
+        run_with_limit("monitor", c, LIMIT)
+    };
+    let (status, _, stderr) = run(&[]);
+    assert_eq!(status.code(), Some(3), "{stderr}");
+    assert!(
+        stderr.contains("limit exceeded: pendulum upright never falls"),
+        "{stderr}"
+    );
+    let r = report(out.path());
+    let broken: Vec<String> = checks(&r)
+        .into_iter()
+        .filter(|(_, held)| !held)
+        .map(|(n, _)| n)
+        .collect();
+    assert_eq!(broken, ["pendulum upright"], "{r:#}");
+    let (status, _, stderr) = run(&["--allow-fall"]);
+    assert_eq!(status.code(), Some(0), "{stderr}");
+    assert!(report(out.path())["fell_at_s"].is_number());
+}
+
+#[test]
 fn a_bad_limits_file_is_refused_before_anything_runs() {
     let prefix = unique_prefix("soak_bad");
     let _cleanup = KillOnDrop(prefix.clone());
