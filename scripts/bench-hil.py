@@ -64,7 +64,7 @@ def main():
         pp = json_of([str(REL / "examples" / "pingpong"), "--mode", "spin", "--count", "20000", "--json"])
         d = out / f"lockstep-{i}"
         t0 = time.monotonic()
-        rep = json_of([str(REL / "monitor"), "run", "--clock", "lockstep", "--duration", lock_s,
+        rep = json_of([str(REL / "monitor"), "run", "--allow-fall", "--clock", "lockstep", "--duration", lock_s,
                        "--out", str(d), "--json", "--no-progress"])
         wall = time.monotonic() - t0
         lost = sum(rep["dropped"].values())
@@ -82,7 +82,7 @@ def main():
     for i in range(a.repeat if "realtime" in parts else 0):
         base = json_of([str(REL / "monitor"), "baseline", "--duration", rt_s, "--json"] + rt)
         d = out / f"realtime-{i}"
-        rep = json_of([str(REL / "monitor"), "run", "--duration", rt_s, "--out", str(d), "--json",
+        rep = json_of([str(REL / "monitor"), "run", "--allow-fall", "--duration", rt_s, "--out", str(d), "--json",
                        "--no-progress"] + rt)
         lat = rep["timing"]["tick_lateness"]
         rows.append(("realtime", {
@@ -100,12 +100,12 @@ def main():
     # 3. The wire against shared memory, in the same run.
     for i in range(a.repeat if "wire" in parts else 0):
         d = out / f"wire-{i}"
-        rep = json_of([str(REL / "monitor"), "run", "--rig", "emulator", "--duration", rt_s,
+        rep = json_of([str(REL / "monitor"), "run", "--allow-fall", "--rig", "emulator", "--duration", rt_s,
                        "--out", str(d), "--json", "--no-progress"] + rt)
         plant = json.loads((d / "plant.json").read_text())
         lock = {}
         for rig in ["sim", "emulator"]:
-            r = json_of([str(REL / "monitor"), "run", "--rig", rig, "--clock", "lockstep",
+            r = json_of([str(REL / "monitor"), "run", "--allow-fall", "--rig", rig, "--clock", "lockstep",
                          "--duration", lock_s, "--out", str(out / f"wire-lockstep-{rig}-{i}"),
                          "--json", "--no-progress"])
             lock[rig] = r

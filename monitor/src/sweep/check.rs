@@ -173,6 +173,8 @@ pub fn run(c: &Campaign, rows: &[&Row], o: &CheckOptions<'_>) -> Result<Vec<Chec
             .arg(&dir)
             .arg("--no-progress")
             .arg("--json")
+            // A campaign's runs may fall: that is a row's outcome, compared like the rest.
+            .arg("--allow-fall")
             .stdin(Stdio::null())
             .stdout(std::fs::File::create(dir.join("stdout.json"))?)
             .stderr(std::fs::File::create(dir.join("stderr.txt"))?);
