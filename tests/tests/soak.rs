@@ -69,11 +69,28 @@ fn a_short_soak_with_generous_limits_passes_with_its_verdict_floor_and_status() 
         "1s",
         "--status-every",
         "500ms",
+        "--load",
+        "cpu:1",
     ];
     args.extend(GENEROUS);
-    let (status, stdout, stderr) = run_with_limit("monitor", soak(&prefix, &out, &args), LIMIT);
-    assert_eq!(status.code(), Some(0), "{stdout}\n{stderr}");
+    let (mut monitor, err) = start_and_wait(&prefix, &out, &args, 100);
+    // The load runs beside the loop, as a child of the monitor, and ends with it.
+    let workers = format!("load-worker --parent-pid {}", monitor.id().unwrap());
+    assert_eq!(
+        hil_tests::pids_with_arg(&workers).len(),
+        1,
+        "one load process"
+    );
+    let status = monitor.wait_or_kill(LIMIT).expect("the soak ends");
+    let stderr = std::fs::read_to_string(&err).unwrap_or_default();
+    let stdout = std::fs::read_to_string(out.path().join("report.md")).unwrap_or_default();
+    assert_eq!(status.code(), Some(0), "{stderr}");
+    assert!(
+        hil_tests::wait_no_children(&workers, Duration::from_secs(10)).is_some(),
+        "a load process outlived its soak"
+    );
     let r = report(out.path());
+    assert!(r["load"].as_str().unwrap().starts_with("cpu:1"), "{r:#}");
     let c = checks(&r);
     let names: Vec<&str> = c.iter().map(|(n, _)| n.as_str()).collect();
     assert_eq!(
@@ -133,32 +150,7 @@ fn a_plant_stalled_in_a_soak_breaks_the_overrun_limit_with_exit_3() {
         args.extend([pair[0], limit]);
     }
     args.push("--allow-fall");
-    let err = out.path().join("monitor.err");
-    std::fs::create_dir_all(out.path()).unwrap();
-    let mut cmd = soak(&prefix, &out, &args);
-    cmd.stdout(Stdio::null())
-        .stderr(std::fs::File::create(&err).unwrap());
-    let mut monitor = runtime::ChildGuard::spawn("monitor", &mut cmd).unwrap();
-    // Wait for the loop to run (a status line past tick 500), then stop the plant for 1.5 s.
-    let t0 = Instant::now();
-    loop {
-        let text = std::fs::read_to_string(&err).unwrap_or_default();
-        let running = text.lines().any(|l| {
-            l.split(" tick ")
-                .nth(1)
-                .and_then(|t| t.split('/').next())
-                .and_then(|t| t.parse::<u64>().ok())
-                .is_some_and(|t| t > 500)
-        });
-        if running {
-            break;
-        }
-        assert!(
-            monitor.try_wait().unwrap().is_none() && t0.elapsed() < Duration::from_secs(120),
-            "never ran:\n{text}"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let (mut monitor, err) = start_and_wait(&prefix, &out, &args, 500);
     let plant = pid_of(&prefix, "plant-proc");
     signal(plant, "STOP");
     std::thread::sleep(Duration::from_millis(1500));
@@ -175,6 +167,73 @@ fn a_plant_stalled_in_a_soak_breaks_the_overrun_limit_with_exit_3() {
         .collect();
     assert_eq!(broken, ["overruns"], "{r:#}");
     assert!(text.contains("limit broken: overruns <= 500"), "{text}");
+}
+
+/// Starts a soak with `args` (stderr to `DIR/monitor.err`) and waits until its plant has
+/// ticked past `tick` (its status lines say so); the monitor's guard and the stderr file.
+fn start_and_wait(
+    prefix: &str,
+    out: &OutDir,
+    args: &[&str],
+    tick: u64,
+) -> (runtime::ChildGuard, std::path::PathBuf) {
+    let err = out.path().join("monitor.err");
+    std::fs::create_dir_all(out.path()).unwrap();
+    let mut cmd = soak(prefix, out, args);
+    cmd.stdout(Stdio::null())
+        .stderr(std::fs::File::create(&err).unwrap());
+    let mut monitor = runtime::ChildGuard::spawn("monitor", &mut cmd).unwrap();
+    let t0 = Instant::now();
+    loop {
+        let text = std::fs::read_to_string(&err).unwrap_or_default();
+        let running = text.lines().any(|l| {
+            l.split(" tick ")
+                .nth(1)
+                .and_then(|t| t.split('/').next())
+                .and_then(|t| t.parse::<u64>().ok())
+                .is_some_and(|t| t > tick)
+        });
+        if running {
+            return (monitor, err);
+        }
+        assert!(
+            monitor.try_wait().unwrap().is_none() && t0.elapsed() < Duration::from_secs(120),
+            "never ran:\n{text}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn a_soak_stopped_by_sigterm_ends_with_the_verdict_so_far() {
+    let prefix = unique_prefix("soak_term");
+    let _cleanup = KillOnDrop(prefix.clone());
+    let out = OutDir::new(&prefix);
+    let mut args = vec![
+        "--duration",
+        "10m",
+        "--baseline",
+        "0s",
+        "--status-every",
+        "100ms",
+    ];
+    args.extend(GENEROUS);
+    let (mut monitor, err) = start_and_wait(&prefix, &out, &args, 300);
+    signal(monitor.id().unwrap(), "TERM");
+    let status = monitor.wait_or_kill(LIMIT).expect("the soak ends");
+    let text = std::fs::read_to_string(&err).unwrap_or_default();
+    assert_eq!(status.code(), Some(130), "{text}");
+    let r = report(out.path());
+    assert_eq!(r["interrupted"], true, "{r:#}");
+    assert!(checks(&r).iter().all(|(_, held)| *held), "{r:#}");
+    assert!(r["ticks"].as_u64().unwrap() > 300, "{r:#}");
+    // Everything up to the stop is in a readable recording.
+    let (status, _, stderr) = run_with_limit(
+        "analyze",
+        hil_tests::monitor_cmd(&["analyze", out.path().join("run.mcap").to_str().unwrap()]),
+        LIMIT,
+    );
+    assert!(status.success(), "{stderr}");
 }
 
 #[test]
