@@ -82,21 +82,21 @@ impl Snapshot {
         }
     }
 
-    /// `1000.0 Hz | lateness p99 23 us p99.9 165 us | round trip p99 553 us p99.9 1154 us |
-    /// missed 7 | dropped 0`.
+    /// `1000.0 Hz | lateness p99/p99.9 23/165 us | round trip 553/1154 us | missed 7 |
+    /// dropped 0` (the round trip's p99 and p99.9 too).
     pub fn line(&self) -> String {
         let mut s = format!("{:.1} Hz", self.rate_hz);
         if self.lateness.count > 0 {
             let _ = write!(
                 s,
-                " | lateness p99 {:.0} us p99.9 {:.0} us",
+                " | lateness p99/p99.9 {:.0}/{:.0} us",
                 self.lateness.p99, self.lateness.p999
             );
         }
         if self.round_trip.count > 0 {
             let _ = write!(
                 s,
-                " | round trip p99 {:.0} us p99.9 {:.0} us",
+                " | round trip {:.0}/{:.0} us",
                 self.round_trip.p99, self.round_trip.p999
             );
         }
@@ -115,7 +115,7 @@ impl Status {
             let p = indicatif::ProgressBar::new(steps + 1);
             p.set_style(
                 indicatif::ProgressStyle::with_template(
-                    "{elapsed_precise} [{bar:24}] {percent:>3}% eta {eta} | {msg}",
+                    "{elapsed_precise} [{bar:12}] {percent:>3}% | {msg}",
                 )
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
                 .progress_chars("=> "),
