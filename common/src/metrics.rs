@@ -375,7 +375,9 @@ impl LesoErrors {
 
 /// Sequence-gap accounting of one stream whose numbers should be 0, 1, 2, …: missing numbers
 /// are lost (counting from 0, so a stream first seen at 5 has lost 5), numbers below the next
-/// expected one are out of order (and leave the expectation alone).
+/// expected one are out of order (and leave the expectation alone). A sample may declare how
+/// many numbers its sender left out on purpose just before it (the plant's measurement after a
+/// stall, `sim::Measured::skipped`): those are credited as `skipped`, not lost.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct SeqGaps {
     /// Samples seen.
@@ -384,6 +386,8 @@ pub struct SeqGaps {
     pub lost: u64,
     /// Samples with a number below the next expected one.
     pub out_of_order: u64,
+    /// Missing numbers the sender declared as left out on purpose (not lost).
+    pub skipped: u64,
     #[serde(skip)]
     expected_next: Option<u64>,
 }
@@ -400,13 +404,22 @@ impl SeqGaps {
 
     /// Folds in one sample numbered `seq`.
     pub fn push(&mut self, seq: u64) {
+        self.push_declared(seq, 0);
+    }
+
+    /// Folds in one sample numbered `seq` whose sender left out the `skipped` numbers just
+    /// before it on purpose: of the gap before it, up to `skipped` are credited, the rest lost.
+    pub fn push_declared(&mut self, seq: u64, skipped: u64) {
         self.received += 1;
         let expected = self.expected_next.unwrap_or(0);
         if self.expected_next.is_some() && seq < expected {
             self.out_of_order += 1;
             return;
         }
-        self.lost = self.lost.saturating_add(seq - expected);
+        let gap = seq - expected;
+        let credited = gap.min(skipped);
+        self.skipped = self.skipped.saturating_add(credited);
+        self.lost = self.lost.saturating_add(gap - credited);
         self.expected_next = Some(seq.saturating_add(1));
     }
 
@@ -526,5 +539,21 @@ mod tests {
             g.push(s);
         }
         assert_eq!((g.received, g.lost, g.out_of_order), (5, 4, 1));
+    }
+
+    #[test]
+    fn declared_skips_are_credited_and_real_drops_still_lost() {
+        let mut g = SeqGaps::default();
+        g.push(0);
+        g.push(1);
+        // A stall of 300 ticks (2..=301), declared by 302: nothing lost.
+        g.push_declared(302, 300);
+        assert_eq!((g.lost, g.skipped), (0, 300));
+        // 303 lost, then a stall of 5 (304..=308) declared by 309: 1 lost, 5 credited.
+        g.push_declared(309, 5);
+        assert_eq!((g.lost, g.skipped), (1, 305));
+        // A declaration larger than the gap credits only the gap.
+        g.push_declared(311, 7);
+        assert_eq!((g.received, g.lost, g.skipped), (5, 1, 306));
     }
 }

@@ -35,6 +35,10 @@ pub struct Measured {
     pub x: [f64; 4],
     /// Validity mask (bit i: channel i).
     pub valid: u32,
+    /// Sequence numbers the plant left out on purpose just before this one: the ticks of a
+    /// stall ([`PlantLoop::stall`]), which are never sensed. A gap counter credits them
+    /// (`metrics::SeqGaps::push_declared`) instead of counting them as lost. 0 in lockstep.
+    pub skipped: u64,
 }
 
 /// A force command as received by the plant.
@@ -72,6 +76,23 @@ pub struct TickRecord {
     pub age_ticks: u64,
     /// Running count of missed cycles.
     pub missed_cycles: u64,
+    /// A tick of a stall ([`PlantLoop::stall`]): not sensed, no command taken, the force held.
+    pub stalled: bool,
+}
+
+/// What the plant did across a stall ([`PlantLoop::stall`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StallRecord {
+    /// The first stalled tick.
+    pub first_tick: u64,
+    /// Stalled ticks.
+    pub ticks: u64,
+    /// The force held over the stall [N]: the last one written before it.
+    pub held_u: f64,
+    /// True state at the first stalled tick.
+    pub x_first: [f64; 4],
+    /// True state at the last stalled tick.
+    pub x_last: [f64; 4],
 }
 
 /// The unit of the delivery times in a [`PlantLoop`]: how latency becomes a due time.
@@ -113,6 +134,10 @@ pub struct PlantLoop<R: Rig = SimRig> {
     sensed: Measured,
     applied: Option<Command>,
     u: f64,
+    /// The force last written to the rig [N]: what its amplifier holds across a stall.
+    written: f64,
+    /// Ticks stalled since the last sensed measurement (declared by the next one).
+    skipped: u64,
     missed: u64,
     stopped: bool,
 }
@@ -148,6 +173,8 @@ impl<R: Rig> PlantLoop<R> {
             sensed: Measured::default(),
             applied: None,
             u: 0.0,
+            written: 0.0,
+            skipped: 0,
             missed: 0,
             stopped: false,
         }
@@ -212,6 +239,7 @@ impl<R: Rig> PlantLoop<R> {
             t_ns: self.t_ns(),
             x,
             valid: valid & r.valid,
+            skipped: std::mem::take(&mut self.skipped),
         };
         let due = self.due(now, Link::Measurement);
         self.meas_line.push(due, m);
@@ -276,6 +304,7 @@ impl<R: Rig> PlantLoop<R> {
         self.supervisor.check_faults(self.tick, self.rig.faults());
         let u = self.supervisor.force(self.tick, self.u, fresh, armed);
         self.rig.write(self.tick, u);
+        self.written = u;
         if self.supervisor.tripped() && !self.stopped {
             self.rig.safe_stop();
             self.stopped = true;
@@ -291,9 +320,76 @@ impl<R: Rig> PlantLoop<R> {
             command_seq: self.applied.map(|c| c.answers),
             age_ticks: self.applied.map_or(0, |c| self.tick - c.answers),
             missed_cycles: self.missed,
+            stalled: false,
         };
         self.tick += 1;
         rec
+    }
+
+    /// Passes `n` ticks (at most those left) as a stall: the computer did not run them (the
+    /// real-time plant woke more than a period late for each), while the rig went on moving
+    /// with its amplifier holding the last force. For each stalled tick, in order: a rig with
+    /// a model (the simulated one) is read at that tick, which integrates it there with the
+    /// held force (the same fixed-step RK4, tick by tick); a rig without one (a driver over a
+    /// wire) is not read, and its truth repeats the last one. Nothing is sensed, no command is
+    /// taken, the supervisor does not run (it checks the first reading after the stall), a
+    /// missed cycle is counted once commands are expected, and `each` gets the tick's record
+    /// (flagged [`TickRecord::stalled`]). The next measurement sensed declares the stalled
+    /// ticks as skipped ([`Measured::skipped`]).
+    ///
+    /// # Errors
+    /// The first error of `each`; the ticks before it are passed.
+    pub fn stall<E>(
+        &mut self,
+        n: u64,
+        mut each: impl FnMut(&TickRecord) -> Result<(), E>,
+    ) -> Result<StallRecord, E> {
+        let n = n.min((self.steps + 1).saturating_sub(self.tick));
+        let mut out = StallRecord {
+            first_tick: self.tick,
+            ticks: 0,
+            held_u: self.written,
+            x_first: self.truth.x,
+            x_last: self.truth.x,
+        };
+        let modelled = self.rig.truth().is_some();
+        for i in 0..n {
+            if modelled {
+                self.reading = self.rig.read(self.tick);
+                if let Some(t) = self.rig.truth() {
+                    self.truth = t;
+                }
+            }
+            if i == 0 {
+                out.x_first = self.truth.x;
+            }
+            out.x_last = self.truth.x;
+            if self.applied.is_some() {
+                self.missed += 1;
+            }
+            let rec = TickRecord {
+                tick: self.tick,
+                t_ns: self.t_ns(),
+                x: self.truth.x,
+                n1: self.truth.n1,
+                n2: self.truth.n2,
+                sensed: Measured {
+                    seq: self.tick,
+                    t_ns: self.t_ns(),
+                    ..Measured::default()
+                },
+                u_applied: self.written,
+                command_seq: self.applied.map(|c| c.answers),
+                age_ticks: self.applied.map_or(0, |c| self.tick - c.answers),
+                missed_cycles: self.missed,
+                stalled: true,
+            };
+            self.tick += 1;
+            self.skipped += 1;
+            out.ticks += 1;
+            each(&rec)?;
+        }
+        Ok(out)
     }
 
     /// Whether the rig has had its safe stop (from a trip, or from [`shut_down`](Self::shut_down)).
@@ -551,5 +647,64 @@ mod tests {
         assert_eq!(held, 25);
         // The forces differ only from the stall on.
         assert_ne!(stalled.indexes.eci.to_bits(), plain.indexes.eci.to_bits());
+    }
+
+    /// A stall passes its ticks with the held force on the same integrator: the truth of each
+    /// stalled tick is that of the rig read tick by tick, nothing is sensed, every stalled tick
+    /// is a missed cycle, and the next measurement declares them skipped.
+    #[test]
+    #[allow(clippy::float_cmp)] // bit-identical by construction: the same RK4 steps
+    fn a_stall_holds_the_force_and_integrates_tick_by_tick() {
+        let s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+        let mut plant = PlantLoop::new(&s);
+        let mut ctrl = ControllerLoop::new(&s);
+        let mut last = TickRecord::default();
+        for _ in 0..50 {
+            plant.sense();
+            while let Some(m) = plant.deliver() {
+                let out = ctrl.answer(&m);
+                plant.submit(Command {
+                    answers: m.seq,
+                    u: out.u,
+                    missed: false,
+                });
+            }
+            last = plant.finish_tick();
+        }
+        let before = last.u_applied;
+        assert_ne!(before, 0.0);
+        let missed = plant.missed;
+        let mut reference = plant.rig().clone();
+        let mut records = Vec::new();
+        let st = plant
+            .stall(30, |r| {
+                records.push(*r);
+                Ok::<_, ()>(())
+            })
+            .unwrap();
+        assert_eq!((st.first_tick, st.ticks, st.held_u), (50, 30, before));
+        assert_eq!(plant.tick(), 80);
+        assert_eq!(plant.missed, missed + 30);
+        for (r, k) in records.iter().zip(50..) {
+            reference.read(k);
+            let t = reference.truth().unwrap();
+            assert_eq!((r.tick, r.stalled, r.u_applied), (k, true, before));
+            assert_eq!(r.x, t.x, "tick {k}");
+            assert_eq!(r.sensed.valid, 0);
+        }
+        assert_eq!(records.len(), 30);
+        assert_eq!((st.x_first, st.x_last), (records[0].x, records[29].x));
+        // The force was held: the rig moved on (it is not frozen).
+        assert_ne!(st.x_first, st.x_last);
+        let m = plant.sense();
+        assert_eq!((m.seq, m.skipped), (80, 30));
+        plant.finish_tick();
+        assert_eq!(plant.sense().skipped, 0, "declared once");
+        // A stall longer than the run passes only the ticks left.
+        let left = plant.steps() + 1 - plant.tick();
+        plant.finish_tick();
+        let st = plant.stall(u64::MAX, |_| Ok::<_, ()>(())).unwrap();
+        assert_eq!(st.ticks, left - 1);
+        assert!(plant.done());
     }
 }

@@ -49,7 +49,7 @@ impl Measurement {
             stamp_ns,
             x: m.x,
             valid: m.valid,
-            _pad: 0,
+            skipped: Measurement::skipped_of(m.skipped),
         }
     }
 }
@@ -61,6 +61,7 @@ impl From<&Measurement> for Measured {
             t_ns: m.t_ns,
             x: m.x,
             valid: m.valid,
+            skipped: u64::from(m.skipped),
         }
     }
 }
@@ -144,7 +145,7 @@ impl PlantTruth {
             x: r.x,
             sensed: r.sensed.x,
             valid: r.sensed.valid,
-            _pad: 0,
+            flags: if r.stalled { PlantTruth::STALLED } else { 0 },
             n1: r.n1,
             n2: r.n2,
             u_applied: r.u_applied,
@@ -172,11 +173,13 @@ impl From<&PlantTruth> for TickRecord {
                 t_ns: t.t_ns,
                 x: t.sensed,
                 valid: t.valid,
+                skipped: 0,
             },
             u_applied: t.u_applied,
             command_seq: (t.command_seq != NO_COMMAND).then_some(t.command_seq),
             age_ticks: 0,
             missed_cycles: t.missed_cycles,
+            stalled: t.stalled(),
         }
     }
 }
@@ -196,6 +199,7 @@ mod tests {
             t_ns: 7_000_000,
             x: [0.1, -0.2, 0.3, f64::MIN_POSITIVE],
             valid: 0b1011,
+            skipped: 3,
         }
     }
 
@@ -265,11 +269,16 @@ mod tests {
             x: [1.0, 2.0, 3.0, 4.0],
             n1: 0.5,
             n2: -0.5,
-            sensed: measured(),
+            // The truth does not carry the skipped count (the measurement does).
+            sensed: Measured {
+                skipped: 0,
+                ..measured()
+            },
             u_applied: 2.5,
             command_seq: Some(6),
             age_ticks: 1,
             missed_cycles: 3,
+            stalled: false,
         };
         let timing = TruthTiming {
             stamp_ns: 11,
@@ -298,6 +307,9 @@ mod tests {
         let back = TickRecord::from(&t);
         assert_eq!(back, TickRecord { age_ticks: 0, ..r });
         assert_eq!(TickRecord::from(&none).command_seq, None);
+        let stalled = PlantTruth::from_record(&TickRecord { stalled: true, ..r }, timing);
+        assert_eq!((t.flags, stalled.flags), (0, PlantTruth::STALLED));
+        assert!(TickRecord::from(&stalled).stalled);
     }
 
     fn recv_patiently(rx: &mut Rx<Measurement>) -> Option<Measurement> {

@@ -6,7 +6,7 @@
 //! sample), `*_stamp_ns` are the sender's or receiver's `CLOCK_MONOTONIC` readings.
 //!
 //! Each payload carries an iceoryx2 type name that embeds [`PAYLOAD_VERSION`]
-//! (e.g. `"pendulum_hil::Measurement::v3"`). iceoryx2 compares type name, size and alignment
+//! (e.g. `"pendulum_hil::Measurement::v4"`). iceoryx2 compares type name, size and alignment
 //! whenever a port opens an existing service, so a peer built with another layout or version is
 //! refused with [`LinkError::IncompatiblePayload`](crate::LinkError::IncompatiblePayload) instead
 //! of silently reading garbage.
@@ -17,7 +17,7 @@
 use core::fmt;
 
 /// Version of the payload layouts in this module; embedded in every payload's iceoryx2 type name.
-pub const PAYLOAD_VERSION: u32 = 3;
+pub const PAYLOAD_VERSION: u32 = 4;
 
 /// [`PlantTruth::command_seq`] value meaning "no command has been applied yet".
 pub const NO_COMMAND: u64 = u64::MAX;
@@ -29,6 +29,11 @@ pub const RUN_EVENT_TEXT_LEN: usize = 96;
 pub trait Sequenced {
     /// The sequence number of this sample (0, 1, 2, … per publisher).
     fn seq(&self) -> u64;
+    /// How many numbers just before this one the sender left out on purpose (a plant stall):
+    /// credited by the gap count, not lost. 0 unless the payload declares it.
+    fn skipped(&self) -> u64 {
+        0
+    }
 }
 
 // Why `#[allow(unsafe_code)]` on each payload: `#[derive(ZeroCopySend)]` expands to
@@ -42,7 +47,7 @@ use iceoryx2::prelude::ZeroCopySend;
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::Measurement::v3")]
+#[type_name("pendulum_hil::Measurement::v4")]
 pub struct Measurement {
     /// Sequence number of this measurement.
     pub seq: u64,
@@ -55,17 +60,24 @@ pub struct Measurement {
     pub x: [f64; 4],
     /// Bit `i` set = channel `x[i]` is valid.
     pub valid: u32,
-    /// Explicit padding, always 0.
-    // `_pad` is the agreed field name; it is public so other crates can use struct literals.
-    #[allow(clippy::pub_underscore_fields)]
-    pub _pad: u32,
+    /// Sequence numbers the plant left out on purpose just before this one (the ticks of a
+    /// stall, never sensed); a gap count credits them instead of counting them lost. Added in
+    /// payload version 4 (it was padding).
+    pub skipped: u32,
+}
+
+impl Measurement {
+    /// How many stalled ticks fit in [`skipped`](Self::skipped): 49 days at 1 kHz.
+    pub fn skipped_of(ticks: u64) -> u32 {
+        u32::try_from(ticks).unwrap_or(u32::MAX)
+    }
 }
 
 /// The plant's ground truth for one tick, plant → monitor.
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::PlantTruth::v3")]
+#[type_name("pendulum_hil::PlantTruth::v4")]
 pub struct PlantTruth {
     /// Sequence number (same as the measurement published on this tick).
     pub seq: u64,
@@ -79,10 +91,8 @@ pub struct PlantTruth {
     pub sensed: [f64; 4],
     /// Bit `i` set = channel `sensed[i]` was valid.
     pub valid: u32,
-    /// Explicit padding, always 0.
-    // `_pad` is the agreed field name; it is public so other crates can use struct literals.
-    #[allow(clippy::pub_underscore_fields)]
-    pub _pad: u32,
+    /// Bit flags: [`PlantTruth::STALLED`]. Added in payload version 4 (it was padding).
+    pub flags: u32,
     /// True matched disturbance.
     pub n1: f64,
     /// True unmatched disturbance.
@@ -113,7 +123,7 @@ impl Default for PlantTruth {
             x: [0.0; 4],
             sensed: [0.0; 4],
             valid: 0,
-            _pad: 0,
+            flags: 0,
             n1: 0.0,
             n2: 0.0,
             u_applied: 0.0,
@@ -126,11 +136,22 @@ impl Default for PlantTruth {
     }
 }
 
+impl PlantTruth {
+    /// A tick of a stall: the plant woke more than a period late for it, so it was not sensed
+    /// and took no command; the rig moved on with the held force (`common::sim::PlantLoop::stall`).
+    pub const STALLED: u32 = 1;
+
+    /// Whether this tick was one of a stall.
+    pub fn stalled(&self) -> bool {
+        self.flags & Self::STALLED != 0
+    }
+}
+
 /// A force command, controller → plant.
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::ForceCommand::v3")]
+#[type_name("pendulum_hil::ForceCommand::v4")]
 pub struct ForceCommand {
     /// Sequence number of this command.
     pub seq: u64,
@@ -164,7 +185,7 @@ impl ForceCommand {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::Telemetry::v3")]
+#[type_name("pendulum_hil::Telemetry::v4")]
 pub struct Telemetry {
     /// Sequence number (same as the command of this step).
     pub seq: u64,
@@ -213,7 +234,7 @@ pub struct Telemetry {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::RunEvent::v3")]
+#[type_name("pendulum_hil::RunEvent::v4")]
 pub struct RunEvent {
     /// Sequence number of this event.
     pub seq: u64,
@@ -262,6 +283,10 @@ pub enum RunEventKind {
     /// The safety supervisor tripped (`value` = the tick; the text starts with the rule's
     /// name, see `protocol::trip_event`). Added in payload version 3.
     Trip = 6,
+    /// The real-time plant stalled: it woke more than a period late and passed the missed
+    /// ticks as a stall (`value` = the stalled ticks, `t_ns` = the first one's plant time; the
+    /// text says the length and what the plant did). Added in payload version 4.
+    Stall = 7,
 }
 
 impl RunEventKind {
@@ -279,6 +304,7 @@ impl RunEventKind {
             4 => Some(Self::MissedCycles),
             5 => Some(Self::Ready),
             6 => Some(Self::Trip),
+            7 => Some(Self::Stall),
             _ => None,
         }
     }
@@ -293,6 +319,7 @@ impl fmt::Display for RunEventKind {
             Self::MissedCycles => "missed-cycles",
             Self::Ready => "ready",
             Self::Trip => "trip",
+            Self::Stall => "stall",
         };
         f.write_str(name)
     }
@@ -382,7 +409,16 @@ macro_rules! impl_sequenced {
     };
 }
 
-impl_sequenced!(Measurement, PlantTruth, ForceCommand, Telemetry, RunEvent);
+impl_sequenced!(PlantTruth, ForceCommand, Telemetry, RunEvent);
+
+impl Sequenced for Measurement {
+    fn seq(&self) -> u64 {
+        self.seq
+    }
+    fn skipped(&self) -> u64 {
+        u64::from(self.skipped)
+    }
+}
 
 #[cfg(test)]
 mod tests {
@@ -442,11 +478,12 @@ mod tests {
             RunEventKind::MissedCycles,
             RunEventKind::Ready,
             RunEventKind::Trip,
+            RunEventKind::Stall,
         ] {
             assert_eq!(RunEventKind::from_u32(k.as_u32()), Some(k));
         }
         assert_eq!(RunEventKind::from_u32(0), None);
-        assert_eq!(RunEventKind::from_u32(7), None);
+        assert_eq!(RunEventKind::from_u32(8), None);
     }
 
     #[test]

@@ -350,6 +350,30 @@ pub fn trip_event(trip: &Trip, t_ns: u64) -> RunEvent {
     e
 }
 
+/// The event that reports a stall of the real-time plant (`common::sim::PlantLoop::stall`),
+/// which woke `woke_late_ns` late: kind [`RunEventKind::Stall`], `value` = the stalled ticks,
+/// `t_ns` = the first one's plant time, and a text saying how late it woke, how many ticks it
+/// passed, the force it held and where the pendulum went
+/// (`"woke 302.4 ms late: 302 ticks stalled at 3.112 s, held 1.25 N, angle 0.012 -> 0.090 rad"`).
+pub fn stall_event(st: &common::sim::StallRecord, woke_late_ns: u64, tick_ns: u64) -> RunEvent {
+    let t_ns = st.first_tick * tick_ns;
+    let mut e = RunEvent::new(
+        RunEventKind::Stall,
+        &format!(
+            "woke {:.1} ms late: {} ticks stalled at {:.3} s, held {:.2} N, angle {:.3} -> {:.3} rad",
+            woke_late_ns as f64 * 1e-6,
+            st.ticks,
+            t_ns as f64 * 1e-9,
+            st.held_u,
+            st.x_first[0],
+            st.x_last[0],
+        ),
+    );
+    e.value = st.ticks;
+    e.t_ns = t_ns;
+    e
+}
+
 /// The trip an event reports: its rule, tick and text; `None` if it is not a trip event.
 pub fn trip_of(e: &RunEvent) -> Option<(TripRule, u64, String)> {
     if e.event_kind() != Some(RunEventKind::Trip) {
@@ -373,6 +397,10 @@ pub struct RxCounters {
     pub lost: u64,
     /// Samples that went backwards.
     pub out_of_order: u64,
+    /// Sequence numbers the sender declared as left out on purpose (a plant stall), not lost
+    /// (see [`Rx::skipped`]). Absent (0) in counters written before payload version 4.
+    #[serde(default)]
+    pub skipped: u64,
 }
 
 impl RxCounters {
@@ -382,6 +410,7 @@ impl RxCounters {
             received: rx.received(),
             lost: rx.lost(),
             out_of_order: rx.out_of_order(),
+            skipped: rx.skipped(),
         }
     }
 }

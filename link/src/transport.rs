@@ -1210,7 +1210,7 @@ impl<T: Payload + Sequenced> Rx<T> {
         };
         let value = *sample.payload();
         drop(sample);
-        self.track(value.seq());
+        self.track(value.seq(), value.skipped());
         Ok(Some(value))
     }
 
@@ -1224,8 +1224,14 @@ impl<T: Payload + Sequenced> Rx<T> {
         Ok(latest)
     }
 
-    fn track(&mut self, seq: u64) {
-        self.gaps.push(seq);
+    fn track(&mut self, seq: u64, skipped: u64) {
+        self.gaps.push_declared(seq, skipped);
+    }
+
+    /// Samples numbers credited as left out on purpose by the sender (a plant stall declared
+    /// by [`Sequenced::skipped`]), not lost.
+    pub fn skipped(&self) -> u64 {
+        self.gaps.skipped
     }
 
     /// Samples returned by [`try_recv`](Self::try_recv) so far.
@@ -1437,15 +1443,18 @@ mod tests {
             .subscriber::<crate::Measurement>(names.measurement(), LinkOptions::overwrite(4))
             .unwrap();
         assert_eq!(rx.expected_next(), None);
-        rx.track(5);
+        rx.track(5, 0);
         assert_eq!((rx.lost(), rx.expected_next()), (5, Some(6)));
-        rx.track(6);
-        rx.track(9);
+        rx.track(6, 0);
+        rx.track(9, 0);
         assert_eq!((rx.lost(), rx.expected_next()), (7, Some(10)));
-        rx.track(3);
+        rx.track(3, 0);
         assert_eq!((rx.out_of_order(), rx.expected_next()), (1, Some(10)));
-        rx.track(u64::MAX);
+        // A stall of 10..=19 declared by 20: credited, not lost.
+        rx.track(20, 10);
+        assert_eq!((rx.lost(), rx.skipped()), (7, 10));
+        rx.track(u64::MAX, 0);
         assert_eq!(rx.expected_next(), Some(u64::MAX));
-        assert_eq!(rx.received(), 5);
+        assert_eq!(rx.received(), 6);
     }
 }

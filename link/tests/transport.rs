@@ -59,7 +59,7 @@ fn every_payload_type_round_trips_unchanged() {
             stamp_ns: 42 + i,
             x: [0.1, -0.2, 0.3 * i as f64, f64::MAX],
             valid: 0b1011,
-            _pad: 0,
+            skipped: 0,
         })
         .collect();
     round_trip(&link, n.measurement(), &m);
@@ -71,7 +71,7 @@ fn every_payload_type_round_trips_unchanged() {
         x: [1.0, 2.0, 3.0, 4.0],
         sensed: [1.1, 2.1, 3.1, 4.1],
         valid: 0xf,
-        _pad: 0,
+        flags: 0,
         n1: 0.5,
         n2: -0.5,
         u_applied: 7.25,

@@ -33,7 +33,7 @@ impl From<&Measurement> for MeasurementWire {
             stamp_ns: m.stamp_ns,
             x: m.x,
             valid: m.valid,
-            pad: m._pad,
+            pad: m.skipped,
         }
     }
 }
@@ -46,7 +46,7 @@ impl From<MeasurementWire> for Measurement {
             stamp_ns: m.stamp_ns,
             x: m.x,
             valid: m.valid,
-            _pad: m.pad,
+            skipped: m.pad,
         }
     }
 }
@@ -79,7 +79,7 @@ impl From<&PlantTruth> for TruthWire {
             x: t.x,
             sensed: t.sensed,
             valid: t.valid,
-            pad: t._pad,
+            pad: t.flags,
             n1: t.n1,
             n2: t.n2,
             u_applied: t.u_applied,
@@ -101,7 +101,7 @@ impl From<TruthWire> for PlantTruth {
             x: t.x,
             sensed: t.sensed,
             valid: t.valid,
-            _pad: t.pad,
+            flags: t.pad,
             n1: t.n1,
             n2: t.n2,
             u_applied: t.u_applied,
@@ -162,7 +162,7 @@ fn measurement(i: u64) -> Measurement {
         stamp_ns: 5_000_000_000 + i * 1_000_003,
         x: [0.1 + i as f64 * 1e-6, -0.2, 0.3, 1.0 / (i as f64 + 3.0)],
         valid: 0b1111,
-        _pad: 0,
+        skipped: 0,
     }
 }
 

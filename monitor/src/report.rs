@@ -2,7 +2,7 @@
 //! [`Analysis`] (the fold over its records) and its [`RunFacts`] (the supervisor's provenance),
 //! the same whether built live by `monitor run` or from the file by `monitor analyze`.
 
-use crate::analysis::events::EventSummary;
+use crate::analysis::events::{EventSummary, StallSummary};
 use crate::analysis::{Analysis, Window};
 use crate::provenance::RunFacts;
 use crate::timing::Quantiles;
@@ -63,10 +63,16 @@ pub struct Report {
     pub leso: LesoErrorValues,
     /// Timing quantiles [us] by tag.
     pub timing: BTreeMap<&'static str, Quantiles>,
-    /// Ticks per second of wall time.
+    /// Ticks released on time (late by at most a period; a stalled tick is not) per second of
+    /// wall time.
     pub achieved_rate_hz: f64,
     /// Missed cycles counted by the plant.
     pub missed_cycles: u64,
+    /// Ticks the real-time plant released more than a period late (each a tick of a stall),
+    /// from its own counters; `None` when they are unknown (no provenance record).
+    pub overruns: Option<u64>,
+    /// The plant's stalls, from their events.
+    pub stalls: StallSummary,
     /// Samples lost per link, from sequence gaps at every subscriber, and at the recorder.
     pub dropped: BTreeMap<String, u64>,
     /// Samples received by the monitor per link.
@@ -185,6 +191,8 @@ impl Report {
             timing: a.timing.clone(),
             achieved_rate_hz: a.achieved_rate_hz,
             missed_cycles: missed,
+            overruns: plant_stats.map(|p| p.overruns),
+            stalls: a.stalls,
             dropped,
             samples: a
                 .links
@@ -254,11 +262,7 @@ impl Report {
             self.leso.n2_err_max,
             self.leso.samples
         );
-        let _ = writeln!(
-            o,
-            "- ticks {}; achieved rate {:.1} Hz; missed cycles {}",
-            self.ticks, self.achieved_rate_hz, self.missed_cycles
-        );
+        self.markdown_ticks(&mut o);
         let drops: Vec<String> = self
             .dropped
             .iter()
@@ -310,6 +314,29 @@ impl Report {
             }
         }
         o
+    }
+
+    /// The ticks, the rate, the missed cycles, overruns and stalls, for [`markdown`](Self::markdown).
+    fn markdown_ticks(&self, o: &mut String) {
+        let _ = writeln!(
+            o,
+            "- ticks {}; achieved rate {:.1} Hz (ticks released on time); missed cycles {}; \
+             overruns {}",
+            self.ticks,
+            self.achieved_rate_hz,
+            self.missed_cycles,
+            self.overruns
+                .map_or_else(|| "unknown".to_owned(), |n| n.to_string())
+        );
+        let st = &self.stalls;
+        if let Some(first) = st.first_tick {
+            let _ = writeln!(
+                o,
+                "- STALLS: {} ({} ticks, {:.1} ms in all, the longest {:.1} ms), the first at \
+                 tick {first}",
+                st.count, st.ticks, st.total_ms, st.longest_ms
+            );
+        }
     }
 
     /// The notes and the events, for [`markdown`](Self::markdown).

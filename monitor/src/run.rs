@@ -31,8 +31,8 @@ use std::time::{Duration, Instant, SystemTime};
                   lockstep run that lost a sample; what was recorded stays readable); 2 bad \
                   input (an option, a scenario file, a prefix in use by a live run, an output \
                   directory holding another run; nothing is started or written); 3 a --max-* \
-                  limit exceeded; 130 stopped by Ctrl-C or SIGTERM (everything up to the stop \
-                  is recorded)."
+                  limit exceeded, or the pendulum fell (unless --allow-fall); 130 stopped by \
+                  Ctrl-C or SIGTERM (everything up to the stop is recorded)."
 )]
 #[allow(clippy::struct_excessive_bools)] // independent command-line switches
 pub struct RunArgs {
@@ -151,6 +151,9 @@ pub struct RunArgs {
     /// Exit with code 3 if more samples than this were lost on any link.
     #[arg(long)]
     pub max_dropped: Option<u64>,
+    /// A fallen pendulum is not a broken limit (by default it is: exit code 3).
+    #[arg(long)]
+    pub allow_fall: bool,
     /// Print report.json on stdout instead of the summary.
     #[arg(long)]
     pub json: bool,
@@ -744,6 +747,13 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
                 violations.push(format!("{v} samples lost on {k} > limit {max}"));
             }
         }
+    }
+    if !a.allow_fall
+        && let Some(t) = report.fell_at_s
+    {
+        violations.push(format!(
+            "the pendulum fell at {t:.3} s (--allow-fall to accept)"
+        ));
     }
     Ok(Outcome { report, violations })
 }

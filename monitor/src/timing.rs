@@ -223,6 +223,9 @@ pub fn samples(r: &Record, clock: Clock) -> Samples {
     let mut s = Samples::NONE;
     match r {
         Record::Measurement(m, now) => s.push(Timer::MonitorLag, now.saturating_sub(m.stamp_ns)),
+        // A tick of a plant stall was never released: it is the stall's (the `Stall` event and
+        // the report's `stalls`), not a sample of any timer.
+        Record::Truth(t, _) if t.stalled() => {}
         Record::Truth(t, now) => {
             s.push(Timer::MonitorLag, now.saturating_sub(t.stamp_ns));
             if clock == Clock::Realtime {

@@ -126,7 +126,7 @@ fn recording(dir: &std::path::Path) -> std::path::PathBuf {
             stamp_ns: t.stamp_ns,
             x: t.x,
             valid: 0b1111,
-            _pad: 0,
+            skipped: 0,
         };
         assert!(rec.push(Record::Measurement(m, t.stamp_ns + 10)));
         assert!(rec.push(Record::Truth(t, t.stamp_ns + 20)));

@@ -57,7 +57,7 @@ fn records(n: u64) -> Vec<Record> {
             stamp_ns: t,
             x: [v(i, 0), v(i, 1), v(i, 2), v(i, 3)],
             valid: 0b1111,
-            _pad: 0,
+            skipped: 0,
         };
         let truth = PlantTruth {
             seq: i,

@@ -15,6 +15,16 @@
 //! lets the supervisor decide the force, writes it, publishes the truth of tick k and moves to
 //! k+1. A command answering measurement k therefore acts from tick k+1 at the earliest.
 //!
+//! A wake-up more than a period late is a stall, never a burst: the ticks whose release is
+//! more than a period gone (`Pacer::stalled_ticks`) are not run back to back against a
+//! controller that cannot answer them. They pass as a stall (`PlantLoop::stall`: the simulated
+//! rig moves on with the held force, tick by tick; nothing is sensed, no command is taken), each
+//! counted as an overrun and a missed cycle, each with its truth published flagged
+//! `PlantTruth::STALLED` (the truth stays gapless), and no measurement; the next measurement
+//! declares the stalled seqs as skipped, so that no gap counter takes them for lost. The stall
+//! is reported as one `Stall` event (`link::protocol::stall_event`), and the loop goes on with
+//! the first tick still on time, on the same grid of releases.
+//!
 //! In the truth, `u_age_ns` is the actual release of the tick (nominal release plus lateness)
 //! minus the release of the tick whose measurement the applied command answers; `round_trip_ns`
 //! is the receive stamp of the tick's fresh command minus that release (0 without a fresh
@@ -23,7 +33,7 @@
 use anyhow::Result;
 use common::rig::Rig;
 use common::sim::{Command, PlantLoop};
-use link::protocol::PlantPorts;
+use link::protocol::{PlantPorts, stall_event};
 use link::{Measurement, PlantTruth, TruthTiming};
 use runtime::{Pacer, Shutdown, Sleep, now_ns, sleep_until};
 
@@ -105,8 +115,10 @@ pub fn run<R: Rig>(
         let k = plant.tick();
         poll_until(pacer.release(k), opts.poll_ns, plant, ports, &mut stamps)?;
         let lateness = pacer.wait(k);
-        if lateness > tick_ns {
-            progress.overruns += 1;
+        let behind = pacer.stalled_ticks(lateness);
+        if behind > 0 {
+            stall(plant, ports, &stamps, &pacer, behind, progress)?;
+            continue;
         }
         take_commands(plant, ports, &mut stamps)?;
         // The actual release (nominal + lateness): what is due is decided now.
@@ -179,6 +191,42 @@ pub fn run<R: Rig>(
         return Err(ControllerLost(why).into());
     }
     Ok(End::Finished)
+}
+
+/// Passes the `n` ticks from the current one as a stall (see the module docs), woken late for
+/// the first of them.
+fn stall<R: Rig>(
+    plant: &mut PlantLoop<R>,
+    ports: &mut PlantPorts,
+    stamps: &Stamps,
+    pacer: &Pacer,
+    n: u64,
+    progress: &mut Progress,
+) -> Result<()> {
+    let woke = now_ns();
+    let woke_late_ns = woke.saturating_sub(pacer.release(plant.tick()));
+    let mut missed = progress.missed_cycles;
+    let st = plant.stall(n, |rec| {
+        missed = rec.missed_cycles;
+        let timing = TruthTiming {
+            stamp_ns: now_ns(),
+            u_age_ns: rec
+                .command_seq
+                .and_then(|q| stamps.sensed.get(q))
+                .map_or(0, |st| woke.saturating_sub(st)),
+            tick_lateness_ns: woke.saturating_sub(pacer.release(rec.tick)),
+            round_trip_ns: 0,
+        };
+        ports.truth.send(&PlantTruth::from_record(rec, timing))
+    })?;
+    progress.ticks += st.ticks;
+    progress.overruns += st.ticks;
+    progress.missed_cycles = missed;
+    progress.finished_ns = now_ns();
+    let e = stall_event(&st, woke_late_ns, pacer.period_ns());
+    eprintln!("plant-proc: stall: {}", e.text_str());
+    ports.events.send(e)?;
+    Ok(())
 }
 
 /// Takes every command pending on the link, stamped with its receive time.

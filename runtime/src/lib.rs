@@ -60,7 +60,10 @@ pub fn sleep_until(deadline_ns: u64, how: Sleep) {
 }
 
 /// A periodic release on absolute deadlines: `start + k * period`.
-/// A late tick is never merged: the caller sees every missed period.
+/// A late tick is never merged: the caller sees every missed period. A loop that woke more
+/// than a period late re-synchronises with [`stalled_ticks`](Self::stalled_ticks): it passes
+/// the ticks whose release is more than a period gone as a stall (never runs them back to
+/// back) and goes on with the first tick that is still on time, on the same grid.
 #[derive(Debug, Clone, Copy)]
 pub struct Pacer {
     start_ns: u64,
@@ -78,9 +81,22 @@ impl Pacer {
         }
     }
 
+    /// The period [ns].
+    pub fn period_ns(&self) -> u64 {
+        self.period_ns
+    }
+
     /// Release time of tick `k` [ns].
     pub fn release(&self, k: u64) -> u64 {
         self.start_ns + k * self.period_ns
+    }
+
+    /// How many ticks, from one released `lateness_ns` late, are more than a period late:
+    /// tick `k + j` is then late by `lateness - j * period`, so these are `j = 0, 1, …` while
+    /// that exceeds the period, and the first tick after them is on time (late by at most a
+    /// period). 0 when `lateness_ns <= period`.
+    pub fn stalled_ticks(&self, lateness_ns: u64) -> u64 {
+        lateness_ns.saturating_sub(1) / self.period_ns
     }
 
     /// Waits for the release of tick `k`; returns its lateness [ns] (0 if on time or early).
@@ -352,6 +368,25 @@ mod tests {
         let p = Pacer::new(1_000, 250, Sleep::Absolute);
         assert_eq!(p.release(0), 1_000);
         assert_eq!(p.release(4), 2_000);
+    }
+
+    #[test]
+    fn a_wake_up_more_than_a_period_late_resyncs_to_the_first_tick_on_time() {
+        let p = Pacer::new(1_000, 250, Sleep::Absolute);
+        // On time, or late by up to one period: nothing is stalled.
+        assert_eq!([0, 1, 249, 250].map(|l| p.stalled_ticks(l)), [0, 0, 0, 0]);
+        // 251 late: tick k is stalled, k+1 is 1 ns late.
+        assert_eq!(p.stalled_ticks(251), 1);
+        // 500 late: k is stalled (500 > 250), k+1 is exactly a period late (on time).
+        assert_eq!(p.stalled_ticks(500), 1);
+        // A 1.3 s stall of a 1 kHz loop woken 1_300_400 us late: 1300 ticks stalled, the next
+        // is 400 us late.
+        let kilo = Pacer::new(0, 1_000_000, Sleep::Absolute);
+        let late = 1_300_400_000;
+        let n = kilo.stalled_ticks(late);
+        assert_eq!(n, 1300);
+        assert!(late - n * 1_000_000 <= 1_000_000);
+        assert!(late - (n - 1) * 1_000_000 > 1_000_000);
     }
 
     #[test]

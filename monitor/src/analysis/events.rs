@@ -45,6 +45,59 @@ pub struct EventSummary {
     pub omitted: u64,
 }
 
+/// The real-time plant's stalls (its `Stall` events, `link::protocol::stall_event`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct StallSummary {
+    /// Stalls.
+    pub count: u64,
+    /// Ticks stalled in all (each an overrun and a missed cycle, none sensed).
+    pub ticks: u64,
+    /// Plant time stalled in all [ms] (`ticks` periods).
+    pub total_ms: f64,
+    /// The longest stall [ms].
+    pub longest_ms: f64,
+    /// The first stalled tick of the first stall, if any.
+    pub first_tick: Option<u64>,
+}
+
+/// The fold over the stall events of a run whose tick is `tick_ns`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StallLog {
+    tick_ns: u64,
+    summary: StallSummary,
+    longest_ticks: u64,
+}
+
+impl StallLog {
+    /// An empty fold for a run whose tick is `tick_ns`.
+    pub fn new(tick_ns: u64) -> Self {
+        Self {
+            tick_ns,
+            ..Self::default()
+        }
+    }
+
+    /// Folds in one event (only stalls count).
+    pub fn push(&mut self, e: &RunEvent) {
+        if e.event_kind() != Some(RunEventKind::Stall) {
+            return;
+        }
+        let s = &mut self.summary;
+        s.count += 1;
+        s.ticks += e.value;
+        self.longest_ticks = self.longest_ticks.max(e.value);
+        s.first_tick.get_or_insert(e.t_ns / self.tick_ns.max(1));
+        let ms = |ticks: u64| ticks as f64 * self.tick_ns as f64 * 1e-6;
+        s.total_ms = ms(s.ticks);
+        s.longest_ms = ms(self.longest_ticks);
+    }
+
+    /// The stalls so far.
+    pub fn summary(&self) -> StallSummary {
+        self.summary
+    }
+}
+
 /// The name of a sender code.
 pub fn sender_name(code: u32) -> String {
     Sender::from_code(code).map_or_else(|| format!("code {code}"), |s| s.name().to_owned())
@@ -122,5 +175,23 @@ mod tests {
         }
         let s = log.summary();
         assert_eq!((s.list.len(), s.omitted), (MAX_LISTED, 2));
+    }
+
+    #[test]
+    fn stalls_are_counted_with_their_total_longest_and_first_tick() {
+        let mut log = StallLog::new(1_000_000);
+        log.push(&RunEvent::new(RunEventKind::Stop, "not a stall"));
+        assert_eq!(log.summary(), StallSummary::default());
+        for (first_tick, ticks) in [(3902, 1302), (9000, 40)] {
+            let mut e = RunEvent::new(RunEventKind::Stall, "woke late");
+            e.t_ns = first_tick * 1_000_000;
+            e.value = ticks;
+            log.push(&e);
+        }
+        let s = log.summary();
+        assert_eq!((s.count, s.ticks, s.first_tick), (2, 1342, Some(3902)));
+        // 1342 ticks of 1 ms; the longest is 1302 of them.
+        assert!((s.total_ms - 1342.0).abs() < 1e-9);
+        assert!((s.longest_ms - 1302.0).abs() < 1e-9);
     }
 }

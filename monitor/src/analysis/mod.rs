@@ -13,7 +13,9 @@
 //!   count live is what a reader finds in the file);
 //! * the singularity-guard activations, from the telemetry;
 //! * every event, known kinds by name and unknown ones by number ([`events`]), and the safety
-//!   supervisor's trips among them.
+//!   supervisor's trips and the plant's stalls among them;
+//! * the achieved rate, of the ticks released on time only: a tick of a stall
+//!   (`PlantTruth::STALLED`) or released more than a period late does not count.
 //!
 //! [`RunAnalysis::analysis`] takes a snapshot at any time without ending the fold (a live status
 //! line can show the quantiles so far); `crate::report::Report::build` turns a snapshot and the
@@ -32,7 +34,7 @@ use serde::Serialize;
 
 use crate::record::{Record, Topic};
 use crate::timing::{Histograms, Quantiles};
-use events::{EventLog, EventSummary};
+use events::{EventLog, EventSummary, StallLog, StallSummary};
 use link::Clock;
 
 /// A window of plant time: only records whose plant time (`Record::t_ns`) lies in
@@ -69,8 +71,13 @@ pub struct Analysis {
     pub timing: BTreeMap<&'static str, Quantiles>,
     /// Sequence accounting per link, by topic stem (`measurement`, …).
     pub links: BTreeMap<&'static str, SeqGaps>,
-    /// Ticks per second of the monitor's clock between the first and the last truth.
+    /// Ticks released on time (a stalled tick, or one released more than a period late, is
+    /// not) per second of the plant's stamps between the first and the last truth.
     pub achieved_rate_hz: f64,
+    /// Ticks of the truth not released on time: stalled, or more than a period late.
+    pub late_ticks: u64,
+    /// The plant's stalls.
+    pub stalls: StallSummary,
     /// Ticks from the first truth to the last, both included (0 without truth).
     pub ticks: u64,
     /// Telemetry samples with the singularity guard active.
@@ -97,6 +104,9 @@ pub struct RunAnalysis {
     links: [SeqGaps; Topic::ALL.len()],
     guard_activations: u64,
     events: EventLog,
+    stalls: StallLog,
+    tick_ns: u64,
+    late_ticks: u64,
     trips: Vec<(TripRule, u64, String)>,
     first_truth_stamp: Option<u64>,
     last_truth_stamp: u64,
@@ -121,6 +131,9 @@ impl RunAnalysis {
             links: [SeqGaps::default(); Topic::ALL.len()],
             guard_activations: 0,
             events: EventLog::default(),
+            stalls: StallLog::new(scenario.tick_ns()),
+            tick_ns: scenario.tick_ns(),
+            late_ticks: 0,
             trips: Vec::new(),
             first_truth_stamp: None,
             last_truth_stamp: 0,
@@ -150,7 +163,7 @@ impl RunAnalysis {
             // Seen through a window, a link starts at its first sample in it.
             *gaps = SeqGaps::starting_at(r.seq());
         }
-        gaps.push(r.seq());
+        gaps.push_declared(r.seq(), r.skipped());
         for (timer, ns) in crate::timing::samples(r, self.clock).iter() {
             self.timing.record(timer, ns);
         }
@@ -162,6 +175,10 @@ impl RunAnalysis {
                 self.last_truth_stamp = truth.stamp_ns;
                 self.first_tick.get_or_insert(truth.seq);
                 self.last_tick = Some(truth.seq);
+                self.late_ticks += u64::from(
+                    truth.stalled()
+                        || self.clock == Clock::Realtime && truth.tick_lateness_ns > self.tick_ns,
+                );
             }
             Record::Telemetry(tel, _) => {
                 self.guard_activations += u64::from(tel.guard_active != 0);
@@ -169,6 +186,7 @@ impl RunAnalysis {
             }
             Record::Event(e, log_time) => {
                 self.events.push(e, *log_time);
+                self.stalls.push(e);
                 self.trips.extend(trip_of(e));
             }
             Record::Measurement(..) | Record::Command(..) => {}
@@ -198,10 +216,12 @@ impl RunAnalysis {
                 .map(|t| (t.stem(), self.links[t.index()]))
                 .collect(),
             achieved_rate_hz: if wall_s > 0.0 {
-                (last_tick - first_tick) as f64 / wall_s
+                (last_tick - first_tick).saturating_sub(self.late_ticks) as f64 / wall_s
             } else {
                 0.0
             },
+            late_ticks: self.late_ticks,
+            stalls: self.stalls.summary(),
             ticks: self.last_tick.map_or(0, |t| t - first_tick + 1),
             guard_activations: self.guard_activations,
             events: self.events.summary(),
@@ -304,5 +324,50 @@ mod tests {
         assert_eq!(v.links["truth"].lost, 0);
         assert_eq!(v.links["truth"].received, 4);
         assert!(!v.window.is_all());
+    }
+
+    #[test]
+    fn a_stall_is_credited_on_the_measurement_link_and_not_counted_on_time() {
+        let s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+        let mut a = RunAnalysis::new(&s, Clock::Realtime);
+        // Ticks 0..=10 over 10 ms of stamps; 3, 4 and 5 are a stall (truth, no measurement),
+        // measurement 6 declares them; measurement 8 is really lost.
+        for k in 0..=10 {
+            let stamp = 1_000_000_000 + k * 1_000_000;
+            let stalled = (3..=5).contains(&k);
+            let t = PlantTruth {
+                flags: if stalled { PlantTruth::STALLED } else { 0 },
+                tick_lateness_ns: if stalled { 2_000_000 } else { 5_000 },
+                ..truth(k, stamp)
+            };
+            a.push(&Record::Truth(t, stamp + 10));
+            if !stalled && k != 8 {
+                let m = link::Measurement {
+                    seq: k,
+                    t_ns: k * 1_000_000,
+                    stamp_ns: stamp,
+                    skipped: if k == 6 { 3 } else { 0 },
+                    ..link::Measurement::default()
+                };
+                a.push(&Record::Measurement(m, stamp + 10));
+            }
+        }
+        let mut e = RunEvent::new(RunEventKind::Stall, "woke 3.0 ms late");
+        e.t_ns = 3_000_000;
+        e.value = 3;
+        a.push(&Record::Event(e, 1));
+        let v = a.analysis();
+        assert_eq!(v.links["measurement"].lost, 1);
+        assert_eq!(v.links["measurement"].skipped, 3);
+        assert_eq!(v.links["truth"].lost, 0);
+        // 10 intervals, 3 of them not on time, over 10 ms: 700 Hz.
+        assert_eq!(v.late_ticks, 3);
+        assert!((v.achieved_rate_hz - 700.0).abs() < 1e-9);
+        // Stalled ticks are no timer's samples.
+        assert_eq!(v.timing["tick_lateness"].count, 8);
+        assert_eq!(
+            (v.stalls.count, v.stalls.ticks, v.stalls.first_tick),
+            (1, 3, Some(3))
+        );
     }
 }

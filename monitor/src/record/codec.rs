@@ -466,7 +466,7 @@ cdr_messages! {
         stamp_ns: "ns" "plant's CLOCK_MONOTONIC at publish",
         x: "rad, rad/s, m, m/s" "sensed state: angle x1, angular rate x2, cart position x3, cart velocity x4",
         valid: "" "bit i set: x[i] is valid",
-        _pad: "" "always 0",
+        skipped: "" "seqs left out on purpose just before this one (a plant stall); was pad before v4",
     }
     PlantTruth => "pendulum_hil/msg/PlantTruth", "the plant's ground truth for one tick, plant -> monitor" {
         seq: "" "tick (= the measurement sensed at it)",
@@ -475,7 +475,7 @@ cdr_messages! {
         x: "rad, rad/s, m, m/s" "true state x1..x4",
         sensed: "rad, rad/s, m, m/s" "the perturbed values published (before latency)",
         valid: "" "bit i set: sensed[i] was valid",
-        _pad: "" "always 0",
+        flags: "" "bit 0 (STALLED): a tick of a plant stall, not sensed; was pad before v4",
         n1: "rad/s^2" "true matched disturbance (acts on x2)",
         n2: "m/s^2" "true unmatched disturbance (acts on x4)",
         u_applied: "N" "force applied from this tick to the next",
@@ -684,7 +684,7 @@ mod tests {
                 "uint64 stamp_ns",
                 "float64[4] x",
                 "uint32 valid",
-                "uint32 pad"
+                "uint32 skipped"
             ]
         );
         let text = Measurement::schema_text();
@@ -820,7 +820,7 @@ mod tests {
             stamp_ns: 3,
             x: [1.5, -0.0, f64::from_bits(0x7ff8_0000_dead_beef), 4.0],
             valid: 0b1011,
-            _pad: 0,
+            skipped: 0,
         };
         let b = encode(&m);
         assert_eq!(b[..4], [0, 1, 0, 0]);
@@ -862,7 +862,7 @@ mod tests {
                 "x[2] [m]",
                 "x[3] [m/s]",
                 "valid",
-                "pad"
+                "skipped"
             ]
         );
         let mut values = Vec::new();

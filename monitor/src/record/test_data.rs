@@ -53,7 +53,7 @@ pub(crate) fn measurement(i: u64) -> Measurement {
         stamp_ns: 5_000_000_000 + i * 1_000_003,
         x: [odd(i, 0), odd(i, 1), odd(i, 2), odd(i, 3)],
         valid: (i % 16) as u32,
-        _pad: 0,
+        skipped: 0,
     }
 }
 
@@ -65,7 +65,7 @@ pub(crate) fn truth(i: u64) -> PlantTruth {
         x: [odd(i, 4), odd(i, 5), odd(i, 6), odd(i, 7)],
         sensed: [odd(i, 8), odd(i, 9), odd(i, 10), odd(i, 11)],
         valid: 0b1111,
-        _pad: 0,
+        flags: 0,
         n1: odd(i, 12),
         n2: odd(i, 13),
         u_applied: odd(i, 14),

@@ -152,6 +152,15 @@ impl Record {
         }
     }
 
+    /// Sequence numbers the sender declared as left out on purpose just before this one (a
+    /// plant stall, `link::Sequenced::skipped`); 0 but on a measurement after a stall.
+    pub const fn skipped(&self) -> u64 {
+        match self {
+            Self::Measurement(m, _) => m.skipped as u64,
+            _ => 0,
+        }
+    }
+
     /// Plant time of the sample [ns]: of the tick (`/measurement`, `/truth`, `/events`), or of
     /// the measurement answered (`/command`, `/telemetry`).
     pub const fn t_ns(&self) -> u64 {
