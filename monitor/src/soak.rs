@@ -29,7 +29,7 @@ pub const DEFAULT_DURATION: Duration = Duration::from_secs(3600);
 #[derive(Debug, clap::Args)]
 #[command(
     after_help = "Default limits: lateness p99.9 <= 300us, round trip p99 <= 250us, \
-                        0 missed cycles, 0 dropped samples, 0 overruns, 0 safety trips, and \
+                        0 missed cycles, 0 dropped samples, 0 overruns, 0 stalls, 0 safety trips, and \
                         the pendulum upright. A limits file sets any of them (see \
                         docs/soak.md); options override the file.\n\nExit codes: 0 every limit \
                         held; 3 a limit broken; 2 bad input; 1 a failed run; 130 stopped by \
@@ -57,6 +57,9 @@ pub struct SoakArgs {
     /// Limit on the plant ticks released more than a period late (default 0).
     #[arg(long, value_name = "N")]
     pub max_overruns: Option<u64>,
+    /// Limit on the plant's stalls: wake-ups more than a period late (default 0).
+    #[arg(long, value_name = "N")]
+    pub max_stalls: Option<u64>,
     /// Limit on safety supervisor trips (default 0).
     #[arg(long, value_name = "N")]
     pub max_trips: Option<u64>,
@@ -76,6 +79,7 @@ pub fn default_limits() -> Limits {
         max_missed: Some(0),
         max_dropped: Some(0),
         max_overruns: Some(0),
+        max_stalls: Some(0),
         max_trips: Some(0),
         allow_fall: Some(false),
         ..Limits::default()
@@ -94,6 +98,7 @@ impl SoakArgs {
             max_missed: self.run.max_missed_cycles,
             max_dropped: self.run.max_dropped,
             max_overruns: self.max_overruns,
+            max_stalls: self.max_stalls,
             max_trips: self.max_trips,
             allow_fall: self.run.allow_fall.then_some(true),
         };

@@ -11,6 +11,7 @@
 //! max_missed = 0                # missed cycles
 //! max_dropped = 0               # samples lost, on the worst link
 //! max_overruns = 0              # plant ticks released more than one period late
+//! max_stalls = 0                # plant stalls (a wake-up more than a period late)
 //! max_trips = 0                 # safety supervisor trips
 //! allow_fall = false            # a fallen pendulum is a broken limit unless allowed
 //! ```
@@ -71,6 +72,9 @@ pub struct Limits {
     /// Plant ticks released more than one period late.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_overruns: Option<u64>,
+    /// Plant stalls (wake-ups more than a period late, each re-synchronised).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_stalls: Option<u64>,
     /// Safety supervisor trips.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_trips: Option<u64>,
@@ -121,6 +125,7 @@ impl Limits {
             max_missed: over.max_missed.or(self.max_missed),
             max_dropped: over.max_dropped.or(self.max_dropped),
             max_overruns: over.max_overruns.or(self.max_overruns),
+            max_stalls: over.max_stalls.or(self.max_stalls),
             max_trips: over.max_trips.or(self.max_trips),
             allow_fall: over.allow_fall.or(self.allow_fall),
         }
@@ -190,7 +195,26 @@ impl Limits {
             checks.push(c);
         }
         if let Some(max) = self.max_overruns {
-            checks.push(Check::count("overruns", report.overruns, max));
+            checks.push(match report.overruns {
+                Some(n) => Check::count("overruns", n, max),
+                None => Check {
+                    limit: "overruns".to_owned(),
+                    bound: format!("<= {max}"),
+                    measured: "unknown (no plant counters)".to_owned(),
+                    held: false,
+                },
+            });
+        }
+        if let Some(max) = self.max_stalls {
+            let st = &report.stalls;
+            let mut c = Check::count("stalls", st.count, max);
+            if let Some(first) = st.first_tick {
+                c.measured = format!(
+                    "{} ({} ticks, the longest {:.1} ms, the first at tick {first})",
+                    st.count, st.ticks, st.longest_ms
+                );
+            }
+            checks.push(c);
         }
         if let Some(max) = self.max_trips {
             let mut c = Check::count("safety trips", report.trips.len() as u64, max);
