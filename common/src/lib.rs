@@ -32,6 +32,7 @@ pub mod linear;
 pub mod metrics;
 pub mod model;
 pub mod rig;
+pub mod round_trip;
 pub mod safety;
 pub mod scenario;
 pub mod sim;

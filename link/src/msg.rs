@@ -6,7 +6,7 @@
 //! sample), `*_stamp_ns` are the sender's or receiver's `CLOCK_MONOTONIC` readings.
 //!
 //! Each payload carries an iceoryx2 type name that embeds [`PAYLOAD_VERSION`]
-//! (e.g. `"pendulum_hil::Measurement::v3"`). iceoryx2 compares type name, size and alignment
+//! (e.g. `"pendulum_hil::Measurement::v4"`). iceoryx2 compares type name, size and alignment
 //! whenever a port opens an existing service, so a peer built with another layout or version is
 //! refused with [`LinkError::IncompatiblePayload`](crate::LinkError::IncompatiblePayload) instead
 //! of silently reading garbage.
@@ -17,7 +17,7 @@
 use core::fmt;
 
 /// Version of the payload layouts in this module; embedded in every payload's iceoryx2 type name.
-pub const PAYLOAD_VERSION: u32 = 3;
+pub const PAYLOAD_VERSION: u32 = 4;
 
 /// [`PlantTruth::command_seq`] value meaning "no command has been applied yet".
 pub const NO_COMMAND: u64 = u64::MAX;
@@ -42,7 +42,7 @@ use iceoryx2::prelude::ZeroCopySend;
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::Measurement::v3")]
+#[type_name("pendulum_hil::Measurement::v4")]
 pub struct Measurement {
     /// Sequence number of this measurement.
     pub seq: u64,
@@ -65,7 +65,7 @@ pub struct Measurement {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::PlantTruth::v3")]
+#[type_name("pendulum_hil::PlantTruth::v4")]
 pub struct PlantTruth {
     /// Sequence number (same as the measurement published on this tick).
     pub seq: u64,
@@ -101,6 +101,19 @@ pub struct PlantTruth {
     /// Measurement -> force round trip of the command applied at this tick (ns): the plant's
     /// receive time minus the answered measurement's publish stamp; 0 when no fresh command.
     pub round_trip_ns: u64,
+    /// The round trip's segments of the same command (`common::round_trip::Segments`), 0 when
+    /// `round_trip_ns` is: measurement published → the controller took it (ns). Added in
+    /// payload version 4, as the three after it.
+    pub wake_ns: u64,
+    /// The controller took it → the command published (ns).
+    pub compute_ns: u64,
+    /// The command published → the plant took it (ns).
+    pub delivery_ns: u64,
+    /// Running totals of the missed cycles attributed so far, per cause, in the order of
+    /// `common::round_trip::Cause::ALL` (late release, wake, compute, delivery, unanswered);
+    /// a miss is counted once its answer came (or a later one): their sum trails
+    /// `missed_cycles` by the misses still waiting. Real time only: all 0 in lockstep.
+    pub missed_by_cause: [u64; 5],
 }
 
 impl Default for PlantTruth {
@@ -122,6 +135,10 @@ impl Default for PlantTruth {
             missed_cycles: 0,
             tick_lateness_ns: 0,
             round_trip_ns: 0,
+            wake_ns: 0,
+            compute_ns: 0,
+            delivery_ns: 0,
+            missed_by_cause: [0; 5],
         }
     }
 }
@@ -130,7 +147,7 @@ impl Default for PlantTruth {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::ForceCommand::v3")]
+#[type_name("pendulum_hil::ForceCommand::v4")]
 pub struct ForceCommand {
     /// Sequence number of this command.
     pub seq: u64,
@@ -164,7 +181,7 @@ impl ForceCommand {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::Telemetry::v3")]
+#[type_name("pendulum_hil::Telemetry::v4")]
 pub struct Telemetry {
     /// Sequence number (same as the command of this step).
     pub seq: u64,
@@ -213,7 +230,7 @@ pub struct Telemetry {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::RunEvent::v3")]
+#[type_name("pendulum_hil::RunEvent::v4")]
 pub struct RunEvent {
     /// Sequence number of this event.
     pub seq: u64,
@@ -234,7 +251,7 @@ pub struct RunEvent {
 // Layout is part of the wire contract: these fail to compile if a field change alters it.
 const _: () = {
     assert!(size_of::<Measurement>() == 64);
-    assert!(size_of::<PlantTruth>() == 160);
+    assert!(size_of::<PlantTruth>() == 224);
     assert!(size_of::<ForceCommand>() == 64);
     assert!(size_of::<Telemetry>() == 160);
     assert!(size_of::<RunEvent>() == 136);

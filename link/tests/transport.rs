@@ -80,6 +80,10 @@ fn every_payload_type_round_trips_unchanged() {
         missed_cycles: 3,
         tick_lateness_ns: 12,
         round_trip_ns: 13,
+        wake_ns: 14,
+        compute_ns: 15,
+        delivery_ns: 16,
+        missed_by_cause: [1, 0, 2, 0, 0],
     };
     round_trip(&link, n.truth(), &[truth, PlantTruth { seq: 1, ..truth }]);
 
@@ -360,7 +364,8 @@ fn assert_incompatible_payload(err: &LinkError, service: &str, op: &str) {
     assert!(msg.contains("different payload layout or version"), "{msg}");
     assert!(msg.contains(service), "{msg}");
     assert!(msg.contains(op), "{msg}");
-    assert!(msg.contains("pendulum_hil::Measurement::v3"), "{msg}");
+    let current = format!("pendulum_hil::Measurement::v{}", link::PAYLOAD_VERSION);
+    assert!(msg.contains(&current), "{msg}");
 }
 
 #[test]

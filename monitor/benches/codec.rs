@@ -68,6 +68,10 @@ struct TruthWire {
     missed_cycles: u64,
     tick_lateness_ns: u64,
     round_trip_ns: u64,
+    wake_ns: u64,
+    compute_ns: u64,
+    delivery_ns: u64,
+    missed_by_cause: [u64; 5],
 }
 
 impl From<&PlantTruth> for TruthWire {
@@ -88,6 +92,10 @@ impl From<&PlantTruth> for TruthWire {
             missed_cycles: t.missed_cycles,
             tick_lateness_ns: t.tick_lateness_ns,
             round_trip_ns: t.round_trip_ns,
+            wake_ns: t.wake_ns,
+            compute_ns: t.compute_ns,
+            delivery_ns: t.delivery_ns,
+            missed_by_cause: t.missed_by_cause,
         }
     }
 }
@@ -110,6 +118,10 @@ impl From<TruthWire> for PlantTruth {
             missed_cycles: t.missed_cycles,
             tick_lateness_ns: t.tick_lateness_ns,
             round_trip_ns: t.round_trip_ns,
+            wake_ns: t.wake_ns,
+            compute_ns: t.compute_ns,
+            delivery_ns: t.delivery_ns,
+            missed_by_cause: t.missed_by_cause,
         }
     }
 }

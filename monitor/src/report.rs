@@ -5,9 +5,10 @@
 use crate::analysis::events::EventSummary;
 use crate::analysis::{Analysis, Window};
 use crate::provenance::RunFacts;
-use crate::timing::Quantiles;
+use crate::timing::{Quantiles, Timer};
 use anyhow::{Context, Result};
 use common::metrics::LesoErrorValues;
+use common::round_trip::Cause;
 use common::safety::TripRule;
 use common::scenario::Scenario;
 use link::Clock;
@@ -67,6 +68,10 @@ pub struct Report {
     pub achieved_rate_hz: f64,
     /// Missed cycles counted by the plant.
     pub missed_cycles: u64,
+    /// The missed cycles per cause (`late_release`, `wake`, `compute`, `delivery`,
+    /// `unanswered`; see `common::round_trip`), summing to `missed_cycles`; real time only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub missed_by_cause: Option<BTreeMap<&'static str, u64>>,
     /// Samples lost per link, from sequence gaps at every subscriber, and at the recorder.
     pub dropped: BTreeMap<String, u64>,
     /// Samples received by the monitor per link.
@@ -104,6 +109,16 @@ pub struct Report {
     /// What this report could not know, or where it differs from the live one.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub notes: Vec<String>,
+}
+
+/// The analysis's misses per cause, summing to `missed` (the plant's count): the plant may
+/// have counted misses whose truth the recording lacks, never answered within the records.
+fn misses_by_cause(a: &Analysis, missed: u64) -> Option<BTreeMap<&'static str, u64>> {
+    a.missed_by_cause.clone().map(|mut by| {
+        let extra = missed.saturating_sub(by.values().sum());
+        *by.entry(Cause::Unanswered.name()).or_default() += extra;
+        by
+    })
 }
 
 /// Events other than start, ready and stop listed in `report.md` (all are in `report.json`).
@@ -185,6 +200,7 @@ impl Report {
             timing: a.timing.clone(),
             achieved_rate_hz: a.achieved_rate_hz,
             missed_cycles: missed,
+            missed_by_cause: misses_by_cause(a, missed),
             dropped,
             samples: a
                 .links
@@ -293,6 +309,7 @@ impl Report {
                 q.p50, q.p90, q.p99, q.p999, q.max, q.count
             );
         }
+        self.markdown_segments(&mut o);
         for (name, rt) in &self.rt {
             if let Some(w) = rt
                 .get("warnings")
@@ -310,6 +327,44 @@ impl Report {
             }
         }
         o
+    }
+
+    /// The round trip's segments and the misses attributed to each (real time only), for
+    /// [`markdown`](Self::markdown). The plant's late release is shown by `tick_lateness`.
+    fn markdown_segments(&self, o: &mut String) {
+        let Some(by) = &self.missed_by_cause else {
+            return;
+        };
+        let _ = writeln!(
+            o,
+            "\n| round trip, segment [us] | p50 | p99 | p99.9 | max | misses |\n|---|---|---|---|---|---|"
+        );
+        for cause in Cause::ALL {
+            let timer = match cause {
+                Cause::LateRelease => Some(Timer::TickLateness),
+                Cause::Wake => Some(Timer::Wake),
+                Cause::Compute => Some(Timer::Compute),
+                Cause::Delivery => Some(Timer::Delivery),
+                Cause::Unanswered => None,
+            };
+            let misses = by.get(cause.name()).copied().unwrap_or(0);
+            match timer.and_then(|t| self.timing.get(t.tag())) {
+                Some(q) => {
+                    let _ = writeln!(
+                        o,
+                        "| {} | {:.1} | {:.1} | {:.1} | {:.1} | {misses} |",
+                        cause.name(),
+                        q.p50,
+                        q.p99,
+                        q.p999,
+                        q.max
+                    );
+                }
+                None => {
+                    let _ = writeln!(o, "| {} | - | - | - | - | {misses} |", cause.name());
+                }
+            }
+        }
     }
 
     /// The notes and the events, for [`markdown`](Self::markdown).

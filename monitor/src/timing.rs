@@ -59,16 +59,25 @@ pub enum Timer {
     ForceAge,
     /// Sample publish → received by the monitor (`monitor_lag`).
     MonitorLag,
+    /// Round trip, segment: measurement published → the controller took it (`wake`).
+    Wake,
+    /// Round trip, segment: the controller took it → the command published (`compute`).
+    Compute,
+    /// Round trip, segment: the command published → the plant took it (`delivery`).
+    Delivery,
 }
 
 impl Timer {
     /// Every timer, in log order.
-    pub const ALL: [Self; 5] = [
+    pub const ALL: [Self; 8] = [
         Self::TickLateness,
         Self::ControllerExec,
         Self::RoundTrip,
         Self::ForceAge,
         Self::MonitorLag,
+        Self::Wake,
+        Self::Compute,
+        Self::Delivery,
     ];
 
     /// The interval-log tag (and [`Histograms::quantiles`] key).
@@ -79,6 +88,9 @@ impl Timer {
             Self::RoundTrip => "round_trip",
             Self::ForceAge => "force_age",
             Self::MonitorLag => "monitor_lag",
+            Self::Wake => "wake",
+            Self::Compute => "compute",
+            Self::Delivery => "delivery",
         }
     }
 
@@ -188,16 +200,16 @@ impl Histograms {
     }
 }
 
-/// The timing values one record carries: up to four `(timer, ns)`.
+/// The timing values one record carries: up to seven `(timer, ns)`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Samples {
-    values: [(Timer, u64); 4],
+    values: [(Timer, u64); 7],
     len: usize,
 }
 
 impl Samples {
     const NONE: Self = Self {
-        values: [(Timer::MonitorLag, 0); 4],
+        values: [(Timer::MonitorLag, 0); 7],
         len: 0,
     };
 
@@ -218,6 +230,9 @@ impl Samples {
 /// * `tick_lateness` (real time only: lockstep ticks are not paced), `force_age` (once a command
 ///   has been applied) and `round_trip` (on ticks with a fresh command): as the plant stamped
 ///   them in its truth;
+/// * `wake`, `compute`, `delivery` (real time only, on ticks with a fresh command): the
+///   segments of that same command's round trip, as the plant joined them in its truth
+///   (`common::round_trip::Segments`: the plant has every stamp when it takes the command);
 /// * `controller_exec`: as the controller stamped it in its telemetry.
 pub fn samples(r: &Record, clock: Clock) -> Samples {
     let mut s = Samples::NONE;
@@ -233,6 +248,11 @@ pub fn samples(r: &Record, clock: Clock) -> Samples {
             }
             if t.round_trip_ns > 0 {
                 s.push(Timer::RoundTrip, t.round_trip_ns);
+                if clock == Clock::Realtime {
+                    s.push(Timer::Wake, t.wake_ns);
+                    s.push(Timer::Compute, t.compute_ns);
+                    s.push(Timer::Delivery, t.delivery_ns);
+                }
             }
         }
         Record::Command(c, now) => s.push(Timer::MonitorLag, now.saturating_sub(c.send_stamp_ns)),
@@ -611,12 +631,12 @@ mod tests {
             (0, 0.0, 0.0, 0)
         );
         assert_eq!(h.quantiles()["monitor_lag"].clamped, 1);
-        assert_eq!(h.quantiles().keys().count(), 5);
+        assert_eq!(h.quantiles().keys().count(), Timer::ALL.len());
         // Never ticked: finish still writes the values, as one interval at 0.
         log.finish().unwrap();
         drop(log);
         let intervals = read_log(&path).unwrap();
-        assert_eq!(intervals.len(), 5);
+        assert_eq!(intervals.len(), Timer::ALL.len());
         assert!(intervals.iter().all(|i| i.start == Duration::ZERO));
         let json = serde_json::to_string(&q).unwrap();
         assert!(json.contains("\"p999\""), "{json}");

@@ -108,6 +108,7 @@ pub fn run<R: Rig>(
             u_age_ns: rec.age_ticks * opts.tick_ns,
             tick_lateness_ns: 0,
             round_trip_ns,
+            ..TruthTiming::default()
         };
         ports.truth.send(&PlantTruth::from_record(&rec, timing))?;
         progress.ticks += 1;

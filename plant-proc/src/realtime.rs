@@ -19,10 +19,18 @@
 //! minus the release of the tick whose measurement the applied command answers; `round_trip_ns`
 //! is the receive stamp of the tick's fresh command minus that release (0 without a fresh
 //! command). Both include the injected latencies.
+//!
+//! The round trip is also taken apart (`common::round_trip`): as it takes a command, the plant
+//! has every stamp of it (the nominal release and the publish stamp of the answered measurement,
+//! the controller's receive and send stamps, its own take time), so it computes the command's
+//! segments there, puts those of the tick's fresh command into the truth (`wake_ns`,
+//! `compute_ns`, `delivery_ns`) and feeds a `MissLedger` that attributes each missed cycle; the
+//! truth carries its running counts (`missed_by_cause`), settled at the last tick.
 
 use anyhow::Result;
 use common::rig::Rig;
-use common::sim::{Command, PlantLoop};
+use common::round_trip::{MissLedger, Segments, Stamps as TripStamps};
+use common::sim::{Command, PlantLoop, TickRecord};
 use link::protocol::PlantPorts;
 use link::{Measurement, PlantTruth, TruthTiming};
 use runtime::{Pacer, Shutdown, Sleep, now_ns, sleep_until};
@@ -34,28 +42,28 @@ use crate::{ControllerLost, controller_gone};
 /// How many recent stamps are kept (by measurement seq).
 const STAMPS: usize = 4096;
 
-/// Stamps of recent measurements, by sequence number.
+/// Stamps (or other values) of recent measurements, by sequence number.
 #[derive(Debug, Clone)]
-pub struct StampRing {
-    slots: Box<[(u64, u64)]>,
+pub struct StampRing<T = u64> {
+    slots: Box<[(u64, T)]>,
 }
 
-impl Default for StampRing {
+impl<T: Copy + Default> Default for StampRing<T> {
     fn default() -> Self {
         Self {
-            slots: vec![(u64::MAX, 0); STAMPS].into_boxed_slice(),
+            slots: vec![(u64::MAX, T::default()); STAMPS].into_boxed_slice(),
         }
     }
 }
 
-impl StampRing {
-    /// Records `stamp_ns` for measurement `seq`.
-    pub fn put(&mut self, seq: u64, stamp_ns: u64) {
-        self.slots[(seq % STAMPS as u64) as usize] = (seq, stamp_ns);
+impl<T: Copy> StampRing<T> {
+    /// Records `stamp` for measurement `seq`.
+    pub fn put(&mut self, seq: u64, stamp: T) {
+        self.slots[(seq % STAMPS as u64) as usize] = (seq, stamp);
     }
 
     /// The stamp of measurement `seq`, if still kept.
-    pub fn get(&self, seq: u64) -> Option<u64> {
+    pub fn get(&self, seq: u64) -> Option<T> {
         let (s, stamp) = self.slots[(seq % STAMPS as u64) as usize];
         (s == seq).then_some(stamp)
     }
@@ -77,8 +85,62 @@ pub struct Options {
 struct Stamps {
     /// Release of the tick each measurement was sensed at, by its seq.
     sensed: StampRing,
+    /// Publish stamp of each measurement, by its seq.
+    published: StampRing,
     /// Receive time of the command answering each measurement, by the answered seq.
     received: StampRing,
+    /// Round-trip segments of the command answering each measurement, by the answered seq.
+    segments: StampRing<Segments>,
+    /// The missed cycles' causes.
+    misses: MissLedger,
+}
+
+impl Stamps {
+    /// Hands the misses of tick `rec` (its running count above `previous`) to the ledger: a
+    /// miss at tick k waits for the answer to k - 1 (k >= 1: no miss before a command). At the
+    /// last tick, the misses still waiting are settled.
+    fn count_misses(&mut self, rec: &TickRecord, previous: u64, last: bool) {
+        for _ in previous..rec.missed_cycles {
+            self.misses.missed(rec.tick.saturating_sub(1));
+        }
+        if last {
+            self.misses.finish();
+        }
+    }
+
+    /// The wall-clock part of the truth of tick `rec`, released at `released` with `lateness`
+    /// and published at `now`; `fresh`: its command is new at this tick.
+    fn truth_timing(
+        &self,
+        rec: &TickRecord,
+        fresh: bool,
+        released: u64,
+        lateness: u64,
+        now: u64,
+    ) -> TruthTiming {
+        let u_age_ns = rec
+            .command_seq
+            .and_then(|q| self.sensed.get(q))
+            .map_or(0, |st| released.saturating_sub(st));
+        let round_trip_ns = rec
+            .command_seq
+            .filter(|_| fresh)
+            .and_then(|q| Some(self.received.get(q)?.saturating_sub(self.sensed.get(q)?)))
+            .unwrap_or(0);
+        let segments = rec
+            .command_seq
+            .filter(|_| round_trip_ns > 0)
+            .and_then(|q| self.segments.get(q))
+            .map_or([0; 3], |s| [s.wake_ns, s.compute_ns, s.delivery_ns]);
+        TruthTiming {
+            stamp_ns: now,
+            u_age_ns,
+            tick_lateness_ns: lateness,
+            round_trip_ns,
+            segments,
+            missed_by_cause: self.misses.counts(),
+        }
+    }
 }
 
 /// Runs `plant` to its end in real time, counting into `progress`.
@@ -93,6 +155,7 @@ pub fn run<R: Rig>(
     let mut stamps = Stamps::default();
     let mut throttle = Throttle::default();
     let mut previous_command = None;
+    let mut previous_missed = 0;
     let mut lost: Option<String> = None;
     let pacer = Pacer::new(now_ns() + tick_ns, tick_ns, opts.sleep);
     let mut next_check = pacer.release(0) + CHECK_NS;
@@ -103,43 +166,24 @@ pub fn run<R: Rig>(
             return Ok(End::Interrupted);
         }
         let k = plant.tick();
-        poll_until(pacer.release(k), opts.poll_ns, plant, ports, &mut stamps)?;
+        poll_until(&pacer, k, opts.poll_ns, plant, ports, &mut stamps)?;
         let lateness = pacer.wait(k);
         if lateness > tick_ns {
             progress.overruns += 1;
         }
-        take_commands(plant, ports, &mut stamps)?;
+        take_commands(&pacer, plant, ports, &mut stamps)?;
         // The actual release (nominal + lateness): what is due is decided now.
         let released = now_ns();
         let m = plant.sense_at(released);
         stamps.sensed.put(m.seq, released);
-        publish_due(plant, ports)?;
+        publish_due(plant, ports, &mut stamps)?;
         let rec = plant.finish_tick_at(released);
+        stamps.count_misses(&rec, previous_missed, plant.done());
+        previous_missed = rec.missed_cycles;
         let fresh = rec.command_seq.is_some() && rec.command_seq != previous_command;
         previous_command = rec.command_seq;
-        let u_age_ns = rec
-            .command_seq
-            .and_then(|q| stamps.sensed.get(q))
-            .map_or(0, |st| released.saturating_sub(st));
-        let round_trip_ns = rec
-            .command_seq
-            .filter(|_| fresh)
-            .and_then(|q| {
-                Some(
-                    stamps
-                        .received
-                        .get(q)?
-                        .saturating_sub(stamps.sensed.get(q)?),
-                )
-            })
-            .unwrap_or(0);
         let now = now_ns();
-        let timing = TruthTiming {
-            stamp_ns: now,
-            u_age_ns,
-            tick_lateness_ns: lateness,
-            round_trip_ns,
-        };
+        let timing = stamps.truth_timing(&rec, fresh, released, lateness, now);
         ports.truth.send(&PlantTruth::from_record(&rec, timing))?;
         progress.ticks += 1;
         progress.missed_cycles = rec.missed_cycles;
@@ -181,48 +225,73 @@ pub fn run<R: Rig>(
     Ok(End::Finished)
 }
 
-/// Takes every command pending on the link, stamped with its receive time.
+/// Takes every command pending on the link, stamped with its receive time, and takes its round
+/// trip apart (the answered measurement's tick is its seq, released nominally by `pacer`).
 fn take_commands<R: Rig>(
+    pacer: &Pacer,
     plant: &mut PlantLoop<R>,
     ports: &mut PlantPorts,
     stamps: &mut Stamps,
 ) -> Result<()> {
     while let Some(c) = ports.command.try_recv()? {
         let recv = now_ns();
-        stamps.received.put(c.answers_seq, recv);
-        plant.submit_at(Command::from(&c), recv);
+        let q = c.answers_seq;
+        stamps.received.put(q, recv);
+        let command = Command::from(&c);
+        let nominal_release_ns = pacer.release(q);
+        let segments = Segments::from_stamps(&TripStamps {
+            nominal_release_ns,
+            // Older than the ring (a stall of seconds): its wake holds all the wait.
+            published_ns: stamps.published.get(q).unwrap_or(nominal_release_ns),
+            controller_recv_ns: c.recv_stamp_ns,
+            controller_send_ns: c.send_stamp_ns,
+            taken_ns: recv,
+        });
+        stamps.segments.put(q, segments);
+        stamps
+            .misses
+            .taken(q, (!command.missed).then_some(segments));
+        plant.submit_at(command, recv);
     }
     Ok(())
 }
 
 /// Publishes every measurement due now, and notifies for each.
-fn publish_due<R: Rig>(plant: &mut PlantLoop<R>, ports: &mut PlantPorts) -> Result<()> {
+fn publish_due<R: Rig>(
+    plant: &mut PlantLoop<R>,
+    ports: &mut PlantPorts,
+    stamps: &mut Stamps,
+) -> Result<()> {
     while let Some(m) = plant.deliver_at(now_ns()) {
+        let stamp = now_ns();
+        stamps.published.put(m.seq, stamp);
         ports
             .measurement
-            .send(&Measurement::from_measured(&m, now_ns()))?;
+            .send(&Measurement::from_measured(&m, stamp))?;
         ports.measurement_ready.notify()?;
     }
     Ok(())
 }
 
 /// Takes commands every `poll_ns`, and publishes delayed measurements when they fall due,
-/// until the next wake-up would pass `until_ns`. Receive stamps are accurate to about
+/// until the next wake-up would pass the release of tick `k`. Receive stamps are accurate to about
 /// `poll_ns` (plus the timer slack).
 ///
 /// Not a wait on `command.ready`: iceoryx2's timed listener wait is a socket receive timeout,
 /// which Linux rounds up to whole jiffies (measured here: never under ~8 ms, in 4 ms steps), so
 /// it would make the plant late by several periods.
 fn poll_until<R: Rig>(
-    until_ns: u64,
+    pacer: &Pacer,
+    k: u64,
     poll_ns: u64,
     plant: &mut PlantLoop<R>,
     ports: &mut PlantPorts,
     stamps: &mut Stamps,
 ) -> Result<()> {
+    let until_ns = pacer.release(k);
     loop {
-        take_commands(plant, ports, stamps)?;
-        publish_due(plant, ports)?;
+        take_commands(pacer, plant, ports, stamps)?;
+        publish_due(plant, ports, stamps)?;
         let now = now_ns();
         let poll = (poll_ns > 0).then(|| now + poll_ns);
         let next = match (poll, plant.next_delivery()) {

@@ -195,9 +195,10 @@ fn a_peer_with_another_payload_version_or_layout_is_refused_at_connection() {
     let err = link
         .subscriber::<OtherVersionMeasurement>(names.measurement(), options)
         .unwrap_err();
+    let current = |t: &str| format!("pendulum_hil::{t}::v{}", link::PAYLOAD_VERSION);
     assert_refused(
         &err,
-        "pendulum_hil::Measurement::v3",
+        &current("Measurement"),
         "pendulum_hil::Measurement::v99",
     );
     let err = link
@@ -210,11 +211,7 @@ fn a_peer_with_another_payload_version_or_layout_is_refused_at_connection() {
     let err = link
         .subscriber::<link::PlantTruth>(names.measurement(), options)
         .unwrap_err();
-    assert_refused(
-        &err,
-        "pendulum_hil::Measurement::v3",
-        "pendulum_hil::PlantTruth::v3",
-    );
+    assert_refused(&err, &current("Measurement"), &current("PlantTruth"));
 
     // The plant is untouched: with its controller it runs every tick, nothing lost.
     let mut controller = spawn("controller-proc", "controller");

@@ -11,6 +11,8 @@
 //! * the timing quantiles, from the stamps in the records ([`crate::timing::samples`]);
 //! * the sequence gaps per link (`common::metrics::SeqGaps`: what the monitor's subscribers
 //!   count live is what a reader finds in the file);
+//! * the missed cycles per cause (`common::round_trip`), from the running counts in the
+//!   plant's truth (real time only);
 //! * the singularity-guard activations, from the telemetry;
 //! * every event, known kinds by name and unknown ones by number ([`events`]), and the safety
 //!   supervisor's trips among them.
@@ -24,6 +26,7 @@ pub mod events;
 use std::collections::BTreeMap;
 
 use common::metrics::{LesoErrorValues, LesoErrors, SeqGaps};
+use common::round_trip::{Cause, MissCounts};
 use common::safety::TripRule;
 use common::scenario::Scenario;
 use common::sim::{RunSummary, Scorer, TickRecord};
@@ -75,6 +78,11 @@ pub struct Analysis {
     pub ticks: u64,
     /// Telemetry samples with the singularity guard active.
     pub guard_activations: u64,
+    /// Missed cycles per cause, by `Cause::name` (real time only; `None` in lockstep, whose
+    /// ticks are not paced). They sum to `summary.missed_cycles`: the misses of the last truth
+    /// still waiting for their answer (an interrupted run, a truth lost at the end) count as
+    /// `unanswered`, for their answer never came within the records.
+    pub missed_by_cause: Option<BTreeMap<&'static str, u64>>,
     /// The events.
     pub events: EventSummary,
     /// The safety trips the events announce: rule, tick, text (`link::protocol::trip_of`).
@@ -96,6 +104,7 @@ pub struct RunAnalysis {
     timing: Histograms,
     links: [SeqGaps; Topic::ALL.len()],
     guard_activations: u64,
+    missed_by_cause: MissCounts,
     events: EventLog,
     trips: Vec<(TripRule, u64, String)>,
     first_truth_stamp: Option<u64>,
@@ -120,6 +129,7 @@ impl RunAnalysis {
             timing: Histograms::new().expect("constant histogram bounds"),
             links: [SeqGaps::default(); Topic::ALL.len()],
             guard_activations: 0,
+            missed_by_cause: MissCounts::default(),
             events: EventLog::default(),
             trips: Vec::new(),
             first_truth_stamp: None,
@@ -162,6 +172,7 @@ impl RunAnalysis {
                 self.last_truth_stamp = truth.stamp_ns;
                 self.first_tick.get_or_insert(truth.seq);
                 self.last_tick = Some(truth.seq);
+                self.missed_by_cause = truth.missed_by_cause;
             }
             Record::Telemetry(tel, _) => {
                 self.guard_activations += u64::from(tel.guard_active != 0);
@@ -180,8 +191,25 @@ impl RunAnalysis {
         &self.timing
     }
 
+    /// The missed cycles per cause, summing to `missed` (see [`Analysis::missed_by_cause`]).
+    fn missed_by_cause(&self, missed: u64) -> Option<BTreeMap<&'static str, u64>> {
+        if self.clock != Clock::Realtime {
+            return None;
+        }
+        let mut counts = self.missed_by_cause;
+        let attributed: u64 = counts.iter().sum();
+        counts[Cause::Unanswered.index()] += missed.saturating_sub(attributed);
+        Some(
+            Cause::ALL
+                .iter()
+                .map(|c| (c.name(), counts[c.index()]))
+                .collect(),
+        )
+    }
+
     /// The analysis so far (the fold goes on).
     pub fn analysis(&self) -> Analysis {
+        let summary = self.scorer.summary(self.guard_activations);
         let first_tick = self.first_tick.unwrap_or(0);
         let last_tick = self.last_tick.unwrap_or(0);
         let wall_s = self
@@ -190,7 +218,8 @@ impl RunAnalysis {
             as f64
             * 1e-9;
         Analysis {
-            summary: self.scorer.summary(self.guard_activations),
+            missed_by_cause: self.missed_by_cause(summary.missed_cycles),
+            summary,
             leso: self.leso.values(),
             timing: self.timing.quantiles(),
             links: Topic::ALL
@@ -283,6 +312,61 @@ mod tests {
         let mut l = RunAnalysis::new(&s, Clock::Lockstep);
         l.push(&Record::Truth(truth(0, 5), 6));
         assert_eq!(l.analysis().timing["tick_lateness"].count, 0);
+    }
+
+    #[test]
+    fn the_segments_of_the_fresh_command_and_the_misses_by_cause_join() {
+        let s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+        let mut a = RunAnalysis::new(&s, Clock::Realtime);
+        // Ticks 0..6: fresh commands at 1, 2, 3 and 5; tick 4 missed (answer to 3 late, its
+        // wake took the time), attributed at tick 5, and the miss at tick 6 still waits.
+        for k in 0..7_u64 {
+            let stamp = 1_000_000_000 + k * 1_000_000;
+            let fresh = matches!(k, 1 | 2 | 3 | 5);
+            let t = PlantTruth {
+                round_trip_ns: if fresh { 70_000 + k } else { 0 },
+                wake_ns: if fresh { 30_000 + k } else { 0 },
+                compute_ns: if fresh { 20_000 + k } else { 0 },
+                delivery_ns: if fresh { 10_000 + k } else { 0 },
+                missed_cycles: u64::from(k >= 4) + u64::from(k >= 6),
+                missed_by_cause: if k >= 5 { [0, 1, 0, 0, 0] } else { [0; 5] },
+                ..truth(k, stamp)
+            };
+            let m = link::Measurement {
+                seq: k,
+                t_ns: k * 1_000_000,
+                stamp_ns: stamp,
+                ..link::Measurement::default()
+            };
+            a.push(&Record::Measurement(m, stamp + 30_000));
+            a.push(&Record::Truth(t, stamp + 40_000));
+        }
+        let v = a.analysis();
+        for tag in ["round_trip", "wake", "compute", "delivery"] {
+            assert_eq!(v.timing[tag].count, 4, "{tag}");
+        }
+        // The segments are the truth's own: wake 30 us + k, k = 1..5.
+        assert!(
+            (v.timing["wake"].max - 30.005).abs() < 0.05,
+            "{:?}",
+            v.timing["wake"]
+        );
+        assert!((v.timing["delivery"].p50 - 10.002).abs() < 0.05);
+        let by = v.missed_by_cause.expect("real time attributes misses");
+        assert_eq!(by.values().sum::<u64>(), v.summary.missed_cycles);
+        assert_eq!(v.summary.missed_cycles, 2);
+        // The one waiting at the end is unanswered.
+        assert_eq!((by["wake"], by["unanswered"], by["compute"]), (1, 1, 0));
+        assert_eq!(by.len(), 5);
+        // Lockstep: no segments, no attribution.
+        let mut l = RunAnalysis::new(&s, Clock::Lockstep);
+        l.push(&Record::Truth(truth(1, 5), 6));
+        let lv = l.analysis();
+        assert_eq!(
+            (lv.timing["round_trip"].count, lv.timing["wake"].count),
+            (1, 0)
+        );
+        assert!(lv.missed_by_cause.is_none());
     }
 
     #[test]

@@ -484,6 +484,10 @@ cdr_messages! {
         missed_cycles: "" "running total of missed cycles",
         tick_lateness_ns: "ns" "how late this tick started",
         round_trip_ns: "ns" "measurement publish -> its command received at the plant; 0 when no fresh command",
+        wake_ns: "ns" "that command's measurement publish -> the controller took it; 0 when no fresh command",
+        compute_ns: "ns" "that command's controller took the measurement -> command published; 0 when no fresh command",
+        delivery_ns: "ns" "that command's publish -> the plant took it; 0 when no fresh command",
+        missed_by_cause: "" "missed cycles attributed so far: late release, wake, compute, delivery, unanswered; 0 in lockstep",
     }
     ForceCommand => "pendulum_hil/msg/ForceCommand", "a force command, controller -> plant" {
         seq: "" "sequence number of this command",

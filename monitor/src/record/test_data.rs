@@ -74,6 +74,10 @@ pub(crate) fn truth(i: u64) -> PlantTruth {
         missed_cycles: i / 100,
         tick_lateness_ns: 17 * i,
         round_trip_ns: 900_000 + i,
+        wake_ns: 40_000 + i,
+        compute_ns: 20_000 + i,
+        delivery_ns: 800_000 + i,
+        missed_by_cause: [i / 400, i / 300, 0, i / 500, i / 1000],
     }
 }
 
