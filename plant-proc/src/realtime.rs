@@ -166,7 +166,27 @@ pub fn run<R: Rig>(
             return Ok(End::Interrupted);
         }
         let k = plant.tick();
-        poll_until(&pacer, k, opts.poll_ns, plant, ports, &mut stamps)?;
+        if lost.is_none() && now_ns() >= next_check {
+            // The peer check lists iceoryx2's nodes: ~0.3-0.4 ms, every command arriving meanwhile
+            // waits. Right after a release it held up the answer to that release's measurement
+            // (a `delivery` mode at 300-400 us every 100 ticks), so it runs half a period before
+            // the next release, when that answer has normally been taken.
+            let half_way = pacer.release(k).saturating_sub(tick_ns / 2);
+            poll_until(&pacer, half_way, opts.poll_ns, plant, ports, &mut stamps)?;
+            next_check = now_ns() + CHECK_NS;
+            if let Some(why) = controller_gone(ports, k)? {
+                plant.controller_lost();
+                lost = Some(why);
+            }
+        }
+        poll_until(
+            &pacer,
+            pacer.release(k),
+            opts.poll_ns,
+            plant,
+            ports,
+            &mut stamps,
+        )?;
         let lateness = pacer.wait(k);
         if lateness > tick_ns {
             progress.overruns += 1;
@@ -196,20 +216,12 @@ pub fn run<R: Rig>(
             announce(&mut ports.events, &r, rec.t_ns)?;
         }
         // A controller whose publisher is gone is lost at once (cheap); one that stopped or
-        // died is found at the next check. Either way the next tick has zero force.
-        let gone = if ports.command.publisher_count() == 0 {
-            Some(format!(
-                "the controller is gone (at tick {k}): its command publisher left"
-            ))
-        } else if now >= next_check {
-            next_check = now + CHECK_NS;
-            controller_gone(ports, k)?
-        } else {
-            None
-        };
-        if let Some(why) = gone {
+        // died is found at the next check (above). Either way the next tick has zero force.
+        if ports.command.publisher_count() == 0 {
             plant.controller_lost();
-            lost = Some(why);
+            lost = Some(format!(
+                "the controller is gone (at tick {k}): its command publisher left"
+            ));
         }
     }
     if let Some(r) = throttle.flush(progress.missed_cycles, progress.overruns) {
@@ -274,7 +286,7 @@ fn publish_due<R: Rig>(
 }
 
 /// Takes commands every `poll_ns`, and publishes delayed measurements when they fall due,
-/// until the next wake-up would pass the release of tick `k`. Receive stamps are accurate to about
+/// until the next wake-up would pass `until_ns`. Receive stamps are accurate to about
 /// `poll_ns` (plus the timer slack).
 ///
 /// Not a wait on `command.ready`: iceoryx2's timed listener wait is a socket receive timeout,
@@ -282,13 +294,12 @@ fn publish_due<R: Rig>(
 /// it would make the plant late by several periods.
 fn poll_until<R: Rig>(
     pacer: &Pacer,
-    k: u64,
+    until_ns: u64,
     poll_ns: u64,
     plant: &mut PlantLoop<R>,
     ports: &mut PlantPorts,
     stamps: &mut Stamps,
 ) -> Result<()> {
-    let until_ns = pacer.release(k);
     loop {
         take_commands(pacer, plant, ports, stamps)?;
         publish_due(plant, ports, stamps)?;
