@@ -111,6 +111,19 @@ pub struct PlantTruth {
     /// Measurement -> force round trip of the command applied at this tick (ns): the plant's
     /// receive time minus the answered measurement's publish stamp; 0 when no fresh command.
     pub round_trip_ns: u64,
+    /// The round trip's segments of the same command (`common::round_trip::Segments`), 0 when
+    /// `round_trip_ns` is: measurement published → the controller took it (ns). Added in
+    /// payload version 4, as the three after it.
+    pub wake_ns: u64,
+    /// The controller took it → the command published (ns).
+    pub compute_ns: u64,
+    /// The command published → the plant took it (ns).
+    pub delivery_ns: u64,
+    /// Running totals of the missed cycles attributed so far, per cause, in the order of
+    /// `common::round_trip::Cause::ALL` (late release, wake, compute, delivery, unanswered);
+    /// a miss is counted once its answer came (or a later one): their sum trails
+    /// `missed_cycles` by the misses still waiting. Real time only: all 0 in lockstep.
+    pub missed_by_cause: [u64; 5],
 }
 
 impl Default for PlantTruth {
@@ -132,6 +145,10 @@ impl Default for PlantTruth {
             missed_cycles: 0,
             tick_lateness_ns: 0,
             round_trip_ns: 0,
+            wake_ns: 0,
+            compute_ns: 0,
+            delivery_ns: 0,
+            missed_by_cause: [0; 5],
         }
     }
 }
@@ -255,7 +272,7 @@ pub struct RunEvent {
 // Layout is part of the wire contract: these fail to compile if a field change alters it.
 const _: () = {
     assert!(size_of::<Measurement>() == 64);
-    assert!(size_of::<PlantTruth>() == 160);
+    assert!(size_of::<PlantTruth>() == 224);
     assert!(size_of::<ForceCommand>() == 64);
     assert!(size_of::<Telemetry>() == 160);
     assert!(size_of::<RunEvent>() == 136);

@@ -6,10 +6,11 @@ use crate::analysis::events::{EventSummary, StallSummary};
 use crate::analysis::{Analysis, Window};
 use crate::baseline::Baseline;
 use crate::provenance::{Resident, RunFacts};
-use crate::timing::Quantiles;
+use crate::timing::{Quantiles, Timer};
 use crate::verdict::Verdict;
 use anyhow::{Context, Result};
 use common::metrics::LesoErrorValues;
+use common::round_trip::Cause;
 use common::safety::TripRule;
 use common::scenario::Scenario;
 use link::Clock;
@@ -77,6 +78,10 @@ pub struct Report {
     pub overruns: Option<u64>,
     /// The plant's stalls, from their events.
     pub stalls: StallSummary,
+    /// The missed cycles per cause (`late_release`, `wake`, `compute`, `delivery`,
+    /// `unanswered`; see `common::round_trip`), summing to `missed_cycles`; real time only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub missed_by_cause: Option<BTreeMap<&'static str, u64>>,
     /// Samples lost per link, from sequence gaps at every subscriber, and at the recorder.
     pub dropped: BTreeMap<String, u64>,
     /// Samples received by the monitor per link.
@@ -216,6 +221,16 @@ fn in_force(
     in_force
 }
 
+/// The analysis's misses per cause, summing to `missed` (the plant's count): the plant may
+/// have counted misses whose truth the recording lacks, never answered within the records.
+fn misses_by_cause(a: &Analysis, missed: u64) -> Option<BTreeMap<&'static str, u64>> {
+    a.missed_by_cause.clone().map(|mut by| {
+        let extra = missed.saturating_sub(by.values().sum());
+        *by.entry(Cause::Unanswered.name()).or_default() += extra;
+        by
+    })
+}
+
 /// Events other than start, ready and stop listed in `report.md` (all are in `report.json`).
 const MARKDOWN_EVENTS: usize = 20;
 
@@ -279,6 +294,7 @@ impl Report {
             missed_cycles: missed,
             overruns: plant_stats.map(|p| p.overruns),
             stalls: a.stalls,
+            missed_by_cause: misses_by_cause(a, missed),
             dropped,
             samples: a
                 .links
@@ -397,6 +413,7 @@ impl Report {
             );
         }
         self.markdown_conditions(&mut o);
+        self.markdown_segments(&mut o);
         for (name, rt) in &self.rt {
             if let Some(w) = rt
                 .get("warnings")
@@ -485,6 +502,44 @@ impl Report {
                  tick {first}",
                 st.count, st.ticks, st.total_ms, st.longest_ms
             );
+        }
+    }
+
+    /// The round trip's segments and the misses attributed to each (real time only), for
+    /// [`markdown`](Self::markdown). The plant's late release is shown by `tick_lateness`.
+    fn markdown_segments(&self, o: &mut String) {
+        let Some(by) = &self.missed_by_cause else {
+            return;
+        };
+        let _ = writeln!(
+            o,
+            "\n| round trip, segment [us] | p50 | p99 | p99.9 | max | misses |\n|---|---|---|---|---|---|"
+        );
+        for cause in Cause::ALL {
+            let timer = match cause {
+                Cause::LateRelease => Some(Timer::TickLateness),
+                Cause::Wake => Some(Timer::Wake),
+                Cause::Compute => Some(Timer::Compute),
+                Cause::Delivery => Some(Timer::Delivery),
+                Cause::Unanswered => None,
+            };
+            let misses = by.get(cause.name()).copied().unwrap_or(0);
+            match timer.and_then(|t| self.timing.get(t.tag())) {
+                Some(q) => {
+                    let _ = writeln!(
+                        o,
+                        "| {} | {:.1} | {:.1} | {:.1} | {:.1} | {misses} |",
+                        cause.name(),
+                        q.p50,
+                        q.p99,
+                        q.p999,
+                        q.max
+                    );
+                }
+                None => {
+                    let _ = writeln!(o, "| {} | - | - | - | - | {misses} |", cause.name());
+                }
+            }
         }
     }
 

@@ -29,10 +29,18 @@
 //! minus the release of the tick whose measurement the applied command answers; `round_trip_ns`
 //! is the receive stamp of the tick's fresh command minus that release (0 without a fresh
 //! command). Both include the injected latencies.
+//!
+//! The round trip is also taken apart (`common::round_trip`): as it takes a command, the plant
+//! has every stamp of it (the nominal release and the publish stamp of the answered measurement,
+//! the controller's receive and send stamps, its own take time), so it computes the command's
+//! segments there, puts those of the tick's fresh command into the truth (`wake_ns`,
+//! `compute_ns`, `delivery_ns`) and feeds a `MissLedger` that attributes each missed cycle; the
+//! truth carries its running counts (`missed_by_cause`), settled at the last tick.
 
 use anyhow::Result;
 use common::rig::Rig;
-use common::sim::{Command, PlantLoop};
+use common::round_trip::{MissLedger, Segments, Stamps as TripStamps};
+use common::sim::{Command, PlantLoop, TickRecord};
 use link::protocol::{PlantPorts, stall_event};
 use link::{Measurement, PlantTruth, TruthTiming};
 use runtime::{Pacer, Shutdown, Sleep, now_ns, sleep_until};
@@ -44,28 +52,28 @@ use crate::{ControllerLost, controller_gone};
 /// How many recent stamps are kept (by measurement seq).
 const STAMPS: usize = 4096;
 
-/// Stamps of recent measurements, by sequence number.
+/// Stamps (or other values) of recent measurements, by sequence number.
 #[derive(Debug, Clone)]
-pub struct StampRing {
-    slots: Box<[(u64, u64)]>,
+pub struct StampRing<T = u64> {
+    slots: Box<[(u64, T)]>,
 }
 
-impl Default for StampRing {
+impl<T: Copy + Default> Default for StampRing<T> {
     fn default() -> Self {
         Self {
-            slots: vec![(u64::MAX, 0); STAMPS].into_boxed_slice(),
+            slots: vec![(u64::MAX, T::default()); STAMPS].into_boxed_slice(),
         }
     }
 }
 
-impl StampRing {
-    /// Records `stamp_ns` for measurement `seq`.
-    pub fn put(&mut self, seq: u64, stamp_ns: u64) {
-        self.slots[(seq % STAMPS as u64) as usize] = (seq, stamp_ns);
+impl<T: Copy> StampRing<T> {
+    /// Records `stamp` for measurement `seq`.
+    pub fn put(&mut self, seq: u64, stamp: T) {
+        self.slots[(seq % STAMPS as u64) as usize] = (seq, stamp);
     }
 
     /// The stamp of measurement `seq`, if still kept.
-    pub fn get(&self, seq: u64) -> Option<u64> {
+    pub fn get(&self, seq: u64) -> Option<T> {
         let (s, stamp) = self.slots[(seq % STAMPS as u64) as usize];
         (s == seq).then_some(stamp)
     }
@@ -87,8 +95,62 @@ pub struct Options {
 struct Stamps {
     /// Release of the tick each measurement was sensed at, by its seq.
     sensed: StampRing,
+    /// Publish stamp of each measurement, by its seq.
+    published: StampRing,
     /// Receive time of the command answering each measurement, by the answered seq.
     received: StampRing,
+    /// Round-trip segments of the command answering each measurement, by the answered seq.
+    segments: StampRing<Segments>,
+    /// The missed cycles' causes.
+    misses: MissLedger,
+}
+
+impl Stamps {
+    /// Hands the misses of tick `rec` (its running count above `previous`) to the ledger: a
+    /// miss at tick k waits for the answer to k - 1 (k >= 1: no miss before a command). At the
+    /// last tick, the misses still waiting are settled.
+    fn count_misses(&mut self, rec: &TickRecord, previous: u64, last: bool) {
+        for _ in previous..rec.missed_cycles {
+            self.misses.missed(rec.tick.saturating_sub(1));
+        }
+        if last {
+            self.misses.finish();
+        }
+    }
+
+    /// The wall-clock part of the truth of tick `rec`, released at `released` with `lateness`
+    /// and published at `now`; `fresh`: its command is new at this tick.
+    fn truth_timing(
+        &self,
+        rec: &TickRecord,
+        fresh: bool,
+        released: u64,
+        lateness: u64,
+        now: u64,
+    ) -> TruthTiming {
+        let u_age_ns = rec
+            .command_seq
+            .and_then(|q| self.sensed.get(q))
+            .map_or(0, |st| released.saturating_sub(st));
+        let round_trip_ns = rec
+            .command_seq
+            .filter(|_| fresh)
+            .and_then(|q| Some(self.received.get(q)?.saturating_sub(self.sensed.get(q)?)))
+            .unwrap_or(0);
+        let segments = rec
+            .command_seq
+            .filter(|_| round_trip_ns > 0)
+            .and_then(|q| self.segments.get(q))
+            .map_or([0; 3], |s| [s.wake_ns, s.compute_ns, s.delivery_ns]);
+        TruthTiming {
+            stamp_ns: now,
+            u_age_ns,
+            tick_lateness_ns: lateness,
+            round_trip_ns,
+            segments,
+            missed_by_cause: self.misses.counts(),
+        }
+    }
 }
 
 /// Runs `plant` to its end in real time, counting into `progress`.
@@ -103,6 +165,7 @@ pub fn run<R: Rig>(
     let mut stamps = Stamps::default();
     let mut throttle = Throttle::default();
     let mut previous_command = None;
+    let mut previous_missed = 0;
     let mut lost: Option<String> = None;
     let pacer = Pacer::new(now_ns() + tick_ns, tick_ns, opts.sleep);
     let mut next_check = pacer.release(0) + CHECK_NS;
@@ -113,45 +176,47 @@ pub fn run<R: Rig>(
             return Ok(End::Interrupted);
         }
         let k = plant.tick();
-        poll_until(pacer.release(k), opts.poll_ns, plant, ports, &mut stamps)?;
+        if lost.is_none() && now_ns() >= next_check {
+            // The peer check lists iceoryx2's nodes: ~0.3-0.4 ms, every command arriving meanwhile
+            // waits. Right after a release it held up the answer to that release's measurement
+            // (a `delivery` mode at 300-400 us every 100 ticks), so it runs half a period before
+            // the next release, when that answer has normally been taken.
+            let half_way = pacer.release(k).saturating_sub(tick_ns / 2);
+            poll_until(&pacer, half_way, opts.poll_ns, plant, ports, &mut stamps)?;
+            next_check = now_ns() + CHECK_NS;
+            if let Some(why) = controller_gone(ports, k)? {
+                plant.controller_lost();
+                lost = Some(why);
+            }
+        }
+        poll_until(
+            &pacer,
+            pacer.release(k),
+            opts.poll_ns,
+            plant,
+            ports,
+            &mut stamps,
+        )?;
         let lateness = pacer.wait(k);
         let behind = pacer.stalled_ticks(lateness);
         if behind > 0 {
-            stall(plant, ports, &stamps, &pacer, behind, progress)?;
+            stall(plant, ports, &mut stamps, &pacer, behind, progress)?;
+            previous_missed = progress.missed_cycles;
             continue;
         }
-        take_commands(plant, ports, &mut stamps)?;
+        take_commands(&pacer, plant, ports, &mut stamps)?;
         // The actual release (nominal + lateness): what is due is decided now.
         let released = now_ns();
         let m = plant.sense_at(released);
         stamps.sensed.put(m.seq, released);
-        publish_due(plant, ports)?;
+        publish_due(plant, ports, &mut stamps)?;
         let rec = plant.finish_tick_at(released);
+        stamps.count_misses(&rec, previous_missed, plant.done());
+        previous_missed = rec.missed_cycles;
         let fresh = rec.command_seq.is_some() && rec.command_seq != previous_command;
         previous_command = rec.command_seq;
-        let u_age_ns = rec
-            .command_seq
-            .and_then(|q| stamps.sensed.get(q))
-            .map_or(0, |st| released.saturating_sub(st));
-        let round_trip_ns = rec
-            .command_seq
-            .filter(|_| fresh)
-            .and_then(|q| {
-                Some(
-                    stamps
-                        .received
-                        .get(q)?
-                        .saturating_sub(stamps.sensed.get(q)?),
-                )
-            })
-            .unwrap_or(0);
         let now = now_ns();
-        let timing = TruthTiming {
-            stamp_ns: now,
-            u_age_ns,
-            tick_lateness_ns: lateness,
-            round_trip_ns,
-        };
+        let timing = stamps.truth_timing(&rec, fresh, released, lateness, now);
         ports.truth.send(&PlantTruth::from_record(&rec, timing))?;
         progress.ticks += 1;
         progress.missed_cycles = rec.missed_cycles;
@@ -164,20 +229,12 @@ pub fn run<R: Rig>(
             announce(&mut ports.events, &r, rec.t_ns)?;
         }
         // A controller whose publisher is gone is lost at once (cheap); one that stopped or
-        // died is found at the next check. Either way the next tick has zero force.
-        let gone = if ports.command.publisher_count() == 0 {
-            Some(format!(
-                "the controller is gone (at tick {k}): its command publisher left"
-            ))
-        } else if now >= next_check {
-            next_check = now + CHECK_NS;
-            controller_gone(ports, k)?
-        } else {
-            None
-        };
-        if let Some(why) = gone {
+        // died is found at the next check (above). Either way the next tick has zero force.
+        if ports.command.publisher_count() == 0 {
             plant.controller_lost();
-            lost = Some(why);
+            lost = Some(format!(
+                "the controller is gone (at tick {k}): its command publisher left"
+            ));
         }
     }
     if let Some(r) = throttle.flush(progress.missed_cycles, progress.overruns) {
@@ -198,7 +255,7 @@ pub fn run<R: Rig>(
 fn stall<R: Rig>(
     plant: &mut PlantLoop<R>,
     ports: &mut PlantPorts,
-    stamps: &Stamps,
+    stamps: &mut Stamps,
     pacer: &Pacer,
     n: u64,
     progress: &mut Progress,
@@ -206,22 +263,31 @@ fn stall<R: Rig>(
     let woke = now_ns();
     let woke_late_ns = woke.saturating_sub(pacer.release(plant.tick()));
     let mut missed = progress.missed_cycles;
+    let misses = &mut stamps.misses;
+    let sensed = &stamps.sensed;
     let st = plant.stall(n, |rec| {
+        // A stalled tick's miss is the plant's own, whatever its answer does.
+        misses.stalled(rec.missed_cycles - missed);
         missed = rec.missed_cycles;
         let timing = TruthTiming {
             stamp_ns: now_ns(),
             u_age_ns: rec
                 .command_seq
-                .and_then(|q| stamps.sensed.get(q))
+                .and_then(|q| sensed.get(q))
                 .map_or(0, |st| woke.saturating_sub(st)),
             tick_lateness_ns: woke.saturating_sub(pacer.release(rec.tick)),
             round_trip_ns: 0,
+            segments: [0; 3],
+            missed_by_cause: misses.counts(),
         };
         ports.truth.send(&PlantTruth::from_record(rec, timing))
     })?;
     progress.ticks += st.ticks;
     progress.overruns += st.ticks;
     progress.missed_cycles = missed;
+    if plant.done() {
+        stamps.misses.finish();
+    }
     progress.finished_ns = now_ns();
     let e = stall_event(&st, woke_late_ns, pacer.period_ns());
     eprintln!("plant-proc: stall: {}", e.text_str());
@@ -229,26 +295,49 @@ fn stall<R: Rig>(
     Ok(())
 }
 
-/// Takes every command pending on the link, stamped with its receive time.
+/// Takes every command pending on the link, stamped with its receive time, and takes its round
+/// trip apart (the answered measurement's tick is its seq, released nominally by `pacer`).
 fn take_commands<R: Rig>(
+    pacer: &Pacer,
     plant: &mut PlantLoop<R>,
     ports: &mut PlantPorts,
     stamps: &mut Stamps,
 ) -> Result<()> {
     while let Some(c) = ports.command.try_recv()? {
         let recv = now_ns();
-        stamps.received.put(c.answers_seq, recv);
-        plant.submit_at(Command::from(&c), recv);
+        let q = c.answers_seq;
+        stamps.received.put(q, recv);
+        let command = Command::from(&c);
+        let nominal_release_ns = pacer.release(q);
+        let segments = Segments::from_stamps(&TripStamps {
+            nominal_release_ns,
+            // Older than the ring (a stall of seconds): its wake holds all the wait.
+            published_ns: stamps.published.get(q).unwrap_or(nominal_release_ns),
+            controller_recv_ns: c.recv_stamp_ns,
+            controller_send_ns: c.send_stamp_ns,
+            taken_ns: recv,
+        });
+        stamps.segments.put(q, segments);
+        stamps
+            .misses
+            .taken(q, (!command.missed).then_some(segments));
+        plant.submit_at(command, recv);
     }
     Ok(())
 }
 
 /// Publishes every measurement due now, and notifies for each.
-fn publish_due<R: Rig>(plant: &mut PlantLoop<R>, ports: &mut PlantPorts) -> Result<()> {
+fn publish_due<R: Rig>(
+    plant: &mut PlantLoop<R>,
+    ports: &mut PlantPorts,
+    stamps: &mut Stamps,
+) -> Result<()> {
     while let Some(m) = plant.deliver_at(now_ns()) {
+        let stamp = now_ns();
+        stamps.published.put(m.seq, stamp);
         ports
             .measurement
-            .send(&Measurement::from_measured(&m, now_ns()))?;
+            .send(&Measurement::from_measured(&m, stamp))?;
         ports.measurement_ready.notify()?;
     }
     Ok(())
@@ -262,6 +351,7 @@ fn publish_due<R: Rig>(plant: &mut PlantLoop<R>, ports: &mut PlantPorts) -> Resu
 /// which Linux rounds up to whole jiffies (measured here: never under ~8 ms, in 4 ms steps), so
 /// it would make the plant late by several periods.
 fn poll_until<R: Rig>(
+    pacer: &Pacer,
     until_ns: u64,
     poll_ns: u64,
     plant: &mut PlantLoop<R>,
@@ -269,8 +359,8 @@ fn poll_until<R: Rig>(
     stamps: &mut Stamps,
 ) -> Result<()> {
     loop {
-        take_commands(plant, ports, stamps)?;
-        publish_due(plant, ports)?;
+        take_commands(pacer, plant, ports, stamps)?;
+        publish_due(plant, ports, stamps)?;
         let now = now_ns();
         let poll = (poll_ns > 0).then(|| now + poll_ns);
         let next = match (poll, plant.next_delivery()) {
