@@ -4,6 +4,13 @@
 //! [`RunAnalysis`] that `monitor run` fed live, and takes the supervisor's facts from the
 //! file's provenance record. On a finished file the result is the live `report.json`, bit for
 //! bit; on a recovered one (no provenance) it says what it cannot know.
+//!
+//! A split recording (`--split`: `run-000.mcap`, `run-001.mcap`, …) is read as one run: the
+//! run directory, or its files in order, are folded one after the other through one fold, so a
+//! file boundary is no gap. A decimated recording (`--record decimate:N`) counts its gaps in
+//! steps of N, and its report leaves out the paper indexes (IAE, ECI, AICE: `null` in JSON),
+//! which need every tick; the live `report.json` has them. A timing-only recording
+//! (`--record timing`) holds no samples and is refused: its report is the live one.
 
 use std::path::{Path, PathBuf};
 
@@ -12,15 +19,20 @@ use common::scenario::Scenario;
 
 use crate::analysis::{RunAnalysis, Window};
 use crate::provenance::RunFacts;
-use crate::record::{Counts, PROVENANCE_METADATA_NAME, RunFile, RunMetadata};
-use crate::report::Report;
+use crate::record::{
+    Counts, FILE_INDEX_KEY, PROVENANCE_METADATA_NAME, ReadError, Record, RecordMode, RunFile,
+    RunMetadata, split_files,
+};
+use crate::report::{Metrics, Report};
 use link::Clock;
 
 /// Options of `monitor analyze`.
 #[derive(Debug, clap::Args)]
 pub struct AnalyzeArgs {
-    /// The recording (`run.mcap`).
-    pub file: PathBuf,
+    /// The recording: `run.mcap`, a run directory (its `run.mcap` or its split files), or the
+    /// split files of one run in order.
+    #[arg(required = true, num_args = 1.., value_name = "FILE|DIR")]
+    pub files: Vec<PathBuf>,
     /// Print report.json on stdout instead of the summary.
     #[arg(long)]
     pub json: bool,
@@ -85,8 +97,12 @@ pub struct BadInput(pub String);
 /// A recording opened for analysis: the checked file and what it says about its run.
 #[derive(Debug)]
 pub struct RecordedRun {
-    /// The file.
+    /// The file (the first of a split recording).
     pub file: RunFile,
+    /// The later files of a split recording, in order.
+    pub more: Vec<RunFile>,
+    /// What the recording keeps.
+    pub mode: RecordMode,
     /// Its `run` metadata.
     pub meta: RunMetadata,
     /// The scenario it carries.
@@ -99,11 +115,64 @@ pub struct RecordedRun {
     pub unread: Vec<String>,
 }
 
+/// The files of the recording at `path`: the file itself, or in a run directory its
+/// `run.mcap` or else its split files in order.
+///
+/// # Errors
+/// A directory holding neither, or holding both.
+pub fn recording_files(path: &Path) -> Result<Vec<PathBuf>, BadInput> {
+    if !path.is_dir() {
+        return Ok(vec![path.to_owned()]);
+    }
+    let single = path.join("run.mcap");
+    let split = split_files(path);
+    match (single.exists(), split.is_empty()) {
+        (true, true) => Ok(vec![single]),
+        (false, false) => Ok(split),
+        (true, false) => Err(BadInput(format!(
+            "{}: holds both run.mcap and split files (run-NNN.mcap): name the files to read",
+            path.display()
+        ))),
+        (false, true) => Err(BadInput(format!(
+            "{}: a directory without run.mcap or split files (run-NNN.mcap)",
+            path.display()
+        ))),
+    }
+}
+
 impl RecordedRun {
-    /// Opens and checks `path`, and reads its metadata, scenario and provenance.
+    /// Opens and checks the recording at `path` (a file or a run directory, see
+    /// [`recording_files`]), and reads its metadata, scenario and provenance.
     pub fn open(path: &Path) -> Result<Self> {
+        Self::open_files(&recording_files(path)?)
+    }
+
+    /// Opens the files of one recording, in order: one file, a run directory, or the split
+    /// files of one run (checked: the same run, file indexes 0, 1, … in order). The metadata
+    /// and scenario are the first file's; the provenance is the last file's.
+    pub fn open_files(paths: &[PathBuf]) -> Result<Self> {
+        let paths = match paths {
+            [one] => recording_files(one)?,
+            many => many.to_vec(),
+        };
+        let [path, rest @ ..] = paths.as_slice() else {
+            return Err(anyhow!(BadInput("no recording named".to_owned())));
+        };
         let file = RunFile::open(path)?;
         let meta = file.run_metadata()?;
+        let mode =
+            RecordMode::of(&meta).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+        let mut more = Vec::new();
+        let mut last = &file;
+        for (i, p) in rest.iter().enumerate() {
+            let next = RunFile::open(p)?;
+            check_next_file(&meta, &next.run_metadata()?, i + 1, p)?;
+            more.push(next);
+        }
+        if let Some(f) = more.last() {
+            last = f;
+        }
+        let provenance = last.metadata(PROVENANCE_METADATA_NAME)?;
         let clock_name = meta.get("clock").map_or("", String::as_str);
         let clock = [Clock::Realtime, Clock::Lockstep]
             .into_iter()
@@ -117,7 +186,7 @@ impl RecordedRun {
         let toml = file.scenario_toml()?;
         let scenario = Scenario::from_toml_str(&toml)
             .with_context(|| format!("the scenario recorded in {}", path.display()))?;
-        let (facts, unread) = match file.metadata(PROVENANCE_METADATA_NAME)? {
+        let (facts, unread) = match provenance {
             Some(m) => {
                 let (facts, unread) = RunFacts::from_metadata(&m);
                 (Some(facts), unread)
@@ -126,6 +195,8 @@ impl RecordedRun {
         };
         Ok(Self {
             file,
+            more,
+            mode,
             meta,
             scenario,
             clock,
@@ -138,7 +209,10 @@ impl RecordedRun {
     /// was read.
     pub fn report(&self, window: Window) -> Result<(Report, Counts)> {
         let mut fold = RunAnalysis::new(&self.scenario, self.clock).with_window(window);
-        let counts = self.file.for_each(|r| fold.push(r))?;
+        if let RecordMode::Decimate(n) = self.mode {
+            fold = fold.with_decimation(n);
+        }
+        let counts = self.for_each(|r| fold.push(r))?;
         let mut report = Report::build(
             &self.scenario,
             self.clock,
@@ -146,6 +220,19 @@ impl RecordedRun {
             self.facts.as_ref(),
         );
         report.notes.extend(self.unread.iter().cloned());
+        if let RecordMode::Decimate(n) = self.mode {
+            // Not the paper's indexes at a lower rate: eqs 66-68 sum every tick (AICE at 1 ms).
+            report.metrics = Metrics {
+                iae_x1: f64::NAN,
+                iae_x3: f64::NAN,
+                eci: f64::NAN,
+                aice_100ms: f64::NAN,
+                aice_1ms: f64::NAN,
+            };
+            report.notes.push(format!(
+                "a decimated recording (--record decimate:{n}: every {n}th sample of the                  sample links, every event): the paper indexes need every tick and are left                  out (null), the live report.json has them; the samples, timing quantiles,                  peaks and stability are of the recorded samples, and a link's losses are                  counted in steps of {n} (the decimation itself is no loss)"
+            ));
+        }
         if let Some(f) = &self.facts
             && f.recorder_dropped > 0
         {
@@ -157,12 +244,71 @@ impl RecordedRun {
         }
         Ok((report, counts))
     }
+
+    /// Calls `f` with every record of every file, in order; returns the counts of all.
+    pub fn for_each(&self, mut f: impl FnMut(&Record)) -> Result<Counts, ReadError> {
+        let mut total = Counts::default();
+        for file in std::iter::once(&self.file).chain(&self.more) {
+            let c = file.for_each(&mut f)?;
+            for (topic, n) in c.per_topic {
+                *total.per_topic.entry(topic).or_insert(0) += n;
+            }
+            total.other += c.other;
+            total.chunks += c.chunks;
+        }
+        Ok(total)
+    }
+
+    /// The files read, for messages (`run.mcap`, or `run-000.mcap … run-004.mcap`).
+    pub fn describe(&self) -> String {
+        let first = self.file.path().display();
+        match self.more.last() {
+            None => first.to_string(),
+            Some(last) => format!(
+                "{first} … {} ({} files)",
+                last.path().display(),
+                self.more.len() + 1
+            ),
+        }
+    }
+}
+
+/// Checks that `next`, the `index`-th file named, continues the run whose first file has
+/// `first`'s metadata.
+fn check_next_file(
+    first: &RunMetadata,
+    next: &RunMetadata,
+    index: usize,
+    path: &Path,
+) -> Result<(), BadInput> {
+    let same = |key: &str| first.get(key) == next.get(key);
+    if !same("prefix") || !same("seed") || !same("scenario") {
+        return Err(BadInput(format!(
+            "{}: not of the same run as the first file (its run metadata names another              prefix, seed or scenario)",
+            path.display()
+        )));
+    }
+    let want = index.to_string();
+    let got = next.get(FILE_INDEX_KEY).map_or("none", String::as_str);
+    if got != want {
+        return Err(BadInput(format!(
+            "{}: is split file {got} of its run, but comes {want} in the list: name the              split files in order, with none left out (or name the run directory)",
+            path.display()
+        )));
+    }
+    Ok(())
 }
 
 /// Runs `monitor analyze`: the report, and the counts of what was read.
 pub fn run(a: &AnalyzeArgs) -> Result<(Report, Counts)> {
     let w = a.window.window()?;
-    let run = RecordedRun::open(&a.file)?;
+    let run = RecordedRun::open_files(&a.files)?;
+    if run.mode == RecordMode::Timing {
+        return Err(anyhow!(BadInput(format!(
+            "{}: a timing-only recording (--record timing) holds the events and metadata but              no samples: its report is the report.json of the run, and its timing is in              timing.hlog",
+            run.describe()
+        ))));
+    }
     let (report, counts) = run.report(w)?;
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -171,7 +317,7 @@ pub fn run(a: &AnalyzeArgs) -> Result<(Report, Counts)> {
     if counts.total() == 0 {
         return Err(anyhow!(BadInput(format!(
             "{}: the recording holds no message",
-            a.file.display()
+            run.describe()
         ))));
     }
     Ok((report, counts))

@@ -152,7 +152,11 @@ fn analyze_cmd(a: &analyze::AnalyzeArgs) -> Result<ExitCode> {
             "\nread {} messages in {} chunks from {}\n",
             counts.total() + counts.other,
             counts.chunks,
-            a.file.display()
+            a.files
+                .iter()
+                .map(|f| f.display().to_string())
+                .collect::<Vec<_>>()
+                .join(" ")
         ))?;
     }
     Ok(ExitCode::SUCCESS)

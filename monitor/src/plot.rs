@@ -188,7 +188,7 @@ pub fn run(a: &PlotArgs) -> Result<Vec<PathBuf>> {
     let (from, to) = w.bounds_ns();
     let mut curves = Curves::new(t0, t1);
     let mut fold = RunAnalysis::new(s, recorded.clock).with_window(w);
-    recorded.file.for_each(|r| {
+    recorded.for_each(|r| {
         fold.push(r);
         if (from..=to).contains(&r.t_ns()) {
             curves.push(r);

@@ -180,7 +180,7 @@ pub fn run(a: &ReplayArgs) -> Result<Replay> {
         csv,
         csv_error: None,
     };
-    run.file.for_each(|r| replay.push(r))?;
+    run.for_each(|r| replay.push(r))?;
     replay.drain(true);
     if let Some(e) = replay.csv_error {
         return Err(e.into());

@@ -5,7 +5,10 @@
 use crate::analysis::RunAnalysis;
 use crate::analyze::BadInput;
 use crate::provenance::RunFacts;
-use crate::record::{PROVENANCE_METADATA_NAME, Record, Recorder, WhenFull};
+use crate::record::{
+    PROVENANCE_METADATA_NAME, RECORD_MODE_KEY, Record, RecordArgs, RecordMode, Recorder, WhenFull,
+    split_files,
+};
 use crate::report::Report;
 use crate::rig_choice::{RigChoice, start_emulator};
 use crate::timing::TimingLog;
@@ -151,6 +154,9 @@ pub struct RunArgs {
     /// Exit with code 3 if more samples than this were lost on any link.
     #[arg(long)]
     pub max_dropped: Option<u64>,
+    /// What is recorded, and the file rotation.
+    #[command(flatten)]
+    pub record: RecordArgs,
     /// Print report.json on stdout instead of the summary.
     #[arg(long)]
     pub json: bool,
@@ -260,12 +266,14 @@ const CRASH_GRACE: Duration = Duration::from_secs(1);
 /// How long the children get to stop after a Ctrl-C or SIGTERM.
 const STOP_GRACE: Duration = Duration::from_secs(5);
 
-/// Where every received sample goes, in order: the analysis, the timing log, the recorder.
+/// Where every received sample goes, in order: the analysis, the timing log, the recorder
+/// (which writes what the recording mode keeps; the analysis and the timing log see all).
 struct Sink {
     analysis: RunAnalysis,
     timing: TimingLog,
     recorder: Recorder,
     clock: Clock,
+    mode: RecordMode,
 }
 
 impl Sink {
@@ -281,7 +289,9 @@ impl Sink {
         self.timing
             .record_samples(&crate::timing::samples(&r, self.clock));
         self.analysis.push(&r);
-        self.recorder.push(r);
+        if self.mode.keeps(&r) {
+            self.recorder.push(r);
+        }
     }
 }
 
@@ -338,11 +348,17 @@ fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
             dir.display()
         )));
     }
-    let found: Vec<String> = RUN_FILES
+    let mut found: Vec<String> = RUN_FILES
         .iter()
         .flat_map(|f| [(*f).to_owned(), format!("{f}.tmp")])
         .filter(|f| dir.join(f).exists())
         .collect();
+    // The files of a split recording (`run-000.mcap`, …).
+    found.extend(
+        split_files(dir)
+            .iter()
+            .filter_map(|p| Some(p.file_name()?.to_string_lossy().into_owned())),
+    );
     if !found.is_empty() {
         if !force {
             bail!(BadInput(format!(
@@ -419,6 +435,7 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         ("transport".to_owned(), link::TRANSPORT_VERSION.to_owned()),
         ("rate_hz".to_owned(), scenario.rate_hz.to_string()),
         ("duration_s".to_owned(), scenario.duration_s.to_string()),
+        (RECORD_MODE_KEY.to_owned(), a.record.mode.name()),
     ]);
     // Lockstep loses nothing: a writer that falls behind slows the loop down, through the
     // monitor's Block subscribers, down to the plant. Real time never waits for a disk.
@@ -426,7 +443,11 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         Clock::Lockstep => WhenFull::Wait,
         Clock::Realtime => WhenFull::Drop,
     };
-    let recorder = Recorder::create(&a.out.join("run.mcap"), meta, &scenario_toml, when_full)?;
+    let mcap_path = a.out.join("run.mcap");
+    let recorder = match a.record.split {
+        Some(every) => Recorder::create_split(&mcap_path, meta, &scenario_toml, when_full, every)?,
+        None => Recorder::create(&mcap_path, meta, &scenario_toml, when_full)?,
+    };
     let timing = TimingLog::create(&a.out.join("timing.hlog"), SystemTime::now())?;
 
     let spawn = |proc_name: &str, extra: &[String]| -> Result<ChildGuard> {
@@ -524,6 +545,7 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
         timing,
         recorder,
         clock: a.clock,
+        mode: a.record.mode,
     };
     // The monitor's own events (real stamps, its own sequence numbers) come back through its
     // events subscriber and are recorded like everyone's.

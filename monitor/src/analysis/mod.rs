@@ -103,6 +103,8 @@ pub struct RunAnalysis {
     first_tick: Option<u64>,
     last_tick: Option<u64>,
     records: u64,
+    /// Sample links count gaps in units of this many sequence numbers (a decimated recording).
+    seq_step: u64,
 }
 
 impl RunAnalysis {
@@ -127,7 +129,18 @@ impl RunAnalysis {
             first_tick: None,
             last_tick: None,
             records: 0,
+            seq_step: 1,
         }
+    }
+
+    /// The same fold for a recording that keeps only the samples whose `seq` is a multiple of
+    /// `n` on the four sample links (`--record decimate:N`): their gaps are counted in steps of
+    /// `n`, so a missing kept sample is one lost and the decimation itself is none. Events are
+    /// counted as they are.
+    #[must_use]
+    pub fn with_decimation(mut self, n: u64) -> Self {
+        self.seq_step = n.max(1);
+        self
     }
 
     /// The same fold restricted to `window` of plant time.
@@ -146,11 +159,15 @@ impl RunAnalysis {
         }
         self.records += 1;
         let gaps = &mut self.links[r.topic().index()];
+        let seq = match r {
+            Record::Event(..) => r.seq(),
+            _ => r.seq() / self.seq_step,
+        };
         if gaps.received == 0 && !self.window_s.is_all() {
             // Seen through a window, a link starts at its first sample in it.
-            *gaps = SeqGaps::starting_at(r.seq());
+            *gaps = SeqGaps::starting_at(seq);
         }
-        gaps.push(r.seq());
+        gaps.push(seq);
         for (timer, ns) in crate::timing::samples(r, self.clock).iter() {
             self.timing.record(timer, ns);
         }
@@ -283,6 +300,27 @@ mod tests {
         let mut l = RunAnalysis::new(&s, Clock::Lockstep);
         l.push(&Record::Truth(truth(0, 5), 6));
         assert_eq!(l.analysis().timing["tick_lateness"].count, 0);
+    }
+
+    #[test]
+    fn a_decimated_stream_counts_only_missing_kept_samples() {
+        let s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+        let mut a = RunAnalysis::new(&s, Clock::Lockstep).with_decimation(5);
+        // Kept: 0, 5, 10, …, 45, with 25 lost on the way: one lost.
+        for k in (0..50).step_by(5).filter(|&k| k != 25) {
+            a.push(&Record::Truth(truth(k, k), k));
+        }
+        let v = a.analysis();
+        assert_eq!(v.links["truth"].received, 9);
+        assert_eq!(v.links["truth"].lost, 1);
+        // The ticks still span the run: 0..=45.
+        assert_eq!(v.ticks, 46);
+        // Undecimated, the same stream lost 37 (46 - 9).
+        let mut full = RunAnalysis::new(&s, Clock::Lockstep);
+        for k in (0..50).step_by(5).filter(|&k| k != 25) {
+            full.push(&Record::Truth(truth(k, k), k));
+        }
+        assert_eq!(full.analysis().links["truth"].lost, 37);
     }
 
     #[test]

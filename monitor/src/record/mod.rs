@@ -4,7 +4,8 @@
 //! |---|---|
 //! | `topic` | [`Topic`] (one link, one channel) and [`Record`] (one sample and its receive time) |
 //! | `codec` | the CDR codec and the `ros2msg` schemas, with units and named constants |
-//! | `writer` | [`Recorder`], the writer thread: **the only code of the project that writes MCAP** (also the rebuilt file of `monitor recover`) |
+//! | `writer` | [`Recorder`], the writer thread: **the only code of the project that writes MCAP** (also the rebuilt file of `monitor recover`), and its rotation into split files |
+//! | `mode` | [`RecordMode`] (full, decimated, timing only) and [`RecordArgs`] (`--record`, `--split`) |
 //! | `reader` | [`RunFile`]: a finished file, checked (CRCs, bounds, counts) and read on every core |
 //! | `scan` | [`scan`]: a linear walk of a file with no usable end, for `monitor recover` |
 //! | `parse` | record parsing that bounds every length before allocating; chunk decoding |
@@ -40,6 +41,7 @@
 //!   recover` keeps every complete chunk.
 
 mod codec;
+mod mode;
 mod parse;
 mod reader;
 mod scan;
@@ -50,6 +52,9 @@ mod writer;
 mod test_data;
 
 pub use codec::{CDR_LE_HEADER, CdrMessage, Column, Value, decode, encode, schema_fields};
+pub use mode::{
+    FILE_INDEX_KEY, RECORD_MODE_KEY, RecordArgs, RecordMode, SPLIT_KEY, split_files, split_path,
+};
 pub use parse::{Decoder, MAX_CHUNK_BYTES, MAX_RECORD_BYTES};
 pub use reader::{
     ChannelInfo, Counts, MAGIC, MAX_SUMMARY_BYTES, ReadError, RunFile, read_counts, read_metadata,

@@ -13,6 +13,16 @@
 //!
 //! Either way, a record that cannot be queued because the writer thread stopped after an I/O
 //! error is dropped and counted.
+//!
+//! # Rotation
+//!
+//! [`Recorder::create_split`] writes `run-000.mcap`, `run-001.mcap`, … instead of one file: the
+//! writer thread starts the next file before the first `/truth` sample whose plant time reaches
+//! the next multiple of the split period, so every message goes to exactly one file, in the
+//! order received. Each file is complete on its own: the run metadata (with
+//! [`FILE_INDEX_KEY`](super::FILE_INDEX_KEY) and [`SPLIT_KEY`](super::SPLIT_KEY)), the scenario,
+//! every schema and channel, then its messages; a closed file is finished and synced before the
+//! next one takes messages. The provenance record, written at the end, is in the last file.
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
@@ -32,8 +42,8 @@ use mcap::{Attachment, Compression, WriteOptions};
 use serde::Serialize;
 
 use super::{
-    MESSAGE_ENCODING, RUN_METADATA_NAME, Record, RunMetadata, SCENARIO_ATTACHMENT,
-    SCENARIO_MEDIA_TYPE, SCHEMA_ENCODING, Topic,
+    FILE_INDEX_KEY, MESSAGE_ENCODING, RUN_METADATA_NAME, Record, RunMetadata, SCENARIO_ATTACHMENT,
+    SCENARIO_MEDIA_TYPE, SCHEMA_ENCODING, SPLIT_KEY, Topic, split_path,
 };
 
 /// Default capacity of the queue between [`Recorder::push`] and the writer thread, in records
@@ -77,8 +87,10 @@ pub struct RecordStats {
     /// Records dropped at [`Recorder::push`] because the queue was full (or the writer thread
     /// had stopped after an error).
     pub queue_dropped: u64,
-    /// Size of the finished file in bytes.
+    /// Size of the finished file in bytes (of all files of a split recording).
     pub bytes: u64,
+    /// Files written (1 unless split).
+    pub files: u32,
 }
 
 impl RecordStats {
@@ -98,12 +110,15 @@ struct Options {
     gate: Option<Receiver<()>>,
     /// Records handed to the writer thread at once.
     batch: usize,
+    /// Rotation period in plant time, if split.
+    split: Option<Duration>,
 }
 
 /// What the writer thread hands back.
 struct WriterReport {
     counts: [u64; Topic::ALL.len()],
     bytes: u64,
+    files: u32,
 }
 
 type McapWriter = mcap::Writer<BufWriter<File>>;
@@ -159,6 +174,32 @@ impl Recorder {
                 flush_interval: FLUSH_INTERVAL,
                 gate: None,
                 batch: BATCH,
+                split: None,
+            },
+        )
+    }
+
+    /// Like [`create`](Self::create), but rotating the file every `every` of plant time (see
+    /// the module docs): `base` = `DIR/run.mcap` writes `DIR/run-000.mcap`, `DIR/run-001.mcap`,
+    /// … and never `base` itself.
+    pub fn create_split(
+        base: &Path,
+        meta: RunMetadata,
+        scenario_toml: &str,
+        when_full: WhenFull,
+        every: Duration,
+    ) -> Result<Self> {
+        Self::create_with_options(
+            base,
+            meta,
+            scenario_toml,
+            Options {
+                capacity: DEFAULT_QUEUE_CAPACITY,
+                when_full,
+                flush_interval: FLUSH_INTERVAL,
+                gate: None,
+                batch: BATCH,
+                split: Some(every),
             },
         )
     }
@@ -173,9 +214,19 @@ impl Recorder {
             options.capacity > 0,
             "recorder queue capacity must be at least 1"
         );
-        let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
-        let (writer, channels) = start_file(file, meta, scenario_toml)
-            .with_context(|| format!("writing {}", path.display()))?;
+        let rotation = options.split.map(|every| Rotation {
+            base: path.to_owned(),
+            every_ns: u64::try_from(every.as_nanos()).unwrap_or(u64::MAX).max(1),
+            next_ns: u64::try_from(every.as_nanos()).unwrap_or(u64::MAX).max(1),
+            index: 0,
+            meta: meta.clone(),
+            scenario: scenario_toml.to_owned(),
+        });
+        let (file_path, meta) = match &rotation {
+            Some(r) => (split_path(path, 0), r.file_meta()),
+            None => (path.to_owned(), meta),
+        };
+        let (writer, channels) = open_file(&file_path, meta, scenario_toml)?;
         let batch = options.batch.clamp(1, options.capacity);
         // Drop: the bound is in records (`queued`), so that the small batches of an idle
         // producer do not use up the queue; Wait: in batches, which the sender waits for.
@@ -187,7 +238,7 @@ impl Recorder {
         let queued = Arc::new(AtomicUsize::new(0));
         let failure = Arc::new(OnceLock::new());
         let thread = WriterThread {
-            writer,
+            writer: Some(writer),
             channels,
             counts: [0; Topic::ALL.len()],
             rx,
@@ -195,7 +246,9 @@ impl Recorder {
             buf: Vec::with_capacity(256),
             queued: Arc::clone(&queued),
             failure: Arc::clone(&failure),
-            path: path.to_owned(),
+            path: file_path,
+            rotation,
+            closed_bytes: 0,
         };
         let gate = options.gate;
         let handle = std::thread::Builder::new()
@@ -297,6 +350,7 @@ impl Recorder {
                 .collect(),
             queue_dropped: self.dropped,
             bytes: report.bytes,
+            files: report.files,
         })
     }
 
@@ -323,6 +377,62 @@ impl Drop for Recorder {
             eprintln!("monitor: writing {}: {e:#}", self.path.display());
         }
     }
+}
+
+/// Creates `path` and writes everything that precedes the messages.
+fn open_file(
+    path: &Path,
+    meta: RunMetadata,
+    scenario_toml: &str,
+) -> Result<(McapWriter, [u16; Topic::ALL.len()])> {
+    let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    start_file(file, meta, scenario_toml).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Where a split recording is: the next file's index and when it starts.
+struct Rotation {
+    /// The unsplit name (`DIR/run.mcap`).
+    base: PathBuf,
+    /// The period [ns of plant time].
+    every_ns: u64,
+    /// Plant time at which the next file starts [ns].
+    next_ns: u64,
+    /// Index of the file being written.
+    index: u32,
+    /// The run metadata, without the file index.
+    meta: RunMetadata,
+    scenario: String,
+}
+
+impl Rotation {
+    /// The run metadata of the file being written.
+    fn file_meta(&self) -> RunMetadata {
+        let mut meta = self.meta.clone();
+        meta.insert(FILE_INDEX_KEY.to_owned(), self.index.to_string());
+        meta.insert(
+            SPLIT_KEY.to_owned(),
+            (self.every_ns as f64 * 1e-9).to_string(),
+        );
+        meta
+    }
+}
+
+/// The file being written (`None` only after a rotation failed to open the next one).
+fn open_writer(writer: &mut Option<McapWriter>) -> Result<&mut McapWriter> {
+    writer
+        .as_mut()
+        .ok_or_else(|| anyhow!("no file open (the next split file could not be created)"))
+}
+
+/// Flushes and syncs the file of a finished MCAP writer; returns its size.
+fn close(writer: McapWriter) -> Result<u64> {
+    let mut out = writer.into_inner();
+    out.flush().context("flushing")?;
+    let file = out.get_ref();
+    file.sync_all().context("syncing")?;
+    file.metadata()
+        .context("reading the file size")
+        .map(|m| m.len())
 }
 
 /// Writes everything that precedes the messages and flushes it to the file.
@@ -370,7 +480,8 @@ fn start_file(
 
 /// The writer thread's state.
 struct WriterThread {
-    writer: McapWriter,
+    /// The file being written; `None` only after a rotation failed to open the next one.
+    writer: Option<McapWriter>,
     channels: [u16; Topic::ALL.len()],
     counts: [u64; Topic::ALL.len()],
     rx: Receiver<Batch>,
@@ -378,7 +489,11 @@ struct WriterThread {
     buf: Vec<u8>,
     queued: Arc<AtomicUsize>,
     failure: Arc<OnceLock<String>>,
+    /// The file being written.
     path: PathBuf,
+    rotation: Option<Rotation>,
+    /// Bytes of the split files already closed.
+    closed_bytes: u64,
 }
 
 impl WriterThread {
@@ -396,18 +511,54 @@ impl WriterThread {
             drop(std::mem::replace(&mut self.rx, mpsc::sync_channel(0).1));
         }
         // Always finish the file, also after an error (then the first error is reported).
-        let finished = self.writer.finish().context("finishing the file");
+        let mut writer = self.writer.take();
+        let finished = writer
+            .as_mut()
+            .map(|w| w.finish().context("finishing the file"));
         pumped?;
-        finished?;
-        let mut out = self.writer.into_inner();
-        out.flush().context("flushing")?;
-        let file = out.get_ref();
-        file.sync_all().context("syncing")?;
-        let bytes = file.metadata().context("reading the file size")?.len();
+        let bytes = match (writer, finished) {
+            (Some(w), Some(finished)) => {
+                finished?;
+                close(w)?
+            }
+            _ => 0,
+        };
         Ok(WriterReport {
             counts: self.counts,
-            bytes,
+            bytes: self.closed_bytes + bytes,
+            files: self.rotation.as_ref().map_or(1, |r| r.index + 1),
         })
+    }
+
+    /// Closes the file being written and starts the next split file, if `record` is the first
+    /// `/truth` sample of the next period.
+    fn rotate_before(&mut self, record: &Record) -> Result<()> {
+        let Record::Truth(truth, _) = record else {
+            return Ok(());
+        };
+        let Some(r) = self.rotation.as_mut().filter(|r| truth.t_ns >= r.next_ns) else {
+            return Ok(());
+        };
+        r.index += 1;
+        r.next_ns = (truth.t_ns / r.every_ns)
+            .saturating_add(1)
+            .saturating_mul(r.every_ns);
+        let (path, meta) = (split_path(&r.base, r.index), r.file_meta());
+        // The old file is finished and synced before the next one exists: a crash at any
+        // moment leaves at most one unfinished file, the last.
+        if let Some(mut old) = self.writer.take() {
+            let closed = old
+                .finish()
+                .map_err(anyhow::Error::from)
+                .and_then(|_| close(old));
+            self.closed_bytes +=
+                closed.with_context(|| format!("closing {}", self.path.display()))?;
+        }
+        self.path = path;
+        let (writer, channels) = open_file(&self.path, meta, &r.scenario)?;
+        self.writer = Some(writer);
+        self.channels = channels;
+        Ok(())
     }
 
     /// Writes records until the queue is hung up and empty.
@@ -430,7 +581,7 @@ impl WriterThread {
                     dirty_since.get_or_insert_with(Instant::now);
                 }
                 Ok(Batch::Metadata(name, metadata)) => {
-                    self.writer
+                    open_writer(&mut self.writer)?
                         .write_metadata(&Metadata { name, metadata })
                         .context("writing a metadata record")?;
                     dirty_since.get_or_insert_with(Instant::now);
@@ -439,13 +590,16 @@ impl WriterThread {
                 Err(RecvTimeoutError::Disconnected) => return Ok(()),
             }
             if dirty_since.is_some_and(|since| since.elapsed() >= self.flush_interval) {
-                self.writer.flush().context("flushing a chunk")?;
+                open_writer(&mut self.writer)?
+                    .flush()
+                    .context("flushing a chunk")?;
                 dirty_since = None;
             }
         }
     }
 
     fn write(&mut self, record: &Record) -> Result<()> {
+        self.rotate_before(record)?;
         let topic = record.topic();
         self.buf.clear();
         record.encode_into(&mut self.buf);
@@ -456,7 +610,7 @@ impl WriterThread {
             log_time: record.log_time_ns(),
             publish_time: record.publish_time_ns(),
         };
-        self.writer
+        open_writer(&mut self.writer)?
             .write_to_known_channel(&header, &self.buf)
             .with_context(|| format!("writing a message to {}", topic.name()))?;
         self.counts[topic.index()] += 1;
@@ -731,6 +885,62 @@ mod tests {
     }
 
     #[test]
+    fn a_split_recording_rotates_on_plant_time_and_loses_nothing() {
+        let dir = scratch_dir("split");
+        let base = dir.join("run.mcap");
+        // 250 ticks of 1 ms, split every 100 ms: ticks 0-99, 100-199, 200-249.
+        let written = records(250, 0);
+        let mut rec = Recorder::create_split(
+            &base,
+            meta(),
+            SCENARIO,
+            WhenFull::Wait,
+            Duration::from_millis(100),
+        )
+        .unwrap();
+        push_all(&mut rec, &written);
+        rec.metadata(PROVENANCE_METADATA_NAME, meta());
+        let stats = rec.finish().unwrap();
+        assert_eq!(stats.files, 3);
+        assert_eq!(stats.total_messages(), 1250);
+        assert!(!base.exists());
+        let files = crate::record::split_files(&dir);
+        assert_eq!(
+            files,
+            (0..3).map(|i| split_path(&base, i)).collect::<Vec<_>>()
+        );
+        let bytes: u64 = files
+            .iter()
+            .map(|f| std::fs::metadata(f).unwrap().len())
+            .sum();
+        assert_eq!(stats.bytes, bytes);
+        let mut back = Vec::new();
+        for (i, f) in files.iter().enumerate() {
+            let mut m = read_metadata(f).unwrap();
+            assert_eq!(m.remove(FILE_INDEX_KEY), Some(i.to_string()));
+            assert_eq!(m.remove(SPLIT_KEY).as_deref(), Some("0.1"));
+            assert_eq!(m, meta());
+            assert_eq!(read_scenario(f).unwrap(), SCENARIO);
+            let has_provenance = crate::record::read_metadata_named(f, PROVENANCE_METADATA_NAME);
+            assert_eq!(has_provenance.is_ok(), i == 2, "{}", f.display());
+            let records = read_records(f).unwrap();
+            // Each file starts with the truth of its first tick; the records received before it
+            // (that tick's measurement, command, telemetry) are in the file before.
+            let truth: Vec<u64> = records
+                .iter()
+                .filter(|r| r.topic() == Topic::Truth)
+                .map(Record::seq)
+                .collect();
+            let first = 100 * i as u64;
+            assert_eq!(truth, (first..(first + 100).min(250)).collect::<Vec<_>>());
+            back.extend(records);
+        }
+        assert_eq!(back.len(), written.len());
+        assert!(back.iter().zip(&written).all(|(a, b)| same_bits(a, b)));
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
     fn full_queue_counts_drops() {
         let dir = scratch_dir("full-queue");
         let path = dir.join("run.mcap");
@@ -741,6 +951,7 @@ mod tests {
             flush_interval: FLUSH_INTERVAL,
             gate: Some(gate),
             batch: 1,
+            split: None,
         };
         let mut rec = Recorder::create_with_options(&path, meta(), SCENARIO, options).unwrap();
         // The writer thread waits at the gate, so exactly `capacity` records fit.
@@ -771,6 +982,7 @@ mod tests {
             flush_interval: FLUSH_INTERVAL,
             gate: Some(gate),
             batch: 1,
+            split: None,
         };
         let mut rec = Recorder::create_with_options(&path, meta(), SCENARIO, options).unwrap();
         let (progress_tx, progress) = mpsc::channel();
@@ -831,6 +1043,7 @@ mod tests {
             flush_interval: Duration::ZERO,
             gate: None,
             batch: 1,
+            split: None,
         };
         let mut rec = Recorder::create_with_options(&path, meta(), SCENARIO, options).unwrap();
         // An unfinished file is refused by the reader, with a pointer to `monitor recover`.
