@@ -85,7 +85,11 @@ def run(name, extra, seconds, out, every):
     cmd = [str(REL / "monitor"), "run", "--clock", "realtime", "--duration", f"{seconds}s",
            "--out", str(d), "--force", "--no-progress", "--json", *extra]
     load_before = load()
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    d.mkdir(parents=True, exist_ok=True)
+    # To files, not pipes: nothing reads a pipe while the run goes, and a long run's JSON
+    # report is larger than a pipe's buffer.
+    stdout_path, stderr_path = out / f"{d.name}.stdout", out / f"{d.name}.stderr"
+    p = subprocess.Popen(cmd, stdout=open(stdout_path, "w"), stderr=open(stderr_path, "w"))
     samples = []
     start = time.monotonic()
     # The first sample once the links are up and the loop runs (about 3 s in).
@@ -98,7 +102,8 @@ def run(name, extra, seconds, out, every):
         if len(s["rss_kib"]) >= 3:
             samples.append(s)
         time.sleep(every)
-    stdout, stderr = p.communicate()
+    p.wait()
+    stdout, stderr = stdout_path.read_text(), stderr_path.read_text()
     wall = time.monotonic() - start
     if p.returncode != 0:
         sys.exit(f"{name}: monitor exited {p.returncode}:\n{stderr[-2000:]}")
@@ -123,6 +128,7 @@ def run(name, extra, seconds, out, every):
         "monitor_cpu_percent": cpu_per_h / 36,
         "rss_kib_first": first["rss_kib"],
         "rss_kib_last": last["rss_kib"],
+        "rss_kib_max": {k: max(s["rss_kib"].get(k) or 0 for s in samples) for k in first["rss_kib"]},
         "rss_first_at_s": round(first["t"] - start, 1),
         "rss_last_at_s": round(last["t"] - start, 1),
         "samples": report["samples"],
@@ -153,14 +159,20 @@ def main():
         print("building release binaries ...", file=sys.stderr)
         subprocess.run(["cargo", "build", "--release", "--workspace", "--locked"], check=True, cwd=ROOT)
     rows = []
-    for m in a.modes.split(","):
+    long = None
+
+    def save():
+        json.dump({"modes": rows, "long": long}, open(out / "costs.json", "w"), indent=2)
+
+    for m in filter(None, a.modes.split(",")):
         print(f"{m}: {a.seconds} s ...", file=sys.stderr)
         rows.append(run(m, MODES[m], a.seconds, out, a.every))
-    long = None
+        save()
     if a.long:
         print(f"long run, {a.long_mode}: {a.long} s ...", file=sys.stderr)
+        (out / "long").mkdir(parents=True, exist_ok=True)
         long = run(a.long_mode, MODES[a.long_mode], a.long, out / "long", a.every * 5)
-    json.dump({"modes": rows, "long": long}, open(out / "costs.json", "w"), indent=2)
+        save()
 
     print("| mode | options | MCAP per hour | timing.hlog per hour | monitor CPU per hour | "
           "samples dropped by the recorder | load (1 min) before/after |")

@@ -134,7 +134,7 @@ pub fn recording_files(path: &Path) -> Result<Vec<PathBuf>, BadInput> {
             path.display()
         ))),
         (false, true) => Err(BadInput(format!(
-            "{}: a directory without run.mcap or split files (run-NNN.mcap)",
+            "{}: is a directory without run.mcap or split files (run-NNN.mcap)",
             path.display()
         ))),
     }

@@ -124,8 +124,13 @@ fn run_cmd(a: &run::RunArgs) -> Result<ExitCode> {
         emit(&format!("{}\n", outcome.report.json()?))?;
     } else {
         emit(&outcome.report.markdown())?;
+        let mcap = if a.record.split.is_some() {
+            "run-NNN.mcap"
+        } else {
+            "run.mcap"
+        };
         emit(&format!(
-            "\nwrote {}/{{run.mcap, timing.hlog, report.json, report.md}}\n",
+            "\nwrote {}/{{{mcap}, timing.hlog, report.json, report.md}}\n",
             a.out.display()
         ))?;
     }

@@ -165,7 +165,16 @@ fn offline_commands_refuse_bad_files_with_exit_2_and_a_clear_message() {
         ),
         (write("flipped.mcap", &flipped), "run.mcap"),
         (write("footer.mcap", &footer), "footer record is malformed"),
-        (dir.clone(), "is a directory"),
+        // A run directory is read (its run.mcap, or its split files); one without either is
+        // refused.
+        (
+            {
+                let empty = dir.join("empty-dir");
+                std::fs::create_dir_all(&empty).unwrap();
+                empty
+            },
+            "is a directory",
+        ),
         (dir.join("missing.mcap"), "No such file"),
     ];
     let out = dir.join("out");
