@@ -132,8 +132,13 @@ fn run_cmd(a: &run::RunArgs) -> Result<ExitCode> {
         emit(&format!("{}\n", outcome.report.json()?))?;
     } else {
         emit(&outcome.report.markdown())?;
+        let mcap = if a.record.split.is_some() {
+            "run-NNN.mcap"
+        } else {
+            "run.mcap"
+        };
         emit(&format!(
-            "\nwrote {}/{{run.mcap, timing.hlog, report.json, report.md}}\n",
+            "\nwrote {}/{{{mcap}, timing.hlog, report.json, report.md}}\n",
             a.out.display()
         ))?;
     }
@@ -199,7 +204,11 @@ fn analyze_cmd(a: &analyze::AnalyzeArgs) -> Result<ExitCode> {
             "\nread {} messages in {} chunks from {}\n",
             counts.total() + counts.other,
             counts.chunks,
-            a.file.display()
+            a.files
+                .iter()
+                .map(|f| f.display().to_string())
+                .collect::<Vec<_>>()
+                .join(" ")
         ))?;
     }
     Ok(ExitCode::SUCCESS)
