@@ -1,6 +1,6 @@
 //! End-to-end tests of `monitor soak`: a short soak with generous limits passes (exit 0) with
 //! its verdict, its floor, what was in force and its status lines; a plant stopped for 1.5 s in
-//! the middle of a soak breaks the overrun limit, which the verdict names (exit 3); a bad limits
+//! the middle of a soak breaks the overrun and stall limits, which the verdict names (exit 3); a bad limits
 //! file is refused before anything runs (exit 2).
 //!
 //! No time is asserted: the stall is a SIGSTOP of 1.5 s, which makes at least ~1500 periods
@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 const LIMIT: Duration = Duration::from_secs(300);
 
 /// Limits no machine breaks, however loaded, except on the fall (allowed) and the trips.
-const GENEROUS: [&str; 13] = [
+const GENEROUS: [&str; 15] = [
     "--max-lateness-p999",
     "60s",
     "--max-round-trip-p99",
@@ -25,6 +25,8 @@ const GENEROUS: [&str; 13] = [
     "--max-dropped",
     "100000000",
     "--max-overruns",
+    "100000000",
+    "--max-stalls",
     "100000000",
     "--max-trips",
     "1",
@@ -101,6 +103,7 @@ fn a_short_soak_with_generous_limits_passes_with_its_verdict_floor_and_status() 
             "missed cycles",
             "dropped samples",
             "overruns",
+            "stalls",
             "safety trips"
         ],
         "{r:#}"
@@ -128,7 +131,7 @@ fn a_short_soak_with_generous_limits_passes_with_its_verdict_floor_and_status() 
 }
 
 #[test]
-fn a_plant_stalled_in_a_soak_breaks_the_overrun_limit_with_exit_3() {
+fn a_plant_stalled_in_a_soak_breaks_the_overrun_and_stall_limits_with_exit_3() {
     let prefix = unique_prefix("soak_stall");
     let _cleanup = KillOnDrop(prefix.clone());
     let out = OutDir::new(&prefix);
@@ -140,12 +143,14 @@ fn a_plant_stalled_in_a_soak_breaks_the_overrun_limit_with_exit_3() {
         "--status-every",
         "100ms",
     ];
-    // The one limit a stall of 1.5 s must break, whatever the load (it alone is ~1500 periods).
-    for pair in GENEROUS[..12].chunks(2) {
-        let limit = if pair[0] == "--max-overruns" {
-            "500"
-        } else {
-            pair[1]
+    // The limits a stall of 1.5 s must break, whatever the load: overruns (it alone is ~1500
+    // periods) and stalls (a loaded machine stalls the plant for a period or two now and then,
+    // but never for a second).
+    for pair in GENEROUS[..14].chunks(2) {
+        let limit = match pair[0] {
+            "--max-overruns" => "500",
+            "--max-stalls" => "0",
+            _ => pair[1],
         };
         args.extend([pair[0], limit]);
     }
@@ -165,8 +170,14 @@ fn a_plant_stalled_in_a_soak_breaks_the_overrun_limit_with_exit_3() {
         .filter(|(_, held)| !held)
         .map(|(n, _)| n)
         .collect();
-    assert_eq!(broken, ["overruns"], "{r:#}");
+    assert_eq!(broken, ["overruns", "stalls"], "{r:#}");
     assert!(text.contains("limit broken: overruns <= 500"), "{text}");
+    // The stall is in the report as what it was: one of at least 1.4 s.
+    assert!(
+        r["stalls"]["longest_ms"].as_f64().unwrap() >= 1400.0,
+        "{r:#}"
+    );
+    assert!(text.contains("limit broken: stalls <= 0"), "{text}");
 }
 
 /// Starts a soak with `args` (stderr to `DIR/monitor.err`) and waits until its plant has

@@ -2,7 +2,7 @@
 //! loaded machine holds it up) passes the ticks it missed as one stall, never a burst. The stall
 //! is an event in `run.mcap` and a fact in `report.json`; the truth stays gapless, flagged on the
 //! stalled ticks; no measurement is published for them, and no gap counter takes them for lost;
-//! a fallen pendulum fails the run (exit code 3) unless `--allow-fall`.
+//! a stopped plant is not a crashed one.
 //!
 //! The run uses the default 2-cycle watchdog: a stopped plant is alive (neither the monitor nor
 //! the controller declares it crashed), and the stalled ticks do not feed the watchdog (the
@@ -99,13 +99,11 @@ fn a_stopped_plant_stalls_once_and_never_bursts() {
         "{controller}"
     );
 
-    // A stopped plant is not a crashed one; a fall is a broken limit.
+    // A stopped plant is not a crashed one. `monitor_run` passes `--allow-fall`, so a fall here
+    // is the run's outcome, not a broken limit (tests/tests/soak.rs has the fall that breaks one).
     assert!(rep["crash"].is_null(), "{rep}");
     if let Some(t) = rep["fell_at_s"].as_f64() {
         println!("the pendulum fell at {t} s");
-        assert_eq!(status.code(), Some(3), "{stderr}");
-        assert!(stderr.contains("the pendulum fell at"), "{stderr}");
-    } else {
-        assert!(status.success(), "{stderr}");
     }
+    assert!(status.success(), "{stderr}");
 }
