@@ -227,9 +227,10 @@ impl Samples {
 /// What each timer measures, from one record (its `log_time` is the monitor's receive time):
 /// * `monitor_lag`: receive time minus the sender's stamp, for measurements, truth and
 ///   commands;
-/// * `tick_lateness` (real time only: lockstep ticks are not paced), `force_age` (once a command
-///   has been applied) and `round_trip` (on ticks with a fresh command): as the plant stamped
-///   them in its truth;
+/// * `tick_lateness` (real time only: lockstep ticks are not paced; a stalled tick's too, so
+///   that it compares with a bare loop's), `force_age` (once a command has been applied, not on
+///   a stalled tick) and `round_trip` (on ticks with a fresh command): as the plant stamped them
+///   in its truth;
 /// * `wake`, `compute`, `delivery` (real time only, on ticks with a fresh command): the
 ///   segments of that same command's round trip, as the plant joined them in its truth
 ///   (`common::round_trip::Segments`: the plant has every stamp when it takes the command);
@@ -238,13 +239,16 @@ pub fn samples(r: &Record, clock: Clock) -> Samples {
     let mut s = Samples::NONE;
     match r {
         Record::Measurement(m, now) => s.push(Timer::MonitorLag, now.saturating_sub(m.stamp_ns)),
-        // A tick of a plant stall was never released: it is the stall's (the `Stall` event and
-        // the report's `stalls`), not a sample of any timer.
-        Record::Truth(t, _) if t.stalled() => {}
         Record::Truth(t, now) => {
             s.push(Timer::MonitorLag, now.saturating_sub(t.stamp_ns));
             if clock == Clock::Realtime {
                 s.push(Timer::TickLateness, t.tick_lateness_ns);
+            }
+            // A tick of a plant stall is late like any (its lateness is how far past its
+            // release the plant woke, as a bare loop's would be), but it took no command and
+            // applied none fresh: no other timer's sample.
+            if t.stalled() {
+                return s;
             }
             if t.command_seq != NO_COMMAND {
                 s.push(Timer::ForceAge, t.u_age_ns);

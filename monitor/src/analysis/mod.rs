@@ -506,8 +506,11 @@ mod tests {
         // 10 intervals, 3 of them not on time, over 10 ms: 700 Hz.
         assert_eq!(v.late_ticks, 3);
         assert!((v.achieved_rate_hz - 700.0).abs() < 1e-9);
-        // Stalled ticks are no timer's samples.
-        assert_eq!(v.timing["tick_lateness"].count, 8);
+        // Stalled ticks are late (all 11 ticks have a lateness, the stall's 2 ms the max), and
+        // no other timer's samples.
+        assert_eq!(v.timing["tick_lateness"].count, 11);
+        assert!((v.timing["tick_lateness"].max - 2000.0).abs() < 2.0);
+        assert_eq!(v.timing["force_age"].count, 7);
         assert_eq!(
             (v.stalls.count, v.stalls.ticks, v.stalls.first_tick),
             (1, 3, Some(3))
