@@ -149,7 +149,7 @@ fn run_cmd(a: &run::RunArgs) -> Result<ExitCode> {
         Ok(ExitCode::SUCCESS)
     } else {
         for v in &outcome.violations {
-            eprintln!("monitor: limit exceeded: {v}");
+            eprintln!("monitor: limit broken: {v}");
         }
         Ok(ExitCode::from(3))
     }

@@ -281,7 +281,7 @@ fn a_fall_is_a_broken_limit_of_monitor_run_unless_allowed() {
     let (status, _, stderr) = run(&[]);
     assert_eq!(status.code(), Some(3), "{stderr}");
     assert!(
-        stderr.contains("limit exceeded: pendulum upright never falls"),
+        stderr.contains("limit broken: pendulum upright never falls"),
         "{stderr}"
     );
     let r = report(out.path());
