@@ -83,7 +83,7 @@ def sample(pid):
 def run(name, extra, seconds, out, every):
     d = out / name.replace(":", "-")
     cmd = [str(REL / "monitor"), "run", "--clock", "realtime", "--duration", f"{seconds}s",
-           "--out", str(d), "--force", "--no-progress", "--json", *extra]
+           "--out", str(d), "--force", "--no-progress", "--json", "--allow-fall", *extra]
     load_before = load()
     d.mkdir(parents=True, exist_ok=True)
     # To files, not pipes: nothing reads a pipe while the run goes, and a long run's JSON

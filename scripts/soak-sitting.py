@@ -35,6 +35,24 @@ def seconds(text):
     return n * {"ms": 0.001, "s": 1, "m": 60, "h": 3600}[unit]
 
 
+def steal_ms():
+    """The machine's steal time so far [ms], summed over its CPUs (/proc/stat): time a vCPU was
+    ready to run while the hypervisor ran something else. None off Linux."""
+    try:
+        fields = open("/proc/stat").readline().split()
+    except OSError:
+        return None
+    # cpu user nice system idle iowait irq softirq steal ...; in USER_HZ (100 on Linux).
+    return int(fields[8]) * 10 if len(fields) > 8 else None
+
+
+def phase(steal, name, since):
+    now = steal_ms()
+    if since is not None and now is not None:
+        steal[name] = now - since
+    return now
+
+
 def cyclictest(secs, prio):
     if shutil.which("cyclictest") is None:
         return None
@@ -77,7 +95,10 @@ def main():
     a = ap.parse_args()
     subprocess.run(["cargo", "build", "--release", "--workspace", "--locked", "-q"], check=True, cwd=ROOT)
     floor_s = seconds(a.floor)
+    steal = {}
+    t = steal_ms()
     ct = cyclictest(floor_s, a.rt_fifo)
+    t = phase(steal, "cyclictest", t)
     base = json.loads(subprocess.run(
         [REL / "monitor", "baseline", "--json", "--duration", a.floor, "--rt-fifo", str(a.rt_fifo), "--mlockall"],
         check=True, capture_output=True, text=True).stdout)
@@ -86,7 +107,9 @@ def main():
     if a.load:
         cmd += ["--load", a.load]
     cmd += a.extra
+    t = phase(steal, "monitor baseline", t)
     soak = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    phase(steal, "monitor soak (with its own floor first)", t)
     if soak.returncode not in (0, 3):
         sys.exit(f"monitor soak exited {soak.returncode}:\n{soak.stderr}")
     r = json.loads(soak.stdout)
@@ -98,6 +121,10 @@ def main():
         print(f"| cyclictest -m -p {a.rt_fifo} -i 1000 | {ct['p50']:.0f} | {ct['p99']:.0f} | {ct['p999']:.0f} | {ct['max']:.0f} | {ct['count']} |")
     b = base["lateness"]
     print(f"| monitor baseline | {b['p50']:.1f} | {b['p99']:.1f} | {b['p999']:.1f} | {b['max']:.1f} | {base['ticks']} ({base['overruns']} overruns) |")
+    if r.get("floor"):
+        f = r["floor"]["baseline"]
+        fl = f["lateness"]
+        print(f"| the soak's own floor, just before it | {fl['p50']:.1f} | {fl['p99']:.1f} | {fl['p999']:.1f} | {fl['max']:.1f} | {f['ticks']} ({f['overruns']} overruns) |")
     t = r["timing"]
     lat = t["tick_lateness"]
     print(f"| plant in the soak | {lat['p50']:.1f} | {lat['p99']:.1f} | {lat['p999']:.1f} | {lat['max']:.1f} | {r['ticks']} ({r['overruns']} overruns) |")
@@ -106,6 +133,13 @@ def main():
         q = t[tag]
         print(f"| {tag} | {q['p50']:.1f} | {q['p99']:.1f} | {q['p999']:.1f} | {q['max']:.1f} | {q['count']} |")
     print(f"\n- achieved rate: {r['achieved_rate_hz']:.3f} Hz over {r['ticks']} ticks")
+    st = r.get("stalls") or {}
+    if st.get("count"):
+        print(f"- stalls: {st['count']} ({st['ticks']} ticks, the longest {st['longest_ms']:.1f} ms)")
+    minutes = r["ticks"] / 60000
+    print(f"- overruns per minute: baseline {base['overruns'] / (base['ticks'] / 60000):.1f}, "
+          f"soak {r['overruns'] / minutes:.1f}; missed cycles per minute in the soak "
+          f"{r['missed_cycles'] / minutes:.1f}")
     print(f"- missed cycles: {r['missed_cycles']}" + (
         f", by cause: {json.dumps(r['missed_by_cause'])}" if "missed_by_cause" in r else ""))
     for p, m in sorted(r.get("resident_kb", {}).items()):
@@ -116,6 +150,8 @@ def main():
         m = r["machine"]
         print(f"- machine: {m.get('cpu_model')} ({m['cpus']} CPUs), kernel {m.get('kernel')}, "
               f"governor {'/'.join(m['governors']) or 'none'}, VM {m.get('virtual_machine') or 'no'}")
+    for name, ms in steal.items():
+        print(f"- steal time during {name}: {ms} ms (all CPUs, /proc/stat)")
     print("- verdict: " + ("every limit held" if all(c["held"] for c in r["verdict"]["checks"]) else "LIMIT BROKEN"))
     for c in r["verdict"]["checks"]:
         print(f"  - {'held' if c['held'] else 'BROKEN'}: {c['limit']} {c['bound']}: {c['measured']}")
