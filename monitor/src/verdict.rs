@@ -21,7 +21,7 @@
 
 use crate::report::Report;
 use anyhow::{Context, Result};
-use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Duration;
@@ -34,32 +34,28 @@ pub struct Limits {
     /// Plant tick lateness, 99th percentile.
     #[serde(
         default,
-        deserialize_with = "duration",
-        serialize_with = "write_duration",
+        with = "opt_duration",
         skip_serializing_if = "Option::is_none"
     )]
     pub max_lateness_p99: Option<Duration>,
     /// Plant tick lateness, 99.9th percentile.
     #[serde(
         default,
-        deserialize_with = "duration",
-        serialize_with = "write_duration",
+        with = "opt_duration",
         skip_serializing_if = "Option::is_none"
     )]
     pub max_lateness_p999: Option<Duration>,
     /// Round trip (measurement published -> command at the plant), 99th percentile.
     #[serde(
         default,
-        deserialize_with = "duration",
-        serialize_with = "write_duration",
+        with = "opt_duration",
         skip_serializing_if = "Option::is_none"
     )]
     pub max_round_trip_p99: Option<Duration>,
     /// Round trip, 99.9th percentile.
     #[serde(
         default,
-        deserialize_with = "duration",
-        serialize_with = "write_duration",
+        with = "opt_duration",
         skip_serializing_if = "Option::is_none"
     )]
     pub max_round_trip_p999: Option<Duration>,
@@ -83,21 +79,27 @@ pub struct Limits {
     pub allow_fall: Option<bool>,
 }
 
-fn duration<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Duration>, D::Error> {
-    let s = String::deserialize(d)?;
-    humantime::parse_duration(&s).map(Some).map_err(|e| {
-        serde::de::Error::custom(format!(
-            "{s:?} is not a duration ({e}); write e.g. \"250us\""
-        ))
-    })
-}
+/// A duration limit as text (`"250us"`, humantime), in a limits file and in the provenance.
+mod opt_duration {
+    use serde::{Deserialize, Deserializer, Serializer};
+    use std::time::Duration;
 
-// serde's `serialize_with` hands the field by reference.
-#[allow(clippy::ref_option)]
-fn write_duration<S: Serializer>(d: &Option<Duration>, s: S) -> Result<S::Ok, S::Error> {
-    match d {
-        Some(d) => s.serialize_str(&humantime::format_duration(*d).to_string()),
-        None => s.serialize_none(),
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Duration>, D::Error> {
+        let s = String::deserialize(d)?;
+        humantime::parse_duration(&s).map(Some).map_err(|e| {
+            serde::de::Error::custom(format!(
+                "{s:?} is not a duration ({e}); write e.g. \"250us\""
+            ))
+        })
+    }
+
+    // serde's `with` hands the field by reference.
+    #[allow(clippy::ref_option)]
+    pub fn serialize<S: Serializer>(d: &Option<Duration>, s: S) -> Result<S::Ok, S::Error> {
+        match d {
+            Some(d) => s.serialize_str(&humantime::format_duration(*d).to_string()),
+            None => s.serialize_none(),
+        }
     }
 }
 
@@ -365,6 +367,7 @@ mod tests {
         r.timing.insert("tick_lateness", q(20.0, 150.0));
         r.timing.insert("round_trip", q(260.0, 900.0));
         r.missed_cycles = 3;
+        r.overruns = Some(0);
         r.dropped = std::collections::BTreeMap::from([
             ("measurement@monitor".to_owned(), 0),
             ("truth@monitor".to_owned(), 2),
@@ -385,6 +388,7 @@ mod tests {
                 "BROKEN missed cycles <= 0: 3",
                 "BROKEN dropped samples <= 0: 2 on truth@monitor (2 in all)",
                 "held   overruns <= 0: 0",
+                "held   stalls <= 0: 0",
                 "held   safety trips <= 0: 0",
                 "held   pendulum upright never falls (--allow-fall to allow): upright",
             ]
