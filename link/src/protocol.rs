@@ -260,6 +260,8 @@ pub struct Events {
     sender: Sender,
     seq: u64,
     news: PeerNews,
+    never_wait: bool,
+    unsent: u64,
 }
 
 impl Events {
@@ -275,7 +277,27 @@ impl Events {
             sender,
             seq: 0,
             news: PeerNews::default(),
+            never_wait: false,
+            unsent: 0,
         })
+    }
+
+    /// While `on`, a send never waits: a subscriber whose buffer is full (a stopped monitor)
+    /// misses the event, and its gap count shows it (the event's seq is taken), counted in
+    /// [`unsent`](Self::unsent) here. For the real-time loop, which waits for no reader; the
+    /// events around it (start, ready, stop) still wait, for at most [`EVENT_SEND_TIMEOUT`].
+    pub fn never_wait(&mut self, on: bool) {
+        self.never_wait = on;
+        self.tx.set_block_timeout(Some(if on {
+            Duration::ZERO
+        } else {
+            EVENT_SEND_TIMEOUT
+        }));
+    }
+
+    /// Events a full subscriber missed while [`never_wait`](Self::never_wait) was on.
+    pub fn unsent(&self) -> u64 {
+        self.unsent
     }
 
     /// Publishes `e` as this sender: sets its `seq`, `code` and `stamp_ns`.
@@ -284,7 +306,13 @@ impl Events {
         e.code = self.sender.code();
         e.stamp_ns = now_ns();
         self.seq += 1;
-        self.tx.send(&e)
+        match self.tx.send(&e) {
+            Err(LinkError::SendTimeout { .. }) if self.never_wait => {
+                self.unsent += 1;
+                Ok(())
+            }
+            r => r,
+        }
     }
 
     /// Publishes an event of `kind` at plant time `t_ns`.

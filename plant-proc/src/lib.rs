@@ -199,7 +199,19 @@ fn session<R: Rig>(
                         poll_ns: args.poll_us.saturating_mul(1_000),
                         tick_ns: s.tick_ns(),
                     };
-                    realtime::run(&mut plant, ports, opts, shutdown, progress)
+                    // The loop waits for no reader, not even on the events service.
+                    ports.events.never_wait(true);
+                    let end = realtime::run(&mut plant, ports, opts, shutdown, progress);
+                    ports.events.never_wait(false);
+                    if ports.events.unsent() > 0 {
+                        eprintln!(
+                            "plant-proc: {} event(s) of the loop found a subscriber's buffer full \
+                             (a stopped monitor?) and were not delivered to it; its gap count on \
+                             the events link has them",
+                            ports.events.unsent()
+                        );
+                    }
+                    end
                 }
             }
         });

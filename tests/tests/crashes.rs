@@ -138,7 +138,11 @@ fn a_monitor_stopped_with_sigstop_in_real_time_counts_every_loss_per_link() {
     std::thread::sleep(Duration::from_secs(8));
     signal(pid, "CONT");
     let status = monitor.wait_or_kill(LIMIT).expect("the run finished");
-    assert!(status.success());
+    assert!(
+        status.success(),
+        "{status}: {}",
+        std::fs::read_to_string(out.path().join("monitor.err")).unwrap_or_default()
+    );
     let rep = report(out.path());
     let ticks = rep["ticks"].as_u64().unwrap();
     assert_eq!(ticks, 14_001);
@@ -150,10 +154,19 @@ fn a_monitor_stopped_with_sigstop_in_real_time_counts_every_loss_per_link() {
         lost("measurement"),
         rep["dropped"]["recorder_queue"]
     );
-    // Every tick is received or counted lost, on each link the plant publishes.
-    for link in ["truth", "measurement"] {
-        assert_eq!(received(link) + lost(link), ticks, "{link}");
-    }
+    // Every tick's truth is received or counted lost (a stalled tick's truth is published too).
+    assert_eq!(received("truth") + lost("truth"), ticks);
+    // A stalled tick has no measurement (a loaded machine stalls the plant now and then); its
+    // gap count credits it, unless the measurement declaring it was itself lost in the stop,
+    // when it is counted lost. So each tick is received, lost or stalled, and none is counted
+    // twice. (The plant's own count of stalled ticks, its overruns: the stall events of the
+    // stop missed the monitor's full subscriber, and its gap count on the events link has them.)
+    let stalled = rep["overruns"].as_u64().unwrap();
+    let measured = received("measurement") + lost("measurement");
+    assert!(
+        measured <= ticks && measured + stalled >= ticks,
+        "{measured} measurements received or lost, {stalled} stalled, of {ticks} ticks"
+    );
     assert!(
         lost("truth") > 0,
         "an 8 s stop overflows a 4096-sample queue"
