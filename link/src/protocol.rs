@@ -14,7 +14,8 @@
 //! The overflow rule: in lockstep every data link is [`Overflow::Block`], so nothing is ever
 //! lost and a slow reader slows the run down; in real time it is [`Overflow::Overwrite`], so the
 //! plant (the master clock) never waits, and an overwritten sample shows up as a sequence gap
-//! ([`Rx::lost`]). The events service is `Block` for both clocks ([`EVENT_OPTIONS`]).
+//! ([`Rx::lost`]). The events service is `Block` for both clocks ([`EVENT_OPTIONS`]), but the
+//! real-time plant's loop sends on it without waiting ([`Events::never_wait`]).
 //!
 //! The stats files are written by the children with serde and read back by the monitor into
 //! the same types, so no field is looked up by a string key.

@@ -359,24 +359,32 @@ fn a_short_real_time_run_accounts_for_every_sample() {
     let ticks = rep["ticks"].as_u64().expect("ticks");
     assert_eq!(ticks, 2001);
     let rec = read_run(out.path());
-    // Received plus counted losses is every tick: nothing silent.
-    for (name, got, lost_key) in [
-        ("truth", rec.truth.len() as u64, "truth@monitor"),
+    // Received plus counted losses is every tick: nothing silent. A stalled tick (a loaded
+    // machine stalls the plant now and then; the plant's overruns) publishes its truth, flagged,
+    // and no measurement.
+    let stalled = rep["overruns"].as_u64().expect("overruns");
+    for (name, got, lost_key, never_sent) in [
+        ("truth", rec.truth.len() as u64, "truth@monitor", 0),
         (
             "measurement",
             rec.measurement.len() as u64,
             "measurement@monitor",
+            stalled,
         ),
     ] {
         let lost = rep["dropped"][lost_key].as_u64().expect(lost_key);
-        assert_eq!(got + lost, ticks, "{name}: {got} received + {lost} lost");
+        assert_eq!(
+            got + lost + never_sent,
+            ticks,
+            "{name}: {got} received + {lost} lost + {never_sent} stalled"
+        );
     }
     let answered = rec.command.len() as u64 + rep["dropped"]["command@monitor"].as_u64().unwrap();
     let ctrl_lost = rep["dropped"]["measurement@controller"].as_u64().unwrap();
     assert_eq!(
-        answered + ctrl_lost,
+        answered + ctrl_lost + stalled,
         ticks,
-        "every measurement the controller got was answered"
+        "every measurement the controller got was answered (a stalled tick sent none)"
     );
     assert!(rep["missed_cycles"].as_u64().unwrap() < ticks);
     for tag in [

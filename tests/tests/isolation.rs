@@ -74,10 +74,12 @@ fn a_prefix_in_use_is_refused_at_once_naming_the_holder_and_the_other_run_is_unt
     let rep = report(first.path());
     let ticks = rep["ticks"].as_u64().unwrap();
     assert_eq!(ticks, 10_001);
-    for link in ["truth", "measurement"] {
+    // A stalled tick (the plant's overruns, on a loaded machine) publishes no measurement.
+    let stalled = rep["overruns"].as_u64().unwrap();
+    for (link, never_sent) in [("truth", 0), ("measurement", stalled)] {
         let received = rep["samples"][link].as_u64().unwrap();
         let lost = rep["dropped"][format!("{link}@monitor")].as_u64().unwrap();
-        assert_eq!(received + lost, ticks, "{link}");
+        assert_eq!(received + lost + never_sent, ticks, "{link}");
     }
     let rec = read_run(first.path());
     let readies = rec

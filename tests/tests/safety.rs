@@ -177,7 +177,12 @@ fn a_killed_rig_emulator_is_a_lost_link_that_trips_the_supervisor() {
         serde_json::from_str(&std::fs::read_to_string(out.path().join("plant.json")).unwrap())
             .unwrap();
     let missing = plant["rig_stats"]["missing"].as_u64().unwrap();
-    let invalid = rec.truth.iter().filter(|t| t.valid == 0).count() as u64;
+    // (A stalled tick reads no rig: its truth repeats the last one, and is not a missing reading.)
+    let invalid = rec
+        .truth
+        .iter()
+        .filter(|t| t.valid == 0 && !t.stalled())
+        .count() as u64;
     assert_eq!(invalid, missing);
     assert!(missing >= 10, "{missing}");
 }
