@@ -90,7 +90,7 @@ fn a_real_time_controller_stall_lands_on_compute_then_wake() {
     // behind it (fewer than the 64 a link holds). The plant misses ticks 1001..=1050: the answer
     // to 1000 spent the stall in compute, those to 1001..=1049 in wake (the controller took them
     // only after it).
-    let (_out, rep) = real_time_run(
+    let (out, rep) = real_time_run(
         "rt-stall-causes",
         &[
             "--stall-at",
@@ -110,8 +110,19 @@ fn a_real_time_controller_stall_lands_on_compute_then_wake() {
     // On a loaded machine a link can still overflow (counted): an answer lost is unanswered.
     let lost = rep["dropped"]["command@plant"].as_u64().unwrap()
         + rep["dropped"]["measurement@controller"].as_u64().unwrap();
-    if lost == 0 {
+    // And the plant itself can stall in the window (a loaded machine): a stalled tick's miss is
+    // its own late release, whatever the controller did.
+    let rec = read_run(out.path());
+    let stalled = rec
+        .truth
+        .iter()
+        .filter(|t| (1000..=1050).contains(&t.seq) && t.stalled())
+        .count() as u64;
+    if lost == 0 && stalled == 0 {
         assert!(compute >= 1, "{by}");
     }
-    assert!(compute + wake + unanswered >= 25, "{by}");
+    assert!(
+        compute + wake + unanswered + stalled >= 25,
+        "{by}; {stalled} stalled ticks in 1000..=1050"
+    );
 }
