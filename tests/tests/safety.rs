@@ -177,13 +177,20 @@ fn a_killed_rig_emulator_is_a_lost_link_that_trips_the_supervisor() {
         serde_json::from_str(&std::fs::read_to_string(out.path().join("plant.json")).unwrap())
             .unwrap();
     let missing = plant["rig_stats"]["missing"].as_u64().unwrap();
-    // (A stalled tick reads no rig: its truth repeats the last one, and is not a missing reading.)
+    // A stalled tick senses nothing (its truth is invalid whatever the rig did), and reads the
+    // rig only when it has a model (the emulator reports one): so every invalid tick that was not
+    // stalled is a missing reading, and the other missing readings are of stalled ticks. (A dead
+    // link's reads wait out their timeout, so this run stalls a lot on a loaded machine.)
     let invalid = rec
         .truth
         .iter()
         .filter(|t| t.valid == 0 && !t.stalled())
         .count() as u64;
-    assert_eq!(invalid, missing);
+    let stalled = rec.truth.iter().filter(|t| t.stalled()).count() as u64;
+    assert!(
+        invalid <= missing && missing <= invalid + stalled,
+        "{invalid} invalid unstalled ticks, {stalled} stalled, {missing} missing readings"
+    );
     assert!(missing >= 10, "{missing}");
 }
 
