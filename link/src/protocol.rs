@@ -99,13 +99,14 @@ impl fmt::Display for Clock {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Wait {
+    // The doc comments are `--help` text too (clap): plain words, no rustdoc links.
     /// Busy-poll the link (lowest latency, one core busy); yields the core once the peer is
-    /// [`YIELD_AFTER_NS`] late.
+    /// 5 us late (`YIELD_AFTER_NS`).
     Spin,
-    /// Block on the peer's wake-up event, re-checking every [`EVENT_BLOCK`].
+    /// Block on the peer's wake-up event, re-checking every 100 ms (`EVENT_BLOCK`).
     Event,
-    /// Spin for [`HYBRID_SPIN_NS`], then block on the wake-up event, re-checking every
-    /// [`HYBRID_BLOCK`] (which iceoryx2 stretches to ~8 ms; a notification wakes it at once).
+    /// Spin for 50 us (`HYBRID_SPIN_NS`), then block on the wake-up event, re-checking every
+    /// 1 ms (`HYBRID_BLOCK`, which iceoryx2 stretches to ~8 ms; a notification wakes it at once).
     Hybrid,
 }
 
