@@ -309,21 +309,27 @@ impl<R: Rig> PlantLoop<R> {
             self.rig.safe_stop();
             self.stopped = true;
         }
-        let rec = TickRecord {
+        let rec = self.record(self.sensed, false);
+        self.tick += 1;
+        rec
+    }
+
+    /// The record of the current tick: its truth, the force last written, the command applied
+    /// and the counts so far, with what it `sensed` and whether it was `stalled`.
+    fn record(&self, sensed: Measured, stalled: bool) -> TickRecord {
+        TickRecord {
             tick: self.tick,
             t_ns: self.t_ns(),
             x: self.truth.x,
             n1: self.truth.n1,
             n2: self.truth.n2,
-            sensed: self.sensed,
-            u_applied: u,
+            sensed,
+            u_applied: self.written,
             command_seq: self.applied.map(|c| c.answers),
             age_ticks: self.applied.map_or(0, |c| self.tick - c.answers),
             missed_cycles: self.missed,
-            stalled: false,
-        };
-        self.tick += 1;
-        rec
+            stalled,
+        }
     }
 
     /// Passes `n` ticks (at most those left) as a stall: the computer did not run them (the
@@ -367,23 +373,12 @@ impl<R: Rig> PlantLoop<R> {
             if self.applied.is_some() {
                 self.missed += 1;
             }
-            let rec = TickRecord {
-                tick: self.tick,
+            let nothing = Measured {
+                seq: self.tick,
                 t_ns: self.t_ns(),
-                x: self.truth.x,
-                n1: self.truth.n1,
-                n2: self.truth.n2,
-                sensed: Measured {
-                    seq: self.tick,
-                    t_ns: self.t_ns(),
-                    ..Measured::default()
-                },
-                u_applied: self.written,
-                command_seq: self.applied.map(|c| c.answers),
-                age_ticks: self.applied.map_or(0, |c| self.tick - c.answers),
-                missed_cycles: self.missed,
-                stalled: true,
+                ..Measured::default()
             };
+            let rec = self.record(nothing, true);
             self.tick += 1;
             self.skipped += 1;
             out.ticks += 1;
