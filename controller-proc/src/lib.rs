@@ -128,7 +128,10 @@ fn session(
         // The flags override the scenario's stall.
         stall: args.stall().or(inputs.scenario.faults.stall),
     };
-    serve::serve(ports, &inputs.scenario, &opts, shutdown, counts)
+    let served = serve::serve(ports, &inputs.scenario, &opts, shutdown, counts);
+    // Lockstep: what the taps still hold reaches the monitor before the controller's Stop.
+    let flushed = ports.flush_taps();
+    served.and_then(|reason| flushed.map(|()| reason).map_err(Into::into))
 }
 
 /// Waits until the measurement subscriber has a publisher (and is attached to it); `false` on

@@ -6,6 +6,10 @@
 //! command, notify `command.ready`, and publish the telemetry with the same sequence number.
 //! The injected latencies are the plant's, in both clocks (`common::sim::PlantLoop`); the
 //! controller adds none.
+//!
+//! In lockstep the monitor's copies of the commands and the telemetry go through the ports'
+//! taps, in batches (`link::protocol::Tap`), flushed at each peer check and by the session
+//! before the controller stops.
 
 use anyhow::Result;
 use common::scenario::Scenario;
@@ -95,7 +99,7 @@ impl Server {
             counts.flagged_missed += 1;
         }
         c.send_stamp_ns = now_ns();
-        ports.command.send(&c)?;
+        ports.send_command(&c)?;
         ports.command_ready.notify()?;
         ports
             .telemetry
@@ -124,6 +128,8 @@ pub fn serve(
         }
         if now >= next_check {
             next_check = now + CHECK_NS;
+            // The monitor sees a slow run's progress at least this often.
+            ports.flush_taps()?;
             if let Some(reason) = check_plant(ports, counts)? {
                 server.answer_pending(ports, counts)?;
                 return Ok(reason);

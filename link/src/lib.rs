@@ -40,8 +40,9 @@ mod transport;
 
 pub use convert::{EVENT_DEPTH, EVENT_OPTIONS, MONITOR_DEPTH, PEER_DEPTH, TruthTiming};
 pub use msg::{
-    ForceCommand, Measurement, NO_COMMAND, PAYLOAD_VERSION, PlantTruth, RUN_EVENT_TEXT_LEN,
-    RunEvent, RunEventKind, Sequenced, Telemetry,
+    Batch, CommandBatch, ForceCommand, Measurement, MeasurementBatch, NO_COMMAND, PAYLOAD_VERSION,
+    PlantTruth, RUN_EVENT_TEXT_LEN, RunEvent, RunEventKind, Sequenced, TAP_BATCH, Telemetry,
+    TelemetryBatch, TruthBatch,
 };
 pub use protocol::{Clock, Sender, Wait};
 pub use transport::{

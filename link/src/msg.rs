@@ -428,6 +428,96 @@ macro_rules! impl_sequenced {
 
 impl_sequenced!(PlantTruth, ForceCommand, Telemetry, RunEvent);
 
+/// Samples per batch on a lockstep tap ([`TruthBatch`] and the others).
+pub const TAP_BATCH: usize = 256;
+
+/// A batch of up to [`TAP_BATCH`] samples of one link, in the order sent: how a lockstep run
+/// hands the monitor its samples (one send per batch, not per sample; see
+/// [`protocol::Tap`](crate::protocol::Tap)). `seq` numbers the batches of one publisher;
+/// `items[..len]` keep their own sequence numbers, which the monitor's gap count reads as on
+/// the per-sample link.
+pub trait Batch: Sequenced + Copy {
+    /// The sample type.
+    type Item: Copy;
+    /// An empty batch numbered `seq`.
+    fn empty(seq: u64) -> Self;
+    /// Empties the batch and numbers it `seq` (the unused samples keep their old bytes).
+    fn clear(&mut self, seq: u64);
+    /// The samples in it.
+    fn items(&self) -> &[Self::Item];
+    /// Appends `item`; `false` (and nothing appended) when the batch is full.
+    fn push(&mut self, item: Self::Item) -> bool;
+}
+
+macro_rules! batch {
+    ($(#[$doc:meta] $name:ident, $item:ty, $type_name:literal;)*) => {
+        $(
+            #[$doc]
+            #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
+            #[repr(C)]
+            #[derive(Clone, Copy, PartialEq, ZeroCopySend)]
+            #[type_name($type_name)]
+            pub struct $name {
+                /// The batch's number (0, 1, 2, … per publisher).
+                pub seq: u64,
+                /// Samples used in `items`.
+                pub len: u64,
+                /// The samples; those from `len` on are unused.
+                pub items: [$item; TAP_BATCH],
+            }
+
+            impl Batch for $name {
+                type Item = $item;
+                fn empty(seq: u64) -> Self {
+                    Self { seq, len: 0, items: [<$item>::default(); TAP_BATCH] }
+                }
+                fn clear(&mut self, seq: u64) {
+                    self.seq = seq;
+                    self.len = 0;
+                }
+                fn items(&self) -> &[$item] {
+                    &self.items[..(self.len as usize).min(TAP_BATCH)]
+                }
+                fn push(&mut self, item: $item) -> bool {
+                    let Some(slot) = self.items.get_mut(self.len as usize) else {
+                        return false;
+                    };
+                    *slot = item;
+                    self.len += 1;
+                    true
+                }
+            }
+
+            impl Sequenced for $name {
+                fn seq(&self) -> u64 {
+                    self.seq
+                }
+            }
+
+            impl fmt::Debug for $name {
+                fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                    f.debug_struct(stringify!($name))
+                        .field("seq", &self.seq)
+                        .field("len", &self.len)
+                        .field("first", &self.items().first())
+                        .finish_non_exhaustive()
+                }
+            }
+        )*
+    };
+}
+
+batch! {
+    /// A batch of [`Measurement`]s, plant → monitor (lockstep).
+    MeasurementBatch, Measurement, "pendulum_hil::MeasurementBatch::v4";
+    /// A batch of [`PlantTruth`], plant → monitor (lockstep).
+    TruthBatch, PlantTruth, "pendulum_hil::TruthBatch::v4";
+    /// A batch of [`ForceCommand`]s, controller → monitor (lockstep).
+    CommandBatch, ForceCommand, "pendulum_hil::CommandBatch::v4";
+    /// A batch of [`Telemetry`], controller → monitor (lockstep).
+    TelemetryBatch, Telemetry, "pendulum_hil::TelemetryBatch::v4";
+}
+
 impl Sequenced for Measurement {
     fn seq(&self) -> u64 {
         self.seq
@@ -457,6 +547,10 @@ mod tests {
             (type_name_of::<ForceCommand>(), "ForceCommand"),
             (type_name_of::<Telemetry>(), "Telemetry"),
             (type_name_of::<RunEvent>(), "RunEvent"),
+            (type_name_of::<MeasurementBatch>(), "MeasurementBatch"),
+            (type_name_of::<TruthBatch>(), "TruthBatch"),
+            (type_name_of::<CommandBatch>(), "CommandBatch"),
+            (type_name_of::<TelemetryBatch>(), "TelemetryBatch"),
         ] {
             assert_eq!(name, format!("pendulum_hil::{short}{suffix}"));
         }
@@ -501,6 +595,21 @@ mod tests {
         }
         assert_eq!(RunEventKind::from_u32(0), None);
         assert_eq!(RunEventKind::from_u32(8), None);
+    }
+
+    #[test]
+    fn a_batch_takes_tap_batch_samples_in_order_and_refuses_more() {
+        let mut b = TruthBatch::empty(7);
+        for k in 0..TAP_BATCH as u64 {
+            assert!(b.push(PlantTruth {
+                seq: k,
+                ..PlantTruth::default()
+            }));
+        }
+        assert!(!b.push(PlantTruth::default()));
+        assert_eq!(b.items().len(), TAP_BATCH);
+        assert!(b.items().iter().enumerate().all(|(k, t)| t.seq == k as u64));
+        assert_eq!((b.seq(), TruthBatch::empty(3).items().len()), (7, 0));
     }
 
     #[test]

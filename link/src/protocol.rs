@@ -30,7 +30,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::Sequenced;
 use crate::convert::{EVENT_OPTIONS, MONITOR_DEPTH, PEER_DEPTH};
-use crate::msg::{ForceCommand, Measurement, PlantTruth, RunEvent, RunEventKind, Telemetry};
+use crate::msg::{
+    Batch, CommandBatch, ForceCommand, Measurement, MeasurementBatch, RunEvent, RunEventKind,
+    TAP_BATCH, TelemetryBatch, TruthBatch,
+};
 use crate::transport::{
     Link, LinkError, LinkOptions, Listener, Notifier, Overflow, Payload, Rx, ServiceNames, Tx,
 };
@@ -463,6 +466,222 @@ impl TxCounters {
 // Ports
 // ---------------------------------------------------------------------------------------------
 
+/// Batches on a tap's link: the monitor's buffer of [`MONITOR_DEPTH`] samples, in batches.
+pub const TAP_DEPTH: usize = MONITOR_DEPTH / TAP_BATCH;
+
+/// The options of a lockstep tap ([`TAP_DEPTH`] batches, `Block`: nothing is lost).
+pub const TAP_OPTIONS: LinkOptions = LinkOptions::block(TAP_DEPTH);
+
+/// A lockstep tap: the samples of one link to the monitor, [`TAP_BATCH`] to a send.
+///
+/// In lockstep the monitor reads every sample of every link, which would cost each of the
+/// plant and the controller one more shared-memory delivery per sample (and a monitor that
+/// takes them one by one). The sender collects them instead and sends a batch when it is full,
+/// when [`flush`](Self::flush)ed (at each peer check and before a process stops) and when it is
+/// dropped; the monitor unpacks the batches into the same samples, in the same order
+/// ([`Inbox`]). `Block` like every lockstep link: a monitor that falls behind slows the run,
+/// nothing is dropped.
+pub struct Tap<B: Batch + Payload> {
+    tx: Tx<B>,
+    batch: Box<B>,
+    /// Samples taken (sent or pending).
+    taken: u64,
+}
+
+impl<B: Batch + Payload> fmt::Debug for Tap<B> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Tap")
+            .field("service", &self.tx.service())
+            .field("taken", &self.taken)
+            .field("pending", &self.batch.items().len())
+            .finish_non_exhaustive()
+    }
+}
+
+impl<B: Batch + Payload> Tap<B> {
+    /// Opens the tap `service`; a full monitor bounds a send by `peer_timeout`.
+    pub fn open(link: &Link, service: &str, peer_timeout: Duration) -> Result<Self, LinkError> {
+        let mut tx = link.publisher(service, TAP_OPTIONS)?;
+        tx.set_block_timeout(Some(peer_timeout));
+        Ok(Self {
+            tx,
+            batch: Box::new(B::empty(0)),
+            taken: 0,
+        })
+    }
+
+    /// Adds `item`, sending the batch first if it is full.
+    pub fn push(&mut self, item: B::Item) -> Result<(), LinkError> {
+        if !self.batch.push(item) {
+            self.flush()?;
+            self.batch.push(item);
+        }
+        self.taken += 1;
+        Ok(())
+    }
+
+    /// Sends the pending samples, if any.
+    pub fn flush(&mut self) -> Result<(), LinkError> {
+        if self.batch.items().is_empty() {
+            return Ok(());
+        }
+        self.tx.send(&self.batch)?;
+        self.batch.clear(self.tx.sent());
+        Ok(())
+    }
+
+    /// Makes a send give up at once when `shutdown` is requested ([`Tx::abort_on`]).
+    pub fn abort_on(&mut self, shutdown: &runtime::Shutdown) {
+        self.tx.abort_on(shutdown);
+    }
+
+    /// Samples taken so far (sent, or pending in the batch).
+    pub fn taken(&self) -> u64 {
+        self.taken
+    }
+}
+
+/// One link as the monitor reads it: each sample from the per-sample service (real time), or
+/// the batches of its [`Tap`] unpacked (lockstep). The gap count of the samples is the same
+/// either way: their own sequence numbers, the same fold (`common::metrics::SeqGaps`).
+#[derive(Debug)]
+pub enum Inbox<B: Batch + Payload>
+where
+    B::Item: Payload + Sequenced,
+{
+    /// Sample by sample.
+    Each(Rx<B::Item>),
+    /// In batches, with the count of the samples in them.
+    Batched(Rx<B>, common::metrics::SeqGaps),
+}
+
+impl<B: Batch + Payload> Inbox<B>
+where
+    B::Item: Payload + Sequenced,
+{
+    fn open(link: &Link, each: &str, tap: &str, clock: Clock) -> Result<Self, LinkError> {
+        Ok(match clock {
+            Clock::Realtime => Self::Each(link.subscriber(each, clock.monitor_options())?),
+            Clock::Lockstep => Self::Batched(
+                link.subscriber(tap, TAP_OPTIONS)?,
+                common::metrics::SeqGaps::default(),
+            ),
+        })
+    }
+
+    /// Calls `f` with every sample that has arrived, in order; whether there was any.
+    pub fn drain(&mut self, mut f: impl FnMut(&B::Item)) -> Result<bool, LinkError> {
+        let mut any = false;
+        match self {
+            Self::Each(rx) => {
+                while let Some(v) = rx.try_recv()? {
+                    f(&v);
+                    any = true;
+                }
+            }
+            // Read where they lie: a batch is tens of kB.
+            Self::Batched(rx, gaps) => {
+                while rx.try_recv_with(|b| {
+                    for v in b.items() {
+                        gaps.push_declared(v.seq(), v.skipped());
+                        f(v);
+                    }
+                })? {
+                    any = true;
+                }
+            }
+        }
+        Ok(any)
+    }
+
+    /// Publishers on the link (attaching to new ones, see [`Rx::publisher_count`]).
+    pub fn publisher_count(&self) -> usize {
+        match self {
+            Self::Each(rx) => rx.publisher_count(),
+            Self::Batched(rx, _) => rx.publisher_count(),
+        }
+    }
+
+    /// The counters of the samples (not of the batches).
+    pub fn counters(&self) -> RxCounters {
+        match self {
+            Self::Each(rx) => RxCounters::of(rx),
+            Self::Batched(_, gaps) => RxCounters {
+                received: gaps.received,
+                // A lost batch shows as the gap in its samples' numbers.
+                lost: gaps.lost,
+                out_of_order: gaps.out_of_order,
+                skipped: gaps.skipped,
+            },
+        }
+    }
+}
+
+/// One link to the monitor alone, as its sender sees it: each sample on the per-sample service
+/// (real time), or into a [`Tap`] (lockstep).
+#[derive(Debug)]
+pub enum Out<B: Batch + Payload>
+where
+    B::Item: Payload,
+{
+    /// Sample by sample.
+    Each(Tx<B::Item>),
+    /// In batches.
+    Tapped(Tap<B>),
+}
+
+impl<B: Batch + Payload> Out<B>
+where
+    B::Item: Payload,
+{
+    fn open(
+        link: &Link,
+        each: &str,
+        tap: &str,
+        clock: Clock,
+        peer_timeout: Duration,
+    ) -> Result<Self, LinkError> {
+        Ok(match clock {
+            Clock::Realtime => {
+                let mut tx = link.publisher(each, clock.peer_options())?;
+                tx.set_block_timeout(Some(peer_timeout));
+                Self::Each(tx)
+            }
+            Clock::Lockstep => Self::Tapped(Tap::open(link, tap, peer_timeout)?),
+        })
+    }
+
+    /// Sends `item` (or adds it to the batch).
+    pub fn send(&mut self, item: &B::Item) -> Result<(), LinkError> {
+        match self {
+            Self::Each(tx) => tx.send(item),
+            Self::Tapped(tap) => tap.push(*item),
+        }
+    }
+
+    /// Sends what a tap holds; nothing to do sample by sample.
+    pub fn flush(&mut self) -> Result<(), LinkError> {
+        match self {
+            Self::Each(_) => Ok(()),
+            Self::Tapped(tap) => tap.flush(),
+        }
+    }
+
+    fn abort_on(&mut self, shutdown: &runtime::Shutdown) {
+        match self {
+            Self::Each(tx) => tx.abort_on(shutdown),
+            Self::Tapped(tap) => tap.abort_on(shutdown),
+        }
+    }
+
+    fn counters(&self) -> TxCounters {
+        match self {
+            Self::Each(tx) => TxCounters::of(tx),
+            Self::Tapped(tap) => TxCounters { sent: tap.taken() },
+        }
+    }
+}
+
 /// The plant's ports. Not `Send`: create them on the loop thread.
 #[derive(Debug)]
 pub struct PlantPorts {
@@ -470,10 +689,12 @@ pub struct PlantPorts {
     pub events: Events,
     /// Commands from the controller.
     pub command: Rx<ForceCommand>,
-    /// Measurements to the controller (and the monitor).
+    /// Measurements to the controller (and, in real time, the monitor).
     pub measurement: Tx<Measurement>,
+    /// Lockstep: the measurements to the monitor, in batches.
+    pub measurement_tap: Option<Tap<MeasurementBatch>>,
     /// Ground truth to the monitor.
-    pub truth: Tx<PlantTruth>,
+    pub truth: Out<TruthBatch>,
     /// "A measurement was published".
     pub measurement_ready: Notifier,
     /// "A command was published"; only in lockstep with a listening [`Wait`].
@@ -498,23 +719,46 @@ impl PlantPorts {
             .then(|| link.listener(names.command_ready()))
             .transpose()?;
         let mut measurement: Tx<Measurement> = link.publisher(names.measurement(), data)?;
-        let mut truth: Tx<PlantTruth> = link.publisher(names.truth(), data)?;
         measurement.set_block_timeout(Some(peer_timeout));
-        truth.set_block_timeout(Some(peer_timeout));
+        let measurement_tap = (clock == Clock::Lockstep)
+            .then(|| Tap::open(link, names.measurement_tap(), peer_timeout))
+            .transpose()?;
+        let truth = Out::open(link, names.truth(), names.truth_tap(), clock, peer_timeout)?;
         let measurement_ready = link.notifier(names.measurement_ready())?;
         Ok(Self {
             events,
             command,
             measurement,
+            measurement_tap,
             truth,
             measurement_ready,
             command_ready,
         })
     }
 
+    /// Publishes `m` to the controller (and to the monitor, or its tap).
+    pub fn send_measurement(&mut self, m: &Measurement) -> Result<(), LinkError> {
+        self.measurement.send(m)?;
+        match &mut self.measurement_tap {
+            Some(tap) => tap.push(*m),
+            None => Ok(()),
+        }
+    }
+
+    /// Sends what the taps hold (lockstep): at each peer check and before the plant stops.
+    pub fn flush_taps(&mut self) -> Result<(), LinkError> {
+        if let Some(tap) = &mut self.measurement_tap {
+            tap.flush()?;
+        }
+        self.truth.flush()
+    }
+
     /// Makes the data sends give up at once when `shutdown` is requested ([`Tx::abort_on`]).
     pub fn abort_sends_on(&mut self, shutdown: &runtime::Shutdown) {
         self.measurement.abort_on(shutdown);
+        if let Some(tap) = &mut self.measurement_tap {
+            tap.abort_on(shutdown);
+        }
         self.truth.abort_on(shutdown);
     }
 
@@ -528,7 +772,7 @@ impl PlantPorts {
         PlantLinks {
             command: RxCounters::of(&self.command),
             measurement: TxCounters::of(&self.measurement),
-            truth: TxCounters::of(&self.truth),
+            truth: self.truth.counters(),
         }
     }
 }
@@ -540,10 +784,12 @@ pub struct ControllerPorts {
     pub events: Events,
     /// Measurements from the plant.
     pub measurement: Rx<Measurement>,
-    /// Commands to the plant (and the monitor).
+    /// Commands to the plant (and, in real time, the monitor).
     pub command: Tx<ForceCommand>,
+    /// Lockstep: the commands to the monitor, in batches.
+    pub command_tap: Option<Tap<CommandBatch>>,
     /// Controller internals to the monitor.
-    pub telemetry: Tx<Telemetry>,
+    pub telemetry: Out<TelemetryBatch>,
     /// "A command was published".
     pub command_ready: Notifier,
     /// "A measurement was published"; with a listening [`Wait`] only.
@@ -569,23 +815,52 @@ impl ControllerPorts {
             .then(|| link.listener(names.measurement_ready()))
             .transpose()?;
         let mut command: Tx<ForceCommand> = link.publisher(names.command(), data)?;
-        let mut telemetry: Tx<Telemetry> = link.publisher(names.telemetry(), data)?;
         command.set_block_timeout(Some(peer_timeout));
-        telemetry.set_block_timeout(Some(peer_timeout));
+        let command_tap = (clock == Clock::Lockstep)
+            .then(|| Tap::open(link, names.command_tap(), peer_timeout))
+            .transpose()?;
+        let telemetry = Out::open(
+            link,
+            names.telemetry(),
+            names.telemetry_tap(),
+            clock,
+            peer_timeout,
+        )?;
         let command_ready = link.notifier(names.command_ready())?;
         Ok(Self {
             events,
             measurement,
             command,
+            command_tap,
             telemetry,
             command_ready,
             measurement_ready,
         })
     }
 
+    /// Publishes `c` to the plant (and to the monitor, or its tap).
+    pub fn send_command(&mut self, c: &ForceCommand) -> Result<(), LinkError> {
+        self.command.send(c)?;
+        match &mut self.command_tap {
+            Some(tap) => tap.push(*c),
+            None => Ok(()),
+        }
+    }
+
+    /// Sends what the taps hold (lockstep): at each peer check and before the controller stops.
+    pub fn flush_taps(&mut self) -> Result<(), LinkError> {
+        if let Some(tap) = &mut self.command_tap {
+            tap.flush()?;
+        }
+        self.telemetry.flush()
+    }
+
     /// Makes the data sends give up at once when `shutdown` is requested ([`Tx::abort_on`]).
     pub fn abort_sends_on(&mut self, shutdown: &runtime::Shutdown) {
         self.command.abort_on(shutdown);
+        if let Some(tap) = &mut self.command_tap {
+            tap.abort_on(shutdown);
+        }
         self.telemetry.abort_on(shutdown);
     }
 
@@ -599,7 +874,7 @@ impl ControllerPorts {
         ControllerLinks {
             measurement: RxCounters::of(&self.measurement),
             command: TxCounters::of(&self.command),
-            telemetry: TxCounters::of(&self.telemetry),
+            telemetry: self.telemetry.counters(),
         }
     }
 }
@@ -610,25 +885,24 @@ pub struct MonitorPorts {
     /// Run events, as [`Sender::Monitor`].
     pub events: Events,
     /// Measurements.
-    pub measurement: Rx<Measurement>,
+    pub measurement: Inbox<MeasurementBatch>,
     /// Ground truth.
-    pub truth: Rx<PlantTruth>,
+    pub truth: Inbox<TruthBatch>,
     /// Commands.
-    pub command: Rx<ForceCommand>,
+    pub command: Inbox<CommandBatch>,
     /// Telemetry.
-    pub telemetry: Rx<Telemetry>,
+    pub telemetry: Inbox<TelemetryBatch>,
 }
 
 impl MonitorPorts {
     /// Opens every port of the monitor. Open them before starting the children: the monitor's
     /// deeper buffers must create the services (see `convert`, "Depths").
     pub fn open(link: &Link, names: &ServiceNames, clock: Clock) -> Result<Self, LinkError> {
-        let data = clock.monitor_options();
         Ok(Self {
-            measurement: link.subscriber(names.measurement(), data)?,
-            truth: link.subscriber(names.truth(), data)?,
-            command: link.subscriber(names.command(), data)?,
-            telemetry: link.subscriber(names.telemetry(), data)?,
+            measurement: Inbox::open(link, names.measurement(), names.measurement_tap(), clock)?,
+            truth: Inbox::open(link, names.truth(), names.truth_tap(), clock)?,
+            command: Inbox::open(link, names.command(), names.command_tap(), clock)?,
+            telemetry: Inbox::open(link, names.telemetry(), names.telemetry_tap(), clock)?,
             events: Events::open(link, names, Sender::Monitor)?,
         })
     }
@@ -648,10 +922,10 @@ impl MonitorPorts {
     /// The per-link counters.
     pub fn counters(&self) -> MonitorLinks {
         MonitorLinks {
-            measurement: RxCounters::of(&self.measurement),
-            truth: RxCounters::of(&self.truth),
-            command: RxCounters::of(&self.command),
-            telemetry: RxCounters::of(&self.telemetry),
+            measurement: self.measurement.counters(),
+            truth: self.truth.counters(),
+            command: self.command.counters(),
+            telemetry: self.telemetry.counters(),
             events: self.events.rx_counters(),
         }
     }

@@ -279,6 +279,7 @@ pub struct ServiceNames {
     events: String,
     measurement_ready: String,
     command_ready: String,
+    taps: [String; 4],
 }
 
 impl ServiceNames {
@@ -315,6 +316,8 @@ impl ServiceNames {
             events: format!("{prefix}/events"),
             measurement_ready: format!("{prefix}/measurement.ready"),
             command_ready: format!("{prefix}/command.ready"),
+            taps: ["measurement", "truth", "command", "telemetry"]
+                .map(|link| format!("{prefix}/{link}.tap")),
         })
     }
 
@@ -351,8 +354,25 @@ impl ServiceNames {
         &self.command_ready
     }
 
+    /// `{prefix}/measurement.tap`: batches of measurements, plant → monitor (lockstep).
+    pub fn measurement_tap(&self) -> &str {
+        &self.taps[0]
+    }
+    /// `{prefix}/truth.tap`: batches of truth, plant → monitor (lockstep).
+    pub fn truth_tap(&self) -> &str {
+        &self.taps[1]
+    }
+    /// `{prefix}/command.tap`: batches of commands, controller → monitor (lockstep).
+    pub fn command_tap(&self) -> &str {
+        &self.taps[2]
+    }
+    /// `{prefix}/telemetry.tap`: batches of telemetry, controller → monitor (lockstep).
+    pub fn telemetry_tap(&self) -> &str {
+        &self.taps[3]
+    }
+
     /// Every service of the run, with whether it is publish/subscribe (or an event service).
-    fn all(&self) -> [(&str, bool); 7] {
+    fn all(&self) -> [(&str, bool); 11] {
         [
             (&self.measurement, true),
             (&self.truth, true),
@@ -361,6 +381,10 @@ impl ServiceNames {
             (&self.events, true),
             (&self.measurement_ready, false),
             (&self.command_ready, false),
+            (&self.taps[0], true),
+            (&self.taps[1], true),
+            (&self.taps[2], true),
+            (&self.taps[3], true),
         ]
     }
 }
@@ -1214,6 +1238,24 @@ impl<T: Payload + Sequenced> Rx<T> {
         Ok(Some(value))
     }
 
+    /// Calls `f` with the oldest unread sample where it lies in shared memory, without copying
+    /// it out (for large payloads such as batches); `false` if there was none. Never blocks.
+    pub fn try_recv_with(&mut self, f: impl FnOnce(&T)) -> Result<bool, LinkError> {
+        let sample = self.port.receive().map_err(|e| LinkError::Receive {
+            service: self.service.clone(),
+            reason: e.to_string(),
+        })?;
+        let Some(sample) = sample else {
+            return Ok(false);
+        };
+        let value = sample.payload();
+        let (seq, skipped) = (value.seq(), value.skipped());
+        f(value);
+        drop(sample);
+        self.track(seq, skipped);
+        Ok(true)
+    }
+
     /// Drains everything pending and returns the newest sample (`None` if nothing was pending).
     /// Every drained sample is accounted as received.
     pub fn recv_latest(&mut self) -> Result<Option<T>, LinkError> {
@@ -1414,6 +1456,8 @@ mod tests {
         assert_eq!(n.events(), "run-1/a.b_c/events");
         assert_eq!(n.measurement_ready(), "run-1/a.b_c/measurement.ready");
         assert_eq!(n.command_ready(), "run-1/a.b_c/command.ready");
+        assert_eq!(n.truth_tap(), "run-1/a.b_c/truth.tap");
+        assert_eq!(n.telemetry_tap(), "run-1/a.b_c/telemetry.tap");
     }
 
     #[test]

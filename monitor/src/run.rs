@@ -7,8 +7,8 @@ use crate::analyze::BadInput;
 use crate::baseline::Baseline;
 use crate::provenance::{Resident, RunFacts};
 use crate::record::{
-    PROVENANCE_METADATA_NAME, RECORD_MODE_KEY, Record, RecordArgs, RecordMode, Recorder, WhenFull,
-    split_files,
+    COMPRESSION_KEY, Chunks, PROVENANCE_METADATA_NAME, RECORD_MODE_KEY, Record, RecordArgs,
+    RecordMode, Recorder, WhenFull, split_files,
 };
 use crate::report::Report;
 use crate::rig_choice::{RigChoice, start_emulator};
@@ -281,6 +281,42 @@ const RESIDENT_EVERY: Duration = Duration::from_secs(1);
 /// How long the children get to stop after a Ctrl-C or SIGTERM.
 const STOP_GRACE: Duration = Duration::from_secs(5);
 
+/// The newest truth received.
+#[derive(Debug, Clone, Copy, Default)]
+struct Last {
+    tick: u64,
+    t_ns: u64,
+    missed: u64,
+}
+
+/// Takes every sample that has arrived on the four data links into `sink`, each stamped with
+/// the time its sample (or batch) was read; whether there was any.
+fn drain(ports: &mut MonitorPorts, sink: &mut Sink, last: &mut Last) -> Result<bool> {
+    let mut any = false;
+    let mut now = now_ns();
+    any |= ports
+        .measurement
+        .drain(|m| sink.take(Record::Measurement(*m, now)))?;
+    now = now_ns();
+    any |= ports.truth.drain(|t| {
+        *last = Last {
+            tick: t.seq,
+            t_ns: t.t_ns,
+            missed: t.missed_cycles,
+        };
+        sink.take(Record::Truth(*t, now));
+    })?;
+    now = now_ns();
+    any |= ports
+        .command
+        .drain(|c| sink.take(Record::Command(*c, now)))?;
+    now = now_ns();
+    any |= ports
+        .telemetry
+        .drain(|t| sink.take(Record::Telemetry(*t, now)))?;
+    Ok(any)
+}
+
 /// Where every received sample goes, in order: the analysis, the timing log, the recorder
 /// (which writes what the recording mode keeps; the analysis and the timing log see all).
 struct Sink {
@@ -301,9 +337,9 @@ impl Sink {
     }
 
     fn take(&mut self, r: Record) {
-        self.timing
-            .record_samples(&crate::timing::samples(&r, self.clock));
-        self.analysis.push(&r);
+        let samples = crate::timing::samples(&r, self.clock);
+        self.timing.record_samples(&samples);
+        self.analysis.push_timed(&r, &samples);
         if self.mode.keeps(&r) {
             self.recorder.push(r);
         }
@@ -455,6 +491,10 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
         Clock::Realtime => Wait::Event,
         Clock::Lockstep => Wait::Spin,
     });
+    let chunks = a
+        .record
+        .compression
+        .unwrap_or(Chunks::default_for(a.clock == Clock::Lockstep));
     let meta = BTreeMap::from([
         ("scenario".to_owned(), scenario.name.clone()),
         (
@@ -484,6 +524,7 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
         ("rate_hz".to_owned(), scenario.rate_hz.to_string()),
         ("duration_s".to_owned(), scenario.duration_s.to_string()),
         (RECORD_MODE_KEY.to_owned(), a.record.mode.name()),
+        (COMPRESSION_KEY.to_owned(), chunks.name().to_owned()),
     ]);
     // Lockstep loses nothing: a writer that falls behind slows the loop down, through the
     // monitor's Block subscribers, down to the plant. Real time never waits for a disk.
@@ -492,10 +533,14 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
         Clock::Realtime => WhenFull::Drop,
     };
     let mcap_path = a.out.join("run.mcap");
-    let recorder = match a.record.split {
-        Some(every) => Recorder::create_split(&mcap_path, meta, &scenario_toml, when_full, every)?,
-        None => Recorder::create(&mcap_path, meta, &scenario_toml, when_full)?,
-    };
+    let recorder = Recorder::create_for_run(
+        &mcap_path,
+        meta,
+        &scenario_toml,
+        when_full,
+        a.record.split,
+        chunks,
+    )?;
     let timing = TimingLog::create(&a.out.join("timing.hlog"), SystemTime::now())?;
 
     let spawn = |proc_name: &str, extra: &[String]| -> Result<ChildGuard> {
@@ -603,7 +648,6 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
 
     let steps = scenario.steps();
     let mut status = Status::new(a.no_progress, a.status_every, steps, scenario.tick_ns());
-    let mut last_missed = 0u64;
     // Resident memory of every process, at the start and (refreshed while they run) the end.
     let pids: Vec<(String, u32)> = children
         .iter()
@@ -624,8 +668,7 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
         })
         .collect();
     let mut resident_read = Instant::now();
-    let mut last_tick = 0u64;
-    let mut last_t_ns = 0u64;
+    let mut last = Last::default();
     let mut forwarded_stop: Option<Instant> = None;
     let mut write_error: Option<String> = None;
     let mut idle_since = Instant::now();
@@ -633,30 +676,16 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
     let mut children_checked = Instant::now();
 
     loop {
-        let mut any = false;
-        while let Some(m) = ports.measurement.try_recv()? {
-            sink.take(Record::Measurement(m, now_ns()));
-            any = true;
-        }
-        while let Some(t) = ports.truth.try_recv()? {
-            last_tick = t.seq;
-            last_t_ns = t.t_ns;
-            last_missed = t.missed_cycles;
-            sink.take(Record::Truth(t, now_ns()));
-            any = true;
-        }
-        while let Some(c) = ports.command.try_recv()? {
-            sink.take(Record::Command(c, now_ns()));
-            any = true;
-        }
-        while let Some(tel) = ports.telemetry.try_recv()? {
-            sink.take(Record::Telemetry(tel, now_ns()));
-            any = true;
-        }
+        let mut any = drain(&mut ports, &mut sink, &mut last)?;
         ports.events.poll_with(|e| {
             sink.take(Record::Event(*e, now_ns()));
             any = true;
         })?;
+        let Last {
+            tick: last_tick,
+            t_ns: last_t_ns,
+            missed: last_missed,
+        } = last;
         let plant_stopped = ports.events.news().stopped(Sender::Plant);
         sink.timing.tick(now_ns());
         status.update(&sink.analysis, last_tick, last_missed);
@@ -756,7 +785,7 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
         if let Some(text) = &crash {
             let _ = ports
                 .events
-                .publish(RunEventKind::Fault, 0, last_t_ns, text);
+                .publish(RunEventKind::Fault, 0, last.t_ns, text);
         }
     }
     // The rig's emulator last, once the plant has left it safe.
@@ -765,7 +794,8 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
         let status = e.child.wait_or_kill(CHILD_EXIT_GRACE);
         statuses.push(("rig-emulator".to_owned(), status));
     }
-    // Drain what arrived while the children shut down.
+    // Drain what arrived while the children shut down (a lockstep controller's last batch).
+    drain(&mut ports, &mut sink, &mut last)?;
     ports
         .events
         .poll_with(|e| sink.take(Record::Event(*e, now_ns())))?;
@@ -818,9 +848,10 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
     let reported = report.write(&a.out);
     if let Some(e) = write_error {
         bail!(
-            "{e}; the run was stopped at tick {last_tick}, the plant in its safe state; the files \
+            "{e}; the run was stopped at tick {}, the plant in its safe state; the files \
              in {} are readable up to the error (`monitor recover` finishes an unfinished \
              run.mcap)",
+            last.tick,
             a.out.display()
         );
     }

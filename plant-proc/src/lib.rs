@@ -216,6 +216,9 @@ fn session<R: Rig>(
             }
         });
     plant.shut_down();
+    // Lockstep: what the taps still hold reaches the monitor before the plant's Stop.
+    let flushed = ports.flush_taps();
+    let result = result.and_then(|end| flushed.map(|()| end).map_err(Into::into));
     progress.rig_stats = plant.rig().stats();
     progress.safe_stopped = plant.safe_stopped();
     progress.rig_round_trip = plant.rig().round_trip();

@@ -5,6 +5,10 @@
 //! latencies are whole ticks and the supervisor is the same, so the run is bit-identical to the
 //! in-process simulation.
 //!
+//! The monitor's copies of the measurements and the truth go through the ports' taps, in
+//! batches (`link::protocol::Tap`); they are flushed at each peer check, and by the session
+//! before the plant stops.
+//!
 //! A controller that stops or dies while the plant waits for it trips the supervisor (rule
 //! `controller_lost`): that tick is finished with zero force and published, then the run fails.
 
@@ -74,9 +78,7 @@ pub fn run<R: Rig>(
             && let Some(m) = plant.deliver()
         {
             let stamp = now_ns();
-            ports
-                .measurement
-                .send(&Measurement::from_measured(&m, stamp))?;
+            ports.send_measurement(&Measurement::from_measured(&m, stamp))?;
             if opts.notify_measurements {
                 ports.measurement_ready.notify()?;
             }
@@ -123,6 +125,8 @@ pub fn run<R: Rig>(
         }
         if now >= next_check {
             next_check = now + CHECK_NS;
+            // The monitor sees a slow run's progress at least this often.
+            ports.flush_taps()?;
             // Lost between two waits (e.g. while measurements were in flight): the next tick
             // is finished with zero force, then the run fails.
             if let Some(why) = controller_gone(ports, rec.tick)? {

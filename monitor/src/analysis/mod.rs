@@ -176,6 +176,12 @@ impl RunAnalysis {
 
     /// Folds in one record.
     pub fn push(&mut self, r: &Record) {
+        self.push_timed(r, &crate::timing::samples(r, self.clock));
+    }
+
+    /// Folds in one record whose timing samples (`crate::timing::samples` of it, under this
+    /// fold's clock) the caller has already taken, for the timing log.
+    pub fn push_timed(&mut self, r: &Record, samples: &crate::timing::Samples) {
         let t = r.t_ns();
         if t < self.window.0 || t > self.window.1 {
             return;
@@ -198,7 +204,7 @@ impl RunAnalysis {
             // docs/offline-analysis.md).
             gaps.push(seq);
         }
-        for (timer, ns) in crate::timing::samples(r, self.clock).iter() {
+        for (timer, ns) in samples.iter() {
             self.timing.record(timer, ns);
         }
         match r {

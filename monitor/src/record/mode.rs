@@ -96,7 +96,40 @@ pub struct RecordArgs {
     /// run-001.mcap, …, each a complete MCAP file; `monitor analyze DIR` reads them as one run.
     #[arg(long, value_name = "DURATION", value_parser = parse_split)]
     pub split: Option<Duration>,
+    /// Chunk compression of the recording: zstd, or none (default: zstd in real time, none in
+    /// lockstep, where compressing every sample would cost the run most of its speed; a file
+    /// is then about 2.3 times larger, and `monitor recover` rewrites it compressed).
+    #[arg(long, value_name = "KIND")]
+    pub compression: Option<Chunks>,
 }
+
+/// How the chunks of a recording are compressed (`--compression`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Chunks {
+    /// Zstandard at its default level, on the writer thread.
+    Zstd,
+    /// Stored as they are.
+    None,
+}
+
+impl Chunks {
+    /// The default of a clock: zstd in real time (1 kHz costs the writer little), none in
+    /// lockstep.
+    pub const fn default_for(lockstep: bool) -> Self {
+        if lockstep { Self::None } else { Self::Zstd }
+    }
+
+    /// The name on the command line and in the run metadata ([`COMPRESSION_KEY`]).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Zstd => "zstd",
+            Self::None => "none",
+        }
+    }
+}
+
+/// Run metadata key of the chunk compression (`zstd`, `none`).
+pub const COMPRESSION_KEY: &str = "compression";
 
 fn parse_split(s: &str) -> Result<Duration, String> {
     let d = humantime::parse_duration(s).map_err(|e| format!("'{s}': {e}"))?;

@@ -42,8 +42,8 @@ use mcap::{Attachment, Compression, WriteOptions};
 use serde::Serialize;
 
 use super::{
-    FILE_INDEX_KEY, MESSAGE_ENCODING, RUN_METADATA_NAME, Record, RunMetadata, SCENARIO_ATTACHMENT,
-    SCENARIO_MEDIA_TYPE, SCHEMA_ENCODING, SPLIT_KEY, Topic, split_path,
+    Chunks, FILE_INDEX_KEY, MESSAGE_ENCODING, RUN_METADATA_NAME, Record, RunMetadata,
+    SCENARIO_ATTACHMENT, SCENARIO_MEDIA_TYPE, SCHEMA_ENCODING, SPLIT_KEY, Topic, split_path,
 };
 
 /// Default capacity of the queue between [`Recorder::push`] and the writer thread, in records
@@ -112,6 +112,8 @@ struct Options {
     batch: usize,
     /// Rotation period in plant time, if split.
     split: Option<Duration>,
+    /// Chunk compression.
+    chunks: Chunks,
 }
 
 /// What the writer thread hands back.
@@ -175,6 +177,7 @@ impl Recorder {
                 gate: None,
                 batch: BATCH,
                 split: None,
+                chunks: Chunks::Zstd,
             },
         )
     }
@@ -200,6 +203,33 @@ impl Recorder {
                 gate: None,
                 batch: BATCH,
                 split: Some(every),
+                chunks: Chunks::Zstd,
+            },
+        )
+    }
+
+    /// A run's recorder: as [`create`](Self::create), or [`create_split`](Self::create_split)
+    /// with `split`, with the chunks compressed as `chunks` says.
+    pub fn create_for_run(
+        path: &Path,
+        meta: RunMetadata,
+        scenario_toml: &str,
+        when_full: WhenFull,
+        split: Option<Duration>,
+        chunks: Chunks,
+    ) -> Result<Self> {
+        Self::create_with_options(
+            path,
+            meta,
+            scenario_toml,
+            Options {
+                capacity: DEFAULT_QUEUE_CAPACITY,
+                when_full,
+                flush_interval: FLUSH_INTERVAL,
+                gate: None,
+                batch: BATCH,
+                split,
+                chunks,
             },
         )
     }
@@ -221,12 +251,13 @@ impl Recorder {
             index: 0,
             meta: meta.clone(),
             scenario: scenario_toml.to_owned(),
+            chunks: options.chunks,
         });
         let (file_path, meta) = match &rotation {
             Some(r) => (split_path(path, 0), r.file_meta()),
             None => (path.to_owned(), meta),
         };
-        let (writer, channels) = open_file(&file_path, meta, scenario_toml)?;
+        let (writer, channels) = open_file(&file_path, meta, scenario_toml, options.chunks)?;
         let batch = options.batch.clamp(1, options.capacity);
         // Drop: the bound is in records (`queued`), so that the small batches of an idle
         // producer do not use up the queue; Wait: in batches, which the sender waits for.
@@ -384,9 +415,11 @@ fn open_file(
     path: &Path,
     meta: RunMetadata,
     scenario_toml: &str,
+    chunks: Chunks,
 ) -> Result<(McapWriter, [u16; Topic::ALL.len()])> {
     let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    start_file(file, meta, scenario_toml).with_context(|| format!("writing {}", path.display()))
+    start_file(file, meta, scenario_toml, chunks)
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// Where a split recording is: the next file's index and when it starts.
@@ -402,6 +435,8 @@ struct Rotation {
     /// The run metadata, without the file index.
     meta: RunMetadata,
     scenario: String,
+    /// Every file's chunk compression.
+    chunks: Chunks,
 }
 
 impl Rotation {
@@ -440,9 +475,13 @@ fn start_file(
     file: File,
     meta: RunMetadata,
     scenario_toml: &str,
+    chunks: Chunks,
 ) -> Result<(McapWriter, [u16; Topic::ALL.len()])> {
     let options = WriteOptions::new()
-        .compression(Some(Compression::Zstd))
+        .compression(match chunks {
+            Chunks::Zstd => Some(Compression::Zstd),
+            Chunks::None => None,
+        })
         // Compress on the writer thread itself: no zstd worker threads on a 2-core HIL host.
         .compression_threads(0)
         .library(format!(
@@ -555,7 +594,7 @@ impl WriterThread {
                 closed.with_context(|| format!("closing {}", self.path.display()))?;
         }
         self.path = path;
-        let (writer, channels) = open_file(&self.path, meta, &r.scenario)?;
+        let (writer, channels) = open_file(&self.path, meta, &r.scenario, r.chunks)?;
         self.writer = Some(writer);
         self.channels = channels;
         Ok(())
@@ -952,6 +991,7 @@ mod tests {
             gate: Some(gate),
             batch: 1,
             split: None,
+            chunks: Chunks::Zstd,
         };
         let mut rec = Recorder::create_with_options(&path, meta(), SCENARIO, options).unwrap();
         // The writer thread waits at the gate, so exactly `capacity` records fit.
@@ -983,6 +1023,7 @@ mod tests {
             gate: Some(gate),
             batch: 1,
             split: None,
+            chunks: Chunks::Zstd,
         };
         let mut rec = Recorder::create_with_options(&path, meta(), SCENARIO, options).unwrap();
         let (progress_tx, progress) = mpsc::channel();
@@ -1044,6 +1085,7 @@ mod tests {
             gate: None,
             batch: 1,
             split: None,
+            chunks: Chunks::Zstd,
         };
         let mut rec = Recorder::create_with_options(&path, meta(), SCENARIO, options).unwrap();
         // An unfinished file is refused by the reader, with a pointer to `monitor recover`.
