@@ -3,8 +3,13 @@
 
     python3 scripts/bench-hil.py [--quick] [--rt-fifo PRIO] [--out DIR] [--parts lockstep,realtime,wire]
 
-1. Lockstep steps/s with recording on (case 2, HRNTSMC, 100 s), against an
-   iceoryx2 two-process ping-pong (spin) measured just before.
+1. Lockstep steps/s with every link recorded (case 2, HRNTSMC, 100 s), against
+   the plainest iceoryx2 two-process publish/subscribe ping-pong
+   (`link/examples/bare_pingpong`, no project code) measured just before, with
+   the project's own transport ping-pong (`link/examples/pingpong`) and the
+   plant and controller alone (no monitor) beside them; the run's start-up
+   (`monitor run` to the first tick) and shutdown (last tick to exit), its whole
+   wall time, and the samples lost (must be 0).
 2. Real-time tick lateness and round trip (p50/p99/p99.9/max), against a bare
    timer loop on the same pacer with the same scheduling, measured just before.
 3. The wire: a real-time run through UdpRig and rig-emulator (--rig emulator),
@@ -20,6 +25,7 @@ what to compare across runs.
 
 import argparse
 import json
+import os
 import pathlib
 import subprocess
 import sys
@@ -38,6 +44,26 @@ def json_of(args):
     return json.loads(out)
 
 
+def pair_alone(d):
+    """Lockstep steps/s of plant-proc and controller-proc alone on the 100 s case 2: no monitor,
+    nothing recorded."""
+    d.mkdir(parents=True, exist_ok=True)
+    scenario = d / "scenario.toml"
+    scenario.write_text("base = { case = 2 }\n")
+    prefix = f"bench-alone-{os.getpid()}-{time.monotonic_ns()}"
+    common = ["--prefix", prefix, "--scenario", str(scenario), "--clock", "lockstep", "--wait", "spin"]
+    ctrl = subprocess.Popen([str(REL / "controller-proc")] + common + ["--stats-out", str(d / "controller.json")],
+                            stderr=subprocess.DEVNULL)
+    try:
+        sh([str(REL / "plant-proc")] + common + ["--stats-out", str(d / "plant.json")])
+        ctrl.wait(timeout=30)
+    finally:
+        if ctrl.poll() is None:
+            ctrl.kill()
+    p = json.loads((d / "plant.json").read_text())
+    return p["ticks"] / p["wall_s"]
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="shorter runs (smoke test of the script)")
@@ -52,28 +78,36 @@ def main():
 
     print("building release binaries ...", file=sys.stderr)
     sh(["cargo", "build", "--release", "--workspace", "--locked"])
-    sh(["cargo", "build", "--release", "-p", "pendulum-link", "--example", "pingpong", "--locked"])
+    sh(["cargo", "build", "--release", "-p", "pendulum-link", "--example", "pingpong", "--example",
+        "bare_pingpong", "--locked"])
 
     lock_s = "20s" if a.quick else "100s"
     rt_s = "5s" if a.quick else "30s"
     rt = ["--rt-fifo", str(a.rt_fifo)] if a.rt_fifo else []
     rows = []
 
-    # 1. Lockstep against ping-pong.
+    # 1. Lockstep against the bare ping-pong.
     for i in range(a.repeat if "lockstep" in parts else 0):
-        pp = json_of([str(REL / "examples" / "pingpong"), "--mode", "spin", "--count", "20000", "--json"])
+        bare = json_of([str(REL / "examples" / "bare_pingpong"), "--count", "200000"])
+        pp = json_of([str(REL / "examples" / "pingpong"), "--mode", "spin", "--count", "100000", "--json"])
+        alone = pair_alone(out / f"alone-{i}")
         d = out / f"lockstep-{i}"
         t0 = time.monotonic()
         rep = json_of([str(REL / "monitor"), "run", "--allow-fall", "--clock", "lockstep", "--duration", lock_s,
-                       "--out", str(d), "--json", "--no-progress"])
+                       "--out", str(d), "--force", "--json", "--no-progress"])
         wall = time.monotonic() - t0
         lost = sum(rep["dropped"].values())
         rows.append(("lockstep", {
             "steps_per_s": rep["achieved_rate_hz"],
             "wall_s": wall,
-            "pingpong_rt_per_s": pp["round_trips_per_s"],
-            "pingpong_p50_us": pp["p50_us"],
-            "ratio": rep["achieved_rate_hz"] / pp["round_trips_per_s"],
+            "startup_ms": rep.get("startup_ms"),
+            "shutdown_ms": rep.get("shutdown_ms"),
+            "bare_rt_per_s": bare["round_trips_per_s"],
+            "bare_rt_ns": bare["mean_ns"],
+            "project_rt_per_s": pp["round_trips_per_s"],
+            "project_rt_ns": 1e9 / pp["round_trips_per_s"],
+            "alone_steps_per_s": alone,
+            "ratio": rep["achieved_rate_hz"] / bare["round_trips_per_s"],
             "lost": lost,
             "ticks": rep["ticks"],
         }))
@@ -121,13 +155,16 @@ def main():
             "same_indexes": lock["sim"]["metrics"] == lock["emulator"]["metrics"],
         }))
 
-    print("\n### Lockstep with recording vs iceoryx2 ping-pong (same run)\n")
+    print("\n### Lockstep with every link recorded vs the bare iceoryx2 ping-pong (same run)\n")
     print(f"case 2, HRNTSMC, {lock_s}, controller and plant spinning, monitor recording everything\n")
-    print("| run | steps/s | wall [s] | ping-pong round trips/s | ping-pong p50 [us] | steps/s ÷ round trips/s | samples lost |")
-    print("|---|---|---|---|---|---|---|")
+    print("| run | lockstep steps/s | bare ping-pong round trips/s | ratio | start-up [ms] | shutdown [ms] | "
+          "wall [s] | samples lost | bare / project round trip [ns] | plant + controller alone, steps/s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    ms = lambda v: "-" if v is None else f"{v:.0f}"
     for i, (_, r) in enumerate(x for x in rows if x[0] == "lockstep"):
-        print(f"| {i} | {r['steps_per_s']:.0f} | {r['wall_s']:.2f} | {r['pingpong_rt_per_s']:.0f} | "
-              f"{r['pingpong_p50_us']:.2f} | {r['ratio']:.2f} | {r['lost']} |")
+        print(f"| {i} | {r['steps_per_s']:.0f} | {r['bare_rt_per_s']:.0f} | {r['ratio']:.2f} | "
+              f"{ms(r['startup_ms'])} | {ms(r['shutdown_ms'])} | {r['wall_s']:.2f} | {r['lost']} | "
+              f"{r['bare_rt_ns']:.0f} / {r['project_rt_ns']:.0f} | {r['alone_steps_per_s']:.0f} |")
 
     print("\n### Real time vs the bare timer loop (same run)\n")
     sched = f"SCHED_FIFO {a.rt_fifo}" if a.rt_fifo else "SCHED_OTHER"

@@ -36,81 +36,116 @@ fn main() -> ExitCode {
     }
 }
 
-fn run() -> Result<(), Box<dyn std::error::Error>> {
-    let mut count = 200_000u64;
-    let mut yield_when_empty = false;
-    let mut pong_of: Option<String> = None;
+type Error = Box<dyn std::error::Error>;
+
+struct Args {
+    count: u64,
+    yield_when_empty: bool,
+    /// `Some(prefix)` in the child.
+    pong_of: Option<String>,
+}
+
+fn parse() -> Result<Args, Error> {
+    let mut args = Args {
+        count: 200_000,
+        yield_when_empty: false,
+        pong_of: None,
+    };
     let mut it = std::env::args().skip(1);
     while let Some(a) = it.next() {
         match a.as_str() {
-            "--count" => count = it.next().ok_or("--count needs a value")?.parse()?,
+            "--count" => args.count = it.next().ok_or("--count needs a value")?.parse()?,
             "--handoff" => {
-                yield_when_empty = match it.next().as_deref() {
+                args.yield_when_empty = match it.next().as_deref() {
                     Some("spin") => false,
                     Some("yield") => true,
                     other => return Err(format!("--handoff spin|yield, not {other:?}").into()),
                 }
             }
-            "--pong" => pong_of = Some(it.next().ok_or("--pong needs a value")?),
+            "--pong" => args.pong_of = Some(it.next().ok_or("--pong needs a value")?),
             other => return Err(format!("unknown argument {other:?}").into()),
         }
     }
+    Ok(args)
+}
+
+/// One empty poll: spin, or give the core away.
+fn wait(args: &Args, empty_polls: &mut u64) {
+    *empty_polls += 1;
+    if args.yield_when_empty {
+        std::thread::yield_now();
+    } else {
+        core::hint::spin_loop();
+    }
+}
+
+fn service(
+    node: &Node<ipc::Service>,
+    name: &str,
+) -> Result<
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, Sample, ()>,
+    Error,
+> {
+    Ok(node
+        .service_builder(&name.try_into()?)
+        .publish_subscribe::<Sample>()
+        .open_or_create()?)
+}
+
+fn run() -> Result<(), Error> {
+    let args = parse()?;
     let node = NodeBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()?;
-    let wait = |spins: &mut u32| {
-        *spins += 1;
-        if yield_when_empty {
-            std::thread::yield_now();
+    match &args.pong_of {
+        Some(prefix) => pong(&args, &node, prefix),
+        None => ping(&args, &node),
+    }
+}
+
+/// Answers every ping with its own sample.
+fn pong(args: &Args, node: &Node<ipc::Service>, prefix: &str) -> Result<(), Error> {
+    let rx = service(node, &format!("{prefix}/ping"))?
+        .subscriber_builder()
+        .create()?;
+    let tx = service(node, &format!("{prefix}/pong"))?
+        .publisher_builder()
+        .create()?;
+    let (mut answered, mut empty) = (0, 0);
+    let start = Instant::now();
+    while answered < args.count {
+        if let Some(s) = rx.receive()? {
+            let v = *s.payload();
+            drop(s);
+            tx.loan_uninit()?.write_payload(v).send()?;
+            answered += 1;
         } else {
-            core::hint::spin_loop();
-        }
-    };
-    if let Some(prefix) = pong_of {
-        let rx = node
-            .service_builder(&format!("{prefix}/ping").as_str().try_into()?)
-            .publish_subscribe::<Sample>()
-            .open_or_create()?
-            .subscriber_builder()
-            .create()?;
-        let tx = node
-            .service_builder(&format!("{prefix}/pong").as_str().try_into()?)
-            .publish_subscribe::<Sample>()
-            .open_or_create()?
-            .publisher_builder()
-            .create()?;
-        let mut answered = 0;
-        let mut spins = 0;
-        let start = Instant::now();
-        while answered < count {
-            if let Some(s) = rx.receive()? {
-                let v = *s.payload();
-                drop(s);
-                tx.loan_uninit()?.write_payload(v).send()?;
-                answered += 1;
-            } else {
-                wait(&mut spins);
-                if start.elapsed() > PATIENCE * 4 {
-                    return Err("ping went silent".into());
-                }
+            wait(args, &mut empty);
+            if start.elapsed() > PATIENCE * 4 {
+                return Err("ping went silent".into());
             }
         }
-        return Ok(());
     }
+    Ok(())
+}
+
+/// Spawns pong, then times `count` round trips (the first tenth is the warm-up).
+fn ping(args: &Args, node: &Node<ipc::Service>) -> Result<(), Error> {
     let prefix = format!("bare-pingpong-{}", std::process::id());
-    let ping = node
-        .service_builder(&format!("{prefix}/ping").as_str().try_into()?)
-        .publish_subscribe::<Sample>()
-        .open_or_create()?;
-    let pong = node
-        .service_builder(&format!("{prefix}/pong").as_str().try_into()?)
-        .publish_subscribe::<Sample>()
-        .open_or_create()?;
+    let ping = service(node, &format!("{prefix}/ping"))?;
+    let pong = service(node, &format!("{prefix}/pong"))?;
     let tx = ping.publisher_builder().create()?;
     let rx = pong.subscriber_builder().create()?;
     let mut child = Command::new(std::env::current_exe()?)
-        .args(["--pong", &prefix, "--count", &count.to_string()])
-        .args(["--handoff", if yield_when_empty { "yield" } else { "spin" }])
+        .args(["--pong", &prefix, "--count", &args.count.to_string()])
+        .args([
+            "--handoff",
+            if args.yield_when_empty {
+                "yield"
+            } else {
+                "spin"
+            },
+        ])
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .spawn()?;
@@ -124,10 +159,10 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    let mut spins = 0;
+    let mut empty = 0;
+    let warmup = args.count / 10;
     let mut t0 = Instant::now();
-    let warmup = count / 10;
-    for seq in 0..count {
+    for seq in 0..args.count {
         if seq == warmup {
             t0 = Instant::now();
         }
@@ -141,7 +176,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
                 }
                 break;
             }
-            wait(&mut spins);
+            wait(args, &mut empty);
             if t0.elapsed() > PATIENCE {
                 let _ = child.kill();
                 return Err("pong went silent".into());
@@ -153,14 +188,19 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     if !status.success() {
         return Err(format!("pong failed: {status}").into());
     }
-    let measured = (count - warmup) as f64;
+    let measured = (args.count - warmup) as f64;
     println!(
-        "{{\"round_trips_per_s\": {:.1}, \"mean_ns\": {:.1}, \"count\": {}, \"handoff\": \"{}\", \"empty_polls_per_round_trip\": {:.2}}}",
+        "{{\"round_trips_per_s\": {:.1}, \"mean_ns\": {:.1}, \"count\": {}, \"handoff\": \"{}\", \
+         \"empty_polls_per_round_trip\": {:.2}}}",
         measured / elapsed,
         elapsed * 1e9 / measured,
-        count - warmup,
-        if yield_when_empty { "yield" } else { "spin" },
-        f64::from(spins) / count as f64
+        args.count - warmup,
+        if args.yield_when_empty {
+            "yield"
+        } else {
+            "spin"
+        },
+        empty as f64 / args.count as f64
     );
     Ok(())
 }

@@ -145,6 +145,7 @@ fn options(args: &Args) -> LinkOptions {
     LinkOptions {
         depth: args.depth,
         overflow: args.overflow,
+        history: true,
     }
 }
 

@@ -344,10 +344,12 @@ mod tests {
             let monitor = LinkOptions {
                 depth: MONITOR_DEPTH,
                 overflow,
+                history: true,
             };
             let peer = LinkOptions {
                 depth: PEER_DEPTH,
                 overflow,
+                history: true,
             };
             let mut mon = link
                 .subscriber::<Measurement>(names.measurement(), monitor)

@@ -468,6 +468,9 @@ macro_rules! batch {
 
             impl Batch for $name {
                 type Item = $item;
+                // Made once per tap (57 kB at most, on a loop thread's 8 MB stack), then
+                // reused through `clear`.
+                #[allow(clippy::large_stack_arrays)]
                 fn empty(seq: u64) -> Self {
                     Self { seq, len: 0, items: [<$item>::default(); TAP_BATCH] }
                 }

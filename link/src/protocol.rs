@@ -75,11 +75,14 @@ impl Clock {
         }
     }
 
-    /// The options of the plant's and the controller's data links ([`PEER_DEPTH`]).
+    /// The options of the plant's and the controller's data links ([`PEER_DEPTH`]); in
+    /// lockstep without a history, since the plant sends its first measurement only after the
+    /// controller's Ready, which its subscriber sends once attached.
     pub const fn peer_options(self) -> LinkOptions {
         LinkOptions {
             depth: PEER_DEPTH,
             overflow: self.overflow(),
+            history: matches!(self, Self::Realtime),
         }
     }
 
@@ -88,6 +91,7 @@ impl Clock {
         LinkOptions {
             depth: MONITOR_DEPTH,
             overflow: self.overflow(),
+            history: true,
         }
     }
 }
@@ -470,7 +474,8 @@ impl TxCounters {
 pub const TAP_DEPTH: usize = MONITOR_DEPTH / TAP_BATCH;
 
 /// The options of a lockstep tap ([`TAP_DEPTH`] batches, `Block`: nothing is lost).
-pub const TAP_OPTIONS: LinkOptions = LinkOptions::block(TAP_DEPTH);
+/// No history: the monitor subscribes before it starts the plant and the controller.
+pub const TAP_OPTIONS: LinkOptions = LinkOptions::block(TAP_DEPTH).without_history();
 
 /// A lockstep tap: the samples of one link to the monitor, [`TAP_BATCH`] to a send.
 ///
@@ -559,7 +564,9 @@ impl<B: Batch + Payload> Inbox<B>
 where
     B::Item: Payload + Sequenced,
 {
-    fn open(link: &Link, each: &str, tap: &str, clock: Clock) -> Result<Self, LinkError> {
+    /// Subscribes to the link `each` (real time) or its tap `tap` (lockstep), as the monitor
+    /// does.
+    pub fn open(link: &Link, each: &str, tap: &str, clock: Clock) -> Result<Self, LinkError> {
         Ok(match clock {
             Clock::Realtime => Self::Each(link.subscriber(each, clock.monitor_options())?),
             Clock::Lockstep => Self::Batched(
@@ -1095,7 +1102,11 @@ mod tests {
     fn overflow_rule_per_clock() {
         assert_eq!(
             Clock::Lockstep.peer_options(),
-            LinkOptions::block(PEER_DEPTH)
+            LinkOptions::block(PEER_DEPTH).without_history()
+        );
+        assert_eq!(
+            Clock::Realtime.peer_options(),
+            LinkOptions::overwrite(PEER_DEPTH)
         );
         assert_eq!(
             Clock::Realtime.monitor_options(),

@@ -19,7 +19,7 @@
 //! | setting | value |
 //! | --- | --- |
 //! | `subscriber_max_buffer_size` | [`LinkOptions::depth`] |
-//! | `history_size` (and every subscriber's `history_request`) | [`LinkOptions::depth`] |
+//! | `history_size` (and every subscriber's `history_request`) | [`LinkOptions::depth`], or 0 without [`LinkOptions::history`] |
 //! | `enable_safe_overflow` | `false` for [`Overflow::Block`], `true` for [`Overflow::Overwrite`] |
 //! | publisher backpressure | `RetryUntilDelivered` (Block) / `DiscardData` (Overwrite) |
 //! | `max_publishers` / `max_subscribers` / `max_nodes` | [`MAX_PUBLISHERS`] / [`MAX_SUBSCRIBERS`] / [`MAX_NODES`] |
@@ -485,23 +485,44 @@ pub struct LinkOptions {
     pub depth: usize,
     /// Full-buffer behaviour.
     pub overflow: Overflow,
+    /// Whether the publisher keeps a history of `depth` samples for a subscriber that connects
+    /// late. A link whose subscriber is known to be attached before the first send (a lockstep
+    /// peer link: the plant waits for the controller's Ready) goes without, which saves every
+    /// send the history's bookkeeping.
+    pub history: bool,
 }
 
 impl LinkOptions {
-    /// `depth` samples, [`Overflow::Block`].
+    /// `depth` samples, [`Overflow::Block`], with a history.
     pub const fn block(depth: usize) -> Self {
         Self {
             depth,
             overflow: Overflow::Block,
+            history: true,
         }
     }
 
-    /// `depth` samples, [`Overflow::Overwrite`].
+    /// `depth` samples, [`Overflow::Overwrite`], with a history.
     pub const fn overwrite(depth: usize) -> Self {
         Self {
             depth,
             overflow: Overflow::Overwrite,
+            history: true,
         }
+    }
+
+    /// The same without a history.
+    #[must_use]
+    pub const fn without_history(self) -> Self {
+        Self {
+            history: false,
+            ..self
+        }
+    }
+
+    /// The history size in samples: `depth`, or 0 without one.
+    const fn history_size(self) -> usize {
+        if self.history { self.depth } else { 0 }
     }
 }
 
@@ -709,7 +730,7 @@ impl Link {
         let port = factory
             .subscriber_builder()
             .buffer_size(options.depth)
-            .history_request(options.depth)
+            .history_request(options.history_size())
             .create()
             .map_err(|e| LinkError::Port {
                 service: service.to_owned(),
@@ -788,7 +809,7 @@ impl Link {
             .publish_subscribe::<T>()
             .enable_safe_overflow(options.overflow == Overflow::Overwrite)
             .subscriber_max_buffer_size(options.depth)
-            .history_size(options.depth)
+            .history_size(options.history_size())
             .subscriber_max_borrowed_samples(1)
             .max_publishers(MAX_PUBLISHERS)
             .max_subscribers(MAX_SUBSCRIBERS)
@@ -1346,8 +1367,13 @@ impl fmt::Debug for Notifier {
 }
 
 impl Notifier {
-    /// Wakes every listener of the service; returns how many were notified.
+    /// Wakes every listener of the service; returns how many were notified. Without a
+    /// registered listener (a peer that spins) it does nothing, at the cost of one read of the
+    /// service's shared state.
     pub fn notify(&self) -> Result<usize, LinkError> {
+        if self.listener_count() == 0 {
+            return Ok(0);
+        }
         self.port.notify().map_err(|e| LinkError::Notify {
             service: self.service.clone(),
             reason: e.to_string(),

@@ -270,6 +270,10 @@ pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
 
 /// How long the monitor sleeps when every queue is empty.
 const IDLE_POLL: Duration = Duration::from_micros(200);
+/// The same in lockstep, where the taps hold 4096 samples of each link (more than 10 ms of a
+/// run at full speed): each wake-up of the monitor takes a core from the plant or the
+/// controller, so it wakes less often and takes more at once.
+const LOCKSTEP_IDLE_POLL: Duration = Duration::from_millis(1);
 /// How long a child gets to exit by itself, and again after SIGTERM, at the end of a run.
 const CHILD_EXIT_GRACE: Duration = Duration::from_secs(3);
 /// How often the monitor checks whether a child has died, whether data arrives or not.
@@ -734,7 +738,10 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
                     break;
                 }
             }
-            std::thread::sleep(IDLE_POLL);
+            std::thread::sleep(match a.clock {
+                Clock::Realtime => IDLE_POLL,
+                Clock::Lockstep => LOCKSTEP_IDLE_POLL,
+            });
         }
         // The first write error stops the run: nothing more could be recorded.
         if write_error.is_none()

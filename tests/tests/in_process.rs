@@ -11,9 +11,10 @@ use clap::Parser;
 use common::safety::TripRule;
 use common::scenario::Scenario;
 use common::sim::{Command, ControllerLoop, PlantLoop, TickRecord, simulate};
+use link::protocol::Inbox;
 use link::{
-    EVENT_OPTIONS, Link, LinkOptions, MONITOR_DEPTH, NO_COMMAND, PlantTruth, RunEvent,
-    RunEventKind, Sender, ServiceNames, fresh_run_id,
+    Clock, EVENT_OPTIONS, Link, NO_COMMAND, PlantTruth, RunEvent, RunEventKind, Sender,
+    ServiceNames, TruthBatch, fresh_run_id,
 };
 use runtime::Shutdown;
 use std::path::PathBuf;
@@ -73,14 +74,14 @@ fn run_threads(
     let (plant_stats, ctrl_stats) = (temp("plant.json"), temp("controller.json"));
 
     let link = Link::open("test-monitor").unwrap();
-    let options = if clock == "lockstep" {
-        LinkOptions::block(MONITOR_DEPTH)
+    let link_clock = if clock == "lockstep" {
+        Clock::Lockstep
     } else {
-        LinkOptions::overwrite(MONITOR_DEPTH)
+        Clock::Realtime
     };
-    let mut truth_rx = link
-        .subscriber::<PlantTruth>(names.truth(), options)
-        .unwrap();
+    // As the monitor reads it: each sample in real time, the tap's batches in lockstep.
+    let mut truth_rx =
+        Inbox::<TruthBatch>::open(&link, names.truth(), names.truth_tap(), link_clock).unwrap();
     let mut events_tx = link
         .publisher::<RunEvent>(names.events(), EVENT_OPTIONS)
         .unwrap();
@@ -130,15 +131,12 @@ fn run_threads(
 
     let mut truth = Vec::new();
     while !plant.is_finished() || truth_rx.publisher_count() > 0 {
-        match truth_rx.try_recv().unwrap() {
-            Some(t) => truth.push(t),
-            None => std::thread::sleep(Duration::from_micros(100)),
+        if !truth_rx.drain(|t| truth.push(*t)).unwrap() {
+            std::thread::sleep(Duration::from_micros(100));
         }
         assert!(start.elapsed() < Duration::from_secs(120), "the run hangs");
     }
-    while let Some(t) = truth_rx.try_recv().unwrap() {
-        truth.push(t);
-    }
+    truth_rx.drain(|t| truth.push(*t)).unwrap();
     plant.join().unwrap().unwrap();
     ctrl.join().unwrap().unwrap();
     let read = |p: &PathBuf| -> serde_json::Value {

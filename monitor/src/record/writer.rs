@@ -75,6 +75,11 @@ enum Batch {
 /// wake-up of the writer) per batch instead of per record.
 pub const BATCH: usize = 256;
 
+/// Records per hand-over with [`WhenFull::Wait`] (lockstep, through
+/// [`Recorder::create_for_run`]): a lockstep run hands over 4 records a step, and each wake-up
+/// of the writer takes a core from the loop, so it wakes once per 1024 steps.
+pub const WAIT_BATCH: usize = 4096;
+
 /// The writer thread ends the current chunk and flushes the file once this much time has passed
 /// since the oldest unflushed message was written.
 pub const FLUSH_INTERVAL: Duration = Duration::from_secs(1);
@@ -227,7 +232,10 @@ impl Recorder {
                 when_full,
                 flush_interval: FLUSH_INTERVAL,
                 gate: None,
-                batch: BATCH,
+                batch: match when_full {
+                    WhenFull::Drop => BATCH,
+                    WhenFull::Wait => WAIT_BATCH,
+                },
                 split,
                 chunks,
             },
