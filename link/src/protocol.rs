@@ -1099,6 +1099,47 @@ mod tests {
     use common::safety::TripRule;
 
     #[test]
+    fn a_tap_hands_the_monitor_every_sample_in_order_in_batches() {
+        let link = Link::open("tap-unit").unwrap();
+        let names = ServiceNames::new(&format!("{}-tap-unit", crate::fresh_run_id())).unwrap();
+        // The monitor subscribes first, as it does before starting the children.
+        let mut inbox =
+            Inbox::<TruthBatch>::open(&link, names.truth(), names.truth_tap(), Clock::Lockstep)
+                .unwrap();
+        let mut out = Out::<TruthBatch>::open(
+            &link,
+            names.truth(),
+            names.truth_tap(),
+            Clock::Lockstep,
+            Duration::from_secs(5),
+        )
+        .unwrap();
+        assert_eq!(inbox.publisher_count(), 1);
+        let n = 3 * TAP_BATCH as u64 + 17;
+        let mut got = Vec::new();
+        for seq in (0..n).filter(|&s| s != 100) {
+            out.send(&crate::PlantTruth {
+                seq,
+                ..crate::PlantTruth::default()
+            })
+            .unwrap();
+            // Full batches go as they fill; the monitor reads them as they come.
+            inbox.drain(|t| got.push(t.seq)).unwrap();
+        }
+        assert_eq!(got.len(), 3 * TAP_BATCH, "only the full batches are sent");
+        assert!(!inbox.drain(|t| got.push(t.seq)).unwrap());
+        out.flush().unwrap();
+        out.flush().unwrap(); // nothing pending: nothing sent
+        assert!(inbox.drain(|t| got.push(t.seq)).unwrap());
+        let want: Vec<u64> = (0..n).filter(|&s| s != 100).collect();
+        assert_eq!(got, want);
+        // The gap is counted on the samples' own numbers, not on the batches'.
+        let c = inbox.counters();
+        assert_eq!((c.received, c.lost, c.out_of_order), (n - 1, 1, 0));
+        assert_eq!(out.counters().sent, n - 1);
+    }
+
+    #[test]
     fn overflow_rule_per_clock() {
         assert_eq!(
             Clock::Lockstep.peer_options(),
