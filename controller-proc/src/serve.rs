@@ -140,6 +140,7 @@ pub fn serve(
         }
         pause(
             opts.wait,
+            opts.clock,
             ports.measurement_ready.as_ref(),
             now.saturating_sub(last_work),
         )?;

@@ -108,7 +108,7 @@ impl fmt::Display for Clock {
 pub enum Wait {
     // The doc comments are `--help` text too (clap): plain words, no rustdoc links.
     /// Busy-poll the link (lowest latency, one core busy); yields the core once the peer is
-    /// 5 us late (`YIELD_AFTER_NS`).
+    /// 5 us late (`YIELD_AFTER_NS`), and in lockstep naps 5 us at a time once it is 20 us late.
     Spin,
     /// Block on the peer's wake-up event, re-checking every 100 ms (`EVENT_BLOCK`).
     Event,
@@ -149,15 +149,34 @@ pub const HYBRID_BLOCK: Duration = Duration::from_millis(1);
 /// [`Wait::Event`]: the block timeout before re-checking.
 pub const EVENT_BLOCK: Duration = Duration::from_millis(100);
 
+/// Lockstep, [`Wait::Spin`]: once the peer is this late [ns], the spinner sleeps
+/// [`LOCKSTEP_NAP`] at a time instead of yielding. A peer that late has lost its core (to the
+/// monitor, its MCAP writer, or another program); a yielding spinner keeps its own core busy
+/// with nothing, while a sleeping one leaves it idle, so the kernel moves the peer onto it at
+/// once.
+pub const LOCKSTEP_SLEEP_AFTER_NS: u64 = 20_000;
+/// Lockstep, [`Wait::Spin`]: one nap of a spinner whose peer is late (the kernel rounds it up to
+/// its timer resolution).
+pub const LOCKSTEP_NAP: Duration = Duration::from_micros(5);
+
 /// One pause of a loop that waits for its peer, `idle_ns` after it last had work: spin, yield
-/// or block on `listener` as `wait` says. Without a listener, `Event` and `Hybrid` spin.
-pub fn pause(wait: Wait, listener: Option<&Listener>, idle_ns: u64) -> Result<(), LinkError> {
+/// or block on `listener` as `wait` says. Without a listener, `Event` and `Hybrid` spin. In
+/// lockstep a spinner naps once its peer is [`LOCKSTEP_SLEEP_AFTER_NS`] late.
+pub fn pause(
+    wait: Wait,
+    clock: Clock,
+    listener: Option<&Listener>,
+    idle_ns: u64,
+) -> Result<(), LinkError> {
     match (wait, listener) {
         (Wait::Event, Some(l)) => {
             l.wait(EVENT_BLOCK)?;
         }
         (Wait::Hybrid, Some(l)) if idle_ns >= HYBRID_SPIN_NS => {
             l.wait(HYBRID_BLOCK)?;
+        }
+        _ if clock == Clock::Lockstep && idle_ns >= LOCKSTEP_SLEEP_AFTER_NS => {
+            std::thread::sleep(LOCKSTEP_NAP);
         }
         _ if idle_ns >= YIELD_AFTER_NS => std::thread::yield_now(),
         _ => std::hint::spin_loop(),

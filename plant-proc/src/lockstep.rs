@@ -16,7 +16,7 @@ use anyhow::{Result, bail};
 use common::rig::Rig;
 use common::sim::{Command, PlantLoop};
 use link::protocol::{PlantPorts, pause};
-use link::{ForceCommand, Measurement, PlantTruth, TruthTiming, Wait};
+use link::{Clock, ForceCommand, Measurement, PlantTruth, TruthTiming, Wait};
 use runtime::{Shutdown, duration_ns, now_ns};
 use std::time::Duration;
 
@@ -163,7 +163,12 @@ fn wait_command(
             return Ok(Answer::Command(c));
         }
         let now = now_ns();
-        pause(opts.wait, ports.command_ready.as_ref(), now - start)?;
+        pause(
+            opts.wait,
+            Clock::Lockstep,
+            ports.command_ready.as_ref(),
+            now - start,
+        )?;
         if now >= next_check {
             next_check = now + CHECK_NS;
             if shutdown.requested() {
