@@ -107,6 +107,18 @@ pub struct Report {
     pub crash: Option<String>,
     /// Exit status of each child.
     pub exits: BTreeMap<String, String>,
+    /// Start-up [ms]: from the start of `monitor run` (the top of `run::run_with`, after the
+    /// options were parsed) to the plant's first tick (the stamp of its first truth), both on the
+    /// `CLOCK_MONOTONIC` every process reads; typically 30-60 ms. Measured live only: a
+    /// recording does not hold it (`monitor analyze` leaves it out), nor a run without a tick.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub startup_ms: Option<f64>,
+    /// Shutdown [ms]: from the plant's last tick (the stamp of its last truth) to just before
+    /// this report is written: the Stop handshake, the children's exits, the timing log and the
+    /// recording finished and synced; typically 20-60 ms. Writing report.json and report.md and
+    /// the monitor's own exit come after it. Live only, as `startup_ms`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shutdown_ms: Option<f64>,
     /// The real-time settings each child applied.
     pub rt: BTreeMap<String, serde_json::Value>,
     /// The injected faults (the stall included).
@@ -319,6 +331,8 @@ impl Report {
             interrupted: facts.is_some_and(|f| f.interrupted),
             crash: facts.and_then(|f| f.crash.clone()),
             exits: facts.map(|f| f.exits.clone()).unwrap_or_default(),
+            startup_ms: None,
+            shutdown_ms: None,
             rt,
             faults: scenario.faults,
             events: a.events.clone(),
@@ -378,6 +392,7 @@ impl Report {
             self.leso.samples
         );
         self.markdown_ticks(&mut o);
+        self.markdown_start_and_stop(&mut o);
         let drops: Vec<String> = self
             .dropped
             .iter()
@@ -501,6 +516,21 @@ impl Report {
                 "- STALLS: {} ({} ticks, {:.1} ms in all, the longest {:.1} ms), the first at \
                  tick {first}",
                 st.count, st.ticks, st.total_ms, st.longest_ms
+            );
+        }
+    }
+
+    /// The supervisor's start-up and shutdown, when measured (live), for
+    /// [`markdown`](Self::markdown).
+    fn markdown_start_and_stop(&self, o: &mut String) {
+        let ms = |v: Option<f64>| v.map_or_else(|| "unknown".to_owned(), |v| format!("{v:.1} ms"));
+        if self.startup_ms.is_some() || self.shutdown_ms.is_some() {
+            let _ = writeln!(
+                o,
+                "- start-up {} (monitor start to the plant's first tick); shutdown {} (the \
+                 plant's last tick to this report)",
+                ms(self.startup_ms),
+                ms(self.shutdown_ms)
             );
         }
     }

@@ -426,6 +426,8 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
 /// Runs as [`run`] does, judged against `extras.limits` and with its other facts in the report.
 #[allow(clippy::too_many_lines)] // one linear sequence: start, wait, record, stop, report
 pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Outcome> {
+    // The start of the report's `startup_ms`.
+    let started_ns = now_ns();
     let scenario = build_scenario(a)?;
     let machine = runtime::Machine::probe();
     // Find both children before anything is written.
@@ -809,12 +811,20 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
     recorder.metadata(PROVENANCE_METADATA_NAME, facts.to_metadata());
     let recorded = recorder.finish();
 
-    let report = Report::build(&scenario, a.clock, &analysis.analysis(), Some(&facts));
+    let mut report = Report::build(&scenario, a.clock, &analysis.analysis(), Some(&facts));
     let violations = report
         .verdict
         .as_ref()
         .map(crate::verdict::Verdict::broken)
         .unwrap_or_default();
+    // As late as can be: only writing the report itself comes after.
+    let ended_ns = now_ns();
+    if let Some((first, last)) = analysis.truth_stamps() {
+        // In ms, to the microsecond.
+        let ms = |from: u64, to: u64| (to.saturating_sub(from) / 1_000) as f64 / 1e3;
+        report.startup_ms = Some(ms(started_ns, first));
+        report.shutdown_ms = Some(ms(last, ended_ns));
+    }
     let reported = report.write(&a.out);
     if let Some(e) = write_error {
         bail!(

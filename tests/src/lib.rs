@@ -157,6 +157,28 @@ pub fn report(out: &Path) -> serde_json::Value {
     serde_json::from_str(&s).expect("report.json is JSON")
 }
 
+/// The keys of `report.json` that only the live run has: the supervisor's own start-up and
+/// shutdown, measured while it ran and not recorded (`monitor analyze` leaves them out).
+pub const LIVE_ONLY: [&str; 2] = ["startup_ms", "shutdown_ms"];
+
+/// `report.json` of the run in `out` without the [`LIVE_ONLY`] keys: what `monitor analyze`
+/// recomputes from the recording.
+///
+/// # Panics
+/// If the report is missing, not JSON, or lacks one of those keys (a run that ticked has them).
+pub fn report_as_recorded(out: &Path) -> serde_json::Value {
+    let mut r = report(out);
+    let o = r.as_object_mut().expect("report.json is an object");
+    for k in LIVE_ONLY {
+        let v = o.remove(k);
+        assert!(
+            v.as_ref().and_then(serde_json::Value::as_f64).is_some(),
+            "report.json has no number {k}: {v:?}"
+        );
+    }
+    r
+}
+
 /// Everything a run recorded in `run.mcap`, by link.
 #[derive(Debug, Default)]
 pub struct Recorded {

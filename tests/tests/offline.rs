@@ -4,7 +4,7 @@
 
 use hil_tests::{
     KillOnDrop, OutDir, assert_no_children, monitor_cmd, monitor_run, pid_of, pids_with_arg,
-    report, run_with_limit, signal, unique_prefix, wait_until_running,
+    report, report_as_recorded, run_with_limit, signal, unique_prefix, wait_until_running,
 };
 use std::path::Path;
 use std::time::Duration;
@@ -36,7 +36,8 @@ fn analyze(file: &Path, extra: &[&str]) -> serde_json::Value {
     serde_json::from_str(&stdout).expect("stdout is only the JSON report")
 }
 
-/// The indexes and every other number of the offline report equal the live one's, bit for bit
+/// The indexes and every other number of the offline report equal the live one's (read with
+/// `report_as_recorded`: without the supervisor's own start-up and shutdown), bit for bit
 /// (serde_json writes and reads f64 exactly).
 fn assert_same_report(live: &serde_json::Value, offline: &serde_json::Value) {
     for k in ["iae_x1", "iae_x3", "eci", "aice_100ms", "aice_1ms"] {
@@ -80,7 +81,7 @@ fn analyze_gives_the_live_report_bit_for_bit_in_lockstep_with_faults_and_a_stall
             "20",
         ],
     );
-    let live = report(out.path());
+    let live = report_as_recorded(out.path());
     assert_eq!(live["missed_cycles"].as_u64(), Some(20));
     let offline = analyze(&out.path().join("run.mcap"), &[]);
     assert_same_report(&live, &offline);
@@ -111,7 +112,7 @@ fn analyze_gives_the_live_report_bit_for_bit_in_lockstep_with_faults_and_a_stall
 #[test]
 fn analyze_gives_the_live_report_bit_for_bit_in_real_time() {
     let out = recorded_run("analyze-realtime", &["--duration", "2s"]);
-    let live = report(out.path());
+    let live = report_as_recorded(out.path());
     // Precondition: the recorder kept everything (its queue holds 13 s; the run is 2 s).
     assert_eq!(live["dropped"]["recorder_queue"].as_u64(), Some(0));
     let offline = analyze(&out.path().join("run.mcap"), &[]);

@@ -3,8 +3,8 @@
 //! report stays complete, and `monitor analyze` reads a split run as one.
 
 use hil_tests::{
-    KillOnDrop, OutDir, monitor_cmd, monitor_run, pid_of, report, run_with_limit, signal,
-    unique_prefix, wait_no_children,
+    KillOnDrop, OutDir, monitor_cmd, monitor_run, pid_of, report, report_as_recorded,
+    run_with_limit, signal, unique_prefix, wait_no_children,
 };
 use monitor::record::{
     FILE_INDEX_KEY, PROVENANCE_METADATA_NAME, RECORD_MODE_KEY, Record, RunFile, Topic, split_files,
@@ -138,7 +138,7 @@ fn split_files_together_hold_exactly_the_messages_of_an_unsplit_run() {
     }
     // Events are the run's own (their number depends on when the monitor sees a stop), so
     // compared with the live report of the same run.
-    let live = report(split.path());
+    let live = report_as_recorded(split.path());
     assert_eq!(
         live["events"]["count"],
         split_counts[&Topic::Events],
@@ -326,7 +326,7 @@ fn a_split_run_stopped_by_sigterm_leaves_every_file_readable() {
     assert!(truth.len() > 2000);
     assert!(truth.iter().enumerate().all(|(i, s)| *s == i as u64));
     let offline = analyze(&[out.path()]);
-    assert_eq!(offline, report(out.path()));
+    assert_eq!(offline, report_as_recorded(out.path()));
     assert_eq!(offline["interrupted"], true);
 }
 

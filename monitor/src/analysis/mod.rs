@@ -240,6 +240,13 @@ impl RunAnalysis {
             * 1e-9
     }
 
+    /// The plant's stamps of the first and the last truth so far [ns of `CLOCK_MONOTONIC`]
+    /// (`None` without truth): when its first and its last tick ended.
+    pub fn truth_stamps(&self) -> Option<(u64, u64)> {
+        self.first_truth_stamp
+            .map(|first| (first, self.last_truth_stamp))
+    }
+
     /// Ticks from the first truth to the last so far, both included (0 without truth).
     pub fn ticks_so_far(&self) -> u64 {
         self.last_tick
