@@ -18,6 +18,11 @@ use crate::stall::{Stall, StallOnce};
 
 /// Interval of the peer checks (events, plant alive, Ready re-sent) [ns].
 const CHECK_NS: u64 = 100_000_000;
+/// How long the plant may send nothing before every idle pass of the loop also reads the
+/// events [ns], so that its Stop ends the loop at once instead of at the next peer check (up
+/// to [`CHECK_NS`] later). A lockstep tick takes about 10 us, a real-time one 1 ms: a working
+/// plant is never this quiet for long, and reading an empty events queue is cheap.
+const QUIET_NS: u64 = 500_000;
 
 /// How the loop behaves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -122,6 +127,10 @@ pub fn serve(
         if server.answer_pending(ports, counts)? {
             last_work = now;
         }
+        if now < next_check && now.saturating_sub(last_work) >= QUIET_NS && plant_stopped(ports)? {
+            // The full check now: it ends the loop.
+            next_check = now;
+        }
         if now >= next_check {
             next_check = now + CHECK_NS;
             if let Some(reason) = check_plant(ports, counts)? {
@@ -138,6 +147,12 @@ pub fn serve(
             now.saturating_sub(last_work),
         )?;
     }
+}
+
+/// Whether the plant's Stop has arrived (reads the pending events; no node is listed).
+fn plant_stopped(ports: &mut ControllerPorts) -> Result<bool> {
+    ports.events.poll()?;
+    Ok(ports.events.news().stopped(Sender::Plant).is_some())
 }
 
 /// The plant's news: `Some` when the loop should stop. Re-sends Ready while the plant has not

@@ -131,6 +131,9 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
         .events
         .publish(RunEventKind::Stop, progress.ticks, t_ns, &text)
         .context("publishing the stop event");
+    // A controller blocked on `measurement.ready` (an event wait) wakes now and reads the Stop,
+    // instead of at its wait's timeout. Best effort: it also finds the Stop then.
+    let _ = ports.measurement_ready.notify();
     let written = args.stats_out.as_deref().map_or(Ok(()), |path| {
         runtime::write_json(
             path,
