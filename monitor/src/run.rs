@@ -689,9 +689,14 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
         } else {
             sink.recorder.flush_batch();
             if let Some(ticks) = plant_stopped {
-                // The plant has stopped: finish once its last tick is in and the queues stay empty.
+                // The plant has stopped: finish once its last tick is in and nothing more will
+                // come. That is so once the controller has stopped too: each child sends its
+                // Stop after its last sample, and this pass, which found nothing, read every
+                // queue after the pass that read the Stop. Without the controller's Stop, once
+                // the queues have stayed empty for 50 ms.
+                let controller_stopped = ports.events.news().stopped(Sender::Controller).is_some();
                 if (last_tick + 1 >= ticks || ticks == 0)
-                    && idle_since.elapsed() > Duration::from_millis(50)
+                    && (controller_stopped || idle_since.elapsed() > Duration::from_millis(50))
                     || idle_since.elapsed() > Duration::from_secs(2)
                 {
                     break;

@@ -504,16 +504,11 @@ impl ChildGuard {
     /// and waits `grace` again, then SIGKILLs it. Returns the exit status, or `None` if it
     /// had to be killed.
     pub fn stop(&mut self, grace: Duration) -> Option<std::process::ExitStatus> {
-        let deadline = std::time::Instant::now() + grace;
-        while std::time::Instant::now() < deadline {
-            match self.try_wait() {
-                Ok(Some(s)) => {
-                    self.child = None;
-                    return Some(s);
-                }
-                Ok(None) => std::thread::sleep(Duration::from_millis(5)),
-                Err(_) => break,
-            }
+        if let Some(child) = self.child.as_mut()
+            && let Ok(Some(s)) = wait_for_exit(child, grace)
+        {
+            self.child = None;
+            return Some(s);
         }
         self.terminate();
         self.wait_or_kill(grace)
@@ -523,20 +518,37 @@ impl ChildGuard {
     /// Returns the exit status, or `None` if it had to be killed.
     pub fn wait_or_kill(&mut self, timeout: Duration) -> Option<std::process::ExitStatus> {
         let mut child = self.child.take()?;
-        let deadline = std::time::Instant::now() + timeout;
-        loop {
-            match child.try_wait() {
-                Ok(Some(s)) => return Some(s),
-                Ok(None) if std::time::Instant::now() < deadline => {
-                    std::thread::sleep(Duration::from_millis(5));
-                }
-                _ => {
-                    let _ = child.kill();
-                    let _ = child.wait();
-                    return None;
-                }
-            }
+        if let Ok(Some(s)) = wait_for_exit(&mut child, timeout) {
+            return Some(s);
         }
+        let _ = child.kill();
+        let _ = child.wait();
+        None
+    }
+}
+
+/// Shortest and longest pause between two looks at a child that is expected to exit.
+const EXIT_POLL: (Duration, Duration) = (Duration::from_micros(100), Duration::from_millis(5));
+
+/// Waits up to `timeout` for `child` to exit: its status, or `None` if it still runs. It looks
+/// again after a quarter of the time waited so far (within [`EXIT_POLL`]), so a child that
+/// exits at once is reaped within about 0.1 ms and the wait exceeds the child's by at most a
+/// quarter, without a busy loop for one that takes seconds. (The standard library has no
+/// timed wait for a child.)
+fn wait_for_exit(
+    child: &mut std::process::Child,
+    timeout: Duration,
+) -> std::io::Result<Option<std::process::ExitStatus>> {
+    let start = std::time::Instant::now();
+    loop {
+        if let Some(s) = child.try_wait()? {
+            return Ok(Some(s));
+        }
+        let waited = start.elapsed();
+        let Some(left) = timeout.checked_sub(waited).filter(|l| !l.is_zero()) else {
+            return Ok(None);
+        };
+        std::thread::sleep((waited / 4).clamp(EXIT_POLL.0, EXIT_POLL.1).min(left));
     }
 }
 
