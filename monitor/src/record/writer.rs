@@ -121,7 +121,101 @@ struct WriterReport {
     files: u32,
 }
 
-type McapWriter = mcap::Writer<BufWriter<File>>;
+type McapWriter = mcap::Writer<BufWriter<SyncAhead>>;
+
+/// How many bytes the writer may write before [`SyncAhead`] syncs them (on its helper thread).
+const SYNC_AHEAD_EVERY: u64 = 4 << 20;
+
+/// The file under an MCAP writer, synced ahead: every [`SYNC_AHEAD_EVERY`] bytes written, a
+/// helper thread syncs the data written so far (`sync_data`) while the writer goes on. The
+/// sync that closes the file then has at most the last few megabytes left to write, not the
+/// whole run: the 30 MB of a 100 s lockstep run, written in about a second, took about 40 ms to
+/// sync when the run ended, on this project's machine. (Only starting the write-back, without
+/// the sync, is not enough: the disk's cache flush then falls on the next sync of any file, the
+/// children's stats files at the end of the run.) The file is still synced when closed, and a
+/// failed sync of the helper is reported then ([`SyncAhead::finish`]): both go through one open
+/// file, which reports a write-back error to one sync only.
+#[derive(Debug)]
+struct SyncAhead {
+    file: File,
+    /// Bytes written since the helper was last woken.
+    pending: u64,
+    /// Wakes the helper (`None` if it could not be started: nothing is synced ahead then).
+    wake: Option<SyncSender<()>>,
+    helper: Option<JoinHandle<()>>,
+    /// The helper's first failed sync.
+    failed: Arc<OnceLock<std::io::Error>>,
+}
+
+impl SyncAhead {
+    fn new(file: File) -> Self {
+        let failed = Arc::new(OnceLock::new());
+        let (wake, woken) = mpsc::sync_channel::<()>(1);
+        let helper = file.try_clone().ok().and_then(|clone| {
+            let failed = Arc::clone(&failed);
+            std::thread::Builder::new()
+                .name("mcap-sync".into())
+                .spawn(move || {
+                    while woken.recv().is_ok() {
+                        if let Err(e) = clone.sync_data() {
+                            let _ = failed.set(e);
+                        }
+                    }
+                })
+                .ok()
+        });
+        Self {
+            file,
+            pending: 0,
+            wake: helper.is_some().then_some(wake),
+            helper,
+            failed,
+        }
+    }
+
+    /// Stops the helper (after the sync it is in) and returns its first error, if any.
+    fn finish(&mut self) -> std::io::Result<()> {
+        self.wake = None;
+        if let Some(h) = self.helper.take() {
+            let _ = h.join();
+        }
+        match Arc::get_mut(&mut self.failed).and_then(OnceLock::take) {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Write for SyncAhead {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.file.write(buf)?;
+        self.pending += n as u64;
+        if self.pending >= SYNC_AHEAD_EVERY {
+            self.pending = 0;
+            // A helper still syncing syncs this too when it is done: no need to wait for it.
+            if let Some(w) = &self.wake {
+                let _ = w.try_send(());
+            }
+        }
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush()
+    }
+}
+
+impl std::io::Seek for SyncAhead {
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.file.seek(pos)
+    }
+}
+
+impl Drop for SyncAhead {
+    fn drop(&mut self) {
+        let _ = self.finish();
+    }
+}
 
 /// Writes `run.mcap` on a background thread; see the module docs.
 ///
@@ -428,7 +522,8 @@ fn open_writer(writer: &mut Option<McapWriter>) -> Result<&mut McapWriter> {
 fn close(writer: McapWriter) -> Result<u64> {
     let mut out = writer.into_inner();
     out.flush().context("flushing")?;
-    let file = out.get_ref();
+    out.get_mut().finish().context("syncing")?;
+    let file = &out.get_ref().file;
     file.sync_all().context("syncing")?;
     file.metadata()
         .context("reading the file size")
@@ -450,7 +545,7 @@ fn start_file(
             env!("CARGO_PKG_VERSION"),
             mcap::LIBRARY_IDENTIFIER
         ));
-    let mut writer = options.create(BufWriter::with_capacity(1 << 18, file))?;
+    let mut writer = options.create(BufWriter::with_capacity(1 << 18, SyncAhead::new(file)))?;
     writer.write_metadata(&Metadata {
         name: RUN_METADATA_NAME.to_owned(),
         metadata: meta,
@@ -671,7 +766,7 @@ impl Rebuilder {
                 env!("CARGO_PKG_VERSION"),
                 mcap::LIBRARY_IDENTIFIER
             ))
-            .create(BufWriter::with_capacity(1 << 18, file))
+            .create(BufWriter::with_capacity(1 << 18, SyncAhead::new(file)))
             .with_context(|| format!("writing {}", path.display()))?;
         Ok(Self {
             writer,
@@ -764,7 +859,8 @@ impl Rebuilder {
         self.writer.finish().with_context(context)?;
         let mut out = self.writer.into_inner();
         out.flush().with_context(context)?;
-        let file = out.get_ref();
+        out.get_mut().finish().with_context(context)?;
+        let file = &out.get_ref().file;
         file.sync_all().with_context(context)?;
         self.stats.bytes = file.metadata().with_context(context)?.len();
         Ok(self.stats)
