@@ -27,8 +27,9 @@ use std::time::Duration;
 use cli::Args;
 use serve::Counts;
 
-/// Poll interval while waiting for the plant.
-const STARTUP_POLL: Duration = Duration::from_millis(1);
+/// Poll interval while waiting for the plant: short, since the plant's first tick waits for
+/// the Ready that follows (a look at the links costs a few microseconds).
+const STARTUP_POLL: Duration = Duration::from_micros(100);
 
 /// The validated inputs of a run. Failing to build them is a usage error (exit code 2).
 #[derive(Debug, Clone)]

@@ -270,6 +270,9 @@ pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
 
 /// How long the monitor sleeps when every queue is empty.
 const IDLE_POLL: Duration = Duration::from_micros(200);
+/// How often the monitor looks for its links while they come up: often, since the plant's
+/// first tick waits for the monitor's Ready (a look costs a few microseconds).
+const LINK_POLL: Duration = Duration::from_micros(100);
 /// How long a child gets to exit by itself, and again after SIGTERM, at the end of a run.
 const CHILD_EXIT_GRACE: Duration = Duration::from_secs(3);
 /// How often the monitor checks whether a child has died, whether data arrives or not.
@@ -587,7 +590,7 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
                 a.out.display()
             );
         }
-        std::thread::sleep(Duration::from_millis(1));
+        std::thread::sleep(LINK_POLL);
     }
     // Every sample goes, in the order received, to the analysis, the timing log and the recorder.
     let mut sink = Sink {

@@ -41,8 +41,9 @@ use cli::Args;
 use lockstep::End;
 use report::Progress;
 
-/// Poll interval while waiting for the peers' Ready.
-const STARTUP_POLL: Duration = Duration::from_millis(1);
+/// Poll interval while waiting for the peers' Ready: short, since the first tick waits for it
+/// (a look at the events costs a few microseconds).
+const STARTUP_POLL: Duration = Duration::from_micros(100);
 
 /// The validated inputs of a run. Failing to build them is a usage error (exit code 2).
 #[derive(Debug, Clone)]
