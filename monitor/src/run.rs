@@ -274,6 +274,9 @@ const IDLE_POLL: Duration = Duration::from_micros(200);
 /// run at full speed): each wake-up of the monitor takes a core from the plant or the
 /// controller, so it wakes less often and takes more at once.
 const LOCKSTEP_IDLE_POLL: Duration = Duration::from_millis(1);
+/// How often the monitor looks for its links while they come up: often, since the plant's
+/// first tick waits for the monitor's Ready (a look costs a few microseconds).
+const LINK_POLL: Duration = Duration::from_micros(100);
 /// How long a child gets to exit by itself, and again after SIGTERM, at the end of a run.
 const CHILD_EXIT_GRACE: Duration = Duration::from_secs(3);
 /// How often the monitor checks whether a child has died, whether data arrives or not.
@@ -466,6 +469,8 @@ pub fn run(a: &RunArgs, shutdown: &Shutdown) -> Result<Outcome> {
 /// Runs as [`run`] does, judged against `extras.limits` and with its other facts in the report.
 #[allow(clippy::too_many_lines)] // one linear sequence: start, wait, record, stop, report
 pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Outcome> {
+    // The start of the report's `startup_ms`.
+    let started_ns = now_ns();
     let scenario = build_scenario(a)?;
     let machine = runtime::Machine::probe();
     // Find both children before anything is written.
@@ -634,7 +639,7 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
                 a.out.display()
             );
         }
-        std::thread::sleep(Duration::from_millis(1));
+        std::thread::sleep(LINK_POLL);
     }
     // Every sample goes, in the order received, to the analysis, the timing log and the recorder.
     let mut sink = Sink {
@@ -720,9 +725,14 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
         } else {
             sink.recorder.flush_batch();
             if let Some(ticks) = plant_stopped {
-                // The plant has stopped: finish once its last tick is in and the queues stay empty.
+                // The plant has stopped: finish once its last tick is in and nothing more will
+                // come. That is so once the controller has stopped too: each child sends its
+                // Stop after its last sample, and this pass, which found nothing, read every
+                // queue after the pass that read the Stop. Without the controller's Stop, once
+                // the queues have stayed empty for 50 ms.
+                let controller_stopped = ports.events.news().stopped(Sender::Controller).is_some();
                 if (last_tick + 1 >= ticks || ticks == 0)
-                    && idle_since.elapsed() > Duration::from_millis(50)
+                    && (controller_stopped || idle_since.elapsed() > Duration::from_millis(50))
                     || idle_since.elapsed() > Duration::from_secs(2)
                 {
                     break;
@@ -846,12 +856,20 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
     recorder.metadata(PROVENANCE_METADATA_NAME, facts.to_metadata());
     let recorded = recorder.finish();
 
-    let report = Report::build(&scenario, a.clock, &analysis.analysis(), Some(&facts));
+    let mut report = Report::build(&scenario, a.clock, &analysis.analysis(), Some(&facts));
     let violations = report
         .verdict
         .as_ref()
         .map(crate::verdict::Verdict::broken)
         .unwrap_or_default();
+    // As late as can be: only writing the report itself comes after.
+    let ended_ns = now_ns();
+    if let Some((first, last)) = analysis.truth_stamps() {
+        // In ms, to the microsecond.
+        let ms = |from: u64, to: u64| (to.saturating_sub(from) / 1_000) as f64 / 1e3;
+        report.startup_ms = Some(ms(started_ns, first));
+        report.shutdown_ms = Some(ms(last, ended_ns));
+    }
     let reported = report.write(&a.out);
     if let Some(e) = write_error {
         bail!(

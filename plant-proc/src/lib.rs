@@ -41,8 +41,9 @@ use cli::Args;
 use lockstep::End;
 use report::Progress;
 
-/// Poll interval while waiting for the peers' Ready.
-const STARTUP_POLL: Duration = Duration::from_millis(1);
+/// Poll interval while waiting for the peers' Ready: short, since the first tick waits for it
+/// (a look at the events costs a few microseconds).
+const STARTUP_POLL: Duration = Duration::from_micros(100);
 
 /// The validated inputs of a run. Failing to build them is a usage error (exit code 2).
 #[derive(Debug, Clone)]
@@ -131,6 +132,9 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
         .events
         .publish(RunEventKind::Stop, progress.ticks, t_ns, &text)
         .context("publishing the stop event");
+    // A controller blocked on `measurement.ready` (an event wait) wakes now and reads the Stop,
+    // instead of at its wait's timeout. Best effort: it also finds the Stop then.
+    let _ = ports.measurement_ready.notify();
     let written = args.stats_out.as_deref().map_or(Ok(()), |path| {
         runtime::write_json(
             path,
