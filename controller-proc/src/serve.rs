@@ -24,8 +24,10 @@ use crate::stall::{Stall, StallOnce};
 const CHECK_NS: u64 = 100_000_000;
 /// How long the plant may send nothing before every idle pass of the loop also reads the
 /// events [ns], so that its Stop ends the loop at once instead of at the next peer check (up
-/// to [`CHECK_NS`] later). A lockstep tick takes about 10 us, a real-time one 1 ms: a working
-/// plant is never this quiet for long, and reading an empty events queue is cheap.
+/// to [`CHECK_NS`] later). A lockstep tick takes a few microseconds: a working plant is never
+/// this quiet for long, and reading an empty events queue is cheap. (A controller that blocks
+/// on `measurement.ready` reads them after each wake-up instead: the plant wakes it after its
+/// Stop.)
 const QUIET_NS: u64 = 500_000;
 
 /// How the loop behaves.
@@ -126,12 +128,18 @@ pub fn serve(
     let mut server = Server::new(s, opts);
     let mut next_check = now_ns() + CHECK_NS;
     let mut last_work = now_ns();
+    // Whether the last pause was ended by a wake-up.
+    let mut woken = false;
     loop {
         let now = now_ns();
         if server.answer_pending(ports, counts)? {
             last_work = now;
         }
-        if now < next_check && now.saturating_sub(last_work) >= QUIET_NS && plant_stopped(ports)? {
+        // The plant's Stop is looked for as soon as it may have come: after a wake-up (the plant
+        // wakes an event-waiting controller after its Stop, maybe together with its last
+        // measurement), or once the plant has been quiet for QUIET_NS.
+        let quiet = woken || now.saturating_sub(last_work) >= QUIET_NS;
+        if quiet && now < next_check && plant_stopped(ports)? {
             // The full check now: it ends the loop.
             next_check = now;
         }
@@ -147,7 +155,7 @@ pub fn serve(
         if shutdown.requested() {
             return Ok(StopReason::Shutdown);
         }
-        pause(
+        woken = pause(
             opts.wait,
             opts.clock,
             ports.measurement_ready.as_ref(),

@@ -161,27 +161,30 @@ pub const LOCKSTEP_NAP: Duration = Duration::from_micros(5);
 
 /// One pause of a loop that waits for its peer, `idle_ns` after it last had work: spin, yield
 /// or block on `listener` as `wait` says. Without a listener, `Event` and `Hybrid` spin. In
-/// lockstep a spinner naps once its peer is [`LOCKSTEP_SLEEP_AFTER_NS`] late.
+/// lockstep a spinner naps once its peer is [`LOCKSTEP_SLEEP_AFTER_NS`] late. `true` when it
+/// blocked on `listener` and a wake-up, not the timeout, ended the block.
 pub fn pause(
     wait: Wait,
     clock: Clock,
     listener: Option<&Listener>,
     idle_ns: u64,
-) -> Result<(), LinkError> {
+) -> Result<bool, LinkError> {
     match (wait, listener) {
-        (Wait::Event, Some(l)) => {
-            l.wait(EVENT_BLOCK)?;
-        }
-        (Wait::Hybrid, Some(l)) if idle_ns >= HYBRID_SPIN_NS => {
-            l.wait(HYBRID_BLOCK)?;
-        }
+        (Wait::Event, Some(l)) => l.wait(EVENT_BLOCK),
+        (Wait::Hybrid, Some(l)) if idle_ns >= HYBRID_SPIN_NS => l.wait(HYBRID_BLOCK),
         _ if clock == Clock::Lockstep && idle_ns >= LOCKSTEP_SLEEP_AFTER_NS => {
             std::thread::sleep(LOCKSTEP_NAP);
+            Ok(false)
         }
-        _ if idle_ns >= YIELD_AFTER_NS => std::thread::yield_now(),
-        _ => std::hint::spin_loop(),
+        _ if idle_ns >= YIELD_AFTER_NS => {
+            std::thread::yield_now();
+            Ok(false)
+        }
+        _ => {
+            std::hint::spin_loop();
+            Ok(false)
+        }
     }
-    Ok(())
 }
 
 // ---------------------------------------------------------------------------------------------
