@@ -106,7 +106,7 @@ impl Server {
             counts.flagged_missed += 1;
         }
         c.send_stamp_ns = now_ns();
-        ports.send_command(&c)?;
+        ports.command.send(&c)?;
         ports.command_ready.notify()?;
         ports
             .telemetry

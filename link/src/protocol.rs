@@ -711,6 +711,61 @@ where
     }
 }
 
+/// A link between the plant and the controller, and in lockstep its tap to the monitor: each
+/// sample goes to the peer, and to the tap if there is one (in real time the monitor
+/// subscribes to the link itself).
+#[derive(Debug)]
+pub struct Peer<B: Batch + Payload>
+where
+    B::Item: Payload,
+{
+    /// The link to the peer.
+    pub tx: Tx<B::Item>,
+    /// Lockstep: the monitor's copies, in batches.
+    pub tap: Option<Tap<B>>,
+}
+
+impl<B: Batch + Payload> Peer<B>
+where
+    B::Item: Payload,
+{
+    fn open(
+        link: &Link,
+        each: &str,
+        tap: &str,
+        clock: Clock,
+        peer_timeout: Duration,
+    ) -> Result<Self, LinkError> {
+        let mut tx = link.publisher(each, clock.peer_options())?;
+        tx.set_block_timeout(Some(peer_timeout));
+        let tap = (clock == Clock::Lockstep)
+            .then(|| Tap::open(link, tap, peer_timeout))
+            .transpose()?;
+        Ok(Self { tx, tap })
+    }
+
+    /// Publishes `item` to the peer (and to the monitor's tap).
+    pub fn send(&mut self, item: &B::Item) -> Result<(), LinkError> {
+        self.tx.send(item)?;
+        match &mut self.tap {
+            Some(tap) => tap.push(*item),
+            None => Ok(()),
+        }
+    }
+
+    /// Sends what the tap holds.
+    pub fn flush(&mut self) -> Result<(), LinkError> {
+        self.tap.as_mut().map_or(Ok(()), Tap::flush)
+    }
+
+    fn abort_on(&mut self, shutdown: &runtime::Shutdown) {
+        self.tx.abort_on(shutdown);
+        if let Some(tap) = &mut self.tap {
+            tap.abort_on(shutdown);
+        }
+    }
+}
+
 /// The plant's ports. Not `Send`: create them on the loop thread.
 #[derive(Debug)]
 pub struct PlantPorts {
@@ -718,10 +773,9 @@ pub struct PlantPorts {
     pub events: Events,
     /// Commands from the controller.
     pub command: Rx<ForceCommand>,
-    /// Measurements to the controller (and, in real time, the monitor).
-    pub measurement: Tx<Measurement>,
-    /// Lockstep: the measurements to the monitor, in batches.
-    pub measurement_tap: Option<Tap<MeasurementBatch>>,
+    /// Measurements to the controller (and the monitor: in real time on this link, in
+    /// lockstep through its tap).
+    pub measurement: Peer<MeasurementBatch>,
     /// Ground truth to the monitor.
     pub truth: Out<TruthBatch>,
     /// "A measurement was published".
@@ -747,47 +801,34 @@ impl PlantPorts {
         let command_ready = (clock == Clock::Lockstep && wait.listens())
             .then(|| link.listener(names.command_ready()))
             .transpose()?;
-        let mut measurement: Tx<Measurement> = link.publisher(names.measurement(), data)?;
-        measurement.set_block_timeout(Some(peer_timeout));
-        let measurement_tap = (clock == Clock::Lockstep)
-            .then(|| Tap::open(link, names.measurement_tap(), peer_timeout))
-            .transpose()?;
+        let measurement = Peer::open(
+            link,
+            names.measurement(),
+            names.measurement_tap(),
+            clock,
+            peer_timeout,
+        )?;
         let truth = Out::open(link, names.truth(), names.truth_tap(), clock, peer_timeout)?;
         let measurement_ready = link.notifier(names.measurement_ready())?;
         Ok(Self {
             events,
             command,
             measurement,
-            measurement_tap,
             truth,
             measurement_ready,
             command_ready,
         })
     }
 
-    /// Publishes `m` to the controller (and to the monitor, or its tap).
-    pub fn send_measurement(&mut self, m: &Measurement) -> Result<(), LinkError> {
-        self.measurement.send(m)?;
-        match &mut self.measurement_tap {
-            Some(tap) => tap.push(*m),
-            None => Ok(()),
-        }
-    }
-
     /// Sends what the taps hold (lockstep): at each peer check and before the plant stops.
     pub fn flush_taps(&mut self) -> Result<(), LinkError> {
-        if let Some(tap) = &mut self.measurement_tap {
-            tap.flush()?;
-        }
+        self.measurement.flush()?;
         self.truth.flush()
     }
 
     /// Makes the data sends give up at once when `shutdown` is requested ([`Tx::abort_on`]).
     pub fn abort_sends_on(&mut self, shutdown: &runtime::Shutdown) {
         self.measurement.abort_on(shutdown);
-        if let Some(tap) = &mut self.measurement_tap {
-            tap.abort_on(shutdown);
-        }
         self.truth.abort_on(shutdown);
     }
 
@@ -800,7 +841,7 @@ impl PlantPorts {
     pub fn counters(&self) -> PlantLinks {
         PlantLinks {
             command: RxCounters::of(&self.command),
-            measurement: TxCounters::of(&self.measurement),
+            measurement: TxCounters::of(&self.measurement.tx),
             truth: self.truth.counters(),
         }
     }
@@ -813,10 +854,9 @@ pub struct ControllerPorts {
     pub events: Events,
     /// Measurements from the plant.
     pub measurement: Rx<Measurement>,
-    /// Commands to the plant (and, in real time, the monitor).
-    pub command: Tx<ForceCommand>,
-    /// Lockstep: the commands to the monitor, in batches.
-    pub command_tap: Option<Tap<CommandBatch>>,
+    /// Commands to the plant (and the monitor: in real time on this link, in lockstep through
+    /// its tap).
+    pub command: Peer<CommandBatch>,
     /// Controller internals to the monitor.
     pub telemetry: Out<TelemetryBatch>,
     /// "A command was published".
@@ -843,11 +883,13 @@ impl ControllerPorts {
             .listens()
             .then(|| link.listener(names.measurement_ready()))
             .transpose()?;
-        let mut command: Tx<ForceCommand> = link.publisher(names.command(), data)?;
-        command.set_block_timeout(Some(peer_timeout));
-        let command_tap = (clock == Clock::Lockstep)
-            .then(|| Tap::open(link, names.command_tap(), peer_timeout))
-            .transpose()?;
+        let command = Peer::open(
+            link,
+            names.command(),
+            names.command_tap(),
+            clock,
+            peer_timeout,
+        )?;
         let telemetry = Out::open(
             link,
             names.telemetry(),
@@ -860,36 +902,21 @@ impl ControllerPorts {
             events,
             measurement,
             command,
-            command_tap,
             telemetry,
             command_ready,
             measurement_ready,
         })
     }
 
-    /// Publishes `c` to the plant (and to the monitor, or its tap).
-    pub fn send_command(&mut self, c: &ForceCommand) -> Result<(), LinkError> {
-        self.command.send(c)?;
-        match &mut self.command_tap {
-            Some(tap) => tap.push(*c),
-            None => Ok(()),
-        }
-    }
-
     /// Sends what the taps hold (lockstep): at each peer check and before the controller stops.
     pub fn flush_taps(&mut self) -> Result<(), LinkError> {
-        if let Some(tap) = &mut self.command_tap {
-            tap.flush()?;
-        }
+        self.command.flush()?;
         self.telemetry.flush()
     }
 
     /// Makes the data sends give up at once when `shutdown` is requested ([`Tx::abort_on`]).
     pub fn abort_sends_on(&mut self, shutdown: &runtime::Shutdown) {
         self.command.abort_on(shutdown);
-        if let Some(tap) = &mut self.command_tap {
-            tap.abort_on(shutdown);
-        }
         self.telemetry.abort_on(shutdown);
     }
 
@@ -902,7 +929,7 @@ impl ControllerPorts {
     pub fn counters(&self) -> ControllerLinks {
         ControllerLinks {
             measurement: RxCounters::of(&self.measurement),
-            command: TxCounters::of(&self.command),
+            command: TxCounters::of(&self.command.tx),
             telemetry: self.telemetry.counters(),
         }
     }

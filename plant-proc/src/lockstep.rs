@@ -78,7 +78,9 @@ pub fn run<R: Rig>(
             && let Some(m) = plant.deliver()
         {
             let stamp = now_ns();
-            ports.send_measurement(&Measurement::from_measured(&m, stamp))?;
+            ports
+                .measurement
+                .send(&Measurement::from_measured(&m, stamp))?;
             if opts.notify_measurements {
                 ports.measurement_ready.notify()?;
             }

@@ -335,7 +335,9 @@ fn publish_due<R: Rig>(
     while let Some(m) = plant.deliver_at(now_ns()) {
         let stamp = now_ns();
         stamps.published.put(m.seq, stamp);
-        ports.send_measurement(&Measurement::from_measured(&m, stamp))?;
+        ports
+            .measurement
+            .send(&Measurement::from_measured(&m, stamp))?;
         ports.measurement_ready.notify()?;
     }
     Ok(())

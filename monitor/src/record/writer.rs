@@ -291,19 +291,13 @@ impl Recorder {
         when_full: WhenFull,
         every: Duration,
     ) -> Result<Self> {
-        Self::create_with_options(
+        Self::create_for_run(
             base,
             meta,
             scenario_toml,
-            Options {
-                capacity: DEFAULT_QUEUE_CAPACITY,
-                when_full,
-                flush_interval: FLUSH_INTERVAL,
-                gate: None,
-                batch: BATCH,
-                split: Some(every),
-                chunks: Chunks::Zstd,
-            },
+            when_full,
+            Some(every),
+            Chunks::Zstd,
         )
     }
 
