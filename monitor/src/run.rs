@@ -297,7 +297,8 @@ struct Last {
 }
 
 /// Takes every sample that has arrived on the four data links into `sink`, each stamped with
-/// the time its sample (or batch) was read; whether there was any.
+/// the time the monitor began reading its link in this pass (so every sample of a lockstep
+/// batch has the same receive time); whether there was any.
 fn drain(ports: &mut MonitorPorts, sink: &mut Sink, last: &mut Last) -> Result<bool> {
     let mut any = false;
     let mut now = now_ns();
