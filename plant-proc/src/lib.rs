@@ -108,8 +108,10 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
 
     // A send given up on a stop request (a dead monitor's full queue), or a controller that
     // stopped on the same request (both children of a dead monitor), is an interruption.
+    // A monitor killed outright signals both children at once; the controller may stop (and be
+    // seen gone) before this process's own signal has set its flag.
     let result = result.or_else(|e| {
-        if shutdown.requested()
+        if (shutdown.requested() || runtime::parent_gone(args.parent.parent_pid))
             && (link::protocol::interrupted(e.chain()) || e.is::<ControllerLost>())
         {
             Ok(End::Interrupted)

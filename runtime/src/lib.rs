@@ -286,7 +286,7 @@ impl Shutdown {
             nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGTERM)
                 .map_err(ShutdownError::ParentDeathSignal)?;
             // After the signal is armed: a parent that died before it can no longer be missed.
-            if u32::try_from(nix::unistd::getppid().as_raw()) != Ok(pid) {
+            if parent_gone(Some(pid)) {
                 shutdown.request();
             }
         }
@@ -318,6 +318,14 @@ pub enum ShutdownError {
     /// `PR_SET_PDEATHSIG` was refused.
     #[error("asking for SIGTERM when the parent dies (PR_SET_PDEATHSIG): {0}")]
     ParentDeathSignal(nix::Error),
+}
+
+/// Whether the process `parent_pid` names is no longer this process's parent: it died, and this
+/// one was re-parented (`false` without a parent to watch). Its parent-death signal may still
+/// be on its way (the signal handler's flag is set by a thread that a loaded machine can keep
+/// waiting), so a process that must tell "my monitor is gone" from a failure asks this too.
+pub fn parent_gone(parent_pid: Option<u32>) -> bool {
+    parent_pid.is_some_and(|pid| u32::try_from(nix::unistd::getppid().as_raw()) != Ok(pid))
 }
 
 /// The option of every process the monitor starts: `--parent-pid PID`.

@@ -231,6 +231,22 @@ fn a_run_on_the_prefix_of_a_run_killed_outright_starts_without_manual_steps() {
     }
     assert!(monitor.wait_or_kill(HANG_GUARD).is_some());
     assert!(wait_no_children(&prefix, HANG_GUARD).is_some());
+    // A killed process loses its command line before it closes its files (and the iceoryx2
+    // node's lock with them): wait until each is a zombie or gone, i.e. killed outright.
+    let t0 = Instant::now();
+    while pids.iter().any(|pid| {
+        std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| {
+            s.rsplit(')')
+                .next()
+                .is_some_and(|r| !r.trim_start().starts_with('Z'))
+        })
+    }) {
+        assert!(
+            t0.elapsed() < HANG_GUARD,
+            "the killed processes did not exit"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
 
     // The other clock (other service settings), the same prefix: the dead nodes' resources are
     // removed by the new run itself, and none of the old run's samples reaches it.
