@@ -423,14 +423,7 @@ pub const RUN_FILES: [&str; 12] = [
 /// [`RUN_FILES`], or a temporary file of one) unless `force`, in which case they are removed
 /// first, so that no file of another run is left beside the new ones. Other files are left
 /// alone.
-///
-/// Deleting a recording takes a while: 23-33 ms for the 72 MB of a 100 s lockstep run on this
-/// project's machine, as the file system frees its blocks, while every process of the run
-/// creates its iceoryx2 files on the same file system. So `run.mcap` is only renamed to
-/// `run.mcap.tmp` here (which nothing else writes, and which a later run also counts as another
-/// run's file, should this monitor be killed before it is gone); the returned [`OldRecording`]
-/// deletes it once the links are up.
-fn prepare_out_dir(dir: &Path, force: bool) -> Result<OldRecording> {
+fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
     if dir.exists() && !dir.is_dir() {
         bail!(BadInput(format!(
             "--out {}: is a file, not a directory",
@@ -448,7 +441,6 @@ fn prepare_out_dir(dir: &Path, force: bool) -> Result<OldRecording> {
             .iter()
             .filter_map(|p| Some(p.file_name()?.to_string_lossy().into_owned())),
     );
-    let mut doomed = None;
     if !found.is_empty() {
         if !force {
             bail!(BadInput(format!(
@@ -460,64 +452,10 @@ fn prepare_out_dir(dir: &Path, force: bool) -> Result<OldRecording> {
         }
         for f in &found {
             let p = dir.join(f);
-            if f == RECORDING_TMP {
-                doomed = Some(p);
-            } else if f == "run.mcap" && !dir.join(RECORDING_TMP).exists() {
-                let tmp = dir.join(RECORDING_TMP);
-                std::fs::rename(&p, &tmp).with_context(|| format!("removing {}", p.display()))?;
-                doomed = Some(tmp);
-            } else {
-                std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
-            }
+            std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
         }
     }
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    Ok(OldRecording::Renamed(doomed))
-}
-
-/// Where [`prepare_out_dir`] moves another run's `run.mcap`.
-const RECORDING_TMP: &str = "run.mcap.tmp";
-
-/// Another run's recording, moved out of the way by [`prepare_out_dir`], to be deleted.
-#[must_use]
-enum OldRecording {
-    /// Renamed (if there was one), not deleted yet.
-    Renamed(Option<PathBuf>),
-    /// Being deleted on a thread of its own.
-    Deleting(std::thread::JoinHandle<Result<()>>),
-    /// Deleted, or not.
-    Done(Result<()>),
-}
-
-impl OldRecording {
-    /// Starts deleting it on a thread of its own (or deletes it now, if no thread starts).
-    fn delete(self) -> Self {
-        fn delete(p: &Path) -> Result<()> {
-            std::fs::remove_file(p).with_context(|| format!("removing {}", p.display()))
-        }
-        let Self::Renamed(Some(path)) = self else {
-            return self;
-        };
-        let theirs = path.clone();
-        match std::thread::Builder::new()
-            .name("delete-old-run".into())
-            .spawn(move || delete(&theirs))
-        {
-            Ok(handle) => Self::Deleting(handle),
-            Err(_) => Self::Done(delete(&path)),
-        }
-    }
-
-    /// Deletes it, or waits until it is deleted; the error, if it could not be.
-    fn finish(self) -> Result<()> {
-        match self.delete() {
-            Self::Renamed(_) => Ok(()),
-            Self::Deleting(handle) => handle.join().map_err(|_| {
-                anyhow::anyhow!("the thread deleting another run's recording panicked")
-            })?,
-            Self::Done(result) => result,
-        }
-    }
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))
 }
 
 /// Runs `monitor run`.
@@ -548,7 +486,7 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
     // A prefix held by a live run is refused before anything of this run exists: the other
     // run is not touched.
     link.claim(&names).map_err(|e| BadInput(e.to_string()))?;
-    let old_recording = prepare_out_dir(&a.out, a.force)?;
+    prepare_out_dir(&a.out, a.force)?;
     let scenario_toml = scenario.to_toml_string();
     let scenario_path = a.out.join("scenario.toml");
     std::fs::write(&scenario_path, &scenario_toml)
@@ -717,8 +655,6 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
     ports
         .events
         .publish(RunEventKind::Ready, 0, 0, "monitor ready")?;
-    // Every process of the run has made its iceoryx2 files: another run's recording can go.
-    let old_recording = old_recording.delete();
 
     let steps = scenario.steps();
     let mut status = Status::new(a.no_progress, a.status_every, steps, scenario.tick_ns());
@@ -927,7 +863,6 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
         .as_ref()
         .map(crate::verdict::Verdict::broken)
         .unwrap_or_default();
-    let old_deleted = old_recording.finish();
     // As late as can be: only writing the report itself comes after.
     let ended_ns = now_ns();
     if let Some((first, last)) = analysis.truth_stamps() {
@@ -949,7 +884,6 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
     timing_finished?;
     recorded?;
     reported?;
-    old_deleted?;
     if let Some(c) = crash {
         bail!("{c}; what was recorded is in {}", a.out.display());
     }
