@@ -7,7 +7,8 @@
    the plainest iceoryx2 two-process publish/subscribe ping-pong
    (`link/examples/bare_pingpong`, no project code) measured just before, with
    the project's own transport ping-pong (`link/examples/pingpong`) and the
-   plant and controller alone (no monitor) beside them; the run's start-up
+   plant and controller alone (no monitor) and the same run with the monitor
+   folding every sample but writing none (`--record timing`) beside them; the run's start-up
    (`monitor run` to the first tick) and shutdown (last tick to exit), its whole
    wall time, and the samples lost (must be 0).
 2. Real-time tick lateness and round trip (p50/p99/p99.9/max), against a bare
@@ -96,6 +97,11 @@ def main():
         rep = json_of([str(REL / "monitor"), "run", "--allow-fall", "--clock", "lockstep", "--duration", lock_s,
                        "--out", str(d), "--force", "--json", "--no-progress"])
         wall = time.monotonic() - t0
+        # The same run with the monitor folding every sample but writing none to MCAP (only the
+        # events): what the recording itself costs, against the row above.
+        fold = json_of([str(REL / "monitor"), "run", "--allow-fall", "--clock", "lockstep", "--duration", lock_s,
+                        "--record", "timing", "--out", str(out / f"lockstep-fold-{i}"), "--force", "--json",
+                        "--no-progress"])
         lost = sum(rep["dropped"].values())
         rows.append(("lockstep", {
             "steps_per_s": rep["achieved_rate_hz"],
@@ -107,6 +113,8 @@ def main():
             "project_rt_per_s": pp["round_trips_per_s"],
             "project_rt_ns": 1e9 / pp["round_trips_per_s"],
             "alone_steps_per_s": alone,
+            "fold_steps_per_s": fold["achieved_rate_hz"],
+            "fold_lost": sum(fold["dropped"].values()),
             "ratio": rep["achieved_rate_hz"] / bare["round_trips_per_s"],
             "lost": lost,
             "ticks": rep["ticks"],
@@ -158,13 +166,16 @@ def main():
     print("\n### Lockstep with every link recorded vs the bare iceoryx2 ping-pong (same run)\n")
     print(f"case 2, HRNTSMC, {lock_s}, controller and plant spinning, monitor recording everything\n")
     print("| run | lockstep steps/s | bare ping-pong round trips/s | ratio | start-up [ms] | shutdown [ms] | "
-          "wall [s] | samples lost | bare / project round trip [ns] | plant + controller alone, steps/s |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "wall [s] | samples lost (both runs) | bare / project round trip [ns] | plant + controller alone, steps/s (ratio) | "
+          "folding, no samples written, steps/s (ratio) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     ms = lambda v: "-" if v is None else f"{v:.0f}"
     for i, (_, r) in enumerate(x for x in rows if x[0] == "lockstep"):
         print(f"| {i} | {r['steps_per_s']:.0f} | {r['bare_rt_per_s']:.0f} | {r['ratio']:.2f} | "
-              f"{ms(r['startup_ms'])} | {ms(r['shutdown_ms'])} | {r['wall_s']:.2f} | {r['lost']} | "
-              f"{r['bare_rt_ns']:.0f} / {r['project_rt_ns']:.0f} | {r['alone_steps_per_s']:.0f} |")
+              f"{ms(r['startup_ms'])} | {ms(r['shutdown_ms'])} | {r['wall_s']:.2f} | {r['lost'] + r['fold_lost']} | "
+              f"{r['bare_rt_ns']:.0f} / {r['project_rt_ns']:.0f} | "
+              f"{r['alone_steps_per_s']:.0f} ({r['alone_steps_per_s'] / r['bare_rt_per_s']:.2f}) | "
+              f"{r['fold_steps_per_s']:.0f} ({r['fold_steps_per_s'] / r['bare_rt_per_s']:.2f}) |")
 
     print("\n### Real time vs the bare timer loop (same run)\n")
     sched = f"SCHED_FIFO {a.rt_fifo}" if a.rt_fifo else "SCHED_OTHER"
