@@ -163,38 +163,41 @@ def main():
             "same_indexes": lock["sim"]["metrics"] == lock["emulator"]["metrics"],
         }))
 
-    print("\n### Lockstep with every link recorded vs the bare iceoryx2 ping-pong (same run)\n")
-    print(f"case 2, HRNTSMC, {lock_s}, controller and plant spinning, monitor recording everything\n")
-    print("| run | lockstep steps/s | bare ping-pong round trips/s | ratio | start-up [ms] | shutdown [ms] | "
-          "wall [s] | samples lost (both runs) | bare / project round trip [ns] | plant + controller alone, steps/s (ratio) | "
-          "folding, no samples written, steps/s (ratio) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
-    ms = lambda v: "-" if v is None else f"{v:.0f}"
-    for i, (_, r) in enumerate(x for x in rows if x[0] == "lockstep"):
-        print(f"| {i} | {r['steps_per_s']:.0f} | {r['bare_rt_per_s']:.0f} | {r['ratio']:.2f} | "
-              f"{ms(r['startup_ms'])} | {ms(r['shutdown_ms'])} | {r['wall_s']:.2f} | {r['lost'] + r['fold_lost']} | "
-              f"{r['bare_rt_ns']:.0f} / {r['project_rt_ns']:.0f} | "
-              f"{r['alone_steps_per_s']:.0f} ({r['alone_steps_per_s'] / r['bare_rt_per_s']:.2f}) | "
-              f"{r['fold_steps_per_s']:.0f} ({r['fold_steps_per_s'] / r['bare_rt_per_s']:.2f}) |")
-
-    print("\n### Real time vs the bare timer loop (same run)\n")
     sched = f"SCHED_FIFO {a.rt_fifo}" if a.rt_fifo else "SCHED_OTHER"
-    print(f"1 kHz, {rt_s} each, {sched}, controller waiting on events\n")
-    print("| run | lateness [us] bare p50/p99/p99.9/max | plant p50/p99/p99.9/max | p99 ratio | round trip p50/p99/p99.9/max [us] | controller exec p50/p99 [us] | missed | lost |")
-    print("|---|---|---|---|---|---|---|---|")
     q = lambda d: f"{d['p50']:.0f} / {d['p99']:.0f} / {d['p999']:.0f} / {d['max']:.0f}"
-    for i, (_, r) in enumerate(x for x in rows if x[0] == "realtime"):
-        print(f"| {i} | {q(r['base'])} | {q(r['plant'])} | {r['ratio_p99']:.2f} | {q(r['rtt'])} | "
-              f"{r['exec']['p50']:.1f} / {r['exec']['p99']:.1f} | {r['missed']} | {r['lost']} |")
-    print("\n### The wire vs shared memory (same run)\n")
-    print(f"real time {rt_s}, --rig emulator, {sched}; lockstep {lock_s} with --rig sim and then --rig emulator\n")
-    print("| run | UDP read round trip p50/p99/p99.9/max [us] | shm round trip p50/p99/p99.9/max [us] | missing readings | late answers | trips | lockstep steps/s sim / wire | lockstep indexes identical |")
-    print("|---|---|---|---|---|---|---|---|")
-    w = lambda d: f"{d['p50_us']:.0f} / {d['p99_us']:.0f} / {d['p999_us']:.0f} / {d['max_us']:.0f}"
-    for i, (_, r) in enumerate(x for x in rows if x[0] == "wire"):
-        trips = ", ".join(f"{t['rule']}@{t['tick']}" for t in r["trips"]) or "none"
-        print(f"| {i} | {w(r['wire'])} | {q(r['shm'])} | {r['missing']} | {r['rejected']['out_of_order']} | "
-              f"{trips} | {r['lock_sim']:.0f} / {r['lock_wire']:.0f} | {r['same_indexes']} |")
+    if "lockstep" in parts:
+        print("\n### Lockstep with every link recorded vs the bare iceoryx2 ping-pong (same run)\n")
+        print(f"case 2, HRNTSMC, {lock_s}, controller and plant spinning, monitor recording everything\n")
+        print("| run | lockstep steps/s | bare ping-pong round trips/s | ratio | start-up [ms] | shutdown [ms] | "
+              "wall [s] | samples lost (both runs) | bare / project round trip [ns] | plant + controller alone, steps/s (ratio) | "
+              "folding, no samples written, steps/s (ratio) |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|")
+        ms = lambda v: "-" if v is None else f"{v:.0f}"
+        for i, (_, r) in enumerate(x for x in rows if x[0] == "lockstep"):
+            print(f"| {i} | {r['steps_per_s']:.0f} | {r['bare_rt_per_s']:.0f} | {r['ratio']:.2f} | "
+                  f"{ms(r['startup_ms'])} | {ms(r['shutdown_ms'])} | {r['wall_s']:.2f} | {r['lost'] + r['fold_lost']} | "
+                  f"{r['bare_rt_ns']:.0f} / {r['project_rt_ns']:.0f} | "
+                  f"{r['alone_steps_per_s']:.0f} ({r['alone_steps_per_s'] / r['bare_rt_per_s']:.2f}) | "
+                  f"{r['fold_steps_per_s']:.0f} ({r['fold_steps_per_s'] / r['bare_rt_per_s']:.2f}) |")
+
+    if "realtime" in parts:
+        print("\n### Real time vs the bare timer loop (same run)\n")
+        print(f"1 kHz, {rt_s} each, {sched}, controller waiting on events\n")
+        print("| run | lateness [us] bare p50/p99/p99.9/max | plant p50/p99/p99.9/max | p99 ratio | round trip p50/p99/p99.9/max [us] | controller exec p50/p99 [us] | missed | lost |")
+        print("|---|---|---|---|---|---|---|---|")
+        for i, (_, r) in enumerate(x for x in rows if x[0] == "realtime"):
+            print(f"| {i} | {q(r['base'])} | {q(r['plant'])} | {r['ratio_p99']:.2f} | {q(r['rtt'])} | "
+                  f"{r['exec']['p50']:.1f} / {r['exec']['p99']:.1f} | {r['missed']} | {r['lost']} |")
+    if "wire" in parts:
+        print("\n### The wire vs shared memory (same run)\n")
+        print(f"real time {rt_s}, --rig emulator, {sched}; lockstep {lock_s} with --rig sim and then --rig emulator\n")
+        print("| run | UDP read round trip p50/p99/p99.9/max [us] | shm round trip p50/p99/p99.9/max [us] | missing readings | late answers | trips | lockstep steps/s sim / wire | lockstep indexes identical |")
+        print("|---|---|---|---|---|---|---|---|")
+        w = lambda d: f"{d['p50_us']:.0f} / {d['p99_us']:.0f} / {d['p999_us']:.0f} / {d['max_us']:.0f}"
+        for i, (_, r) in enumerate(x for x in rows if x[0] == "wire"):
+            trips = ", ".join(f"{t['rule']}@{t['tick']}" for t in r["trips"]) or "none"
+            print(f"| {i} | {w(r['wire'])} | {q(r['shm'])} | {r['missing']} | {r['rejected']['out_of_order']} | "
+                  f"{trips} | {r['lock_sim']:.0f} / {r['lock_wire']:.0f} | {r['same_indexes']} |")
     (out / "bench.json").write_text(json.dumps(rows, indent=2))
     print(f"\nraw results: {out / 'bench.json'}", file=sys.stderr)
 
