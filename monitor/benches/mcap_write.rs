@@ -4,8 +4,8 @@
 //! page cache is in the number.
 //!
 //! * `encode only`: the CDR encoding alone, the floor of any writer;
-//! * `lockstep run`: the options `monitor run --clock lockstep` writes with (chunks, stored
-//!   uncompressed, chunk CRCs, message indexes);
+//! * `lockstep run`: the options `monitor run --clock lockstep` writes with
+//!   ([`write_options`]: chunks, stored uncompressed, chunk CRCs, message indexes);
 //! * one option changed at a time: no chunk CRCs, no message indexes, no chunks at all, zstd
 //!   chunks (the real-time default);
 //! * `one message per 256 steps`: the same bytes, a batch of 256 steps per channel as one
@@ -21,9 +21,9 @@ use std::io::Cursor;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use link::{ForceCommand, Measurement, PlantTruth, Telemetry};
+use mcap::WriteOptions;
 use mcap::records::MessageHeader;
-use mcap::{Compression, WriteOptions};
-use monitor::record::{MESSAGE_ENCODING, Record, SCHEMA_ENCODING, Topic};
+use monitor::record::{Chunks, MESSAGE_ENCODING, Record, SCHEMA_ENCODING, Topic, write_options};
 
 /// Steps written per iteration: enough that opening and finishing the file are a small part.
 const STEPS: u64 = 10_000;
@@ -107,10 +107,7 @@ fn step(i: u64) -> [Record; 4] {
 /// A writer into memory with every topic's schema and channel; the channel ids by topic.
 fn open(options: WriteOptions) -> (mcap::Writer<Cursor<Vec<u8>>>, BTreeMap<&'static str, u16>) {
     let bytes = Vec::with_capacity(8 << 20);
-    let mut writer = options
-        .compression_threads(0)
-        .create(Cursor::new(bytes))
-        .unwrap();
+    let mut writer = options.create(Cursor::new(bytes)).unwrap();
     let mut channels = BTreeMap::new();
     for topic in Topic::ALL {
         let schema = writer
@@ -173,9 +170,9 @@ fn write_batched(records: &[Record]) -> usize {
     writer.into_inner().into_inner().len()
 }
 
-/// What a lockstep run writes with (`Chunks::None` in `monitor::record::writer`).
+/// What a lockstep run writes with.
 fn lockstep_options() -> WriteOptions {
-    WriteOptions::new().compression(None)
+    write_options(Chunks::default_for(true))
 }
 
 fn bench(c: &mut Criterion) {
@@ -205,10 +202,7 @@ fn bench(c: &mut Criterion) {
             lockstep_options().emit_message_indexes(false),
         ),
         ("no chunks", lockstep_options().use_chunks(false)),
-        (
-            "zstd chunks",
-            WriteOptions::new().compression(Some(Compression::Zstd)),
-        ),
+        ("zstd chunks", write_options(Chunks::default_for(false))),
     ];
     for (name, options) in variants {
         group.bench_function(name, |b| {

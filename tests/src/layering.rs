@@ -4,7 +4,7 @@
 //! | --- | --- |
 //! | `common` names no iceoryx2, no MCAP and no clock | its manifest has no `iceoryx2`, `mcap`, `runtime` (the clock), `nix` or `libc` dependency; its code has no `iceoryx2::`, `mcap::`, `Instant`, `SystemTime`, `UNIX_EPOCH`, `now_ns` or `clock_gettime` |
 //! | only `link` names iceoryx2 | no other manifest depends on `iceoryx2`; no other code has `iceoryx2::` or `use iceoryx2` |
-//! | only the monitor's recording module writes MCAP | no code outside `monitor/src/record.rs` and `monitor/src/record/` has `mcap::Writer`, `mcap::WriteOptions` or `mcap::write`; only the monitor's manifest depends on `mcap` |
+//! | only the monitor's recording module writes MCAP | no code outside `monitor/src/record.rs`, `monitor/src/record/` and the monitor's tests and benches has `mcap::Writer`, `mcap::WriteOptions` or `mcap::write`; only the monitor's manifest depends on `mcap` |
 //! | `plant-proc` and `controller-proc` do not depend on each other | neither manifest names the other in `[dependencies]`, `[dev-dependencies]` or `[build-dependencies]` (also per target) |
 //!
 //! Code means Rust source with its comments (`//` to the end of a line) and the insides of its
@@ -247,13 +247,16 @@ pub fn check(root: &Path) -> Result<Vec<Violation>, String> {
                 }
             }
         }
-        // Outside the recording module only the monitor's tests may write MCAP themselves: they
-        // fabricate files of other programs, which our writer cannot make.
+        // Outside the recording module only the monitor's tests and benches may write MCAP
+        // themselves: the tests fabricate files of other programs, which our writer cannot
+        // make, and the benches measure the mcap crate's writer with the recording module's
+        // options against others.
         let recording = |f: &&PathBuf| {
             let rel = f.strip_prefix(root).unwrap_or(f);
             !(rel.starts_with("monitor/src/record")
                 || rel == Path::new("monitor/src/record.rs")
-                || rel.starts_with("monitor/tests"))
+                || rel.starts_with("monitor/tests")
+                || rel.starts_with("monitor/benches"))
         };
         let outside: Vec<PathBuf> = files.iter().filter(recording).cloned().collect();
         for hit in find(

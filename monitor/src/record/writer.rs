@@ -567,14 +567,10 @@ fn close(writer: McapWriter) -> Result<u64> {
         .map(|m| m.len())
 }
 
-/// Writes everything that precedes the messages and flushes it to the file.
-fn start_file(
-    file: File,
-    meta: RunMetadata,
-    scenario_toml: &str,
-    chunks: Chunks,
-) -> Result<(McapWriter, [u16; Topic::ALL.len()])> {
-    let options = WriteOptions::new()
+/// The `mcap` writer options of a run's file, with its chunks as `chunks` says (also what
+/// `benches/mcap_write.rs` measures).
+pub fn write_options(chunks: Chunks) -> WriteOptions {
+    WriteOptions::new()
         .compression(match chunks {
             Chunks::Zstd => Some(Compression::Zstd),
             Chunks::None => None,
@@ -585,8 +581,18 @@ fn start_file(
             "pendulum-hil monitor {}; {}",
             env!("CARGO_PKG_VERSION"),
             mcap::LIBRARY_IDENTIFIER
-        ));
-    let mut writer = options.create(BufWriter::with_capacity(1 << 18, SyncAhead::new(file)))?;
+        ))
+}
+
+/// Writes everything that precedes the messages and flushes it to the file.
+fn start_file(
+    file: File,
+    meta: RunMetadata,
+    scenario_toml: &str,
+    chunks: Chunks,
+) -> Result<(McapWriter, [u16; Topic::ALL.len()])> {
+    let mut writer =
+        write_options(chunks).create(BufWriter::with_capacity(1 << 18, SyncAhead::new(file)))?;
     writer.write_metadata(&Metadata {
         name: RUN_METADATA_NAME.to_owned(),
         metadata: meta,
