@@ -23,7 +23,9 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use link::{ForceCommand, Measurement, PlantTruth, Telemetry};
 use mcap::WriteOptions;
 use mcap::records::MessageHeader;
-use monitor::record::{Chunks, MESSAGE_ENCODING, Record, SCHEMA_ENCODING, Topic, write_options};
+use monitor::record::{
+    Chunks, MESSAGE_ENCODING, Record, SCHEMA_ENCODING, Topic, message_header, write_options,
+};
 
 /// Steps written per iteration: enough that opening and finishing the file are a small part.
 const STEPS: u64 = 10_000;
@@ -132,12 +134,7 @@ fn write_each(options: WriteOptions, records: &[Record]) -> usize {
     for record in records {
         buf.clear();
         record.encode_into(&mut buf);
-        let header = MessageHeader {
-            channel_id: channels[record.topic().name()],
-            sequence: record.seq() as u32,
-            log_time: record.log_time_ns(),
-            publish_time: record.publish_time_ns(),
-        };
+        let header = message_header(record, channels[record.topic().name()]);
         writer.write_to_known_channel(&header, &buf).unwrap();
     }
     writer.finish().unwrap();

@@ -584,6 +584,18 @@ pub fn write_options(chunks: Chunks) -> WriteOptions {
         ))
 }
 
+/// The MCAP message header of `record` on channel `channel_id` (also what
+/// `benches/mcap_write.rs` writes).
+pub fn message_header(record: &Record, channel_id: u16) -> MessageHeader {
+    MessageHeader {
+        channel_id,
+        // MCAP sequences are u32: the low 32 bits of `seq` (documented in the module docs).
+        sequence: record.seq() as u32,
+        log_time: record.log_time_ns(),
+        publish_time: record.publish_time_ns(),
+    }
+}
+
 /// Writes everything that precedes the messages and flushes it to the file.
 fn start_file(
     file: File,
@@ -745,13 +757,7 @@ impl WriterThread {
         let topic = record.topic();
         self.buf.clear();
         record.encode_into(&mut self.buf);
-        let header = MessageHeader {
-            channel_id: self.channels[topic.index()],
-            // MCAP sequences are u32: the low 32 bits of `seq` (documented in the module docs).
-            sequence: record.seq() as u32,
-            log_time: record.log_time_ns(),
-            publish_time: record.publish_time_ns(),
-        };
+        let header = message_header(record, self.channels[topic.index()]);
         open_writer(&mut self.writer)?
             .write_to_known_channel(&header, &self.buf)
             .with_context(|| format!("writing a message to {}", topic.name()))?;
