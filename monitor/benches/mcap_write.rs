@@ -23,9 +23,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use link::{ForceCommand, Measurement, PlantTruth, Telemetry};
 use mcap::WriteOptions;
 use mcap::records::MessageHeader;
-use monitor::record::{
-    Chunks, MESSAGE_ENCODING, Record, SCHEMA_ENCODING, Topic, message_header, write_options,
-};
+use monitor::record::{Chunks, Record, Topic, add_topics, message_header, write_options};
 
 /// Steps written per iteration: enough that opening and finishing the file are a small part.
 const STEPS: u64 = 10_000;
@@ -106,24 +104,13 @@ fn step(i: u64) -> [Record; 4] {
     ]
 }
 
-/// A writer into memory with every topic's schema and channel; the channel ids by topic.
+/// A writer into memory with every topic's schema and channel, as a run's file has them; the
+/// channel ids by topic name.
 fn open(options: WriteOptions) -> (mcap::Writer<Cursor<Vec<u8>>>, BTreeMap<&'static str, u16>) {
     let bytes = Vec::with_capacity(8 << 20);
     let mut writer = options.create(Cursor::new(bytes)).unwrap();
-    let mut channels = BTreeMap::new();
-    for topic in Topic::ALL {
-        let schema = writer
-            .add_schema(
-                topic.schema_name(),
-                SCHEMA_ENCODING,
-                topic.schema_text().as_bytes(),
-            )
-            .unwrap();
-        let id = writer
-            .add_channel(schema, topic.name(), MESSAGE_ENCODING, &BTreeMap::new())
-            .unwrap();
-        channels.insert(topic.name(), id);
-    }
+    let ids = add_topics(&mut writer).unwrap();
+    let channels = Topic::ALL.iter().map(|t| t.name()).zip(ids).collect();
     (writer, channels)
 }
 

@@ -65,7 +65,7 @@ pub use scan::{Item, ScanEnd, scan};
 pub use topic::{Record, Topic};
 pub use writer::{
     BATCH, DEFAULT_QUEUE_CAPACITY, FLUSH_INTERVAL, PROVENANCE_METADATA_NAME, RebuildStats,
-    Rebuilder, RecordStats, Recorder, WhenFull, message_header, write_options,
+    Rebuilder, RecordStats, Recorder, WhenFull, add_topics, message_header, write_options,
 };
 
 use std::collections::BTreeMap;

@@ -27,7 +27,7 @@
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender};
@@ -596,6 +596,26 @@ pub fn message_header(record: &Record, channel_id: u16) -> MessageHeader {
     }
 }
 
+/// Adds every topic's schema and channel to `writer`; the channel ids, in the order of
+/// [`Topic::ALL`] (also what `benches/mcap_write.rs` writes into).
+pub fn add_topics<W: Write + Seek>(
+    writer: &mut mcap::Writer<W>,
+) -> mcap::McapResult<[u16; Topic::ALL.len()]> {
+    let channel_meta =
+        BTreeMap::from([("payload_version".to_owned(), PAYLOAD_VERSION.to_string())]);
+    let mut channels = [0_u16; Topic::ALL.len()];
+    for topic in Topic::ALL {
+        let schema = writer.add_schema(
+            topic.schema_name(),
+            SCHEMA_ENCODING,
+            topic.schema_text().as_bytes(),
+        )?;
+        channels[topic.index()] =
+            writer.add_channel(schema, topic.name(), MESSAGE_ENCODING, &channel_meta)?;
+    }
+    Ok(channels)
+}
+
 /// Writes everything that precedes the messages and flushes it to the file.
 fn start_file(
     file: File,
@@ -616,18 +636,7 @@ fn start_file(
         media_type: SCENARIO_MEDIA_TYPE.to_owned(),
         data: Cow::Borrowed(scenario_toml.as_bytes()),
     })?;
-    let channel_meta =
-        BTreeMap::from([("payload_version".to_owned(), PAYLOAD_VERSION.to_string())]);
-    let mut channels = [0_u16; Topic::ALL.len()];
-    for topic in Topic::ALL {
-        let schema = writer.add_schema(
-            topic.schema_name(),
-            SCHEMA_ENCODING,
-            topic.schema_text().as_bytes(),
-        )?;
-        channels[topic.index()] =
-            writer.add_channel(schema, topic.name(), MESSAGE_ENCODING, &channel_meta)?;
-    }
+    let channels = add_topics(&mut writer)?;
     writer.flush()?;
     Ok((writer, channels))
 }
