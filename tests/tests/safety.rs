@@ -89,10 +89,18 @@ fn sigkill_of_the_controller_trips_the_watchdog_and_zeroes_the_force_within_two_
     let rec = read_run(out.path());
     assert_crash_named("controller-proc", &stderr, &rec.events);
     let j = last_fresh(&rec.truth);
+    // The plant ticks on until its peer check finds the controller gone (every 100 ms), and
+    // stops after the tick of that check, whose force is zero. A check that falls right after
+    // the kill ends the run at j+1 (seen in CI under stress-ng), before the watchdog's j+2.
     assert!(
-        rec.truth.len() > j + 2,
-        "the plant went on for {} ticks after the last command",
-        rec.truth.len() - j
+        rec.truth.len() > j + 1,
+        "the plant recorded no tick after the last command (tick {j})"
+    );
+    let last = rec.truth.last().unwrap();
+    assert_eq!(
+        last.u_applied, 0.0,
+        "tick {}: the plant stopped with force on the rig",
+        last.seq
     );
     // The held force at j+1 at most, zero from j+2 on, until the plant stopped.
     for t in &rec.truth[j + 2..] {
