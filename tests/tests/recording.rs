@@ -247,7 +247,20 @@ fn a_timing_only_recording_has_a_complete_report_and_hlog() {
     assert_eq!(live["events"]["count"], kept[&Topic::Events]);
     assert_eq!(index_bits(&live), index_bits(&full));
     assert!(index_bits(&live).iter().all(Option::is_some));
-    assert_eq!(live["samples"], full["samples"]);
+    // The data links' counts are the run's. The events' are not all: the controller re-sends
+    // Ready until the plant starts, more often on a busy machine.
+    for link in ["truth", "measurement", "command", "telemetry"] {
+        assert_eq!(live["samples"][link], full["samples"][link], "{link}");
+    }
+    let but_ready = |r: &serde_json::Value| {
+        let mut kinds = r["events"]["by_kind"].clone();
+        kinds
+            .as_object_mut()
+            .expect("events by kind")
+            .remove("ready");
+        kinds
+    };
+    assert_eq!(but_ready(&live), but_ready(&full));
     assert_eq!(live["ticks"], 3001);
     // Lockstep timing is of the machine, but the counts are the run's.
     for tag in ["round_trip", "controller_exec"] {
