@@ -8,7 +8,7 @@ use crate::baseline::Baseline;
 use crate::provenance::{Resident, RunFacts};
 use crate::record::{
     COMPRESSION_KEY, Chunks, PROVENANCE_METADATA_NAME, RECORD_MODE_KEY, Record, RecordArgs,
-    RecordMode, Recorder, WhenFull, split_files,
+    RecordMode, Recorder, WhenFull, split_index,
 };
 use crate::report::Report;
 use crate::rig_choice::{RigChoice, start_emulator};
@@ -435,12 +435,20 @@ fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
         .flat_map(|f| [(*f).to_owned(), format!("{f}.tmp")])
         .filter(|f| dir.join(f).exists())
         .collect();
-    // The files of a split recording (`run-000.mcap`, …).
-    found.extend(
-        split_files(dir)
-            .iter()
-            .filter_map(|p| Some(p.file_name()?.to_string_lossy().into_owned())),
-    );
+    // The files of a split recording (`run-000.mcap`, …), and one's temporary file (a monitor
+    // killed while opening it).
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        let mut split: Vec<(u64, String)> = entries
+            .filter_map(Result::ok)
+            .filter_map(|e| e.file_name().into_string().ok())
+            .filter_map(|name| {
+                let i = split_index(name.strip_suffix(".tmp").unwrap_or(&name))?;
+                Some((i, name))
+            })
+            .collect();
+        split.sort();
+        found.extend(split.into_iter().map(|(_, name)| name));
+    }
     if !found.is_empty() {
         if !force {
             bail!(BadInput(format!(

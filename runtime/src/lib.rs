@@ -157,14 +157,19 @@ pub fn write_json<T: Serialize>(path: &std::path::Path, value: &T) -> std::io::R
     write_whole(path, (json + "\n").as_bytes())
 }
 
+/// The name `path` is written under until it is whole: `path` + `.tmp`.
+pub fn tmp_path(path: &std::path::Path) -> std::path::PathBuf {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    tmp.into()
+}
+
 /// Writes `bytes` to `path` whole or not at all: into `path` + `.tmp`, synced, then renamed
 /// over `path`. A write that fails (a full disk) removes the temporary file and leaves no
 /// cut-off file behind.
 pub fn write_whole(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
     use std::io::Write as _;
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = std::path::PathBuf::from(tmp);
+    let tmp = tmp_path(path);
     let written = std::fs::File::create(&tmp).and_then(|mut f| {
         f.write_all(bytes)?;
         f.sync_all()

@@ -197,13 +197,15 @@ fn options_the_help_spells_are_accepted_as_spelled() {
 fn an_output_directory_of_another_run_is_refused_unless_force_removes_its_files() {
     let prefix = unique_prefix("reuse");
     let out = OutDir::new(&prefix);
-    // Another run's files, and one of the user's.
+    // Another run's files (one the temporary file of a split file, which a monitor killed
+    // while opening it leaves), and one of the user's.
     for f in [
         "report.md",
         "report.json",
         "plant.json",
         "rig.json",
         "rig.log",
+        "run-004.mcap.tmp",
     ] {
         std::fs::write(out.path().join(f), "another run").unwrap();
     }
@@ -215,7 +217,8 @@ fn an_output_directory_of_another_run_is_refused_unless_force_removes_its_files(
     assert!(stdout.is_empty());
     assert!(
         stderr.contains(
-            "holds another run's files (report.json, report.md, plant.json, rig.json, rig.log)"
+            "holds another run's files (report.json, report.md, plant.json, rig.json, rig.log, \
+             run-004.mcap.tmp)"
         ) && stderr.contains("--force"),
         "{stderr}"
     );
@@ -235,6 +238,7 @@ fn an_output_directory_of_another_run_is_refused_unless_force_removes_its_files(
     // The old run's files are gone (this run writes no rig.json), the new ones are this run's.
     assert!(!out.path().join("rig.json").exists());
     assert!(!out.path().join("rig.log").exists());
+    assert!(!out.path().join("run-004.mcap.tmp").exists());
     assert!(
         std::fs::read_to_string(out.path().join("report.md"))
             .unwrap()

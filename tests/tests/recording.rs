@@ -353,14 +353,23 @@ fn a_split_run_killed_with_sigkill_leaves_closed_files_readable_and_the_last_rec
     assert!(monitor.wait_or_kill(LIMIT).is_some());
     assert!(wait_no_children(&prefix, LIMIT).is_some());
     let files = split_files(out.path());
-    let (open, closed) = files.split_last().unwrap();
+    // The last file is the one being written when the monitor died, unless it died between
+    // closing one file and naming the next (which leaves at most that one's `.tmp`, with no
+    // message in it).
+    let last = files.last().expect("split files");
+    let (open, closed) = match RunFile::open(last) {
+        Ok(_) => (None, &files[..]),
+        Err(_) => (Some(last), &files[..files.len() - 1]),
+    };
     assert!(closed.len() >= 2, "{files:?}");
     let records = records_of(closed);
     let truth = seqs(&records, Topic::Truth);
     assert!(truth.iter().enumerate().all(|(i, s)| *s == i as u64));
-    // The file being written when the monitor died has no end: `monitor recover` finishes it,
-    // and its ticks follow on from the closed files'.
-    assert!(RunFile::open(open).is_err());
+    let Some(open) = open else {
+        return;
+    };
+    // The file being written has no end: `monitor recover` finishes it, and its ticks follow
+    // on from the closed files'.
     let fixed = out.path().join("fixed.mcap");
     let (o, f) = (open.display().to_string(), fixed.display().to_string());
     let (status, _, stderr) = run_with_limit(

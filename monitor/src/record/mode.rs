@@ -158,15 +158,20 @@ pub fn split_files(dir: &Path) -> Vec<PathBuf> {
     };
     let mut found: Vec<(u64, PathBuf)> = entries
         .filter_map(Result::ok)
-        .filter_map(|e| {
-            let name = e.file_name().into_string().ok()?;
-            let digits = name.strip_prefix("run-")?.strip_suffix(".mcap")?;
-            (digits.len() >= 3 && digits.bytes().all(|b| b.is_ascii_digit()))
-                .then(|| Some((digits.parse().ok()?, e.path())))?
-        })
+        .filter_map(|e| Some((split_index(e.file_name().to_str()?)?, e.path())))
         .collect();
     found.sort();
     found.into_iter().map(|(_, p)| p).collect()
+}
+
+/// The index of a split file's name (`run-007.mcap` is 7); `None` for any other name.
+pub fn split_index(name: &str) -> Option<u64> {
+    let digits = name.strip_prefix("run-")?.strip_suffix(".mcap")?;
+    if digits.len() >= 3 && digits.bytes().all(|b| b.is_ascii_digit()) {
+        digits.parse().ok()
+    } else {
+        None
+    }
 }
 
 #[cfg(test)]

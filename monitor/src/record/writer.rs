@@ -349,11 +349,17 @@ impl Recorder {
             scenario: scenario_toml.to_owned(),
             chunks: options.chunks,
         });
-        let (file_path, meta) = match &rotation {
-            Some(r) => (split_path(path, 0), r.file_meta()),
-            None => (path.to_owned(), meta),
+        let (file_path, (writer, channels)) = match &rotation {
+            Some(r) => {
+                let first = split_path(path, 0);
+                let opened = open_split_file(&first, r.file_meta(), scenario_toml, r.chunks)?;
+                (first, opened)
+            }
+            None => (
+                path.to_owned(),
+                open_file(path, meta, scenario_toml, options.chunks)?,
+            ),
         };
-        let (writer, channels) = open_file(&file_path, meta, scenario_toml, options.chunks)?;
         let batch = options.batch.clamp(1, options.capacity);
         // Drop: the bound is in records (`queued`), so that the small batches of an idle
         // producer do not use up the queue; Wait: in batches, which the sender waits for.
@@ -506,7 +512,8 @@ impl Drop for Recorder {
     }
 }
 
-/// Creates `path` and writes everything that precedes the messages.
+/// Creates `path` and writes everything that precedes the messages (`path` is the caller's:
+/// whatever it names, a device or a link, is written to).
 fn open_file(
     path: &Path,
     meta: RunMetadata,
@@ -516,6 +523,32 @@ fn open_file(
     let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
     start_file(file, meta, scenario_toml, chunks)
         .with_context(|| format!("writing {}", path.display()))
+}
+
+/// [`open_file`] for a split file, whose name the recorder makes up: it is written as
+/// `NAME.tmp` and renamed once its preamble is on disk, so that a split file that exists always
+/// says what it is (its header, run metadata, scenario and channels), even when the monitor
+/// dies while opening it. A kill in that moment leaves only the `.tmp` file, which holds no
+/// message (and which `monitor run --force` removes with the rest).
+fn open_split_file(
+    path: &Path,
+    meta: RunMetadata,
+    scenario_toml: &str,
+    chunks: Chunks,
+) -> Result<(McapWriter, [u16; Topic::ALL.len()])> {
+    let tmp = runtime::tmp_path(path);
+    let file = File::create(&tmp).with_context(|| format!("creating {}", path.display()))?;
+    let started = start_file(file, meta, scenario_toml, chunks)
+        .with_context(|| format!("writing {}", path.display()))
+        .and_then(|opened| {
+            std::fs::rename(&tmp, path)
+                .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+            Ok(opened)
+        });
+    if started.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    started
 }
 
 /// Where a split recording is: the next file's index and when it starts.
@@ -718,7 +751,7 @@ impl WriterThread {
                 closed.with_context(|| format!("closing {}", self.path.display()))?;
         }
         self.path = path;
-        let (writer, channels) = open_file(&self.path, meta, &r.scenario, r.chunks)?;
+        let (writer, channels) = open_split_file(&self.path, meta, &r.scenario, r.chunks)?;
         self.writer = Some(writer);
         self.channels = channels;
         Ok(())
@@ -1095,6 +1128,32 @@ mod tests {
         }
         assert_eq!(back.len(), written.len());
         assert!(back.iter().zip(&written).all(|(a, b)| same_bits(a, b)));
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_split_file_that_exists_already_names_its_channels() {
+        // What a monitor killed right after opening a (split) file leaves: no `.tmp`, and
+        // a file whose preamble is on disk, so that `monitor recover` rebuilds a recording.
+        let dir = scratch_dir("preamble");
+        let path = dir.join("run-002.mcap");
+        let (writer, _) = open_split_file(&path, meta(), SCENARIO, Chunks::Zstd).unwrap();
+        assert!(!runtime::tmp_path(&path).exists());
+        let mut topics = Vec::new();
+        let end = scan(&path, |item| {
+            if let Item::Channel(c) = item {
+                topics.push(c.topic.clone());
+            }
+        })
+        .unwrap();
+        assert!(!end.finished);
+        assert_eq!(topics, Topic::ALL.map(|t| t.name().to_owned()));
+        drop(writer);
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, ["run-002.mcap"]);
         std::fs::remove_dir_all(dir).unwrap();
     }
 
