@@ -43,8 +43,10 @@ fn misses_by_cause(rep: &serde_json::Value) -> Vec<u64> {
 #[test]
 fn a_real_time_report_has_the_segments_and_attributes_every_miss() {
     let (out, rep) = real_time_run("rt-segments", &[]);
+    // How many of the 2001 ticks had their answer in time is the machine's (832 in one CI run
+    // on a busy machine); that some did, and that the report counts exactly those, is not.
     let round_trips = rep["timing"]["round_trip"]["count"].as_u64().unwrap();
-    assert!(round_trips > 1_000, "{}", rep["timing"]);
+    assert!(round_trips > 0, "{}", rep["timing"]);
     // One segment of each kind per round trip: the same commands.
     for tag in SEGMENTS {
         assert_eq!(
@@ -57,6 +59,8 @@ fn a_real_time_report_has_the_segments_and_attributes_every_miss() {
     // In the truth: the segments are there exactly where a round trip is, and the running
     // counts never exceed the misses.
     let rec = read_run(out.path());
+    let timed = rec.truth.iter().filter(|t| t.round_trip_ns > 0).count();
+    assert_eq!(timed as u64, round_trips);
     for t in &rec.truth {
         let has = [t.wake_ns, t.compute_ns, t.delivery_ns]
             .iter()
