@@ -89,15 +89,25 @@ fn a_stopped_plant_stalls_once_and_never_bursts() {
     let trailing = flagged.iter().filter(|&&s| s > last_measured).count() as u64;
     assert_eq!(declared + trailing, stalled_ticks);
 
-    // No burst: nothing lost on the measurement link, at the controller or the monitor.
-    assert_eq!(rep["dropped"]["measurement@controller"], 0, "{rep}");
+    // No burst (the measurements above are one per unstalled tick): nothing lost on the
+    // monitor's lossless links. The controller's link holds 64 samples, which a burst of the
+    // stalled ticks would overflow; it can still overflow when the machine starves the
+    // controller itself (39 lost in one CI run whose whole machine was held up: 186 stalls in
+    // 6 s), counted, and then the declarations that the lost samples carried are not seen.
     assert_eq!(rep["dropped"]["measurement@monitor"], 0, "{rep}");
     assert_eq!(rep["dropped"]["truth@monitor"], 0, "{rep}");
     let controller = json_file(&out.path().join("controller.json"));
+    let at_controller = &controller["links"]["measurement"];
     assert_eq!(
-        controller["links"]["measurement"]["skipped"], declared,
+        rep["dropped"]["measurement@controller"], at_controller["lost"],
         "{controller}"
     );
+    let skipped = at_controller["skipped"].as_u64().unwrap();
+    if at_controller["lost"] == 0 {
+        assert_eq!(skipped, declared, "{controller}");
+    } else {
+        assert!(skipped <= declared, "{controller}");
+    }
 
     // A stopped plant is not a crashed one. `monitor_run` passes `--allow-fall`, so a fall here
     // is the run's outcome, not a broken limit (tests/tests/soak.rs has the fall that breaks one).
