@@ -8,7 +8,7 @@ use crate::baseline::Baseline;
 use crate::provenance::{Resident, RunFacts};
 use crate::record::{
     COMPRESSION_KEY, Chunks, PROVENANCE_METADATA_NAME, RECORD_MODE_KEY, Record, RecordArgs,
-    RecordMode, Recorder, WhenFull, split_index,
+    RecordMode, Recorder, WhenFull, split_files_and_tmp,
 };
 use crate::report::Report;
 use crate::rig_choice::{RigChoice, start_emulator};
@@ -437,18 +437,11 @@ fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
         .collect();
     // The files of a split recording (`run-000.mcap`, …), and one's temporary file (a monitor
     // killed while opening it).
-    if let Ok(entries) = std::fs::read_dir(dir) {
-        let mut split: Vec<(u64, String)> = entries
-            .filter_map(Result::ok)
-            .filter_map(|e| e.file_name().into_string().ok())
-            .filter_map(|name| {
-                let i = split_index(name.strip_suffix(".tmp").unwrap_or(&name))?;
-                Some((i, name))
-            })
-            .collect();
-        split.sort();
-        found.extend(split.into_iter().map(|(_, name)| name));
-    }
+    found.extend(
+        split_files_and_tmp(dir)
+            .iter()
+            .filter_map(|p| Some(p.file_name()?.to_string_lossy().into_owned())),
+    );
     if !found.is_empty() {
         if !force {
             bail!(BadInput(format!(

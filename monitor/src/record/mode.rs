@@ -153,19 +153,32 @@ pub fn split_path(base: &Path, index: u32) -> PathBuf {
 /// The split files `run-NNN.mcap` in `dir`, in index order (numerically: `run-1000` follows
 /// `run-999`); empty if there are none or `dir` cannot be read.
 pub fn split_files(dir: &Path) -> Vec<PathBuf> {
+    indexed_files(dir, split_index)
+}
+
+/// [`split_files`] and the temporary files of split files (`run-NNN.mcap.tmp`, which a monitor
+/// killed while opening one leaves), in index order: what a new run in `dir` must remove.
+pub fn split_files_and_tmp(dir: &Path) -> Vec<PathBuf> {
+    indexed_files(dir, |name| {
+        split_index(name.strip_suffix(".tmp").unwrap_or(name))
+    })
+}
+
+/// The files in `dir` whose names `index_of` gives an index, in index order.
+fn indexed_files(dir: &Path, index_of: impl Fn(&str) -> Option<u64>) -> Vec<PathBuf> {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return Vec::new();
     };
     let mut found: Vec<(u64, PathBuf)> = entries
         .filter_map(Result::ok)
-        .filter_map(|e| Some((split_index(e.file_name().to_str()?)?, e.path())))
+        .filter_map(|e| Some((index_of(e.file_name().to_str()?)?, e.path())))
         .collect();
     found.sort();
     found.into_iter().map(|(_, p)| p).collect()
 }
 
 /// The index of a split file's name (`run-007.mcap` is 7); `None` for any other name.
-pub fn split_index(name: &str) -> Option<u64> {
+fn split_index(name: &str) -> Option<u64> {
     let digits = name.strip_prefix("run-")?.strip_suffix(".mcap")?;
     if digits.len() >= 3 && digits.bytes().all(|b| b.is_ascii_digit()) {
         digits.parse().ok()
