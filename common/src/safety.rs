@@ -12,16 +12,31 @@
 //! | [`TripRule::Force`] | a command asks for `|u| > force_limit_n`, or for a non-finite force | the force [N] |
 //! | [`TripRule::Track`] | the cart leaves `track_m` (x3, if its channel is valid) | x3 [m] |
 //! | [`TripRule::Fallen`] | `|x1| > fallen_angle_deg` (if its channel is valid) | x1 [deg] |
-//! | [`TripRule::Watchdog`] | `watchdog_cycles` cycles in a row without a fresh command, once a first command was applied | the cycles |
+//! | [`TripRule::Watchdog`] | `watchdog` of plant time without a fresh command, once the watchdog is armed | the time since the last fresh command [ms] |
 //! | [`TripRule::ControllerLost`] | the process says the controller is gone (its publisher left, or its process died) | 0 |
 //! | [`TripRule::LinkLost`] | the rig reports [`RigFaults::LINK_LOST`] | the fault bits |
 //! | [`TripRule::RigFault`] | the rig reports any other fault | the fault bits |
 //!
-//! The watchdog counts cycles, not time, so it is the same rule for both clocks: with the
-//! default of 2, a controller that stops answering after the command applied at tick j leaves
-//! the force held at j+1 and zero from j+2 on.
+//! The watchdog is a time on the plant's own clock: the ticks the supervisor ran since the last
+//! fresh command, times the tick. It is the same rule for both clocks (lockstep counts the same
+//! ticks, so a run stays deterministic): with `watchdog` = W and a tick of T, a controller whose
+//! last fresh command was applied at tick j leaves the force held up to tick j + ceil(W/T) - 1
+//! and zero from j + ceil(W/T) on. The ticks of a stall of the real-time plant itself
+//! ([`PlantLoop::stall`](crate::sim::PlantLoop::stall): its computer ran neither them nor the
+//! supervisor) do not count: the controller's answers arrive during the stall, and the rig's own
+//! silence watchdog is what guards a rig against a stalled host (`docs/rig-contract.md`). The default of [`DEFAULT_WATCHDOG`] and the evidence for it are in
+//! `docs/rig-contract.md` ("Choosing the watchdog").
+//!
+//! The watchdog **arms** once the loop runs steadily: after [`STEADY_TICKS`] ticks in a row each
+//! applied a fresh command, and at the latest one `watchdog` after the first command was
+//! applied. Before that a missing command holds the last force (or zero, before the first), so
+//! the start-up of the links, the first page faults and a controller's first slow answers never
+//! trip it, and a controller that answers once and then never again still trips it one watchdog
+//! after its answer. A dead controller does not wait for the watchdog: the plant watches its
+//! process and trips [`TripRule::ControllerLost`] at the next tick.
 
 use core::fmt;
+use core::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
@@ -46,8 +61,46 @@ pub struct Safety {
     /// the initial angle (a rig that starts hanging sets it above 180, which turns the check
     /// off).
     pub fallen_angle_deg: f64,
-    /// Cycles in a row without a fresh command that trip the watchdog, >= 1.
-    pub watchdog_cycles: u32,
+    /// Longest stretch of plant time without a fresh command before the force is zeroed and
+    /// the rig stopped, at least one tick (`watchdog = "100ms"` in a scenario file, any
+    /// humantime duration). [`DEFAULT_WATCHDOG`] by default; a bench rig tightens it (see
+    /// `docs/rig-contract.md`, "Choosing the watchdog").
+    #[serde(with = "duration_text")]
+    pub watchdog: Duration,
+}
+
+/// The watchdog's default: 100 ms of plant time without a fresh command. The evidence is in
+/// `docs/rig-contract.md` ("Choosing the watchdog"): it is above the longest command outage and
+/// command latency each of the paper's controllers rides through, so it never cuts short an
+/// outage the loop would survive; it is 20 times the worst wake-up of an ordinary virtualised
+/// machine (cyclictest's 5.9 ms maximum on the project's 2-vCPU VM); a worst-case held force of
+/// 30 N moves the cart at most about 0.11 m in it; and it is the default of an EtherCAT drive's
+/// sync-manager watchdog.
+pub const DEFAULT_WATCHDOG: Duration = Duration::from_millis(100);
+
+/// Ticks in a row with a fresh command after which the watchdog arms: the controller has
+/// answered every period for this long, so the links are up and the loop runs steadily.
+pub const STEADY_TICKS: u32 = 10;
+
+/// A [`Duration`] as humantime text in files (`"100ms"`, `"1s 500ms"`), read back by
+/// [`humantime::parse_duration`].
+mod duration_text {
+    use core::time::Duration;
+    use serde::{Deserialize, Deserializer, Serializer, de::Error as _};
+
+    pub fn serialize<S: Serializer>(d: &Duration, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(&humantime::format_duration(*d))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Duration, D::Error> {
+        let text = String::deserialize(d)?;
+        humantime::parse_duration(&text).map_err(|e| {
+            D::Error::custom(format!(
+                "'{}' is not a duration ({e}); write it with its unit, e.g. \"100ms\" or \"1s\"",
+                crate::scenario::excerpt(&text, 40)
+            ))
+        })
+    }
 }
 
 impl Default for Safety {
@@ -57,7 +110,7 @@ impl Default for Safety {
             force_limit_n: 30.0,
             track_m: [-6.0, 6.0],
             fallen_angle_deg: 90.0,
-            watchdog_cycles: 2,
+            watchdog: DEFAULT_WATCHDOG,
         }
     }
 }
@@ -69,12 +122,12 @@ impl Safety {
         force_limit_n: f64::INFINITY,
         track_m: [f64::NEG_INFINITY, f64::INFINITY],
         fallen_angle_deg: 180.0,
-        watchdog_cycles: u32::MAX,
+        watchdog: Duration::MAX,
     };
 
-    /// Validates every field against the scenario's initial state `x0` (a run that would trip
-    /// at its first tick is refused).
-    pub fn validate(&self, x0: &[f64; 4]) -> Result<(), GainError> {
+    /// Validates every field against the scenario's initial state `x0` and its tick `tick_ns`
+    /// (a run that would trip at its first tick is refused).
+    pub fn validate(&self, x0: &[f64; 4], tick_ns: u64) -> Result<(), GainError> {
         if !self.enabled {
             return Ok(());
         }
@@ -103,11 +156,20 @@ impl Safety {
             "must exceed the initial angle |initial_state[0]|",
         )?;
         Check::rule(
-            "watchdog_cycles",
-            f64::from(self.watchdog_cycles),
-            self.watchdog_cycles >= 1,
-            "must be >= 1 cycle",
+            "watchdog",
+            self.watchdog.as_secs_f64() * 1e3,
+            self.watchdog.as_nanos() >= u128::from(tick_ns),
+            "must be at least one tick (1/rate_hz), in ms here",
         )
+    }
+
+    /// The watchdog in whole ticks of `tick_ns`, rounded up: the misses in a row that trip it.
+    pub fn watchdog_ticks(&self, tick_ns: u64) -> u64 {
+        let ticks = self
+            .watchdog
+            .as_nanos()
+            .div_ceil(u128::from(tick_ns.max(1)));
+        u64::try_from(ticks).unwrap_or(u64::MAX).max(1)
     }
 }
 
@@ -187,7 +249,7 @@ impl Trip {
             TripRule::Force => format!("command of {v} N beyond the force limit"),
             TripRule::Track => format!("cart at {v:.4} m, outside the track"),
             TripRule::Fallen => format!("pendulum at {v:.1} deg, fallen"),
-            TripRule::Watchdog => format!("no fresh command for {v} cycles"),
+            TripRule::Watchdog => format!("no fresh command for {v} ms"),
             TripRule::ControllerLost => "the controller is gone".to_owned(),
             TripRule::LinkLost => "the rig's link is lost".to_owned(),
             TripRule::RigFault => {
@@ -202,17 +264,33 @@ impl Trip {
 #[derive(Debug, Clone, Copy)]
 pub struct Supervisor {
     cfg: Safety,
+    tick_ns: u64,
+    watchdog_ticks: u64,
     trip: Option<Trip>,
-    misses: u32,
+    /// Whether a fresh command was applied yet.
+    commanded: bool,
+    /// Supervised ticks since the newest fresh command.
+    misses: u64,
+    /// Supervised ticks since the first fresh command.
+    since_first: u64,
+    /// Fresh commands at consecutive supervised ticks, up to [`STEADY_TICKS`].
+    steady: u32,
+    armed: bool,
 }
 
 impl Supervisor {
-    /// A supervisor with validated settings.
-    pub fn new(cfg: Safety) -> Self {
+    /// A supervisor with validated settings, for a loop of tick `tick_ns`.
+    pub fn new(cfg: Safety, tick_ns: u64) -> Self {
         Self {
             cfg,
+            tick_ns,
+            watchdog_ticks: cfg.watchdog_ticks(tick_ns),
             trip: None,
+            commanded: false,
             misses: 0,
+            since_first: 0,
+            steady: 0,
+            armed: false,
         }
     }
 
@@ -229,6 +307,11 @@ impl Supervisor {
     /// Whether the supervisor tripped.
     pub fn tripped(&self) -> bool {
         self.trip.is_some()
+    }
+
+    /// Whether the watchdog is armed (see the module docs).
+    pub fn watchdog_armed(&self) -> bool {
+        self.armed
     }
 
     fn trip_now(&mut self, rule: TripRule, tick: u64, value: f64) {
@@ -265,19 +348,34 @@ impl Supervisor {
     }
 
     /// The force to write at tick `tick`: `u`, the newest command (held when `fresh` is false),
-    /// unless a rule trips; then zero. `armed` says whether a first command was applied (before
-    /// it the watchdog waits: the controller's first answer may be latencies away).
-    pub fn force(&mut self, tick: u64, u: f64, fresh: bool, armed: bool) -> f64 {
+    /// unless a rule trips; then zero. Ticks come in order, one call each.
+    pub fn force(&mut self, tick: u64, u: f64, fresh: bool) -> f64 {
+        if self.commanded {
+            self.since_first = self.since_first.saturating_add(1);
+        }
         if fresh {
-            self.misses = 0;
             if !u.is_finite() || u.abs() > self.cfg.force_limit_n {
                 self.trip_now(TripRule::Force, tick, u);
             }
-        } else if armed {
-            self.misses = self.misses.saturating_add(1);
-            if self.misses >= self.cfg.watchdog_cycles {
-                self.trip_now(TripRule::Watchdog, tick, f64::from(self.misses));
+            let in_a_row = self.commanded && self.misses == 0;
+            self.steady = if in_a_row {
+                self.steady.saturating_add(1)
+            } else {
+                1
+            };
+            self.commanded = true;
+            self.misses = 0;
+        } else {
+            self.steady = 0;
+            if self.commanded {
+                self.misses = self.misses.saturating_add(1);
             }
+        }
+        self.armed |= self.commanded
+            && (self.steady >= STEADY_TICKS || self.since_first >= self.watchdog_ticks);
+        if self.armed && self.misses >= self.watchdog_ticks {
+            let ms = self.misses.saturating_mul(self.tick_ns) as f64 / 1e6;
+            self.trip_now(TripRule::Watchdog, tick, ms);
         }
         if self.tripped() { 0.0 } else { u }
     }
@@ -298,48 +396,135 @@ mod tests {
         }
     }
 
+    /// A 1 kHz supervisor with a watchdog of `ms`.
+    fn at_1khz(ms: u64) -> Supervisor {
+        Supervisor::new(
+            Safety {
+                watchdog: Duration::from_millis(ms),
+                ..Safety::default()
+            },
+            1_000_000,
+        )
+    }
+
+    /// Arms `s` with fresh commands of `u` at ticks `0..STEADY_TICKS`.
+    fn arm(s: &mut Supervisor, u: f64) -> u64 {
+        for k in 0..u64::from(STEADY_TICKS) {
+            assert_eq!(s.force(k, u, true), u);
+        }
+        assert!(s.watchdog_armed());
+        u64::from(STEADY_TICKS)
+    }
+
     #[test]
-    fn watchdog_zeroes_the_force_at_the_second_missed_cycle_and_latches() {
-        let mut s = Supervisor::new(Safety::default());
+    fn a_2ms_watchdog_zeroes_the_force_at_the_second_missed_cycle_and_latches() {
+        let mut s = at_1khz(2);
         // Before the first command the watchdog waits.
-        assert_eq!(s.force(0, 0.0, false, false), 0.0);
-        assert_eq!(s.force(1, 0.0, false, false), 0.0);
-        assert_eq!(s.force(2, 1.5, true, true), 1.5);
-        assert_eq!(s.force(3, 1.5, false, true), 1.5); // held once
-        assert_eq!(s.force(4, 1.5, false, true), 0.0); // second miss: zero
+        assert_eq!(s.force(0, 0.0, false), 0.0);
+        assert_eq!(s.force(1, 0.0, false), 0.0);
+        let mut s = at_1khz(2);
+        let k = arm(&mut s, 1.5);
+        assert_eq!(s.force(k, 1.5, false), 1.5); // held once: 1 ms since the last fresh one
+        assert_eq!(s.force(k + 1, 1.5, false), 0.0); // 2 ms: zero
         assert_eq!(
             s.trip(),
             Some(Trip {
                 rule: TripRule::Watchdog,
-                tick: 4,
+                tick: k + 1,
                 value: 2.0
             })
         );
         // Latched: a fresh command does not bring the force back.
-        assert_eq!(s.force(5, 1.0, true, true), 0.0);
+        assert_eq!(s.force(k + 2, 1.0, true), 0.0);
     }
 
     #[test]
-    fn a_fresh_command_resets_the_watchdog_count() {
-        let mut s = Supervisor::new(Safety::default());
-        for k in 0..100 {
+    fn the_watchdog_is_a_time_rounded_up_to_whole_ticks() {
+        // 100 ms at 1 kHz: held for 99 ticks after the last fresh command, zero at the 100th.
+        let mut s = at_1khz(100);
+        let k = arm(&mut s, -3.1);
+        let last = k - 1;
+        for t in k..last + 100 {
+            assert_eq!(s.force(t, -3.1, false), -3.1, "tick {t}");
+        }
+        assert_eq!(s.force(last + 100, -3.1, false), 0.0);
+        assert_eq!(
+            s.trip().map(|t| (t.tick, t.value)),
+            Some((last + 100, 100.0))
+        );
+        // 2.5 ms at 1 kHz is 3 ticks; 1.5 ms at 500 Hz is 1 tick.
+        let w = |us: u64, tick_ns: u64| {
+            Safety {
+                watchdog: Duration::from_micros(us),
+                ..Safety::default()
+            }
+            .watchdog_ticks(tick_ns)
+        };
+        assert_eq!((w(2_500, 1_000_000), w(1_500, 2_000_000)), (3, 1));
+        assert_eq!(Safety::OFF.watchdog_ticks(1_000_000), u64::MAX);
+    }
+
+    #[test]
+    fn a_fresh_command_resets_the_watchdog() {
+        let mut s = at_1khz(2);
+        let k = arm(&mut s, 1.0);
+        for t in k..k + 100 {
             // Every other cycle missed: never two in a row.
-            assert_eq!(s.force(k, 1.0, k % 2 == 0, true), 1.0);
+            assert_eq!(s.force(t, 1.0, t % 2 == 0), 1.0);
         }
         assert!(!s.tripped());
     }
 
     #[test]
+    fn start_up_never_trips_before_the_loop_runs_steadily() {
+        // A controller that answers every other tick from its start never runs ten in a row:
+        // the watchdog arms one watchdog (2 ms) after its first answer, and still never trips.
+        let mut s = at_1khz(2);
+        for t in 0..1_000 {
+            assert_eq!(s.force(t, 1.0, t % 2 == 1), 1.0);
+        }
+        assert!(s.watchdog_armed() && !s.tripped());
+        // A first answer at 0, a gap of 39 ticks within a 50 ms
+        // watchdog: not armed, the force held; nine fresh ticks in a row: still not armed; the
+        // tenth arms it.
+        let mut s = at_1khz(50);
+        assert_eq!(s.force(0, 2.0, true), 2.0);
+        for t in 1..40 {
+            assert_eq!(s.force(t, 2.0, false), 2.0);
+        }
+        for t in 40..49 {
+            assert_eq!(s.force(t, 2.0, true), 2.0);
+        }
+        assert!(!s.watchdog_armed());
+        assert_eq!(s.force(49, 2.0, true), 2.0);
+        assert!(s.watchdog_armed() && !s.tripped());
+    }
+
+    #[test]
+    fn a_controller_that_answers_once_trips_one_watchdog_after_its_answer() {
+        let mut s = at_1khz(20);
+        assert_eq!(s.force(5, 1.0, true), 1.0);
+        for t in 6..25 {
+            assert_eq!(s.force(t, 1.0, false), 1.0);
+        }
+        assert_eq!(s.force(25, 1.0, false), 0.0);
+        assert_eq!(
+            s.trip().map(|t| (t.rule, t.tick, t.value)),
+            Some((TripRule::Watchdog, 25, 20.0))
+        );
+    }
+
+    #[test]
     fn force_limit_trips_on_excess_and_on_nan() {
-        let mut s = Supervisor::new(Safety::default());
-        assert_eq!(s.force(0, 30.0, true, true), 30.0); // at the limit: fine
-        assert_eq!(s.force(1, -30.000_001, true, true), 0.0);
+        let mut s = Supervisor::new(Safety::default(), 1_000_000);
+        assert_eq!(s.force(0, 30.0, true), 30.0); // at the limit: fine
+        assert_eq!(s.force(1, -30.000_001, true), 0.0);
         assert_eq!(
             s.trip().map(|t| (t.rule, t.tick)),
             Some((TripRule::Force, 1))
         );
-        let mut s = Supervisor::new(Safety::default());
-        assert_eq!(s.force(0, f64::NAN, true, true), 0.0);
+        let mut s = Supervisor::new(Safety::default(), 1_000_000);
+        assert_eq!(s.force(0, f64::NAN, true), 0.0);
         assert_eq!(s.trip().map(|t| t.rule), Some(TripRule::Force));
     }
 
@@ -350,7 +535,7 @@ mod tests {
             fallen_angle_deg: 30.0,
             ..Safety::default()
         };
-        let mut s = Supervisor::new(cfg);
+        let mut s = Supervisor::new(cfg, 1_000_000);
         s.check_reading(0, &reading(0.5, 0.45)); // 28.6 deg, inside the track
         assert!(!s.tripped());
         let mut invalid = reading(0.0, -0.41);
@@ -362,7 +547,7 @@ mod tests {
             s.trip().map(|t| (t.rule, t.tick)),
             Some((TripRule::Track, 2))
         );
-        let mut s = Supervisor::new(cfg);
+        let mut s = Supervisor::new(cfg, 1_000_000);
         s.check_reading(7, &reading(-0.6, 0.0)); // -34.4 deg
         let t = s.trip().unwrap();
         assert_eq!((t.rule, t.tick), (TripRule::Fallen, 7));
@@ -371,17 +556,17 @@ mod tests {
 
     #[test]
     fn faults_and_a_lost_controller_trip() {
-        let mut s = Supervisor::new(Safety::default());
+        let mut s = Supervisor::new(Safety::default(), 1_000_000);
         s.check_faults(3, RigFaults::NONE);
         assert!(!s.tripped());
         s.check_faults(4, RigFaults::LINK_LOST.with(RigFaults::SENSOR));
         assert_eq!(s.trip().map(|t| t.rule), Some(TripRule::LinkLost));
-        let mut s = Supervisor::new(Safety::default());
+        let mut s = Supervisor::new(Safety::default(), 1_000_000);
         s.check_faults(5, RigFaults::EMERGENCY_STOP);
         assert_eq!(s.trip().map(|t| t.rule), Some(TripRule::RigFault));
-        let mut s = Supervisor::new(Safety::default());
+        let mut s = Supervisor::new(Safety::default(), 1_000_000);
         s.controller_lost(9);
-        assert_eq!(s.force(9, 2.0, false, true), 0.0);
+        assert_eq!(s.force(9, 2.0, false), 0.0);
         assert_eq!(
             s.trip().map(|t| (t.rule, t.tick)),
             Some((TripRule::ControllerLost, 9))
@@ -390,12 +575,12 @@ mod tests {
 
     #[test]
     fn off_never_trips() {
-        let mut s = Supervisor::new(Safety::OFF);
+        let mut s = Supervisor::new(Safety::OFF, 1_000_000);
         s.check_reading(0, &reading(3.0, 100.0));
         s.check_faults(0, RigFaults::LINK_LOST);
         s.controller_lost(0);
         for k in 0..10 {
-            assert_eq!(s.force(k, 99.0, false, true), 99.0);
+            assert_eq!(s.force(k, 99.0, false), 99.0);
         }
         assert!(!s.tripped());
     }
@@ -404,8 +589,8 @@ mod tests {
     fn validation_names_the_field() {
         let x0 = [0.2, 0.0, 0.0, 0.0];
         let ok = Safety::default();
-        ok.validate(&x0).unwrap();
-        let bad = |s: Safety| s.validate(&x0).unwrap_err().field;
+        ok.validate(&x0, 1_000_000).unwrap();
+        let bad = |s: Safety| s.validate(&x0, 1_000_000).unwrap_err().field;
         assert_eq!(
             bad(Safety {
                 track_m: [0.5, -0.5],
@@ -422,10 +607,10 @@ mod tests {
         );
         assert_eq!(
             bad(Safety {
-                watchdog_cycles: 0,
+                watchdog: Duration::from_micros(999),
                 ..ok
             }),
-            "watchdog_cycles"
+            "watchdog"
         );
         assert_eq!(
             bad(Safety {
@@ -441,6 +626,6 @@ mod tests {
             }),
             "force_limit_n"
         );
-        Safety::OFF.validate(&x0).unwrap();
+        Safety::OFF.validate(&x0, 1_000_000).unwrap();
     }
 }

@@ -154,7 +154,7 @@ impl<R: Rig> PlantLoop<R> {
     pub fn with_rig(s: &Scenario, rig: R, timebase: Timebase) -> Self {
         Self {
             rig,
-            supervisor: Supervisor::new(s.safety),
+            supervisor: Supervisor::new(s.safety, s.tick_ns()),
             timebase,
             tick: 0,
             steps: s.steps(),
@@ -297,12 +297,11 @@ impl<R: Rig> PlantLoop<R> {
         }
         // A cycle is missed when a command was expected by now and none came:
         // expected once the first command has arrived, i.e. a hold after start-up.
-        let armed = self.applied.is_some();
-        if !fresh && armed {
+        if !fresh && self.applied.is_some() {
             self.missed += 1;
         }
         self.supervisor.check_faults(self.tick, self.rig.faults());
-        let u = self.supervisor.force(self.tick, self.u, fresh, armed);
+        let u = self.supervisor.force(self.tick, self.u, fresh);
         self.rig.write(self.tick, u);
         self.written = u;
         if self.supervisor.tripped() && !self.stopped {
@@ -623,7 +622,7 @@ mod tests {
         let mut s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
         s.duration_s = 3.0;
         // A watchdog longer than the stall: the force is held over all of it.
-        s.safety.watchdog_cycles = 30;
+        s.safety.watchdog = std::time::Duration::from_millis(30);
         let plain = simulate(&s, |_| {});
         assert_eq!(plain.missed_cycles, 0);
         s.faults.stall = Some(Stall {

@@ -262,12 +262,12 @@ fn zero_reported(s: &Subject, run: &Run, trip_tick: u64) -> Outcome {
     Ok(())
 }
 
-/// Commands that stop after tick 9 leave the force held at tick 10 and zero from tick 11 on
-/// (a watchdog of 2 cycles), with the trip named `watchdog` at tick 11; the rig then reports
-/// zero force.
+/// Commands at ticks 0-9 (ten in a row: the watchdog arms) that then stop leave the force held
+/// at tick 10 and zero from tick 11 on (a watchdog of 2 ticks), with the trip named `watchdog` at
+/// tick 11; the rig then reports zero force.
 pub fn watchdog(s: &mut Subject) -> Outcome {
     let mut scenario = s.scenario.clone();
-    scenario.safety.watchdog_cycles = 2;
+    scenario.safety.watchdog = std::time::Duration::from_nanos(2 * scenario.tick_ns());
     let held = TEST_FORCE_N / 4.0;
     let run = supervised(s, &scenario, 20, |k| (k < 10).then_some(held))?;
     let trip = run

@@ -242,11 +242,14 @@ mod tests {
         let mut s = short(ControllerKind::Hrntsmc);
         s.faults.command_latency.jitter_us = 3000.0;
         s.faults.command_latency.jitter = JitterKind::Exponential;
-        s.safety = crate::safety::Safety::default();
+        s.safety = crate::safety::Safety {
+            watchdog: std::time::Duration::from_millis(2),
+            ..crate::safety::Safety::default()
+        };
         let o = evaluate(&s);
         let t = o
             .trip
-            .expect("two cycles without a fresh command trip the watchdog");
+            .expect("two cycles without a fresh command trip a 2 ms watchdog");
         assert_eq!(t.rule, TripRule::Watchdog);
         assert!(o.missed_cycles >= 2);
         // Unguarded, the same run holds the force instead and stays up.

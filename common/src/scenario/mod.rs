@@ -65,6 +65,45 @@ pub enum ScenarioError {
     },
 }
 
+/// Reads the watchdog of a scenario written before it was a time: `safety.watchdog_cycles = N`
+/// (which every recording's scenario of before 2026-12-21 has) becomes `safety.watchdog`, N
+/// ticks of the file's `rate_hz` (1 kHz when absent: the rate of every preset a `base` names),
+/// so that those recordings still load and mean what they meant. A file with both keys is
+/// refused.
+fn legacy_watchdog_cycles(table: &mut toml::Table) -> Result<(), String> {
+    let rate_hz = table
+        .get("rate_hz")
+        .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
+        .unwrap_or(1_000.0);
+    let Some(safety) = table.get_mut("safety").and_then(toml::Value::as_table_mut) else {
+        return Ok(());
+    };
+    let Some(cycles) = safety.remove("watchdog_cycles") else {
+        return Ok(());
+    };
+    if safety.contains_key("watchdog") {
+        return Err(
+            "give safety.watchdog (a time, e.g. \"100ms\") alone; watchdog_cycles is its \
+             older form"
+                .to_owned(),
+        );
+    }
+    let n = cycles
+        .as_integer()
+        .filter(|n| *n >= 1)
+        .ok_or("must be a whole number of cycles >= 1 (or give safety.watchdog, a time)")?;
+    if !(rate_hz.is_finite() && rate_hz > 0.0) {
+        return Ok(()); // rate_hz's own check names it
+    }
+    let ns = (n as f64 * 1e9 / rate_hz).round();
+    let d = std::time::Duration::from_nanos(if ns < 1.8e19 { ns as u64 } else { u64::MAX });
+    safety.insert(
+        "watchdog".to_owned(),
+        toml::Value::String(humantime::format_duration(d).to_string()),
+    );
+    Ok(())
+}
+
 fn at(line: Option<usize>) -> String {
     line.map_or_else(String::new, |l| format!(" (line {l})"))
 }
@@ -258,6 +297,11 @@ impl Scenario {
         }
         let src = Source::new(text);
         let mut table: toml::Table = toml::from_str(text).map_err(|e| src.syntax(&e))?;
+        legacy_watchdog_cycles(&mut table).map_err(|message| ScenarioError::Field {
+            field: "safety.watchdog_cycles".to_owned(),
+            line: src.line_of("safety.watchdog_cycles"),
+            message,
+        })?;
         let merged = match table.remove("base") {
             None => table,
             Some(base) => {
@@ -383,7 +427,7 @@ impl Scenario {
             )?;
         }
         self.safety
-            .validate(&self.initial_state)
+            .validate(&self.initial_state, self.tick_ns())
             .map_err(|e| e.within("safety"))?;
         Check::positive("fall_angle_deg", self.fall_angle_deg)
     }
@@ -494,6 +538,51 @@ mod tests {
         assert_eq!(g.kappa2, 0.02);
         assert_eq!(g.k1, 2.0);
         assert_eq!(s.faults.noise.std[0], 1e-3);
+    }
+
+    #[test]
+    fn the_watchdog_is_a_time_and_its_older_form_in_cycles_still_reads() {
+        use std::time::Duration;
+        let s = Scenario::from_toml_str("base = { case = 2 }\n[safety]\nwatchdog = \"20ms\"\n")
+            .unwrap();
+        assert_eq!(s.safety.watchdog, Duration::from_millis(20));
+        assert_eq!(Scenario::from_toml_str(&s.to_toml_string()).unwrap(), s);
+        // The default, and a recording's scenario of before it was a time: 2 cycles at 1 kHz
+        // and at 500 Hz.
+        let d = Scenario::from_toml_str("base = { case = 2 }\n").unwrap();
+        assert_eq!(d.safety.watchdog, crate::safety::DEFAULT_WATCHDOG);
+        let old = Scenario::from_toml_str("base = { case = 2 }\n[safety]\nwatchdog_cycles = 2\n")
+            .unwrap();
+        assert_eq!(old.safety.watchdog, Duration::from_millis(2));
+        let old = Scenario::from_toml_str(
+            "base = { case = 2 }\nrate_hz = 500.0\n[safety]\nwatchdog_cycles = 2\n",
+        )
+        .unwrap();
+        assert_eq!(old.safety.watchdog, Duration::from_millis(4));
+        // Errors name the field and the line.
+        let e = |t: &str| Scenario::from_toml_str(t).unwrap_err().to_string();
+        let both = e("base = { case = 2 }\n[safety]\nwatchdog = \"5ms\"\nwatchdog_cycles = 2\n");
+        assert!(
+            both.starts_with("field safety.watchdog_cycles (line 4)"),
+            "{both}"
+        );
+        let zero = e("base = { case = 2 }\n[safety]\nwatchdog_cycles = 0\n");
+        assert!(
+            zero.contains("safety.watchdog_cycles") && zero.contains(">= 1"),
+            "{zero}"
+        );
+        let unit = e("base = { case = 2 }\n[safety]\nwatchdog = \"100\"\n");
+        assert!(
+            unit.contains("safety.watchdog") && unit.contains("unit"),
+            "{unit}"
+        );
+        let short = e("base = { case = 2 }\n[safety]\nwatchdog = \"500us\"\n");
+        assert!(
+            short.contains("safety.watchdog") && short.contains("one tick"),
+            "{short}"
+        );
+        let huge = e("base = { case = 2 }\n[safety]\nwatchdog = \"99999999999999999999s\"\n");
+        assert!(huge.contains("safety.watchdog"), "{huge}");
     }
 
     #[test]
