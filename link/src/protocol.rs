@@ -837,6 +837,12 @@ impl PlantPorts {
         Ok(self.command.publishers()?.alive > 0)
     }
 
+    /// The process ids of the command publishers (the controller's, once it is Ready), to watch
+    /// them once a tick (`runtime::ProcessWatch`). Lists nodes: call once, at start-up.
+    pub fn controller_pids(&self) -> Vec<u32> {
+        self.command.publisher_pids()
+    }
+
     /// The per-link counters.
     pub fn counters(&self) -> PlantLinks {
         PlantLinks {

@@ -1345,6 +1345,24 @@ impl<T: Payload + Sequenced> Rx<T> {
         });
         peer_status(&self.factory, &self.service, &nodes)
     }
+
+    /// The process ids of the publishers' nodes, as iceoryx2 recorded them when each node was
+    /// created (a node whose id does not say is left out). Lists nodes: call at start-up, then
+    /// watch the processes (`runtime::ProcessWatch`), which is cheap enough for every tick.
+    pub fn publisher_pids(&self) -> Vec<u32> {
+        let _ = self.port.update_connections();
+        let mut pids = Vec::new();
+        self.factory.dynamic_config().list_publishers(|d| {
+            if let Ok(pid) = d.node_id.pid::<Svc>()
+                && let Ok(pid) = u32::try_from(pid.value())
+                && !pids.contains(&pid)
+            {
+                pids.push(pid);
+            }
+            CallbackProgression::Continue
+        });
+        pids
+    }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -24,6 +24,7 @@
 
 pub mod cli;
 pub mod lockstep;
+pub mod peers;
 pub mod realtime;
 pub mod report;
 
@@ -39,6 +40,7 @@ use std::time::Duration;
 
 use cli::Args;
 use lockstep::End;
+use peers::Peers;
 use report::Progress;
 
 /// Poll interval while waiting for the peers' Ready: short, since the first tick waits for it
@@ -186,6 +188,7 @@ fn session<R: Rig>(
             if !ready {
                 return Ok(End::Interrupted);
             }
+            let peers = Peers::open(ports, args.parent.parent_pid);
             ports
                 .events
                 .publish(RunEventKind::Start, s.steps() + 1, 0, &s.name)?;
@@ -197,7 +200,7 @@ fn session<R: Rig>(
                         peer_timeout: args.peer_timeout,
                         tick_ns: s.tick_ns(),
                     };
-                    lockstep::run(&mut plant, ports, &opts, shutdown, progress)
+                    lockstep::run(&mut plant, ports, &peers, &opts, shutdown, progress)
                 }
                 Clock::Realtime => {
                     let opts = realtime::Options {
@@ -207,7 +210,7 @@ fn session<R: Rig>(
                     };
                     // The loop waits for no reader, not even on the events service.
                     ports.events.never_wait(true);
-                    let end = realtime::run(&mut plant, ports, opts, shutdown, progress);
+                    let end = realtime::run(&mut plant, ports, &peers, opts, shutdown, progress);
                     ports.events.never_wait(false);
                     if ports.events.unsent() > 0 {
                         eprintln!(
@@ -286,14 +289,18 @@ impl std::fmt::Display for ControllerLost {
 
 impl std::error::Error for ControllerLost {}
 
-/// Why the controller is lost, if it is: it published Stop, or no live process publishes
-/// commands any more (lists nodes: call at human rates).
-pub fn controller_gone(ports: &mut PlantPorts, tick: u64) -> Result<Option<String>> {
+/// Why the controller is lost, if it is: it published Stop, its watched processes are gone, or
+/// (when none could be watched) no live process publishes commands any more (lists nodes, 0.3-0.4
+/// ms: call at human rates).
+pub fn controller_gone(ports: &mut PlantPorts, peers: &Peers, tick: u64) -> Result<Option<String>> {
     ports.events.poll()?;
     if ports.events.news().stopped(Sender::Controller).is_some() {
         return Ok(Some(format!(
             "the controller stopped before the run ended (at tick {tick})"
         )));
+    }
+    if peers.watching_controller() {
+        return Ok(peers.controller_dead(tick));
     }
     if !ports.controller_alive()? {
         return Ok(Some(format!(

@@ -11,6 +11,9 @@
 //!
 //! A controller that stops or dies while the plant waits for it trips the supervisor (rule
 //! `controller_lost`): that tick is finished with zero force and published, then the run fails.
+//! The wait looks at the controller's process every [`WATCH_NS`] (`crate::peers`, a poll of its
+//! pidfd), and between ticks the loop looks at the monitor's just as often: a dead monitor ends
+//! the run as an interruption at once, instead of when the taps it no longer reads fill up.
 
 use anyhow::{Result, bail};
 use common::rig::Rig;
@@ -20,6 +23,7 @@ use link::{Clock, ForceCommand, Measurement, PlantTruth, TruthTiming, Wait};
 use runtime::{Shutdown, duration_ns, now_ns};
 use std::time::Duration;
 
+use crate::peers::Peers;
 use crate::report::{Progress, Throttle, announce, watch_trip};
 use crate::{ControllerLost, controller_gone};
 
@@ -47,6 +51,10 @@ pub enum End {
 
 /// Interval of the peer checks (events, controller alive, shutdown) [ns].
 pub const CHECK_NS: u64 = 100_000_000;
+/// Interval of the looks at the peers' processes in lockstep [ns]: a poll of a pidfd costs about
+/// 0.3 us, a tenth of a lockstep step (3-4 us), so the loop looks once a millisecond, not once a
+/// tick.
+pub const WATCH_NS: u64 = 1_000_000;
 
 /// What waiting for a command gave.
 enum Answer {
@@ -59,12 +67,14 @@ enum Answer {
 pub fn run<R: Rig>(
     plant: &mut PlantLoop<R>,
     ports: &mut PlantPorts,
+    peers: &Peers,
     opts: &Options,
     shutdown: &Shutdown,
     progress: &mut Progress,
 ) -> Result<End> {
     let mut throttle = Throttle::default();
     let mut next_check = now_ns() + CHECK_NS;
+    let mut next_watch = now_ns() + WATCH_NS;
     let mut lost: Option<String> = None;
     progress.started_ns = now_ns();
     progress.finished_ns = progress.started_ns;
@@ -84,7 +94,7 @@ pub fn run<R: Rig>(
             if opts.notify_measurements {
                 ports.measurement_ready.notify()?;
             }
-            match wait_command(ports, opts, shutdown, m.seq)? {
+            match wait_command(ports, peers, opts, shutdown, m.seq)? {
                 Answer::Command(c) => {
                     round_trip_ns = now_ns().saturating_sub(stamp);
                     if c.answers_seq != m.seq {
@@ -125,13 +135,23 @@ pub fn run<R: Rig>(
         if let Some(r) = throttle.observe(now, rec.missed_cycles, 0, 0) {
             announce(&mut ports.events, &r, rec.t_ns)?;
         }
+        if now >= next_watch {
+            next_watch = now + WATCH_NS;
+            if peers.monitor_dead() {
+                eprintln!(
+                    "plant-proc: the monitor is gone: stopping at tick {}",
+                    rec.tick
+                );
+                return Ok(End::Interrupted);
+            }
+        }
         if now >= next_check {
             next_check = now + CHECK_NS;
             // The monitor sees a slow run's progress at least this often.
             ports.flush_taps()?;
             // Lost between two waits (e.g. while measurements were in flight): the next tick
             // is finished with zero force, then the run fails.
-            if let Some(why) = controller_gone(ports, rec.tick)? {
+            if let Some(why) = controller_gone(ports, peers, rec.tick)? {
                 plant.controller_lost();
                 lost = Some(why);
             }
@@ -154,12 +174,14 @@ pub fn run<R: Rig>(
 /// stops or dies, and fails when it stays silent for the peer timeout.
 fn wait_command(
     ports: &mut PlantPorts,
+    peers: &Peers,
     opts: &Options,
     shutdown: &Shutdown,
     seq: u64,
 ) -> Result<Answer> {
     let start = now_ns();
     let mut next_check = start + CHECK_NS;
+    let mut next_watch = start + WATCH_NS;
     loop {
         if let Some(c) = ports.command.try_recv()? {
             return Ok(Answer::Command(c));
@@ -171,12 +193,22 @@ fn wait_command(
             ports.command_ready.as_ref(),
             now - start,
         )?;
+        if now >= next_watch {
+            next_watch = now + WATCH_NS;
+            if let Some(why) = peers.controller_dead(seq) {
+                // A command sent just before the controller went is still readable.
+                if let Some(c) = ports.command.try_recv()? {
+                    return Ok(Answer::Command(c));
+                }
+                return Ok(Answer::Lost(why));
+            }
+        }
         if now >= next_check {
             next_check = now + CHECK_NS;
             if shutdown.requested() {
                 return Ok(Answer::Interrupted);
             }
-            if let Some(why) = controller_gone(ports, seq)? {
+            if let Some(why) = controller_gone(ports, peers, seq)? {
                 // A command sent just before the controller went is still readable.
                 if let Some(c) = ports.command.try_recv()? {
                     return Ok(Answer::Command(c));

@@ -25,6 +25,11 @@
 //! is reported as one `Stall` event (`link::protocol::stall_event`), and the loop goes on with
 //! the first tick still on time, on the same grid of releases.
 //!
+//! At every tick, after taking the commands, the plant looks at the controller's process
+//! (`crate::peers`): a controller that died is `controller_lost` at that tick, whose force is
+//! zero, so a SIGKILL of the controller never leaves its last force held for longer than the tick
+//! it is found at, whatever the watchdog allows.
+//!
 //! In the truth, `u_age_ns` is the actual release of the tick (nominal release plus lateness)
 //! minus the release of the tick whose measurement the applied command answers; `round_trip_ns`
 //! is the receive stamp of the tick's fresh command minus that release (0 without a fresh
@@ -46,6 +51,7 @@ use link::{Measurement, PlantTruth, TruthTiming};
 use runtime::{Pacer, Shutdown, Sleep, now_ns, sleep_until};
 
 use crate::lockstep::{CHECK_NS, End};
+use crate::peers::Peers;
 use crate::report::{Progress, Throttle, announce, watch_trip};
 use crate::{ControllerLost, controller_gone};
 
@@ -157,6 +163,7 @@ impl Stamps {
 pub fn run<R: Rig>(
     plant: &mut PlantLoop<R>,
     ports: &mut PlantPorts,
+    peers: &Peers,
     opts: Options,
     shutdown: &Shutdown,
     progress: &mut Progress,
@@ -177,14 +184,15 @@ pub fn run<R: Rig>(
         }
         let k = plant.tick();
         if lost.is_none() && now_ns() >= next_check {
-            // The peer check lists iceoryx2's nodes: ~0.3-0.4 ms, every command arriving meanwhile
-            // waits. Right after a release it held up the answer to that release's measurement
-            // (a `delivery` mode at 300-400 us every 100 ticks), so it runs half a period before
-            // the next release, when that answer has normally been taken.
+            // The peer check reads the events (and, when no controller process is watched, lists
+            // iceoryx2's nodes: ~0.3-0.4 ms, every command arriving meanwhile waits). Right after
+            // a release the listing held up the answer to that release's measurement (a
+            // `delivery` mode at 300-400 us every 100 ticks), so it runs half a period before the
+            // next release, when that answer has normally been taken.
             let half_way = pacer.release(k).saturating_sub(tick_ns / 2);
             poll_until(&pacer, half_way, opts.poll_ns, plant, ports, &mut stamps)?;
             next_check = now_ns() + CHECK_NS;
-            if let Some(why) = controller_gone(ports, k)? {
+            if let Some(why) = controller_gone(ports, peers, k)? {
                 plant.controller_lost();
                 lost = Some(why);
             }
@@ -205,6 +213,14 @@ pub fn run<R: Rig>(
             continue;
         }
         take_commands(&pacer, plant, ports, &mut stamps)?;
+        // A dead controller's force is zero from this tick on (its last commands, taken above,
+        // are recorded but not applied): one poll of its pidfd, ~0.3 us.
+        if lost.is_none()
+            && let Some(why) = peers.controller_dead(k)
+        {
+            plant.controller_lost();
+            lost = Some(why);
+        }
         // The actual release (nominal + lateness): what is due is decided now.
         let released = now_ns();
         let m = plant.sense_at(released);

@@ -1,17 +1,20 @@
 //! Process plumbing shared by `plant-proc`, `controller-proc` and `monitor`:
 //! the monotonic clock, pacing on absolute deadlines, real-time settings
 //! (SCHED_FIFO, mlockall, CPU affinity) applied when asked for and recorded
-//! as they were actually applied, and a shutdown flag set by Ctrl-C/SIGTERM.
+//! as they were actually applied, a shutdown flag set by Ctrl-C/SIGTERM, and a watch on a peer
+//! process's death cheap enough for every tick ([`ProcessWatch`]).
 //!
 //! No control math lives here (that is `common`) and no transport (that is `link`).
 
 pub mod machine;
+pub mod watch;
 
 pub use machine::{InForce, Machine};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
+pub use watch::{ProcessWatch, WatchError, gone_pids};
 
 use nix::sys::time::TimeSpec;
 use nix::time::{ClockId, ClockNanosleepFlags, clock_gettime, clock_nanosleep};
