@@ -62,6 +62,7 @@ pub fn start_emulator(
     scenario: &Path,
     out: &Path,
     timeout: Duration,
+    rt_args: &[String],
 ) -> Result<StartedEmulator> {
     let addr_file = out.join("rig.addr");
     let log = out.join("rig.log");
@@ -75,6 +76,7 @@ pub fn start_emulator(
         .arg(out.join("rig.json"))
         .arg("--parent-pid")
         .arg(std::process::id().to_string())
+        .args(rt_args)
         .stdin(Stdio::null())
         .stdout(
             std::fs::File::create(&addr_file)

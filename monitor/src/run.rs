@@ -121,8 +121,13 @@ pub struct RunArgs {
     #[arg(long)]
     pub dropout_burst: Option<u32>,
 
-    /// Safety: cycles in a row without a fresh command that trip the watchdog (default 2).
-    #[arg(long, value_name = "N")]
+    /// Safety: the longest time without a fresh command before the force is zeroed and the rig
+    /// stopped, on the plant's clock (e.g. 100ms, 20ms; default 100ms, the evidence in
+    /// docs/rig-contract.md). A dead controller is caught at the next tick without it.
+    #[arg(long, value_name = "DURATION", value_parser = humantime::parse_duration)]
+    pub watchdog: Option<Duration>,
+    /// Safety: the watchdog in ticks (its older form: N ticks of 1/rate_hz).
+    #[arg(long, value_name = "N", conflicts_with = "watchdog")]
     pub watchdog_cycles: Option<u32>,
     /// Safety: the cart track is [-M, M] metres (default 6).
     #[arg(long, value_name = "M")]
@@ -142,12 +147,16 @@ pub struct RunArgs {
     #[arg(long, requires = "stall_at", value_parser = clap::value_parser!(u64).range(1..))]
     pub stall_ticks: Option<u64>,
 
-    /// Ask for SCHED_FIFO at this priority (1-99) in both children.
-    #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(1..=99))]
+    /// SCHED_FIFO priority (2-99) of the plant; the controller gets one less. Real time
+    /// defaults to 80 with mlockall, where permitted (see --no-rt); lockstep asks for none.
+    #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(2..=99))]
     pub rt_fifo: Option<u8>,
-    /// Ask for mlockall in both children.
+    /// Ask for mlockall in both children (the default in real time).
     #[arg(long)]
     pub mlockall: bool,
+    /// No real-time settings: the children run under the normal scheduler without mlockall.
+    #[arg(long, conflicts_with_all = ["rt_fifo", "mlockall"])]
+    pub no_rt: bool,
     /// Pin the plant to this CPU.
     #[arg(long)]
     pub plant_cpu: Option<usize>,
@@ -197,6 +206,56 @@ pub enum JitterArg {
 pub fn parse_controller(s: &str) -> Result<ControllerKind, String> {
     ControllerKind::from_name(&s.to_ascii_lowercase())
         .ok_or_else(|| format!("'{s}' is not one of chsmc, hntsmc, hrntsmc"))
+}
+
+/// The plant's SCHED_FIFO priority in real time by default. Above the threaded interrupts of a
+/// PREEMPT_RT kernel (50) and below the kernel's own watchdog and migration threads (99), where
+/// rt-tests' cyclictest examples put the loop they measure; the controller runs one below, so
+/// the plant, the master clock, preempts it.
+pub const DEFAULT_PLANT_FIFO: u8 = 80;
+
+/// The real-time settings the children ask for, decided once from the options and the clock.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RtPlan {
+    /// The plant's SCHED_FIFO priority.
+    pub plant_fifo: Option<u8>,
+    /// The controller's SCHED_FIFO priority (one below the plant's).
+    pub controller_fifo: Option<u8>,
+    /// mlockall in both.
+    pub mlockall: bool,
+}
+
+impl RtPlan {
+    /// Real time: SCHED_FIFO (the plant at `--rt-fifo`, 80 by default) and mlockall, unless
+    /// `--no-rt`. Lockstep: only what was asked for; its results do not depend on the machine's
+    /// timing, and two real-time spinners would take both cores of a small machine from the
+    /// monitor that must record every step.
+    pub fn of(a: &RunArgs) -> Self {
+        let realtime = a.clock == Clock::Realtime && !a.no_rt;
+        let plant_fifo = a.rt_fifo.or(realtime.then_some(DEFAULT_PLANT_FIFO));
+        Self {
+            plant_fifo,
+            controller_fifo: plant_fifo.map(|p| p.saturating_sub(1).max(1)),
+            mlockall: a.mlockall || realtime,
+        }
+    }
+
+    /// The options of one child: `--rt-fifo P` and `--mlockall`.
+    pub fn child_args(&self, plant: bool) -> Vec<String> {
+        let fifo = if plant {
+            self.plant_fifo
+        } else {
+            self.controller_fifo
+        };
+        let mut args = Vec::new();
+        if let Some(p) = fifo {
+            args.extend(["--rt-fifo".to_owned(), p.to_string()]);
+        }
+        if self.mlockall {
+            args.push("--mlockall".to_owned());
+        }
+        args
+    }
 }
 
 /// Builds the scenario from the preset or file, then the flags.
@@ -254,9 +313,13 @@ pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
     if s.faults.any() {
         s.name = format!("{}+faults", s.name);
     }
+    let tick_ns = s.tick_ns();
     let safety = &mut s.safety;
+    if let Some(d) = a.watchdog {
+        safety.watchdog = d;
+    }
     if let Some(n) = a.watchdog_cycles {
-        safety.watchdog_cycles = n;
+        safety.watchdog = Duration::from_nanos(u64::from(n).saturating_mul(tick_ns));
     }
     if let Some(m) = a.track_limit_m {
         safety.track_m = [-m, m];
@@ -554,6 +617,7 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
     )?;
     let timing = TimingLog::create(&a.out.join("timing.hlog"), SystemTime::now())?;
 
+    let rt = RtPlan::of(a);
     let spawn = |proc_name: &str, extra: &[String]| -> Result<ChildGuard> {
         let bin = if proc_name == "plant-proc" {
             &plant_bin
@@ -588,12 +652,7 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(log);
-        if let Some(p) = a.rt_fifo {
-            cmd.arg("--rt-fifo").arg(p.to_string());
-        }
-        if a.mlockall {
-            cmd.arg("--mlockall");
-        }
+        cmd.args(rt.child_args(proc_name == "plant-proc"));
         ChildGuard::spawn(proc_name, &mut cmd)
             .with_context(|| format!("starting {}", bin.display()))
     };
@@ -604,7 +663,15 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
     }
     // The emulator first: the plant opens its session when it starts.
     let emulator = emulator_bin
-        .map(|bin| start_emulator(&bin, &scenario_path, &a.out, a.startup_timeout))
+        .map(|bin| {
+            start_emulator(
+                &bin,
+                &scenario_path,
+                &a.out,
+                a.startup_timeout,
+                &rt.child_args(true),
+            )
+        })
         .transpose()?;
     let rig = emulator
         .as_ref()
@@ -831,8 +898,8 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
     recorder.flush_batch();
     let facts = RunFacts {
         rt_requested: format!(
-            "fifo={:?} mlockall={} plant_cpu={:?} controller_cpu={:?}",
-            a.rt_fifo, a.mlockall, a.plant_cpu, a.controller_cpu
+            "fifo={:?} controller_fifo={:?} mlockall={} plant_cpu={:?} controller_cpu={:?}",
+            rt.plant_fifo, rt.controller_fifo, rt.mlockall, a.plant_cpu, a.controller_cpu
         ),
         interrupted: shutdown.requested() && write_error.is_none(),
         crash: write_error.clone().or_else(|| crash.clone()),

@@ -190,12 +190,7 @@ fn measure_floor(a: &SoakArgs, shutdown: &Shutdown) -> Result<Option<Baseline>> 
         .arg("--json")
         .arg("--duration")
         .arg(humantime::format_duration(a.baseline).to_string());
-    if let Some(p) = a.run.rt_fifo {
-        cmd.arg("--rt-fifo").arg(p.to_string());
-    }
-    if a.run.mlockall {
-        cmd.arg("--mlockall");
-    }
+    cmd.args(crate::run::RtPlan::of(&a.run).child_args(true));
     if let Some(c) = a.run.plant_cpu {
         cmd.arg("--cpu").arg(c.to_string());
     }

@@ -34,10 +34,18 @@ struct Args {
     /// The supervising monitor (`--parent-pid`).
     #[command(flatten)]
     parent: runtime::ParentArgs,
+    /// Real-time settings (SCHED_FIFO, mlockall, CPU pinning), applied when permitted: the
+    /// emulated rig is part of the loop, as a rig's firmware is (`monitor run` gives it the
+    /// plant's).
+    #[command(flatten)]
+    rt: runtime::RtArgs,
 }
 
 fn serve(args: &Args, mut emulator: Emulator) -> Result<()> {
     let shutdown = runtime::Shutdown::install_with_parent(args.parent.parent_pid)?;
+    for w in args.rt.request().apply().warnings {
+        eprintln!("rig-emulator: warning: {w}");
+    }
     let addr = emulator.local_addr().context("reading the bound address")?;
     let mut out = std::io::stdout().lock();
     writeln!(out, "{addr}")
