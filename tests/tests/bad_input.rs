@@ -38,6 +38,14 @@ fn bad_options_exit_2_naming_the_option_before_anything_is_written() {
     let cases: &[(&[&str], &str)] = &[
         (&["--rt-fifo", "0"], "--rt-fifo"),
         (&["--rt-fifo", "100"], "--rt-fifo"),
+        (&["--rt-fifo", "1"], "--rt-fifo"),
+        (&["--no-rt", "--rt-fifo", "50"], "--no-rt"),
+        (&["--no-rt", "--mlockall"], "--no-rt"),
+        (&["--watchdog", "100"], "--watchdog"),
+        (
+            &["--watchdog", "1ms", "--watchdog-cycles", "3"],
+            "--watchdog",
+        ),
         (&["--stall-at", "5", "--stall-ticks", "0"], "--stall-ticks"),
         (&["--stall-ticks", "3"], "--stall-at"),
         (&["--case", "4"], "--case"),
@@ -71,7 +79,14 @@ fn bad_options_exit_2_naming_the_option_before_anything_is_written() {
             "faults.command_latency.fixed_us = 5000000",
         ),
         (&["--track-limit-m", "-1"], "safety.track_m"),
-        (&["--watchdog-cycles", "0"], "safety.watchdog_cycles"),
+        (
+            &["--watchdog-cycles", "0"],
+            "safety.watchdog = 0: must be at least one tick",
+        ),
+        (
+            &["--watchdog", "500us"],
+            "safety.watchdog = 0.5: must be at least one tick",
+        ),
         (&["--rig", "tcp://x"], "--rig"),
         (
             &["--scenario", "/nonexistent/s.toml"],
@@ -308,6 +323,7 @@ fn key() -> impl Strategy<Value = String> {
             "ticks",
             "force_limit_n",
             "track_m",
+            "watchdog",
             "watchdog_cycles",
             "enabled",
             "velocity",
@@ -387,7 +403,11 @@ fn plausible_file() -> impl Strategy<Value = String> {
         proptest::option::of(prop::array::uniform4(-1e-3..1e-2f64)),
         proptest::option::of(prop::sample::select(vec!["0", "1024", "4096", "4096.5", "-1"])),
         proptest::option::of(-0.05..0.2f64),
-        proptest::option::of(0u32..4),
+        proptest::option::of(prop_oneof![
+            (0u32..4).prop_map(|n| format!("watchdog_cycles = {n}")),
+            prop::sample::select(vec!["0ms", "1ms", "20ms", "100", "1e3s", "x"])
+                .prop_map(|d| format!("watchdog = \"{d}\"")),
+        ]),
         proptest::option::of((-10.0..3000.0f64, 0.0..800.0f64)),
     )
         .prop_map(|(case, controller, seed, std, cpr, kappa2, watchdog, latency)| {
@@ -410,7 +430,7 @@ fn plausible_file() -> impl Strategy<Value = String> {
                 let _ = writeln!(t, "[controller]\nkappa2 = {k:?}");
             }
             if let Some(w) = watchdog {
-                let _ = writeln!(t, "[safety]\nwatchdog_cycles = {w}");
+                let _ = writeln!(t, "[safety]\n{w}");
             }
             t
         })

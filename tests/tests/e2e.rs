@@ -262,8 +262,8 @@ fn an_injected_controller_stall_gives_exactly_the_missed_cycles() {
             "lockstep".to_owned(),
             "--duration".to_owned(),
             "5s".to_owned(),
-            "--watchdog-cycles".to_owned(),
-            "30".to_owned(),
+            "--watchdog".to_owned(),
+            "30ms".to_owned(),
         ];
         if let Some(n) = stall {
             args.extend([
@@ -314,35 +314,60 @@ fn an_injected_controller_stall_gives_exactly_the_missed_cycles() {
     }
 }
 
+/// The default watchdog, in ticks of the paper's 1 kHz.
+fn default_watchdog_ticks() -> u64 {
+    u64::try_from(common::safety::DEFAULT_WATCHDOG.as_millis()).unwrap()
+}
+
 #[test]
-fn a_lockstep_stall_trips_the_watchdog_at_the_second_missed_cycle() {
-    let prefix = unique_prefix("stall-watchdog");
-    let out = OutDir::new(&prefix);
-    let args = [
-        "--clock",
-        "lockstep",
-        "--duration",
-        "5s",
-        "--stall-at",
-        "2000",
-        "--stall-ticks",
-        "25",
-    ];
-    let (status, _, stderr) = run_with_limit(
-        "stall-watchdog",
-        monitor_run(&prefix, out.path(), &args),
-        LIMIT,
-    );
-    assert!(status.success(), "{stderr}");
-    let rep = report(out.path());
-    assert_eq!(rep["trips"][0]["rule"], "watchdog");
-    assert_eq!(rep["trips"][0]["tick"], 2001);
-    let rec = read_run(out.path());
-    assert!(
-        rec.truth[2000].u_applied != 0.0,
-        "held at the first missed cycle"
-    );
-    assert!(rec.truth[2001..].iter().all(|t| t.u_applied == 0.0));
+fn a_lockstep_stall_as_long_as_the_default_watchdog_trips_it_and_a_shorter_one_does_not() {
+    let w = default_watchdog_ticks();
+    for (ticks, trips) in [(w - 1, false), (w, true)] {
+        let prefix = unique_prefix("stall-watchdog");
+        let out = OutDir::new(&prefix);
+        let ticks_arg = ticks.to_string();
+        let args = [
+            "--clock",
+            "lockstep",
+            "--duration",
+            "5s",
+            "--stall-at",
+            "2000",
+            "--stall-ticks",
+            &ticks_arg,
+            "--allow-fall",
+        ];
+        let (status, _, stderr) = run_with_limit(
+            "stall-watchdog",
+            monitor_run(&prefix, out.path(), &args),
+            LIMIT,
+        );
+        assert!(status.success(), "{stderr}");
+        let rep = report(out.path());
+        let rec = read_run(out.path());
+        // The last fresh command answers 1999: held over the stall's ticks 2000.. (the
+        // answers to 2000..2000+ticks-1 are withheld).
+        assert!(
+            rec.truth[2000].u_applied != 0.0,
+            "held at the first missed cycle"
+        );
+        if trips {
+            // W ticks after the last fresh command: zero from 1999 + W on.
+            let at = 1999 + w;
+            assert_eq!(rep["trips"][0]["rule"], "watchdog", "stall of {ticks}");
+            assert_eq!(rep["trips"][0]["tick"], at, "stall of {ticks}");
+            let at = usize::try_from(at).unwrap();
+            assert!(rec.truth[at - 1].u_applied != 0.0, "held up to the trip");
+            assert!(rec.truth[at..].iter().all(|t| t.u_applied == 0.0));
+        } else {
+            assert!(
+                rep["trips"].as_array().unwrap().is_empty(),
+                "stall of {ticks}: {}",
+                rep["trips"]
+            );
+            assert_eq!(rep["missed_cycles"].as_u64(), Some(ticks));
+        }
+    }
 }
 
 #[test]

@@ -186,7 +186,7 @@ fn lockstep_across_threads_is_bit_identical_to_simulate() {
     let summary = simulate(&s, |step| expected.push(step.plant));
     assert_eq!(reference(&s, None), expected);
     // The jittered latency leaves single ticks without a fresh command, never two in a row:
-    // the watchdog (2 cycles) holds.
+    // the watchdog holds.
     assert!(expected.last().unwrap().missed_cycles > 0);
     assert_eq!(summary.trip, None);
 
@@ -211,7 +211,7 @@ fn lockstep_across_threads_is_bit_identical_to_simulate() {
 
 #[test]
 fn a_lockstep_stall_misses_exactly_its_ticks_and_trips_the_watchdog() {
-    let text = "base = { case = 2 }\nduration_s = 0.2\n";
+    let text = "base = { case = 2 }\nduration_s = 0.2\n[safety]\nwatchdog = \"2ms\"\n";
     let s = Scenario::from_toml_str(text).unwrap();
     let (expected, trip) = reference_and_trip(&s, Some((50, 5)));
     assert_eq!(expected.last().unwrap().missed_cycles, 5);

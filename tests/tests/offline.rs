@@ -79,6 +79,8 @@ fn analyze_gives_the_live_report_bit_for_bit_in_lockstep_with_faults_and_a_stall
             "3000",
             "--stall-ticks",
             "20",
+            "--watchdog",
+            "5ms",
         ],
     );
     let live = report_as_recorded(out.path());
@@ -86,7 +88,7 @@ fn analyze_gives_the_live_report_bit_for_bit_in_lockstep_with_faults_and_a_stall
     let offline = analyze(&out.path().join("run.mcap"), &[]);
     assert_same_report(&live, &offline);
     // The stall is in the report, from the scenario the file carries; the 20-tick stall trips
-    // the 2-cycle watchdog, and the trip comes back from the file's events.
+    // the 5 ms watchdog, and the trip comes back from the file's events.
     assert_eq!(offline["faults"]["stall"]["ticks"].as_u64(), Some(20));
     assert_eq!(
         offline["trips"][0]["rule"], "watchdog",

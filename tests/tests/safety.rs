@@ -75,54 +75,52 @@ fn assert_crash_named(victim: &str, stderr: &str, events: &[link::RunEvent]) {
 }
 
 #[test]
-fn sigkill_of_the_controller_trips_the_watchdog_and_zeroes_the_force_within_two_cycles() {
+fn sigkill_of_the_controller_zeroes_the_force_at_the_tick_it_is_found_gone_whatever_the_watchdog() {
     let prefix = unique_prefix("kill-controller");
     let out = OutDir::new(&prefix);
+    // A watchdog of 1 s (1000 ticks): it is not what catches the dead controller.
     let (code, stderr) = run_and_kill(
         "kill-controller",
         &out,
         &prefix,
-        &["--duration", "60s"],
+        &["--duration", "60s", "--watchdog", "1s"],
         "controller-proc",
     );
     assert_eq!(code, 1, "a killed controller fails the run");
     let rec = read_run(out.path());
     assert_crash_named("controller-proc", &stderr, &rec.events);
-    let j = last_fresh(&rec.truth);
-    // The plant ticks on until its peer check finds the controller gone (every 100 ms), and
-    // stops after the tick of that check, whose force is zero. A check that falls right after
-    // the kill ends the run at j+1 (seen in CI under stress-ng), before the watchdog's j+2.
+    let rep = report(out.path());
+    let trip = &rep["trips"][0];
+    // The plant looks at the controller's process (its pidfd) at every tick: the first tick at
+    // which the process is gone trips `controller_lost`, long before the watchdog's 1000 ticks.
+    // Between the last fresh command and that tick the force is the held one (the process was
+    // still exiting); from it on, zero, until the plant stopped after that tick.
+    assert_eq!(trip["rule"], "controller_lost", "{trip}");
+    let at = usize::try_from(trip["tick"].as_u64().unwrap()).unwrap();
+    // The last fresh command before the trip (one taken at the trip's tick is not applied).
+    let j = last_fresh(&rec.truth[..at]);
+    println!(
+        "last fresh command at tick {j} ({} N); controller_lost at tick {at}: {} ticks held; \
+         {} ticks recorded after the last command",
+        rec.truth[j].u_applied,
+        at - j - 1,
+        rec.truth.len() - 1 - j
+    );
+    assert!(at > j, "tripped at {at}, before the last command at {j}");
     assert!(
-        rec.truth.len() > j + 1,
-        "the plant recorded no tick after the last command (tick {j})"
+        rec.truth.len() > at,
+        "the plant recorded no tick at its trip (tick {at})"
     );
-    let last = rec.truth.last().unwrap();
-    assert_eq!(
-        last.u_applied, 0.0,
-        "tick {}: the plant stopped with force on the rig",
-        last.seq
-    );
-    // The held force at j+1 at most, zero from j+2 on, until the plant stopped.
-    for t in &rec.truth[j + 2..] {
+    for t in &rec.truth[j + 1..at] {
+        assert_eq!(t.u_applied, rec.truth[j].u_applied, "tick {}: held", t.seq);
+    }
+    for t in &rec.truth[at..] {
         assert_eq!(
             t.u_applied, 0.0,
-            "tick {}: force after the controller died",
+            "tick {}: force after the controller was found gone",
             t.seq
         );
     }
-    let rep = report(out.path());
-    let trip = &rep["trips"][0];
-    println!(
-        "last fresh command at tick {j} ({} N); tick {}: {} N; {} ticks recorded after it; trip: {trip}",
-        rec.truth[j].u_applied,
-        j + 1,
-        rec.truth[j + 1].u_applied,
-        rec.truth.len() - 1 - j
-    );
-    assert!(
-        trip["tick"].as_u64().unwrap() <= j as u64 + 2,
-        "tripped at {trip}, last command at tick {j}"
-    );
     assert!(
         rec.events
             .iter()
@@ -139,7 +137,14 @@ fn lockstep_sigkill_of_the_controller_trips_controller_lost_with_zero_force_at_t
         "kill-controller-lockstep",
         &out,
         &prefix,
-        &["--clock", "lockstep", "--duration", "600s"],
+        &[
+            "--clock",
+            "lockstep",
+            "--duration",
+            "600s",
+            "--watchdog",
+            "1s",
+        ],
         "controller-proc",
     );
     assert_eq!(code, 1, "a killed controller fails the run");

@@ -252,8 +252,8 @@ fn a_fall_is_a_broken_limit_of_monitor_run_unless_allowed() {
     let prefix = unique_prefix("run_fall");
     let _cleanup = KillOnDrop(prefix.clone());
     let out = OutDir::new(&prefix);
-    // A controller stall of 5 ticks trips the 2-cycle watchdog: zero force, and the pendulum
-    // falls (deterministically, in lockstep).
+    // A controller stall of 5 ticks trips a 2 ms watchdog: zero force, and the pendulum falls
+    // (deterministically, in lockstep).
     let run = |extra: &[&str]| {
         let mut c = Command::new(bin_dir().join("monitor"));
         c.args([
@@ -268,6 +268,8 @@ fn a_fall_is_a_broken_limit_of_monitor_run_unless_allowed() {
         .args([
             "--stall-ticks",
             "5",
+            "--watchdog",
+            "2ms",
             "--no-progress",
             "--force",
             "--prefix",

@@ -4,9 +4,9 @@
 //! stalled ticks; no measurement is published for them, and no gap counter takes them for lost;
 //! a stopped plant is not a crashed one.
 //!
-//! The run uses the default 2-cycle watchdog: a stopped plant is alive (neither the monitor nor
-//! the controller declares it crashed), and the stalled ticks do not feed the watchdog (the
-//! supervisor is software that did not run either). Only the stop's lower bound (the test sleeps
+//! The run uses a 2 ms watchdog: a stopped plant is alive (neither the monitor nor the
+//! controller declares it crashed), and the stall does not trip the watchdog (its answers come
+//! while the plant is stopped, and the first tick after the stall takes them fresh). Only the stop's lower bound (the test sleeps
 //! at least 300 ms between SIGSTOP and SIGCONT) enters an assertion, never a measured time.
 
 use hil_tests::{

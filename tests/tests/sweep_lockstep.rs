@@ -172,9 +172,13 @@ fn picked_runs_give_their_rows_bit_for_bit_through_the_real_processes() {
 fn a_guarded_base_trips_in_process_and_in_lockstep_alike() {
     let out = OutDir::new(&unique_prefix("sweep-trip"));
     // A scenario file keeps its [safety] (on by default): jittered command latency leaves
-    // ticks without a fresh command, and two in a row trip the watchdog.
+    // ticks without a fresh command, and two in a row trip a 2 ms watchdog.
     let scenario = out.path().join("guarded.toml");
-    std::fs::write(&scenario, "base = { case = 2 }\n").unwrap();
+    std::fs::write(
+        &scenario,
+        "base = { case = 2 }\n[safety]\nwatchdog = \"2ms\"\n",
+    )
+    .unwrap();
     let dir = out.path().join("sweep");
     let mut c = Command::new(bin_dir().join("monitor"));
     c.arg("sweep")
