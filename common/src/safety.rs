@@ -62,21 +62,21 @@ pub struct Safety {
     /// off).
     pub fallen_angle_deg: f64,
     /// Longest stretch of plant time without a fresh command before the force is zeroed and
-    /// the rig stopped, at least one tick (`watchdog = "100ms"` in a scenario file, any
+    /// the rig stopped, at least one tick (`watchdog = "50ms"` in a scenario file, any
     /// humantime duration). [`DEFAULT_WATCHDOG`] by default; a bench rig tightens it (see
     /// `docs/rig-contract.md`, "Choosing the watchdog").
     #[serde(with = "duration_text")]
     pub watchdog: Duration,
 }
 
-/// The watchdog's default: 100 ms of plant time without a fresh command. The evidence is in
-/// `docs/rig-contract.md` ("Choosing the watchdog"): it is above the longest command outage and
-/// command latency each of the paper's controllers rides through, so it never cuts short an
-/// outage the loop would survive; it is 20 times the worst wake-up of an ordinary virtualised
-/// machine (cyclictest's 5.9 ms maximum on the project's 2-vCPU VM); a worst-case held force of
-/// 30 N moves the cart at most about 0.11 m in it; and it is the default of an EtherCAT drive's
-/// sync-manager watchdog.
-pub const DEFAULT_WATCHDOG: Duration = Duration::from_millis(100);
+/// The watchdog's default: 50 ms of plant time without a fresh command. The evidence, measured, is
+/// in `docs/rig-contract.md` ("Choosing the watchdog") and `docs/watchdog-evidence.md`: every
+/// paper controller that holds the pendulum without a fault (all but case 3's HRNTSMC, which falls
+/// at 1 ms of command latency) rides through a command outage of at least 132 ms at its worst
+/// moment, 2.6 times this; a worst-case 30 N held for 50 ms moves the cart 114 mm with its braking
+/// (443 mm at 100 ms, beyond a +-0.35 m bench track); and it is 8 times the worst wake-up of the
+/// project's 2-vCPU VM (cyclictest, 5.9 ms).
+pub const DEFAULT_WATCHDOG: Duration = Duration::from_millis(50);
 
 /// Ticks in a row with a fresh command after which the watchdog arms: the controller has
 /// answered every period for this long, so the links are up and the loop runs steadily.
