@@ -27,6 +27,10 @@ pub struct Args {
     /// How to wait for measurements (spin, event, or spin ~50 us then block).
     #[arg(long, value_enum, default_value_t = Wait::Event)]
     pub wait: Wait,
+    /// Real time with --wait event: wake on the clock just before each measurement is due and
+    /// look for it for at most 150 us, instead of waking on the plant's notification.
+    #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set)]
+    pub anticipate: bool,
     /// Fault injection: stall on the measurement with this sequence number (overrides the
     /// scenario's `faults.stall`).
     #[arg(long, value_name = "SEQ")]

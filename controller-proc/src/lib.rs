@@ -13,6 +13,7 @@
 //! Depends on `common` (the controller), `link` (the only transport) and `runtime` (clock,
 //! real-time settings, signals); it holds no control math and names no iceoryx2 type.
 
+pub mod anticipate;
 pub mod cli;
 pub mod serve;
 pub mod stall;
@@ -128,6 +129,7 @@ fn session(
         wait: args.wait,
         // The flags override the scenario's stall.
         stall: args.stall().or(inputs.scenario.faults.stall),
+        anticipate: args.anticipate,
     };
     let served = serve::serve(ports, &inputs.scenario, &opts, shutdown, counts);
     // Lockstep: what the taps still hold reaches the monitor before the controller's Stop.

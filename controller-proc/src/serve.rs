@@ -18,6 +18,7 @@ use link::protocol::{ControllerPorts, StopReason, pause};
 use link::{Clock, ForceCommand, Measurement, RunEventKind, Sender, Telemetry, Wait};
 use runtime::{Shutdown, Sleep, now_ns, sleep_until};
 
+use crate::anticipate::{Anticipator, Plan};
 use crate::stall::{Stall, StallOnce};
 
 /// Interval of the peer checks (events, plant alive, Ready re-sent) [ns].
@@ -39,6 +40,9 @@ pub struct Options {
     pub wait: Wait,
     /// The injected stall, if any.
     pub stall: Option<Stall>,
+    /// Real time with `Wait::Event`: wake on the clock just before each measurement is due
+    /// (`crate::anticipate`) instead of on its notification.
+    pub anticipate: bool,
 }
 
 /// Counted as the loop goes, complete even when it fails.
@@ -56,6 +60,8 @@ struct Server {
     flag: Option<Stall>,
     sleep: Option<StallOnce>,
     tick_ns: u64,
+    /// Real time, waiting on events, measurements on the plant's grid: when the next one comes.
+    anticipate: Option<Anticipator>,
 }
 
 impl Server {
@@ -66,6 +72,12 @@ impl Server {
             flag: opts.stall.filter(|_| !realtime),
             sleep: opts.stall.filter(|_| realtime).map(StallOnce::new),
             tick_ns: s.tick_ns(),
+            // A jittered measurement link arrives off the grid: nothing to foresee.
+            anticipate: (realtime
+                && opts.wait == Wait::Event
+                && opts.anticipate
+                && s.faults.measurement_latency.jitter_us == 0.0)
+                .then(|| Anticipator::new(s.tick_ns())),
         }
     }
 
@@ -93,6 +105,9 @@ impl Server {
             if ns > 0 {
                 sleep_until(now_ns() + ns, Sleep::Absolute);
             }
+        }
+        if let Some(a) = &mut self.anticipate {
+            a.saw(m.t_ns, m.stamp_ns);
         }
         let measured = Measured::from(m);
         let t0 = now_ns();
@@ -155,12 +170,22 @@ pub fn serve(
         if shutdown.requested() {
             return Ok(StopReason::Shutdown);
         }
-        woken = pause(
-            opts.wait,
-            opts.clock,
-            ports.measurement_ready.as_ref(),
-            now.saturating_sub(last_work),
-        )?;
+        woken = match server.anticipate.map(|a| a.plan(now_ns())) {
+            Some(Plan::SleepUntil(t)) => {
+                sleep_until(t, Sleep::Absolute);
+                false
+            }
+            Some(Plan::LookUntil(_)) => {
+                std::hint::spin_loop();
+                false
+            }
+            Some(Plan::Block) | None => pause(
+                opts.wait,
+                opts.clock,
+                ports.measurement_ready.as_ref(),
+                now.saturating_sub(last_work),
+            )?,
+        };
     }
 }
 

@@ -80,6 +80,10 @@ pub struct RunArgs {
     /// How the controller waits for measurements (default: event in real time, spin in lockstep).
     #[arg(long, value_enum)]
     pub wait: Option<Wait>,
+    /// Real time, --wait event: the controller wakes on the clock 50 us before each measurement
+    /// is due and looks for it for at most 150 us (false: it wakes on the plant's notification).
+    #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set)]
+    pub anticipate: bool,
 
     /// Fixed measurement-link latency [us].
     #[arg(long, value_name = "US")]
@@ -657,7 +661,12 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
             .with_context(|| format!("starting {}", bin.display()))
     };
     // The stall, like every fault, reaches the controller through the scenario file.
-    let mut ctrl_extra = vec!["--wait".to_owned(), wait.name().to_owned()];
+    let mut ctrl_extra = vec![
+        "--wait".to_owned(),
+        wait.name().to_owned(),
+        "--anticipate".to_owned(),
+        a.anticipate.to_string(),
+    ];
     if let Some(c) = a.controller_cpu {
         ctrl_extra.extend(["--cpu".to_owned(), c.to_string()]);
     }

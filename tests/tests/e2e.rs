@@ -335,7 +335,6 @@ fn a_lockstep_stall_as_long_as_the_default_watchdog_trips_it_and_a_shorter_one_d
             "2000",
             "--stall-ticks",
             &ticks_arg,
-            "--allow-fall",
         ];
         let (status, _, stderr) = run_with_limit(
             "stall-watchdog",
