@@ -964,7 +964,8 @@ impl MonitorPorts {
     }
 
     /// Whether every data link has its publisher (also attaches to publishers that appeared
-    /// since the last call).
+    /// since the last call). Once they have, the events subscriber is attached too: call this
+    /// until it is `true` before publishing the monitor's Ready.
     pub fn all_up(&mut self) -> bool {
         let counts = [
             self.measurement.publisher_count(),
@@ -972,7 +973,19 @@ impl MonitorPorts {
             self.command.publisher_count(),
             self.telemetry.publisher_count(),
         ];
-        counts.iter().all(|&c| c >= 1)
+        let up = counts.iter().all(|&c| c >= 1);
+        if up {
+            // Each child opens its events publisher before its data ports (`Events::open` comes
+            // first in `PlantPorts::open` and `ControllerPorts::open`), so both are there now.
+            // Attached here, every event they send reaches the monitor, even from a child that
+            // has exited by the monitor's first poll; unattached, it would be lost (`Rx`,
+            // "Connecting"). That happens: with both children at SCHED_FIFO on two cores, a
+            // short lockstep run (1001 ticks in 3 ms, the taps deep enough to hold it all)
+            // went from the monitor's Ready to both children's exit before the monitor ran
+            // again, and the monitor, never seeing the plant's Stop, polled forever.
+            self.events.rx().publisher_count();
+        }
+        up
     }
 
     /// The per-link counters.
