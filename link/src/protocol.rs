@@ -25,7 +25,7 @@ use std::time::Duration;
 
 use common::rig::{RigStats, RoundTrip};
 use common::safety::{Trip, TripRule};
-use runtime::{RtApplied, now_ns};
+use runtime::{RtApplied, SPIN_BOUND_NS, now_ns};
 use serde::{Deserialize, Serialize};
 
 use crate::Sequenced;
@@ -108,7 +108,8 @@ impl fmt::Display for Clock {
 pub enum Wait {
     // The doc comments are `--help` text too (clap): plain words, no rustdoc links.
     /// Busy-poll the link (lowest latency, one core busy); yields the core once the peer is
-    /// 5 us late (`YIELD_AFTER_NS`), and in lockstep naps 5 us at a time once it is 20 us late.
+    /// 5 us late (`YIELD_AFTER_NS`); once it is 20 us late (`SPIN_BOUND_NS`) it naps, 5 us at
+    /// a time in lockstep, and 50 us at a time in either clock at real-time priority (`RT_NAP`).
     Spin,
     /// Block on the peer's wake-up event, re-checking every 100 ms (`EVENT_BLOCK`).
     Event,
@@ -149,20 +150,18 @@ pub const HYBRID_BLOCK: Duration = Duration::from_millis(1);
 /// [`Wait::Event`]: the block timeout before re-checking.
 pub const EVENT_BLOCK: Duration = Duration::from_millis(100);
 
-/// Lockstep, [`Wait::Spin`]: once the peer is this late [ns], the spinner sleeps
-/// [`LOCKSTEP_NAP`] at a time instead of yielding. A peer that late has lost its core (to the
-/// monitor, its MCAP writer, or another program); a yielding spinner keeps its own core busy
-/// with nothing, while a sleeping one leaves it idle, so the kernel moves the peer onto it at
-/// once.
-pub const LOCKSTEP_SLEEP_AFTER_NS: u64 = 20_000;
-/// Lockstep, [`Wait::Spin`]: one nap of a spinner whose peer is late (the kernel rounds it up to
-/// its timer resolution).
-pub const LOCKSTEP_NAP: Duration = Duration::from_micros(5);
-
 /// One pause of a loop that waits for its peer, `idle_ns` after it last had work: spin, yield
-/// or block on `listener` as `wait` says. Without a listener, `Event` and `Hybrid` spin. In
-/// lockstep a spinner naps once its peer is [`LOCKSTEP_SLEEP_AFTER_NS`] late. `true` when it
-/// blocked on `listener` and a wake-up, not the timeout, ended the block.
+/// or block on `listener` as `wait` says. Without a listener, `Event` and `Hybrid` spin. A
+/// spinner naps once its peer is [`SPIN_BOUND_NS`] late, in lockstep ([`runtime::NAP`] at a
+/// time) and on a real-time thread ([`runtime::RT_NAP`], long enough to leave the core):
+/// - in lockstep, a peer that late has lost its core (to the monitor, its MCAP writer, or
+///   another program); a yielding spinner keeps its own core busy with nothing, while a
+///   sleeping one leaves it idle, so the kernel moves the peer onto it at once;
+/// - at real-time priority, a yield leaves the core to no normal process
+///   ([`runtime::realtime_thread`]): a real-time spinner that only yields starves the monitor,
+///   and every other program, for as long as its peer is silent.
+///
+/// `true` when it blocked on `listener` and a wake-up, not the timeout, ended the block.
 pub fn pause(
     wait: Wait,
     clock: Clock,
@@ -172,8 +171,16 @@ pub fn pause(
     match (wait, listener) {
         (Wait::Event, Some(l)) => l.wait(EVENT_BLOCK),
         (Wait::Hybrid, Some(l)) if idle_ns >= HYBRID_SPIN_NS => l.wait(HYBRID_BLOCK),
-        _ if clock == Clock::Lockstep && idle_ns >= LOCKSTEP_SLEEP_AFTER_NS => {
-            std::thread::sleep(LOCKSTEP_NAP);
+        // The policy is read only past the bound, where a system call follows anyway.
+        _ if idle_ns >= SPIN_BOUND_NS => {
+            let realtime = runtime::realtime_thread();
+            if realtime {
+                std::thread::sleep(runtime::RT_NAP);
+            } else if clock == Clock::Lockstep {
+                std::thread::sleep(runtime::NAP);
+            } else {
+                std::thread::yield_now();
+            }
             Ok(false)
         }
         _ if idle_ns >= YIELD_AFTER_NS => {

@@ -696,6 +696,14 @@ impl Link {
                         {
                             BackpressureAction::DiscardDataAndFail
                         } else {
+                            // iceoryx2 retries through 10 000 `sched_yield`s before it sleeps:
+                            // milliseconds of spinning for a real-time thread, on the core the
+                            // reader (the monitor, at normal priority) needs to make room.
+                            if info.elapsed_time >= Duration::from_nanos(runtime::SPIN_BOUND_NS)
+                                && runtime::realtime_thread()
+                            {
+                                std::thread::sleep(runtime::RT_NAP);
+                            }
                             BackpressureAction::Retry
                         }
                     })

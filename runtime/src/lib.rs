@@ -110,6 +110,33 @@ impl Pacer {
     }
 }
 
+/// How long a busy wait may spin [ns] before it must sleep instead ([`NAP`] or [`RT_NAP`] at a
+/// time), where spinning on would hold a core that others need: a wait of a real-time thread
+/// (see [`realtime_thread`]), and a lockstep peer's (`link::protocol::pause`).
+pub const SPIN_BOUND_NS: u64 = 20_000;
+/// One sleep of a wait past [`SPIN_BOUND_NS`] at normal priority (the kernel rounds it up to
+/// its timer resolution and the thread's timer slack).
+pub const NAP: Duration = Duration::from_micros(5);
+/// One sleep of a wait past [`SPIN_BOUND_NS`] on a real-time thread. A real-time thread gets no
+/// timer slack, and a shorter sleep does not leave the core: on the project's 2-vCPU VM, a
+/// thread at SCHED_FIFO sleeping 5 us at a time made 38 000 sleeps/s with 30 context switches/s
+/// and stayed 99.9 % on its CPU (the timer had expired before the thread was switched out);
+/// sleeping 20 us it was on its CPU 50 % of the time, 50 us 32 %, 100 us 19 %.
+pub const RT_NAP: Duration = Duration::from_micros(50);
+
+/// Whether the calling thread runs under a real-time policy (SCHED_FIFO, SCHED_RR or
+/// SCHED_DEADLINE), as the OS says now (a system call: for a wait's slow path, not per spin).
+/// Such a thread that yields gives its core only to real-time threads of its own priority:
+/// to every normal process its `sched_yield` is spinning on. A wait that has spun for a
+/// bounded time must then sleep instead, or it takes the core from everything else.
+pub fn realtime_thread() -> bool {
+    use thread_priority::{ThreadSchedulePolicy, thread_schedule_policy};
+    matches!(
+        thread_schedule_policy(),
+        Ok(ThreadSchedulePolicy::Realtime(_))
+    )
+}
+
 /// Real-time settings to request.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
 pub struct RtRequest {
@@ -433,6 +460,23 @@ mod tests {
             "{:?}",
             out.warnings
         );
+    }
+
+    #[test]
+    fn realtime_thread_tells_a_fifo_thread_from_a_normal_one() {
+        // On a thread of its own, so the test harness's threads keep their policy.
+        let (granted, seen) = std::thread::spawn(|| {
+            let out = RtRequest {
+                fifo_priority: Some(1),
+                ..RtRequest::default()
+            }
+            .apply();
+            (out.fifo_priority.is_some(), realtime_thread())
+        })
+        .join()
+        .unwrap();
+        // Without the permission (not root, no CAP_SYS_NICE) the thread stays normal.
+        assert_eq!(seen, granted);
     }
 
     #[test]
