@@ -685,8 +685,11 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
     let mut idle_since = Instant::now();
     let mut crash: Option<String> = None;
     let mut children_checked = Instant::now();
+    // Whether every child had exited at an earlier pass than this one.
+    let mut all_exited = false;
 
     loop {
+        let exited = all_exited;
         let mut any = drain(&mut ports, &mut sink, &mut last)?;
         ports.events.poll_with(|e| {
             sink.take(Record::Event(*e, now_ns()));
@@ -721,11 +724,30 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
                     .publish(RunEventKind::Fault, 0, last_t_ns, &text);
                 crash = Some(text);
             }
+            all_exited = children
+                .iter_mut()
+                .all(|c| matches!(c.try_wait(), Ok(Some(_))));
         }
         if any {
             idle_since = Instant::now();
         } else {
             sink.recorder.flush_batch();
+            if exited {
+                // Every child has exited, and this pass, begun after that was seen, found
+                // nothing: nothing more can come. Without the plant's Stop (its events never
+                // reached this subscriber) the run is incomplete, which is a failure, not a
+                // reason to wait for ever (or, after SIGTERM, for STOP_GRACE).
+                if plant_stopped.is_none() && crash.is_none() {
+                    let text = "plant-proc exited, but its Stop never reached the monitor (its \
+                                events were lost)"
+                        .to_owned();
+                    let _ = ports
+                        .events
+                        .publish(RunEventKind::Fault, 0, last_t_ns, &text);
+                    crash = Some(text);
+                }
+                break;
+            }
             if let Some(ticks) = plant_stopped {
                 // The plant has stopped: finish once its last tick is in and nothing more will
                 // come. That is so once the controller has stopped too: each child sends its
