@@ -22,18 +22,19 @@ pub const GRACE_NS: u64 = 100_000;
 /// The foreseen arrival of the next measurement.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Anticipator {
-    /// `min(stamp_ns - t_ns)` over the measurements seen: the publish time of plant time 0.
-    origin_ns: Option<u64>,
+    /// `min(stamp_ns - t_ns)` over the measurements seen: the publish time of plant time 0 [ns].
+    origin: Option<u64>,
     /// The newest plant time seen [ns].
-    last_t_ns: u64,
-    tick_ns: u64,
+    newest: u64,
+    /// The plant's tick [ns].
+    tick: u64,
 }
 
 impl Anticipator {
     /// An anticipator for a plant of tick `tick_ns`.
     pub fn new(tick_ns: u64) -> Self {
         Self {
-            tick_ns,
+            tick: tick_ns,
             ..Self::default()
         }
     }
@@ -41,16 +42,14 @@ impl Anticipator {
     /// Learns from a measurement of plant time `t_ns` published at `stamp_ns`.
     pub fn saw(&mut self, t_ns: u64, stamp_ns: u64) {
         let origin = stamp_ns.saturating_sub(t_ns);
-        self.origin_ns = Some(self.origin_ns.map_or(origin, |o| o.min(origin)));
-        self.last_t_ns = self.last_t_ns.max(t_ns);
+        self.origin = Some(self.origin.map_or(origin, |o| o.min(origin)));
+        self.newest = self.newest.max(t_ns);
     }
 
     /// When the next measurement should be published, once one was seen.
     pub fn next_ns(&self) -> Option<u64> {
-        self.origin_ns.map(|o| {
-            o.saturating_add(self.last_t_ns)
-                .saturating_add(self.tick_ns)
-        })
+        self.origin
+            .map(|o| o.saturating_add(self.newest).saturating_add(self.tick))
     }
 
     /// What to do at `now_ns`: sleep until a time, look (spin) until a time, or block.
