@@ -62,21 +62,22 @@ pub struct Safety {
     /// off).
     pub fallen_angle_deg: f64,
     /// Longest stretch of plant time without a fresh command before the force is zeroed and
-    /// the rig stopped, at least one tick (`watchdog = "50ms"` in a scenario file, any
+    /// the rig stopped, at least one tick (`watchdog = "100ms"` in a scenario file, any
     /// humantime duration). [`DEFAULT_WATCHDOG`] by default; a bench rig tightens it (see
     /// `docs/rig-contract.md`, "Choosing the watchdog").
     #[serde(with = "duration_text")]
     pub watchdog: Duration,
 }
 
-/// The watchdog's default: 50 ms of plant time without a fresh command. The evidence, measured, is
+/// The watchdog's default: 100 ms of plant time without a fresh command. The evidence, measured, is
 /// in `docs/rig-contract.md` ("Choosing the watchdog") and `docs/watchdog-evidence.md`: every
 /// paper controller that holds the pendulum without a fault (all but case 3's HRNTSMC, which falls
 /// at 1 ms of command latency) rides through a command outage of at least 132 ms at its worst
-/// moment, 2.6 times this; a worst-case 30 N held for 50 ms moves the cart 114 mm with its braking
-/// (443 mm at 100 ms, beyond a +-0.35 m bench track); and it is 8 times the worst wake-up of the
-/// project's 2-vCPU VM (cyclictest, 5.9 ms).
-pub const DEFAULT_WATCHDOG: Duration = Duration::from_millis(50);
+/// moment; the project's 2-vCPU VM, under `stress-ng --cpu 2`, once woke the SCHED_FIFO controller
+/// 64 ms late (the hypervisor held its vCPU), which a 50 ms watchdog turned into a trip and a fall;
+/// and it is the default of an EtherCAT drive's sync-manager watchdog. A bench rig tightens it:
+/// a worst-case 30 N held for 100 ms moves the cart 443 mm with its braking, 114 mm in 50 ms.
+pub const DEFAULT_WATCHDOG: Duration = Duration::from_millis(100);
 
 /// Ticks in a row with a fresh command after which the watchdog arms: the controller has
 /// answered every period for this long, so the links are up and the loop runs steadily.

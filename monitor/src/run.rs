@@ -126,7 +126,7 @@ pub struct RunArgs {
     pub dropout_burst: Option<u32>,
 
     /// Safety: the longest time without a fresh command before the force is zeroed and the rig
-    /// stopped, on the plant's clock (e.g. 20ms, 1s; default 50ms, the evidence in
+    /// stopped, on the plant's clock (e.g. 20ms, 1s; default 100ms, the evidence in
     /// docs/rig-contract.md). A dead controller is caught at the next tick without it.
     #[arg(long, value_name = "DURATION", value_parser = humantime::parse_duration)]
     pub watchdog: Option<Duration>,
