@@ -52,7 +52,7 @@ pub enum End {
 /// Interval of the peer checks (events, controller alive, shutdown) [ns].
 pub const CHECK_NS: u64 = 100_000_000;
 /// Interval of the looks at the peers' processes in lockstep [ns]: a poll of a pidfd costs about
-/// 0.3 us, a tenth of a lockstep step (3-4 us), so the loop looks once a millisecond, not once a
+/// 0.6 us, a sixth of a lockstep step (3-4 us), so the loop looks once a millisecond, not once a
 /// tick.
 pub const WATCH_NS: u64 = 1_000_000;
 

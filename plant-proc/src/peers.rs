@@ -3,8 +3,9 @@
 //! Once the controller is Ready, the plant asks iceoryx2 which processes publish its commands
 //! (the pids recorded in their nodes' ids) and opens a `runtime::ProcessWatch` on each, and one
 //! on the monitor that started it (`--parent-pid`). A look is one zero-timeout poll of a pidfd
-//! (about 0.3 us), so the real-time loop looks at the controller at every tick and a killed
-//! controller's force is zero from the next tick on, whatever the watchdog's setting. The
+//! (0.6 us, `cargo bench -p hil-runtime --bench watch`), so the real-time loop looks at the
+//! controller at every tick and a killed controller's force is zero from the next tick on,
+//! whatever the watchdog's setting. The
 //! 100 ms peer check (`crate::controller_gone`) still reads the controller's Stop event, and
 //! lists iceoryx2's nodes (0.3-0.4 ms) only when no process could be watched (a kernel before
 //! Linux 5.3, or a publisher whose node does not say its pid).

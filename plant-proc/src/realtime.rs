@@ -214,7 +214,7 @@ pub fn run<R: Rig>(
         }
         take_commands(&pacer, plant, ports, &mut stamps)?;
         // A dead controller's force is zero from this tick on (its last commands, taken above,
-        // are recorded but not applied): one poll of its pidfd, ~0.3 us.
+        // are recorded but not applied): one poll of its pidfd, ~0.6 us.
         if lost.is_none()
             && let Some(why) = peers.controller_dead(k)
         {

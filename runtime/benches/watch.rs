@@ -1,6 +1,6 @@
 //! What the plant's per-tick look at its peers costs: one `ProcessWatch::gone` (a zero-timeout
 //! poll of a pidfd), against the 100 ms peer check's node listing that it replaces on the loop
-//! thread (measured in `link`'s tests, 0.3-0.4 ms in release).
+//! thread (0.3-0.4 ms in release, as `plant-proc/src/realtime.rs` records).
 #![allow(missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};

@@ -4,7 +4,8 @@
 //! readable once the process has exited (a zombie included), so [`ProcessWatch::gone`] is one
 //! `poll` with a zero timeout: no listing of nodes, no `/proc` read, no signal, and no wrong
 //! answer when the pid is reused, since the descriptor names the process itself. Measured on the
-//! project's 2-vCPU VM (`cargo bench -p hil-runtime --bench watch`): about 0.3 us per check.
+//! project's 2-vCPU VM (`cargo bench -p hil-runtime --bench watch`, 2026-12-21): 0.61 us per
+//! check of a live process, 0.57 us of a dead one.
 
 use std::os::fd::OwnedFd;
 
