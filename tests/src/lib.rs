@@ -81,11 +81,28 @@ pub fn monitor_run(prefix: &str, out: &Path, args: &[&str]) -> Command {
         .arg(out)
         .arg("--no-progress")
         .arg("--allow-fall")
+        .args(no_rt_unless_asked(args))
         .args(args)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
     c
+}
+
+/// `--no-rt`, unless `args` ask for real-time settings themselves (`--rt-fifo`, `--mlockall`,
+/// `--no-rt`). The tests run many loops at once on two cores: at the defaults' SCHED_FIFO each
+/// run's plant and controller would preempt the other runs' monitors, whose status lines and
+/// queues a test reads (seen: a soak's monitor printed one status line in 4 s beside four other
+/// runs). A user runs one loop; the tests that exercise the real-time settings ask for them.
+pub fn no_rt_unless_asked(args: &[&str]) -> &'static [&'static str] {
+    if args
+        .iter()
+        .any(|a| matches!(*a, "--rt-fifo" | "--mlockall" | "--no-rt"))
+    {
+        &[]
+    } else {
+        &["--no-rt"]
+    }
 }
 
 /// A `monitor` command with `args` (an offline subcommand: `analyze`, `replay`, …).

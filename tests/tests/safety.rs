@@ -83,7 +83,16 @@ fn sigkill_of_the_controller_zeroes_the_force_at_the_tick_it_is_found_gone_whate
         "kill-controller",
         &out,
         &prefix,
-        &["--duration", "60s", "--watchdog", "1s"],
+        // The defaults' real-time settings, asked for: the SIGKILL of a SCHED_FIFO controller.
+        &[
+            "--duration",
+            "60s",
+            "--watchdog",
+            "1s",
+            "--rt-fifo",
+            "80",
+            "--mlockall",
+        ],
         "controller-proc",
     );
     assert_eq!(code, 1, "a killed controller fails the run");

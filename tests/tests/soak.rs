@@ -40,6 +40,7 @@ fn soak(prefix: &str, out: &OutDir, args: &[&str]) -> Command {
         .arg(prefix)
         .arg("--out")
         .arg(out.path())
+        .args(hil_tests::no_rt_unless_asked(args))
         .args(args)
         .stdin(Stdio::null());
     c
