@@ -11,7 +11,7 @@
 //! Linux 5.3, or a publisher whose node does not say its pid).
 
 use link::protocol::PlantPorts;
-use runtime::{ProcessWatch, gone_pids};
+use runtime::ProcessWatch;
 
 /// The watched peers of one run.
 #[derive(Debug, Default)]
@@ -55,13 +55,14 @@ impl Peers {
 
     /// Why the controller is lost at tick `tick`, if every watched publisher of commands is gone.
     pub fn controller_dead(&self, tick: u64) -> Option<String> {
-        if self.controller.is_empty() {
+        // Once a tick: one poll per watched process, nothing allocated unless all are gone.
+        if self.controller.is_empty() || !self.controller.iter().all(ProcessWatch::gone) {
             return None;
         }
-        let gone = gone_pids(&self.controller);
-        (gone.len() == self.controller.len()).then(|| {
-            format!("the controller is gone (at tick {tick}): its process {gone:?} exited")
-        })
+        let pids: Vec<u32> = self.controller.iter().map(ProcessWatch::pid).collect();
+        Some(format!(
+            "the controller is gone (at tick {tick}): its process {pids:?} exited"
+        ))
     }
 
     /// Whether the watched monitor is gone.

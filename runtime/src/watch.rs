@@ -58,15 +58,6 @@ impl ProcessWatch {
     }
 }
 
-/// The processes among `watches` that are gone, by pid.
-pub fn gone_pids(watches: &[ProcessWatch]) -> Vec<u32> {
-    watches
-        .iter()
-        .filter(|w| w.gone())
-        .map(ProcessWatch::pid)
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
