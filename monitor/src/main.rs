@@ -123,7 +123,8 @@ fn paper(a: &PaperArgs) -> Result<()> {
 }
 
 /// Exit codes: 0 success, 1 a run failed (a crashed peer, an I/O error),
-/// 2 bad input, 3 a limit (`--max-missed-cycles`, `--max-dropped`) was exceeded,
+/// 2 bad input, 3 a limit (`--max-missed-cycles`, `--max-dropped`, a fall, a safety trip) was
+/// broken,
 /// 130 stopped early by Ctrl-C or SIGTERM (everything up to the stop is recorded).
 fn run_cmd(a: &run::RunArgs) -> Result<ExitCode> {
     let shutdown = runtime::Shutdown::install().context("installing the signal handler")?;

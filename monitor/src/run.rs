@@ -18,6 +18,7 @@ use crate::verdict::Limits;
 use anyhow::{Context, Result, bail};
 use common::control::ControllerKind;
 use common::faults::JitterKind;
+use common::safety::TripRule;
 use common::scenario::Scenario;
 use link::protocol::{ControllerStats, MonitorPorts, PlantStats, read_stats};
 use link::{Clock, Link, RunEventKind, Sender, ServiceNames, Wait};
@@ -40,8 +41,9 @@ pub const DEFAULT_OUT: &str = "out/run";
                   lockstep run that lost a sample; what was recorded stays readable); 2 bad \
                   input (an option, a scenario file, a prefix in use by a live run, an output \
                   directory holding another run; nothing is started or written); 3 a limit \
-                  broken (a --max-* option, or a fallen pendulum without --allow-fall); 130 stopped by Ctrl-C or SIGTERM (everything up to the stop \
-                  is recorded)."
+                  broken (a --max-* option, a fallen pendulum without --allow-fall, a safety trip \
+                  without --allow-trip RULE); 130 stopped by Ctrl-C or SIGTERM (everything up \
+                  to the stop is recorded)."
 )]
 #[allow(clippy::struct_excessive_bools)] // independent command-line switches
 #[derive(Clone)]
@@ -177,6 +179,11 @@ pub struct RunArgs {
     /// A fallen pendulum is not a broken limit (by default it is: exit code 3).
     #[arg(long)]
     pub allow_fall: bool,
+    /// A safety trip of this rule is not a broken limit (by default every trip is: exit code
+    /// 3). Repeat it, or give a list: force, track, fallen, watchdog, controller_lost,
+    /// link_lost, rig_fault.
+    #[arg(long, value_name = "RULE", value_delimiter = ',', value_parser = parse_trip_rule)]
+    pub allow_trip: Vec<TripRule>,
     /// What is recorded, and the file rotation.
     #[command(flatten)]
     pub record: RecordArgs,
@@ -445,10 +452,20 @@ impl RunArgs {
         Limits {
             max_missed: self.max_missed_cycles,
             max_dropped: self.max_dropped,
+            max_trips: Some(0),
+            allow_trips: (!self.allow_trip.is_empty()).then(|| self.allow_trip.clone()),
             allow_fall: Some(self.allow_fall),
             ..Limits::default()
         }
     }
+}
+
+/// A trip rule by its name (`--allow-trip`).
+fn parse_trip_rule(name: &str) -> Result<TripRule, String> {
+    TripRule::from_name(name).ok_or_else(|| {
+        let names: Vec<&str> = TripRule::ALL.iter().map(|r| r.name()).collect();
+        format!("no trip rule is called {name:?}; the rules: {}", names.join(", "))
+    })
 }
 
 /// What a run is judged against and measured beside, beyond its options (`monitor soak`).

@@ -100,6 +100,7 @@ impl SoakArgs {
             max_overruns: self.max_overruns,
             max_stalls: self.max_stalls,
             max_trips: self.max_trips,
+            allow_trips: (!self.run.allow_trip.is_empty()).then(|| self.run.allow_trip.clone()),
             allow_fall: self.run.allow_fall.then_some(true),
         };
         let base = default_limits();

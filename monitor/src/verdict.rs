@@ -12,7 +12,8 @@
 //! max_dropped = 0               # samples lost, on the worst link
 //! max_overruns = 0              # plant ticks released more than one period late
 //! max_stalls = 0                # plant stalls (a wake-up more than a period late)
-//! max_trips = 0                 # safety supervisor trips
+//! max_trips = 0                 # safety supervisor trips, of the rules not allowed
+//! allow_trips = ["watchdog"]    # rules whose trips are not judged (`allow_fall` allows "fallen")
 //! allow_fall = false            # a fallen pendulum is a broken limit unless allowed
 //! ```
 //!
@@ -20,6 +21,7 @@
 //! the same verdict as the live one for the same limits.
 
 use crate::report::Report;
+use common::safety::TripRule;
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
@@ -71,9 +73,13 @@ pub struct Limits {
     /// Plant stalls (wake-ups more than a period late, each re-synchronised).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_stalls: Option<u64>,
-    /// Safety supervisor trips.
+    /// Safety supervisor trips, of the rules not in [`allow_trips`](Self::allow_trips).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_trips: Option<u64>,
+    /// Rules whose trips are not judged (`["watchdog"]`); a fallen pendulum allowed by
+    /// `allow_fall` allows the `fallen` rule's trip too.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub allow_trips: Option<Vec<TripRule>>,
     /// Whether a fallen pendulum is allowed (not allowed unless `true`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub allow_fall: Option<bool>,
@@ -129,6 +135,7 @@ impl Limits {
             max_overruns: over.max_overruns.or(self.max_overruns),
             max_stalls: over.max_stalls.or(self.max_stalls),
             max_trips: over.max_trips.or(self.max_trips),
+            allow_trips: over.allow_trips.clone().or(self.allow_trips),
             allow_fall: over.allow_fall.or(self.allow_fall),
         }
     }
@@ -219,11 +226,7 @@ impl Limits {
             checks.push(c);
         }
         if let Some(max) = self.max_trips {
-            let mut c = Check::count("safety trips", report.trips.len() as u64, max);
-            if let Some(t) = report.trips.first() {
-                c.measured = format!("{} ({} at tick {})", report.trips.len(), t.rule, t.tick);
-            }
-            checks.push(c);
+            checks.push(self.trips_check(report, max));
         }
         if !self.allow_fall.unwrap_or(false) {
             checks.push(Check {
@@ -236,6 +239,50 @@ impl Limits {
             });
         }
         Verdict { checks }
+    }
+}
+
+impl Limits {
+    /// The rules whose trips are not judged: `allow_trips`, and `fallen` if a fall is allowed.
+    pub fn allowed_trips(&self) -> Vec<TripRule> {
+        let mut rules = self.allow_trips.clone().unwrap_or_default();
+        if self.allow_fall.unwrap_or(false) && !rules.contains(&TripRule::Fallen) {
+            rules.push(TripRule::Fallen);
+        }
+        rules
+    }
+
+    /// The trips of the rules not allowed, against `max`.
+    fn trips_check(&self, report: &Report, max: u64) -> Check {
+        let allowed = self.allowed_trips();
+        let judged: Vec<_> = report
+            .trips
+            .iter()
+            .filter(|t| !allowed.contains(&t.rule))
+            .collect();
+        let mut bound = format!("<= {max}");
+        if !allowed.is_empty() {
+            let names: Vec<&str> = allowed.iter().map(|r| r.name()).collect();
+            let _ = write!(bound, " (allowed: {})", names.join(", "));
+        } else {
+            bound.push_str(" (--allow-trip RULE to allow)");
+        }
+        let mut c = Check::count("safety trips", judged.len() as u64, max);
+        c.bound = bound;
+        if let Some(t) = report.trips.first() {
+            c.measured = format!(
+                "{} ({} at tick {}{})",
+                judged.len(),
+                t.rule,
+                t.tick,
+                if allowed.contains(&t.rule) {
+                    ", allowed"
+                } else {
+                    ""
+                }
+            );
+        }
+        c
     }
 }
 
@@ -389,7 +436,7 @@ mod tests {
                 "BROKEN dropped samples <= 0: 2 on truth@monitor (2 in all)",
                 "held   overruns <= 0: 0",
                 "held   stalls <= 0: 0",
-                "held   safety trips <= 0: 0",
+                "held   safety trips <= 0 (--allow-trip RULE to allow): 0",
                 "held   pendulum upright never falls (--allow-fall to allow): upright",
             ]
         );
@@ -413,6 +460,60 @@ mod tests {
         .judge(&r);
         assert_eq!(v.checks[0].measured, "nothing measured");
         assert!(!v.held());
+    }
+
+    #[test]
+    fn a_trip_breaks_the_limit_unless_its_rule_is_allowed() {
+        let mut r = report();
+        r.trips.push(crate::report::TripLine {
+            rule: TripRule::LinkLost,
+            tick: 536,
+            text: "link lost".to_owned(),
+        });
+        let judged = |l: &Limits, r: &Report| {
+            let v = l.judge(r);
+            v.checks
+                .into_iter()
+                .find(|c| c.limit == "safety trips")
+                .unwrap()
+        };
+        let none = Limits {
+            max_trips: Some(0),
+            ..Limits::default()
+        };
+        assert_eq!(
+            judged(&none, &r).line(),
+            "BROKEN safety trips <= 0 (--allow-trip RULE to allow): 1 (link_lost at tick 536)"
+        );
+        let other = Limits {
+            allow_trips: Some(vec![TripRule::Watchdog]),
+            ..none.clone()
+        };
+        assert!(!judged(&other, &r).held, "another rule allowed");
+        let this = Limits {
+            allow_trips: Some(vec![TripRule::LinkLost]),
+            ..none.clone()
+        };
+        assert_eq!(
+            judged(&this, &r).line(),
+            "held   safety trips <= 0 (allowed: link_lost): 0 (link_lost at tick 536, allowed)"
+        );
+        // A fall allowed allows the supervisor's fallen rule too.
+        r.trips[0].rule = TripRule::Fallen;
+        let fall = Limits {
+            allow_fall: Some(true),
+            ..none.clone()
+        };
+        assert!(judged(&fall, &r).held);
+        assert!(!judged(&none, &r).held);
+        // A limits file names the rules; an unknown one is an error naming it.
+        let l = limits("allow_trips = [\"watchdog\", \"link_lost\"]\n").unwrap();
+        assert_eq!(
+            l.allow_trips,
+            Some(vec![TripRule::Watchdog, TripRule::LinkLost])
+        );
+        let e = limits("allow_trips = [\"watchdgo\"]\n").unwrap_err();
+        assert!(e.contains("watchdgo") && e.contains("allow_trips"), "{e}");
     }
 
     #[test]

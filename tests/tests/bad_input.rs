@@ -507,8 +507,12 @@ fn random_scenario_files_through_the_monitor_exit_0_or_2_never_a_panic() {
                 refused += 1;
                 assert!(!out.exists(), "{text}");
             }
-            // A valid scenario whose run fails (its pendulum falls, a limit trips) is still 0;
-            // anything else is a bug.
+            // A valid scenario whose supervisor trips breaks that limit (exit 3, named), as a
+            // run of it should; anything else is a bug.
+            Some(3) => {
+                ok += 1;
+                assert!(stderr.contains("limit broken: safety trips"), "{text}\n{stderr}");
+            }
             other => panic!("exit {other:?} for\n{text}\n{stderr}"),
         }
     }

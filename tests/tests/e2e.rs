@@ -322,11 +322,12 @@ fn default_watchdog_ticks() -> u64 {
 #[test]
 fn a_lockstep_stall_as_long_as_the_default_watchdog_trips_it_and_a_shorter_one_does_not() {
     let w = default_watchdog_ticks();
-    for (ticks, trips) in [(w - 1, false), (w, true)] {
+    // The trip fails the run unless allowed: a third run allows it.
+    for (ticks, trips, allow) in [(w - 1, false, false), (w, true, false), (w, true, true)] {
         let prefix = unique_prefix("stall-watchdog");
         let out = OutDir::new(&prefix);
         let ticks_arg = ticks.to_string();
-        let args = [
+        let mut args = vec![
             "--clock",
             "lockstep",
             "--duration",
@@ -336,12 +337,22 @@ fn a_lockstep_stall_as_long_as_the_default_watchdog_trips_it_and_a_shorter_one_d
             "--stall-ticks",
             &ticks_arg,
         ];
+        if allow {
+            args.extend(["--allow-trip", "watchdog"]);
+        }
         let (status, _, stderr) = run_with_limit(
             "stall-watchdog",
             monitor_run(&prefix, out.path(), &args),
             LIMIT,
         );
-        assert!(status.success(), "{stderr}");
+        // A trip is a broken limit unless allowed (--allow-trip watchdog): exit code 3, named.
+        let broken = trips && !allow;
+        assert_eq!(status.code(), Some(if broken { 3 } else { 0 }), "{stderr}");
+        assert_eq!(
+            stderr.contains("limit broken: safety trips <= 0"),
+            broken,
+            "{stderr}"
+        );
         let rep = report(out.path());
         let rec = read_run(out.path());
         // The last fresh command answers 1999: held over the stall's ticks 2000.. (the

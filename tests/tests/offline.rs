@@ -81,6 +81,9 @@ fn analyze_gives_the_live_report_bit_for_bit_in_lockstep_with_faults_and_a_stall
             "20",
             "--watchdog",
             "5ms",
+            // The trip is this test's: allowed, so the run ends well.
+            "--allow-trip",
+            "watchdog",
         ],
     );
     let live = report_as_recorded(out.path());

@@ -170,11 +170,11 @@ fn lockstep_sigkill_of_the_controller_trips_controller_lost_with_zero_force_at_t
 }
 
 #[test]
-fn a_killed_rig_emulator_is_a_lost_link_that_trips_the_supervisor() {
+fn a_killed_rig_emulator_is_a_lost_link_that_trips_the_supervisor_and_fails_the_run() {
     let prefix = unique_prefix("kill-emulator");
     let out = OutDir::new(&prefix);
     // Only the lost link may trip here: a watchdog longer than the run.
-    let (code, _) = run_and_kill(
+    let (code, stderr) = run_and_kill(
         "kill-emulator",
         &out,
         &prefix,
@@ -188,7 +188,12 @@ fn a_killed_rig_emulator_is_a_lost_link_that_trips_the_supervisor() {
         ],
         "rig-emulator",
     );
-    assert_eq!(code, 0, "the plant finishes its run, safely");
+    // The plant finishes its run, safely; the trip fails the run (exit code 3), named.
+    assert_eq!(code, 3, "{stderr}");
+    assert!(
+        stderr.contains("limit broken: safety trips <= 0 (--allow-trip RULE to allow): 1 (link_lost at tick"),
+        "{stderr}"
+    );
     let rep = report(out.path());
     assert_eq!(rep["trips"][0]["rule"], "link_lost", "{}", rep["trips"]);
     let tick = rep["trips"][0]["tick"].as_u64().unwrap() as usize;

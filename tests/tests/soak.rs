@@ -249,7 +249,7 @@ fn a_soak_stopped_by_sigterm_ends_with_the_verdict_so_far() {
 }
 
 #[test]
-fn a_fall_is_a_broken_limit_of_monitor_run_unless_allowed() {
+fn a_fall_and_a_trip_are_broken_limits_of_monitor_run_unless_allowed() {
     let prefix = unique_prefix("run_fall");
     let _cleanup = KillOnDrop(prefix.clone());
     let out = OutDir::new(&prefix);
@@ -293,8 +293,15 @@ fn a_fall_is_a_broken_limit_of_monitor_run_unless_allowed() {
         .filter(|(_, held)| !held)
         .map(|(n, _)| n)
         .collect();
-    assert_eq!(broken, ["pendulum upright"], "{r:#}");
+    assert_eq!(broken, ["safety trips", "pendulum upright"], "{r:#}");
+    // Allowing the fall leaves the watchdog's trip broken; allowing both ends well.
     let (status, _, stderr) = run(&["--allow-fall"]);
+    assert_eq!(status.code(), Some(3), "{stderr}");
+    assert!(
+        stderr.contains("limit broken: safety trips <= 0 (allowed: fallen)"),
+        "{stderr}"
+    );
+    let (status, _, stderr) = run(&["--allow-fall", "--allow-trip", "watchdog"]);
     assert_eq!(status.code(), Some(0), "{stderr}");
     assert!(report(out.path())["fell_at_s"].is_number());
 }

@@ -175,6 +175,13 @@ pub fn run(c: &Campaign, rows: &[&Row], o: &CheckOptions<'_>) -> Result<Vec<Chec
             .arg("--json")
             // A campaign's runs may fall: that is a row's outcome, compared like the rest.
             .arg("--allow-fall")
+            // ... and trip the supervisor: also an outcome, not a failure of the check.
+            .arg("--allow-trip")
+            .arg(
+                common::safety::TripRule::ALL
+                    .map(common::safety::TripRule::name)
+                    .join(","),
+            )
             .stdin(Stdio::null())
             .stdout(std::fs::File::create(dir.join("stdout.json"))?)
             .stderr(std::fs::File::create(dir.join("stderr.txt"))?);
