@@ -464,7 +464,10 @@ impl RunArgs {
 fn parse_trip_rule(name: &str) -> Result<TripRule, String> {
     TripRule::from_name(name).ok_or_else(|| {
         let names: Vec<&str> = TripRule::ALL.iter().map(|r| r.name()).collect();
-        format!("no trip rule is called {name:?}; the rules: {}", names.join(", "))
+        format!(
+            "no trip rule is called {name:?}; the rules: {}",
+            names.join(", ")
+        )
     })
 }
 

@@ -21,8 +21,8 @@
 //! the same verdict as the live one for the same limits.
 
 use crate::report::Report;
-use common::safety::TripRule;
 use anyhow::{Context, Result};
+use common::safety::TripRule;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::Path;

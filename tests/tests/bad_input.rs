@@ -511,7 +511,10 @@ fn random_scenario_files_through_the_monitor_exit_0_or_2_never_a_panic() {
             // run of it should; anything else is a bug.
             Some(3) => {
                 ok += 1;
-                assert!(stderr.contains("limit broken: safety trips"), "{text}\n{stderr}");
+                assert!(
+                    stderr.contains("limit broken: safety trips"),
+                    "{text}\n{stderr}"
+                );
             }
             other => panic!("exit {other:?} for\n{text}\n{stderr}"),
         }

@@ -191,7 +191,7 @@ fn a_killed_rig_emulator_is_a_lost_link_that_trips_the_supervisor_and_fails_the_
     // The plant finishes its run, safely; the trip fails the run (exit code 3), named.
     assert_eq!(code, 3, "{stderr}");
     assert!(
-        stderr.contains("limit broken: safety trips <= 0 (--allow-trip RULE to allow): 1 (link_lost at tick"),
+        stderr.contains("limit broken: safety trips <= 0 (allowed: fallen): 1 (link_lost at tick"),
         "{stderr}"
     );
     let rep = report(out.path());
