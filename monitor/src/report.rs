@@ -128,6 +128,10 @@ pub struct Report {
     /// The plant-time window analysed, when not the whole run.
     #[serde(skip_serializing_if = "Window::is_all")]
     pub window: Window,
+    /// The rig the plant drove and what it counted, from the plant's counters (unknown without
+    /// a provenance record).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rig: Option<RigReport>,
     /// The machine the run ran on, when known.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub machine: Option<Machine>,
@@ -151,6 +155,83 @@ pub struct Report {
     /// What this report could not know, or where it differs from the live one.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub notes: Vec<String>,
+}
+
+/// The rig of a run, as the plant saw it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RigReport {
+    /// The rig, as given to `--rig` (`sim`, `udp://127.0.0.1:9100`, ...).
+    pub rig: String,
+    /// What the plant's driver counted: reads, writes, readings missing (recorded invalid),
+    /// requests sent again, packets refused by reason.
+    pub counts: common::rig::RigStats,
+    /// A wire driver's read round trips [us] (a benchmark number); `None` for the simulation.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub round_trip_us: Option<common::rig::RoundTrip>,
+    /// Whether the plant left the rig with zero force and its safe stop.
+    pub safe_stopped: bool,
+}
+
+impl RigReport {
+    fn of(p: &PlantStats) -> Self {
+        Self {
+            rig: p.rig.clone(),
+            counts: p.rig_stats,
+            round_trip_us: p.rig_round_trip,
+            safe_stopped: p.safe_stopped,
+        }
+    }
+
+    /// `- rig: udp://...: 20001 reads, 186 readings missing (recorded invalid), ...`.
+    fn markdown(&self, o: &mut String) {
+        let c = &self.counts;
+        let r = &c.rejected;
+        let _ = write!(
+            o,
+            "- rig: {}: {} reads, {} readings missing (recorded invalid), {} writes",
+            self.rig, c.reads, c.missing, c.writes
+        );
+        if self.round_trip_us.is_some() || c.retransmits > 0 || r.total() > 0 {
+            let _ = write!(
+                o,
+                ", {} requests sent again, {} packets refused",
+                c.retransmits,
+                r.total()
+            );
+            let reasons: Vec<String> = [
+                ("malformed", r.malformed),
+                ("truncated", r.truncated),
+                ("wrong version", r.wrong_version),
+                ("bad checksum", r.bad_checksum),
+                ("duplicate", r.duplicate),
+                ("out of order", r.out_of_order),
+                ("unexpected", r.unexpected),
+            ]
+            .into_iter()
+            .filter(|(_, n)| *n > 0)
+            .map(|(k, n)| format!("{k} {n}"))
+            .collect();
+            if !reasons.is_empty() {
+                let _ = write!(o, " ({})", reasons.join(", "));
+            }
+        }
+        if let Some(rt) = &self.round_trip_us {
+            let _ = write!(
+                o,
+                "; wire round trip p50 {:.0} us, p99 {:.0} us, p99.9 {:.0} us, max {:.0} us ({} answered)",
+                rt.p50_us, rt.p99_us, rt.p999_us, rt.max_us, rt.count
+            );
+        }
+        let _ = writeln!(
+            o,
+            "; {}",
+            if self.safe_stopped {
+                "left with zero force in its safe stop"
+            } else {
+                "NOT LEFT IN ITS SAFE STOP"
+            }
+        );
+    }
 }
 
 /// The bare loop's lateness beside the plant's: how much of the plant's lateness is the
@@ -337,6 +418,7 @@ impl Report {
             faults: scenario.faults,
             events: a.events.clone(),
             window: a.window,
+            rig: plant_stats.map(RigReport::of),
             machine: facts.and_then(|f| f.machine.clone()),
             in_force,
             resident_kb: facts.map(|f| f.resident.clone()).unwrap_or_default(),
@@ -392,6 +474,9 @@ impl Report {
             self.leso.samples
         );
         self.markdown_ticks(&mut o);
+        if let Some(r) = &self.rig {
+            r.markdown(&mut o);
+        }
         self.markdown_start_and_stop(&mut o);
         let drops: Vec<String> = self
             .dropped

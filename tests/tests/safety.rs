@@ -204,6 +204,16 @@ fn a_killed_rig_emulator_is_a_lost_link_that_trips_the_supervisor_and_fails_the_
         serde_json::from_str(&std::fs::read_to_string(out.path().join("plant.json")).unwrap())
             .unwrap();
     let missing = plant["rig_stats"]["missing"].as_u64().unwrap();
+    // The report says what the rig saw: the rig, its counts and the wire's round trip.
+    assert_eq!(rep["rig"]["rig"], plant["rig"], "{}", rep["rig"]);
+    assert!(rep["rig"]["rig"].as_str().unwrap().starts_with("udp://"));
+    assert_eq!(rep["rig"]["counts"], plant["rig_stats"]);
+    assert!(rep["rig"]["round_trip_us"]["count"].as_u64() > Some(0));
+    let md = std::fs::read_to_string(out.path().join("report.md")).unwrap();
+    assert!(
+        md.contains(&format!("{missing} readings missing (recorded invalid)")),
+        "{md}"
+    );
     // A stalled tick senses nothing (its truth is invalid whatever the rig did), and reads the
     // rig only when it has a model (the emulator reports one): so every invalid tick that was not
     // stalled is a missing reading, and the other missing readings are of stalled ticks. (A dead
