@@ -36,3 +36,4 @@ pub mod round_trip;
 pub mod safety;
 pub mod scenario;
 pub mod sim;
+pub mod text;

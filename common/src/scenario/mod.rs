@@ -122,7 +122,7 @@ impl Source<'_> {
         ScenarioError::Syntax {
             line: self.line_at(offset),
             column,
-            message: source::excerpt(e.message(), 200),
+            message: source::excerpt(&source::shorten_quotes(e.message()), 200),
             excerpt,
         }
     }
@@ -173,10 +173,11 @@ impl Source<'_> {
                 );
             }
         }
+        // The line is looked up with the whole key; the message quotes only an excerpt of it.
         ScenarioError::Field {
             line: self.line_of(&field),
-            field,
-            message: source::excerpt(&message, 300),
+            field: source::quoted(&field),
+            message: source::excerpt(&source::shorten_quotes(&message), 300),
         }
     }
 
@@ -778,5 +779,64 @@ mod tests {
         let msg = Scenario::from_toml_str(&text).unwrap_err().to_string();
         assert!(msg.starts_with("line 2, column "), "{msg}");
         assert!(msg.len() < 250, "{msg}");
+    }
+
+    #[test]
+    fn errors_quote_at_most_an_excerpt_of_a_huge_key_or_value() {
+        let key = "k".repeat(900_000);
+        let value = "v".repeat(900_000);
+        let too_long = "k".repeat(EXCERPT_CHARS + 1);
+        let too_long_value = "v".repeat(EXCERPT_CHARS + 1);
+        for (text, starts) in [
+            // An unknown key at the top, in a table, in the controller's tagged table, and a
+            // table of that name.
+            (format!("base = {{ case = 2 }}\n{key} = 1\n"), "field kkkk"),
+            (
+                format!("base = {{ case = 2 }}\n[safety]\n{key} = 1\n"),
+                "field safety.kkkk",
+            ),
+            (
+                format!("base = {{ case = 2 }}\n[controller]\n{key} = \"x\"\n"),
+                "field controller.kkkk",
+            ),
+            (
+                format!("base = {{ case = 2 }}\n[{key}]\na = 1\n"),
+                "field kkkk",
+            ),
+            // A value of the wrong type.
+            (
+                format!("base = {{ case = 2 }}\nseed = \"{value}\"\n"),
+                "field seed (line 2): invalid type: string \"vvvv",
+            ),
+        ] {
+            let msg = Scenario::from_toml_str(&text).unwrap_err().to_string();
+            assert!(msg.starts_with(starts), "{msg}");
+            assert!(msg.contains("(line "), "{msg}");
+            assert!(
+                !msg.contains(&too_long) && !msg.contains(&too_long_value),
+                "quotes more than {EXCERPT_CHARS} characters: {msg}"
+            );
+            assert!(msg.len() < 400, "{} bytes: {msg}", msg.len());
+        }
+    }
+
+    #[test]
+    fn errors_escape_the_control_characters_of_the_input() {
+        let msg = Scenario::from_toml_str("base = { case = 2 }\n\"\\u001b[2J\\u0000\" = 1\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.starts_with("field \\u{1b}[2J\\0 (line 2): unknown field `\\u{1b}[2J\\0`"),
+            "{msg}"
+        );
+        assert!(!msg.chars().any(char::is_control), "{msg:?}");
+        let msg = Scenario::from_toml_str("base = { case = 2 }\nseed = \"\\u001b[2J\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(!msg.chars().any(char::is_control), "{msg:?}");
+        let msg = Scenario::from_toml_str("name = \"a\"\nseed = 1\u{1b}[2J\n")
+            .unwrap_err()
+            .to_string();
+        assert!(!msg.chars().any(char::is_control), "{msg:?}");
     }
 }

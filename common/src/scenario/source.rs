@@ -43,7 +43,7 @@ impl<'a> Source<'a> {
         let line = &self.text[start..end];
         // Keep the offending character in view: start the excerpt a little before it.
         let skip = column.saturating_sub(EXCERPT_CHARS / 2 + 1);
-        let mut excerpt = excerpt(&line.chars().skip(skip).collect::<String>(), EXCERPT_CHARS);
+        let mut excerpt = quoted(&line.chars().skip(skip).collect::<String>());
         if skip > 0 {
             excerpt = format!("...{excerpt}");
         }
@@ -102,14 +102,20 @@ impl<'a> Source<'a> {
     }
 }
 
-/// `std[3]` -> (`std`, [3]).
+/// `std[3]` -> (`std`, [3]): the trailing `[N]` groups are indexes, the rest is the key (which
+/// may hold brackets of its own: a quoted key such as `"\u{1b}[2J"`).
 fn split_indexes(part: &str) -> (&str, Vec<usize>) {
-    let key_end = part.find('[').unwrap_or(part.len());
-    let indexes = part[key_end..]
-        .split(['[', ']'])
-        .filter_map(|i| i.parse().ok())
-        .collect();
-    (&part[..key_end], indexes)
+    let mut key = part;
+    let mut indexes = Vec::new();
+    while let Some(rest) = key.strip_suffix(']')
+        && let Some((k, i)) = rest.rsplit_once('[')
+        && let Ok(i) = i.parse()
+    {
+        indexes.push(i);
+        key = k;
+    }
+    indexes.reverse();
+    (key, indexes)
 }
 
 fn floor_boundary(text: &str, mut i: usize) -> usize {
@@ -128,4 +134,50 @@ pub fn excerpt(text: &str, max: usize) -> String {
     } else {
         cut
     }
+}
+
+/// What an error quotes of one piece of the input (a key, a line): at most [`EXCERPT_CHARS`]
+/// characters of it, its control characters escaped ([`crate::text::printable`]).
+pub(super) fn quoted(text: &str) -> String {
+    crate::text::printable(&excerpt(text, EXCERPT_CHARS)).into_owned()
+}
+
+/// A parser's message with every part it quotes from the input (between backticks or double
+/// quotes: ``unknown field `KEY` ``, `string "VALUE"`) cut to [`EXCERPT_CHARS`] characters, and
+/// its control characters escaped: the parser quotes a 900 000-character key whole.
+pub(super) fn shorten_quotes(message: &str) -> String {
+    let mut out = String::with_capacity(message.len().min(1024));
+    // The open quote's delimiter and the characters kept of it so far.
+    let mut open: Option<(char, usize)> = None;
+    let mut escaped = false;
+    for c in message.chars() {
+        match open {
+            None => {
+                out.push(c);
+                if c == '`' || c == '"' {
+                    open = Some((c, 0));
+                }
+            }
+            Some((delim, kept)) => {
+                let closes = c == delim && !escaped;
+                escaped = delim == '"' && c == '\\' && !escaped;
+                if closes {
+                    if kept > EXCERPT_CHARS {
+                        out.push_str("...");
+                    }
+                    out.push(c);
+                    open = None;
+                } else {
+                    if kept < EXCERPT_CHARS {
+                        out.push(c);
+                    }
+                    open = Some((delim, kept + 1));
+                }
+            }
+        }
+    }
+    if open.is_some_and(|(_, kept)| kept > EXCERPT_CHARS) {
+        out.push_str("...");
+    }
+    crate::text::printable(&out).into_owned()
 }
