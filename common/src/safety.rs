@@ -79,6 +79,12 @@ pub struct Safety {
 /// a worst-case 30 N held for 100 ms moves the cart 443 mm with its braking, 114 mm in 50 ms.
 pub const DEFAULT_WATCHDOG: Duration = Duration::from_millis(100);
 
+/// The widest cart track [m] a scenario may give, on either side: the simulated cart-pole's own
+/// track. Every paper run that stays up fits in it (the HNTSMC of case 3 reaches 5.7 m, the
+/// furthest; `docs/rig-contract.md`), a bench rig has well under +-0.5 m, and a limit beyond the
+/// track would let the cart leave it without a trip: the rule would be off.
+pub const MAX_TRACK_M: f64 = 6.0;
+
 /// Ticks in a row with a fresh command after which the watchdog arms: the controller has
 /// answered every period for this long, so the links are up and the loop runs steadily.
 pub const STEADY_TICKS: u32 = 10;
@@ -126,16 +132,35 @@ impl Safety {
         watchdog: Duration::MAX,
     };
 
-    /// Validates every field against the scenario's initial state `x0` and its tick `tick_ns`
-    /// (a run that would trip at its first tick is refused).
-    pub fn validate(&self, x0: &[f64; 4], tick_ns: u64) -> Result<(), GainError> {
+    /// Validates every field against the scenario's initial state `x0`, its tick `tick_ns`
+    /// (a run that would trip at its first tick is refused) and the controller's saturation
+    /// `u_max` (`readings.u_max`). A limit that would switch its rule off is refused: a force
+    /// limit above `u_max` (every controller clamps its force to `u_max`, eq 24's `TotalLaw` in `control`,
+    /// so only a non-finite force could trip it), a track beyond [`MAX_TRACK_M`].
+    pub fn validate(&self, x0: &[f64; 4], tick_ns: u64, u_max: f64) -> Result<(), GainError> {
         if !self.enabled {
             return Ok(());
         }
         Check::positive("force_limit_n", self.force_limit_n)?;
+        Check::rule(
+            "force_limit_n",
+            self.force_limit_n,
+            self.force_limit_n <= u_max,
+            "must be <= readings.u_max, the controller's saturation (30 N in the paper): the \
+             controller never asks for more, so a higher limit could never trip",
+        )?;
         let [lo, hi] = self.track_m;
         Check::finite("track_m[0]", lo)?;
         Check::finite("track_m[1]", hi)?;
+        for (field, end) in [("track_m[0]", lo), ("track_m[1]", hi)] {
+            Check::rule(
+                field,
+                end,
+                end.abs() <= MAX_TRACK_M,
+                "must be within +-6 m, the simulated track (a limit beyond the track could \
+                 never trip)",
+            )?;
+        }
         Check::rule("track_m[1]", hi, hi > lo, "must be > track_m[0]")?;
         Check::rule(
             "track_m",
@@ -590,8 +615,8 @@ mod tests {
     fn validation_names_the_field() {
         let x0 = [0.2, 0.0, 0.0, 0.0];
         let ok = Safety::default();
-        ok.validate(&x0, 1_000_000).unwrap();
-        let bad = |s: Safety| s.validate(&x0, 1_000_000).unwrap_err().field;
+        ok.validate(&x0, 1_000_000, 30.0).unwrap();
+        let bad = |s: Safety| s.validate(&x0, 1_000_000, 30.0).unwrap_err().field;
         assert_eq!(
             bad(Safety {
                 track_m: [0.5, -0.5],
@@ -627,6 +652,6 @@ mod tests {
             }),
             "force_limit_n"
         );
-        Safety::OFF.validate(&x0, 1_000_000).unwrap();
+        Safety::OFF.validate(&x0, 1_000_000, 30.0).unwrap();
     }
 }

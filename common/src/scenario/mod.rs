@@ -22,6 +22,9 @@ pub use source::{EXCERPT_CHARS, excerpt};
 pub const MAX_SCENARIO_BYTES: usize = 1 << 20;
 /// Longest scenario name [characters]: it goes into every output.
 pub const MAX_NAME_CHARS: usize = 128;
+/// The largest whole number a TOML file holds (a signed 64-bit integer): the bound of every
+/// count a scenario has (`seed`, `faults.stall.at_seq`, ...).
+pub const MAX_FILE_INTEGER: u64 = i64::MAX as u64;
 
 /// Why a scenario could not be loaded. Each names the field (or the place) and, where the
 /// file says it, the line; none quotes more than [`EXCERPT_CHARS`] characters of the input.
@@ -344,6 +347,30 @@ impl Scenario {
         toml::to_string_pretty(self).unwrap_or_default()
     }
 
+    /// The scenario as the TOML file another process reads (`monitor run` writes it for its
+    /// children), checked to read back as this very scenario: what the writer accepts, the
+    /// readers accept too. An error names what does not (a validated scenario always reads
+    /// back; this is the check that it does).
+    pub fn to_toml_checked(&self) -> Result<String, ScenarioError> {
+        let text = toml::to_string_pretty(self).map_err(|e| ScenarioError::Field {
+            field: "(the whole scenario)".to_owned(),
+            line: None,
+            message: format!(
+                "cannot be written as TOML: {}",
+                source::excerpt(&e.to_string(), 200)
+            ),
+        })?;
+        match Self::from_toml_str(&text) {
+            Ok(back) if back == *self => Ok(text),
+            Ok(_) => Err(ScenarioError::Field {
+                field: "(the whole scenario)".to_owned(),
+                line: None,
+                message: "does not read back from its TOML as written".to_owned(),
+            }),
+            Err(e) => Err(e),
+        }
+    }
+
     /// Validates every field, naming the first that breaks a rule.
     pub fn validate(&self) -> Result<(), GainError> {
         Check::positive("duration_s", self.duration_s)?;
@@ -427,10 +454,39 @@ impl Scenario {
                  would arrive in time",
             )?;
         }
+        self.validate_integers()?;
         self.safety
-            .validate(&self.initial_state, self.tick_ns())
+            .validate(&self.initial_state, self.tick_ns(), self.readings.u_max)
             .map_err(|e| e.within("safety"))?;
         Check::positive("fall_angle_deg", self.fall_angle_deg)
+    }
+
+    /// The whole numbers: each one a TOML file can hold (the monitor writes the scenario for its
+    /// children, who would refuse what it cannot), and a stall within the run.
+    fn validate_integers(&self) -> Result<(), GainError> {
+        Check::rule(
+            "seed",
+            self.seed as f64,
+            self.seed <= MAX_FILE_INTEGER,
+            "must be <= 9223372036854775807, the largest whole number a TOML file holds",
+        )?;
+        if let Some(stall) = &self.faults.stall {
+            let steps = self.steps();
+            Check::rule(
+                "faults.stall.at_seq",
+                stall.at_seq as f64,
+                stall.at_seq <= steps,
+                "must be a tick of the run (at most duration_s * rate_hz): a stall after the \
+                 run's end never happens",
+            )?;
+            Check::rule(
+                "faults.stall.ticks",
+                stall.ticks as f64,
+                stall.ticks <= steps + 1,
+                "must be at most the run's ticks (duration_s * rate_hz + 1)",
+            )?;
+        }
+        Ok(())
     }
 
     /// The controller's model error: each percentage finite and above -100, and the controller's
@@ -743,6 +799,98 @@ mod tests {
         );
         let ok = format!("base = {{ case = 2 }}\nname = \"{}\"\n", "n".repeat(128));
         Scenario::from_toml_str(&ok).unwrap();
+    }
+
+    #[test]
+    fn counts_a_file_cannot_hold_and_stalls_outside_the_run_are_refused() {
+        let e = |text: &str| Scenario::from_toml_str(text).unwrap_err().to_string();
+        let mut s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+        // 2^63: TOML has no such integer, so the processes could not read it back. (The value
+        // is shown as the f64 nearest to it.)
+        s.seed = 1 << 63;
+        let err = s.validate().unwrap_err().to_string();
+        assert!(
+            err.starts_with("seed = 9223372036854776000: must be <= 9223372036854775807"),
+            "{err}"
+        );
+        s.seed = MAX_FILE_INTEGER;
+        s.validate().unwrap();
+        assert_eq!(s.to_toml_checked().unwrap(), s.to_toml_string());
+        // A stall at the run's last tick is in the run; one after it is not.
+        s.duration_s = 1.0;
+        s.faults.stall = Some(crate::faults::Stall {
+            at_seq: 1000,
+            ticks: 1001,
+        });
+        s.validate().unwrap();
+        s.faults.stall = Some(crate::faults::Stall {
+            at_seq: 1 << 63,
+            ticks: 1,
+        });
+        assert!(
+            s.validate().unwrap_err().to_string().starts_with(
+                "faults.stall.at_seq = 9223372036854776000: must be a tick of the run"
+            )
+        );
+        s.faults.stall = Some(crate::faults::Stall {
+            at_seq: 5,
+            ticks: 1002,
+        });
+        assert!(
+            s.validate()
+                .unwrap_err()
+                .to_string()
+                .starts_with("faults.stall.ticks = 1002: must be at most the run's ticks")
+        );
+        assert_eq!(
+            e("base = { case = 2 }
+duration_s = 1
+[faults.stall]
+at_seq = 1001
+ticks = 1
+"),
+            "field faults.stall.at_seq = 1001: must be a tick of the run (at most duration_s * \
+             rate_hz): a stall after the run's end never happens (line 4)"
+        );
+    }
+
+    #[test]
+    fn safety_limits_that_would_switch_their_rule_off_are_refused_in_a_file() {
+        let e = |text: &str| Scenario::from_toml_str(text).unwrap_err().to_string();
+        assert!(
+            e("base = { case = 2 }\n[safety]\nforce_limit_n = 1e308\n").starts_with(
+                "field safety.force_limit_n = 100000000000000000000000000000000000000000000000000"
+            )
+        );
+        assert!(
+            e("base = { case = 2 }\n[safety]\nforce_limit_n = 30.5\n")
+                .contains("must be <= readings.u_max, the controller's saturation")
+        );
+        // A lower saturation lowers the largest limit with it; a tighter limit is what a bench
+        // rig sets.
+        assert!(
+            e("base = { case = 2 }\n[readings]\nu_max = 10\n")
+                .starts_with("field safety.force_limit_n = 30: must be <= readings.u_max")
+        );
+        Scenario::from_toml_str(
+            "base = { case = 2 }\n[readings]\nu_max = 10\n[safety]\nforce_limit_n = 10\n",
+        )
+        .unwrap();
+        Scenario::from_toml_str("base = { case = 2 }\n[safety]\nforce_limit_n = 5\n").unwrap();
+        assert_eq!(
+            e("base = { case = 2 }\n[safety]\ntrack_m = [-6.0, 6.5]\n"),
+            "field safety.track_m[1] = 6.5: must be within +-6 m, the simulated track (a limit \
+             beyond the track could never trip) (line 3)"
+        );
+        assert!(
+            e("base = { case = 2 }\n[safety]\ntrack_m = [-1e308, 1e308]\n")
+                .starts_with("field safety.track_m[0]")
+        );
+        // An unguarded scenario has no limits to check.
+        Scenario::from_toml_str(
+            "base = { case = 2 }\n[safety]\nenabled = false\nforce_limit_n = 1e308\n",
+        )
+        .unwrap();
     }
 
     #[test]
