@@ -189,6 +189,32 @@ impl Safety {
         )
     }
 
+    /// The rules these settings leave off in a run of `steps` ticks of `tick_ns` (ticks
+    /// `0..=steps`), each a sentence that starts with the rule: every rule when the supervisor
+    /// is disabled, and a watchdog that is not shorter than the run (its first trip would come
+    /// after the last tick; `--watchdog-cycles 1000000` puts it out of the way of an outage
+    /// experiment). Reports say so loudly: a rule that is off must never pass for one that held.
+    /// (The other limits are bounded by [`validate`](Self::validate) instead.)
+    pub fn rules_off(&self, steps: u64, tick_ns: u64) -> Vec<String> {
+        if !self.enabled {
+            return vec![
+                "every rule: the supervisor is disabled ([safety] enabled = false)".to_owned(),
+            ];
+        }
+        let mut off = Vec::new();
+        // The first command acts from tick 1; the watchdog trips `watchdog_ticks` misses after
+        // the newest fresh one, at tick 1 + watchdog_ticks at the earliest.
+        if self.watchdog_ticks(tick_ns) >= steps {
+            off.push(format!(
+                "watchdog: {} without a fresh command is not shorter than the run ({}), so it \
+                 can never trip",
+                humantime::format_duration(self.watchdog),
+                humantime::format_duration(Duration::from_nanos(steps.saturating_mul(tick_ns)))
+            ));
+        }
+        off
+    }
+
     /// The watchdog in whole ticks of `tick_ns`, rounded up: the misses in a row that trip it.
     pub fn watchdog_ticks(&self, tick_ns: u64) -> u64 {
         let ticks = self
@@ -609,6 +635,33 @@ mod tests {
             assert_eq!(s.force(k, 99.0, false), 99.0);
         }
         assert!(!s.tripped());
+    }
+
+    #[test]
+    fn a_rule_the_settings_leave_off_is_named() {
+        // 100 s at 1 kHz.
+        let steps = 100_000;
+        assert!(Safety::default().rules_off(steps, 1_000_000).is_empty());
+        let long = Safety {
+            // --watchdog-cycles 4294967295 at 1 kHz: 49.7 days.
+            watchdog: Duration::from_millis(u64::from(u32::MAX)),
+            ..Safety::default()
+        };
+        assert_eq!(
+            long.rules_off(steps, 1_000_000),
+            [
+                "watchdog: 1month 19days 6h 29m 11s 295ms without a fresh command is not shorter than the \
+              run (1m 40s), so it can never trip"
+            ]
+        );
+        // One tick shorter than the run: it can trip at the last tick.
+        let just = Safety {
+            watchdog: Duration::from_millis(99_999),
+            ..Safety::default()
+        };
+        assert!(just.rules_off(steps, 1_000_000).is_empty());
+        assert_eq!(Safety::OFF.rules_off(steps, 1_000_000).len(), 1);
+        assert!(Safety::OFF.rules_off(steps, 1_000_000)[0].starts_with("every rule"));
     }
 
     #[test]

@@ -11,6 +11,7 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use anyhow::Result;
+use common::text::printable;
 use serde::Serialize;
 
 use crate::analysis::Window;
@@ -246,8 +247,8 @@ impl Comparison {
                 o,
                 "- run {}: {} ({}, {}, case {}, {} clock, seed {})",
                 i + 1,
-                f.display(),
-                r.scenario,
+                printable(&f.display().to_string()),
+                printable(&r.scenario),
                 r.controller,
                 r.case.map_or_else(|| "-".to_owned(), |c| c.to_string()),
                 r.clock,
@@ -259,7 +260,7 @@ impl Comparison {
         } else {
             let _ = writeln!(o, "\nScenario differences:");
             for (k, values) in &self.scenario_differences {
-                let _ = writeln!(o, "- {k}: {}", values.join(" | "));
+                let _ = writeln!(o, "- {}: {}", printable(k), printable(&values.join(" | ")));
             }
         }
         let n = self.files.len();

@@ -420,7 +420,11 @@ fn main() -> ExitCode {
     match r {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("monitor: error: {e:#}");
+            // The error may quote a file, a name or a child's log line: printed escaped.
+            eprintln!(
+                "monitor: error: {}",
+                common::text::printable(&format!("{e:#}"))
+            );
             // Bad input (a scenario or option that breaks a rule, a file that is not a
             // readable recording) is 2; anything else 1.
             let bad_input = e.chain().any(|c| {

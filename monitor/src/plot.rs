@@ -16,6 +16,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
+use common::text::printable;
 use plotters::style::RGBColor;
 
 use crate::analysis::RunAnalysis;
@@ -198,7 +199,7 @@ pub fn run(a: &PlotArgs) -> Result<Vec<PathBuf>> {
     register_font()?;
     let label = format!(
         "{} ({}, {} clock)",
-        s.name,
+        printable(&s.name),
         s.controller.kind().name(),
         recorded.clock.name()
     );

@@ -13,6 +13,7 @@ use common::metrics::LesoErrorValues;
 use common::round_trip::Cause;
 use common::safety::TripRule;
 use common::scenario::Scenario;
+use common::text::printable;
 use link::Clock;
 use link::protocol::{ControllerStats, PlantStats};
 use runtime::{InForce, Machine};
@@ -101,6 +102,11 @@ pub struct Report {
     /// The safety supervisor's trips (at most one per run: the trip latches), from the trip
     /// events of the run.
     pub trips: Vec<TripLine>,
+    /// The safety rules that were off for the whole run, each a sentence that starts with the
+    /// rule (`common::safety::Safety::rules_off`: the supervisor disabled, a watchdog not
+    /// shorter than the run); absent when every rule was on.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub safety_off: Vec<String>,
     /// Stopped early by Ctrl-C or SIGTERM.
     pub interrupted: bool,
     /// Why a child crashed, if one did.
@@ -328,6 +334,9 @@ impl Report {
                     text: text.clone(),
                 })
                 .collect(),
+            safety_off: scenario
+                .safety
+                .rules_off(scenario.steps(), scenario.tick_ns()),
             interrupted: facts.is_some_and(|f| f.interrupted),
             crash: facts.and_then(|f| f.crash.clone()),
             exits: facts.map(|f| f.exits.clone()).unwrap_or_default(),
@@ -361,7 +370,7 @@ impl Report {
         let _ = writeln!(
             o,
             "# Run report: {} ({}, case {}, {} clock, {} s)\n",
-            self.scenario,
+            printable(&self.scenario),
             self.controller,
             self.case.map_or_else(|| "-".to_owned(), |c| c.to_string()),
             self.clock,
@@ -403,8 +412,13 @@ impl Report {
             let _ = writeln!(
                 o,
                 "- SAFETY TRIP: rule {} at tick {}: {}",
-                t.rule, t.tick, t.text
+                t.rule,
+                t.tick,
+                printable(&t.text)
             );
+        }
+        for off in &self.safety_off {
+            let _ = writeln!(o, "- SAFETY RULE OFF for the whole run: {off}");
         }
         if self.interrupted {
             let _ = writeln!(
@@ -413,7 +427,7 @@ impl Report {
             );
         }
         if let Some(c) = &self.crash {
-            let _ = writeln!(o, "- CRASH: {c}");
+            let _ = writeln!(o, "- CRASH: {}", printable(c));
         }
         self.markdown_notes_and_events(&mut o);
         let _ = writeln!(
@@ -438,10 +452,12 @@ impl Report {
                 let _ = writeln!(
                     o,
                     "\n- {name} real-time warnings: {}",
-                    w.iter()
-                        .filter_map(|x| x.as_str())
-                        .collect::<Vec<_>>()
-                        .join("; ")
+                    printable(
+                        &w.iter()
+                            .filter_map(|x| x.as_str())
+                            .collect::<Vec<_>>()
+                            .join("; ")
+                    )
                 );
             }
         }
@@ -455,7 +471,7 @@ impl Report {
     /// [`markdown`](Self::markdown).
     fn markdown_conditions(&self, o: &mut String) {
         if let Some(m) = &self.machine {
-            let _ = writeln!(o, "\n- machine: {}", m.summary());
+            let _ = writeln!(o, "\n- machine: {}", printable(&m.summary()));
         }
         for (name, f) in &self.in_force {
             let _ = writeln!(o, "- {name}: {}", f.summary());
@@ -576,7 +592,7 @@ impl Report {
     /// The notes and the events, for [`markdown`](Self::markdown).
     fn markdown_notes_and_events(&self, o: &mut String) {
         for n in &self.notes {
-            let _ = writeln!(o, "- note: {n}");
+            let _ = writeln!(o, "- note: {}", printable(n));
         }
         let kinds: Vec<String> = self
             .events
@@ -597,7 +613,11 @@ impl Report {
             let _ = writeln!(
                 o,
                 "  - {:.3} s, {} {}: {} (value {})",
-                e.t_s, e.sender, e.kind, e.text, e.value
+                e.t_s,
+                e.sender,
+                e.kind,
+                printable(&e.text),
+                e.value
             );
         }
     }

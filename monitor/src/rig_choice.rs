@@ -32,10 +32,33 @@ impl FromStr for RigChoice {
         if s == "emulator" {
             return Ok(Self::Emulator);
         }
-        s.parse::<RigSpec>()
-            .map(Self::Spec)
-            .map_err(|e| format!("{e}, or emulator"))
+        let spec = s
+            .parse::<RigSpec>()
+            .map_err(|e| format!("{e}, or emulator"))?;
+        if let RigSpec::Udp(cfg) = &spec {
+            reachable(cfg.addr)?;
+        }
+        Ok(Self::Spec(spec))
     }
+}
+
+/// Refuses an address no rig can answer from: port 0 (which asks the OS for any free port: a
+/// listener's address, not a peer's) and the unspecified address (`0.0.0.0`, `[::]`: "every
+/// interface", also a listener's).
+fn reachable(addr: std::net::SocketAddr) -> Result<(), String> {
+    if addr.port() == 0 {
+        return Err(format!(
+            "udp://{addr}: port 0 is no rig's port (it means any free port, for a listener); \
+             give the port the rig listens on"
+        ));
+    }
+    if addr.ip().is_unspecified() {
+        return Err(format!(
+            "udp://{addr}: {} means every interface, for a listener; give the rig's address",
+            addr.ip()
+        ));
+    }
+    Ok(())
 }
 
 impl fmt::Display for RigChoice {
@@ -132,5 +155,14 @@ mod tests {
                 .unwrap_err()
                 .contains("emulator")
         );
+    }
+
+    #[test]
+    fn an_address_no_rig_answers_from_is_refused() {
+        let e = |s: &str| s.parse::<RigChoice>().unwrap_err();
+        assert!(e("udp://127.0.0.1:0").contains("port 0 is no rig's port"));
+        assert!(e("udp://0.0.0.0:5000").contains("0.0.0.0 means every interface"));
+        assert!(e("udp://[::]:5000").contains(":: means every interface"));
+        assert!("udp://[::1]:5000".parse::<RigChoice>().is_ok());
     }
 }

@@ -18,7 +18,7 @@ use crate::verdict::Limits;
 use anyhow::{Context, Result, bail};
 use common::control::ControllerKind;
 use common::faults::JitterKind;
-use common::scenario::Scenario;
+use common::scenario::{MAX_FILE_INTEGER, MAX_NAME_CHARS, Scenario};
 use link::protocol::{ControllerStats, MonitorPorts, PlantStats, read_stats};
 use link::{Clock, Link, RunEventKind, Sender, ServiceNames, Wait};
 use runtime::{ChildGuard, Shutdown, now_ns};
@@ -66,7 +66,7 @@ pub struct RunArgs {
     #[arg(long, value_parser = humantime::parse_duration)]
     pub duration: Option<Duration>,
     /// Seed of every random stream; defaults to the scenario's.
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=MAX_FILE_INTEGER))]
     pub seed: Option<u64>,
     /// Output directory. One that holds another run's files is refused (see --force).
     #[arg(long, default_value = DEFAULT_OUT)]
@@ -144,11 +144,11 @@ pub struct RunArgs {
     pub fallen_angle_deg: Option<f64>,
 
     /// Inject a controller stall before answering this measurement sequence number (the
-    /// scenario's `faults.stall.at_seq`).
-    #[arg(long)]
+    /// scenario's `faults.stall.at_seq`), a tick of the run.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=MAX_FILE_INTEGER))]
     pub stall_at: Option<u64>,
     /// Length of the injected stall [ticks] (`faults.stall.ticks`), 1 by default.
-    #[arg(long, requires = "stall_at", value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, requires = "stall_at", value_parser = clap::value_parser!(u64).range(1..=MAX_FILE_INTEGER))]
     pub stall_ticks: Option<u64>,
 
     /// SCHED_FIFO priority (2-99) of the plant; the controller gets one less. Real time
@@ -192,7 +192,8 @@ pub struct RunArgs {
     /// Directory of plant-proc and controller-proc (default: next to this binary).
     #[arg(long)]
     pub bin_dir: Option<PathBuf>,
-    /// How long to wait for every link to come up.
+    /// How long to wait for every link to come up (at least 1s; the plant waits as long for
+    /// its peers).
     #[arg(long, value_parser = humantime::parse_duration, default_value = "15s")]
     pub startup_timeout: Duration,
 }
@@ -315,7 +316,10 @@ pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
         });
     }
     if s.faults.any() {
-        s.name = format!("{}+faults", s.name);
+        // Within the longest name a scenario file may give, which the children read back.
+        const SUFFIX: &str = "+faults";
+        let keep = MAX_NAME_CHARS - SUFFIX.len();
+        s.name = format!("{}{SUFFIX}", s.name.chars().take(keep).collect::<String>());
     }
     let tick_ns = s.tick_ns();
     let safety = &mut s.safety;
@@ -332,7 +336,43 @@ pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
     set(&mut safety.fallen_angle_deg, a.fallen_angle_deg);
     s.validate()
         .context("after applying the command-line options")?;
+    // What the children will read: refused here, not by them after the run has started.
+    s.to_toml_checked()
+        .context("after applying the command-line options")?;
     Ok(s)
+}
+
+/// The shortest `--startup-timeout`: the links come up in 19-74 ms with the release build
+/// (BENCHMARKS.md, start-up) and in 106-129 ms with the debug build on the shared 2-core machine
+/// while other builds ran; a timeout below 1 s (at least 8 times that) fails runs that are fine.
+pub const MIN_STARTUP_TIMEOUT: Duration = Duration::from_secs(1);
+
+/// Checks the options that are not part of the scenario (which [`build_scenario`] checks),
+/// before anything is started or written.
+fn check_options(a: &RunArgs) -> Result<()> {
+    if a.startup_timeout < MIN_STARTUP_TIMEOUT {
+        bail!(BadInput(format!(
+            "--startup-timeout {}: must be at least {} (the links take up to about 130 ms to \
+             come up; a shorter wait fails a run that is fine)",
+            humantime::format_duration(a.startup_timeout),
+            humantime::format_duration(MIN_STARTUP_TIMEOUT)
+        )));
+    }
+    let cpus = runtime::InForce::probe().affinity;
+    for (option, cpu) in [
+        ("--plant-cpu", a.plant_cpu),
+        ("--controller-cpu", a.controller_cpu),
+    ] {
+        if let Some(c) = cpu
+            && !cpus.is_empty()
+            && !cpus.contains(&c)
+        {
+            bail!(BadInput(format!(
+                "{option} {c}: not a CPU this run may use (it may use {cpus:?})"
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// How long the monitor sleeps when every queue is empty.
@@ -486,11 +526,10 @@ pub const RUN_FILES: [&str; 12] = [
     "rig.addr",
 ];
 
-/// Makes `dir` ready for a run: refuses one holding another run's files (any of
-/// [`RUN_FILES`], or a temporary file of one) unless `force`, in which case they are removed
-/// first, so that no file of another run is left beside the new ones. Other files are left
-/// alone.
-fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
+/// Looks at `dir`, touching nothing: refuses one holding another run's files (any of
+/// [`RUN_FILES`], or a temporary file of one) unless `force`; the names of the files that
+/// [`prepare_out_dir`] is to remove.
+fn other_runs_files(dir: &Path, force: bool) -> Result<Vec<String>> {
     if dir.exists() && !dir.is_dir() {
         bail!(BadInput(format!(
             "--out {}: is a file, not a directory",
@@ -509,19 +548,24 @@ fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
             .iter()
             .filter_map(|p| Some(p.file_name()?.to_string_lossy().into_owned())),
     );
-    if !found.is_empty() {
-        if !force {
-            bail!(BadInput(format!(
-                "--out {} holds another run's files ({}): choose another --out, or pass --force \
-                 to remove them first",
-                dir.display(),
-                found.join(", ")
-            )));
-        }
-        for f in &found {
-            let p = dir.join(f);
-            std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
-        }
+    if !found.is_empty() && !force {
+        bail!(BadInput(format!(
+            "--out {} holds another run's files ({}): choose another --out, or pass --force \
+             to remove them first",
+            dir.display(),
+            found.join(", ")
+        )));
+    }
+    Ok(found)
+}
+
+/// Makes `dir` ready for a run, once the run may go ahead: removes `others` (another run's
+/// files, found by [`other_runs_files`] with `--force`), so that none of them is left beside
+/// the new ones, and creates `dir`. Other files are left alone.
+fn prepare_out_dir(dir: &Path, others: &[String]) -> Result<()> {
+    for f in others {
+        let p = dir.join(f);
+        std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
     }
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))
 }
@@ -541,6 +585,13 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
     // The start of the report's `startup_ms`.
     let started_ns = now_ns();
     let scenario = build_scenario(a)?;
+    check_options(a)?;
+    for off in scenario
+        .safety
+        .rules_off(scenario.steps(), scenario.tick_ns())
+    {
+        eprintln!("monitor: warning: SAFETY RULE OFF for the whole run: {off}");
+    }
     let machine = runtime::Machine::probe();
     // Find both children before anything is written.
     let plant_bin = bin_path(a.bin_dir.as_deref(), "plant-proc")?;
@@ -550,20 +601,22 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
         .transpose()?;
     let prefix = a.prefix.clone().unwrap_or_else(link::fresh_run_id);
     let names = ServiceNames::new(&prefix).map_err(|e| BadInput(format!("--prefix: {e}")))?;
+    // Read, not touched, until the prefix is this run's.
+    let others = other_runs_files(&a.out, a.force)?;
     let link = Link::open("monitor")?;
     // A prefix held by a live run is refused before anything of this run exists: the other
     // run is not touched.
     link.claim(&names).map_err(|e| BadInput(e.to_string()))?;
-    prepare_out_dir(&a.out, a.force)?;
-    let scenario_toml = scenario.to_toml_string();
-    let scenario_path = a.out.join("scenario.toml");
-    std::fs::write(&scenario_path, &scenario_toml)
-        .with_context(|| format!("writing {}", scenario_path.display()))?;
-
     let mut ports =
         MonitorPorts::open(&link, &names, a.clock).context("opening the monitor's ports")?;
     // Two monitors started on one prefix at the same instant both got past the first check.
     link.claim(&names).map_err(|e| BadInput(e.to_string()))?;
+    // Only now is anything written: a refused run leaves its --out as it found it.
+    prepare_out_dir(&a.out, &others)?;
+    let scenario_toml = scenario.to_toml_string();
+    let scenario_path = a.out.join("scenario.toml");
+    std::fs::write(&scenario_path, &scenario_toml)
+        .with_context(|| format!("writing {}", scenario_path.display()))?;
 
     let wait = a.wait.unwrap_or(match a.clock {
         Clock::Realtime => Wait::Event,
@@ -689,6 +742,8 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
         "--expect-monitor".to_owned(),
         "--rig".to_owned(),
         rig.clone(),
+        "--startup-timeout".to_owned(),
+        humantime::format_duration(a.startup_timeout).to_string(),
     ];
     if let Some(c) = a.plant_cpu {
         plant_extra.extend(["--cpu".to_owned(), c.to_string()]);

@@ -753,7 +753,7 @@ pub fn table(o: &Outcome) -> String {
         let _ = writeln!(
             t,
             "{}{}:\n  {:<22} {:>10} {:>10} {:>10} {:>12}",
-            s.name,
+            common::text::printable(&s.name),
             if s.faults { " (faults)" } else { "" },
             "",
             "IAE x1",

@@ -13,7 +13,10 @@ fn main() -> ExitCode {
     let inputs = match Inputs::from_args(&args) {
         Ok(i) => i,
         Err(e) => {
-            eprintln!("plant-proc: error: {e:#}");
+            eprintln!(
+                "plant-proc: error: {}",
+                common::text::printable(&format!("{e:#}"))
+            );
             return ExitCode::from(2);
         }
     };
@@ -23,7 +26,10 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("plant-proc: error: {e:#}");
+            eprintln!(
+                "plant-proc: error: {}",
+                common::text::printable(&format!("{e:#}"))
+            );
             ExitCode::FAILURE
         }
     }

@@ -104,6 +104,288 @@ fn bad_options_exit_2_naming_the_option_before_anything_is_written() {
 }
 
 #[test]
+fn values_the_children_or_the_running_loop_would_refuse_exit_2_before_anything_is_written() {
+    // Each of these was accepted, written into scenario.toml or handed to a child, and failed
+    // with exit 1 once the run had started, leaving files behind.
+    let dir = OutDir::new(&unique_prefix("late-refusals"));
+    let out = dir.path().join("never");
+    let cases: &[(&[&str], &str)] = &[
+        // 2^63 has no TOML integer: the children could not read the scenario back.
+        (
+            &["--stall-at", "9223372036854775808"],
+            "'9223372036854775808' for '--stall-at",
+        ),
+        (
+            &["--stall-at", "1", "--stall-ticks", "9223372036854775808"],
+            "'9223372036854775808' for '--stall-ticks",
+        ),
+        (
+            &["--seed", "9223372036854775808"],
+            "'9223372036854775808' for '--seed",
+        ),
+        (
+            &["--stall-at", "5000", "--duration", "1s"],
+            "faults.stall.at_seq = 5000: must be a tick of the run",
+        ),
+        (
+            &["--startup-timeout", "0s"],
+            "--startup-timeout 0s: must be at least 1s",
+        ),
+        (
+            &["--startup-timeout", "1ms"],
+            "--startup-timeout 1ms: must be at least 1s",
+        ),
+        (
+            &["--rig", "udp://127.0.0.1:0"],
+            "udp://127.0.0.1:0: port 0 is no rig's port",
+        ),
+        (
+            &["--rig", "udp://0.0.0.0:5000"],
+            "0.0.0.0 means every interface",
+        ),
+        (
+            &["--plant-cpu", "4096"],
+            "--plant-cpu 4096: not a CPU this run may use",
+        ),
+        (
+            &["--controller-cpu", "4096"],
+            "--controller-cpu 4096: not a CPU this run may use",
+        ),
+        // Limits that would switch their rule off.
+        (
+            &["--force-limit-n", "1e308"],
+            "safety.force_limit_n = 1e308: must be <= readings.u_max",
+        ),
+        (
+            &["--force-limit-n", "30.5"],
+            "safety.force_limit_n = 30.5: must be <= readings.u_max",
+        ),
+        (
+            &["--track-limit-m", "1e308"],
+            "safety.track_m[0] = -1e308: must be within +-6 m",
+        ),
+        (
+            &["--track-limit-m", "6.5"],
+            "safety.track_m[0] = -6.5: must be within +-6 m",
+        ),
+    ];
+    for (args, named) in cases {
+        let stderr = refused("late-refusals", &out, args);
+        assert!(
+            stderr.contains(named),
+            "{args:?} should name {named:?}: {stderr}"
+        );
+    }
+}
+
+#[test]
+fn a_scenario_file_meets_the_same_safety_bounds_as_the_flags() {
+    let dir = OutDir::new(&unique_prefix("file-bounds"));
+    let out = dir.path().join("never");
+    for (table, flag, rule) in [
+        (
+            "force_limit_n = 1e308",
+            ["--force-limit-n", "1e308"],
+            "must be <= readings.u_max, the controller's saturation",
+        ),
+        (
+            "track_m = [-1e308, 1e308]",
+            ["--track-limit-m", "1e308"],
+            "must be within +-6 m, the simulated track",
+        ),
+    ] {
+        let file = dir.path().join("bounds.toml");
+        std::fs::write(&file, format!("base = {{ case = 2 }}\n[safety]\n{table}\n")).unwrap();
+        let f = file.display().to_string();
+        let from_file = refused("file-bounds", &out, &["--scenario", &f]);
+        let from_flag = refused("file-bounds", &out, &flag);
+        assert!(
+            from_file.contains(rule) && from_file.contains("(line 3)"),
+            "{from_file}"
+        );
+        assert!(from_flag.contains(rule), "{from_flag}");
+    }
+}
+
+#[test]
+fn a_safety_rule_its_setting_switches_off_is_said_loudly_in_the_report_and_on_the_terminal() {
+    let prefix = unique_prefix("rule-off");
+    let out = OutDir::new(&prefix);
+    // 4294967295 ticks at 1 kHz: a watchdog of 49.7 days, which never trips in a 0.5 s run.
+    let (status, stdout, stderr) = run_with_limit(
+        "rule-off",
+        monitor_run(
+            &prefix,
+            out.path(),
+            &[
+                "--clock",
+                "lockstep",
+                "--duration",
+                "0.5s",
+                "--watchdog-cycles",
+                "4294967295",
+            ],
+        ),
+        LIMIT,
+    );
+    assert!(status.success(), "{stderr}");
+    let said = "SAFETY RULE OFF for the whole run: watchdog: ";
+    assert!(
+        stderr.contains(&format!("monitor: warning: {said}")),
+        "warned at the start: {stderr}"
+    );
+    assert!(stdout.contains(said), "in the printed summary: {stdout}");
+    let md = std::fs::read_to_string(out.path().join("report.md")).unwrap();
+    assert!(md.contains(said), "{md}");
+    let off = report(out.path())["safety_off"].clone();
+    assert!(
+        off[0]
+            .as_str()
+            .is_some_and(|t| t.starts_with("watchdog: ") && t.contains("can never trip")),
+        "{off}"
+    );
+    // The default watchdog is on: nothing is said.
+    let prefix = unique_prefix("rule-on");
+    let on = OutDir::new(&prefix);
+    let (status, stdout, stderr) = run_with_limit(
+        "rule-on",
+        monitor_run(
+            &prefix,
+            on.path(),
+            &["--clock", "lockstep", "--duration", "0.5s"],
+        ),
+        LIMIT,
+    );
+    assert!(status.success(), "{stderr}");
+    assert!(!stdout.contains("SAFETY RULE OFF") && !stderr.contains("SAFETY RULE OFF"));
+    assert!(report(on.path()).get("safety_off").is_none());
+}
+
+#[test]
+fn a_900000_character_key_gives_an_error_of_a_few_hundred_bytes() {
+    let dir = OutDir::new(&unique_prefix("huge-key"));
+    let out = dir.path().join("never");
+    let file = dir.path().join("key.toml");
+    std::fs::write(
+        &file,
+        format!("base = {{ case = 2 }}\n{} = 1\n", "k".repeat(900_000)),
+    )
+    .unwrap();
+    let f = file.display().to_string();
+    let stderr = refused("huge-key", &out, &["--scenario", &f]);
+    assert!(stderr.contains("(line 2): unknown field `kkk"), "{stderr}");
+    assert!(
+        !stderr.contains(&"k".repeat(61)),
+        "quotes at most 60 characters of it: {stderr}"
+    );
+    assert!(stderr.len() < 600, "{} bytes", stderr.len());
+}
+
+/// Whether `text` holds a character a terminal acts on or hides text with: a control
+/// character other than the line ends of the output's own lines, or a bidirectional override.
+fn raw_controls(text: &str) -> Vec<char> {
+    text.chars()
+        .filter(|c| (c.is_control() && *c != '\n') || ('\u{202a}'..='\u{202e}').contains(c))
+        .collect()
+}
+
+#[test]
+fn control_characters_of_a_scenario_name_are_escaped_in_every_report_and_message() {
+    let prefix = unique_prefix("escaped");
+    let out = OutDir::new(&prefix);
+    let file = out.path().join("evil.toml");
+    // ESC [2J clears a terminal; NUL, a newline and a right-to-left override.
+    std::fs::write(
+        &file,
+        "base = { case = 2 }\nname = \"evil\\u001b[2J\\u0000\\nline\\u202e\"\n",
+    )
+    .unwrap();
+    let f = file.display().to_string();
+    let run_dir = out.path().join("run");
+    let (status, stdout, stderr) = run_with_limit(
+        "escaped",
+        monitor_run(
+            &prefix,
+            &run_dir,
+            &[
+                "--scenario",
+                &f,
+                "--clock",
+                "lockstep",
+                "--duration",
+                "0.3s",
+            ],
+        ),
+        LIMIT,
+    );
+    assert!(status.success(), "{stderr}");
+    let escaped = "evil\\u{1b}[2J\\0\\nline\\u{202e}";
+    let md = std::fs::read_to_string(run_dir.join("report.md")).unwrap();
+    for (what, text) in [("report.md", &md), ("stdout", &stdout), ("stderr", &stderr)] {
+        assert_eq!(raw_controls(text), Vec::<char>::new(), "{what}: {text:?}");
+    }
+    assert!(
+        md.starts_with(&format!("# Run report: {escaped} (")),
+        "{md}"
+    );
+    assert!(stdout.contains(escaped), "{stdout}");
+    // report.json holds the name itself, JSON-escaped.
+    assert_eq!(
+        report(&run_dir)["scenario"],
+        "evil\u{1b}[2J\0\nline\u{202e}"
+    );
+    // The offline commands print it escaped too: the report again, the comparison, the plots'
+    // titles.
+    let mcap = run_dir.join("run.mcap").display().to_string();
+    for (what, args) in [
+        ("analyze", vec!["analyze", mcap.as_str()]),
+        ("compare", vec!["compare", mcap.as_str(), mcap.as_str()]),
+    ] {
+        let (status, stdout, stderr) = run_with_limit(what, monitor_cmd(&args), LIMIT);
+        assert!(status.success(), "{what}: {stderr}");
+        assert_eq!(
+            raw_controls(&stdout),
+            Vec::<char>::new(),
+            "{what}: {stdout:?}"
+        );
+        assert!(stdout.contains(escaped), "{what}: {stdout}");
+    }
+    let plots = out.path().join("plots");
+    let plots_arg = plots.display().to_string();
+    let (status, _, stderr) = run_with_limit(
+        "plot",
+        monitor_cmd(&["plot", mcap.as_str(), "--out", plots_arg.as_str()]),
+        LIMIT,
+    );
+    assert!(status.success(), "plot: {stderr}");
+    let mut titles = 0;
+    for e in std::fs::read_dir(&plots).unwrap().flatten() {
+        if e.path().extension().is_some_and(|x| x == "svg") {
+            let svg = std::fs::read_to_string(e.path()).unwrap();
+            assert_eq!(
+                raw_controls(&svg),
+                Vec::<char>::new(),
+                "{}",
+                e.path().display()
+            );
+            titles += usize::from(svg.contains("evil\\u{1b}[2J"));
+        }
+    }
+    assert!(titles > 0, "the titles name the scenario");
+    // An error quoting a key of a file escapes it as well.
+    let bad = out.path().join("bad-key.toml");
+    std::fs::write(&bad, "base = { case = 2 }\n\"\\u001b[2J\" = 1\n").unwrap();
+    let b = bad.display().to_string();
+    let stderr = refused(
+        "escaped-key",
+        &out.path().join("never"),
+        &["--scenario", &b],
+    );
+    assert_eq!(raw_controls(&stderr), Vec::<char>::new(), "{stderr:?}");
+    assert!(stderr.contains("field \\u{1b}[2J (line 2)"), "{stderr}");
+}
+
+#[test]
 fn bad_scenario_files_exit_2_naming_the_field_and_its_line() {
     let dir = OutDir::new(&unique_prefix("bad-files"));
     let out = dir.path().join("never");

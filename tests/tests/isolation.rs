@@ -102,6 +102,84 @@ fn a_prefix_in_use_is_refused_at_once_naming_the_holder_and_the_other_run_is_unt
     assert_eq!(readies, 1, "one monitor announced itself");
 }
 
+/// The files of `dir` and their bytes; `None` if it does not exist.
+fn snapshot(dir: &std::path::Path) -> Option<Vec<(String, Vec<u8>)>> {
+    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .ok()?
+        .flatten()
+        .map(|e| {
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap_or_default(),
+            )
+        })
+        .collect();
+    files.sort();
+    Some(files)
+}
+
+#[test]
+fn runs_started_at_once_on_one_prefix_leave_the_refused_ones_out_dirs_as_they_found_them() {
+    const RUNS: usize = 8;
+    let prefix = unique_prefix("same-instant");
+    let _cleanup = KillOnDrop(prefix.clone());
+    let root = OutDir::new(&prefix);
+    // Half of the output directories do not exist yet, half hold a file of the user's.
+    let outs: Vec<std::path::PathBuf> = (0..RUNS)
+        .map(|i| {
+            let out = root.path().join(format!("out{i}"));
+            if i % 2 == 1 {
+                std::fs::create_dir_all(&out).unwrap();
+                std::fs::write(out.join("notes.txt"), format!("mine {i}")).unwrap();
+            }
+            out
+        })
+        .collect();
+    let before: Vec<_> = outs.iter().map(|o| snapshot(o)).collect();
+    let results: Vec<(Option<i32>, String)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = outs
+            .iter()
+            .map(|out| {
+                let prefix = &prefix;
+                scope.spawn(move || {
+                    let (status, _, stderr) = run_with_limit(
+                        "same-instant",
+                        monitor_run(prefix, out, &["--clock", "lockstep", "--duration", "1s"]),
+                        LIMIT,
+                    );
+                    (status.code(), stderr)
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let mut ran = 0;
+    for (i, (code, stderr)) in results.iter().enumerate() {
+        match code {
+            Some(0) => {
+                ran += 1;
+                assert_eq!(report(&outs[i])["ticks"], 1001, "run {i}");
+            }
+            Some(2) => {
+                assert!(
+                    stderr.contains(&format!("prefix '{prefix}' is in use by a live run")),
+                    "run {i}: {stderr}"
+                );
+                assert_eq!(
+                    snapshot(&outs[i]),
+                    before[i],
+                    "the refused run {i} left {} as it found it",
+                    outs[i].display()
+                );
+            }
+            other => panic!("run {i}: exit {other:?}: {stderr}"),
+        }
+    }
+    println!("{RUNS} runs started at once on one prefix: {ran} ran, the others were refused");
+    assert!(ran <= 1, "{ran} runs shared one prefix");
+    assert!(wait_no_children(&prefix, LIMIT).is_some());
+}
+
 #[test]
 fn two_runs_with_default_prefixes_at_once_are_isolated_with_full_counts() {
     let a = OutDir::new(&unique_prefix("two-a"));

@@ -141,7 +141,7 @@ impl Default for Readings {
 
 /// A gain, reading or scenario value that breaks a rule. Names the field and the rule.
 #[derive(Debug, Clone, PartialEq, Error)]
-#[error("{field} = {value}: {rule}")]
+#[error("{field} = {}: {rule}", short_number(*value))]
 pub struct GainError {
     /// Dotted path of the offending field, e.g. `controller.r1`.
     pub field: String,
@@ -149,6 +149,16 @@ pub struct GainError {
     pub rule: &'static str,
     /// The offending value.
     pub value: f64,
+}
+
+/// A value as an error shows it: as written (`0.9`, `100000000`) up to 1e16, in exponent form
+/// beyond (`1e308`, not its 309 digits).
+fn short_number(v: f64) -> String {
+    if v.abs() >= 1e16 {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
 }
 
 impl GainError {

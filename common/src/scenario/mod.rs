@@ -810,7 +810,7 @@ mod tests {
         s.seed = 1 << 63;
         let err = s.validate().unwrap_err().to_string();
         assert!(
-            err.starts_with("seed = 9223372036854776000: must be <= 9223372036854775807"),
+            err.starts_with("seed = 9.223372036854776e18: must be <= 9223372036854775807"),
             "{err}"
         );
         s.seed = MAX_FILE_INTEGER;
@@ -829,7 +829,7 @@ mod tests {
         });
         assert!(
             s.validate().unwrap_err().to_string().starts_with(
-                "faults.stall.at_seq = 9223372036854776000: must be a tick of the run"
+                "faults.stall.at_seq = 9.223372036854776e18: must be a tick of the run"
             )
         );
         s.faults.stall = Some(crate::faults::Stall {
@@ -858,9 +858,8 @@ ticks = 1
     fn safety_limits_that_would_switch_their_rule_off_are_refused_in_a_file() {
         let e = |text: &str| Scenario::from_toml_str(text).unwrap_err().to_string();
         assert!(
-            e("base = { case = 2 }\n[safety]\nforce_limit_n = 1e308\n").starts_with(
-                "field safety.force_limit_n = 100000000000000000000000000000000000000000000000000"
-            )
+            e("base = { case = 2 }\n[safety]\nforce_limit_n = 1e308\n")
+                .starts_with("field safety.force_limit_n = 1e308: must be <= readings.u_max")
         );
         assert!(
             e("base = { case = 2 }\n[safety]\nforce_limit_n = 30.5\n")
