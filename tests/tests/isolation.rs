@@ -165,12 +165,18 @@ fn runs_started_at_once_on_one_prefix_leave_the_refused_ones_out_dirs_as_they_fo
                     stderr.contains(&format!("prefix '{prefix}' is in use by a live run")),
                     "run {i}: {stderr}"
                 );
+                let names = |s: &Option<Vec<(String, Vec<u8>)>>| {
+                    s.as_ref()
+                        .map(|f| f.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>())
+                };
+                let after = snapshot(&outs[i]);
                 assert_eq!(
-                    snapshot(&outs[i]),
-                    before[i],
-                    "the refused run {i} left {} as it found it",
+                    names(&after),
+                    names(&before[i]),
+                    "the refused run {i} left {} as it found it (None: no directory)",
                     outs[i].display()
                 );
+                assert!(after == before[i], "the refused run {i} changed a file");
             }
             other => panic!("run {i}: exit {other:?}: {stderr}"),
         }
