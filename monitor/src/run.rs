@@ -354,6 +354,11 @@ pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
 /// while other builds ran; a timeout below 1 s (at least 8 times that) fails runs that are fine.
 pub const MIN_STARTUP_TIMEOUT: Duration = Duration::from_secs(1);
 
+/// The shortest `--status-every`: the terminal's status refreshes about once a second
+/// (`status.rs`); a log line ten times as often is already more than anyone reads, and 0 s
+/// printed one on every pass of the monitor's loop.
+pub const MIN_STATUS_EVERY: Duration = Duration::from_millis(100);
+
 /// Checks the options that are not part of the scenario (which [`build_scenario`] checks),
 /// before anything is started or written.
 fn check_options(a: &RunArgs) -> Result<()> {
@@ -363,6 +368,14 @@ fn check_options(a: &RunArgs) -> Result<()> {
              come up; a shorter wait fails a run that is fine)",
             humantime::format_duration(a.startup_timeout),
             humantime::format_duration(MIN_STARTUP_TIMEOUT)
+        )));
+    }
+    if a.status_every < MIN_STATUS_EVERY {
+        bail!(BadInput(format!(
+            "--status-every {}: must be at least {} (a status line on every pass of the \
+             monitor's loop floods the log and takes the loop's time)",
+            humantime::format_duration(a.status_every),
+            humantime::format_duration(MIN_STATUS_EVERY)
         )));
     }
     let cpus = runtime::InForce::probe().affinity;

@@ -136,6 +136,10 @@ fn values_the_children_or_the_running_loop_would_refuse_exit_2_before_anything_i
             "--startup-timeout 1ms: must be at least 1s",
         ),
         (
+            &["--status-every", "0s"],
+            "--status-every 0s: must be at least 100ms",
+        ),
+        (
             &["--rig", "udp://127.0.0.1:0"],
             "udp://127.0.0.1:0: port 0 is no rig's port",
         ),
