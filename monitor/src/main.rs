@@ -430,6 +430,7 @@ fn main() -> ExitCode {
                     || c.downcast_ref::<common::design::ObjectiveError>().is_some()
                     || c.downcast_ref::<common::design::SpaceError>().is_some()
                     || c.downcast_ref::<runtime::LoadError>().is_some()
+                    || c.downcast_ref::<runtime::ReadError>().is_some()
                     || c.downcast_ref::<monitor::record::ReadError>().is_some()
                     || c.downcast_ref::<analyze::BadInput>().is_some()
                     || c.downcast_ref::<common::campaign::CampaignError>()

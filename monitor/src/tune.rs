@@ -378,8 +378,7 @@ pub fn tune(a: &TuneArgs, shutdown: &Shutdown) -> Result<Outcome> {
     let budget = usize::try_from(a.budget).unwrap_or(usize::MAX);
     let objective = match &a.objective {
         Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            let text = runtime::read_text(p, "objective file", runtime::MAX_INPUT_BYTES)?;
             Objective::from_toml_str(&text).with_context(|| p.display().to_string())?
         }
         None => Objective::default(),

@@ -20,7 +20,7 @@
 //! the same verdict as the live one for the same limits.
 
 use crate::report::Report;
-use anyhow::{Context, Result};
+use anyhow::Result;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::Path;
@@ -106,8 +106,7 @@ mod opt_duration {
 impl Limits {
     /// Reads a limits file; an error names the file, the key and the line.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("reading the limits file {}", path.display()))?;
+        let text = runtime::read_text(path, "limits file", runtime::MAX_INPUT_BYTES)?;
         toml::from_str(&text).map_err(|e| {
             anyhow::Error::new(crate::analyze::BadInput(format!(
                 "limits file {}: {e}",

@@ -2,13 +2,16 @@
 //! the monotonic clock, pacing on absolute deadlines, real-time settings
 //! (SCHED_FIFO, mlockall, CPU affinity) applied when asked for and recorded
 //! as they were actually applied, a shutdown flag set by Ctrl-C/SIGTERM, and a watch on a peer
-//! process's death cheap enough for every tick ([`ProcessWatch`]).
+//! process's death cheap enough for every tick ([`ProcessWatch`]), and the one bounded read of
+//! an input file ([`read_text`]).
 //!
 //! No control math lives here (that is `common`) and no transport (that is `link`).
 
+pub mod input;
 pub mod machine;
 pub mod watch;
 
+pub use input::{MAX_INPUT_BYTES, ReadError, ReadProblem, read_text};
 pub use machine::{InForce, Machine};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -375,14 +378,10 @@ pub struct ParentArgs {
 /// Why a scenario file could not be loaded: the file, and the field with its rule.
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
-    /// The file could not be read.
-    #[error("reading the scenario file {}: {error}", path.display())]
-    Read {
-        /// The file.
-        path: std::path::PathBuf,
-        /// The OS error (shown, not chained).
-        error: std::io::Error,
-    },
+    /// The file could not be read, or is larger than a scenario file may be (refused by its
+    /// size, before it is read).
+    #[error(transparent)]
+    Read(ReadError),
     /// The file did not parse or broke a rule.
     #[error("scenario file {}, {error}", path.display())]
     Invalid {
@@ -393,12 +392,11 @@ pub enum LoadError {
     },
 }
 
-/// Reads and validates a scenario file, for every binary alike.
+/// Reads and validates a scenario file, for every binary alike. At most
+/// [`MAX_SCENARIO_BYTES`](common::scenario::MAX_SCENARIO_BYTES) are read ([`read_text`]).
 pub fn load_scenario(path: &std::path::Path) -> Result<common::scenario::Scenario, LoadError> {
-    let text = std::fs::read_to_string(path).map_err(|error| LoadError::Read {
-        path: path.to_owned(),
-        error,
-    })?;
+    let text = read_text(path, "scenario file", common::scenario::MAX_SCENARIO_BYTES)
+        .map_err(LoadError::Read)?;
     common::scenario::Scenario::from_toml_str(&text).map_err(|error| LoadError::Invalid {
         path: path.to_owned(),
         error,

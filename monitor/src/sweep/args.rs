@@ -247,8 +247,7 @@ impl SweepArgs {
     pub fn campaign(&self) -> Result<(Campaign, CheckPlan)> {
         let (file, dir) = match &self.campaign {
             Some(p) => {
-                let text = std::fs::read_to_string(p)
-                    .with_context(|| format!("reading {}", p.display()))?;
+                let text = runtime::read_text(p, "campaign file", runtime::MAX_INPUT_BYTES)?;
                 let f: CampaignFile = toml::from_str(&text)
                     .map_err(|e| input(format!("campaign file {}: {e}", p.display())))?;
                 (f, p.parent().map(Path::to_path_buf).unwrap_or_default())
