@@ -9,6 +9,8 @@
 //! * the transport (module `transport`, re-exported here): [`Link`] (one per process),
 //!   typed [`Tx`]/[`Rx`] with sequence-gap accounting, [`Notifier`]/[`Listener`] wake-ups,
 //!   [`ServiceNames`] and the peer-liveness queries;
+//! * [`root`]: where iceoryx2 keeps this user's files ([`IpcRoot`]), checked to be this user's
+//!   alone;
 //! * [`protocol`]: what the three processes agree on, defined once: the [`Clock`] and [`Wait`]
 //!   modes, the link options and overflow rule per clock, the [`Sender`] of an event, each
 //!   process's ports, and the counters and stats files they leave behind.
@@ -36,6 +38,7 @@ pub mod convert;
 pub mod foreign;
 pub mod msg;
 pub mod protocol;
+pub mod root;
 mod transport;
 
 pub use convert::{EVENT_DEPTH, EVENT_OPTIONS, MONITOR_DEPTH, PEER_DEPTH, TruthTiming};
@@ -45,6 +48,7 @@ pub use msg::{
     TelemetryBatch, TruthBatch,
 };
 pub use protocol::{Clock, Sender, Wait};
+pub use root::{IpcRoot, ROOT_ENV, RootError};
 pub use transport::{
     CleanupReport, Holder, Link, LinkError, LinkOptions, Listener, MAX_DEPTH, MAX_LISTENERS,
     MAX_NODES, MAX_NOTIFIERS, MAX_PREFIX_LEN, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Notifier, Overflow,

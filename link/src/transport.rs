@@ -38,8 +38,13 @@
 //! `Block` can drop samples, and [`Tx::set_block_timeout`] for a subscriber that died with a full
 //! buffer (iceoryx2 keeps such a connection open, so `Block` would wait forever).
 //!
-//! Nodes use iceoryx2's built-in default configuration (`Config::default()`), not a config file,
-//! so all processes agree on paths and defaults whatever is installed on the machine.
+//! Nodes use iceoryx2's built-in defaults (`Config::default()`) with two settings of the
+//! harness's own: the root directory of its files and the name prefix of its shared-memory
+//! segments, both from [`IpcRoot`] (this user's alone, checked at every [`Link::open`]). The
+//! configuration is built in code, never read from a file: iceoryx2 0.10 reads its config files
+//! (`config/iceoryx2.toml`, `~/.config/iceoryx2/iceoryx2.toml`, `/etc/iceoryx2/iceoryx2.toml`)
+//! only for a node created without an explicit configuration, and has no environment variable
+//! for one, so every process agrees on paths and defaults whatever is installed on the machine.
 //!
 //! # Threads
 //!
@@ -59,7 +64,7 @@ use std::sync::{Arc, OnceLock};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use iceoryx2::config::Config;
-use iceoryx2::node::{Node, NodeBuilder, NodeState};
+use iceoryx2::node::{Node, NodeBuilder, NodeCreationFailure, NodeState};
 use iceoryx2::port::listener::{Listener as IoxListener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier as IoxNotifier;
 use iceoryx2::port::publisher::Publisher;
@@ -67,8 +72,8 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections as _;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo, SendError};
 use iceoryx2::prelude::{
-    BackpressureStrategy, CallbackProgression, MessagingPattern, NodeName, ServiceName,
-    SignalHandlingMode, ZeroCopySend, ipc,
+    BackpressureStrategy, CallbackProgression, MessagingPattern, NodeName, SemanticString,
+    ServiceName, SignalHandlingMode, ZeroCopySend, ipc,
 };
 use iceoryx2::service::Service as _;
 use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
@@ -81,6 +86,7 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 use iceoryx2::service::static_config::message_type_details::{TypeDetail, TypeVariant};
 
 use crate::msg::Sequenced;
+use crate::root::{IpcRoot, RootError};
 
 type Svc = ipc::Service;
 
@@ -170,6 +176,10 @@ pub enum LinkError {
         /// Which setting differs, and the existing service's settings.
         detail: String,
     },
+    /// iceoryx2's files cannot be used: a root directory or a segment that is not this user's
+    /// alone, or a damaged node counter segment (see [`IpcRoot`]).
+    #[error(transparent)]
+    Root(#[from] RootError),
     /// Any other failure to open or create a service.
     #[error("opening service '{service}' for {op}: {reason}")]
     Open {
@@ -572,24 +582,38 @@ impl fmt::Debug for Link {
 }
 
 impl Link {
-    /// Creates an iceoryx2 `ipc` node called `name` (e.g. `"plant"`) and removes the stale
-    /// shared-memory resources of nodes whose process died (crashed earlier runs).
+    /// Creates an iceoryx2 `ipc` node called `name` (e.g. `"plant"`) in this user's root
+    /// ([`IpcRoot::from_env`]) and removes the stale shared-memory resources of nodes whose
+    /// process died (crashed earlier runs).
     pub fn open(name: &str) -> Result<Self, LinkError> {
+        Self::open_in(name, &IpcRoot::from_env()?)
+    }
+
+    /// [`open`](Self::open) in the root `root`: creates it if missing and refuses it unless it
+    /// is this user's alone ([`IpcRoot::prepare`]), refuses a node counter segment of another
+    /// user's, and names a damaged one with how to clear it.
+    pub fn open_in(name: &str, root: &IpcRoot) -> Result<Self, LinkError> {
         let node_error = |reason: String| LinkError::Node {
             name: name.to_owned(),
             reason,
         };
         let node_name =
             NodeName::new(name).map_err(|e| node_error(format!("invalid name: {e}")))?;
-        // An explicit default config: every process of the harness then agrees on the iceoryx2
-        // root path and defaults, whatever config files exist on the machine, and iceoryx2 does
-        // not warn "No config file was loaded" on every start.
+        root.prepare()?;
+        root.check_segments()?;
+        let config = iceoryx2_config(root).map_err(node_error)?;
         let node = NodeBuilder::new()
-            .config(&Config::default())
+            .config(&config)
             .name(&node_name)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Svc>()
-            .map_err(|e| node_error(format!("{e}{}", access_hint(&Config::default()))))?;
+            .map_err(|e| match e {
+                NodeCreationFailure::UnableToGenerateUniqueNodeId => root
+                    .damaged_segment(&e.to_string())
+                    .map_or_else(|| node_error(e.to_string()), LinkError::from),
+                e => node_error(e.to_string()),
+            })?;
+        root.narrow_segments()?;
         let link = Self {
             node,
             name: name.to_owned(),
@@ -975,39 +999,17 @@ impl Link {
     }
 }
 
-/// Why a node could not be created, where the cause is the usual one: iceoryx2's directory
-/// of node files exists but this user cannot write it (it was created by another user, root
-/// say, with mode 0750). Empty when that is not the cause.
-fn access_hint(config: &Config) -> String {
-    let root = config.global.root_path().to_string();
-    let root = std::path::PathBuf::from(root.trim_end_matches('/'));
-    let nodes = root.join("nodes");
-    let probe = nodes.join(format!(".pendulum-hil-probe-{}", std::process::id()));
-    match std::fs::File::create(&probe) {
-        Ok(_) => {
-            let _ = std::fs::remove_file(&probe);
-            String::new()
-        }
-        Err(e) if e.kind() == std::io::ErrorKind::PermissionDenied => {
-            use std::os::unix::fs::MetadataExt as _;
-            let owner = std::fs::metadata(&root)
-                .map(|m| {
-                    format!(
-                        " (it belongs to uid {}, mode {:o})",
-                        m.uid(),
-                        m.mode() & 0o7777
-                    )
-                })
-                .unwrap_or_default();
-            format!(
-                ": iceoryx2 keeps its node files in {}, which this user cannot write{owner}; run \
-                 as the user that owns it, or have it removed (the first user of iceoryx2 on this \
-                 machine creates it again, for that user alone)",
-                root.display()
-            )
-        }
-        Err(_) => String::new(),
-    }
+/// iceoryx2's configuration for `root`: its defaults, with the root directory and the segments'
+/// name prefix of [`IpcRoot`].
+fn iceoryx2_config(root: &IpcRoot) -> Result<Config, String> {
+    let mut config = Config::default();
+    let dir = format!("{}/", root.dir().display());
+    let dir = SemanticString::new(dir.as_bytes())
+        .map_err(|e| format!("iceoryx2 refuses {dir} as its root: {e}"))?;
+    config.global.set_root_path(&dir);
+    config.global.prefix = SemanticString::new(root.shm_prefix().as_bytes())
+        .map_err(|e| format!("iceoryx2 refuses {} as a prefix: {e}", root.shm_prefix()))?;
+    Ok(config)
 }
 
 /// `u64::MAX` nanoseconds in [`Tx::block_timeout`] storage means "no timeout".

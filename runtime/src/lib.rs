@@ -495,6 +495,11 @@ mod tests {
     }
 }
 
+/// The effective user id of this process: the owner of every file it creates.
+pub fn effective_uid() -> u32 {
+    rustix::process::geteuid().as_raw()
+}
+
 /// How a process ended, for a message: `"exited with code 1"` or `"was killed by signal 9
 /// (SIGKILL)"`.
 pub fn describe_exit(status: std::process::ExitStatus) -> String {

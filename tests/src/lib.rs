@@ -379,3 +379,55 @@ pub fn json_file(path: &Path) -> serde_json::Value {
     let s = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_str(&s).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
+
+/// An iceoryx2 root of a test's own (`link::ROOT_ENV` points a run at it): a directory under
+/// /tmp that does not exist yet (the run creates it, mode 0700) or one the test makes itself,
+/// and its own segments in /dev/shm, so that what the test does to them (a damaged segment)
+/// touches no other run. Removed, with its segments, when dropped.
+pub struct PrivateRoot {
+    base: PathBuf,
+    root: link::IpcRoot,
+}
+
+impl PrivateRoot {
+    /// `/tmp/hil-<tag>-<pid>-<n>/iox` (short: a root has at most `link::root::MAX_ROOT_LEN`
+    /// bytes), not created.
+    ///
+    /// # Panics
+    /// If the name is refused (a `tag` too long).
+    pub fn new(tag: &str) -> Self {
+        static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+        let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let base = PathBuf::from(format!("/tmp/hil-{tag}-{}-{n}", std::process::id()));
+        let root = link::IpcRoot::at(&base.join("iox")).expect("a valid root");
+        Self { base, root }
+    }
+
+    /// The root.
+    pub fn root(&self) -> &link::IpcRoot {
+        &self.root
+    }
+
+    /// The root directory.
+    pub fn dir(&self) -> &Path {
+        self.root.dir()
+    }
+}
+
+impl Drop for PrivateRoot {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.base);
+        for e in std::fs::read_dir(link::root::SHM_DIR)
+            .into_iter()
+            .flatten()
+            .flatten()
+        {
+            if e.file_name()
+                .to_string_lossy()
+                .starts_with(self.root.shm_prefix())
+            {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}

@@ -1,15 +1,17 @@
 //! End-to-end tests of runs side by side: a prefix in use by a live run is refused at once,
 //! naming the prefix and the run that holds it, and the other run is untouched; two runs with
 //! default prefixes at once are isolated, with full counts; a peer with another payload
-//! version or layout is refused when it connects; the run's shared memory is the user's alone.
+//! version or layout is refused when it connects; the run's shared memory is the user's alone,
+//! in a directory of iceoryx2's that is the user's alone (one others may use is refused, naming
+//! its owner and mode), and a damaged node counter segment is named with how to clear it.
 
 use hil_tests::{
-    KillOnDrop, OutDir, bin_dir, json_file, monitor_run, read_run, report, run_with_limit,
-    unique_prefix, wait_no_children, wait_until_running,
+    KillOnDrop, OutDir, PrivateRoot, bin_dir, json_file, monitor_run, read_run, report,
+    run_with_limit, unique_prefix, wait_no_children, wait_until_running,
 };
 use link::foreign::{ImpostorMeasurement, OtherVersionMeasurement};
-use link::{Link, LinkError, RunEventKind, Sender, ServiceNames};
-use std::os::unix::fs::PermissionsExt as _;
+use link::{IpcRoot, Link, LinkError, ROOT_ENV, RunEventKind, Sender, ServiceNames};
+use std::os::unix::fs::{MetadataExt as _, PermissionsExt as _};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
@@ -251,25 +253,34 @@ fn a_runs_shared_memory_is_readable_and_writable_by_its_user_only() {
     cmd.stdout(Stdio::null()).stderr(Stdio::null());
     let mut g = runtime::ChildGuard::spawn("monitor", &mut cmd).unwrap();
     wait_until_running(out.path());
-    // While the run is live: every iceoryx2 segment and node file is 0600 (or stricter), but
-    // for iceoryx2's one global counter segment (0666 by iceoryx2's design, see README).
-    let mut checked = 0;
-    for dir in ["/dev/shm", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"] {
-        for e in walk(std::path::Path::new(dir)) {
-            let name = e.file_name().unwrap().to_string_lossy().into_owned();
-            if !name.starts_with("iox2_") || name.ends_with(".global_mgmt") {
-                continue;
-            }
-            let Ok(meta) = std::fs::symlink_metadata(&e) else {
-                continue; // gone meanwhile: another test's run ended
-            };
-            let mode = meta.permissions().mode() & 0o777;
-            assert_eq!(mode & 0o077, 0, "{} is mode {mode:o}", e.display());
-            checked += 1;
+    // While the run is live: iceoryx2's directory is the user's alone (0700), and every
+    // segment and node file of its root is 0600 (or stricter), iceoryx2's node counter segment
+    // too (iceoryx2 makes it 0666; the harness narrows it).
+    let root = IpcRoot::from_env().unwrap();
+    let meta = std::fs::metadata(root.dir()).unwrap();
+    assert_eq!(meta.permissions().mode() & 0o777, 0o700);
+    assert_eq!(meta.uid(), runtime::effective_uid());
+    let (mut checked, mut counters) = (0, 0);
+    let shm = walk(std::path::Path::new(link::root::SHM_DIR));
+    let files = walk(&root.dir().join("nodes"))
+        .into_iter()
+        .chain(walk(&root.dir().join("services")));
+    for e in shm.into_iter().chain(files) {
+        let name = e.file_name().unwrap().to_string_lossy().into_owned();
+        if !name.starts_with(root.shm_prefix()) {
+            continue;
         }
+        let Ok(meta) = std::fs::symlink_metadata(&e) else {
+            continue; // gone meanwhile: another test's run ended
+        };
+        let mode = meta.permissions().mode() & 0o777;
+        assert_eq!(mode & 0o077, 0, "{} is mode {mode:o}", e.display());
+        counters += usize::from(name.ends_with(link::root::GLOBAL_SEGMENT_SUFFIX));
+        checked += 1;
     }
     println!("{checked} iceoryx2 files, each accessible by its owner only");
     assert!(checked > 20, "the run's segments were found ({checked})");
+    assert_eq!(counters, 1, "the node counter segment was among them");
     assert!(g.wait_or_kill(LIMIT).unwrap().success());
 }
 
@@ -287,42 +298,197 @@ fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
     out
 }
 
+/// A short lockstep `monitor run` with its iceoryx2 root at `root` (no prefix of its own: a
+/// fresh one).
+fn run_in_root(root: &std::path::Path, out: &std::path::Path) -> Command {
+    let mut c = Command::new(bin_dir().join("monitor"));
+    c.args([
+        "run",
+        "--clock",
+        "lockstep",
+        "--duration",
+        "0.3s",
+        "--no-rt",
+        "--no-progress",
+        "--allow-fall",
+        "--out",
+    ])
+    .arg(out)
+    .env(ROOT_ENV, root);
+    c
+}
+
 #[test]
-fn a_user_who_cannot_use_iceoryx2s_directory_is_told_why() {
+fn an_iceoryx2_directory_others_may_use_is_refused_naming_its_owner_and_mode() {
+    let private = PrivateRoot::new("open");
+    let dir = private.dir();
+    std::fs::create_dir_all(dir).unwrap();
+    std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o777)).unwrap();
+    let out = OutDir::new(&unique_prefix("open-root"));
+    let never = out.path().join("never");
+    let uid = runtime::effective_uid();
+    let (status, _, stderr) = run_with_limit("open-root", run_in_root(dir, &never), LIMIT);
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "iceoryx2's directory {} belongs to this user (uid {uid}) but has mode 0777: it \
+             must be this user's (uid {uid}) alone, mode 0700, or another user could change the \
+             files of a live run; `chmod 700 {}`",
+            dir.display(),
+            dir.display()
+        )),
+        "{stderr}"
+    );
+    assert!(!never.exists(), "nothing is written for a refused run");
+    assert!(
+        std::fs::read_dir(dir).unwrap().next().is_none(),
+        "iceoryx2 made nothing in it"
+    );
+    // Every process refuses it alike: a plant started by hand.
+    let mut plant = Command::new(bin_dir().join("plant-proc"));
+    plant
+        .args(["--prefix", &unique_prefix("open-root"), "--scenario"])
+        .arg(out.path().join("none.toml"))
+        .env(ROOT_ENV, dir);
+    std::fs::write(out.path().join("none.toml"), "base = { case = 2 }\n").unwrap();
+    let (status, _, stderr) = run_with_limit("open-root-plant", plant, LIMIT);
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains(&format!("iceoryx2's directory {} belongs", dir.display())),
+        "{stderr}"
+    );
+    // Narrowed as told, the directory is used.
+    std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o700)).unwrap();
+    let (status, _, stderr) = run_with_limit("open-root", run_in_root(dir, &never), LIMIT);
+    assert_eq!(status.code(), Some(0), "{stderr}");
+    assert!(dir.join("nodes").is_dir());
+}
+
+#[test]
+fn a_damaged_node_counter_segment_is_named_with_how_to_clear_it() {
+    // A root of the test's own: its node counter segment is no other run's.
+    let private = PrivateRoot::new("damaged");
+    let out = OutDir::new(&unique_prefix("damaged-counter"));
+    let run = |name: &str| {
+        let dir = out.path().join(name);
+        run_with_limit("damaged-counter", run_in_root(private.dir(), &dir), LIMIT)
+    };
+    let (status, _, stderr) = run("first");
+    assert_eq!(status.code(), Some(0), "{stderr}");
+    let segments = private.root().global_segments();
+    assert_eq!(segments.len(), 1, "{segments:?}");
+    let segment = &segments[0];
+    let meta = std::fs::metadata(segment).unwrap();
+    assert_eq!(
+        meta.permissions().mode() & 0o777,
+        0o600,
+        "narrowed from 0666"
+    );
+    // 16 bytes over its header and counter.
+    std::fs::write(segment, b"0123456789abcdef").unwrap();
+    let (status, _, stderr) = run("second");
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    let s = segment.display();
+    assert!(
+        stderr.contains(&format!(
+            "iceoryx2's node counter segment {s} is damaged: it does not hold the header this \
+             iceoryx2 version writes"
+        )),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains(&format!(
+            "once no run of this user is live (none has a node in {}/nodes), clear it with `rm \
+             {s}`",
+            private.dir().display()
+        )),
+        "{stderr}"
+    );
+    assert!(!out.path().join("second").exists(), "nothing written");
+    // Cleared as told, the next run makes it anew.
+    std::fs::remove_file(segment).unwrap();
+    let (status, _, stderr) = run("third");
+    assert_eq!(status.code(), Some(0), "{stderr}");
+    assert_eq!(private.root().global_segments(), segments);
+}
+
+#[test]
+fn another_users_runs_get_their_own_directory_and_one_made_for_them_by_someone_else_is_refused() {
     let root = Command::new("id").arg("-u").output().unwrap();
-    let iox = std::path::Path::new("/tmp/iceoryx2");
-    let others_locked_out =
-        std::fs::metadata(iox).is_ok_and(|m| m.permissions().mode() & 0o002 == 0);
     if String::from_utf8_lossy(&root.stdout).trim() != "0"
         || Command::new("setpriv").arg("--version").output().is_err()
-        || !others_locked_out
     {
-        println!(
-            "skipped: needs root and setpriv, to run the monitor as another user while \
-             /tmp/iceoryx2 belongs to root"
-        );
+        println!("skipped: needs root and setpriv, to run the monitor as another user");
         return;
     }
+    let theirs = std::path::Path::new("/tmp/pendulum-hil-65534");
     let dir = std::env::temp_dir().join(unique_prefix("nobody"));
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
-    let mut c = Command::new("setpriv");
-    c.args(["--reuid", "65534", "--regid", "65534", "--clear-groups"])
-        .arg(bin_dir().join("monitor"))
-        .args([
-            "run",
-            "--duration",
-            "1s",
-            "--no-progress",
-            "--allow-fall",
-            "--out",
-        ])
-        .arg(dir.join("run"));
-    let (status, _, stderr) = run_with_limit("nobody", c, LIMIT);
-    let _ = std::fs::remove_dir_all(&dir);
+    let nobody = |out: &str| {
+        let mut c = Command::new("setpriv");
+        c.args(["--reuid", "65534", "--regid", "65534", "--clear-groups"])
+            .arg(bin_dir().join("monitor"))
+            .args([
+                "run",
+                "--clock",
+                "lockstep",
+                "--duration",
+                "0.3s",
+                "--no-rt",
+                "--no-progress",
+                "--allow-fall",
+                "--out",
+            ])
+            .arg(dir.join(out))
+            .env_remove(ROOT_ENV);
+        c
+    };
+    let cleanup = || {
+        let _ = std::fs::remove_dir_all(theirs);
+        for e in walk(std::path::Path::new(link::root::SHM_DIR)) {
+            // Their segments (uid 65534's prefix), whatever the root's hash.
+            let name = e.file_name().unwrap().to_string_lossy().into_owned();
+            if name.starts_with("iox2_hil_65534_") {
+                let _ = std::fs::remove_file(&e);
+            }
+        }
+    };
+    cleanup();
+    // Another user (root here) made uid 65534's directory first, open to all: refused, naming
+    // it, its owner and its mode; nothing of the run is written.
+    std::fs::create_dir(theirs).unwrap();
+    std::fs::set_permissions(theirs, std::fs::Permissions::from_mode(0o777)).unwrap();
+    let (status, _, stderr) = run_with_limit("nobody", nobody("refused"), LIMIT);
     assert_eq!(status.code(), Some(1), "{stderr}");
     assert!(
-        stderr.contains("iceoryx2 keeps its node files in /tmp/iceoryx2, which this user cannot write (it belongs to uid 0"),
+        stderr.contains(
+            "iceoryx2's directory /tmp/pendulum-hil-65534 belongs to uid 0, mode 0777: it must \
+             be this user's (uid 65534) alone, mode 0700"
+        ),
         "{stderr}"
     );
+    assert!(
+        stderr.contains("have it removed (by its owner or root)"),
+        "{stderr}"
+    );
+    assert!(!dir.join("refused").exists());
+    // Without it, their run makes its own, theirs alone, and runs.
+    std::fs::remove_dir(theirs).unwrap();
+    let (status, _, stderr) = run_with_limit("nobody", nobody("run"), LIMIT);
+    let meta = std::fs::metadata(theirs).map(|m| (m.uid(), m.permissions().mode() & 0o777));
+    let segments: Vec<_> = walk(std::path::Path::new(link::root::SHM_DIR))
+        .into_iter()
+        .filter(|e| {
+            let name = e.file_name().unwrap().to_string_lossy().into_owned();
+            name.starts_with("iox2_hil_65534_") && name.ends_with(link::root::GLOBAL_SEGMENT_SUFFIX)
+        })
+        .filter_map(|e| std::fs::metadata(e).ok())
+        .map(|m| (m.uid(), m.permissions().mode() & 0o777))
+        .collect();
+    cleanup();
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(status.code(), Some(0), "{stderr}");
+    assert_eq!(meta.unwrap(), (65534, 0o700));
+    assert_eq!(segments, [(65534, 0o600)], "their node counter segment");
 }
