@@ -274,15 +274,20 @@ impl IpcRoot {
 
     /// Fails unless the root is a directory of this user's, mode 0700, whose parents only
     /// this user or root can change (a directory writable by others must be sticky, as
-    /// `/tmp` is).
+    /// `/tmp` is). In a user namespace of its own (`unshare -r`, a rootless container) a
+    /// parent whose owner is not mapped into it (shown as the kernel's overflow uid, 65534)
+    /// counts as root's: no process in the namespace can act as that owner, and which user it
+    /// is outside cannot be told from inside.
     pub fn check(&self) -> Result<(), RootError> {
+        let unmapped = unmapped_owner();
         for parent in self.dir.ancestors().skip(1) {
             let meta = std::fs::metadata(parent).map_err(|e| RootError::Inaccessible {
                 dir: self.dir.clone(),
                 reason: format!("{}: {e}", parent.display()),
             })?;
             let mode = meta.mode() & 0o7777;
-            let owner_ok = meta.uid() == self.uid || meta.uid() == 0;
+            let owner_ok =
+                meta.uid() == self.uid || meta.uid() == 0 || Some(meta.uid()) == unmapped;
             let others_write = mode & 0o022 != 0 && mode & 0o1000 == 0;
             if !owner_ok || others_write {
                 return Err(RootError::UnsafeParent {
@@ -392,6 +397,21 @@ impl IpcRoot {
                 reason: reason.to_owned(),
             })
     }
+}
+
+/// The uid the kernel shows for an owner that is not mapped into this process's user
+/// namespace (`/proc/sys/kernel/overflowuid`), when the process is in one other than the
+/// machine's own; `None` in the machine's own (whose map is the identity of every uid).
+fn unmapped_owner() -> Option<u32> {
+    let map = std::fs::read_to_string("/proc/self/uid_map").ok()?;
+    if map.split_whitespace().eq(["0", "0", "4294967295"]) {
+        return None;
+    }
+    std::fs::read_to_string("/proc/sys/kernel/overflowuid")
+        .ok()?
+        .trim()
+        .parse()
+        .ok()
 }
 
 /// FNV-1a, 32 bits: a short name for a root that every build computes alike.

@@ -417,15 +417,17 @@ impl PrivateRoot {
 impl Drop for PrivateRoot {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.base);
+        // `iox2_hil_<uid>_<hash>_...`, whatever the uid (a run in a user namespace of its own
+        // has another): the hash is the root's.
+        let prefix = self.root.shm_prefix();
+        let hash = &prefix[prefix[..prefix.len() - 1].rfind('_').unwrap_or(0)..];
         for e in std::fs::read_dir(link::root::SHM_DIR)
             .into_iter()
             .flatten()
             .flatten()
         {
-            if e.file_name()
-                .to_string_lossy()
-                .starts_with(self.root.shm_prefix())
-            {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with("iox2_hil_") && name.contains(hash) {
                 let _ = std::fs::remove_file(e.path());
             }
         }

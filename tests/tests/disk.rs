@@ -10,8 +10,8 @@
 //! into the run instead of 7.
 
 use hil_tests::{
-    KillOnDrop, OutDir, bin_dir, json_file, monitor_cmd, run_with_limit, unique_prefix,
-    wait_no_children,
+    KillOnDrop, OutDir, PrivateRoot, bin_dir, json_file, monitor_cmd, run_with_limit,
+    unique_prefix, wait_no_children,
 };
 use std::path::Path;
 use std::process::Command;
@@ -43,7 +43,7 @@ struct SmallDisk {
 }
 
 /// Runs `monitor run` (real time) with its output directory on a 2 MB disk.
-fn run_on_a_small_disk(prefix: &str, out: &OutDir) -> SmallDisk {
+fn run_on_a_small_disk(prefix: &str, out: &OutDir, root: &PrivateRoot) -> SmallDisk {
     let disk = out.path().join("disk");
     let keep = out.path().join("keep");
     std::fs::create_dir_all(&disk).unwrap();
@@ -80,6 +80,9 @@ fn run_on_a_small_disk(prefix: &str, out: &OutDir) -> SmallDisk {
         )
     };
     let mut cmd = Command::new(if tmpfs { "unshare" } else { "sh" });
+    // In the namespace, this user is uid 0: an iceoryx2 directory of the run's own, so that
+    // its default one is not /tmp/pendulum-hil-0, root's.
+    cmd.env(link::ROOT_ENV, root.dir());
     if tmpfs {
         cmd.args(["-rm", "sh", "-c", &script]);
     } else {
@@ -102,6 +105,7 @@ fn a_full_disk_stops_the_run_at_the_first_write_error_and_leaves_readable_files(
     let prefix = unique_prefix("full-disk");
     let _cleanup = KillOnDrop(prefix.clone());
     let out = OutDir::new(&prefix);
+    let root = PrivateRoot::new("disk");
     let SmallDisk {
         tmpfs,
         duration_s,
@@ -109,7 +113,7 @@ fn a_full_disk_stops_the_run_at_the_first_write_error_and_leaves_readable_files(
         stderr,
         run_dir,
         files,
-    } = run_on_a_small_disk(&prefix, &out);
+    } = run_on_a_small_disk(&prefix, &out, &root);
     assert!(wait_no_children(&prefix, Duration::from_secs(20)).is_some());
     println!("exit {}: {stderr}", code.trim());
     assert_eq!(code.trim(), "1", "a failed write fails the run: {stderr}");

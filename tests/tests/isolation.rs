@@ -492,3 +492,50 @@ fn another_users_runs_get_their_own_directory_and_one_made_for_them_by_someone_e
     assert_eq!(meta.unwrap(), (65534, 0o700));
     assert_eq!(segments, [(65534, 0o600)], "their node counter segment");
 }
+
+#[test]
+fn a_user_in_a_user_namespace_of_its_own_runs_in_an_iceoryx2_directory_of_its_own() {
+    // In `unshare -r` (as in a rootless container) the user is uid 0 and the machine's
+    // directories (/, /tmp) belong to a uid not mapped into the namespace (65534): those count
+    // as root's, and the run works. As root, the test becomes uid 65534 first (root's own
+    // namespace maps root to root, where nothing is unmapped).
+    let as_root = runtime::effective_uid() == 0;
+    let enter = |c: &mut Command| {
+        if as_root {
+            c.args(["--reuid", "65534", "--regid", "65534", "--clear-groups"])
+                .args(["unshare", "-rm"]);
+        } else {
+            c.arg("-rm");
+        }
+    };
+    let program = if as_root { "setpriv" } else { "unshare" };
+    let mut probe = Command::new(program);
+    enter(&mut probe);
+    if !probe.arg("true").output().is_ok_and(|o| o.status.success()) {
+        println!("skipped: this machine does not let a user make a user namespace of its own");
+        return;
+    }
+    let private = PrivateRoot::new("userns");
+    let dir = std::env::temp_dir().join(unique_prefix("userns"));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
+    let mut c = Command::new(program);
+    enter(&mut c);
+    c.arg(bin_dir().join("monitor"))
+        .args([
+            "run",
+            "--clock",
+            "lockstep",
+            "--duration",
+            "0.3s",
+            "--no-rt",
+            "--no-progress",
+            "--allow-fall",
+            "--out",
+        ])
+        .arg(dir.join("run"))
+        .env(ROOT_ENV, private.dir());
+    let (status, _, stderr) = run_with_limit("userns", c, LIMIT);
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(status.code(), Some(0), "{stderr}");
+}
