@@ -526,6 +526,37 @@ mod tests {
     }
 
     #[test]
+    fn a_node_counter_segment_another_user_made_is_refused_and_this_users_is_narrowed() {
+        let t = Tmp::new("seg");
+        let root = IpcRoot::at(&t.0.join("iox")).unwrap();
+        let segment = PathBuf::from(format!(
+            "{SHM_DIR}/{}x_node.0_10_0{GLOBAL_SEGMENT_SUFFIX}",
+            root.shm_prefix()
+        ));
+        std::fs::write(&segment, [0u8; 16]).unwrap();
+        std::fs::set_permissions(&segment, std::fs::Permissions::from_mode(0o666)).unwrap();
+        assert_eq!(root.global_segments(), std::slice::from_ref(&segment));
+        root.check_segments().unwrap();
+        root.narrow_segments().unwrap();
+        assert_eq!(mode(&segment), 0o600);
+        // Only root can give a file away.
+        if runtime::effective_uid() == 0 {
+            std::os::unix::fs::chown(&segment, Some(65534), Some(65534)).unwrap();
+            let e = root.check_segments().unwrap_err();
+            assert_eq!(
+                e.to_string(),
+                format!(
+                    "iceoryx2's node counter segment {s} belongs to uid 65534, mode 0600, not to \
+                     this user (uid 0): another user made it, and could change it; have it \
+                     removed (by its owner or root: `rm {s}`)",
+                    s = segment.display()
+                )
+            );
+        }
+        std::fs::remove_file(&segment).unwrap();
+    }
+
+    #[test]
     fn a_symbolic_link_or_a_parent_others_can_change_is_refused() {
         let t = Tmp::new("link");
         let real = t.0.join("real");
