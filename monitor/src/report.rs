@@ -195,7 +195,10 @@ impl RigReport {
         let _ = write!(
             o,
             "- rig: {}: {} reads, {} readings missing (recorded invalid), {} writes",
-            self.rig, c.reads, c.missing, c.writes
+            printable(&self.rig),
+            c.reads,
+            c.missing,
+            c.writes
         );
         if self.round_trip_us.is_some() || c.retransmits > 0 || r.total() > 0 {
             let _ = write!(
@@ -493,27 +496,7 @@ impl Report {
             .map(|(k, v)| format!("{k} {v}"))
             .collect();
         let _ = writeln!(o, "- lost samples: {}", drops.join(", "));
-        for t in &self.trips {
-            let _ = writeln!(
-                o,
-                "- SAFETY TRIP: rule {} at tick {}: {}",
-                t.rule,
-                t.tick,
-                printable(&t.text)
-            );
-        }
-        for off in &self.safety_off {
-            let _ = writeln!(o, "- SAFETY RULE OFF for the whole run: {off}");
-        }
-        if self.interrupted {
-            let _ = writeln!(
-                o,
-                "- interrupted: the run was stopped early; everything up to the stop is recorded"
-            );
-        }
-        if let Some(c) = &self.crash {
-            let _ = writeln!(o, "- CRASH: {}", printable(c));
-        }
+        self.markdown_trips_and_ends(&mut o);
         self.markdown_notes_and_events(&mut o);
         let _ = writeln!(
             o,
@@ -550,6 +533,32 @@ impl Report {
             let _ = write!(o, "\n{}", v.markdown());
         }
         o
+    }
+
+    /// The trips, the rules that were off, an interruption and a crash, for
+    /// [`markdown`](Self::markdown).
+    fn markdown_trips_and_ends(&self, o: &mut String) {
+        for t in &self.trips {
+            let _ = writeln!(
+                o,
+                "- SAFETY TRIP: rule {} at tick {}: {}",
+                t.rule,
+                t.tick,
+                printable(&t.text)
+            );
+        }
+        for off in &self.safety_off {
+            let _ = writeln!(o, "- SAFETY RULE OFF for the whole run: {off}");
+        }
+        if self.interrupted {
+            let _ = writeln!(
+                o,
+                "- interrupted: the run was stopped early; everything up to the stop is recorded"
+            );
+        }
+        if let Some(c) = &self.crash {
+            let _ = writeln!(o, "- CRASH: {}", printable(c));
+        }
     }
 
     /// The conditions of the run (machine, scheduling in force, memory, floor, load), for

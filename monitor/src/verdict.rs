@@ -260,11 +260,11 @@ impl Limits {
             .filter(|t| !allowed.contains(&t.rule))
             .collect();
         let mut bound = format!("<= {max}");
-        if !allowed.is_empty() {
+        if allowed.is_empty() {
+            bound.push_str(" (--allow-trip RULE to allow)");
+        } else {
             let names: Vec<&str> = allowed.iter().map(|r| r.name()).collect();
             let _ = write!(bound, " (allowed: {})", names.join(", "));
-        } else {
-            bound.push_str(" (--allow-trip RULE to allow)");
         }
         let mut c = Check::count("safety trips", judged.len() as u64, max);
         c.bound = bound;
