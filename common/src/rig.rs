@@ -138,6 +138,10 @@ pub struct Rejected {
     pub out_of_order: u64,
     /// A well-formed packet nobody asked for (e.g. an answer to a request never sent).
     pub unexpected: u64,
+    /// A packet of another session: from an address other than the session's, or without its
+    /// token (a stale or stray peer). Added with wire protocol version 2.
+    #[serde(default)]
+    pub foreign: u64,
 }
 
 impl Rejected {
@@ -150,6 +154,30 @@ impl Rejected {
             + self.duplicate
             + self.out_of_order
             + self.unexpected
+            + self.foreign
+    }
+}
+
+/// Requests a rig refused, or clamped, by its own rules (`docs/rig-contract.md`, "The wire
+/// protocol"): counted by the rig, and by a wire driver from the rig's answers. A refused
+/// request is never applied.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Refused {
+    /// `Hello`s refused while another PC's session was live (a takeover).
+    pub busy: u64,
+    /// Requests for a tick outside the rig's window: behind its tick, or further ahead than it
+    /// allows.
+    pub out_of_window: u64,
+    /// Forces of no finite value (NaN, inf): not applied, the force in effect held.
+    pub non_finite: u64,
+    /// Forces beyond the rig's own limit: applied clamped to it.
+    pub clamped: u64,
+}
+
+impl Refused {
+    /// All refused (and clamped) requests.
+    pub fn total(&self) -> u64 {
+        self.busy + self.out_of_window + self.non_finite + self.clamped
     }
 }
 
@@ -166,6 +194,13 @@ pub struct RigStats {
     pub retransmits: u64,
     /// Packets refused (wire drivers).
     pub rejected: Rejected,
+    /// Writes whose applied force the rig did not report in time (wire drivers): the plant
+    /// recorded the force it wrote instead, flagged.
+    #[serde(default)]
+    pub unconfirmed: u64,
+    /// Requests the rig refused or clamped, as it answered them (wire drivers).
+    #[serde(default)]
+    pub refused: Refused,
 }
 
 /// How long a wire driver's reads took, request to accepted answer [us]: a benchmark number
@@ -210,6 +245,15 @@ pub trait Rig {
     fn truth(&self) -> Option<ModelTruth> {
         None
     }
+    /// The force the rig reports applying since the last [`write`](Rig::write) [N], if it said
+    /// so: a model knows it; a driver over a wire has it from the rig's answer to the write (the
+    /// command, clamped to the rig's own limit; the force it held when it refused one; zero in
+    /// its safe state). Before the first write: the force at rest. `None`: the rig did not say
+    /// (in time); the plant then records the force it wrote, flagged
+    /// ([`TickRecord::u_unreported`](crate::sim::TickRecord::u_unreported)).
+    fn applied(&self) -> Option<f64> {
+        None
+    }
     /// What the rig counted so far.
     fn stats(&self) -> RigStats {
         RigStats::default()
@@ -235,6 +279,9 @@ impl<R: Rig + ?Sized> Rig for Box<R> {
     }
     fn truth(&self) -> Option<ModelTruth> {
         (**self).truth()
+    }
+    fn applied(&self) -> Option<f64> {
+        (**self).applied()
     }
     fn stats(&self) -> RigStats {
         (**self).stats()
@@ -354,6 +401,10 @@ impl Rig for SimRig {
 
     fn truth(&self) -> Option<ModelTruth> {
         Some(self.truth)
+    }
+
+    fn applied(&self) -> Option<f64> {
+        Some(self.u)
     }
 
     fn stats(&self) -> RigStats {

@@ -68,8 +68,14 @@ pub struct TickRecord {
     pub n2: f64,
     /// The measurement sensed at this tick (before latency).
     pub sensed: Measured,
-    /// Force applied from this tick to the next [N].
+    /// Force applied from this tick to the next [N]: the force the rig reports applying
+    /// ([`Rig::applied`]), which differs from the force written when the rig clamps or refuses
+    /// a command, or when it is in its safe state; the force written when the rig did not say
+    /// (then [`u_unreported`](Self::u_unreported)).
     pub u_applied: f64,
+    /// The rig did not report the force it applied (in time): `u_applied` is the force written
+    /// to it.
+    pub u_unreported: bool,
     /// Measurement sequence number answered by the applied command, if any yet.
     pub command_seq: Option<u64>,
     /// Age of the applied force in ticks: this tick minus the tick its measurement was sensed.
@@ -87,7 +93,8 @@ pub struct StallRecord {
     pub first_tick: u64,
     /// Stalled ticks.
     pub ticks: u64,
-    /// The force held over the stall [N]: the last one written before it.
+    /// The force held over the stall [N]: the last one applied before it (as the rig reported
+    /// it).
     pub held_u: f64,
     /// True state at the first stalled tick.
     pub x_first: [f64; 4],
@@ -134,8 +141,11 @@ pub struct PlantLoop<R: Rig = SimRig> {
     sensed: Measured,
     applied: Option<Command>,
     u: f64,
-    /// The force last written to the rig [N]: what its amplifier holds across a stall.
+    /// The force last written to the rig [N].
     written: f64,
+    /// The force the rig reported applying from the last write on, if it said so
+    /// ([`Rig::applied`]): what its amplifier holds across a stall.
+    reported: Option<f64>,
     /// Ticks stalled since the last sensed measurement (declared by the next one).
     skipped: u64,
     missed: u64,
@@ -152,6 +162,7 @@ impl PlantLoop<SimRig> {
 impl<R: Rig> PlantLoop<R> {
     /// The loop of a validated scenario around `rig`, at tick 0.
     pub fn with_rig(s: &Scenario, rig: R, timebase: Timebase) -> Self {
+        let reported = rig.applied();
         Self {
             rig,
             supervisor: Supervisor::new(s.safety, s.tick_ns()),
@@ -174,6 +185,7 @@ impl<R: Rig> PlantLoop<R> {
             applied: None,
             u: 0.0,
             written: 0.0,
+            reported,
             skipped: 0,
             missed: 0,
             stopped: false,
@@ -304,6 +316,7 @@ impl<R: Rig> PlantLoop<R> {
         let u = self.supervisor.force(self.tick, self.u, fresh);
         self.rig.write(self.tick, u);
         self.written = u;
+        self.reported = self.rig.applied();
         if self.supervisor.tripped() && !self.stopped {
             self.rig.safe_stop();
             self.stopped = true;
@@ -313,8 +326,15 @@ impl<R: Rig> PlantLoop<R> {
         rec
     }
 
-    /// The record of the current tick: its truth, the force last written, the command applied
-    /// and the counts so far, with what it `sensed` and whether it was `stalled`.
+    /// The force the rig applies from the last write on, as it reported it, or the force
+    /// written when it did not say.
+    fn u_in_effect(&self) -> f64 {
+        self.reported.unwrap_or(self.written)
+    }
+
+    /// The record of the current tick: its truth, the force in effect from the last write, the
+    /// command applied and the counts so far, with what it `sensed` and whether it was
+    /// `stalled`.
     fn record(&self, sensed: Measured, stalled: bool) -> TickRecord {
         TickRecord {
             tick: self.tick,
@@ -323,7 +343,8 @@ impl<R: Rig> PlantLoop<R> {
             n1: self.truth.n1,
             n2: self.truth.n2,
             sensed,
-            u_applied: self.written,
+            u_applied: self.u_in_effect(),
+            u_unreported: self.reported.is_none(),
             command_seq: self.applied.map(|c| c.answers),
             age_ticks: self.applied.map_or(0, |c| self.tick - c.answers),
             missed_cycles: self.missed,
@@ -353,7 +374,7 @@ impl<R: Rig> PlantLoop<R> {
         let mut out = StallRecord {
             first_tick: self.tick,
             ticks: 0,
-            held_u: self.written,
+            held_u: self.u_in_effect(),
             x_first: self.truth.x,
             x_last: self.truth.x,
         };
@@ -700,5 +721,69 @@ mod tests {
         let st = plant.stall(u64::MAX, |_| Ok::<_, ()>(())).unwrap();
         assert_eq!(st.ticks, left - 1);
         assert!(plant.done());
+    }
+
+    /// A rig with a limit of its own (1 N), below the commands: it clamps them and says so, in
+    /// its answer to the write and in its next reading. `said` = false: a rig that does not
+    /// report what it applies.
+    struct Clamping {
+        model: SimRig,
+        said: bool,
+    }
+
+    impl Rig for Clamping {
+        fn read(&mut self, tick: u64) -> Reading {
+            self.model.read(tick)
+        }
+        fn write(&mut self, tick: u64, u: f64) {
+            self.model.write(tick, u.clamp(-1.0, 1.0));
+        }
+        fn faults(&self) -> crate::rig::RigFaults {
+            self.model.faults()
+        }
+        fn safe_stop(&mut self) {
+            self.model.safe_stop();
+        }
+        fn truth(&self) -> Option<crate::rig::ModelTruth> {
+            self.model.truth()
+        }
+        fn applied(&self) -> Option<f64> {
+            self.said.then(|| self.model.applied()).flatten()
+        }
+    }
+
+    /// The record's force is the one the rig applied, as it reported it, not the one written:
+    /// 2 N written to a rig that clamps at 1 N is recorded as 1 N, which its next reading also
+    /// reports; a rig that does not say has the force written recorded, flagged.
+    #[test]
+    #[allow(clippy::float_cmp)] // the rig's own number, copied
+    fn the_recorded_force_is_the_one_the_rig_reports_applying() {
+        let mut s = Scenario::paper(1, ControllerKind::Hrntsmc).unwrap();
+        s.initial_state = [0.0; 4];
+        for said in [true, false] {
+            let rig = Clamping {
+                model: SimRig::new(&s),
+                said,
+            };
+            let mut plant = PlantLoop::with_rig(&s, rig, Timebase::Ticks);
+            let mut records: Vec<TickRecord> = Vec::new();
+            for k in 0..20 {
+                plant.sense();
+                if let Some(last) = records.last() {
+                    // The reading of tick k reports the force applied since tick k - 1.
+                    assert_eq!(plant.last_reading().force, 1.0, "tick {k}");
+                    assert_eq!(last.u_applied, if said { 1.0 } else { 2.0 });
+                    assert_eq!(last.u_unreported, !said);
+                }
+                while let Some(m) = plant.deliver() {
+                    plant.submit(Command {
+                        answers: m.seq,
+                        u: 2.0,
+                        missed: false,
+                    });
+                }
+                records.push(plant.finish_tick());
+            }
+        }
     }
 }

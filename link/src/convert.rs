@@ -149,7 +149,12 @@ impl PlantTruth {
             x: r.x,
             sensed: r.sensed.x,
             valid: r.sensed.valid,
-            flags: if r.stalled { PlantTruth::STALLED } else { 0 },
+            flags: (if r.stalled { PlantTruth::STALLED } else { 0 })
+                | (if r.u_unreported {
+                    PlantTruth::FORCE_UNREPORTED
+                } else {
+                    0
+                }),
             n1: r.n1,
             n2: r.n2,
             u_applied: r.u_applied,
@@ -184,6 +189,7 @@ impl From<&PlantTruth> for TickRecord {
                 skipped: 0,
             },
             u_applied: t.u_applied,
+            u_unreported: t.force_unreported(),
             command_seq: (t.command_seq != NO_COMMAND).then_some(t.command_seq),
             age_ticks: 0,
             missed_cycles: t.missed_cycles,
@@ -283,6 +289,7 @@ mod tests {
                 ..measured()
             },
             u_applied: 2.5,
+            u_unreported: false,
             command_seq: Some(6),
             age_ticks: 1,
             missed_cycles: 3,
@@ -322,6 +329,15 @@ mod tests {
         let stalled = PlantTruth::from_record(&TickRecord { stalled: true, ..r }, timing);
         assert_eq!((t.flags, stalled.flags), (0, PlantTruth::STALLED));
         assert!(TickRecord::from(&stalled).stalled);
+        let unreported = PlantTruth::from_record(
+            &TickRecord {
+                u_unreported: true,
+                ..r
+            },
+            timing,
+        );
+        assert_eq!(unreported.flags, PlantTruth::FORCE_UNREPORTED);
+        assert!(TickRecord::from(&unreported).u_unreported);
     }
 
     fn recv_patiently(rx: &mut Rx<Measurement>) -> Option<Measurement> {

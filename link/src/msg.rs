@@ -91,13 +91,17 @@ pub struct PlantTruth {
     pub sensed: [f64; 4],
     /// Bit `i` set = channel `sensed[i]` was valid.
     pub valid: u32,
-    /// Bit flags: [`PlantTruth::STALLED`]. Added in payload version 4 (it was padding).
+    /// Bit flags: [`PlantTruth::STALLED`], [`PlantTruth::FORCE_UNREPORTED`]. Added in payload
+    /// version 4 (it was padding).
     pub flags: u32,
     /// True matched disturbance.
     pub n1: f64,
     /// True unmatched disturbance.
     pub n2: f64,
-    /// Force applied during this tick (N).
+    /// Force applied from this tick to the next (N), as the rig reported applying it (a rig
+    /// clamps a command beyond its own limit, holds its force on one it refuses, applies zero in
+    /// its safe state); with [`PlantTruth::FORCE_UNREPORTED`], the force written to the rig,
+    /// which did not say what it applied.
     pub u_applied: f64,
     /// Age of the applied force (ns): now minus the command's send stamp, or the plant-time
     /// difference in lockstep.
@@ -157,10 +161,19 @@ impl PlantTruth {
     /// A tick of a stall: the plant woke more than a period late for it, so it was not sensed
     /// and took no command; the rig moved on with the held force (`common::sim::PlantLoop::stall`).
     pub const STALLED: u32 = 1;
+    /// The rig did not report the force it applied at this tick in time (a wire rig's answer
+    /// that did not come): `u_applied` is the force the plant wrote to it. A flag bit, not a
+    /// layout change.
+    pub const FORCE_UNREPORTED: u32 = 2;
 
     /// Whether this tick was one of a stall.
     pub fn stalled(&self) -> bool {
         self.flags & Self::STALLED != 0
+    }
+
+    /// Whether `u_applied` is the force written, not one the rig reported.
+    pub fn force_unreported(&self) -> bool {
+        self.flags & Self::FORCE_UNREPORTED != 0
     }
 }
 
