@@ -13,7 +13,9 @@
 //! | [`step_response`] | a force step gives the model's x1 and x3, tick by tick, within the subject's tolerance |
 //! | [`watchdog`] | commands that stop after tick 9 leave the force held at tick 10 and zero from tick 11 (watchdog, 2 cycles), and the rig reports zero force |
 //! | [`limit_trips`] | the track, force and fallen limits trip at the tick they are crossed, and the force is zero from then on |
-//! | [`timing_counts`] | every tick is one read and one write; every reading that did not come is counted missing, every late answer counted as rejected |
+//! | [`timing_counts`] | every tick is one read and one write; every reading that did not come is counted missing, every late answer counted as rejected; the recorded force of each tick is the one the rig reported applying |
+//! | [`rig_side_rules`] | (a rig behind a wire) a force of no finite value is refused and the force in effect held, the state stays finite; a read 2^40 ticks ahead gets no reading and the next tick reads normally |
+//! | [`one_session_at_a_time`] | (a rig behind a wire) a second PC cannot open a session while the first one's is live, and the first one's latched safe stop stays; after its `Bye` a new session opens |
 //!
 //! Real hardware: set `PENDULUM_RIG=udp://HOST:PORT` and `PENDULUM_RIG_SCENARIO=rig.toml` (the
 //! rig's parameters, its initial state at rest, and safety limits for a bench), optionally
@@ -24,7 +26,7 @@
 // comparison is the point.
 #![allow(clippy::float_cmp)]
 
-use common::rig::{Reading, Rig, RigStats};
+use common::rig::{Reading, Rig, RigFaults, RigStats};
 use common::safety::TripRule;
 use common::scenario::Scenario;
 use common::sim::{Command, PlantLoop, TickRecord, Timebase};
@@ -89,21 +91,32 @@ impl Ticker {
     }
 }
 
-/// Drives a fresh rig with force `u` for ticks `0..n` and returns every reading `0..=n`.
-fn push(s: &mut Subject, u: f64, n: u64) -> Result<Vec<Reading>, String> {
+/// Drives a fresh rig with force `u` for ticks `0..n` and returns every reading `0..=n`, and
+/// the force the rig reported applying after each write `0..n` (`None`: it did not say).
+fn push_reported(
+    s: &mut Subject,
+    u: f64,
+    n: u64,
+) -> Result<(Vec<Reading>, Vec<Option<f64>>), String> {
     let mut rig = (s.make)()?;
     let ticker = Ticker::new(s);
-    let mut out = Vec::new();
+    let (mut out, mut applied) = (Vec::new(), Vec::new());
     for k in 0..n {
         ticker.at(k);
         out.push(rig.read(k));
         rig.write(k, u);
+        applied.push(rig.applied());
     }
     ticker.at(n);
     out.push(rig.read(n));
     rig.write(n, 0.0);
     rig.safe_stop();
-    Ok(out)
+    Ok((out, applied))
+}
+
+/// [`push_reported`]'s readings.
+fn push(s: &mut Subject, u: f64, n: u64) -> Result<Vec<Reading>, String> {
+    push_reported(s, u, n).map(|(r, _)| r)
 }
 
 /// The model's readings for the same push, in process.
@@ -122,10 +135,18 @@ fn model(s: &Scenario, u: f64, n: u64) -> Vec<Reading> {
 
 /// +u moves the cart towards +x3, -u towards -x3; the pendulum turns as `b1` says; the
 /// displacement is the model's to within 25 % (metres, not millimetres); the rig reports the
-/// force it applies (when it reports one).
+/// force it applies (when it reports one), after each write and in the next reading.
 pub fn signs_and_units(s: &mut Subject) -> Outcome {
     for u in [TEST_FORCE_N, -TEST_FORCE_N] {
-        let got = push(s, u, TEST_TICKS)?;
+        let (got, applied) = push_reported(s, u, TEST_TICKS)?;
+        for (k, a) in applied.iter().enumerate() {
+            ensure(a.is_none_or(|a| a == u), || {
+                format!(
+                    "{}: tick {k}: the rig reports applying {a:?} N, {u} N was written",
+                    s.name
+                )
+            })?;
+        }
         let want = model(&s.scenario, u, TEST_TICKS);
         let (first, last) = (got[0], got[got.len() - 1]);
         let (m0, m1) = (want[0], want[want.len() - 1]);
@@ -400,26 +421,183 @@ pub fn timing_counts(s: &mut Subject, ticks: u64) -> Outcome {
     })?;
     let r = stats.rejected;
     ensure(
-        r.malformed + r.truncated + r.wrong_version + r.bad_checksum == 0,
+        r.malformed + r.truncated + r.wrong_version + r.bad_checksum + r.foreign == 0,
         || format!("{}: packets were damaged on a clean link: {r:?}", s.name),
     )?;
     ensure(
-        r.out_of_order + r.duplicate <= stats.missing + stats.retransmits,
+        r.out_of_order + r.duplicate <= stats.missing + stats.retransmits + stats.unconfirmed,
         || {
             format!(
-                "{}: more late answers ({r:?}) than missing readings and re-sends ({stats:?})",
+                "{}: more late answers ({r:?}) than missing readings, re-sends and unconfirmed \
+                 writes ({stats:?})",
                 s.name
             )
         },
     )?;
-    if s.pacing == Pacing::Lockstep {
-        ensure(stats.missing == 0 && run.trip.is_none(), || {
+    ensure(stats.refused.total() == 0, || {
+        format!("{}: the rig refused commands of 0 N: {stats:?}", s.name)
+    })?;
+    // The recorded force is the one the rig reported applying: the next reading's, when both
+    // said; every record without a report is an unconfirmed write (the loop's last zero may be
+    // one more).
+    for (k, w) in rec.windows(2).enumerate() {
+        let next = run.reported[k + 1];
+        ensure(
+            w[0].u_unreported || next.is_nan() || w[0].u_applied == next,
+            || {
+                format!(
+                    "{}: tick {k}: {} N recorded as applied, the rig reports {next} N at the next read",
+                    s.name, w[0].u_applied
+                )
+            },
+        )?;
+    }
+    let unreported = rec.iter().filter(|r| r.u_unreported).count() as u64;
+    ensure(
+        unreported <= stats.unconfirmed && stats.unconfirmed <= unreported + 1,
+        || {
             format!(
-                "{}: lockstep lost {} readings (trip {:?})",
-                s.name, stats.missing, run.trip
+                "{}: {unreported} records without the rig's applied force, {} unconfirmed writes",
+                s.name, stats.unconfirmed
+            )
+        },
+    )?;
+    if s.pacing == Pacing::Lockstep {
+        ensure(
+            stats.missing == 0 && stats.unconfirmed == 0 && run.trip.is_none(),
+            || {
+                format!(
+                    "{}: lockstep lost {} readings and {} answers to writes (trip {:?})",
+                    s.name, stats.missing, stats.unconfirmed, run.trip
+                )
+            },
+        )?;
+    }
+    Ok(())
+}
+
+/// For a rig behind a wire (the emulator, hardware): what the rig refuses by its own rules,
+/// whatever its PC sends. A force of no finite value (NaN, +inf, -inf) is not applied: the rig
+/// keeps the force in effect and reports it, and its state stays finite; a read of a tick 2^40
+/// ahead gets no reading (counted missing), and the next tick reads normally. (A force beyond
+/// the rig's limit is not tried here: on a bench it would push the cart with the motor's full
+/// force for a tick; `rig/tests/wire.rs` checks the emulator's clamp.)
+pub fn rig_side_rules(s: &mut Subject) -> Outcome {
+    let mut rig = (s.make)()?;
+    let ticker = Ticker::new(s);
+    let held = TEST_FORCE_N / 4.0;
+    let finite = |r: &Reading| r.x.iter().all(|v| v.is_finite());
+    ticker.at(0);
+    rig.read(0);
+    rig.write(0, held);
+    let mut k = 0;
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        k += 1;
+        ticker.at(k);
+        let r = rig.read(k);
+        rig.write(k, bad);
+        let applied = rig.applied();
+        ensure(finite(&r) && applied.is_none_or(|a| a == held), || {
+            format!(
+                "{}: tick {k}: after a force of {bad} N the rig reports applying {applied:?} N \
+                 (held: {held} N), state {:?}",
+                s.name, r.x
             )
         })?;
     }
+    k += 1;
+    ticker.at(k);
+    let r = rig.read(k);
+    ensure(finite(&r) && (r.force.is_nan() || r.force == held), || {
+        format!(
+            "{}: tick {k}: after forces of no finite value the rig reports {} N (held: {held} \
+             N), state {:?}",
+            s.name, r.force, r.x
+        )
+    })?;
+    let before = rig.stats();
+    let far = rig.read(k + (1 << 40));
+    ensure(
+        far.valid == 0 && rig.stats().missing == before.missing + 1,
+        || {
+            format!(
+                "{}: a read of tick {} (2^40 ahead) gave {far:?}, counts {:?}",
+                s.name,
+                k + (1 << 40),
+                rig.stats()
+            )
+        },
+    )?;
+    let (k, r) = read_valid(rig.as_mut(), &ticker, k + 1);
+    ensure(r.valid != 0 && finite(&r), || {
+        format!(
+            "{}: tick {k}: after the far read the rig read {r:?}, counts {:?}",
+            s.name,
+            rig.stats()
+        )
+    })?;
+    rig.write(k, 0.0);
+    rig.safe_stop();
+    Ok(())
+}
+
+/// Reads ticks from `k` on until a reading arrives (in real time one may be late on a loaded
+/// machine), at most [`TEST_TICKS`] of them: the tick and the reading (the last, invalid one if
+/// none came).
+fn read_valid(rig: &mut dyn Rig, ticker: &Ticker, k: u64) -> (u64, Reading) {
+    let mut last = (k, Reading::MISSING);
+    for t in k..k + TEST_TICKS {
+        ticker.at(t);
+        last = (t, rig.read(t));
+        if last.1.valid != 0 {
+            break;
+        }
+    }
+    last
+}
+
+/// For a rig behind a wire: one PC at a time. While a session is live (its safe stop latched),
+/// a second PC's session is refused, and the first session goes on with its safe state; after
+/// the first PC's `Bye` (dropping its driver) a new session opens, out of the safe state.
+pub fn one_session_at_a_time(s: &mut Subject) -> Outcome {
+    let mut first = (s.make)()?;
+    let ticker = Ticker::new(s);
+    ticker.at(0);
+    first.read(0);
+    first.write(0, TEST_FORCE_N / 4.0);
+    first.safe_stop();
+    let second = (s.make)();
+    ensure(second.is_err(), || {
+        format!(
+            "{}: a second PC opened a session while the first one's was live",
+            s.name
+        )
+    })?;
+    let (_, r) = read_valid(first.as_mut(), &ticker, 1);
+    ensure(
+        r.valid != 0
+            && (r.force.is_nan() || r.force == 0.0)
+            && first.faults().contains(RigFaults::SAFE_STATE),
+        || {
+            format!(
+                "{}: after the refused takeover the first session read {r:?}, faults {}",
+                s.name,
+                first.faults().names()
+            )
+        },
+    )?;
+    drop(first);
+    let mut next = (s.make)()
+        .map_err(|e| format!("{}: no new session after the first one's Bye: {e}", s.name))?;
+    let (_, r) = read_valid(next.as_mut(), &Ticker::new(s), 0);
+    ensure(r.valid != 0 && !next.faults().any(), || {
+        format!(
+            "{}: a new session read {r:?}, faults {}",
+            s.name,
+            next.faults().names()
+        )
+    })?;
+    next.safe_stop();
     Ok(())
 }
 

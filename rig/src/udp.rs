@@ -1,12 +1,19 @@
 //! [`UdpRig`]: a [`Rig`] driver that talks to a rig's microcontroller (or to `rig-emulator`)
 //! over UDP, with the protocol of [`crate::wire`].
 //!
-//! Per tick: [`read`](Rig::read) sends a `Sample` and waits for the `Reading` that answers it
-//! (in lockstep as long as it takes, re-sending the request now and then; in real time at most
-//! [`UdpConfig::reply_timeout`]); [`write`](Rig::write) sends a `Force`; a
-//! [`safe_stop`](Rig::safe_stop) sends a `SafeStop`. Every datagram that is not the awaited
-//! answer is counted in [`RigStats::rejected`] and dropped. A read that gets no answer in time
-//! is [`RigStats::missing`]: it repeats the last values with every channel invalid. After
+//! [`connect`](UdpRig::connect) opens a session with `Hello` and keeps the token the rig answers
+//! with, which goes into every later packet; a rig busy with another PC's session refuses it
+//! ([`ConnectError::Busy`]). Per tick: [`read`](Rig::read) sends a `Sample` and waits for the
+//! `Reading` that answers it (in lockstep as long as it takes, re-sending the request now and
+//! then; in real time at most [`UdpConfig::reply_timeout`]); [`write`](Rig::write) sends a
+//! `Force` and waits for the rig's `Ack`, whose force is what [`applied`](Rig::applied) reports
+//! (the rig clamps a force beyond its own limit and refuses one of no finite value; in real time
+//! the read and the write of a tick share one `reply_timeout`, and a write whose answer did not
+//! come in it is [`RigStats::unconfirmed`]); a [`safe_stop`](Rig::safe_stop) sends a `SafeStop`;
+//! dropping the driver ends the session with `Bye`. Every datagram that is not the awaited
+//! answer is counted in [`RigStats::rejected`] and dropped; every refusal the rig answers is
+//! counted in [`RigStats::refused`]. A read that gets no answer in time is
+//! [`RigStats::missing`]: it repeats the last values with every channel invalid. After
 //! [`UdpConfig::lost_after`] missing readings in a row the driver reports
 //! [`RigFaults::LINK_LOST`] for the rest of the session, which trips the supervisor; it goes on
 //! reading (the record then shows what the rig says if it comes back), waiting at most
@@ -20,7 +27,9 @@ use common::rig::{ModelTruth, Reading, Rig, RigFaults, RigStats, RoundTrip};
 use hdrhistogram::Histogram;
 use runtime::{Sleep, duration_ns, now_ns, sleep_until};
 
-use crate::wire::{Body, LOCKSTEP, MAX_LEN, Packet, ReadingBody, SeqCheck, TRUTH};
+use crate::wire::{
+    AckBody, Body, LOCKSTEP, MAX_LEN, Packet, ReadingBody, SeqCheck, TRUTH, Verdict,
+};
 
 /// Where a rig is and how patient its driver is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -128,6 +137,44 @@ pub enum ConnectError {
         /// How long it was given.
         timeout: Duration,
     },
+    /// The rig refused the `Hello`: another PC's session is live on it
+    /// ([`Verdict::Busy`]), or (a rig's own rule) its tick is out of the rig's window.
+    #[error("the rig at udp://{addr} refused a session: {}", refusal(*verdict))]
+    Refused {
+        /// The rig's address.
+        addr: SocketAddr,
+        /// Why.
+        verdict: Verdict,
+    },
+}
+
+fn refusal(v: Verdict) -> &'static str {
+    match v {
+        Verdict::Busy => {
+            "another PC's session is live on it (it takes a new one once that PC says Bye, or \
+             has been silent for the rig's idle timeout)"
+        }
+        Verdict::OutOfWindow => "the Hello's tick is outside its window",
+        _ => "it gave no reason this driver knows",
+    }
+}
+
+/// An answer the driver was waiting for.
+#[derive(Debug, Clone, Copy)]
+enum Answer {
+    /// A `Reading`, with the session token it carries.
+    Reading(u32, ReadingBody),
+    /// An `Ack`: the rig's verdict.
+    Ack(AckBody),
+}
+
+/// What a wait is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Want {
+    /// The `Reading` of a tick (or a refusal of the request).
+    Reading(u64),
+    /// The `Ack` of a `Force`.
+    Ack,
 }
 
 /// Spin this long before sleeping while waiting for an answer [ns].
@@ -146,8 +193,14 @@ pub struct UdpRig {
     cfg: UdpConfig,
     pacing: Pacing,
     seq: u32,
+    /// The session's token (0 until the rig answered the `Hello`).
+    session: u32,
     peer: SeqCheck,
     last: Reading,
+    /// The force the rig reported applying from the last write on.
+    applied: Option<f64>,
+    /// Real time: the end of this tick's waits (the read's send plus `reply_timeout`) [ns].
+    tick_deadline_ns: u64,
     truth: Option<ModelTruth>,
     rig_faults: RigFaults,
     misses: u32,
@@ -178,8 +231,11 @@ impl UdpRig {
             cfg,
             pacing,
             seq: 0,
+            session: 0,
             peer: SeqCheck::default(),
             last: Reading::MISSING,
+            applied: None,
+            tick_deadline_ns: 0,
             truth: None,
             rig_faults: RigFaults::NONE,
             misses: 0,
@@ -195,21 +251,25 @@ impl UdpRig {
         } else {
             0
         };
-        let hello = Packet {
-            seq: 0,
-            tick: 0,
-            body: Body::Hello(flags),
-        };
         let deadline = now_ns() + duration_ns(cfg.connect_timeout);
-        rig.send(&hello);
-        if let Some(r) = rig.await_answer(0, 0, deadline, Some(Body::Hello(flags))) {
-            rig.take(&r);
-            return Ok(rig);
+        rig.send(0, 0, Body::Hello(flags));
+        let answer = rig.await_answer(0, deadline, Some((0, Body::Hello(flags))), Want::Reading(0));
+        match answer {
+            Some(Answer::Reading(session, r)) => {
+                rig.session = session;
+                rig.take(&r);
+                rig.applied = Some(r.reading.force).filter(|f| f.is_finite());
+                Ok(rig)
+            }
+            Some(Answer::Ack(a)) => Err(ConnectError::Refused {
+                addr: cfg.addr,
+                verdict: a.verdict,
+            }),
+            None => Err(ConnectError::NoAnswer {
+                addr: cfg.addr,
+                timeout: cfg.connect_timeout,
+            }),
         }
-        Err(ConnectError::NoAnswer {
-            addr: cfg.addr,
-            timeout: cfg.connect_timeout,
-        })
     }
 
     /// The configuration.
@@ -222,8 +282,15 @@ impl UdpRig {
         self.socket.local_addr().ok()
     }
 
-    fn send(&mut self, p: &Packet) {
-        p.encode(&mut self.out);
+    /// Sends a packet of the session.
+    fn send(&mut self, seq: u32, tick: u64, body: Body) {
+        Packet {
+            seq,
+            tick,
+            session: self.session,
+            body,
+        }
+        .encode(&mut self.out);
         // A refused or failed send shows up as a missing answer; nothing else to do here.
         let _ = self.socket.send(&self.out);
     }
@@ -233,9 +300,10 @@ impl UdpRig {
         self.seq
     }
 
-    /// Checks one datagram against the awaited answer: to a request of `tick` sent with a `seq`
-    /// in `first..=self.seq` (the request and its re-sends); counts it if refused.
-    fn check(&mut self, n: usize, first: u32, tick: u64) -> Option<ReadingBody> {
+    /// Checks one datagram against the awaited answer: to a request sent with a `seq` in
+    /// `first..=self.seq` (the request and its re-sends), a `Reading` of the wanted tick or an
+    /// `Ack`; counts it if refused.
+    fn check(&mut self, n: usize, first: u32, want: Want) -> Option<Answer> {
         let last = self.seq;
         let rejected = &mut self.stats.rejected;
         let p = match Packet::decode(&self.buf[..n]) {
@@ -245,41 +313,70 @@ impl UdpRig {
                 return None;
             }
         };
-        let Body::Reading(r) = p.body else {
-            rejected.unexpected += 1;
+        let answers = |ack: u32| (first..=last).contains(&ack);
+        // A refusal to a PC outside any session (the rig is busy): only as the answer to the
+        // `Hello` this driver is sending.
+        if p.session == 0 {
+            return match p.body {
+                Body::Ack(a) if self.session == 0 && a.verdict.refused() && answers(a.ack) => {
+                    Some(Answer::Ack(a))
+                }
+                _ => {
+                    rejected.foreign += 1;
+                    None
+                }
+            };
+        }
+        // Until the rig answered the `Hello`, any token is the new session's.
+        if self.session != 0 && p.session != self.session {
+            rejected.foreign += 1;
             return None;
+        }
+        let (ack, answer) = match (p.body, want) {
+            (Body::Reading(r), _) => (r.ack, Answer::Reading(p.session, r)),
+            (Body::Ack(a), _) if self.session != 0 => (a.ack, Answer::Ack(a)),
+            _ => {
+                rejected.unexpected += 1;
+                return None;
+            }
         };
         if !self.peer.accept(p.seq, rejected) {
             return None;
         }
-        if r.ack < first {
+        if ack < first {
             rejected.out_of_order += 1; // a late answer to an earlier request
             return None;
         }
-        if r.ack > last || p.tick != tick {
+        let fits = match (answer, want) {
+            (Answer::Reading(..), Want::Reading(tick)) => p.tick == tick,
+            // An `Ack` answers a `Force`, or refuses a `Sample` or a `Hello`.
+            (Answer::Ack(_), _) => true,
+            (Answer::Reading(..), Want::Ack) => false,
+        };
+        if ack > last || !fits {
             rejected.unexpected += 1;
             return None;
         }
-        Some(r)
+        Some(answer)
     }
 
-    /// Waits until `deadline_ns` for the answer to the request `(seq, tick)`; with `resend`,
-    /// re-sends the request now and then, each time as a new packet (a new `seq`: the rig
-    /// refuses a repeated one as a duplicate), any of whose answers will do.
+    /// Waits until `deadline_ns` for the answer to the request `seq`; with `resend`, re-sends
+    /// the request now and then, each time as a new packet (a new `seq`: the rig refuses a
+    /// repeated one as a duplicate), any of whose answers will do.
     fn await_answer(
         &mut self,
         seq: u32,
-        tick: u64,
         deadline_ns: u64,
-        resend: Option<Body>,
-    ) -> Option<ReadingBody> {
+        resend: Option<(u64, Body)>,
+        want: Want,
+    ) -> Option<Answer> {
         let start = now_ns();
         let mut next_resend = start + RETRANSMIT_NS;
         loop {
             match self.socket.recv(&mut self.buf) {
                 Ok(n) => {
-                    if let Some(r) = self.check(n, seq, tick) {
-                        return Some(r);
+                    if let Some(a) = self.check(n, seq, want) {
+                        return Some(a);
                     }
                     continue;
                 }
@@ -291,11 +388,11 @@ impl UdpRig {
             if now >= deadline_ns {
                 return None;
             }
-            if let Some(body) = resend
+            if let Some((tick, body)) = resend
                 && now >= next_resend
             {
                 let seq = self.next_seq();
-                self.send(&Packet { seq, tick, body });
+                self.send(seq, tick, body);
                 self.stats.retransmits += 1;
                 next_resend = now + RETRANSMIT_NS;
             }
@@ -322,28 +419,28 @@ impl Rig for UdpRig {
     fn read(&mut self, tick: u64) -> Reading {
         self.stats.reads += 1;
         let seq = self.next_seq();
-        let request = Packet {
-            seq,
-            tick,
-            body: Body::Sample,
-        };
         let sent = now_ns();
-        self.send(&request);
+        self.send(seq, tick, Body::Sample);
+        self.tick_deadline_ns = sent + duration_ns(self.cfg.reply_timeout);
         // Once the link is lost (a latched fault), reads go on so that the record shows what
         // the rig says if it comes back, but never wait longer than in real time: a dead rig
         // must not hold a lockstep run up for `patience` a tick.
         let (wait, resend) = match self.pacing {
-            Pacing::Lockstep if !self.lost => (self.cfg.patience, Some(Body::Sample)),
+            Pacing::Lockstep if !self.lost => (self.cfg.patience, Some((tick, Body::Sample))),
             _ => (self.cfg.reply_timeout, None),
         };
-        let answer = self.await_answer(seq, tick, sent + duration_ns(wait), resend);
-        if let Some(r) = answer {
-            if let Some(h) = &mut self.round_trips {
-                h.saturating_record(now_ns().saturating_sub(sent).max(1));
+        match self.await_answer(seq, sent + duration_ns(wait), resend, Want::Reading(tick)) {
+            Some(Answer::Reading(_, r)) => {
+                if let Some(h) = &mut self.round_trips {
+                    h.saturating_record(now_ns().saturating_sub(sent).max(1));
+                }
+                self.misses = 0;
+                self.take(&r);
+                return self.last;
             }
-            self.misses = 0;
-            self.take(&r);
-            return self.last;
+            // The rig refused the request (a tick outside its window): no reading.
+            Some(Answer::Ack(a)) => a.verdict.count(&mut self.stats.refused),
+            None => {}
         }
         self.stats.missing += 1;
         self.misses = self.misses.saturating_add(1);
@@ -360,11 +457,28 @@ impl Rig for UdpRig {
     fn write(&mut self, tick: u64, u: f64) {
         self.stats.writes += 1;
         let seq = self.next_seq();
-        self.send(&Packet {
-            seq,
-            tick,
-            body: Body::Force(u),
-        });
+        self.send(seq, tick, Body::Force(u));
+        // Lockstep waits for the rig's answer as for a reading, unless this tick's reading did
+        // not come either; real time waits at most until the end of the tick's reply timeout.
+        let now = now_ns();
+        let (deadline, resend) = match self.pacing {
+            Pacing::Lockstep if !self.lost && self.misses == 0 => (
+                now + duration_ns(self.cfg.patience),
+                Some((tick, Body::Force(u))),
+            ),
+            Pacing::Lockstep => (now + duration_ns(self.cfg.reply_timeout), None),
+            Pacing::Realtime => (self.tick_deadline_ns.max(now), None),
+        };
+        self.applied = match self.await_answer(seq, deadline, resend, Want::Ack) {
+            Some(Answer::Ack(a)) => {
+                a.verdict.count(&mut self.stats.refused);
+                Some(a.force).filter(|f| f.is_finite())
+            }
+            _ => None,
+        };
+        if self.applied.is_none() {
+            self.stats.unconfirmed += 1;
+        }
     }
 
     fn faults(&self) -> RigFaults {
@@ -377,16 +491,15 @@ impl Rig for UdpRig {
 
     fn safe_stop(&mut self) {
         let seq = self.next_seq();
-        let tick = u64::MAX;
-        self.send(&Packet {
-            seq,
-            tick,
-            body: Body::SafeStop,
-        });
+        self.send(seq, u64::MAX, Body::SafeStop);
     }
 
     fn truth(&self) -> Option<ModelTruth> {
         self.truth
+    }
+
+    fn applied(&self) -> Option<f64> {
+        self.applied
     }
 
     fn stats(&self) -> RigStats {
@@ -404,6 +517,17 @@ impl Rig for UdpRig {
             p999_us: us(0.999),
             max_us: h.max() as f64 / 1_000.0,
         })
+    }
+}
+
+/// Ends the session: the rig goes to its safe state and takes a `Hello` from any PC at once,
+/// instead of after its idle timeout.
+impl Drop for UdpRig {
+    fn drop(&mut self) {
+        if self.session != 0 {
+            let seq = self.next_seq();
+            self.send(seq, u64::MAX, Body::Bye);
+        }
     }
 }
 

@@ -7,7 +7,7 @@ use common::control::ControllerKind;
 use common::rig::{Rig, SimRig};
 use common::scenario::Scenario;
 use rig::conformance::{self, Subject};
-use rig::emulator::Emulator;
+use rig::emulator::{Emulator, Rules};
 use rig::{Pacing, UdpConfig, UdpRig};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -42,8 +42,12 @@ struct Served {
 
 impl Served {
     fn start(s: &Scenario) -> Self {
-        let mut e = Emulator::bind("127.0.0.1:0".parse().unwrap(), s, Duration::from_secs(5))
-            .expect("binding the emulator");
+        let rules = Rules {
+            idle_timeout: Duration::from_secs(5),
+            ..Rules::default()
+        };
+        let mut e =
+            Emulator::bind("127.0.0.1:0".parse().unwrap(), s, rules).expect("binding the emulator");
         let addr = e.local_addr().unwrap();
         let stop = Arc::new(AtomicBool::new(false));
         let flag = Arc::clone(&stop);
@@ -119,6 +123,10 @@ suite! {
     conformance_udp_limit_trips: udp(Pacing::Lockstep) => conformance::limit_trips;
     conformance_udp_timing_counts: udp(Pacing::Lockstep) => |s| conformance::timing_counts(s, 2000);
     conformance_udp_realtime_timing_counts: udp(Pacing::Realtime) => |s| conformance::timing_counts(s, 1000);
+    conformance_udp_rig_side_rules: udp(Pacing::Lockstep) => conformance::rig_side_rules;
+    conformance_udp_realtime_rig_side_rules: udp(Pacing::Realtime) => conformance::rig_side_rules;
+    conformance_udp_one_session_at_a_time: udp(Pacing::Lockstep) => conformance::one_session_at_a_time;
+    conformance_udp_realtime_one_session_at_a_time: udp(Pacing::Realtime) => conformance::one_session_at_a_time;
 }
 
 /// The same suite against the hardware named by `PENDULUM_RIG` (see `rig::conformance`).
@@ -146,5 +154,13 @@ fn conformance_hardware() {
     check(
         "hardware timing_counts",
         conformance::timing_counts(&mut s, 1000),
+    );
+    check(
+        "hardware rig_side_rules",
+        conformance::rig_side_rules(&mut s),
+    );
+    check(
+        "hardware one_session_at_a_time",
+        conformance::one_session_at_a_time(&mut s),
     );
 }

@@ -8,7 +8,7 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use rig::emulator::Emulator;
+use rig::emulator::{BindError, Emulator, Rules};
 use std::io::Write as _;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -25,9 +25,22 @@ struct Args {
     /// Address to listen on; port 0 picks a free one.
     #[arg(long, default_value = "127.0.0.1:0")]
     listen: SocketAddr,
-    /// A session with no packet for this long ends in the safe state (e.g. 1s, 500ms).
+    /// A real-time session with no packet for this long ends in the safe state (the rig's
+    /// silence watchdog), and any session silent this long may be replaced by another PC's
+    /// (e.g. 1s, 500ms).
     #[arg(long, value_name = "DURATION", default_value = "1s", value_parser = humantime::parse_duration)]
     idle_timeout: Duration,
+    /// The rig's own force limit [N]: a command beyond it is applied clamped to it (and counted).
+    /// 30 N is the paper's actuator saturation, the `u_max` of every controller and the
+    /// supervisor's default `force_limit_n`, so no paper command is ever clamped; a bench rig
+    /// sets its motor's rating.
+    #[arg(long, value_name = "N", default_value_t = Rules::default().force_limit_n)]
+    force_limit_n: f64,
+    /// How far ahead of the rig's tick a request may be (e.g. 1s, 50ms); further, or behind it,
+    /// is refused. 1 s: a real-time PC that jumps further was silent longer than the silence
+    /// watchdog allows; it bounds one packet's work to 1000 model steps at 1 kHz.
+    #[arg(long, value_name = "DURATION", default_value = "1s", value_parser = humantime::parse_duration)]
+    max_ahead: Duration,
     /// Write the counters as JSON to this file at exit.
     #[arg(long, value_name = "FILE")]
     stats_out: Option<PathBuf>,
@@ -69,8 +82,17 @@ fn main() -> ExitCode {
     let setup = runtime::load_scenario(&args.scenario)
         .map_err(anyhow::Error::from)
         .and_then(|s| {
-            Emulator::bind(args.listen, &s, args.idle_timeout)
-                .with_context(|| format!("binding udp://{}", args.listen))
+            let rules = Rules {
+                idle_timeout: args.idle_timeout,
+                force_limit_n: args.force_limit_n,
+                max_ahead: args.max_ahead,
+            };
+            Emulator::bind(args.listen, &s, rules).map_err(|e| match e {
+                BindError::Rules(e) => anyhow::Error::from(e),
+                BindError::Io(e) => {
+                    anyhow::Error::from(e).context(format!("binding udp://{}", args.listen))
+                }
+            })
         });
     let emulator = match setup {
         Ok(e) => e,
