@@ -1,7 +1,7 @@
 //! `pendulum-rig` (lib name `rig`): rigs over a real wire, and the suite every rig must pass.
 //!
-//! * [`wire`]: the compact, versioned binary protocol (sequence numbers, session tokens, CRC-32) between the PC
-//!   and a rig's microcontroller, over UDP;
+//! * [`wire`]: the compact, versioned binary protocol (sequence numbers, session tokens,
+//!   CRC-32) between the PC and a rig's microcontroller, over UDP;
 //! * [`udp::UdpRig`]: the PC's driver, a `common::rig::Rig`;
 //! * [`emulator::Emulator`]: the far side, the simulated cart-pole behind a socket
 //!   (`rig-emulator`), so the whole path runs on one machine over loopback;
