@@ -10,8 +10,9 @@
 //!   A packet from another address or without the token is `foreign`: counted, never applied,
 //!   never answered. A `Hello` from another address while the session is live is refused
 //!   (`Ack` [`Verdict::Busy`], counted in [`Refused::busy`]): the session and its latched
-//!   safe state go on untouched. The session ends with its PC's `Bye`, or once it has been
-//!   silent for [`Rules::idle_timeout`]; only then does a `Hello` from another PC open a new one.
+//!   safe state go on untouched. The session ends with its PC's `Bye`, or (in real time) once
+//!   it has been silent for [`Rules::idle_timeout`]; only then does a `Hello` from another PC
+//!   open a new one.
 //!   A `Hello` again from the session's own address (its PC re-sending a `Hello` whose answer
 //!   was lost) is answered within the same session, resetting nothing.
 //! * **Commands are checked here, not trusted.** A `Force` of no finite value is refused (the
@@ -33,8 +34,8 @@
 //! A real-time session with no packet for `idle_timeout` ends with the safe state, as a
 //! microcontroller's own watchdog would stop the motor when its PC goes silent. A lockstep
 //! session (`Hello` with `wire::LOCKSTEP`) has no such watchdog: there the PC drives the model
-//! time, and a plant held up by a slow recorder is silent without being gone; it is still
-//! replaced by another PC's `Hello` once it has been silent that long.
+//! time, and a plant held up by a slow recorder is silent without being gone; it ends with its
+//! PC's `Bye` only (a lockstep PC killed outright leaves the emulator to be restarted).
 
 use std::hash::{BuildHasher, Hasher};
 use std::io::ErrorKind;
@@ -56,8 +57,7 @@ const RECV_TIMEOUT: Duration = Duration::from_millis(50);
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Rules {
     /// A real-time session with no packet for this long ends in the safe state (the rig's
-    /// silence watchdog); any session silent this long may be replaced by another PC's
-    /// `Hello`. Default 1 s.
+    /// silence watchdog), and may then be replaced by another PC's `Hello`. Default 1 s.
     pub idle_timeout: Duration,
     /// The largest |u| the rig applies [N]: a force beyond it is applied clamped to it.
     /// Default 30 N, the paper's actuator saturation (`u_max` of every controller, and the
@@ -172,9 +172,10 @@ struct Session {
 }
 
 impl Session {
-    /// Whether its PC was heard from within `idle`.
+    /// Whether the session is still its PC's: a lockstep one until its `Bye`, a real-time one
+    /// while its PC is heard from within `idle`.
     fn live(&self, now: Instant, idle: Duration) -> bool {
-        now.saturating_duration_since(self.last_packet) <= idle
+        self.lockstep || now.saturating_duration_since(self.last_packet) <= idle
     }
 }
 

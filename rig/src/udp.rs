@@ -151,8 +151,8 @@ pub enum ConnectError {
 fn refusal(v: Verdict) -> &'static str {
     match v {
         Verdict::Busy => {
-            "another PC's session is live on it (it takes a new one once that PC says Bye, or \
-             has been silent for the rig's idle timeout)"
+            "another PC's session is live on it (it takes a new one once that PC says Bye, or, \
+             in real time, has been silent for the rig's idle timeout)"
         }
         Verdict::OutOfWindow => "the Hello's tick is outside its window",
         _ => "it gave no reason this driver knows",

@@ -152,7 +152,7 @@ fn the_emulator_counts_and_refuses_bad_packets_and_never_applies_them() {
 fn a_second_pc_cannot_take_over_a_live_session_and_the_first_keeps_its_safe_stop() {
     let pc: SocketAddr = "127.0.0.1:40010".parse().unwrap();
     let other: SocketAddr = "127.0.0.1:40011".parse().unwrap();
-    let mut e = emulator(rules(Duration::from_millis(300)));
+    let mut e = emulator(rules(Duration::from_secs(60)));
     let token = hello(&mut e, pc, 0);
     ack_of(e.handle(&packet(1, 0, token, Body::Force(3.0)), pc));
     assert!(e.handle(&packet(2, 0, token, Body::SafeStop), pc).is_none());
@@ -189,14 +189,29 @@ fn a_second_pc_cannot_take_over_a_live_session_and_the_first_keeps_its_safe_stop
         (st.sessions, st.refused.busy, st.rejected.foreign),
         (1, 1, 3)
     );
+}
 
-    // Once the first PC has been silent for the idle timeout, another PC may open a session.
-    std::thread::sleep(Duration::from_millis(400));
-    e.check_idle();
-    let fresh = hello(&mut e, other, 0);
-    assert_ne!(fresh, token);
-    assert_eq!(e.stats().sessions, 2);
-    assert!(e.handle(&packet(5, 2, token, Body::Sample), pc).is_none());
+#[test]
+fn a_real_time_session_silent_for_the_idle_timeout_is_replaced_by_another_pcs_but_a_lockstep_one_is_not()
+ {
+    let pc: SocketAddr = "127.0.0.1:40012".parse().unwrap();
+    let other: SocketAddr = "127.0.0.1:40013".parse().unwrap();
+    for (flags, replaced) in [(0, true), (rig::wire::LOCKSTEP, false)] {
+        let mut e = emulator(rules(Duration::from_millis(5)));
+        let token = hello(&mut e, pc, flags);
+        std::thread::sleep(Duration::from_millis(50));
+        e.check_idle();
+        let p = decode(e.handle(&packet(0, 0, 0, Body::Hello(0)), other));
+        assert_eq!(
+            matches!(p.body, Body::Reading(_)),
+            replaced,
+            "flags {flags}: {p:?}"
+        );
+        assert_eq!(e.stats().sessions, 1 + u64::from(replaced));
+        // The first PC's packets are then another session's.
+        let answered = e.handle(&packet(1, 0, token, Body::Sample), pc).is_some();
+        assert_eq!(answered, !replaced, "flags {flags}");
+    }
 }
 
 #[test]
@@ -298,7 +313,7 @@ fn forces_of_no_finite_value_or_beyond_the_limit_and_ticks_out_of_the_window_are
 #[test]
 fn a_sample_for_tick_2_pow_40_is_refused_and_the_emulator_still_answers_its_session_and_a_new_hello()
  {
-    let served = Served::start(rules(Duration::from_millis(100)));
+    let served = Served::start(rules(Duration::from_secs(1)));
     let pc = Client::new(served.addr);
     let token = pc.hello();
     let far = pc.ask(1, 1 << 40, token, Body::Sample);
@@ -314,7 +329,7 @@ fn a_sample_for_tick_2_pow_40_is_refused_and_the_emulator_still_answers_its_sess
     );
     // The silence watchdog runs: silent for longer than the idle timeout, the session ends in
     // the safe state (the next packet finds it so).
-    std::thread::sleep(Duration::from_millis(300));
+    std::thread::sleep(Duration::from_millis(2500));
     let p = pc.ask(3, 2, token, Body::Sample);
     assert!(
         matches!(p.body, Body::Reading(r) if r.faults == RigFaults::SAFE_STATE),

@@ -54,12 +54,14 @@ impl Stranger {
         self.0.send(&p.to_bytes()).unwrap();
     }
 
-    /// Every answer that came within `wait`.
-    fn answers(&self, wait: Duration) -> Vec<Packet> {
+    /// Up to `most` answers, each within `wait` of the one before.
+    fn answers(&self, most: usize, wait: Duration) -> Vec<Packet> {
         self.0.set_read_timeout(Some(wait)).unwrap();
         let mut buf = [0u8; 256];
         let mut out = Vec::new();
-        while let Ok(n) = self.0.recv(&mut buf) {
+        while out.len() < most
+            && let Ok(n) = self.0.recv(&mut buf)
+        {
             out.push(Packet::decode(&buf[..n]).unwrap());
         }
         out
@@ -101,12 +103,14 @@ fn a_second_socket_cannot_take_over_the_rig_emulator_during_a_run() {
 
     let stranger = Stranger::new(rig);
     stranger.send(0, 0, 0, Body::Hello(0));
+    // The refusal (a generous hang guard), then the forces and samples, which get no answer.
+    let mut answers = stranger.answers(1, Duration::from_secs(20));
     for i in 1..=300 {
         stranger.send(2 * i - 1, u64::from(i), i % 7, Body::Force(20.0));
         stranger.send(2 * i, u64::from(i), 0, Body::Sample);
         std::thread::sleep(Duration::from_millis(1));
     }
-    let answers = stranger.answers(Duration::from_millis(500));
+    answers.extend(stranger.answers(usize::MAX, Duration::from_secs(1)));
     monitor.terminate();
     let status = monitor.wait_or_kill(LIMIT).expect("the monitor stops");
     let err = std::fs::read_to_string(out.path().join("monitor.err")).unwrap_or_default();

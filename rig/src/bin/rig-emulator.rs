@@ -26,8 +26,7 @@ struct Args {
     #[arg(long, default_value = "127.0.0.1:0")]
     listen: SocketAddr,
     /// A real-time session with no packet for this long ends in the safe state (the rig's
-    /// silence watchdog), and any session silent this long may be replaced by another PC's
-    /// (e.g. 1s, 500ms).
+    /// silence watchdog), and may then be replaced by another PC's (e.g. 1s, 500ms).
     #[arg(long, value_name = "DURATION", default_value = "1s", value_parser = humantime::parse_duration)]
     idle_timeout: Duration,
     /// The rig's own force limit [N]: a command beyond it is applied clamped to it (and counted).
