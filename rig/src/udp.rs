@@ -199,8 +199,9 @@ pub struct UdpRig {
     last: Reading,
     /// The force the rig reported applying from the last write on.
     applied: Option<f64>,
-    /// Real time: the end of this tick's waits (the read's send plus `reply_timeout`) [ns].
-    tick_deadline_ns: u64,
+    /// Real time: the tick last read and the end of its waits (the read's send plus
+    /// `reply_timeout`) [ns].
+    tick_deadline: (u64, u64),
     truth: Option<ModelTruth>,
     rig_faults: RigFaults,
     misses: u32,
@@ -235,7 +236,7 @@ impl UdpRig {
             peer: SeqCheck::default(),
             last: Reading::MISSING,
             applied: None,
-            tick_deadline_ns: 0,
+            tick_deadline: (u64::MAX, 0),
             truth: None,
             rig_faults: RigFaults::NONE,
             misses: 0,
@@ -421,7 +422,7 @@ impl Rig for UdpRig {
         let seq = self.next_seq();
         let sent = now_ns();
         self.send(seq, tick, Body::Sample);
-        self.tick_deadline_ns = sent + duration_ns(self.cfg.reply_timeout);
+        self.tick_deadline = (tick, sent + duration_ns(self.cfg.reply_timeout));
         // Once the link is lost (a latched fault), reads go on so that the record shows what
         // the rig says if it comes back, but never wait longer than in real time: a dead rig
         // must not hold a lockstep run up for `patience` a tick.
@@ -459,15 +460,20 @@ impl Rig for UdpRig {
         let seq = self.next_seq();
         self.send(seq, tick, Body::Force(u));
         // Lockstep waits for the rig's answer as for a reading, unless this tick's reading did
-        // not come either; real time waits at most until the end of the tick's reply timeout.
+        // not come either; real time waits at most until the end of the tick's reply timeout
+        // (a write outside a tick read, as at the end of a run, at most a reply timeout).
         let now = now_ns();
+        let budget = match self.tick_deadline {
+            (t, end) if t == tick => end,
+            _ => now + duration_ns(self.cfg.reply_timeout),
+        };
         let (deadline, resend) = match self.pacing {
             Pacing::Lockstep if !self.lost && self.misses == 0 => (
                 now + duration_ns(self.cfg.patience),
                 Some((tick, Body::Force(u))),
             ),
             Pacing::Lockstep => (now + duration_ns(self.cfg.reply_timeout), None),
-            Pacing::Realtime => (self.tick_deadline_ns.max(now), None),
+            Pacing::Realtime => (budget.max(now), None),
         };
         self.applied = match self.await_answer(seq, deadline, resend, Want::Ack) {
             Some(Answer::Ack(a)) => {
