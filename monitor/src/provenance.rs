@@ -29,6 +29,9 @@ pub struct RunFacts {
     pub plant_stats: Option<PlantStats>,
     /// The controller's `--stats-out` file.
     pub controller_stats: Option<ControllerStats>,
+    /// The rig emulator's `--stats-out` file (`rig.json`), when the run started one: what the
+    /// rig itself saw (sessions, refused takeovers, foreign packets, clamped forces).
+    pub rig_emulator_stats: Option<rig::emulator::EmulatorStats>,
     /// Records dropped at the recorder's full queue.
     pub recorder_dropped: u64,
     /// The machine the run ran on.
@@ -97,6 +100,9 @@ impl RunFacts {
                 m.insert(format!("{name}_stats"), s);
             }
         }
+        if let Some(v) = &self.rig_emulator_stats {
+            m.insert("rig_emulator_stats".to_owned(), json(v));
+        }
         for (name, status) in &self.exits {
             m.insert(format!("{name}{EXIT_SUFFIX}"), status.clone());
         }
@@ -155,6 +161,12 @@ impl RunFacts {
             "the controller's own counters are",
             &mut unread,
         );
+        let rig_emulator_stats = read(
+            m,
+            "rig_emulator_stats",
+            "the rig emulator's own counters are",
+            &mut unread,
+        );
         let machine = read(m, "machine", "the machine is", &mut unread);
         let monitor_in_force = read(
             m,
@@ -187,6 +199,7 @@ impl RunFacts {
                 .collect(),
             plant_stats,
             controller_stats,
+            rig_emulator_stats,
             recorder_dropped,
             machine,
             monitor_in_force,
@@ -228,6 +241,11 @@ mod tests {
             ]),
             plant_stats: None,
             controller_stats: Some(controller),
+            rig_emulator_stats: Some(rig::emulator::EmulatorStats {
+                sessions: 1,
+                samples: 20_001,
+                ..rig::emulator::EmulatorStats::default()
+            }),
             recorder_dropped: 17,
             machine: Some(runtime::Machine::probe()),
             monitor_in_force: Some(runtime::InForce::probe()),

@@ -176,16 +176,59 @@ pub struct RigReport {
     pub round_trip_us: Option<common::rig::RoundTrip>,
     /// Whether the plant left the rig with zero force and its safe stop.
     pub safe_stopped: bool,
+    /// What the rig itself counted, when it was the emulator `monitor run` started (a real
+    /// rig's own counters are its firmware's).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rig_side: Option<rig::emulator::EmulatorStats>,
 }
 
 impl RigReport {
-    fn of(p: &PlantStats) -> Self {
+    fn of(p: &PlantStats, rig_side: Option<rig::emulator::EmulatorStats>) -> Self {
         Self {
             rig: p.rig.clone(),
             counts: p.rig_stats,
             round_trip_us: p.rig_round_trip,
             safe_stopped: p.safe_stopped,
+            rig_side,
         }
+    }
+
+    /// `- the rig (emulator) counted: 1 session, ...`, when it did.
+    fn markdown_rig_side(&self, o: &mut String) {
+        let Some(e) = &self.rig_side else { return };
+        let others: Vec<String> = [
+            ("takeovers refused (another PC's Hello)", e.refused.busy),
+            (
+                "packets of another session (never applied)",
+                e.rejected.foreign,
+            ),
+            ("forces clamped to its limit", e.refused.clamped),
+            ("forces of no finite value refused", e.refused.non_finite),
+            ("requests outside its tick window", e.refused.out_of_window),
+            (
+                "malformed, damaged or repeated packets",
+                e.rejected.total() - e.rejected.foreign,
+            ),
+        ]
+        .into_iter()
+        .filter(|(_, n)| *n > 0)
+        .map(|(k, n)| format!("{n} {k}"))
+        .collect();
+        let _ = writeln!(
+            o,
+            "- the rig (emulator) counted: {} sessions, {} samples answered, {} forces, {} safe \
+             stops, {} ended by silence; {}",
+            e.sessions,
+            e.samples,
+            e.forces,
+            e.safe_stops,
+            e.idle_stops,
+            if others.is_empty() {
+                "nothing refused".to_owned()
+            } else {
+                others.join(", ")
+            }
+        );
     }
 
     /// `- rig: udp://...: 20001 reads, 186 readings missing (recorded invalid), ...`.
@@ -215,6 +258,7 @@ impl RigReport {
                 ("duplicate", r.duplicate),
                 ("out of order", r.out_of_order),
                 ("unexpected", r.unexpected),
+                ("of another session", r.foreign),
             ]
             .into_iter()
             .filter(|(_, n)| *n > 0)
@@ -223,6 +267,25 @@ impl RigReport {
             if !reasons.is_empty() {
                 let _ = write!(o, " ({})", reasons.join(", "));
             }
+        }
+        if c.unconfirmed > 0 {
+            let _ = write!(
+                o,
+                ", {} writes unconfirmed (the force written recorded, flagged)",
+                c.unconfirmed
+            );
+        }
+        if c.refused.total() > 0 {
+            let f = &c.refused;
+            let _ = write!(
+                o,
+                ", the rig refused {} (busy {}, out of window {}, non-finite {}, clamped {})",
+                f.total(),
+                f.busy,
+                f.out_of_window,
+                f.non_finite,
+                f.clamped
+            );
         }
         if let Some(rt) = &self.round_trip_us {
             let _ = write!(
@@ -430,7 +493,7 @@ impl Report {
             faults: scenario.faults,
             events: a.events.clone(),
             window: a.window,
-            rig: plant_stats.map(RigReport::of),
+            rig: plant_stats.map(|p| RigReport::of(p, facts.and_then(|f| f.rig_emulator_stats))),
             machine: facts.and_then(|f| f.machine.clone()),
             in_force,
             resident_kb: facts.map(|f| f.resident.clone()).unwrap_or_default(),
@@ -488,6 +551,7 @@ impl Report {
         self.markdown_ticks(&mut o);
         if let Some(r) = &self.rig {
             r.markdown(&mut o);
+            r.markdown_rig_side(&mut o);
         }
         self.markdown_start_and_stop(&mut o);
         let drops: Vec<String> = self

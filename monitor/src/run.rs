@@ -993,11 +993,13 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
                 .publish(RunEventKind::Fault, 0, last.t_ns, text);
         }
     }
-    // The rig's emulator last, once the plant has left it safe.
+    // The rig's emulator last, once the plant has left it safe; its counters once it exited.
+    let mut rig_emulator_stats = None;
     if let Some(mut e) = emulator {
         e.child.terminate();
         let status = e.child.wait_or_kill(CHILD_EXIT_GRACE);
         statuses.push(("rig-emulator".to_owned(), status));
+        rig_emulator_stats = read_stats(&a.out.join("rig.json"));
     }
     // Drain what arrived while the children shut down (a lockstep controller's last batch).
     drain(&mut ports, &mut sink, &mut last)?;
@@ -1033,6 +1035,7 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
             .collect(),
         plant_stats: read_stats::<PlantStats>(&a.out.join("plant.json")),
         controller_stats: read_stats::<ControllerStats>(&a.out.join("controller.json")),
+        rig_emulator_stats,
         recorder_dropped: recorder.dropped(),
         machine: Some(machine),
         monitor_in_force: Some(runtime::InForce::probe()),

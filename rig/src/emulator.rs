@@ -44,7 +44,7 @@ use std::time::{Duration, Instant};
 
 use common::rig::{Refused, Rejected, Rig, RigFaults, SimRig};
 use common::scenario::Scenario;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::wire::{
     AckBody, Body, LOCKSTEP, MAX_LEN, Packet, ReadingBody, SeqCheck, TRUTH, Verdict,
@@ -140,8 +140,10 @@ pub enum BindError {
     Io(#[from] std::io::Error),
 }
 
-/// What the emulator counted: counts, never times.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+/// What the emulator counted: counts, never times (its `--stats-out` file, `rig.json`, which
+/// `monitor run --rig emulator` keeps in the run's provenance).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct EmulatorStats {
     /// Sessions opened (`Hello`s accepted).
     pub sessions: u64,

@@ -9,8 +9,8 @@
 #![allow(clippy::float_cmp)]
 
 use hil_tests::{
-    KillOnDrop, OutDir, bin_dir, json_file, monitor_run, read_run, run_with_limit, unique_prefix,
-    wait_until_running,
+    KillOnDrop, OutDir, bin_dir, json_file, monitor_run, read_run, report, run_with_limit,
+    unique_prefix, wait_until_running,
 };
 use rig::wire::{Body, Packet, Verdict};
 use runtime::ChildGuard;
@@ -129,6 +129,14 @@ fn a_second_socket_cannot_take_over_the_rig_emulator_during_a_run() {
     assert_eq!(rig["sessions"], 1, "{rig}");
     assert_eq!(rig["refused"]["busy"], 1, "{rig}");
     assert_eq!(rig["rejected"]["foreign"], 600, "{rig}");
+    // The report says what the rig saw, from the run's provenance, live and offline alike.
+    let rep = report(out.path());
+    assert_eq!(rep["rig"]["rig_side"], rig, "{}", rep["rig"]);
+    let md = std::fs::read_to_string(out.path().join("report.md")).unwrap();
+    assert!(
+        md.contains("1 takeovers refused (another PC's Hello), 600 packets of another session"),
+        "{md}"
+    );
     // Every force and sample the rig took was the plant's (each request once, or again when its
     // answer was more than 50 ms late on a loaded machine).
     let plant = json_file(&out.path().join("plant.json"));

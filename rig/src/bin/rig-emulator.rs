@@ -30,11 +30,12 @@ struct Args {
     #[arg(long, value_name = "DURATION", default_value = "1s", value_parser = humantime::parse_duration)]
     idle_timeout: Duration,
     /// The rig's own force limit [N]: a command beyond it is applied clamped to it (and counted).
-    /// 30 N is the paper's actuator saturation, the `u_max` of every controller and the
-    /// supervisor's default `force_limit_n`, so no paper command is ever clamped; a bench rig
-    /// sets its motor's rating.
-    #[arg(long, value_name = "N", default_value_t = Rules::default().force_limit_n)]
-    force_limit_n: f64,
+    /// Default: the scenario's actuator saturation `readings.u_max` (30 N in the paper's
+    /// cases), which every controller clamps to, so that no command of the scenario is ever
+    /// clamped and a run over the emulator matches the simulation; a bench rig sets its motor's
+    /// rating.
+    #[arg(long, value_name = "N")]
+    force_limit_n: Option<f64>,
     /// How far ahead of the rig's tick a request may be (e.g. 1s, 50ms); further, or behind it,
     /// is refused. 1 s: a real-time PC that jumps further was silent longer than the silence
     /// watchdog allows; it bounds one packet's work to 1000 model steps at 1 kHz.
@@ -83,7 +84,7 @@ fn main() -> ExitCode {
         .and_then(|s| {
             let rules = Rules {
                 idle_timeout: args.idle_timeout,
-                force_limit_n: args.force_limit_n,
+                force_limit_n: args.force_limit_n.unwrap_or(s.readings.u_max),
                 max_ahead: args.max_ahead,
             };
             Emulator::bind(args.listen, &s, rules).map_err(|e| match e {
