@@ -225,7 +225,15 @@ fn a_bench_track_limit_trips_bit_identically_and_the_report_names_rule_and_tick(
         monitor_run(&prefix, out.path(), &args),
         LIMIT,
     );
-    assert!(status.success(), "{stderr}");
+    // The trip fails the run (exit 3), naming the rule and its tick.
+    assert_eq!(status.code(), Some(3), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "safety trips <= 0 (allowed: fallen): 1 (track at tick {}",
+            trip.tick
+        )),
+        "{stderr}"
+    );
     let rep = report(out.path());
     let trips = rep["trips"].as_array().expect("trips");
     assert_eq!(trips.len(), 1, "{trips:?}");
