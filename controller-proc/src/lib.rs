@@ -132,7 +132,7 @@ fn session(
         anticipate: args.anticipate,
     };
     let served = serve::serve(ports, &inputs.scenario, &opts, shutdown, counts);
-    // Lockstep: what the taps still hold reaches the monitor before the controller's Stop.
+    // Lockstep: what the telemetry tap still holds reaches the monitor before the controller's Stop.
     let flushed = ports.flush_taps();
     served.and_then(|reason| flushed.map(|()| reason).map_err(Into::into))
 }

@@ -3,13 +3,14 @@
 //! Wait for measurements as `--wait` says (`link::protocol::pause`: block on
 //! `measurement.ready`, spin, or spin then block), take each as it arrives, stamp it and
 //! answer it at once with `common::sim::ControllerLoop`, timed for `exec_ns`: publish the
-//! command, notify `command.ready`, and publish the telemetry with the same sequence number.
+//! command, notify `command.ready`, and publish the telemetry with the same sequence number
+//! (in lockstep the telemetry first, into its tap: see `Server::answer`).
 //! The injected latencies are the plant's, in both clocks (`common::sim::PlantLoop`); the
 //! controller adds none.
 //!
-//! In lockstep the monitor's copies of the commands and the telemetry go through the ports'
-//! taps, in batches (`link::protocol::Tap`), flushed at each peer check and by the session
-//! before the controller stops.
+//! In lockstep the monitor's copies of the telemetry go through the port's tap, in batches
+//! (`link::protocol::Tap`), flushed at each peer check and by the session before the controller
+//! stops; the plant taps the commands as it receives them (`link::protocol::Taken`).
 
 use anyhow::Result;
 use common::scenario::Scenario;
@@ -60,6 +61,8 @@ struct Server {
     flag: Option<Stall>,
     sleep: Option<StallOnce>,
     tick_ns: u64,
+    /// The clock is lockstep.
+    lockstep: bool,
     /// Real time, waiting on events, measurements on the plant's grid: when the next one comes.
     anticipate: Option<Anticipator>,
 }
@@ -72,6 +75,7 @@ impl Server {
             flag: opts.stall.filter(|_| !realtime),
             sleep: opts.stall.filter(|_| realtime).map(StallOnce::new),
             tick_ns: s.tick_ns(),
+            lockstep: !realtime,
             // A jittered measurement link arrives off the grid: nothing to foresee.
             anticipate: (realtime
                 && opts.wait == Wait::Event
@@ -120,12 +124,20 @@ impl Server {
             c.flags |= ForceCommand::MISSED;
             counts.flagged_missed += 1;
         }
+        let telemetry = Telemetry::from_output(&out, seq, m.seq, m.t_ns, exec_ns);
+        // Lockstep: the telemetry goes into its tap before its command can reach the plant, so
+        // each command the plant received (which the plant taps) has its telemetry made; a
+        // killed controller's last batch of it is then counted exactly by the monitor, from the
+        // plant's count of commands. In real time it follows the command, off the round trip.
+        if self.lockstep {
+            ports.telemetry.send(&telemetry)?;
+        }
         c.send_stamp_ns = now_ns();
         ports.command.send(&c)?;
         ports.command_ready.notify()?;
-        ports
-            .telemetry
-            .send(&Telemetry::from_output(&out, seq, m.seq, m.t_ns, exec_ns))?;
+        if !self.lockstep {
+            ports.telemetry.send(&telemetry)?;
+        }
         counts.answered += 1;
         Ok(())
     }

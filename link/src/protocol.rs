@@ -470,6 +470,14 @@ pub struct RxCounters {
 }
 
 impl RxCounters {
+    /// The sequence numbers accounted for, counting from 0: one past the highest received
+    /// (each number below it was received, lost or skipped; a sample out of order is one
+    /// received twice over). For a link numbered by its sender from 0 up, how many samples it
+    /// had sent up to the last one received here.
+    pub fn numbered(&self) -> u64 {
+        (self.received + self.lost + self.skipped).saturating_sub(self.out_of_order)
+    }
+
     /// The counters of `rx` now.
     pub fn of<T: Payload + Sequenced>(rx: &Rx<T>) -> Self {
         Self {
@@ -773,13 +781,82 @@ where
     }
 }
 
+/// A link from the peer, and in lockstep its tap to the monitor: each sample taken from the
+/// peer also goes to the tap. The plant takes the controller's commands this way: the monitor's
+/// copy of a command is the one the plant received, kept by the process that outlives a dead
+/// controller. (A command still in a killed controller's tap would be lost with it, and with
+/// it the proof that the plant acted on it.)
+#[derive(Debug)]
+pub struct Taken<B: Batch + Payload>
+where
+    B::Item: Payload + Sequenced,
+{
+    /// The link from the peer.
+    pub rx: Rx<B::Item>,
+    /// Lockstep: the monitor's copies, in batches.
+    pub tap: Option<Tap<B>>,
+}
+
+impl<B: Batch + Payload> Taken<B>
+where
+    B::Item: Payload + Sequenced,
+{
+    fn open(
+        link: &Link,
+        each: &str,
+        tap: &str,
+        clock: Clock,
+        peer_timeout: Duration,
+    ) -> Result<Self, LinkError> {
+        let rx = link.subscriber(each, clock.peer_options())?;
+        let tap = (clock == Clock::Lockstep)
+            .then(|| Tap::open(link, tap, peer_timeout))
+            .transpose()?;
+        Ok(Self { rx, tap })
+    }
+
+    /// The next sample from the peer, if one has arrived (and into the monitor's tap).
+    pub fn try_recv(&mut self) -> Result<Option<B::Item>, LinkError> {
+        let item = self.rx.try_recv()?;
+        if let (Some(v), Some(tap)) = (&item, &mut self.tap) {
+            tap.push(*v)?;
+        }
+        Ok(item)
+    }
+
+    /// Takes every sample that has arrived into the tap without handing them on (lockstep, at
+    /// the end of a run: an answer that came after the last wait for one is still recorded and
+    /// counted as received); how many.
+    pub fn take_pending(&mut self) -> Result<u64, LinkError> {
+        let mut n = 0;
+        if self.tap.is_some() {
+            while self.try_recv()?.is_some() {
+                n += 1;
+            }
+        }
+        Ok(n)
+    }
+
+    /// Sends what the tap holds.
+    pub fn flush(&mut self) -> Result<(), LinkError> {
+        self.tap.as_mut().map_or(Ok(()), Tap::flush)
+    }
+
+    fn abort_on(&mut self, shutdown: &runtime::Shutdown) {
+        if let Some(tap) = &mut self.tap {
+            tap.abort_on(shutdown);
+        }
+    }
+}
+
 /// The plant's ports. Not `Send`: create them on the loop thread.
 #[derive(Debug)]
 pub struct PlantPorts {
     /// Run events, as [`Sender::Plant`].
     pub events: Events,
-    /// Commands from the controller.
-    pub command: Rx<ForceCommand>,
+    /// Commands from the controller (and in lockstep, each as received, to the monitor's tap;
+    /// in real time the monitor subscribes to this link itself).
+    pub command: Taken<CommandBatch>,
     /// Measurements to the controller (and the monitor: in real time on this link, in
     /// lockstep through its tap).
     pub measurement: Peer<MeasurementBatch>,
@@ -800,11 +877,16 @@ impl PlantPorts {
         wait: Wait,
         peer_timeout: Duration,
     ) -> Result<Self, LinkError> {
-        let data = clock.peer_options();
         // Another plant on this prefix: refused before this one joins anything.
         link.claim_role(names)?;
         let events = Events::open(link, names, Sender::Plant)?;
-        let command = link.subscriber(names.command(), data)?;
+        let command = Taken::open(
+            link,
+            names.command(),
+            names.command_tap(),
+            clock,
+            peer_timeout,
+        )?;
         let command_ready = (clock == Clock::Lockstep && wait.listens())
             .then(|| link.listener(names.command_ready()))
             .transpose()?;
@@ -827,33 +909,44 @@ impl PlantPorts {
         })
     }
 
-    /// Sends what the taps hold (lockstep): at each peer check and before the plant stops.
+    /// Sends what the taps hold (lockstep): at each peer check.
     pub fn flush_taps(&mut self) -> Result<(), LinkError> {
+        self.command.flush()?;
         self.measurement.flush()?;
         self.truth.flush()
     }
 
+    /// Before the plant stops (lockstep): takes the commands that arrived after its last wait
+    /// for one into the monitor's tap (an answer on its way when the loop was interrupted is
+    /// recorded, and counted received), then sends what the taps hold. Not while the loop
+    /// runs: it would take the answer a wait is for.
+    pub fn finish_taps(&mut self) -> Result<(), LinkError> {
+        self.command.take_pending()?;
+        self.flush_taps()
+    }
+
     /// Makes the data sends give up at once when `shutdown` is requested ([`Tx::abort_on`]).
     pub fn abort_sends_on(&mut self, shutdown: &runtime::Shutdown) {
+        self.command.abort_on(shutdown);
         self.measurement.abort_on(shutdown);
         self.truth.abort_on(shutdown);
     }
 
     /// Whether a live process still publishes commands (lists nodes: call at human rates).
     pub fn controller_alive(&self) -> Result<bool, LinkError> {
-        Ok(self.command.publishers()?.alive > 0)
+        Ok(self.command.rx.publishers()?.alive > 0)
     }
 
     /// The process ids of the command publishers (the controller's, once it is Ready), to watch
     /// them once a tick (`runtime::ProcessWatch`). Lists nodes: call once, at start-up.
     pub fn controller_pids(&self) -> Vec<u32> {
-        self.command.publisher_pids()
+        self.command.rx.publisher_pids()
     }
 
     /// The per-link counters.
     pub fn counters(&self) -> PlantLinks {
         PlantLinks {
-            command: RxCounters::of(&self.command),
+            command: RxCounters::of(&self.command.rx),
             measurement: TxCounters::of(&self.measurement.tx),
             truth: self.truth.counters(),
         }
@@ -867,9 +960,9 @@ pub struct ControllerPorts {
     pub events: Events,
     /// Measurements from the plant.
     pub measurement: Rx<Measurement>,
-    /// Commands to the plant (and the monitor: in real time on this link, in lockstep through
-    /// its tap).
-    pub command: Peer<CommandBatch>,
+    /// Commands to the plant (and in real time to the monitor, which subscribes to this link;
+    /// in lockstep the plant taps each command it receives, [`PlantPorts::command`]).
+    pub command: Tx<ForceCommand>,
     /// Controller internals to the monitor.
     pub telemetry: Out<TelemetryBatch>,
     /// "A command was published".
@@ -896,13 +989,8 @@ impl ControllerPorts {
             .listens()
             .then(|| link.listener(names.measurement_ready()))
             .transpose()?;
-        let command = Peer::open(
-            link,
-            names.command(),
-            names.command_tap(),
-            clock,
-            peer_timeout,
-        )?;
+        let mut command = link.publisher(names.command(), data)?;
+        command.set_block_timeout(Some(peer_timeout));
         let telemetry = Out::open(
             link,
             names.telemetry(),
@@ -921,9 +1009,8 @@ impl ControllerPorts {
         })
     }
 
-    /// Sends what the taps hold (lockstep): at each peer check and before the controller stops.
+    /// Sends what the tap holds (lockstep): at each peer check and before the controller stops.
     pub fn flush_taps(&mut self) -> Result<(), LinkError> {
-        self.command.flush()?;
         self.telemetry.flush()
     }
 
@@ -942,7 +1029,7 @@ impl ControllerPorts {
     pub fn counters(&self) -> ControllerLinks {
         ControllerLinks {
             measurement: RxCounters::of(&self.measurement),
-            command: TxCounters::of(&self.command.tx),
+            command: TxCounters::of(&self.command),
             telemetry: self.telemetry.counters(),
         }
     }

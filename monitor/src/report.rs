@@ -183,14 +183,119 @@ impl Floor {
     }
 }
 
-/// Samples lost per link: from sequence gaps at the monitor, at each child (from its counters),
-/// and at the recorder.
-fn losses(a: &Analysis, facts: Option<&RunFacts>) -> BTreeMap<String, u64> {
+/// A link's samples after the last one the monitor received, which a process's own count shows
+/// existed: what a process killed with samples in its tap took with it (lockstep), or what the
+/// monitor stopped too early to read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Tail {
+    /// The link's topic stem.
+    link: &'static str,
+    /// Samples (kept samples, in a decimated file).
+    n: u64,
+    /// Whose count shows them.
+    counted_by: &'static str,
+}
+
+/// The tail of each sample link that the monitor never received, from the processes' counters:
+/// the truth from the plant's count of truth sent; the measurements from the controller's count
+/// of those it received; the commands from the plant's count of those it received (or, if the
+/// plant left no counters, the controller's of those it sent); the telemetry from the
+/// controller's count of it sent, or, if the controller left no counters (killed), in lockstep
+/// from the plant's count of commands, each of which the controller sent after making its
+/// telemetry. A link without such a count, or an analysis through a window, gives none.
+///
+/// Each tail found gets a note, and so does a lockstep run whose plant left no counters.
+fn unseen_tails(
+    a: &Analysis,
+    clock: Clock,
+    facts: Option<&RunFacts>,
+    notes: &mut Vec<String>,
+) -> Vec<Tail> {
+    let plant = facts.and_then(|f| f.plant_stats.as_ref());
+    let controller = facts.and_then(|f| f.controller_stats.as_ref());
+    if facts.is_some() && plant.is_none() && clock == Clock::Lockstep {
+        notes.push(
+            "plant-proc left no counters (it was killed?): truth@monitor is a lower bound, for \
+             the truth still in its tap when it ended (up to one batch) is counted by no one"
+                .to_owned(),
+        );
+    }
+    let commands_received = plant.map(|p| p.links.command.numbered());
+    let counts = [
+        (
+            "truth",
+            plant.map(|p| (p.links.truth.sent, "plant-proc's count of truth sent")),
+        ),
+        (
+            "measurement",
+            controller.map(|c| {
+                (
+                    c.links.measurement.numbered(),
+                    "controller-proc's count of measurements received",
+                )
+            }),
+        ),
+        (
+            "command",
+            commands_received
+                .map(|n| (n, "plant-proc's count of commands received"))
+                .or_else(|| {
+                    controller.map(|c| (c.links.command.sent, "controller-proc's count sent"))
+                }),
+        ),
+        (
+            "telemetry",
+            controller
+                .map(|c| (c.links.telemetry.sent, "controller-proc's count sent"))
+                .or_else(|| {
+                    commands_received
+                        .filter(|_| clock == Clock::Lockstep)
+                        .map(|n| {
+                            (
+                                n,
+                                "plant-proc's count of commands received, one telemetry sample \
+                             made before each",
+                            )
+                        })
+                }),
+        ),
+    ];
+    let tails: Vec<Tail> = counts
+        .into_iter()
+        .filter_map(|(link, count)| {
+            let (sent, counted_by) = count?;
+            let n = a.unseen_tail(link, sent)?;
+            (n > 0).then_some(Tail {
+                link,
+                n,
+                counted_by,
+            })
+        })
+        .collect();
+    for t in &tails {
+        notes.push(format!(
+            "{n} {link} sample(s) after the last one the monitor received never reached it \
+             ({by} shows them; a process killed with them in its tap takes them along): counted \
+             lost on {link}@monitor",
+            n = t.n,
+            link = t.link,
+            by = t.counted_by
+        ));
+    }
+    tails
+}
+
+/// Samples lost per link: from sequence gaps at the monitor, and the `tails` it never received
+/// (both counted on `LINK@monitor`), at each child (from its counters), and at the recorder.
+fn losses(a: &Analysis, facts: Option<&RunFacts>, tails: &[Tail]) -> BTreeMap<String, u64> {
     let mut dropped: BTreeMap<String, u64> = a
         .links
         .iter()
         .map(|(k, v)| (format!("{k}@monitor"), v.lost))
         .collect();
+    for t in tails {
+        *dropped.entry(format!("{}@monitor", t.link)).or_default() += t.n;
+    }
     if let Some(f) = facts {
         dropped.insert("recorder_queue".to_owned(), f.recorder_dropped);
     }
@@ -269,7 +374,8 @@ impl Report {
                     .to_owned(),
             );
         }
-        let dropped = losses(a, facts);
+        let tails = unseen_tails(a, clock, facts, &mut notes);
+        let dropped = losses(a, facts, &tails);
         let missed = plant_stats.map_or(a.summary.missed_cycles, |p| p.missed_cycles);
         let in_force = in_force(plant_stats, controller_stats, facts, &mut notes);
         let rt = [

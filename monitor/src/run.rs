@@ -887,12 +887,25 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
     }
     status.finish();
     // The plant first (it is the master clock), then the controller, which stops on the
-    // plant's Stop; each gets SIGTERM and then SIGKILL if it does not stop by itself.
-    let mut statuses: Vec<_> = children
-        .iter_mut()
-        .rev()
-        .map(|c| (c.name().to_owned(), c.stop(CHILD_EXIT_GRACE)))
-        .collect();
+    // plant's Stop; each gets SIGTERM and then SIGKILL if it does not stop by itself. Every
+    // queue is read meanwhile, so a child still sending (a lockstep tap flushed into a full
+    // queue) finishes and exits instead of being stopped with its samples unsent.
+    let mut statuses = Vec::new();
+    for c in children.iter_mut().rev() {
+        let pause = match a.clock {
+            Clock::Realtime => IDLE_POLL,
+            Clock::Lockstep => LOCKSTEP_IDLE_POLL,
+        };
+        let status = stop_reading(c, CHILD_EXIT_GRACE, pause, || {
+            let mut any = drain(&mut ports, &mut sink, &mut last)?;
+            ports.events.poll_with(|e| {
+                sink.take(Record::Event(*e, now_ns()));
+                any = true;
+            })?;
+            Ok(any)
+        })?;
+        statuses.push((c.name().to_owned(), status));
+    }
     statuses.reverse();
     // A child that failed just before the loop ended (it published its Stop, then exited 1)
     // is a crash all the same. (The emulator is the rig: its loss is the supervisor's
@@ -911,7 +924,7 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
         let status = e.child.wait_or_kill(CHILD_EXIT_GRACE);
         statuses.push(("rig-emulator".to_owned(), status));
     }
-    // Drain what arrived while the children shut down (a lockstep controller's last batch).
+    // Every child has exited: this pass reads the last of what they sent.
     drain(&mut ports, &mut sink, &mut last)?;
     ports
         .events
@@ -995,6 +1008,38 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
         );
     }
     Ok(Outcome { report, violations })
+}
+
+/// Stops `child` as `ChildGuard::stop` does (it gets `grace` to exit by itself, then SIGTERM
+/// and `grace` again, then SIGKILL), calling `read` in between, which reads every queue and
+/// says whether it found anything (it pauses `pause` after a pass that found nothing). The exit
+/// status, or `None` if the child had to be killed.
+fn stop_reading(
+    child: &mut ChildGuard,
+    grace: Duration,
+    pause: Duration,
+    mut read: impl FnMut() -> Result<bool>,
+) -> Result<Option<std::process::ExitStatus>> {
+    let mut since = Instant::now();
+    let mut terminated = false;
+    loop {
+        if matches!(child.try_wait(), Ok(Some(_)) | Err(_)) {
+            // Exited (or no longer waitable): `stop` reaps it and gives its status at once.
+            return Ok(child.stop(Duration::ZERO));
+        }
+        let any = read()?;
+        if since.elapsed() > grace {
+            if terminated {
+                return Ok(child.wait_or_kill(Duration::ZERO));
+            }
+            child.terminate();
+            terminated = true;
+            since = Instant::now();
+        }
+        if !any {
+            std::thread::sleep(pause);
+        }
+    }
 }
 
 /// The links that lost anything, with their counts (`"3 on truth@monitor, 256 on

@@ -225,8 +225,9 @@ fn session<R: Rig>(
             }
         });
     plant.shut_down();
-    // Lockstep: what the taps still hold reaches the monitor before the plant's Stop.
-    let flushed = ports.flush_taps();
+    // Lockstep: what the taps still hold (and every command that came in) reaches the monitor
+    // before the plant's Stop.
+    let flushed = ports.finish_taps();
     let result = result.and_then(|end| flushed.map(|()| end).map_err(Into::into));
     progress.rig_stats = plant.rig().stats();
     progress.safe_stopped = plant.safe_stopped();
@@ -244,7 +245,7 @@ fn wait_ready(
     let deadline = now_ns().saturating_add(duration_ns(timeout));
     loop {
         // Attaches the command subscriber to the controller's publisher as early as possible.
-        ports.command.publisher_count();
+        ports.command.rx.publisher_count();
         ports.events.poll()?;
         let news = ports.events.news();
         let (controller, monitor) = (

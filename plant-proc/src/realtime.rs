@@ -246,7 +246,7 @@ pub fn run<R: Rig>(
         }
         // A controller whose publisher is gone is lost at once (cheap); one that stopped or
         // died is found at the next check (above). Either way the next tick has zero force.
-        if ports.command.publisher_count() == 0 {
+        if ports.command.rx.publisher_count() == 0 {
             plant.controller_lost();
             lost = Some(format!(
                 "the controller is gone (at tick {k}): its command publisher left"

@@ -233,3 +233,72 @@ fn a_rig_that_does_not_answer_is_a_clear_failure() {
     );
     assert_no_children(&prefix);
 }
+
+/// A controller killed in lockstep takes the telemetry still in its tap with it; the commands
+/// the plant received are all recorded (the plant taps them as it takes them), and the telemetry
+/// the monitor never received is counted, from the plant's count of commands: received plus
+/// counted lost is what the plant saw, on both links.
+#[test]
+fn lockstep_sigkill_of_the_controller_records_every_command_the_plant_received_and_counts_the_lost_telemetry()
+ {
+    let prefix = unique_prefix("kill-controller-lockstep-rec");
+    let out = OutDir::new(&prefix);
+    let (code, _stderr) = run_and_kill(
+        "kill-controller-lockstep-rec",
+        &out,
+        &prefix,
+        &["--clock", "lockstep", "--duration", "600s"],
+        "controller-proc",
+    );
+    assert_eq!(code, 1, "a killed controller fails the run");
+    let plant = hil_tests::json_file(&out.path().join("plant.json"));
+    let seen = plant["links"]["command"]["received"].as_u64().unwrap();
+    let rec = read_run(out.path());
+    let rep = report(out.path());
+    let lost = |link: &str| rep["dropped"][format!("{link}@monitor")].as_u64().unwrap();
+    println!(
+        "the plant received {seen} commands; run.mcap holds {} commands and {} telemetry \
+         samples; counted lost: {} commands, {} telemetry",
+        rec.command.len(),
+        rec.telemetry.len(),
+        lost("command"),
+        lost("telemetry"),
+    );
+    assert!(seen > 0, "{plant}");
+    assert_eq!(
+        rec.command.len() as u64,
+        seen,
+        "every command the plant received is recorded"
+    );
+    assert_eq!(lost("command"), 0);
+    assert!(
+        rec.command
+            .iter()
+            .enumerate()
+            .all(|(i, c)| c.seq == i as u64),
+        "the commands are recorded in order, without gaps"
+    );
+    assert_eq!(
+        rec.telemetry.len() as u64 + lost("telemetry"),
+        seen,
+        "telemetry received + counted lost is one per command the plant received"
+    );
+    assert_eq!(
+        rep["samples"]["telemetry"].as_u64(),
+        Some(rec.telemetry.len() as u64)
+    );
+    // The truth and the measurements are the plant's, which outlived its controller: complete.
+    assert_eq!(lost("truth"), 0);
+    assert_eq!(lost("measurement"), 0);
+    assert_eq!(rec.truth.len() as u64, plant["ticks"].as_u64().unwrap());
+    if lost("telemetry") > 0 {
+        assert!(
+            rep["notes"].as_array().unwrap().iter().any(|n| n
+                .as_str()
+                .unwrap()
+                .contains("counted lost on telemetry@monitor")),
+            "{}",
+            rep["notes"]
+        );
+    }
+}

@@ -98,6 +98,24 @@ pub struct Analysis {
     pub window: Window,
     /// Records that entered the fold.
     pub records: u64,
+    /// The sample links' gaps are counted in steps of this many sequence numbers (a decimated
+    /// recording; 1 otherwise).
+    pub seq_step: u64,
+}
+
+impl Analysis {
+    /// Of the first `sent` samples of the sample link `stem` (numbered 0 up to `sent - 1` by
+    /// their sender, as the commands, the telemetry and the truth are), how many came after the
+    /// last one the fold saw: a tail no gap shows, which only the sender's (or the receiving
+    /// peer's) own count reveals. In samples of the fold (kept samples, in a decimated file).
+    /// `None` through a window, which cuts every link short on purpose.
+    pub fn unseen_tail(&self, stem: &str, sent: u64) -> Option<u64> {
+        if !self.window.is_all() {
+            return None;
+        }
+        let seen = self.links.get(stem)?.expected_next().unwrap_or(0);
+        Some(sent.div_ceil(self.seq_step.max(1)).saturating_sub(seen))
+    }
 }
 
 /// The fold; see the module docs.
@@ -308,6 +326,7 @@ impl RunAnalysis {
             trips: self.trips.clone(),
             window: self.window_s,
             records: self.records,
+            seq_step: self.seq_step,
         }
     }
 }
@@ -383,6 +402,46 @@ mod tests {
         let mut l = RunAnalysis::new(&s, Clock::Lockstep);
         l.push(&Record::Truth(truth(0, 5), 6));
         assert_eq!(l.analysis().timing["tick_lateness"].count, 0);
+    }
+
+    #[test]
+    fn an_unseen_tail_is_what_a_senders_count_has_beyond_the_last_sample_seen() {
+        let s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+        let tel = |k: u64| {
+            Record::Telemetry(
+                Telemetry {
+                    seq: k,
+                    answers_seq: k,
+                    t_ns: k * 1_000_000,
+                    ..Telemetry::default()
+                },
+                k,
+            )
+        };
+        let mut a = RunAnalysis::new(&s, Clock::Lockstep);
+        for k in 0..6 {
+            a.push(&tel(k));
+        }
+        let v = a.analysis();
+        // Seen 0..=5 of the 10 the sender counted: 6..=9 never came.
+        assert_eq!(v.unseen_tail("telemetry", 10), Some(4));
+        assert_eq!(v.unseen_tail("telemetry", 6), Some(0));
+        assert_eq!(v.unseen_tail("telemetry", 3), Some(0));
+        assert_eq!(v.unseen_tail("command", 2), Some(2));
+        // Decimated by 4, the file keeps 0 and 4 of 0..=5; of a sender's 10 it would keep 0, 4
+        // and 8: one kept sample, ceil(10 / 4) - 2, never came.
+        let mut d = RunAnalysis::new(&s, Clock::Lockstep).with_decimation(4);
+        d.push(&tel(0));
+        d.push(&tel(4));
+        assert_eq!(d.analysis().unseen_tail("telemetry", 10), Some(1));
+        assert_eq!(d.analysis().unseen_tail("telemetry", 5), Some(0));
+        // A window cuts every link short on purpose: no tail is counted through one.
+        let mut w = RunAnalysis::new(&s, Clock::Lockstep).with_window(Window {
+            from_s: Some(0.0),
+            to_s: None,
+        });
+        w.push(&tel(0));
+        assert_eq!(w.analysis().unseen_tail("telemetry", 10), None);
     }
 
     #[test]
