@@ -375,9 +375,12 @@ impl LesoErrors {
 
 /// Sequence-gap accounting of one stream whose numbers should be 0, 1, 2, …: missing numbers
 /// are lost (counting from 0, so a stream first seen at 5 has lost 5), numbers below the next
-/// expected one are out of order (and leave the expectation alone). A sample may declare how
-/// many numbers its sender left out on purpose just before it (the plant's measurement after a
-/// stall, `sim::Measured::skipped`): those are credited as `skipped`, not lost.
+/// expected one are out of order (and leave the expectation alone). A sample may carry its
+/// sender's running total of numbers left out on purpose (the plant's stalls,
+/// `sim::Measured::skipped_total`): of a gap, as many as that total grew since the last sample
+/// received are credited as `skipped`, not lost. A total rather than each stall's own count, so
+/// that a stall whose declaring sample was lost (overwritten at a stopped reader) is still
+/// credited, by the next sample that arrives.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct SeqGaps {
     /// Samples seen.
@@ -390,6 +393,9 @@ pub struct SeqGaps {
     pub skipped: u64,
     #[serde(skip)]
     expected_next: Option<u64>,
+    /// The sender's running total of skipped numbers at the last sample in order.
+    #[serde(skip)]
+    skipped_total: u64,
 }
 
 impl SeqGaps {
@@ -407,9 +413,10 @@ impl SeqGaps {
         self.push_declared(seq, 0);
     }
 
-    /// Folds in one sample numbered `seq` whose sender left out the `skipped` numbers just
-    /// before it on purpose: of the gap before it, up to `skipped` are credited, the rest lost.
-    pub fn push_declared(&mut self, seq: u64, skipped: u64) {
+    /// Folds in one sample numbered `seq` whose sender had left out `skipped_total` numbers on
+    /// purpose up to it, in all: of the gap before it, up to the growth of that total since the
+    /// last sample in order are credited, the rest lost.
+    pub fn push_declared(&mut self, seq: u64, skipped_total: u64) {
         self.received += 1;
         let expected = self.expected_next.unwrap_or(0);
         if self.expected_next.is_some() && seq < expected {
@@ -417,10 +424,11 @@ impl SeqGaps {
             return;
         }
         let gap = seq - expected;
-        let credited = gap.min(skipped);
+        let credited = gap.min(skipped_total.saturating_sub(self.skipped_total));
         self.skipped = self.skipped.saturating_add(credited);
         self.lost = self.lost.saturating_add(gap - credited);
         self.expected_next = Some(seq.saturating_add(1));
+        self.skipped_total = self.skipped_total.max(skipped_total);
     }
 
     /// The sequence number expected next; `None` before the first sample.
@@ -546,14 +554,34 @@ mod tests {
         let mut g = SeqGaps::default();
         g.push(0);
         g.push(1);
-        // A stall of 300 ticks (2..=301), declared by 302: nothing lost.
+        // A stall of 300 ticks (2..=301), declared by 302 (total 300): nothing lost.
         g.push_declared(302, 300);
         assert_eq!((g.lost, g.skipped), (0, 300));
-        // 303 lost, then a stall of 5 (304..=308) declared by 309: 1 lost, 5 credited.
-        g.push_declared(309, 5);
+        // 303 lost, then a stall of 5 (304..=308) declared by 309 (total 305): 1 lost, 5
+        // credited.
+        g.push_declared(309, 305);
         assert_eq!((g.lost, g.skipped), (1, 305));
-        // A declaration larger than the gap credits only the gap.
-        g.push_declared(311, 7);
+        // A total that grew by more than the gap credits only the gap.
+        g.push_declared(311, 312);
         assert_eq!((g.received, g.lost, g.skipped), (5, 1, 306));
+    }
+
+    #[test]
+    fn a_stall_whose_declaring_sample_was_lost_is_still_credited_by_the_next_one() {
+        let mut g = SeqGaps::default();
+        g.push_declared(0, 0);
+        g.push_declared(1, 0);
+        // A stall of 2..=301, declared by 302 (total 300), which is lost with 303 and 304 (an
+        // overwritten queue); 305 carries the same total: the gap 2..=304 is 300 skipped and
+        // the 3 samples lost, not 303 lost.
+        g.push_declared(305, 300);
+        assert_eq!((g.received, g.lost, g.skipped), (3, 3, 300));
+        // No new stall: a later gap is all lost.
+        g.push_declared(310, 300);
+        assert_eq!((g.lost, g.skipped), (7, 300));
+        // A sample out of order changes neither the expectation nor the total.
+        g.push_declared(306, 300);
+        g.push_declared(313, 302);
+        assert_eq!((g.out_of_order, g.lost, g.skipped), (1, 7, 302));
     }
 }

@@ -37,8 +37,14 @@ pub struct Measured {
     pub valid: u32,
     /// Sequence numbers the plant left out on purpose just before this one: the ticks of a
     /// stall ([`PlantLoop::stall`]), which are never sensed. A gap counter credits them
-    /// (`metrics::SeqGaps::push_declared`) instead of counting them as lost. 0 in lockstep.
+    /// instead of counting them as lost (through [`skipped_total`](Self::skipped_total),
+    /// `metrics::SeqGaps::push_declared`). 0 in lockstep.
     pub skipped: u64,
+    /// The plant's running total of sequence numbers left out on purpose, up to this one (all
+    /// its stalls so far, this one's `skipped` included). A gap counter credits the difference
+    /// between the totals of two samples it received, so the ticks of a stall are skipped even
+    /// when the measurement declaring them was lost on the way. 0 in lockstep.
+    pub skipped_total: u64,
 }
 
 /// A force command as received by the plant.
@@ -138,6 +144,8 @@ pub struct PlantLoop<R: Rig = SimRig> {
     written: f64,
     /// Ticks stalled since the last sensed measurement (declared by the next one).
     skipped: u64,
+    /// Ticks stalled since the start ([`Measured::skipped_total`]).
+    skipped_total: u64,
     missed: u64,
     stopped: bool,
 }
@@ -175,6 +183,7 @@ impl<R: Rig> PlantLoop<R> {
             u: 0.0,
             written: 0.0,
             skipped: 0,
+            skipped_total: 0,
             missed: 0,
             stopped: false,
         }
@@ -240,6 +249,7 @@ impl<R: Rig> PlantLoop<R> {
             x,
             valid: valid & r.valid,
             skipped: std::mem::take(&mut self.skipped),
+            skipped_total: self.skipped_total,
         };
         let due = self.due(now, Link::Measurement);
         self.meas_line.push(due, m);
@@ -380,6 +390,7 @@ impl<R: Rig> PlantLoop<R> {
             let rec = self.record(nothing, true);
             self.tick += 1;
             self.skipped += 1;
+            self.skipped_total += 1;
             out.ticks += 1;
             each(&rec)?;
         }
@@ -691,9 +702,11 @@ mod tests {
         // The force was held: the rig moved on (it is not frozen).
         assert_ne!(st.x_first, st.x_last);
         let m = plant.sense();
-        assert_eq!((m.seq, m.skipped), (80, 30));
+        assert_eq!((m.seq, m.skipped, m.skipped_total), (80, 30, 30));
         plant.finish_tick();
-        assert_eq!(plant.sense().skipped, 0, "declared once");
+        let m = plant.sense();
+        assert_eq!(m.skipped, 0, "declared once");
+        assert_eq!(m.skipped_total, 30, "and carried in the running total");
         // A stall longer than the run passes only the ticks left.
         let left = plant.steps() + 1 - plant.tick();
         plant.finish_tick();

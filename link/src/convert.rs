@@ -50,6 +50,7 @@ impl Measurement {
             x: m.x,
             valid: m.valid,
             skipped: Measurement::skipped_of(m.skipped),
+            skipped_total: m.skipped_total,
         }
     }
 }
@@ -62,6 +63,7 @@ impl From<&Measurement> for Measured {
             x: m.x,
             valid: m.valid,
             skipped: u64::from(m.skipped),
+            skipped_total: m.skipped_total,
         }
     }
 }
@@ -182,6 +184,7 @@ impl From<&PlantTruth> for TickRecord {
                 x: t.sensed,
                 valid: t.valid,
                 skipped: 0,
+                skipped_total: 0,
             },
             u_applied: t.u_applied,
             command_seq: (t.command_seq != NO_COMMAND).then_some(t.command_seq),
@@ -208,6 +211,7 @@ mod tests {
             x: [0.1, -0.2, 0.3, f64::MIN_POSITIVE],
             valid: 0b1011,
             skipped: 3,
+            skipped_total: 12,
         }
     }
 
@@ -280,6 +284,7 @@ mod tests {
             // The truth does not carry the skipped count (the measurement does).
             sensed: Measured {
                 skipped: 0,
+                skipped_total: 0,
                 ..measured()
             },
             u_applied: 2.5,

@@ -25,6 +25,8 @@ pub struct OtherVersionMeasurement {
     pub valid: u32,
     /// As in `Measurement`.
     pub pad: u32,
+    /// As in `Measurement`.
+    pub skipped_total: u64,
 }
 
 impl Sequenced for OtherVersionMeasurement {
@@ -38,7 +40,7 @@ impl Sequenced for OtherVersionMeasurement {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; sound for this repr(C) POD.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("pendulum_hil::Measurement::v4")]
+#[type_name("pendulum_hil::Measurement::v5")]
 pub struct ImpostorMeasurement {
     /// As in `Measurement`.
     pub seq: u64,
@@ -52,6 +54,8 @@ pub struct ImpostorMeasurement {
     pub valid: u32,
     /// As in `Measurement`.
     pub pad: u32,
+    /// As in `Measurement`.
+    pub skipped_total: u64,
 }
 
 impl Sequenced for ImpostorMeasurement {

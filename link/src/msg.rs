@@ -6,7 +6,7 @@
 //! sample), `*_stamp_ns` are the sender's or receiver's `CLOCK_MONOTONIC` readings.
 //!
 //! Each payload carries an iceoryx2 type name that embeds [`PAYLOAD_VERSION`]
-//! (e.g. `"pendulum_hil::Measurement::v4"`). iceoryx2 compares type name, size and alignment
+//! (e.g. `"pendulum_hil::Measurement::v5"`). iceoryx2 compares type name, size and alignment
 //! whenever a port opens an existing service, so a peer built with another layout or version is
 //! refused with [`LinkError::IncompatiblePayload`](crate::LinkError::IncompatiblePayload) instead
 //! of silently reading garbage.
@@ -17,7 +17,7 @@
 use core::fmt;
 
 /// Version of the payload layouts in this module; embedded in every payload's iceoryx2 type name.
-pub const PAYLOAD_VERSION: u32 = 4;
+pub const PAYLOAD_VERSION: u32 = 5;
 
 /// [`PlantTruth::command_seq`] value meaning "no command has been applied yet".
 pub const NO_COMMAND: u64 = u64::MAX;
@@ -29,9 +29,11 @@ pub const RUN_EVENT_TEXT_LEN: usize = 96;
 pub trait Sequenced {
     /// The sequence number of this sample (0, 1, 2, … per publisher).
     fn seq(&self) -> u64;
-    /// How many numbers just before this one the sender left out on purpose (a plant stall):
-    /// credited by the gap count, not lost. 0 unless the payload declares it.
-    fn skipped(&self) -> u64 {
+    /// How many numbers the sender had left out on purpose up to this one, in all (the plant's
+    /// stalls so far): a gap count credits the growth of this total between two samples it
+    /// received, not lost (`common::metrics::SeqGaps::push_declared`). 0 unless the payload
+    /// carries it.
+    fn skipped_total(&self) -> u64 {
         0
     }
 }
@@ -47,7 +49,7 @@ use iceoryx2::prelude::ZeroCopySend;
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::Measurement::v4")]
+#[type_name("pendulum_hil::Measurement::v5")]
 pub struct Measurement {
     /// Sequence number of this measurement.
     pub seq: u64,
@@ -61,9 +63,13 @@ pub struct Measurement {
     /// Bit `i` set = channel `x[i]` is valid.
     pub valid: u32,
     /// Sequence numbers the plant left out on purpose just before this one (the ticks of a
-    /// stall, never sensed); a gap count credits them instead of counting them lost. Added in
-    /// payload version 4 (it was padding).
+    /// stall, never sensed). Added in payload version 4 (it was padding).
     pub skipped: u32,
+    /// The plant's running total of sequence numbers left out on purpose, up to this one (all
+    /// its stalls so far, `skipped` included). A gap count credits its growth between two
+    /// measurements it received instead of counting it lost, so a stall stays skipped when the
+    /// measurement declaring it was overwritten on the way. Added in payload version 5.
+    pub skipped_total: u64,
 }
 
 impl Measurement {
@@ -77,7 +83,7 @@ impl Measurement {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::PlantTruth::v4")]
+#[type_name("pendulum_hil::PlantTruth::v5")]
 pub struct PlantTruth {
     /// Sequence number (same as the measurement published on this tick).
     pub seq: u64,
@@ -168,7 +174,7 @@ impl PlantTruth {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::ForceCommand::v4")]
+#[type_name("pendulum_hil::ForceCommand::v5")]
 pub struct ForceCommand {
     /// Sequence number of this command.
     pub seq: u64,
@@ -202,7 +208,7 @@ impl ForceCommand {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::Telemetry::v4")]
+#[type_name("pendulum_hil::Telemetry::v5")]
 pub struct Telemetry {
     /// Sequence number (same as the command of this step).
     pub seq: u64,
@@ -251,7 +257,7 @@ pub struct Telemetry {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::RunEvent::v4")]
+#[type_name("pendulum_hil::RunEvent::v5")]
 pub struct RunEvent {
     /// Sequence number of this event.
     pub seq: u64,
@@ -271,7 +277,7 @@ pub struct RunEvent {
 
 // Layout is part of the wire contract: these fail to compile if a field change alters it.
 const _: () = {
-    assert!(size_of::<Measurement>() == 64);
+    assert!(size_of::<Measurement>() == 72);
     assert!(size_of::<PlantTruth>() == 224);
     assert!(size_of::<ForceCommand>() == 64);
     assert!(size_of::<Telemetry>() == 160);
@@ -512,21 +518,21 @@ macro_rules! batch {
 
 batch! {
     /// A batch of [`Measurement`]s, plant → monitor (lockstep).
-    MeasurementBatch, Measurement, "pendulum_hil::MeasurementBatch::v4";
+    MeasurementBatch, Measurement, "pendulum_hil::MeasurementBatch::v5";
     /// A batch of [`PlantTruth`], plant → monitor (lockstep).
-    TruthBatch, PlantTruth, "pendulum_hil::TruthBatch::v4";
+    TruthBatch, PlantTruth, "pendulum_hil::TruthBatch::v5";
     /// A batch of [`ForceCommand`]s, controller → monitor (lockstep).
-    CommandBatch, ForceCommand, "pendulum_hil::CommandBatch::v4";
+    CommandBatch, ForceCommand, "pendulum_hil::CommandBatch::v5";
     /// A batch of [`Telemetry`], controller → monitor (lockstep).
-    TelemetryBatch, Telemetry, "pendulum_hil::TelemetryBatch::v4";
+    TelemetryBatch, Telemetry, "pendulum_hil::TelemetryBatch::v5";
 }
 
 impl Sequenced for Measurement {
     fn seq(&self) -> u64 {
         self.seq
     }
-    fn skipped(&self) -> u64 {
-        u64::from(self.skipped)
+    fn skipped_total(&self) -> u64 {
+        self.skipped_total
     }
 }
 

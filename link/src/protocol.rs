@@ -627,7 +627,7 @@ where
             Self::Batched(rx, gaps) => {
                 while rx.try_recv_with(|b| {
                     for v in b.items() {
-                        gaps.push_declared(v.seq(), v.skipped());
+                        gaps.push_declared(v.seq(), v.skipped_total());
                         f(v);
                     }
                 })? {

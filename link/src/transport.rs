@@ -1263,7 +1263,7 @@ impl<T: Payload + Sequenced> Rx<T> {
         };
         let value = *sample.payload();
         drop(sample);
-        self.track(value.seq(), value.skipped());
+        self.track(value.seq(), value.skipped_total());
         Ok(Some(value))
     }
 
@@ -1278,10 +1278,10 @@ impl<T: Payload + Sequenced> Rx<T> {
             return Ok(false);
         };
         let value = sample.payload();
-        let (seq, skipped) = (value.seq(), value.skipped());
+        let (seq, skipped_total) = (value.seq(), value.skipped_total());
         f(value);
         drop(sample);
-        self.track(seq, skipped);
+        self.track(seq, skipped_total);
         Ok(true)
     }
 
@@ -1295,12 +1295,12 @@ impl<T: Payload + Sequenced> Rx<T> {
         Ok(latest)
     }
 
-    fn track(&mut self, seq: u64, skipped: u64) {
-        self.gaps.push_declared(seq, skipped);
+    fn track(&mut self, seq: u64, skipped_total: u64) {
+        self.gaps.push_declared(seq, skipped_total);
     }
 
-    /// Samples numbers credited as left out on purpose by the sender (a plant stall declared
-    /// by [`Sequenced::skipped`]), not lost.
+    /// Samples numbers credited as left out on purpose by the sender (a plant stall, counted
+    /// by [`Sequenced::skipped_total`]), not lost.
     pub fn skipped(&self) -> u64 {
         self.gaps.skipped
     }

@@ -60,6 +60,7 @@ fn every_payload_type_round_trips_unchanged() {
             x: [0.1, -0.2, 0.3 * i as f64, f64::MAX],
             valid: 0b1011,
             skipped: 0,
+            skipped_total: 0,
         })
         .collect();
     round_trip(&link, n.measurement(), &m);

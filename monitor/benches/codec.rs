@@ -23,6 +23,7 @@ struct MeasurementWire {
     x: [f64; 4],
     valid: u32,
     pad: u32,
+    skipped_total: u64,
 }
 
 impl From<&Measurement> for MeasurementWire {
@@ -34,6 +35,7 @@ impl From<&Measurement> for MeasurementWire {
             x: m.x,
             valid: m.valid,
             pad: m.skipped,
+            skipped_total: m.skipped_total,
         }
     }
 }
@@ -47,6 +49,7 @@ impl From<MeasurementWire> for Measurement {
             x: m.x,
             valid: m.valid,
             skipped: m.pad,
+            skipped_total: m.skipped_total,
         }
     }
 }
@@ -175,6 +178,7 @@ fn measurement(i: u64) -> Measurement {
         x: [0.1 + i as f64 * 1e-6, -0.2, 0.3, 1.0 / (i as f64 + 3.0)],
         valid: 0b1111,
         skipped: 0,
+        skipped_total: 0,
     }
 }
 

@@ -127,6 +127,7 @@ fn recording(dir: &std::path::Path) -> std::path::PathBuf {
             x: t.x,
             valid: 0b1111,
             skipped: 0,
+            skipped_total: 0,
         };
         assert!(rec.push(Record::Measurement(m, t.stamp_ns + 10)));
         assert!(rec.push(Record::Truth(t, t.stamp_ns + 20)));

@@ -58,6 +58,7 @@ fn records(n: u64) -> Vec<Record> {
             x: [v(i, 0), v(i, 1), v(i, 2), v(i, 3)],
             valid: 0b1111,
             skipped: 0,
+            skipped_total: 0,
         };
         let truth = PlantTruth {
             seq: i,

@@ -135,7 +135,16 @@ fn a_monitor_stopped_with_sigstop_in_real_time_counts_every_loss_per_link() {
     let pid = monitor.id().unwrap();
     // Longer than the monitor's 4096-sample queues last at 1 kHz.
     signal(pid, "STOP");
-    std::thread::sleep(Duration::from_secs(8));
+    // A stall of the plant while the monitor is stopped: the measurement that declares its
+    // ticks skipped is overwritten in the monitor's queue by the 4096 after it, long before the
+    // monitor reads again. Its ticks are still skipped, not lost: every measurement carries the
+    // plant's running total of skipped ticks.
+    std::thread::sleep(Duration::from_secs(1));
+    let plant = pid_of(&prefix, "plant-proc");
+    signal(plant, "STOP");
+    std::thread::sleep(Duration::from_millis(300));
+    signal(plant, "CONT");
+    std::thread::sleep(Duration::from_millis(6700));
     signal(pid, "CONT");
     let status = monitor.wait_or_kill(LIMIT).expect("the run finished");
     assert!(
@@ -156,16 +165,26 @@ fn a_monitor_stopped_with_sigstop_in_real_time_counts_every_loss_per_link() {
     );
     // Every tick's truth is received or counted lost (a stalled tick's truth is published too).
     assert_eq!(received("truth") + lost("truth"), ticks);
-    // A stalled tick has no measurement (a loaded machine stalls the plant now and then); its
-    // gap count credits it, unless the measurement declaring it was itself lost in the stop,
-    // when it is counted lost. So each tick is received, lost or stalled, and none is counted
-    // twice. (The plant's own count of stalled ticks, its overruns: the stall events of the
-    // stop missed the monitor's full subscriber, and its gap count on the events link has them.)
+    // A stalled tick has no measurement (the one forced above, and a loaded machine stalls the
+    // plant now and then); the gap count credits it as skipped, even when the measurement that
+    // declared it was itself lost in the stop. So each tick is received, lost or stalled,
+    // exactly, and none is counted twice. (The plant's own count of stalled ticks, its
+    // overruns: the stall events of the stop missed the monitor's full subscriber, and its gap
+    // count on the events link has them.)
     let stalled = rep["overruns"].as_u64().unwrap();
-    let measured = received("measurement") + lost("measurement");
+    println!(
+        "{stalled} ticks stalled; {} measurements received, {} lost",
+        received("measurement"),
+        lost("measurement")
+    );
     assert!(
-        measured <= ticks && measured + stalled >= ticks,
-        "{measured} measurements received or lost, {stalled} stalled, of {ticks} ticks"
+        stalled >= 250,
+        "the plant stopped for 300 ms stalled: {stalled}"
+    );
+    assert_eq!(
+        received("measurement") + lost("measurement") + stalled,
+        ticks,
+        "measurements received + lost + stalled ticks"
     );
     assert!(
         lost("truth") > 0,

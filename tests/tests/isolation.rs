@@ -79,19 +79,13 @@ fn a_prefix_in_use_is_refused_at_once_naming_the_holder_and_the_other_run_is_unt
     for (link, never_sent) in [("truth", 0), ("measurement", stalled)] {
         let received = rep["samples"][link].as_u64().unwrap();
         let lost = rep["dropped"][format!("{link}@monitor")].as_u64().unwrap();
-        let sum = received + lost + never_sent;
-        if lost == 0 {
-            assert_eq!(sum, ticks, "{link}");
-        } else {
-            // A lost measurement can be the one that declared the stall before it (its
-            // `skipped`): the gap fold then counts that stall's ticks lost as well as never sent
-            // (seen once under stress-ng: one more than the ticks). Nothing is missed, at most
-            // counted twice.
-            assert!(
-                (ticks..=ticks + never_sent).contains(&sum),
-                "{link}: {received} received + {lost} lost + {never_sent} never sent, {ticks} ticks"
-            );
-        }
+        // Exact even when the lost measurement is the one that declared the stall before it:
+        // the next one received carries the plant's running total of skipped ticks.
+        assert_eq!(
+            received + lost + never_sent,
+            ticks,
+            "{link}: {received} received + {lost} lost + {never_sent} never sent"
+        );
     }
     let rec = read_run(first.path());
     let readies = rec

@@ -215,7 +215,7 @@ impl RunAnalysis {
             *gaps = SeqGaps::starting_at(seq);
         }
         if self.seq_step == 1 {
-            gaps.push_declared(seq, r.skipped());
+            gaps.push_declared(seq, r.skipped_total());
         } else {
             // A stall's declaration rides on the first measurement after it, which a decimated
             // file keeps only if its seq is a multiple of the step (a known limit, see
@@ -562,6 +562,7 @@ mod tests {
                     t_ns: k * 1_000_000,
                     stamp_ns: stamp,
                     skipped: if k == 6 { 3 } else { 0 },
+                    skipped_total: if k >= 6 { 3 } else { 0 },
                     ..link::Measurement::default()
                 };
                 a.push(&Record::Measurement(m, stamp + 10));

@@ -467,6 +467,7 @@ cdr_messages! {
         x: "rad, rad/s, m, m/s" "sensed state: angle x1, angular rate x2, cart position x3, cart velocity x4",
         valid: "" "bit i set: x[i] is valid",
         skipped: "" "seqs left out on purpose just before this one (a plant stall); was pad before v4",
+        skipped_total: "" "the plant's running total of seqs left out on purpose up to this one (all its stalls so far, skipped included); new in v5",
     }
     PlantTruth => "pendulum_hil/msg/PlantTruth", "the plant's ground truth for one tick, plant -> monitor" {
         seq: "" "tick (= the measurement sensed at it)",
@@ -688,7 +689,8 @@ mod tests {
                 "uint64 stamp_ns",
                 "float64[4] x",
                 "uint32 valid",
-                "uint32 skipped"
+                "uint32 skipped",
+                "uint64 skipped_total"
             ]
         );
         let text = Measurement::schema_text();
@@ -825,6 +827,7 @@ mod tests {
             x: [1.5, -0.0, f64::from_bits(0x7ff8_0000_dead_beef), 4.0],
             valid: 0b1011,
             skipped: 0,
+            skipped_total: 0x1122_3344_5566_7788,
         };
         let b = encode(&m);
         assert_eq!(b[..4], [0, 1, 0, 0]);
@@ -834,7 +837,9 @@ mod tests {
         assert_eq!(b[36..44], (-0.0_f64).to_bits().to_le_bytes());
         assert_eq!(b[44..52], 0x7ff8_0000_dead_beef_u64.to_le_bytes());
         assert_eq!(b[60..64], 0b1011_u32.to_le_bytes());
+        assert_eq!(b[68..76], 0x1122_3344_5566_7788_u64.to_le_bytes());
         let back: Measurement = decode(&b).unwrap();
+        assert_eq!(back.skipped_total, m.skipped_total);
         assert_eq!(back.x[2].to_bits(), 0x7ff8_0000_dead_beef);
         assert_eq!(back.x[1].to_bits(), (-0.0_f64).to_bits());
 
@@ -866,7 +871,8 @@ mod tests {
                 "x[2] [m]",
                 "x[3] [m/s]",
                 "valid",
-                "skipped"
+                "skipped",
+                "skipped_total"
             ]
         );
         let mut values = Vec::new();

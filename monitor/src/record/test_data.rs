@@ -54,6 +54,7 @@ pub(crate) fn measurement(i: u64) -> Measurement {
         x: [odd(i, 0), odd(i, 1), odd(i, 2), odd(i, 3)],
         valid: (i % 16) as u32,
         skipped: 0,
+        skipped_total: 0,
     }
 }
 

@@ -152,11 +152,11 @@ impl Record {
         }
     }
 
-    /// Sequence numbers the sender declared as left out on purpose just before this one (a
-    /// plant stall, `link::Sequenced::skipped`); 0 but on a measurement after a stall.
-    pub const fn skipped(&self) -> u64 {
+    /// The sender's running total of sequence numbers left out on purpose up to this one (the
+    /// plant's stalls, `link::Sequenced::skipped_total`); 0 but on a measurement after a stall.
+    pub const fn skipped_total(&self) -> u64 {
         match self {
-            Self::Measurement(m, _) => m.skipped as u64,
+            Self::Measurement(m, _) => m.skipped_total,
             _ => 0,
         }
     }
