@@ -212,7 +212,7 @@ impl RecordedRun {
         if let RecordMode::Decimate(n) = self.mode {
             fold = fold.with_decimation(n);
         }
-        let counts = self.for_each(|r| fold.push(r))?;
+        let (counts, unchecked) = self.for_each_checked(|r| fold.push(r))?;
         let mut report = Report::build(
             &self.scenario,
             self.clock,
@@ -220,6 +220,15 @@ impl RecordedRun {
             self.facts.as_ref(),
         );
         report.notes.extend(self.unread.iter().cloned());
+        // A zero CRC in a file of this harness, whose writer computes every one, is a finding
+        // about the file itself; in another writer's file, a fact of its writer.
+        for u in unchecked {
+            if u.ours {
+                report.integrity.push(u.text);
+            } else {
+                report.notes.push(u.text);
+            }
+        }
         if let RecordMode::Decimate(n) = self.mode {
             // Not the paper's indexes at a lower rate: eqs 66-68 sum every tick (AICE at 1 ms).
             report.metrics = Metrics {
@@ -230,7 +239,11 @@ impl RecordedRun {
                 aice_1ms: f64::NAN,
             };
             report.notes.push(format!(
-                "a decimated recording (--record decimate:{n}: every {n}th sample of the                  sample links, every event): the paper indexes need every tick and are left                  out (null), the live report.json has them; the samples, timing quantiles,                  peaks and stability are of the recorded samples, and a link's losses are                  counted in steps of {n} (the decimation itself is no loss)"
+                "a decimated recording (--record decimate:{n}: every {n}th sample of the \
+                 sample links, every event): the paper indexes need every tick and are left \
+                 out (null), the live report.json has them; the samples, timing quantiles, \
+                 peaks and stability are of the recorded samples, and a link's losses are \
+                 counted in steps of {n} (the decimation itself is no loss)"
             ));
         }
         if let Some(f) = &self.facts
@@ -246,17 +259,34 @@ impl RecordedRun {
     }
 
     /// Calls `f` with every record of every file, in order; returns the counts of all.
-    pub fn for_each(&self, mut f: impl FnMut(&Record)) -> Result<Counts, ReadError> {
+    pub fn for_each(&self, f: impl FnMut(&Record)) -> Result<Counts, ReadError> {
+        self.for_each_checked(f).map(|(counts, _)| counts)
+    }
+
+    /// [`for_each`](Self::for_each), and what each file's CRCs left unchecked
+    /// (`RunFile::unchecked`).
+    pub fn for_each_checked(
+        &self,
+        mut f: impl FnMut(&Record),
+    ) -> Result<(Counts, Vec<Unchecked>), ReadError> {
         let mut total = Counts::default();
+        let mut unchecked = Vec::new();
         for file in std::iter::once(&self.file).chain(&self.more) {
             let c = file.for_each(&mut f)?;
+            if let Some(text) = file.unchecked(&c) {
+                unchecked.push(Unchecked {
+                    ours: file.written_by_this_harness(),
+                    text,
+                });
+            }
             for (topic, n) in c.per_topic {
                 *total.per_topic.entry(topic).or_insert(0) += n;
             }
             total.other += c.other;
             total.chunks += c.chunks;
+            total.zero_crc_chunks.extend(c.zero_crc_chunks);
         }
-        Ok(total)
+        Ok((total, unchecked))
     }
 
     /// The files read, for messages (`run.mcap`, or `run-000.mcap … run-004.mcap`).
@@ -273,6 +303,15 @@ impl RecordedRun {
     }
 }
 
+/// What one file's CRCs left unchecked ([`RecordedRun::for_each_checked`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Unchecked {
+    /// This harness wrote the file (so a zero CRC was put there afterwards).
+    pub ours: bool,
+    /// What is zero and what that leaves unchecked, naming the file.
+    pub text: String,
+}
+
 /// Checks that `next`, the `index`-th file named, continues the run whose first file has
 /// `first`'s metadata.
 fn check_next_file(
@@ -284,7 +323,8 @@ fn check_next_file(
     let same = |key: &str| first.get(key) == next.get(key);
     if !same("prefix") || !same("seed") || !same("scenario") {
         return Err(BadInput(format!(
-            "{}: not of the same run as the first file (its run metadata names another              prefix, seed or scenario)",
+            "{}: not of the same run as the first file (its run metadata names another \
+             prefix, seed or scenario)",
             path.display()
         )));
     }
@@ -292,7 +332,8 @@ fn check_next_file(
     let got = next.get(FILE_INDEX_KEY).map_or("none", String::as_str);
     if got != want {
         return Err(BadInput(format!(
-            "{}: is split file {got} of its run, but comes {want} in the list: name the              split files in order, with none left out (or name the run directory)",
+            "{}: is split file {got} of its run, but comes {want} in the list: name the \
+             split files in order, with none left out (or name the run directory)",
             path.display()
         )));
     }
@@ -305,7 +346,9 @@ pub fn run(a: &AnalyzeArgs) -> Result<(Report, Counts)> {
     let run = RecordedRun::open_files(&a.files)?;
     if run.mode == RecordMode::Timing {
         return Err(anyhow!(BadInput(format!(
-            "{}: a timing-only recording (--record timing) holds the events and metadata but              no samples: its report is the report.json of the run, and its timing is in              timing.hlog",
+            "{}: a timing-only recording (--record timing) holds the events and metadata but \
+             no samples: its report is the report.json of the run, and its timing is in \
+             timing.hlog",
             run.describe()
         ))));
     }

@@ -194,6 +194,9 @@ fn load_worker_cmd(a: runtime::ParentArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Exit codes: 0 done, 1 an error, 2 bad input (an option, a file that is not a readable
+/// recording, or a file of this harness whose CRCs were zeroed after it was written: its report
+/// is still printed, and written with `--out`, with the finding).
 fn analyze_cmd(a: &analyze::AnalyzeArgs) -> Result<ExitCode> {
     let (report, counts) = analyze::run(a)?;
     if a.json {
@@ -211,7 +214,14 @@ fn analyze_cmd(a: &analyze::AnalyzeArgs) -> Result<ExitCode> {
                 .join(" ")
         ))?;
     }
-    Ok(ExitCode::SUCCESS)
+    if report.integrity.is_empty() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        for f in &report.integrity {
+            eprintln!("monitor: error: {f}");
+        }
+        Ok(ExitCode::from(2))
+    }
 }
 
 fn recover_cmd(a: &recover::RecoverArgs) -> Result<ExitCode> {

@@ -86,6 +86,12 @@ pub struct Report {
     pub dropped: BTreeMap<String, u64>,
     /// Samples received by the monitor per link.
     pub samples: BTreeMap<String, u64>,
+    /// The links whose sequence numbers, as the monitor received them (or as the file holds
+    /// them), have gaps: numbers missing (`lost`, also in `dropped`) or going backwards
+    /// (`out_of_order`: a sample that came late, or a damaged number). Absent when every link
+    /// is gapless.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub sequence_gaps: BTreeMap<String, SequenceGaps>,
     /// Ticks.
     pub ticks: u64,
     /// The pendulum stayed up.
@@ -151,6 +157,20 @@ pub struct Report {
     /// What this report could not know, or where it differs from the live one.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub notes: Vec<String>,
+    /// Findings about the recording itself (`monitor analyze`): CRCs that a file of this
+    /// harness always has but this one lacks, so that nothing checked the bytes its numbers
+    /// come from. Absent for an intact file and for a live run.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub integrity: Vec<String>,
+}
+
+/// The gaps in one link's sequence numbers ([`Report::sequence_gaps`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct SequenceGaps {
+    /// Numbers missing.
+    pub lost: u64,
+    /// Samples with a number below the next one expected.
+    pub out_of_order: u64,
 }
 
 /// The bare loop's lateness beside the plant's: how much of the plant's lateness is the
@@ -311,6 +331,23 @@ fn losses(a: &Analysis, facts: Option<&RunFacts>, tails: &[Tail]) -> BTreeMap<St
     dropped
 }
 
+/// The links with gaps in their sequence numbers ([`Report::sequence_gaps`]).
+fn sequence_gaps(a: &Analysis) -> BTreeMap<String, SequenceGaps> {
+    a.links
+        .iter()
+        .filter(|(_, v)| v.lost > 0 || v.out_of_order > 0)
+        .map(|(k, v)| {
+            (
+                (*k).to_owned(),
+                SequenceGaps {
+                    lost: v.lost,
+                    out_of_order: v.out_of_order,
+                },
+            )
+        })
+        .collect()
+}
+
 /// Each process's scheduling in force, and a note for each debug build.
 fn in_force(
     plant: Option<&PlantStats>,
@@ -419,6 +456,7 @@ impl Report {
                 .iter()
                 .map(|(k, v)| ((*k).to_owned(), v.received))
                 .collect(),
+            sequence_gaps: sequence_gaps(a),
             ticks: a.ticks,
             stable: st.stable,
             fell_at_s: st.fell_at_s,
@@ -452,6 +490,7 @@ impl Report {
             load: facts.and_then(|f| f.load.clone()),
             verdict: None,
             notes,
+            integrity: Vec::new(),
         };
         // Judged last, from the report itself: the same verdict live and offline.
         report.verdict = facts
@@ -499,12 +538,7 @@ impl Report {
         );
         self.markdown_ticks(&mut o);
         self.markdown_start_and_stop(&mut o);
-        let drops: Vec<String> = self
-            .dropped
-            .iter()
-            .map(|(k, v)| format!("{k} {v}"))
-            .collect();
-        let _ = writeln!(o, "- lost samples: {}", drops.join(", "));
+        self.markdown_losses(&mut o);
         for t in &self.trips {
             let _ = writeln!(
                 o,
@@ -676,6 +710,28 @@ impl Report {
                     let _ = writeln!(o, "| {} | - | - | - | - | {misses} |", cause.name());
                 }
             }
+        }
+    }
+
+    /// The losses, the sequence gaps and the integrity findings, for
+    /// [`markdown`](Self::markdown).
+    fn markdown_losses(&self, o: &mut String) {
+        let drops: Vec<String> = self
+            .dropped
+            .iter()
+            .map(|(k, v)| format!("{k} {v}"))
+            .collect();
+        let _ = writeln!(o, "- lost samples: {}", drops.join(", "));
+        if !self.sequence_gaps.is_empty() {
+            let gaps: Vec<String> = self
+                .sequence_gaps
+                .iter()
+                .map(|(link, g)| format!("{link} {} lost, {} out of order", g.lost, g.out_of_order))
+                .collect();
+            let _ = writeln!(o, "- SEQUENCE GAPS: {}", gaps.join("; "));
+        }
+        for f in &self.integrity {
+            let _ = writeln!(o, "- INTEGRITY: {f}");
         }
     }
 

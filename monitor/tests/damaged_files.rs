@@ -337,3 +337,140 @@ fn the_memory_limit_is_in_force() {
     assert!(v.try_reserve_exact(MEMORY_LIMIT as usize).is_err());
     assert!(v.try_reserve_exact(1 << 20).is_ok());
 }
+
+/// A finished recording of a real scenario, uncompressed as a lockstep run writes it: the
+/// [`records`] of `ticks` ticks (a truth stamped 3 ns after its measurement, a command and a
+/// telemetry sample answering it), which the analysis joins.
+fn analysable(path: &Path, ticks: u64) {
+    use common::control::ControllerKind;
+    use common::scenario::Scenario;
+    use monitor::record::Chunks;
+    let s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+    let meta = RunMetadata::from([("clock".to_owned(), "lockstep".to_owned())]);
+    let _ = std::fs::remove_file(path);
+    let mut rec = Recorder::create_for_run(
+        path,
+        meta,
+        &s.to_toml_string(),
+        WhenFull::Wait,
+        None,
+        Chunks::None,
+    )
+    .unwrap();
+    for r in records(ticks) {
+        assert!(rec.push(r));
+    }
+    rec.finish().unwrap();
+}
+
+/// The byte offsets of the records of the data section of `bytes` (from the first after the
+/// magic up to and including the `DataEnd` record).
+fn data_records(bytes: &[u8]) -> Vec<usize> {
+    let mut out = Vec::new();
+    let mut at = 8;
+    while at + 9 <= bytes.len() {
+        out.push(at);
+        if bytes[at] == 0x0f {
+            break;
+        }
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        at += 9 + len;
+    }
+    out
+}
+
+#[test]
+fn zeroed_crcs_in_a_file_of_ours_and_the_gaps_of_a_flipped_bit_are_stated_by_the_report() {
+    let dir = &base().dir;
+    let path = dir.join("zeroed.mcap");
+    analysable(&path, 6000);
+    let intact = std::fs::read(&path).unwrap();
+    let report_of = |bytes: &[u8]| -> (serde_json::Value, Option<i32>, String) {
+        std::fs::write(&path, bytes).unwrap();
+        let (report, _) = monitor::analyze::RecordedRun::open(&path)
+            .unwrap()
+            .report(monitor::analysis::Window::default())
+            .unwrap();
+        let json: serde_json::Value = serde_json::from_str(&report.json().unwrap()).unwrap();
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_monitor"))
+            .arg("analyze")
+            .arg(&path)
+            .output()
+            .unwrap();
+        let text = format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        (json, o.status.code(), text)
+    };
+    // Intact: nothing to say, exit 0.
+    let (v, code, text) = report_of(&intact);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(v.get("integrity").is_none(), "{v}");
+    assert!(v.get("sequence_gaps").is_none(), "{v}");
+    assert_eq!(v["leso"]["samples"], 6000);
+
+    // Every chunk's CRC and the data section's zeroed, as no file of ours is written.
+    let mut zeroed = intact.clone();
+    let offsets = data_records(&intact);
+    let chunks: Vec<usize> = offsets
+        .iter()
+        .copied()
+        .filter(|&o| intact[o] == 0x06)
+        .collect();
+    assert!(chunks.len() >= 3, "{} chunks", chunks.len());
+    for &c in &chunks {
+        // Opcode and length, then start and end time and the uncompressed size: the CRC.
+        zeroed[c + 9 + 24..c + 9 + 28].fill(0);
+    }
+    let data_end = *offsets.last().unwrap();
+    assert_eq!(intact[data_end], 0x0f);
+    zeroed[data_end + 9..data_end + 13].fill(0);
+    let (v, code, text) = report_of(&zeroed);
+    println!("zeroed CRCs:\n{text}");
+    let integrity = v["integrity"].as_array().expect("an integrity finding");
+    let said = integrity
+        .iter()
+        .map(|f| f.as_str().unwrap())
+        .collect::<Vec<_>>()
+        .join(" ");
+    assert!(
+        said.contains(&format!("{} of {} chunks", chunks.len(), chunks.len()))
+            && said.contains("data section")
+            && said.contains("zero"),
+        "{said}"
+    );
+    assert!(text.contains("INTEGRITY"), "{text}");
+    assert_eq!(
+        code,
+        Some(2),
+        "a file of ours altered after it was written: {text}"
+    );
+    assert!(v.get("sequence_gaps").is_none(), "{v}");
+
+    // And one bit flipped in the sequence number of the truth of tick 3000: nothing checks it
+    // now, so it is read as data, and the gaps it makes are stated, on its link.
+    let k: u64 = 3000;
+    let mut pattern = monitor::record::CDR_LE_HEADER.to_vec();
+    pattern.extend(k.to_le_bytes());
+    pattern.extend((k * 1_000_000).to_le_bytes());
+    pattern.extend((9_000_000_000 + k * 1_000_000 + 3).to_le_bytes());
+    let at = zeroed
+        .windows(pattern.len())
+        .position(|w| w == pattern.as_slice())
+        .expect("the truth of tick 3000");
+    zeroed[at + 4 + 5] ^= 1; // bit 40 of its seq
+    let (v, code, text) = report_of(&zeroed);
+    println!("zeroed CRCs and a flipped bit:\n{text}");
+    assert_eq!(code, Some(2), "{text}");
+    assert!(
+        v["integrity"].as_array().is_some_and(|a| !a.is_empty()),
+        "{v}"
+    );
+    let truth = &v["sequence_gaps"]["truth"];
+    assert!(truth["lost"].as_u64().unwrap() >= 1 << 40, "{v}");
+    assert_eq!(truth["out_of_order"].as_u64(), Some(6000 - k - 1), "{v}");
+    assert!(v["sequence_gaps"].get("telemetry").is_none(), "{v}");
+    assert!(text.contains("SEQUENCE GAPS"), "{text}");
+}

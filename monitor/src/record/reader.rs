@@ -35,6 +35,7 @@ use super::codec::{legacy_event_fields, schema_fields};
 use super::parse::{
     self, BadRecord, Decoder, MAX_CHUNK_BYTES, MAX_RECORD_BYTES, RECORD_PREFIX, Scratch,
 };
+use super::writer::LIBRARY;
 use super::{
     MESSAGE_ENCODING, RUN_METADATA_NAME, Record, RunMetadata, SCENARIO_ATTACHMENT, SCHEMA_ENCODING,
     Topic,
@@ -176,6 +177,9 @@ pub struct Counts {
     pub other: u64,
     /// Chunks read.
     pub chunks: usize,
+    /// The chunks read whose CRC is zero (MCAP's "not computed"), by position in the file
+    /// (0 = first) and byte offset: nothing but the data section's CRC checked their bytes.
+    pub zero_crc_chunks: Vec<(usize, u64)>,
 }
 
 impl Counts {
@@ -206,6 +210,8 @@ pub struct RunFile {
     stated_total: Option<u64>,
     metadata: Vec<records::MetadataIndex>,
     attachments: Vec<records::AttachmentIndex>,
+    /// The `library` of the file's header record, if it parses.
+    library: Option<String>,
 }
 
 impl RunFile {
@@ -249,9 +255,11 @@ impl RunFile {
                 )));
             }
         }
+        let library = header_library(&file, data_end);
         Ok(Self {
             path: path.to_owned(),
             file,
+            library,
             decoders: Arc::new(channels.iter().map(|(id, c)| (*id, c.decoder)).collect()),
             channels,
             first_span_start: spans.first().map_or(data_end, |s| s.offset),
@@ -288,6 +296,81 @@ impl RunFile {
     /// The messages the summary's statistics count, if it has statistics.
     pub fn stated_messages(&self) -> Option<u64> {
         self.stated_total
+    }
+
+    /// The writer named in the file's header record (`pendulum-hil monitor 0.1.0; mcap-rs
+    /// 0.26.0`), if the header parses.
+    pub fn library(&self) -> Option<&str> {
+        self.library.as_deref()
+    }
+
+    /// Whether this harness wrote the file (its header names [`LIBRARY`]): a writer that
+    /// computes every CRC, so that a zero CRC in the file is a finding, not a writer's choice.
+    pub fn written_by_this_harness(&self) -> bool {
+        self.library().is_some_and(|l| l.starts_with(LIBRARY))
+    }
+
+    /// Whether the data section's CRC (in its `DataEnd` record) is zero: MCAP's "not
+    /// computed", so that the bytes outside the chunks are unchecked, and a chunk's too when
+    /// its own CRC is zero.
+    pub fn data_crc_is_zero(&self) -> bool {
+        self.data_crc == 0
+    }
+
+    /// What the file's CRCs leave unchecked, from [`data_crc_is_zero`](Self::data_crc_is_zero)
+    /// and the zero chunk CRCs in `counts` (what [`for_each`](Self::for_each) returned); `None`
+    /// when every CRC is there. In a file of this harness
+    /// ([`written_by_this_harness`](Self::written_by_this_harness)), which computes every
+    /// one, a zero CRC was put there after the file was written.
+    pub fn unchecked(&self, counts: &Counts) -> Option<String> {
+        let zero = &counts.zero_crc_chunks;
+        if zero.is_empty() && !self.data_crc_is_zero() {
+            return None;
+        }
+        let mut where_ = Vec::new();
+        if !zero.is_empty() {
+            let listed: Vec<String> = zero
+                .iter()
+                .take(5)
+                .map(|(i, at)| format!("chunk {i} at byte {at}"))
+                .collect();
+            where_.push(format!(
+                "{} of {} chunks ({}{})",
+                zero.len(),
+                counts.chunks,
+                listed.join(", "),
+                if zero.len() > 5 { ", ..." } else { "" }
+            ));
+        }
+        if self.data_crc_is_zero() {
+            where_.push("the data section (its DataEnd record)".to_owned());
+        }
+        let unchecked = match (self.data_crc_is_zero(), zero.is_empty()) {
+            (true, true) => {
+                "the bytes between the chunks (header, metadata, attachments, indexes) are \
+                 checked by nothing"
+            }
+            (true, false) => {
+                "those chunks and the bytes between the chunks are checked by nothing: a \
+                 damaged byte there is read as data"
+            }
+            (false, _) => "the data section's CRC still checks every byte",
+        };
+        let who = if self.written_by_this_harness() {
+            "which this harness's writer never leaves zero: the file was altered after it was \
+             written"
+                .to_owned()
+        } else {
+            format!(
+                "as its writer ({}) may leave them (MCAP: not computed)",
+                self.library().unwrap_or("unnamed")
+            )
+        };
+        Some(format!(
+            "{}: zero CRCs in {}, {who}; {unchecked}",
+            self.path.display(),
+            where_.join(" and ")
+        ))
     }
 
     /// Reads every record and calls `f` with each, in file order, while the chunks are decoded
@@ -367,6 +450,9 @@ impl RunFile {
                         *per_channel.entry(id).or_insert(0) += n;
                     }
                     data_hasher.combine(&chunk.hasher);
+                    if chunk.zero_crc {
+                        counts.zero_crc_chunks.push((next, self.spans[next].offset));
+                    }
                     if let Ok(mut p) = pool.lock() {
                         p.push(chunk.records);
                     }
@@ -479,6 +565,7 @@ impl RunFile {
             records,
             per_channel,
             hasher,
+            zero_crc: chunk.uncompressed_crc == 0,
         })
     }
 
@@ -615,6 +702,24 @@ fn le64(b: &[u8]) -> u64 {
     let mut raw = [0; 8];
     raw.copy_from_slice(&b[..8]);
     u64::from_le_bytes(raw)
+}
+
+/// The `library` string of the header record just after the magic (bounded by `data_end`);
+/// `None` if there is none or it does not parse (a damaged header: the data section's CRC, if
+/// the file has one, tells when its records are read).
+fn header_library(file: &File, data_end: u64) -> Option<String> {
+    let mut prefix = [0; RECORD_PREFIX as usize];
+    file.read_exact_at(&mut prefix, 8).ok()?;
+    let len = le64(&prefix[1..]);
+    if prefix[0] != op::HEADER || len > MAX_RECORD_BYTES || 8 + RECORD_PREFIX + len > data_end {
+        return None;
+    }
+    let mut body = vec![0; usize::try_from(len).ok()?];
+    file.read_exact_at(&mut body, 8 + RECORD_PREFIX).ok()?;
+    let mut b = parse::Bytes::new(&body, "header");
+    let _profile = b.string().ok()?;
+    let library = b.string().ok()?;
+    b.is_empty().then_some(library)
 }
 
 /// Opens `path` and checks that it is a regular, non-empty file starting with the MCAP magic;
@@ -759,6 +864,8 @@ struct ChunkOut {
     records: Vec<Record>,
     per_channel: BTreeMap<u16, u64>,
     hasher: crc32fast::Hasher,
+    /// Its CRC is zero (not computed): its records were not checked by it.
+    zero_crc: bool,
 }
 
 /// A worker's result for one chunk.
@@ -1157,7 +1264,14 @@ mod tests {
 
     /// Writes an MCAP file with the given channels: `(topic, schema name, schema text)`.
     fn foreign(path: &Path, channels: &[(&str, &str, &str)]) {
-        let mut w = mcap::Writer::new(BufWriter::new(File::create(path).unwrap())).unwrap();
+        foreign_with(path, channels, mcap::WriteOptions::new());
+    }
+
+    /// [`foreign`] with the `mcap` writer's `options`.
+    fn foreign_with(path: &Path, channels: &[(&str, &str, &str)], options: mcap::WriteOptions) {
+        let mut w = options
+            .create(BufWriter::new(File::create(path).unwrap()))
+            .unwrap();
         for (i, (topic, schema, text)) in channels.iter().enumerate() {
             let s = w
                 .add_schema(schema, SCHEMA_ENCODING, text.as_bytes())
@@ -1242,6 +1356,51 @@ mod tests {
             .unwrap();
         assert_eq!(counts.other, 1);
         assert_eq!(counts.per_topic[&Topic::Measurement], 1);
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_zero_crc_is_a_finding_in_a_file_of_ours_and_a_writers_choice_in_anothers() {
+        let dir = scratch_dir("reader-zero-crc");
+        // Ours, intact: every CRC there.
+        let (path, _) = recording(&dir, 3000);
+        let f = RunFile::open(&path).unwrap();
+        assert!(f.written_by_this_harness(), "{:?}", f.library());
+        assert!(f.library().unwrap().starts_with("pendulum-hil monitor "));
+        let counts = f.for_each(|_| {}).unwrap();
+        assert!(counts.zero_crc_chunks.is_empty());
+        assert!(!f.data_crc_is_zero());
+        assert_eq!(f.unchecked(&counts), None);
+        // Another writer that computes no chunk or data CRC (MCAP allows it): said, as its
+        // writer's choice.
+        let ours: Vec<(String, &str, String)> = Topic::ALL
+            .iter()
+            .map(|t| (t.name().to_owned(), t.schema_name(), t.schema_text()))
+            .collect();
+        let all: Vec<(&str, &str, &str)> = ours
+            .iter()
+            .map(|(a, b, c)| (a.as_str(), *b, c.as_str()))
+            .collect();
+        let other = dir.join("no-crc.mcap");
+        foreign_with(
+            &other,
+            &all,
+            mcap::WriteOptions::new()
+                .calculate_chunk_crcs(false)
+                .calculate_data_section_crc(false),
+        );
+        let f = RunFile::open(&other).unwrap();
+        assert!(!f.written_by_this_harness(), "{:?}", f.library());
+        let counts = f.for_each(|_| {}).unwrap();
+        assert_eq!(counts.zero_crc_chunks.len(), counts.chunks);
+        assert!(f.data_crc_is_zero());
+        let said = f.unchecked(&counts).unwrap();
+        assert!(
+            said.contains("zero CRCs in 1 of 1 chunks")
+                && said.contains("may leave them")
+                && said.contains("checked by nothing"),
+            "{said}"
+        );
         std::fs::remove_dir_all(dir).unwrap();
     }
 

@@ -600,6 +600,11 @@ fn close(writer: McapWriter) -> Result<u64> {
         .map(|m| m.len())
 }
 
+/// How the header record of every file this harness writes names its writer (followed by the
+/// version, and the `mcap` crate's identifier). The reader knows its files by it: a writer that
+/// computes every CRC (chunks, data section, summary, attachments).
+pub const LIBRARY: &str = "pendulum-hil monitor";
+
 /// The `mcap` writer options of a run's file, with its chunks as `chunks` says (also what
 /// `benches/mcap_write.rs` measures).
 pub fn write_options(chunks: Chunks) -> WriteOptions {
@@ -611,7 +616,7 @@ pub fn write_options(chunks: Chunks) -> WriteOptions {
         // Compress on the writer thread itself: no zstd worker threads on a 2-core HIL host.
         .compression_threads(0)
         .library(format!(
-            "pendulum-hil monitor {}; {}",
+            "{LIBRARY} {}; {}",
             env!("CARGO_PKG_VERSION"),
             mcap::LIBRARY_IDENTIFIER
         ))
@@ -857,7 +862,7 @@ impl Rebuilder {
             .compression(Some(Compression::Zstd))
             .compression_threads(threads)
             .library(format!(
-                "pendulum-hil monitor {} (recover); {}",
+                "{LIBRARY} {} (recover); {}",
                 env!("CARGO_PKG_VERSION"),
                 mcap::LIBRARY_IDENTIFIER
             ))
