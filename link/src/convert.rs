@@ -50,6 +50,7 @@ impl Measurement {
             x: m.x,
             valid: m.valid,
             skipped: Measurement::skipped_of(m.skipped),
+            skipped_total: m.skipped_total,
         }
     }
 }
@@ -62,6 +63,7 @@ impl From<&Measurement> for Measured {
             x: m.x,
             valid: m.valid,
             skipped: u64::from(m.skipped),
+            skipped_total: m.skipped_total,
         }
     }
 }
@@ -187,6 +189,7 @@ impl From<&PlantTruth> for TickRecord {
                 x: t.sensed,
                 valid: t.valid,
                 skipped: 0,
+                skipped_total: 0,
             },
             u_applied: t.u_applied,
             u_unreported: t.force_unreported(),
@@ -214,6 +217,7 @@ mod tests {
             x: [0.1, -0.2, 0.3, f64::MIN_POSITIVE],
             valid: 0b1011,
             skipped: 3,
+            skipped_total: 12,
         }
     }
 
@@ -286,6 +290,7 @@ mod tests {
             // The truth does not carry the skipped count (the measurement does).
             sensed: Measured {
                 skipped: 0,
+                skipped_total: 0,
                 ..measured()
             },
             u_applied: 2.5,

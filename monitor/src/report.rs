@@ -87,6 +87,12 @@ pub struct Report {
     pub dropped: BTreeMap<String, u64>,
     /// Samples received by the monitor per link.
     pub samples: BTreeMap<String, u64>,
+    /// The links whose sequence numbers, as the monitor received them (or as the file holds
+    /// them), have gaps: numbers missing (`lost`, also in `dropped`) or going backwards
+    /// (`out_of_order`: a sample that came late, or a damaged number). Absent when every link
+    /// is gapless.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub sequence_gaps: BTreeMap<String, SequenceGaps>,
     /// Ticks.
     pub ticks: u64,
     /// The pendulum stayed up.
@@ -161,6 +167,20 @@ pub struct Report {
     /// What this report could not know, or where it differs from the live one.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub notes: Vec<String>,
+    /// Findings about the recording itself (`monitor analyze`): CRCs that a file of this
+    /// harness always has but this one lacks, so that nothing checked the bytes its numbers
+    /// come from. Absent for an intact file and for a live run.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub integrity: Vec<String>,
+}
+
+/// The gaps in one link's sequence numbers ([`Report::sequence_gaps`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct SequenceGaps {
+    /// Numbers missing.
+    pub lost: u64,
+    /// Samples with a number below the next one expected.
+    pub out_of_order: u64,
 }
 
 /// The rig of a run, as the plant saw it.
@@ -336,14 +356,119 @@ impl Floor {
     }
 }
 
-/// Samples lost per link: from sequence gaps at the monitor, at each child (from its counters),
-/// and at the recorder.
-fn losses(a: &Analysis, facts: Option<&RunFacts>) -> BTreeMap<String, u64> {
+/// A link's samples after the last one the monitor received, which a process's own count shows
+/// existed: what a process killed with samples in its tap took with it (lockstep), or what the
+/// monitor stopped too early to read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Tail {
+    /// The link's topic stem.
+    link: &'static str,
+    /// Samples (kept samples, in a decimated file).
+    n: u64,
+    /// Whose count shows them.
+    counted_by: &'static str,
+}
+
+/// The tail of each sample link that the monitor never received, from the processes' counters:
+/// the truth from the plant's count of truth sent; the measurements from the controller's count
+/// of those it received; the commands from the plant's count of those it received (or, if the
+/// plant left no counters, the controller's of those it sent); the telemetry from the
+/// controller's count of it sent, or, if the controller left no counters (killed), in lockstep
+/// from the plant's count of commands, each of which the controller sent after making its
+/// telemetry. A link without such a count, or an analysis through a window, gives none.
+///
+/// Each tail found gets a note, and so does a lockstep run whose plant left no counters.
+fn unseen_tails(
+    a: &Analysis,
+    clock: Clock,
+    facts: Option<&RunFacts>,
+    notes: &mut Vec<String>,
+) -> Vec<Tail> {
+    let plant = facts.and_then(|f| f.plant_stats.as_ref());
+    let controller = facts.and_then(|f| f.controller_stats.as_ref());
+    if facts.is_some() && plant.is_none() && clock == Clock::Lockstep {
+        notes.push(
+            "plant-proc left no counters (it was killed?): truth@monitor is a lower bound, for \
+             the truth still in its tap when it ended (up to one batch) is counted by no one"
+                .to_owned(),
+        );
+    }
+    let commands_received = plant.map(|p| p.links.command.numbered());
+    let counts = [
+        (
+            "truth",
+            plant.map(|p| (p.links.truth.sent, "plant-proc's count of truth sent")),
+        ),
+        (
+            "measurement",
+            controller.map(|c| {
+                (
+                    c.links.measurement.numbered(),
+                    "controller-proc's count of measurements received",
+                )
+            }),
+        ),
+        (
+            "command",
+            commands_received
+                .map(|n| (n, "plant-proc's count of commands received"))
+                .or_else(|| {
+                    controller.map(|c| (c.links.command.sent, "controller-proc's count sent"))
+                }),
+        ),
+        (
+            "telemetry",
+            controller
+                .map(|c| (c.links.telemetry.sent, "controller-proc's count sent"))
+                .or_else(|| {
+                    commands_received
+                        .filter(|_| clock == Clock::Lockstep)
+                        .map(|n| {
+                            (
+                                n,
+                                "plant-proc's count of commands received, one telemetry sample \
+                             made before each",
+                            )
+                        })
+                }),
+        ),
+    ];
+    let tails: Vec<Tail> = counts
+        .into_iter()
+        .filter_map(|(link, count)| {
+            let (sent, counted_by) = count?;
+            let n = a.unseen_tail(link, sent)?;
+            (n > 0).then_some(Tail {
+                link,
+                n,
+                counted_by,
+            })
+        })
+        .collect();
+    for t in &tails {
+        notes.push(format!(
+            "{n} {link} sample(s) after the last one the monitor received never reached it \
+             ({by} shows them; a process killed with them in its tap takes them along): counted \
+             lost on {link}@monitor",
+            n = t.n,
+            link = t.link,
+            by = t.counted_by
+        ));
+    }
+    tails
+}
+
+/// Samples lost per link: from sequence gaps at the monitor, and the `tails` it never received
+/// (both counted on `LINK@monitor`), at each child (from its counters), and at the recorder.
+fn losses(a: &Analysis, facts: Option<&RunFacts>, tails: &[Tail]) -> BTreeMap<String, u64> {
     let mut dropped: BTreeMap<String, u64> = a
         .links
         .iter()
         .map(|(k, v)| (format!("{k}@monitor"), v.lost))
         .collect();
+    for t in tails {
+        *dropped.entry(format!("{}@monitor", t.link)).or_default() += t.n;
+    }
     if let Some(f) = facts {
         dropped.insert("recorder_queue".to_owned(), f.recorder_dropped);
     }
@@ -357,6 +482,23 @@ fn losses(a: &Analysis, facts: Option<&RunFacts>) -> BTreeMap<String, u64> {
         dropped.insert("command@plant".to_owned(), p.links.command.lost);
     }
     dropped
+}
+
+/// The links with gaps in their sequence numbers ([`Report::sequence_gaps`]).
+fn sequence_gaps(a: &Analysis) -> BTreeMap<String, SequenceGaps> {
+    a.links
+        .iter()
+        .filter(|(_, v)| v.lost > 0 || v.out_of_order > 0)
+        .map(|(k, v)| {
+            (
+                (*k).to_owned(),
+                SequenceGaps {
+                    lost: v.lost,
+                    out_of_order: v.out_of_order,
+                },
+            )
+        })
+        .collect()
 }
 
 /// Each process's scheduling in force, and a note for each debug build.
@@ -422,7 +564,8 @@ impl Report {
                     .to_owned(),
             );
         }
-        let dropped = losses(a, facts);
+        let tails = unseen_tails(a, clock, facts, &mut notes);
+        let dropped = losses(a, facts, &tails);
         let missed = plant_stats.map_or(a.summary.missed_cycles, |p| p.missed_cycles);
         let in_force = in_force(plant_stats, controller_stats, facts, &mut notes);
         let rt = [
@@ -466,6 +609,7 @@ impl Report {
                 .iter()
                 .map(|(k, v)| ((*k).to_owned(), v.received))
                 .collect(),
+            sequence_gaps: sequence_gaps(a),
             ticks: a.ticks,
             stable: st.stable,
             fell_at_s: st.fell_at_s,
@@ -503,6 +647,7 @@ impl Report {
             load: facts.and_then(|f| f.load.clone()),
             verdict: None,
             notes,
+            integrity: Vec::new(),
         };
         // Judged last, from the report itself: the same verdict live and offline.
         report.verdict = facts
@@ -554,12 +699,7 @@ impl Report {
             r.markdown_rig_side(&mut o);
         }
         self.markdown_start_and_stop(&mut o);
-        let drops: Vec<String> = self
-            .dropped
-            .iter()
-            .map(|(k, v)| format!("{k} {v}"))
-            .collect();
-        let _ = writeln!(o, "- lost samples: {}", drops.join(", "));
+        self.markdown_losses(&mut o);
         self.markdown_trips_and_ends(&mut o);
         self.markdown_notes_and_events(&mut o);
         let _ = writeln!(
@@ -744,6 +884,28 @@ impl Report {
                     let _ = writeln!(o, "| {} | - | - | - | - | {misses} |", cause.name());
                 }
             }
+        }
+    }
+
+    /// The losses, the sequence gaps and the integrity findings, for
+    /// [`markdown`](Self::markdown).
+    fn markdown_losses(&self, o: &mut String) {
+        let drops: Vec<String> = self
+            .dropped
+            .iter()
+            .map(|(k, v)| format!("{k} {v}"))
+            .collect();
+        let _ = writeln!(o, "- lost samples: {}", drops.join(", "));
+        if !self.sequence_gaps.is_empty() {
+            let gaps: Vec<String> = self
+                .sequence_gaps
+                .iter()
+                .map(|(link, g)| format!("{link} {} lost, {} out of order", g.lost, g.out_of_order))
+                .collect();
+            let _ = writeln!(o, "- SEQUENCE GAPS: {}", gaps.join("; "));
+        }
+        for f in &self.integrity {
+            let _ = writeln!(o, "- INTEGRITY: {f}");
         }
     }
 
