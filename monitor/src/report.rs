@@ -538,6 +538,28 @@ fn misses_by_cause(a: &Analysis, missed: u64) -> Option<BTreeMap<&'static str, u
     })
 }
 
+/// What a report cannot know from the start: the facts a file without a provenance record
+/// lacks, and what a window of plant time means.
+fn first_notes(a: &Analysis, facts: Option<&RunFacts>) -> Vec<String> {
+    let mut notes = Vec::new();
+    if facts.is_none() {
+        notes.push(
+            "no provenance record (the monitor did not finish the file: it was killed, or the \
+             file was recovered): the processes' own counters, exit statuses and real-time \
+             settings are unknown, and the losses are only those the recording shows"
+                .to_owned(),
+        );
+    }
+    if !a.window.is_all() {
+        notes.push(
+            "restricted to a window of plant time: the indexes are means over its samples, the \
+             processes' counters are for the whole run"
+                .to_owned(),
+        );
+    }
+    notes
+}
+
 /// Events other than start, ready and stop listed in `report.md` (all are in `report.json`).
 const MARKDOWN_EVENTS: usize = 20;
 
@@ -552,18 +574,9 @@ impl Report {
     ) -> Self {
         let ix = &a.summary.indexes;
         let st = &a.summary.stats;
-        let mut notes = Vec::new();
+        let mut notes = first_notes(a, facts);
         let plant_stats = facts.and_then(|f| f.plant_stats.as_ref());
         let controller_stats = facts.and_then(|f| f.controller_stats.as_ref());
-        if facts.is_none() {
-            notes.push(
-                "no provenance record (the monitor did not finish the file: it was killed, or \
-                 the file was recovered): the processes' own counters, exit statuses and \
-                 real-time settings are unknown, and the losses are only those the recording \
-                 shows"
-                    .to_owned(),
-            );
-        }
         let tails = unseen_tails(a, clock, facts, &mut notes);
         let dropped = losses(a, facts, &tails);
         let missed = plant_stats.map_or(a.summary.missed_cycles, |p| p.missed_cycles);
@@ -575,13 +588,6 @@ impl Report {
         .into_iter()
         .filter_map(|(name, applied)| Some((name.to_owned(), serde_json::to_value(applied?).ok()?)))
         .collect();
-        if !a.window.is_all() {
-            notes.push(
-                "restricted to a window of plant time: the indexes are means over its samples, \
-                 the processes' counters are for the whole run"
-                    .to_owned(),
-            );
-        }
         let mut report = Self {
             scenario: scenario.name.clone(),
             controller: scenario.controller.kind().name(),
