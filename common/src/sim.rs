@@ -367,7 +367,12 @@ impl<R: Rig> PlantLoop<R> {
     /// with its amplifier holding the last force. For each stalled tick, in order: a rig with
     /// a model (the simulated one) is read at that tick, which integrates it there with the
     /// held force (the same fixed-step RK4, tick by tick); a rig without one (a driver over a
-    /// wire) is not read, and its truth repeats the last one. Nothing is sensed, no command is
+    /// wire) is not read, and its truth repeats the last one. A modelled rig that gives no
+    /// reading for a stalled tick (the emulator over a dead link) is not read again in this
+    /// stall: each such read waits out the driver's reply timeout, and a stall that waited for
+    /// every tick took longer than its ticks, so that the plant fell into stall after stall and
+    /// never ran its supervisor again (seen: a killed emulator under load, 5780 ticks stalled
+    /// and no `link_lost` trip). Nothing is sensed, no command is
     /// taken, the supervisor does not run (it checks the first reading after the stall), a
     /// missed cycle is counted once commands are expected, and `each` gets the tick's record
     /// (flagged [`TickRecord::stalled`]). The next measurement sensed declares the stalled
@@ -388,13 +393,14 @@ impl<R: Rig> PlantLoop<R> {
             x_first: self.truth.x,
             x_last: self.truth.x,
         };
-        let modelled = self.rig.truth().is_some();
+        let mut modelled = self.rig.truth().is_some();
         for i in 0..n {
             if modelled {
                 self.reading = self.rig.read(self.tick);
                 if let Some(t) = self.rig.truth() {
                     self.truth = t;
                 }
+                modelled = self.reading.valid != 0;
             }
             if i == 0 {
                 out.x_first = self.truth.x;
@@ -648,6 +654,64 @@ mod tests {
     use super::*;
     use crate::control::ControllerKind;
     use crate::faults::Stall;
+    use crate::rig::RigFaults;
+
+    /// A simulated rig that answers reads up to `dies_at` and none after, as the emulator
+    /// over a link that died, counting its reads.
+    struct DyingRig {
+        sim: SimRig,
+        dies_at: u64,
+        reads: u64,
+    }
+
+    impl Rig for DyingRig {
+        fn read(&mut self, tick: u64) -> Reading {
+            self.reads += 1;
+            if tick < self.dies_at {
+                self.sim.read(tick)
+            } else {
+                Reading::MISSING
+            }
+        }
+        fn write(&mut self, tick: u64, u: f64) {
+            self.sim.write(tick, u);
+        }
+        fn faults(&self) -> RigFaults {
+            self.sim.faults()
+        }
+        fn safe_stop(&mut self) {
+            self.sim.safe_stop();
+        }
+        fn truth(&self) -> Option<ModelTruth> {
+            self.sim.truth()
+        }
+    }
+
+    #[test]
+    fn a_stall_reads_a_modelled_rig_that_gives_no_reading_once_not_for_every_tick() {
+        let s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+        let rig = DyingRig {
+            sim: SimRig::new(&s),
+            dies_at: 10,
+            reads: 0,
+        };
+        let mut p = PlantLoop::with_rig(&s, rig, Timebase::Ticks);
+        let ok = |_: &TickRecord| Ok::<(), ()>(());
+        // While the rig answers, every stalled tick is read (the model integrates each).
+        p.stall(5, ok).unwrap();
+        assert_eq!(p.rig.reads, 5);
+        p.stall(4, ok).unwrap();
+        assert_eq!(p.rig.reads, 9);
+        // Tick 9 answers, tick 10 does not: the rest of that stall is not read. (Each read of
+        // a dead link waits out the driver's reply timeout: 100 such reads took longer than
+        // the 100 ticks, and the plant stalled again at once, for ever.)
+        p.stall(100, ok).unwrap();
+        assert_eq!(p.rig.reads, 11);
+        // A later stall tries once more, and gives up again.
+        p.stall(100, ok).unwrap();
+        assert_eq!(p.rig.reads, 12);
+        assert_eq!(p.tick(), 209);
+    }
 
     #[test]
     fn a_stall_in_the_scenario_gives_exactly_its_missed_cycles() {
