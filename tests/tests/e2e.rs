@@ -15,7 +15,10 @@ use hil_tests::{
 use monitor::record::read_counts;
 use std::time::Duration;
 
-const LIMIT: Duration = Duration::from_secs(300);
+/// A hang guard, never a measure: the 100 s lockstep run of the debug build, beside this file's
+/// other tests and `stress-ng --cpu 2`, took close to 300 s, and went past it with a release
+/// build running on the same 2 cores as well.
+const LIMIT: Duration = Duration::from_secs(900);
 
 fn assert_gapless(name: &str, seqs: impl Iterator<Item = u64>) -> u64 {
     let mut n = 0;
