@@ -78,14 +78,15 @@ pub struct StartedEmulator {
     pub spec: RigSpec,
 }
 
-/// Starts `bin` (rig-emulator) on the scenario at `scenario`, writing into `out`, and waits up
-/// to `timeout` for the address it listens on.
+/// Starts `bin` (rig-emulator) on the scenario at `scenario` with more options `args` (the
+/// real-time settings `monitor run` gives it, a test's rig rules), writing into `out`, and waits
+/// up to `timeout` for the address it listens on.
 pub fn start_emulator(
     bin: &Path,
     scenario: &Path,
     out: &Path,
     timeout: Duration,
-    rt_args: &[String],
+    args: &[String],
 ) -> Result<StartedEmulator> {
     let addr_file = out.join("rig.addr");
     let log = out.join("rig.log");
@@ -99,7 +100,7 @@ pub fn start_emulator(
         .arg(out.join("rig.json"))
         .arg("--parent-pid")
         .arg(std::process::id().to_string())
-        .args(rt_args)
+        .args(args)
         .stdin(Stdio::null())
         .stdout(
             std::fs::File::create(&addr_file)

@@ -167,24 +167,6 @@ fn a_second_socket_cannot_take_over_the_rig_emulator_during_a_run() {
     assert!(x1 < 0.5, "the pendulum went to {x1} rad");
 }
 
-/// Starts `rig-emulator` on `scenario` with `args`, its counters in `out/rig.json`.
-fn start_emulator(out: &Path, scenario: &Path, args: &[&str]) -> (ChildGuard, SocketAddr) {
-    let addr_file = out.join("rig.addr");
-    let mut cmd = std::process::Command::new(bin_dir().join("rig-emulator"));
-    cmd.arg("--scenario")
-        .arg(scenario)
-        .arg("--stats-out")
-        .arg(out.join("rig.json"))
-        .arg("--parent-pid")
-        .arg(std::process::id().to_string())
-        .args(args)
-        .stdin(Stdio::null())
-        .stdout(std::fs::File::create(&addr_file).unwrap())
-        .stderr(std::fs::File::create(out.join("rig.log")).unwrap());
-    let g = ChildGuard::spawn("rig-emulator", &mut cmd).unwrap();
-    (g, address_in(&addr_file))
-}
-
 /// The force recorded as applied is the one the rig reported applying, not the one commanded:
 /// a rig whose own limit (2 N) is below the controller's commands (case 1's reach 3.2 N) clamps
 /// them, and the recording shows 2 N where the controller asked for more. On the code before this fix the
@@ -196,9 +178,17 @@ fn the_recording_shows_the_force_the_rig_applied_when_it_clamps_the_commands() {
     let out = OutDir::new(&prefix);
     let scenario = out.path().join("case1.toml");
     std::fs::write(&scenario, "base = { case = 1 }\n").unwrap();
-    let (mut emulator, addr) = start_emulator(out.path(), &scenario, &["--force-limit-n", "2"]);
+    let started = monitor::rig_choice::start_emulator(
+        &bin_dir().join("rig-emulator"),
+        &scenario,
+        out.path(),
+        LIMIT,
+        &["--force-limit-n".to_owned(), "2".to_owned()],
+    )
+    .expect("rig-emulator listens");
+    let mut emulator = started.child;
     let run = out.path().join("run");
-    let rig = format!("udp://{addr}");
+    let rig = started.spec.to_string();
     let s = scenario.to_str().unwrap();
     let (status, _, stderr) = run_with_limit(
         "rig-clamp",
