@@ -67,6 +67,14 @@ pub struct Safety {
     /// `docs/rig-contract.md`, "Choosing the watchdog").
     #[serde(with = "duration_text")]
     pub watchdog: Duration,
+    /// How long the run goes on after a trip before it ends (`trip_tail = "1s"`): the tail
+    /// records the safe stop and what the rig did right after it, then the experiment is over,
+    /// since nothing after a trip is the controller's. [`DEFAULT_TRIP_TAIL`] by default.
+    #[serde(with = "duration_text")]
+    pub trip_tail: Duration,
+    /// Run on to the scenario's end after a trip, with zero force (the free swing), instead of
+    /// ending a [`trip_tail`](Self::trip_tail) after it (`--continue-after-trip`).
+    pub continue_after_trip: bool,
 }
 
 /// The watchdog's default: 100 ms of plant time without a fresh command. The evidence, measured, is
@@ -78,6 +86,15 @@ pub struct Safety {
 /// and it is the default of an EtherCAT drive's sync-manager watchdog. A bench rig tightens it:
 /// a worst-case 30 N held for 100 ms moves the cart 443 mm with its braking, 114 mm in 50 ms.
 pub const DEFAULT_WATCHDOG: Duration = Duration::from_millis(100);
+
+/// The tail a run records after a trip before it ends: 1 s of plant time. It holds the safe stop
+/// and the whole fall that follows: on the paper's cart-pole, after a watchdog trip (the HRNTSMC,
+/// commands withheld from 5 s on), the pendulum passes the supervisor's 90 deg 0.66 s (case 1)
+/// and 0.97 s (case 2) after the trip (the unit test
+/// `the_default_trip_tail_holds_the_fall_that_follows_a_watchdog_trip` in `sim.rs`). Longer
+/// shows only an uncontrolled pendulum swinging (`continue_after_trip` keeps all of it);
+/// shorter cuts the fall short.
+pub const DEFAULT_TRIP_TAIL: Duration = Duration::from_secs(1);
 
 /// The widest cart track [m] a scenario may give, on either side: the simulated cart-pole's own
 /// track. Every paper run that stays up fits in it (the HNTSMC of case 3 reaches 5.7 m, the
@@ -118,6 +135,8 @@ impl Default for Safety {
             track_m: [-6.0, 6.0],
             fallen_angle_deg: 90.0,
             watchdog: DEFAULT_WATCHDOG,
+            trip_tail: DEFAULT_TRIP_TAIL,
+            continue_after_trip: false,
         }
     }
 }
@@ -130,6 +149,8 @@ impl Safety {
         track_m: [f64::NEG_INFINITY, f64::INFINITY],
         fallen_angle_deg: 180.0,
         watchdog: Duration::MAX,
+        trip_tail: DEFAULT_TRIP_TAIL,
+        continue_after_trip: false,
     };
 
     /// Validates every field against the scenario's initial state `x0`, its tick `tick_ns`
@@ -213,6 +234,20 @@ impl Safety {
             ));
         }
         off
+    }
+
+    /// The ticks a run goes on after the tick of a trip, `None` when it runs to its end
+    /// ([`continue_after_trip`](Self::continue_after_trip)): the trip tail in whole ticks of
+    /// `tick_ns`, rounded up.
+    pub fn trip_tail_ticks(&self, tick_ns: u64) -> Option<u64> {
+        if self.continue_after_trip {
+            return None;
+        }
+        let ticks = self
+            .trip_tail
+            .as_nanos()
+            .div_ceil(u128::from(tick_ns.max(1)));
+        Some(u64::try_from(ticks).unwrap_or(u64::MAX))
     }
 
     /// The watchdog in whole ticks of `tick_ns`, rounded up: the misses in a row that trip it.

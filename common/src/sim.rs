@@ -90,6 +90,10 @@ pub struct TickRecord {
     pub missed_cycles: u64,
     /// A tick of a stall ([`PlantLoop::stall`]): not sensed, no command taken, the force held.
     pub stalled: bool,
+    /// The safety supervisor had tripped by this tick (it is the trip's tick or a later one):
+    /// the force is zero and the rig in its safe stop, so the tick is no longer the
+    /// controller's and the [`Scorer`] leaves it out.
+    pub tripped: bool,
 }
 
 /// What the plant did across a stall ([`PlantLoop::stall`]).
@@ -137,6 +141,8 @@ pub struct PlantLoop<R: Rig = SimRig> {
     tick: u64,
     steps: u64,
     tick_ns: u64,
+    /// Ticks the run goes on after a trip's tick ([`Safety::trip_tail_ticks`]).
+    trip_tail: Option<u64>,
     sensor: Sensor,
     meas_latency: LatencyModel,
     cmd_latency: LatencyModel,
@@ -178,6 +184,7 @@ impl<R: Rig> PlantLoop<R> {
             tick: 0,
             steps: s.steps(),
             tick_ns: s.tick_ns(),
+            trip_tail: s.safety.trip_tail_ticks(s.tick_ns()),
             sensor: Sensor::new(&s.faults, s.seed),
             meas_latency: LatencyModel::measurement(&s.faults, s.seed),
             cmd_latency: LatencyModel::command(&s.faults, s.seed),
@@ -206,9 +213,25 @@ impl<R: Rig> PlantLoop<R> {
         self.tick
     }
 
-    /// The last tick (samples are taken at `0..=steps`).
+    /// The scenario's last tick (samples are taken at `0..=steps` unless a trip ends the run
+    /// before, see [`last_tick`](Self::last_tick)).
     pub fn steps(&self) -> u64 {
         self.steps
+    }
+
+    /// The last tick the run will finish: the scenario's last, or, once the supervisor has
+    /// tripped, the trip's tick plus its tail ([`Safety::trip_tail`]) if that comes first
+    /// (unless [`Safety::continue_after_trip`]).
+    pub fn last_tick(&self) -> u64 {
+        match (self.supervisor.trip(), self.trip_tail) {
+            (Some(t), Some(tail)) => self.steps.min(t.tick.saturating_add(tail)),
+            _ => self.steps,
+        }
+    }
+
+    /// Whether a trip ended the run before the scenario's last tick.
+    pub fn ended_by_trip(&self) -> bool {
+        self.done() && self.last_tick() < self.steps
     }
 
     /// Plant time of the current tick [ns].
@@ -216,9 +239,9 @@ impl<R: Rig> PlantLoop<R> {
         self.tick * self.tick_ns
     }
 
-    /// Whether the run is over (the last tick has been finished).
+    /// Whether the run is over (its [`last_tick`](Self::last_tick) has been finished).
     pub fn done(&self) -> bool {
-        self.tick > self.steps
+        self.tick > self.last_tick()
     }
 
     /// The rig.
@@ -359,6 +382,7 @@ impl<R: Rig> PlantLoop<R> {
             age_ticks: self.applied.map_or(0, |c| self.tick - c.answers),
             missed_cycles: self.missed,
             stalled,
+            tripped: self.supervisor.tripped(),
         }
     }
 
@@ -385,7 +409,7 @@ impl<R: Rig> PlantLoop<R> {
         n: u64,
         mut each: impl FnMut(&TickRecord) -> Result<(), E>,
     ) -> Result<StallRecord, E> {
-        let n = n.min((self.steps + 1).saturating_sub(self.tick));
+        let n = n.min((self.last_tick() + 1).saturating_sub(self.tick));
         let mut out = StallRecord {
             first_tick: self.tick,
             ticks: 0,
@@ -538,6 +562,11 @@ pub struct RunSummary {
     /// The safety supervisor's trip, if it tripped.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub trip: Option<Trip>,
+    /// The first tick left out of `indexes` and `stats`: the supervisor had tripped at it
+    /// ([`TickRecord::tripped`]), and from it on the force is zero and the pendulum the rig's,
+    /// not the controller's. `None`: every tick is in them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cut_at_tick: Option<u64>,
 }
 
 /// Folds tick records into indexes and statistics. The monitor uses it on
@@ -548,6 +577,7 @@ pub struct Scorer {
     stats: RunStats,
     missed: u64,
     steps: u64,
+    cut_at_tick: Option<u64>,
 }
 
 impl Scorer {
@@ -558,16 +588,22 @@ impl Scorer {
             stats: RunStats::new(s.tick_ns() as f64 * 1e-9, s.fall_angle_deg.to_radians()),
             missed: 0,
             steps: 0,
+            cut_at_tick: None,
         }
     }
 
-    /// Folds in one tick.
+    /// Folds in one tick. The indexes and statistics stop at the first tick of a trip
+    /// ([`TickRecord::tripped`]): they never mix a controlled run with the falling one after it.
     pub fn push(&mut self, r: &TickRecord) {
+        self.missed = r.missed_cycles;
+        self.steps = r.tick;
+        if r.tripped || self.cut_at_tick.is_some() {
+            self.cut_at_tick.get_or_insert(r.tick);
+            return;
+        }
         let (e1, e3) = (r.x[0], r.x[2]);
         self.indexes.push(r.tick, e1, e3, r.u_applied);
         self.stats.push(r.t_ns as f64 * 1e-9, e1, e3, r.u_applied);
-        self.missed = r.missed_cycles;
-        self.steps = r.tick;
     }
 
     /// Whether the pendulum has fallen.
@@ -584,6 +620,7 @@ impl Scorer {
             missed_cycles: self.missed,
             steps: self.steps,
             trip: None,
+            cut_at_tick: self.cut_at_tick,
         }
     }
 }
@@ -711,6 +748,75 @@ mod tests {
         p.stall(100, ok).unwrap();
         assert_eq!(p.rig.reads, 12);
         assert_eq!(p.tick(), 209);
+    }
+
+    #[test]
+    fn a_trip_ends_the_run_its_tail_after_it_and_the_indexes_stop_at_the_trip() {
+        let mut s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+        s.duration_s = 5.0;
+        // Commands withheld for the default watchdog (100 ticks) from tick 2000: the last fresh
+        // command answers 1999, and the watchdog zeroes the force from 2099 on.
+        s.faults.stall = Some(crate::faults::Stall {
+            at_seq: 2000,
+            ticks: 100,
+        });
+        let mut ticks = 0;
+        let ended = simulate(&s, |_| ticks += 1);
+        let trip = ended.trip.expect("the watchdog trips");
+        assert_eq!(
+            (trip.rule, trip.tick),
+            (crate::safety::TripRule::Watchdog, 2099)
+        );
+        // Its 1 s tail, then the end: ticks 0..=3099.
+        assert_eq!((ended.steps, ticks), (3099, 3100));
+        assert_eq!(ended.cut_at_tick, Some(2099));
+
+        s.safety.trip_tail = std::time::Duration::from_millis(250);
+        let short = simulate(&s, |_| {});
+        assert_eq!(short.steps, 2349);
+
+        s.safety.continue_after_trip = true;
+        let mut tripped = Vec::new();
+        let all = simulate(&s, |st| tripped.push(st.plant.tripped));
+        assert_eq!(all.steps, 5000);
+        // Every tick from the trip's on is flagged, none before.
+        assert!(!tripped[..2099].iter().any(|&t| t) && tripped[2099..].iter().all(|&t| t));
+        // The indexes and statistics stop at the trip: what the free swing after it does
+        // (here 2.9 s of it against 1 s) changes none of them.
+        assert_eq!(all.cut_at_tick, Some(2099));
+        assert_eq!(all.indexes, ended.indexes);
+        assert_eq!(all.stats, ended.stats);
+        assert_eq!(all.indexes, short.indexes);
+    }
+
+    /// The evidence for [`crate::safety::DEFAULT_TRIP_TAIL`]: after a watchdog trip (commands
+    /// withheld from 5 s on), the paper's pendulum passes the supervisor's 90 deg within the
+    /// tail, so a tripped run's recording ends with the whole fall in it.
+    #[test]
+    fn the_default_trip_tail_holds_the_fall_that_follows_a_watchdog_trip() {
+        let tail = crate::safety::DEFAULT_TRIP_TAIL.as_millis() as usize;
+        for (case, falls_after) in [(1, 660), (2, 973)] {
+            let mut s = Scenario::paper(case, ControllerKind::Hrntsmc).unwrap();
+            s.duration_s = 8.0;
+            s.faults.stall = Some(crate::faults::Stall {
+                at_seq: 5000,
+                ticks: 2000,
+            });
+            s.safety.continue_after_trip = true;
+            let mut x1 = Vec::new();
+            let run = simulate(&s, |st| x1.push(st.plant.x[0]));
+            let trip = run.trip.expect("the watchdog trips").tick as usize;
+            assert_eq!(trip, 5099, "case {case}");
+            let fallen = (trip..x1.len())
+                .find(|&k| x1[k].abs() > std::f64::consts::FRAC_PI_2)
+                .expect("it falls");
+            assert_eq!(
+                fallen - trip,
+                falls_after,
+                "case {case}: ticks from the trip to 90 deg"
+            );
+            assert!(falls_after < tail);
+        }
     }
 
     #[test]

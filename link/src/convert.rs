@@ -156,7 +156,8 @@ impl PlantTruth {
                     PlantTruth::FORCE_UNREPORTED
                 } else {
                     0
-                }),
+                })
+                | (if r.tripped { PlantTruth::TRIPPED } else { 0 }),
             n1: r.n1,
             n2: r.n2,
             u_applied: r.u_applied,
@@ -197,6 +198,7 @@ impl From<&PlantTruth> for TickRecord {
             age_ticks: 0,
             missed_cycles: t.missed_cycles,
             stalled: t.stalled(),
+            tripped: t.tripped(),
         }
     }
 }
@@ -299,6 +301,7 @@ mod tests {
             age_ticks: 1,
             missed_cycles: 3,
             stalled: false,
+            tripped: false,
         };
         let timing = TruthTiming {
             stamp_ns: 11,
@@ -334,6 +337,9 @@ mod tests {
         let stalled = PlantTruth::from_record(&TickRecord { stalled: true, ..r }, timing);
         assert_eq!((t.flags, stalled.flags), (0, PlantTruth::STALLED));
         assert!(TickRecord::from(&stalled).stalled);
+        let tripped = PlantTruth::from_record(&TickRecord { tripped: true, ..r }, timing);
+        assert_eq!(tripped.flags, PlantTruth::TRIPPED);
+        assert!(TickRecord::from(&tripped).tripped && !TickRecord::from(&t).tripped);
         let unreported = PlantTruth::from_record(
             &TickRecord {
                 u_unreported: true,

@@ -97,8 +97,8 @@ pub struct PlantTruth {
     pub sensed: [f64; 4],
     /// Bit `i` set = channel `sensed[i]` was valid.
     pub valid: u32,
-    /// Bit flags: [`PlantTruth::STALLED`], [`PlantTruth::FORCE_UNREPORTED`]. Added in payload
-    /// version 4 (it was padding).
+    /// Bit flags: [`PlantTruth::STALLED`], [`PlantTruth::FORCE_UNREPORTED`],
+    /// [`PlantTruth::TRIPPED`]. Added in payload version 4 (it was padding).
     pub flags: u32,
     /// True matched disturbance.
     pub n1: f64,
@@ -171,6 +171,16 @@ impl PlantTruth {
     /// that did not come): `u_applied` is the force the plant wrote to it. A flag bit, not a
     /// layout change.
     pub const FORCE_UNREPORTED: u32 = 2;
+
+    /// The safety supervisor had tripped by this tick (its tick or a later one): the force is
+    /// zero and the rig in its safe stop; the analysis leaves the tick out of the indexes. A
+    /// flag bit, not a layout change (a recording from before it has the trip only as an event).
+    pub const TRIPPED: u32 = 4;
+
+    /// Whether the supervisor had tripped by this tick.
+    pub fn tripped(&self) -> bool {
+        self.flags & Self::TRIPPED != 0
+    }
 
     /// Whether this tick was one of a stall.
     pub fn stalled(&self) -> bool {

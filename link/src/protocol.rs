@@ -450,6 +450,12 @@ pub fn trip_of(e: &RunEvent) -> Option<(TripRule, u64, String)> {
     Some((rule, e.value, text.to_owned()))
 }
 
+/// What a trip event's text (`watchdog at tick 5099: no fresh command for 100 ms`) says after
+/// its rule and tick: `no fresh command for 100 ms` (the whole text if it has no such head).
+pub fn trip_detail(text: &str) -> &str {
+    text.split_once(": ").map_or(text, |(_, detail)| detail)
+}
+
 // ---------------------------------------------------------------------------------------------
 // Counters
 // ---------------------------------------------------------------------------------------------
@@ -1160,6 +1166,9 @@ impl MonitorLinks {
 pub enum EndKind {
     /// The scenario ran to its end.
     Finished,
+    /// The safety supervisor tripped, and the run ended its trip tail after the trip
+    /// (`[safety] trip_tail`; `continue_after_trip` runs on to the end instead).
+    Tripped,
     /// SIGINT/SIGTERM.
     Interrupted,
     /// A failure; see `error`.

@@ -99,6 +99,13 @@ pub struct Report {
     pub stable: bool,
     /// When it fell [s], if it did.
     pub fell_at_s: Option<f64>,
+    /// The indexes (`metrics`) and the statistics of the truth (`stable`, `fell_at_s`,
+    /// `max_abs_u`, `peak_cart_error`) stop before this plant time [s]: the safety supervisor
+    /// tripped at it, and from it on the force is zero and the pendulum the rig's, not the
+    /// controller's (`common::sim::Scorer`). Absent when they cover every tick. The counts and
+    /// the timing cover the whole run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub indexes_cut_at_s: Option<f64>,
     /// Largest |u| applied [N].
     pub max_abs_u: f64,
     /// Largest |e3| [m].
@@ -619,6 +626,10 @@ impl Report {
             ticks: a.ticks,
             stable: st.stable,
             fell_at_s: st.fell_at_s,
+            indexes_cut_at_s: a
+                .summary
+                .cut_at_tick
+                .map(|k| (k * scenario.tick_ns()) as f64 / 1e9),
             max_abs_u: st.max_abs_u,
             peak_cart_error: st.peak_cart_error,
             guard_activations: a.guard_activations,
@@ -699,6 +710,13 @@ impl Report {
             self.leso.n2_err_max,
             self.leso.samples
         );
+        if let Some(t) = self.indexes_cut_at_s {
+            let _ = writeln!(
+                o,
+                "- the indexes and the figures above stop at the safety trip at {t:.3} s: from \
+                 it on the force is zero and the pendulum is the rig's, not the controller's"
+            );
+        }
         self.markdown_ticks(&mut o);
         if let Some(r) = &self.rig {
             r.markdown(&mut o);
@@ -754,7 +772,7 @@ impl Report {
                 "- SAFETY TRIP: rule {} at tick {}: {}",
                 t.rule,
                 t.tick,
-                printable(&t.text)
+                printable(link::protocol::trip_detail(&t.text))
             );
         }
         for off in &self.safety_off {

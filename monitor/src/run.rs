@@ -144,6 +144,14 @@ pub struct RunArgs {
     /// Safety: the angle beyond which the pendulum has fallen [deg] (default 90).
     #[arg(long, value_name = "DEG")]
     pub fallen_angle_deg: Option<f64>,
+    /// Safety: how long the run goes on after a trip before it ends, on the plant's clock
+    /// (default 1s: the safe stop and the start of the fall; `[safety] trip_tail`).
+    #[arg(long, value_name = "DURATION", value_parser = humantime::parse_duration)]
+    pub trip_tail: Option<Duration>,
+    /// Safety: a trip does not end the run: it goes on to its end with zero force (the free
+    /// swing; `[safety] continue_after_trip`). The indexes stop at the trip either way.
+    #[arg(long, conflicts_with = "trip_tail")]
+    pub continue_after_trip: bool,
 
     /// Inject a controller stall before answering this measurement sequence number (the
     /// scenario's `faults.stall.at_seq`), a tick of the run.
@@ -341,6 +349,10 @@ pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
     }
     set(&mut safety.force_limit_n, a.force_limit_n);
     set(&mut safety.fallen_angle_deg, a.fallen_angle_deg);
+    if let Some(d) = a.trip_tail {
+        safety.trip_tail = d;
+    }
+    safety.continue_after_trip |= a.continue_after_trip;
     s.validate()
         .context("after applying the command-line options")?;
     // What the children will read: refused here, not by them after the run has started.
@@ -822,7 +834,13 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
         .publish(RunEventKind::Ready, 0, 0, "monitor ready")?;
 
     let steps = scenario.steps();
-    let mut status = Status::new(a.no_progress, a.status_every, steps, scenario.tick_ns());
+    let mut status = Status::new(
+        a.no_progress,
+        a.status_every,
+        steps,
+        scenario.tick_ns(),
+        &scenario.safety,
+    );
     // Resident memory of every process, at the start and (refreshed while they run) the end.
     let pids: Vec<(String, u32)> = children
         .iter()

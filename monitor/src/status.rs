@@ -7,9 +7,14 @@
 //! a long run as it goes. Warnings of missed cycles are limited to one per [`WARN_EVERY`], each
 //! saying how many were missed since the last one. The numbers come from the live fold (the
 //! same histograms the report is built from), read when a status is due, never per sample.
+//!
+//! A safety trip is said at once, the pass of the loop that reads its event: `TRIPPED watchdog
+//! at 4.246 s: force zero, rig stopped (...); the indexes stop here; the run ends at tick 5246,
+//! 1s after the trip`, and every later status starts with `TRIPPED watchdog at 4.246 s`.
 
 use crate::analysis::RunAnalysis;
 use crate::timing::{Quantiles, Timer};
+use common::safety::Safety;
 use std::fmt::Write as _;
 use std::io::IsTerminal as _;
 use std::time::{Duration, Instant};
@@ -37,6 +42,10 @@ pub struct Status {
     steps: u64,
     warned: Option<Instant>,
     missed_at_warning: u64,
+    /// Ticks the run goes on after a trip (`None`: to its end).
+    trip_tail: Option<u64>,
+    /// `TRIPPED watchdog at 4.246 s`, once a trip was seen.
+    tripped: Option<String>,
 }
 
 /// One status, as printed.
@@ -106,9 +115,15 @@ impl Snapshot {
 }
 
 impl Status {
-    /// A status for a run of `steps` ticks of `period_ns`, a line every `line_every` off a
-    /// terminal; `quiet` prints nothing.
-    pub fn new(quiet: bool, line_every: Duration, steps: u64, period_ns: u64) -> Self {
+    /// A status for a run of `steps` ticks of `period_ns` under `safety`, a line every
+    /// `line_every` off a terminal; `quiet` prints nothing.
+    pub fn new(
+        quiet: bool,
+        line_every: Duration,
+        steps: u64,
+        period_ns: u64,
+        safety: &Safety,
+    ) -> Self {
         let out = if quiet {
             Out::Off
         } else if std::io::stderr().is_terminal() {
@@ -138,7 +153,48 @@ impl Status {
             steps,
             warned: None,
             missed_at_warning: 0,
+            trip_tail: safety.trip_tail_ticks(period_ns),
+            tripped: None,
         }
+    }
+
+    /// Says at once, the first time the fold holds a trip, that the supervisor tripped, what
+    /// that did and how the run goes on; every later status line starts with it.
+    fn trip(&mut self, a: &RunAnalysis) {
+        if self.tripped.is_some() {
+            return;
+        }
+        let Some((rule, tick, text)) = a.first_trip() else {
+            return;
+        };
+        let t_s = *tick as f64 * self.period_ns as f64 * 1e-9;
+        let head = format!("TRIPPED {rule} at {t_s:.3} s");
+        let then = match self.trip_tail {
+            Some(tail) => {
+                let last = self.steps.min(tick.saturating_add(tail));
+                if let Out::Bar(p) = &self.out {
+                    p.set_length(last + 1);
+                }
+                self.steps = last;
+                format!(
+                    "the run ends at tick {last}, {} after the trip (--trip-tail; \
+                     --continue-after-trip runs on)",
+                    humantime::format_duration(Duration::from_nanos(
+                        (last - tick).saturating_mul(self.period_ns)
+                    ))
+                )
+            }
+            None => "the run goes on to its end with zero force (--continue-after-trip)".to_owned(),
+        };
+        let text = format!(
+            "monitor: {head}: force zero, rig stopped ({}); the indexes stop here; {then}",
+            common::text::printable(link::protocol::trip_detail(text))
+        );
+        match &self.out {
+            Out::Bar(p) => p.println(text),
+            Out::Lines | Out::Off => eprintln!("{text}"),
+        }
+        self.tripped = Some(head);
     }
 
     /// Called on every pass of the monitor's loop: moves the bar, and when a status is due,
@@ -147,20 +203,25 @@ impl Status {
         if let Out::Bar(p) = &self.out {
             p.set_position(tick);
         }
+        // A trip is said even without a status (--no-progress): it changes what the run is.
+        self.trip(a);
         if matches!(self.out, Out::Off) || self.last.elapsed() < self.every {
             return;
         }
         self.last = Instant::now();
         let snap = Snapshot::of(a, self.period_ns, missed);
         self.warn(&snap, tick);
+        let line = match &self.tripped {
+            Some(head) => format!("{head} | {}", snap.line()),
+            None => snap.line(),
+        };
         match &self.out {
-            Out::Bar(p) => p.set_message(snap.line()),
+            Out::Bar(p) => p.set_message(line),
             Out::Lines => eprintln!(
-                "monitor: {} tick {}/{} | {}",
+                "monitor: {} tick {}/{} | {line}",
                 humantime::format_duration(Duration::from_secs(self.started.elapsed().as_secs())),
                 tick,
                 self.steps,
-                snap.line()
             ),
             Out::Off => {}
         }

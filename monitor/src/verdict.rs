@@ -231,9 +231,11 @@ impl Limits {
             checks.push(Check {
                 limit: "pendulum upright".to_owned(),
                 bound: "never falls (--allow-fall to allow)".to_owned(),
-                measured: report
-                    .fell_at_s
-                    .map_or_else(|| "upright".to_owned(), |t| format!("fell at {t:.3} s")),
+                measured: match (report.fell_at_s, report.indexes_cut_at_s) {
+                    (Some(t), _) => format!("fell at {t:.3} s"),
+                    (None, Some(cut)) => format!("upright until the trip at {cut:.3} s"),
+                    (None, None) => "upright".to_owned(),
+                },
                 held: report.fell_at_s.is_none(),
             });
         }

@@ -124,6 +124,7 @@ pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
     let t_ns = progress.ticks.saturating_sub(1) * inputs.scenario.tick_ns();
     let (end, error) = match &result {
         Ok(End::Finished) => (EndKind::Finished, None),
+        Ok(End::Tripped) => (EndKind::Tripped, None),
         Ok(End::Interrupted) => (EndKind::Interrupted, None),
         Err(e) => (EndKind::Error, Some(format!("{e:#}"))),
     };
@@ -224,6 +225,10 @@ fn session<R: Rig>(
                 }
             }
         });
+    let result = result.map(|end| match end {
+        End::Finished if plant.ended_by_trip() => End::Tripped,
+        end => end,
+    });
     plant.shut_down();
     // Lockstep: what the taps still hold (and every command that came in) reaches the monitor
     // before the plant's Stop.

@@ -45,6 +45,8 @@ pub struct Options {
 pub enum End {
     /// The scenario ran to its end.
     Finished,
+    /// A trip ended the run its tail after the trip (`PlantLoop::ended_by_trip`).
+    Tripped,
     /// SIGINT/SIGTERM.
     Interrupted,
 }

@@ -333,8 +333,14 @@ fn default_watchdog_ticks() -> u64 {
 #[test]
 fn a_lockstep_stall_as_long_as_the_default_watchdog_trips_it_and_a_shorter_one_does_not() {
     let w = default_watchdog_ticks();
-    // The trip fails the run unless allowed: a third run allows it.
-    for (ticks, trips, allow) in [(w - 1, false, false), (w, true, false), (w, true, true)] {
+    // The trip fails the run unless allowed: a third run allows it, a fourth also runs on
+    // after it (--continue-after-trip) instead of ending its tail (1 s) after it.
+    for (ticks, trips, allow, run_on) in [
+        (w - 1, false, false, false),
+        (w, true, false, false),
+        (w, true, true, false),
+        (w, true, true, true),
+    ] {
         let prefix = unique_prefix("stall-watchdog");
         let out = OutDir::new(&prefix);
         let ticks_arg = ticks.to_string();
@@ -350,6 +356,9 @@ fn a_lockstep_stall_as_long_as_the_default_watchdog_trips_it_and_a_shorter_one_d
         ];
         if allow {
             args.extend(["--allow-trip", "watchdog"]);
+        }
+        if run_on {
+            args.push("--continue-after-trip");
         }
         let (status, _, stderr) = run_with_limit(
             "stall-watchdog",
@@ -372,14 +381,52 @@ fn a_lockstep_stall_as_long_as_the_default_watchdog_trips_it_and_a_shorter_one_d
             rec.truth[2000].u_applied != 0.0,
             "held at the first missed cycle"
         );
+        let plant: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.path().join("plant.json")).unwrap())
+                .unwrap();
         if trips {
             // W ticks after the last fresh command: zero from 1999 + W on.
             let at = 1999 + w;
             assert_eq!(rep["trips"][0]["rule"], "watchdog", "stall of {ticks}");
             assert_eq!(rep["trips"][0]["tick"], at, "stall of {ticks}");
+            // The status names the trip as it happens, before the run's end and its verdict.
+            let said = stderr
+                .find(&format!(
+                    "TRIPPED watchdog at {:.3} s: force zero, rig stopped",
+                    at as f64 * 1e-3
+                ))
+                .unwrap_or_else(|| panic!("no TRIPPED status: {stderr}"));
+            assert!(stderr.find("verdict:").is_none_or(|v| said < v), "{stderr}");
+            // The run ends its tail (1 s) after the trip, or runs on to its end.
+            let last = if run_on { 5000 } else { at + 1000 };
+            assert_eq!(rep["ticks"].as_u64(), Some(last + 1), "{stderr}");
+            assert_eq!(rec.truth.len() as u64, last + 1);
+            assert_eq!(plant["end"], if run_on { "finished" } else { "tripped" });
             let at = usize::try_from(at).unwrap();
             assert!(rec.truth[at - 1].u_applied != 0.0, "held up to the trip");
             assert!(rec.truth[at..].iter().all(|t| t.u_applied == 0.0));
+            // Every tick from the trip on is flagged, none before; the indexes stop there.
+            assert!(rec.truth[at..].iter().all(link::PlantTruth::tripped));
+            assert!(!rec.truth[..at].iter().any(link::PlantTruth::tripped));
+            let cut = rep["indexes_cut_at_s"].as_f64().expect("cut");
+            assert!((cut - at as f64 * 1e-3).abs() < 1e-9, "{cut}");
+            let md = std::fs::read_to_string(out.path().join("report.md")).unwrap();
+            assert!(
+                md.contains("the indexes and the figures above stop at the safety trip at 2.099 s"),
+                "{md}"
+            );
+            // The in-process simulation of the recorded scenario trips, ends and cuts its
+            // indexes at the same ticks: bit-identical.
+            let toml =
+                monitor::record::read_scenario(&out.path().join("run.mcap")).expect("scenario");
+            let recorded = Scenario::from_toml_str(&toml).expect("the recorded scenario parses");
+            let (_, summary) = in_process(&recorded);
+            assert_eq!(summary.cut_at_tick, Some(at as u64));
+            assert_eq!(summary.steps, last);
+            assert_eq!(
+                rep["metrics"]["iae_x1"].as_f64().map(f64::to_bits),
+                Some(summary.indexes.iae_x1.to_bits())
+            );
         } else {
             assert!(
                 rep["trips"].as_array().unwrap().is_empty(),
@@ -387,8 +434,68 @@ fn a_lockstep_stall_as_long_as_the_default_watchdog_trips_it_and_a_shorter_one_d
                 rep["trips"]
             );
             assert_eq!(rep["missed_cycles"].as_u64(), Some(ticks));
+            assert_eq!(rep["ticks"].as_u64(), Some(5001));
+            assert!(rep.get("indexes_cut_at_s").is_none());
+            assert!(!stderr.contains("TRIPPED"), "{stderr}");
+            assert_eq!(plant["end"], "finished");
         }
     }
+}
+
+#[test]
+fn a_real_time_run_whose_watchdog_trips_says_so_and_ends_its_tail_after_the_trip() {
+    let prefix = unique_prefix("realtime-trip");
+    let out = OutDir::new(&prefix);
+    // The controller withholds 300 answers from measurement 1000 on: the watchdog (100 ms)
+    // trips during them, and the run ends 1 s after it, not at 30 s.
+    let (status, _, stderr) = run_with_limit(
+        "realtime-trip",
+        monitor_run(
+            &prefix,
+            out.path(),
+            &[
+                "--duration",
+                "30s",
+                "--stall-at",
+                "1000",
+                "--stall-ticks",
+                "300",
+            ],
+        ),
+        LIMIT,
+    );
+    // On a loaded machine the plant's own stalls (which the watchdog does not count) can let
+    // the pendulum fall first: then the `fallen` rule trips, which `--allow-fall` allows (exit
+    // 0). Either way the trip ends the run its tail after it.
+    let rep = report(out.path());
+    let rule = rep["trips"][0]["rule"]
+        .as_str()
+        .unwrap_or_else(|| panic!("no trip: {stderr}"));
+    assert!(matches!(rule, "watchdog" | "fallen"), "{rule}: {stderr}");
+    assert_eq!(
+        status.code(),
+        Some(if rule == "watchdog" { 3 } else { 0 }),
+        "{stderr}"
+    );
+    let at = rep["trips"][0]["tick"].as_u64().expect("trip tick");
+    // It ended long before its 30 s.
+    assert!(at < 20_000, "{at}");
+    let said = stderr
+        .find(&format!("TRIPPED {rule} at {:.3} s", at as f64 * 1e-3))
+        .unwrap_or_else(|| panic!("no TRIPPED status: {stderr}"));
+    assert!(
+        said < stderr.find("verdict").unwrap_or(stderr.len()),
+        "{stderr}"
+    );
+    assert_eq!(rep["ticks"].as_u64(), Some(at + 1001));
+    let cut = rep["indexes_cut_at_s"].as_f64().expect("cut");
+    assert!((cut - at as f64 * 1e-3).abs() < 1e-9, "{cut}");
+    let rec = read_run(out.path());
+    assert_eq!(rec.truth.last().map(|t| t.seq), Some(at + 1000));
+    let plant: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("plant.json")).unwrap())
+            .unwrap();
+    assert_eq!(plant["end"], "tripped");
 }
 
 #[test]

@@ -5,7 +5,8 @@
 //! [`RunAnalysis::push`] takes the records in the order they were received (which is the order
 //! the recorder writes them, and so the order a reader returns them). It owns:
 //! * the scorer of eqs 66-68 and the run statistics, from the plant's truth
-//!   (`common::sim::Scorer`);
+//!   (`common::sim::Scorer`), up to a safety trip (the first truth flagged
+//!   `PlantTruth::TRIPPED`; the LESO errors stop there too);
 //! * the LESO errors, truth joined with telemetry on the measurement sequence number
 //!   (`common::metrics::LesoErrors`);
 //! * the timing quantiles, from the stamps in the records ([`crate::timing::samples`]);
@@ -228,7 +229,11 @@ impl RunAnalysis {
         match r {
             Record::Truth(truth, _) => {
                 self.scorer.push(&TickRecord::from(truth));
-                self.leso.truth(truth.seq, truth.n1, truth.n2);
+                // The LESO's errors stop at a trip with the indexes: from it on the force it
+                // is told of is not the one applied.
+                if !truth.tripped() {
+                    self.leso.truth(truth.seq, truth.n1, truth.n2);
+                }
                 self.first_truth_stamp.get_or_insert(truth.stamp_ns);
                 self.last_truth_stamp = truth.stamp_ns;
                 self.first_tick.get_or_insert(truth.seq);
@@ -250,6 +255,11 @@ impl RunAnalysis {
             }
             Record::Measurement(..) | Record::Command(..) => {}
         }
+    }
+
+    /// The first safety trip the events announced so far: rule, tick, text.
+    pub fn first_trip(&self) -> Option<&(TripRule, u64, String)> {
+        self.trips.first()
     }
 
     /// The timing histograms so far (values in ns).

@@ -476,7 +476,7 @@ cdr_messages! {
         x: "rad, rad/s, m, m/s" "true state x1..x4",
         sensed: "rad, rad/s, m, m/s" "the perturbed values published (before latency)",
         valid: "" "bit i set: sensed[i] was valid",
-        flags: "" "bit 0 (STALLED): a tick of a plant stall, not sensed; bit 1 (FORCE_UNREPORTED): the rig did not report the force it applied, u_applied is the force written; was pad before v4",
+        flags: "" "bit 0 (STALLED): a tick of a plant stall, not sensed; bit 1 (FORCE_UNREPORTED): the rig did not report the force it applied, u_applied is the force written; bit 2 (TRIPPED): the safety supervisor had tripped by this tick, the force is zero, the indexes leave it out; was pad before v4",
         n1: "rad/s^2" "true matched disturbance (acts on x2)",
         n2: "m/s^2" "true unmatched disturbance (acts on x4)",
         u_applied: "N" "force applied from this tick to the next, as the rig reported it",
