@@ -562,7 +562,8 @@ pub struct RunSummary {
     /// The safety supervisor's trip, if it tripped.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub trip: Option<Trip>,
-    /// The first tick left out of `indexes` and `stats`: the supervisor had tripped at it
+    /// The first tick left out of `indexes`, and the last in `stats` (its state is what the
+    /// controller's forces brought about): the supervisor had tripped at it
     /// ([`TickRecord::tripped`]), and from it on the force is zero and the pendulum the rig's,
     /// not the controller's. `None`: every tick is in them.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -594,16 +595,22 @@ impl Scorer {
 
     /// Folds in one tick. The indexes and statistics stop at the first tick of a trip
     /// ([`TickRecord::tripped`]): they never mix a controlled run with the falling one after it.
+    /// The trip's own tick is in the statistics with its state, which the controller's forces
+    /// brought about (a `fallen` trip's angle is the fall), and out of the indexes, whose force
+    /// at it is the supervisor's zero.
     pub fn push(&mut self, r: &TickRecord) {
         self.missed = r.missed_cycles;
         self.steps = r.tick;
-        if r.tripped || self.cut_at_tick.is_some() {
-            self.cut_at_tick.get_or_insert(r.tick);
+        if self.cut_at_tick.is_some() {
             return;
         }
         let (e1, e3) = (r.x[0], r.x[2]);
-        self.indexes.push(r.tick, e1, e3, r.u_applied);
         self.stats.push(r.t_ns as f64 * 1e-9, e1, e3, r.u_applied);
+        if r.tripped {
+            self.cut_at_tick = Some(r.tick);
+            return;
+        }
+        self.indexes.push(r.tick, e1, e3, r.u_applied);
     }
 
     /// Whether the pendulum has fallen.

@@ -99,11 +99,11 @@ pub struct Report {
     pub stable: bool,
     /// When it fell [s], if it did.
     pub fell_at_s: Option<f64>,
-    /// The indexes (`metrics`) and the statistics of the truth (`stable`, `fell_at_s`,
-    /// `max_abs_u`, `peak_cart_error`) stop before this plant time [s]: the safety supervisor
-    /// tripped at it, and from it on the force is zero and the pendulum the rig's, not the
-    /// controller's (`common::sim::Scorer`). Absent when they cover every tick. The counts and
-    /// the timing cover the whole run.
+    /// The indexes (`metrics`) and the LESO errors stop before this plant time [s], and the
+    /// statistics of the truth (`stable`, `fell_at_s`, `max_abs_u`, `peak_cart_error`) end with
+    /// it: the safety supervisor tripped at it, and from it on the force is zero and the
+    /// pendulum the rig's, not the controller's (`common::sim::Scorer`). Absent when they cover
+    /// every tick. The counts and the timing cover the whole run.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub indexes_cut_at_s: Option<f64>,
     /// Largest |u| applied [N].

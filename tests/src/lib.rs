@@ -71,7 +71,9 @@ impl Drop for OutDir {
 
 /// A `monitor run` command on a unique prefix writing into `out`, with `--allow-fall`: the
 /// tests of a run's behaviour (trips, stalls, crashes, a loaded machine's real time) let the
-/// pendulum fall; the fall as a broken limit is tested on its own (tests/soak.rs).
+/// pendulum fall; the fall as a broken limit is tested on its own (tests/soak.rs). And with
+/// `--continue-after-trip` unless `args` set what a trip does themselves
+/// ([`continue_unless_asked`]).
 pub fn monitor_run(prefix: &str, out: &Path, args: &[&str]) -> Command {
     let mut c = Command::new(bin_dir().join("monitor"));
     c.arg("run")
@@ -82,6 +84,7 @@ pub fn monitor_run(prefix: &str, out: &Path, args: &[&str]) -> Command {
         .arg("--no-progress")
         .arg("--allow-fall")
         .args(no_rt_unless_asked(args))
+        .args(continue_unless_asked(args))
         .args(args)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
@@ -102,6 +105,22 @@ pub fn no_rt_unless_asked(args: &[&str]) -> &'static [&'static str] {
         &[]
     } else {
         &["--no-rt"]
+    }
+}
+
+/// `--continue-after-trip`, unless `args` set what a trip does (`--trip-tail`,
+/// `--continue-after-trip`). A run whose test is not about trips keeps its length when a loaded
+/// machine trips it (two cores, stress-ng and other runs beside it can hold a real-time plant back
+/// until the pendulum falls, the `fallen` rule that `--allow-fall` allows): its counts and its
+/// recording stay what the test expects. The tests of what a trip does give `--trip-tail`.
+pub fn continue_unless_asked(args: &[&str]) -> &'static [&'static str] {
+    if args
+        .iter()
+        .any(|a| matches!(*a, "--trip-tail" | "--continue-after-trip"))
+    {
+        &[]
+    } else {
+        &["--continue-after-trip"]
     }
 }
 

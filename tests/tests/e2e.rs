@@ -357,8 +357,11 @@ fn a_lockstep_stall_as_long_as_the_default_watchdog_trips_it_and_a_shorter_one_d
         if allow {
             args.extend(["--allow-trip", "watchdog"]);
         }
+        // The default tail, given (the tests' runs go on after a trip unless told).
         if run_on {
             args.push("--continue-after-trip");
+        } else {
+            args.extend(["--trip-tail", "1s"]);
         }
         let (status, _, stderr) = run_with_limit(
             "stall-watchdog",
@@ -460,6 +463,8 @@ fn a_real_time_run_whose_watchdog_trips_says_so_and_ends_its_tail_after_the_trip
                 "1000",
                 "--stall-ticks",
                 "300",
+                "--trip-tail",
+                "1s",
             ],
         ),
         LIMIT,

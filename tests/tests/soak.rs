@@ -253,57 +253,67 @@ fn a_fall_and_a_trip_are_broken_limits_of_monitor_run_unless_allowed() {
     let prefix = unique_prefix("run_fall");
     let _cleanup = KillOnDrop(prefix.clone());
     let out = OutDir::new(&prefix);
-    // A controller stall of 5 ticks trips a 2 ms watchdog: zero force, and the pendulum falls
-    // (deterministically, in lockstep).
+    // Lockstep, so each run is deterministic; the default trip tail ends each run 1 s after its
+    // trip.
     let run = |extra: &[&str]| {
         let mut c = Command::new(bin_dir().join("monitor"));
-        c.args([
-            "run",
-            "--clock",
-            "lockstep",
-            "--duration",
-            "5s",
-            "--stall-at",
-            "500",
-        ])
-        .args([
-            "--stall-ticks",
-            "5",
-            "--watchdog",
-            "2ms",
-            "--no-progress",
-            "--force",
-            "--prefix",
-            &prefix,
-        ])
-        .arg("--out")
-        .arg(out.path())
-        .args(extra);
+        c.args(["run", "--clock", "lockstep", "--duration", "5s"])
+            .args(["--no-progress", "--force", "--prefix", &prefix])
+            .arg("--out")
+            .arg(out.path())
+            .args(extra);
         run_with_limit("monitor", c, LIMIT)
     };
-    let (status, _, stderr) = run(&[]);
+    let broken = |r: &serde_json::Value| -> Vec<String> {
+        checks(r)
+            .into_iter()
+            .filter(|(_, held)| !held)
+            .map(|(n, _)| n)
+            .collect()
+    };
+    // Case 3's HRNTSMC falls by itself (the paper's Table 5): the fall and the supervisor's
+    // `fallen` trip it ends with are both broken limits; --allow-fall allows both.
+    let (status, _, stderr) = run(&["--case", "3"]);
     assert_eq!(status.code(), Some(3), "{stderr}");
     assert!(
         stderr.contains("limit broken: pendulum upright never falls"),
         "{stderr}"
     );
     let r = report(out.path());
-    let broken: Vec<String> = checks(&r)
-        .into_iter()
-        .filter(|(_, held)| !held)
-        .map(|(n, _)| n)
-        .collect();
-    assert_eq!(broken, ["safety trips", "pendulum upright"], "{r:#}");
-    // Allowing the fall leaves the watchdog's trip broken; allowing both ends well.
-    let (status, _, stderr) = run(&["--allow-fall"]);
+    assert_eq!(broken(&r), ["safety trips", "pendulum upright"], "{r:#}");
+    assert_eq!(r["trips"][0]["rule"], "fallen", "{r:#}");
+    assert!(r["fell_at_s"].is_number(), "{r:#}");
+    let (status, _, stderr) = run(&["--case", "3", "--allow-fall"]);
+    assert_eq!(status.code(), Some(0), "{stderr}");
+
+    // A controller stall of 5 ticks trips a 2 ms watchdog: the trip is broken, and the
+    // pendulum, which falls only after the trip with zero force, counts as upright until it.
+    let stall = [
+        "--stall-at",
+        "500",
+        "--stall-ticks",
+        "5",
+        "--watchdog",
+        "2ms",
+    ];
+    let (status, _, stderr) = run(&stall);
     assert_eq!(status.code(), Some(3), "{stderr}");
     assert!(
-        stderr.contains("limit broken: safety trips <= 0 (allowed: fallen)"),
+        stderr
+            .contains("limit broken: safety trips <= 0 (--allow-trip RULE to allow): 1 (watchdog"),
         "{stderr}"
     );
-    let (status, _, stderr) = run(&["--allow-fall", "--allow-trip", "watchdog"]);
+    let r = report(out.path());
+    assert_eq!(broken(&r), ["safety trips"], "{r:#}");
+    assert!(r["fell_at_s"].is_null(), "{r:#}");
+    assert!(
+        checks(&r).iter().any(|(n, _)| n == "pendulum upright"),
+        "{r:#}"
+    );
+    let mut allowed = stall.to_vec();
+    allowed.extend(["--allow-trip", "watchdog"]);
+    let (status, _, stderr) = run(&allowed);
     assert_eq!(status.code(), Some(0), "{stderr}");
-    assert!(report(out.path())["fell_at_s"].is_number());
 }
 
 #[test]
