@@ -116,7 +116,12 @@ fn analyze_gives_the_live_report_bit_for_bit_in_lockstep_with_faults_and_a_stall
 
 #[test]
 fn analyze_gives_the_live_report_bit_for_bit_in_real_time() {
-    let out = recorded_run("analyze-realtime", &["--duration", "2s"]);
+    let out = recorded_run(
+        "analyze-realtime",
+        // A loaded machine can hold a real-time controller back for the watchdog's 100 ms: its
+        // trip is part of what this test analyses, not a failure of it.
+        &["--duration", "2s", "--allow-trip", "watchdog"],
+    );
     let live = report_as_recorded(out.path());
     // Precondition: the recorder kept everything (its queue holds 13 s; the run is 2 s).
     assert_eq!(live["dropped"]["recorder_queue"].as_u64(), Some(0));
@@ -448,7 +453,12 @@ fn check_plot(a: &OutDir) {
 
 #[test]
 fn replay_of_a_real_time_run_reproduces_every_force_it_can_feed() {
-    let out = recorded_run("replay-realtime", &["--duration", "2s"]);
+    let out = recorded_run(
+        "replay-realtime",
+        // A loaded machine can hold a real-time controller back for the watchdog's 100 ms: its
+        // trip is part of what this test analyses, not a failure of it.
+        &["--duration", "2s", "--allow-trip", "watchdog"],
+    );
     let file = out.path().join("run.mcap");
     let (code, stdout, err) = monitor(&args(&["replay", &file.display().to_string(), "--json"]));
     let r = json(&stdout);
