@@ -2,7 +2,7 @@
 //! [`Analysis`] (the fold over its records) and its [`RunFacts`] (the supervisor's provenance),
 //! the same whether built live by `monitor run` or from the file by `monitor analyze`.
 
-use crate::analysis::events::{EventSummary, StallSummary};
+use crate::analysis::events::{EventSummary, MAX_LISTED, StallSummary};
 use crate::analysis::{Analysis, Window};
 use crate::baseline::Baseline;
 use crate::provenance::{Resident, RunFacts};
@@ -945,8 +945,16 @@ impl Report {
             .map(|(k, n)| format!("{k} {n}"))
             .collect();
         let _ = writeln!(o, "- events: {} ({})", self.events.count, kinds.join(", "));
-        // Every event that is not part of the start-up and stop handshake, one line each.
+        // Every event that is not part of the start-up and stop handshake, one line each, up to
+        // MARKDOWN_EVENTS; how many more there are (of every kind, listed or omitted in
+        // report.json) from the counts per kind.
         let routine = ["ready", "start", "stop"];
+        let notable = self.events.count
+            - routine
+                .iter()
+                .filter_map(|k| self.events.by_kind.get(*k))
+                .sum::<u64>();
+        let mut shown = 0;
         for e in self
             .events
             .list
@@ -962,6 +970,14 @@ impl Report {
                 e.kind,
                 printable(&e.text),
                 e.value
+            );
+            shown += 1;
+        }
+        if notable > shown {
+            let _ = writeln!(
+                o,
+                "  - … and {} more (report.json lists the first {MAX_LISTED} events)",
+                notable - shown
             );
         }
     }
@@ -980,5 +996,57 @@ impl Report {
     /// `report.json` as a string.
     pub fn json(&self) -> Result<String> {
         Ok(serde_json::to_string_pretty(self)?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis::RunAnalysis;
+    use crate::record::Record;
+    use common::control::ControllerKind;
+    use link::{RunEvent, RunEventKind};
+
+    /// The report of a lockstep run whose only records are a start, `n` missed-cycles events
+    /// and a stop.
+    fn report_with_events(n: u64) -> Report {
+        let s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+        let mut fold = RunAnalysis::new(&s, Clock::Lockstep);
+        let event = |kind, seq| {
+            Record::Event(
+                RunEvent {
+                    seq,
+                    ..RunEvent::new(kind, "x")
+                },
+                seq,
+            )
+        };
+        fold.push(&event(RunEventKind::Start, 0));
+        for k in 1..=n {
+            fold.push(&event(RunEventKind::MissedCycles, k));
+        }
+        fold.push(&event(RunEventKind::Stop, n + 1));
+        Report::build(&s, Clock::Lockstep, &fold.analysis(), None)
+    }
+
+    #[test]
+    fn the_event_list_says_how_many_more_events_there_are() {
+        // 1200 notable events: 20 listed, the rest counted, those past report.json's list too.
+        let md = report_with_events(1200).markdown();
+        assert_eq!(
+            md.matches("missed-cycles: x (value 0)").count(),
+            MARKDOWN_EVENTS
+        );
+        assert!(
+            md.contains("  - … and 1180 more (report.json lists the first 1000 events)\n"),
+            "{md}"
+        );
+        // All of them listed: no such line.
+        let md = report_with_events(MARKDOWN_EVENTS as u64).markdown();
+        assert_eq!(
+            md.matches("missed-cycles: x (value 0)").count(),
+            MARKDOWN_EVENTS
+        );
+        assert!(!md.contains("more (report.json"), "{md}");
     }
 }

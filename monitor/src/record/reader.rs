@@ -334,12 +334,17 @@ impl RunFile {
                 .take(5)
                 .map(|(i, at)| format!("chunk {i} at byte {at}"))
                 .collect();
+            let more = zero.len() - listed.len();
             where_.push(format!(
                 "{} of {} chunks ({}{})",
                 zero.len(),
                 counts.chunks,
                 listed.join(", "),
-                if zero.len() > 5 { ", ..." } else { "" }
+                if more > 0 {
+                    format!(", … and {more} more")
+                } else {
+                    String::new()
+                }
             ));
         }
         if self.data_crc_is_zero() {
@@ -1399,6 +1404,28 @@ mod tests {
             said.contains("zero CRCs in 1 of 1 chunks")
                 && said.contains("may leave them")
                 && said.contains("checked by nothing"),
+            "{said}"
+        );
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_long_list_of_zero_crc_chunks_says_how_many_more_there_are() {
+        let dir = scratch_dir("reader-zero-crc-list");
+        let (path, _) = recording(&dir, 100);
+        let f = RunFile::open(&path).unwrap();
+        // 8 zero chunk CRCs: 5 named, 3 counted.
+        let counts = Counts {
+            chunks: 9,
+            zero_crc_chunks: (0..8).map(|i| (i, 1000 * i as u64)).collect(),
+            ..f.for_each(|_| {}).unwrap()
+        };
+        let said = f.unchecked(&counts).unwrap();
+        assert!(
+            said.contains(
+                "8 of 9 chunks (chunk 0 at byte 0, chunk 1 at byte 1000, chunk 2 at byte 2000, \
+                 chunk 3 at byte 3000, chunk 4 at byte 4000, … and 3 more)"
+            ),
             "{said}"
         );
         std::fs::remove_dir_all(dir).unwrap();
