@@ -10,10 +10,25 @@
 //! * With another controller (`--controller`, the paper's gains for the recorded case) or other
 //!   gains (`--scenario FILE`: its controller and readings), it reports what that controller
 //!   would have commanded on the same data: its forces against the recorded ones, and the
-//!   indexes that follow from the forces alone (ECI and AICE at 1 ms and 100 ms, over the
-//!   answered measurements). The IAE needs the plant's response to the new forces, which a
-//!   recording does not have: it is not computed. This is how a new controller is tried on
-//!   data recorded from a real rig.
+//!   indexes that follow from the forces alone (ECI and AICE at 1 ms and 100 ms, max |u|). The
+//!   IAE needs the plant's response to the new forces, which a recording does not have: it is
+//!   not computed. This is how a new controller is tried on data recorded from a real rig.
+//!
+//! # Applied and commanded force
+//!
+//! Every force figure is labelled with the force it is of:
+//! * **applied**: what the plant's truth says the rig applied (`u_applied`), over its ticks: the
+//!   figures `monitor analyze` reports (`metrics.eci`, …, `max_abs_u`), from the same fold
+//!   (`common::sim::Scorer` over every truth, in file order), so the two always agree;
+//! * **commanded**: what the recorded controller commanded, and what the replayed one would
+//!   have, over the answered measurements. After a safety trip the plant applies zero
+//!   whatever the controller commands, and the two part.
+//!
+//! The span is the same for both: a commanded force is scored at the tick of the measurement it
+//! answers, joined with that tick's truth, through the same `Scorer` (the force put in the
+//! place of the applied one). Whatever ticks the `Scorer` leaves out of the indexes (a safety
+//! trip's, once it cuts there), it leaves out of the commanded figures too. A measurement whose
+//! truth the recording lacks (lost on its link) is not scored.
 //!
 //! A measurement the controller answered but the monitor did not record (lost on its link)
 //! cannot be fed: the replay counts it, and from the first one on its controller state differs
@@ -25,10 +40,11 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use common::control::ControllerKind;
-use common::metrics::{PaperIndexValues, PaperIndexes};
 use common::scenario::Scenario;
-use common::sim::{ControllerLoop, Measured};
-use link::{ForceCommand, Measurement, Telemetry};
+use common::sim::{ControllerLoop, Measured, RunSummary, Scorer, TickRecord};
+use common::text::printable;
+use link::protocol::trip_of;
+use link::{ForceCommand, Measurement, PlantTruth, Telemetry};
 use serde::Serialize;
 
 use crate::analyze::{BadInput, RecordedRun};
@@ -94,37 +110,60 @@ pub struct Replay {
     pub telemetry_compared: u64,
     /// The first force that differs, if any.
     pub first_divergence: Option<Divergence>,
-    /// Largest |replayed - recorded| force [N].
+    /// Largest |replayed - recorded| commanded force, over every command replayed [N].
     pub max_abs_du: f64,
-    /// RMS of replayed - recorded force [N].
+    /// RMS of replayed - recorded commanded force, over every command replayed [N].
     pub rms_du: f64,
-    /// Largest |force| replayed [N].
-    pub max_abs_u: f64,
-    /// The indexes of the recorded forces, over the answered measurements (IAE: not used).
+    /// The first safety trip the recording's events announce (its text: rule, tick, what), if
+    /// any: from its tick on, the plant applied zero force whatever was commanded.
+    pub trip: Option<String>,
+    /// The force the plant applied, from its truth: the figures `monitor analyze` reports.
+    pub applied_indexes: ForceIndexes,
+    /// The force the recorded controller commanded, over the answered measurements.
     pub recorded_indexes: ForceIndexes,
-    /// The same for the replayed forces.
+    /// The force the replayed controller commanded, over the same measurements.
     pub replayed_indexes: ForceIndexes,
     /// Every force bit for bit as recorded (with the same controller: the verdict).
     pub reproduced: bool,
 }
 
-/// The indexes that follow from forces alone.
+/// Which force a figure is of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Force {
+    /// The force the plant applied (its truth's `u_applied`).
+    Applied,
+    /// The force a controller commanded.
+    Commanded,
+}
+
+/// The indexes that follow from forces alone, of one force.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ForceIndexes {
+    /// The force they are of.
+    pub force: Force,
+    /// The 1 ms samples scored: ticks (applied) or answered measurements (commanded).
+    pub samples: u64,
     /// ECI [N], 1 ms samples.
     pub eci: f64,
     /// AICE [N], u sampled every 100 ms.
     pub aice_100ms: f64,
     /// AICE [N], 1 ms samples.
     pub aice_1ms: f64,
+    /// Largest |u| [N].
+    pub max_abs_u: f64,
 }
 
-impl From<PaperIndexValues> for ForceIndexes {
-    fn from(v: PaperIndexValues) -> Self {
+impl ForceIndexes {
+    /// The force figures of a `Scorer`'s summary.
+    fn of(force: Force, s: &RunSummary) -> Self {
         Self {
-            eci: v.eci,
-            aice_100ms: v.aice_100ms,
-            aice_1ms: v.aice_1ms,
+            force,
+            samples: s.indexes.at_1ms.n,
+            eci: s.indexes.eci,
+            aice_100ms: s.indexes.aice_100ms,
+            aice_1ms: s.indexes.aice_1ms,
+            max_abs_u: s.stats.max_abs_u,
         }
     }
 }
@@ -169,17 +208,7 @@ pub fn run(a: &ReplayArgs) -> Result<Replay> {
             Ok(w)
         })
         .transpose()?;
-    let mut replay = Replayer {
-        ctrl: ControllerLoop::new(&scenario),
-        acc: Acc::new(&run.scenario),
-        measurements: BTreeMap::new(),
-        telemetry: BTreeMap::new(),
-        commands: VecDeque::new(),
-        newest_measurement: None,
-        newest_telemetry: None,
-        csv,
-        csv_error: None,
-    };
+    let mut replay = Replayer::new(&run.scenario, &scenario, csv);
     run.for_each(|r| replay.push(r))?;
     replay.drain(true);
     if let Some(e) = replay.csv_error {
@@ -188,25 +217,51 @@ pub fn run(a: &ReplayArgs) -> Result<Replay> {
     if let Some(mut w) = replay.csv {
         w.flush()?;
     }
-    Ok(replay.acc.finish(a, &run.scenario, &scenario, same))
+    Ok(replay
+        .acc
+        .finish(a.file.clone(), &run.scenario, &scenario, same))
 }
 
 /// Feeds the recorded measurements to the controller as the recorded commands answered them,
-/// streaming: a command waits (in file order) until its measurement and its telemetry have been
-/// read, or are known to be missing.
+/// streaming: a command waits (in file order) until its measurement, its telemetry and the truth
+/// of its measurement's tick have been read, or are known to be missing.
 struct Replayer {
     ctrl: ControllerLoop,
     acc: Acc,
     measurements: BTreeMap<u64, Measurement>,
     telemetry: BTreeMap<u64, Telemetry>,
+    /// The truth of the ticks whose commands may still come, by tick.
+    truths: BTreeMap<u64, PlantTruth>,
     commands: VecDeque<ForceCommand>,
     newest_measurement: Option<u64>,
     newest_telemetry: Option<u64>,
+    newest_truth: Option<u64>,
     csv: Option<csv::Writer<std::fs::File>>,
     csv_error: Option<csv::Error>,
 }
 
 impl Replayer {
+    /// A replay of a run of `recorded` into the controller of `replayed`.
+    fn new(
+        recorded: &Scenario,
+        replayed: &Scenario,
+        csv: Option<csv::Writer<std::fs::File>>,
+    ) -> Self {
+        Self {
+            ctrl: ControllerLoop::new(replayed),
+            acc: Acc::new(recorded),
+            measurements: BTreeMap::new(),
+            telemetry: BTreeMap::new(),
+            truths: BTreeMap::new(),
+            commands: VecDeque::new(),
+            newest_measurement: None,
+            newest_telemetry: None,
+            newest_truth: None,
+            csv,
+            csv_error: None,
+        }
+    }
+
     fn push(&mut self, r: &Record) {
         match r {
             Record::Measurement(m, _) => {
@@ -217,8 +272,25 @@ impl Replayer {
                 self.newest_telemetry = self.newest_telemetry.max(Some(t.seq));
                 self.telemetry.insert(t.seq, *t);
             }
+            Record::Truth(t, _) => {
+                self.acc.applied.push(&TickRecord::from(t));
+                let newest = self.newest_truth.max(Some(t.seq)).unwrap_or(t.seq);
+                self.newest_truth = Some(newest);
+                self.truths.insert(t.seq, *t);
+                // A command that has not come within WAIT_FOR ticks finds its truth missing.
+                while let Some(e) = self.truths.first_entry()
+                    && *e.key() + WAIT_FOR < newest
+                {
+                    e.remove();
+                }
+            }
             Record::Command(c, _) => self.commands.push_back(*c),
-            Record::Truth(..) | Record::Event(..) => return,
+            Record::Event(e, _) => {
+                if let Some((_, _, text)) = trip_of(e) {
+                    self.acc.trip.get_or_insert(text);
+                }
+                return;
+            }
         }
         self.drain(false);
     }
@@ -234,26 +306,39 @@ impl Replayer {
             let t_known = self.telemetry.contains_key(&c.seq)
                 || end
                 || self.newest_telemetry.is_some_and(|n| n > c.seq);
-            if !(m_known && t_known) {
+            let truth_known = self.truths.contains_key(&c.answers_seq)
+                || end
+                || self
+                    .newest_truth
+                    .is_some_and(|n| n > c.answers_seq + WAIT_FOR);
+            if !(m_known && t_known && truth_known) {
                 return;
             }
             self.commands.pop_front();
             let m = self.measurements.get(&c.answers_seq).copied();
             let tel = self.telemetry.get(&c.seq).copied();
+            let truth = self.truths.get(&c.answers_seq).copied();
             // The controller answers in order: nothing before these is needed again.
             self.measurements = self.measurements.split_off(&(c.answers_seq + 1));
             self.telemetry = self.telemetry.split_off(&(c.seq + 1));
-            self.feed(m.as_ref(), &c, tel.as_ref());
+            self.truths = self.truths.split_off(&(c.answers_seq + 1));
+            self.feed(m.as_ref(), &c, tel.as_ref(), truth.as_ref());
         }
     }
 
-    fn feed(&mut self, m: Option<&Measurement>, c: &ForceCommand, tel: Option<&Telemetry>) {
+    fn feed(
+        &mut self,
+        m: Option<&Measurement>,
+        c: &ForceCommand,
+        tel: Option<&Telemetry>,
+        truth: Option<&PlantTruth>,
+    ) {
         let Some(m) = m else {
             self.acc.missing += 1;
             return;
         };
         let out = self.ctrl.answer(&Measured::from(m));
-        self.acc.answer(m.seq, c.u, out.u);
+        self.acc.answer(m.seq, c.u, out.u, truth);
         if let Some(t) = tel {
             self.acc.telemetry(t, &out);
         }
@@ -281,9 +366,14 @@ struct Acc {
     first: Option<Divergence>,
     max_du: f64,
     sum_du2: f64,
-    max_u: f64,
-    recorded: PaperIndexes,
-    replayed_ix: PaperIndexes,
+    /// The applied force, over every truth: `monitor analyze`'s fold of it.
+    applied: Scorer,
+    /// The recorded commanded force, each at its measurement's tick.
+    recorded: Scorer,
+    /// The replayed commanded force, the same.
+    replayed_ix: Scorer,
+    /// The first trip's text.
+    trip: Option<String>,
 }
 
 impl Acc {
@@ -297,13 +387,16 @@ impl Acc {
             first: None,
             max_du: 0.0,
             sum_du2: 0.0,
-            max_u: 0.0,
-            recorded: PaperIndexes::new(s.tick_ns(), s.duration_s / 2.0),
-            replayed_ix: PaperIndexes::new(s.tick_ns(), s.duration_s / 2.0),
+            applied: Scorer::new(s),
+            recorded: Scorer::new(s),
+            replayed_ix: Scorer::new(s),
+            trip: None,
         }
     }
 
-    fn answer(&mut self, seq: u64, recorded: f64, replayed: f64) {
+    /// One replayed command: the `recorded` force commanded for measurement `seq`, the
+    /// `replayed` one, and the truth of its tick, if the recording has it.
+    fn answer(&mut self, seq: u64, recorded: f64, replayed: f64, truth: Option<&PlantTruth>) {
         self.replayed += 1;
         if recorded.to_bits() == replayed.to_bits() {
             self.identical += 1;
@@ -317,9 +410,19 @@ impl Acc {
         let du = replayed - recorded;
         self.max_du = self.max_du.max(du.abs());
         self.sum_du2 += du * du;
-        self.max_u = self.max_u.max(replayed.abs());
-        self.recorded.push(seq, 0.0, 0.0, recorded);
-        self.replayed_ix.push(seq, 0.0, 0.0, replayed);
+        if let Some(t) = truth {
+            // Scored as the applied force of its tick is, so the same ticks are left out.
+            let tick = TickRecord::from(t);
+            for (scorer, u) in [
+                (&mut self.recorded, recorded),
+                (&mut self.replayed_ix, replayed),
+            ] {
+                scorer.push(&TickRecord {
+                    u_applied: u,
+                    ..tick
+                });
+            }
+        }
     }
 
     fn telemetry(&mut self, t: &Telemetry, out: &common::control::Output) {
@@ -336,16 +439,10 @@ impl Acc {
         self.identical_telemetry += u64::from(same);
     }
 
-    fn finish(
-        self,
-        a: &ReplayArgs,
-        recorded: &Scenario,
-        replayed: &Scenario,
-        same: bool,
-    ) -> Replay {
+    fn finish(self, file: PathBuf, recorded: &Scenario, replayed: &Scenario, same: bool) -> Replay {
         let n = self.replayed.max(1) as f64;
         Replay {
-            file: a.file.clone(),
+            file,
             recorded_controller: recorded.controller.kind().name(),
             replayed_controller: replayed.controller.kind().name(),
             same_controller: same,
@@ -357,9 +454,10 @@ impl Acc {
             first_divergence: self.first,
             max_abs_du: self.max_du,
             rms_du: (self.sum_du2 / n).sqrt(),
-            max_abs_u: self.max_u,
-            recorded_indexes: self.recorded.values().into(),
-            replayed_indexes: self.replayed_ix.values().into(),
+            trip: self.trip,
+            applied_indexes: ForceIndexes::of(Force::Applied, &self.applied.summary(0)),
+            recorded_indexes: ForceIndexes::of(Force::Commanded, &self.recorded.summary(0)),
+            replayed_indexes: ForceIndexes::of(Force::Commanded, &self.replayed_ix.summary(0)),
             reproduced: same
                 && self.missing == 0
                 && self.replayed > 0
@@ -419,32 +517,157 @@ impl Replay {
                 d.seq, d.recorded_u, d.replayed_u
             );
         }
+        if let Some(t) = &self.trip {
+            let _ = writeln!(
+                o,
+                "SAFETY TRIP: {}: from its tick on, the plant applied zero force whatever was \
+                 commanded",
+                printable(t)
+            );
+        }
         let _ = writeln!(
             o,
-            "force difference replayed - recorded: max |du| {:.4} N, rms {:.4} N; replayed max \
-             |u| {:.3} N",
-            self.max_abs_du, self.rms_du, self.max_abs_u
-        );
-        let (r, p) = (&self.recorded_indexes, &self.replayed_indexes);
-        let _ = writeln!(
-            o,
-            "\n| forces over the answered measurements | ECI [N] | AICE@100ms [N] | AICE@1ms [N] \
-             |\n|---|---|---|---|\n| recorded ({}) | {:.4} | {:.4} | {:.5} |\n| replayed ({}) | \
-             {:.4} | {:.4} | {:.5} |",
-            self.recorded_controller,
-            r.eci,
-            r.aice_100ms,
-            r.aice_1ms,
-            self.replayed_controller,
-            p.eci,
-            p.aice_100ms,
-            p.aice_1ms
+            "commanded force, replayed - recorded, over every command: max |du| {:.4} N, rms \
+             {:.4} N",
+            self.max_abs_du, self.rms_du
         );
         let _ = writeln!(
             o,
-            "\nThe IAE needs the plant's response to the replayed forces, which the recording \
-             does not have: it is not computed."
+            "\n| force | samples | ECI [N] | AICE@100ms [N] | AICE@1ms [N] | max \\|u\\| [N] \
+             |\n|---|---|---|---|---|---|"
+        );
+        for (what, unit, ix) in [
+            (
+                "applied (the plant's truth: analyze's figures)".to_owned(),
+                "ticks",
+                &self.applied_indexes,
+            ),
+            (
+                format!("commanded, recorded ({})", self.recorded_controller),
+                "measurements",
+                &self.recorded_indexes,
+            ),
+            (
+                format!("commanded, replayed ({})", self.replayed_controller),
+                "measurements",
+                &self.replayed_indexes,
+            ),
+        ] {
+            let _ = writeln!(
+                o,
+                "| {what} | {} {unit} | {:.4} | {:.4} | {:.5} | {:.2} |",
+                ix.samples, ix.eci, ix.aice_100ms, ix.aice_1ms, ix.max_abs_u
+            );
+        }
+        let _ = writeln!(
+            o,
+            "\nApplied is the force the rig applied; commanded, the force a controller commanded \
+             for each answered measurement, scored at its tick. They part where the rig did not \
+             apply the command: after a safety trip (zero force), a force it clamped. The IAE \
+             needs the plant's response to the replayed forces, which the recording does not \
+             have: it is not computed."
         );
         o
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use link::{RunEvent, RunEventKind};
+
+    /// A run of 10 ticks whose controller commanded 2 N for every measurement, and whose
+    /// plant applied it until a trip at tick 5 and zero from then on; the truth of tick 3 is
+    /// lost.
+    fn replayed_tripped_run() -> Replay {
+        let s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+        let mut r = Replayer::new(&s, &s, None);
+        for k in 0..10_u64 {
+            let t_ns = k * 1_000_000;
+            let x = [0.01, 0.0, 0.0, 0.0];
+            r.push(&Record::Measurement(
+                Measurement {
+                    seq: k,
+                    t_ns,
+                    x,
+                    valid: 0b1111,
+                    ..Measurement::default()
+                },
+                t_ns,
+            ));
+            r.push(&Record::Command(
+                ForceCommand {
+                    seq: k,
+                    answers_seq: k,
+                    t_ns,
+                    u: 2.0,
+                    ..ForceCommand::default()
+                },
+                t_ns,
+            ));
+            if k == 5 {
+                let mut e = RunEvent::new(
+                    RunEventKind::Trip,
+                    "watchdog at tick 5: no fresh command for 100 ms",
+                );
+                e.value = 5;
+                r.push(&Record::Event(e, t_ns));
+            }
+            if k != 3 {
+                let t = PlantTruth {
+                    seq: k,
+                    t_ns,
+                    x,
+                    u_applied: if k < 5 { 2.0 } else { 0.0 },
+                    ..PlantTruth::default()
+                };
+                r.push(&Record::Truth(t, t_ns));
+            }
+        }
+        r.drain(true);
+        r.acc.finish(PathBuf::from("run.mcap"), &s, &s, true)
+    }
+
+    #[test]
+    fn applied_and_commanded_force_are_scored_apart_over_the_same_ticks() {
+        let r = replayed_tripped_run();
+        assert_eq!(r.replayed, 10);
+        let (a, c) = (r.applied_indexes, r.recorded_indexes);
+        assert_eq!((a.force, c.force), (Force::Applied, Force::Commanded));
+        // The 9 ticks with a truth: applied 2 N at ticks 0, 1, 2 and 4, zero from 5 on.
+        assert_eq!(
+            (a.samples, c.samples, r.replayed_indexes.samples),
+            (9, 9, 9)
+        );
+        // ECI = (4 * 2 N) / 9; AICE = the one step of 2 N, from tick 4 to 5, / 9.
+        assert!((a.eci - 8.0 / 9.0).abs() < 1e-12, "{a:?}");
+        assert!((a.aice_1ms - 2.0 / 9.0).abs() < 1e-12, "{a:?}");
+        // Commanded: 2 N at every one of them, no step.
+        assert!((c.eci - 2.0).abs() < 1e-12, "{c:?}");
+        assert!(c.aice_1ms.abs() < 1e-12, "{c:?}");
+        assert!((a.max_abs_u - 2.0).abs() < 1e-12 && (c.max_abs_u - 2.0).abs() < 1e-12);
+        assert_eq!(
+            r.trip.as_deref(),
+            Some("watchdog at tick 5: no fresh command for 100 ms")
+        );
+    }
+
+    #[test]
+    fn the_summary_labels_every_force_figure() {
+        let text = replayed_tripped_run().summary();
+        assert!(
+            text.contains("SAFETY TRIP: watchdog at tick 5: no fresh command for 100 ms"),
+            "{text}"
+        );
+        assert!(
+            text.contains("| applied (the plant's truth: analyze's figures) | 9 ticks | 0.8889 |"),
+            "{text}"
+        );
+        assert!(
+            text.contains("| commanded, recorded (hrntsmc) | 9 measurements | 2.0000 |"),
+            "{text}"
+        );
+        assert!(text.contains("| commanded, replayed (hrntsmc) | 9 measurements |"));
+        assert!(text.contains("commanded force, replayed - recorded, over every command"));
     }
 }

@@ -29,11 +29,11 @@ pub struct Metrics {
     pub iae_x1: f64,
     /// IAE of x3 over the 1 ms samples [m].
     pub iae_x3: f64,
-    /// ECI over the 1 ms samples [N].
+    /// ECI of the force applied (the truth's `u_applied`) over the 1 ms samples [N].
     pub eci: f64,
-    /// AICE with u sampled every 100 ms [N].
+    /// AICE of the force applied, sampled every 100 ms [N].
     pub aice_100ms: f64,
-    /// AICE with u sampled every 1 ms [N].
+    /// AICE of the force applied, sampled every 1 ms [N].
     pub aice_1ms: f64,
 }
 
@@ -688,12 +688,12 @@ impl Report {
         );
         let _ = writeln!(
             o,
-            "| IAE x1 [rad] | IAE x3 [m] | ECI [N] | AICE@100ms [N] | AICE@1ms [N] |\n|---|---|---|---|---|\n| {:.4} | {:.4} | {:.4} | {:.4} | {:.5} |\n",
+            "| IAE x1 [rad] | IAE x3 [m] | ECI applied [N] | AICE@100ms applied [N] | AICE@1ms applied [N] |\n|---|---|---|---|---|\n| {:.4} | {:.4} | {:.4} | {:.4} | {:.5} |\n",
             m.iae_x1, m.iae_x3, m.eci, m.aice_100ms, m.aice_1ms
         );
         let _ = writeln!(
             o,
-            "- stable: {}{}; max |u| {:.2} N; peak |e3| {:.3} m; guard activations {}",
+            "- stable: {}{}; max |u| applied {:.2} N; peak |e3| {:.3} m; guard activations {}",
             self.stable,
             self.fell_at_s
                 .map_or_else(String::new, |t| format!(" (fell at {t:.2} s)")),

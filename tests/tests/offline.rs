@@ -472,3 +472,76 @@ fn replay_of_a_real_time_run_reproduces_every_force_it_can_feed() {
         monitor::record::read_counts(&file).unwrap()["/command"]
     );
 }
+
+#[test]
+fn replay_and_analyze_agree_on_the_applied_force_of_a_tripped_run() {
+    // A controller stall of 300 ticks: the watchdog trips 100 ms into it, the plant applies
+    // zero force from then on, and the pendulum falls while the controller commands its limit.
+    let out = recorded_run(
+        "replay-tripped",
+        &[
+            "--clock",
+            "lockstep",
+            "--duration",
+            "5s",
+            "--stall-at",
+            "2000",
+            "--stall-ticks",
+            "300",
+            "--allow-trip",
+            "watchdog",
+        ],
+    );
+    let file = out.path().join("run.mcap");
+    let file_s = file.display().to_string();
+    let analyzed = analyze(&file, &[]);
+    let (code, stdout, err) = monitor(&args(&["replay", &file_s, "--json"]));
+    assert_eq!(code, Some(0), "{err}");
+    let r = json(&stdout);
+    assert!(
+        r["trip"]
+            .as_str()
+            .unwrap()
+            .starts_with("watchdog at tick 2099"),
+        "{r}"
+    );
+    // The applied force, as both measure it: the same numbers, bit for bit.
+    let applied = &r["applied_indexes"];
+    assert_eq!(applied["force"], "applied");
+    for (replayed, analyzed) in [
+        (&applied["eci"], &analyzed["metrics"]["eci"]),
+        (&applied["aice_100ms"], &analyzed["metrics"]["aice_100ms"]),
+        (&applied["aice_1ms"], &analyzed["metrics"]["aice_1ms"]),
+        (&applied["max_abs_u"], &analyzed["max_abs_u"]),
+    ] {
+        assert_eq!(
+            replayed.as_f64().map(f64::to_bits),
+            analyzed.as_f64().map(f64::to_bits),
+            "replay {replayed}, analyze {analyzed}"
+        );
+    }
+    for k in ["recorded_indexes", "replayed_indexes"] {
+        assert_eq!(r[k]["force"], "commanded", "{k}");
+    }
+    // And as they print it: analyze's ECI is replay's applied one, each labelled.
+    let (code, text, err) = monitor(&args(&["replay", &file_s]));
+    assert_eq!(code, Some(0), "{err}");
+    let eci = format!("{:.4}", analyzed["metrics"]["eci"].as_f64().unwrap());
+    assert!(
+        text.contains(&format!(
+            "| applied (the plant's truth: analyze's figures) | {} ticks | {eci} |",
+            applied["samples"]
+        )),
+        "{text}"
+    );
+    assert!(text.contains("| commanded, recorded (hrntsmc) |"), "{text}");
+    assert!(
+        text.contains("SAFETY TRIP: watchdog at tick 2099"),
+        "{text}"
+    );
+    let (code, report, err) = monitor(&args(&["analyze", &file_s]));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(report.contains("| ECI applied [N] |"), "{report}");
+    assert!(report.contains(&format!("| {eci} |")), "{report}");
+    assert!(report.contains("; max |u| applied "), "{report}");
+}
