@@ -473,6 +473,16 @@ fn replay_of_a_real_time_run_reproduces_every_force_it_can_feed() {
     );
 }
 
+/// The row of `metric` in `compare --json`'s rows.
+fn compared_row<'a>(c: &'a serde_json::Value, metric: &str) -> &'a serde_json::Value {
+    c["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["metric"] == metric)
+        .unwrap_or_else(|| panic!("no row {metric} in {c}"))
+}
+
 #[test]
 fn replay_and_analyze_agree_on_the_applied_force_of_a_tripped_run() {
     // A controller stall of 300 ticks: the watchdog trips 100 ms into it, the plant applies
@@ -544,4 +554,96 @@ fn replay_and_analyze_agree_on_the_applied_force_of_a_tripped_run() {
     assert!(report.contains("| ECI applied [N] |"), "{report}");
     assert!(report.contains(&format!("| {eci} |")), "{report}");
     assert!(report.contains("; max |u| applied "), "{report}");
+}
+
+#[test]
+fn compare_names_the_rig_and_shows_what_a_clock_lacks_as_na() {
+    let sim = recorded_run("compare-sim", &["--duration", "1s"]);
+    let lockstep = recorded_run(
+        "compare-lockstep",
+        &["--clock", "lockstep", "--duration", "1s"],
+    );
+    // Lockstep, so that a loaded machine loses no reading (real time over the wire can trip
+    // link_lost beside other tests).
+    let emulator = recorded_run(
+        "compare-emulator",
+        &[
+            "--clock",
+            "lockstep",
+            "--duration",
+            "1s",
+            "--rig",
+            "emulator",
+        ],
+    );
+    let file = |o: &OutDir| o.path().join("run.mcap").display().to_string();
+
+    // Real time against lockstep: the clock differs, lockstep's paced timing is n/a.
+    let (code, out, err) = monitor(&args(&["compare", &file(&sim), &file(&lockstep), "--json"]));
+    assert_eq!(code, Some(0), "{err}");
+    let c = json(&out);
+    assert_eq!(
+        c["run_differences"],
+        serde_json::json!([["clock", ["realtime", "lockstep"]]])
+    );
+    for metric in [
+        "tick_lateness p99.9 [us]",
+        "wake p50 [us]",
+        "achieved rate [Hz]",
+    ] {
+        let row = compared_row(&c, metric);
+        assert!(row["values"][0].as_f64().is_some(), "{row}");
+        assert_eq!(row["values"][1], serde_json::Value::Null, "{row}");
+        assert_eq!(row["delta_pct"][1], serde_json::Value::Null, "{row}");
+    }
+    let ticks = compared_row(&c, "ticks");
+    assert_eq!(ticks["kind"], "count");
+    assert_eq!(ticks["values"][1].as_f64(), Some(1001.0));
+    let (code, md, err) = monitor(&args(&["compare", &file(&sim), &file(&lockstep)]));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(md.contains("- clock: realtime | lockstep\n"), "{md}");
+    assert!(
+        md.lines()
+            .any(|l| l.starts_with("| tick_lateness p50 [us] |")
+                && l.ends_with("| n/a | n/a | n/a |")),
+        "{md}"
+    );
+    assert!(
+        md.lines()
+            .any(|l| l.starts_with("| ticks |") && l.contains("| 1001 |")),
+        "{md}"
+    );
+    assert!(!md.contains("-100.0 |\n| tick_lateness"), "{md}");
+
+    // The simulation against the emulator: the rig differs and is named, with its wire.
+    let (code, out, err) = monitor(&args(&[
+        "compare",
+        &file(&lockstep),
+        &file(&emulator),
+        "--json",
+    ]));
+    assert_eq!(code, Some(0), "{err}");
+    let c = json(&out);
+    assert_eq!(
+        c["run_differences"],
+        serde_json::json!([["rig", ["sim", "emulator"]]])
+    );
+    assert_eq!(c["rigs"][0]["rig"], "sim");
+    let over = c["rigs"][1]["over"].as_str().unwrap();
+    assert!(
+        over.starts_with("udp://127.0.0.1:") && !over.contains('?'),
+        "{over}"
+    );
+    let wire = compared_row(&c, "wire round trip p50 [us]");
+    assert_eq!(wire["values"][0], serde_json::Value::Null, "{wire}");
+    assert!(wire["values"][1].as_f64().unwrap() > 0.0, "{wire}");
+    let (code, md, err) = monitor(&args(&["compare", &file(&lockstep), &file(&emulator)]));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(md.contains("), rig sim in plant-proc\n"), "{md}");
+    assert!(
+        md.contains(&format!("), rig emulator over {over}\n")),
+        "{md}"
+    );
+    assert!(md.contains("- rig: sim | emulator\n"), "{md}");
+    assert!(md.contains("| wire round trip p99.9 [us] | n/a |"), "{md}");
 }
