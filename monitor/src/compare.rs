@@ -139,24 +139,37 @@ pub fn run(a: &CompareArgs) -> Result<Comparison> {
             &toml::Value::try_from(&run.scenario).unwrap_or(toml::Value::Boolean(false)),
         ));
     }
-    let how: Vec<BTreeMap<String, String>> = reports
-        .iter()
-        .zip(&rigs)
-        .map(|(r, rig)| {
-            BTreeMap::from([
-                ("clock".to_owned(), r.clock.to_owned()),
-                ("rig".to_owned(), rig.rig.clone()),
-            ])
-        })
-        .collect();
-    Ok(Comparison {
-        files: a.files.clone(),
-        run_differences: differences(&how),
-        scenario_differences: differences(&scenarios),
-        rows: rows(&reports),
-        rigs,
-        reports,
-    })
+    Ok(Comparison::new(a.files.clone(), reports, rigs, &scenarios))
+}
+
+impl Comparison {
+    /// The comparison of the `reports` of `files`, whose runs had `rigs` and `scenarios`
+    /// ([`flatten`]ed).
+    fn new(
+        files: Vec<PathBuf>,
+        reports: Vec<Report>,
+        rigs: Vec<RunRig>,
+        scenarios: &[BTreeMap<String, String>],
+    ) -> Self {
+        let how: Vec<BTreeMap<String, String>> = reports
+            .iter()
+            .zip(&rigs)
+            .map(|(r, rig)| {
+                BTreeMap::from([
+                    ("clock".to_owned(), r.clock.to_owned()),
+                    ("rig".to_owned(), rig.rig.clone()),
+                ])
+            })
+            .collect();
+        Self {
+            files,
+            run_differences: differences(&how),
+            scenario_differences: differences(scenarios),
+            rows: rows(&reports),
+            rigs,
+            reports,
+        }
+    }
 }
 
 /// A TOML value as `dotted.key = value` pairs.
@@ -511,32 +524,11 @@ mod tests {
     }
 
     fn comparison(reports: Vec<Report>, rigs: Vec<RunRig>) -> Comparison {
-        let how: Vec<BTreeMap<String, String>> = reports
-            .iter()
-            .zip(&rigs)
-            .map(|(r, g)| {
-                BTreeMap::from([
-                    ("clock".to_owned(), r.clock.to_owned()),
-                    ("rig".to_owned(), g.rig.clone()),
-                ])
-            })
+        let files = (1..=reports.len())
+            .map(|i| PathBuf::from(format!("{i}.mcap")))
             .collect();
-        Comparison {
-            files: (1..=reports.len())
-                .map(|i| PathBuf::from(format!("{i}.mcap")))
-                .collect(),
-            rows: rows(&reports),
-            run_differences: differences(&how),
-            scenario_differences: Vec::new(),
-            rigs,
-            reports,
-        }
-    }
-
-    fn line<'a>(md: &'a str, metric: &str) -> &'a str {
-        md.lines()
-            .find(|l| l.starts_with(&format!("| {metric} |")))
-            .unwrap_or_else(|| panic!("no row {metric} in\n{md}"))
+        let scenarios = vec![BTreeMap::new(); reports.len()];
+        Comparison::new(files, reports, rigs, &scenarios)
     }
 
     #[test]
@@ -558,29 +550,18 @@ mod tests {
             .insert("monitor_lag", quantiles(63_865.0, 155_451.0, 300_003));
         let sim = || RunRig::of(Some("sim"), Some("sim"));
         let md = comparison(vec![rt, ls], vec![sim(), sim()]).markdown();
-        assert_eq!(line(&md, "ticks"), "| ticks | 100001 | 100001 | 0 | +0.0 |");
-        assert_eq!(
-            line(&md, "missed cycles"),
-            "| missed cycles | 20 | 0 | -20 | -100.0 |"
-        );
-        assert_eq!(line(&md, "stable"), "| stable | yes | yes | same | n/a |");
-        assert_eq!(
-            line(&md, "achieved rate [Hz]"),
-            "| achieved rate [Hz] | 999.5 | n/a | n/a | n/a |"
-        );
-        assert_eq!(
-            line(&md, "tick_lateness p50 [us]"),
-            "| tick_lateness p50 [us] | 19.00 | n/a | n/a | n/a |"
-        );
-        // Large values as integers, not 1.009e5; (155451 - 100923.4) / 100923.4 = +54.0 %.
-        assert_eq!(
-            line(&md, "monitor_lag p99.9 [us]"),
-            "| monitor_lag p99.9 [us] | 100923 | 155451 | +54528 | +54.0 |"
-        );
-        assert_eq!(
-            line(&md, "max \\|u\\| applied [N]"),
-            "| max \\|u\\| applied [N] | 0 | 0 | 0 | +0.0 |"
-        );
+        for want in [
+            "| ticks | 100001 | 100001 | 0 | +0.0 |",
+            "| missed cycles | 20 | 0 | -20 | -100.0 |",
+            "| stable | yes | yes | same | n/a |",
+            "| achieved rate [Hz] | 999.5 | n/a | n/a | n/a |",
+            "| tick_lateness p50 [us] | 19.00 | n/a | n/a | n/a |",
+            // Large values as integers, not 1.009e5; (155451 - 100923.4) / 100923.4 = +54.0 %.
+            "| monitor_lag p99.9 [us] | 100923 | 155451 | +54528 | +54.0 |",
+            "| max \\|u\\| applied [N] | 0 | 0 | 0 | +0.0 |",
+        ] {
+            assert!(md.lines().any(|l| l == want), "no line {want} in\n{md}");
+        }
         assert!(
             md.contains("The runs differ in:\n- clock: realtime | lockstep\n"),
             "{md}"
@@ -632,18 +613,13 @@ mod tests {
             "{md}"
         );
         // The first run has no provenance (no counts): n/a, never a 0 or -100 %.
-        assert_eq!(
-            line(&md, "rig readings missing (late or lost, recorded invalid)"),
-            "| rig readings missing (late or lost, recorded invalid) | n/a | 186 | n/a | n/a |"
-        );
-        assert_eq!(
-            line(&md, "wire round trip p50 [us]"),
-            "| wire round trip p50 [us] | n/a | 56.00 | n/a | n/a |"
-        );
-        assert_eq!(
-            line(&md, "wire round trip p99.9 [us]"),
-            "| wire round trip p99.9 [us] | n/a | 492.0 | n/a | n/a |"
-        );
+        for want in [
+            "| rig readings missing (late or lost, recorded invalid) | n/a | 186 | n/a | n/a |",
+            "| wire round trip p50 [us] | n/a | 56.00 | n/a | n/a |",
+            "| wire round trip p99.9 [us] | n/a | 492.0 | n/a | n/a |",
+        ] {
+            assert!(md.lines().any(|l| l == want), "no line {want} in\n{md}");
+        }
     }
 
     #[test]
