@@ -21,14 +21,15 @@
 //!   figures `monitor analyze` reports (`metrics.eci`, …, `max_abs_u`), from the same fold
 //!   (`common::sim::Scorer` over every truth, in file order), so the two always agree;
 //! * **commanded**: what the recorded controller commanded, and what the replayed one would
-//!   have, over the answered measurements. After a safety trip the plant applies zero
-//!   whatever the controller commands, and the two part.
+//!   have, over the answered measurements. They part where the rig did not apply the command
+//!   (a force it clamped).
 //!
 //! The span is the same for both: a commanded force is scored at the tick of the measurement it
 //! answers, joined with that tick's truth, through the same `Scorer` (the force put in the
-//! place of the applied one). Whatever ticks the `Scorer` leaves out of the indexes (a safety
-//! trip's, once it cuts there), it leaves out of the commanded figures too. A measurement whose
-//! truth the recording lacks (lost on its link) is not scored.
+//! place of the applied one). The ticks the `Scorer` leaves out of the indexes, those from a
+//! safety trip on (their truth flagged `TRIPPED`), it leaves out of the commanded figures too
+//! ([`Replay::cut_at_tick`]). A measurement whose truth the recording lacks (lost on its link)
+//! is not scored.
 //!
 //! A measurement the controller answered but the monitor did not record (lost on its link)
 //! cannot be fed: the replay counts it, and from the first one on its controller state differs
@@ -117,6 +118,11 @@ pub struct Replay {
     /// The first safety trip the recording's events announce (its text: rule, tick, what), if
     /// any: from its tick on, the plant applied zero force whatever was commanded.
     pub trip: Option<String>,
+    /// The first tick left out of every force figure below (`common::sim::RunSummary::
+    /// cut_at_tick`): the safety trip's, whose truth is flagged `TRIPPED`; `None` when every
+    /// tick is in them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cut_at_tick: Option<u64>,
     /// The force the plant applied, from its truth: the figures `monitor analyze` reports.
     pub applied_indexes: ForceIndexes,
     /// The force the recorded controller commanded, over the answered measurements.
@@ -441,6 +447,7 @@ impl Acc {
 
     fn finish(self, file: PathBuf, recorded: &Scenario, replayed: &Scenario, same: bool) -> Replay {
         let n = self.replayed.max(1) as f64;
+        let applied = self.applied.summary(0);
         Replay {
             file,
             recorded_controller: recorded.controller.kind().name(),
@@ -455,7 +462,8 @@ impl Acc {
             max_abs_du: self.max_du,
             rms_du: (self.sum_du2 / n).sqrt(),
             trip: self.trip,
-            applied_indexes: ForceIndexes::of(Force::Applied, &self.applied.summary(0)),
+            cut_at_tick: applied.cut_at_tick,
+            applied_indexes: ForceIndexes::of(Force::Applied, &applied),
             recorded_indexes: ForceIndexes::of(Force::Commanded, &self.recorded.summary(0)),
             replayed_indexes: ForceIndexes::of(Force::Commanded, &self.replayed_ix.summary(0)),
             reproduced: same
@@ -525,12 +533,25 @@ impl Replay {
                 printable(t)
             );
         }
+        if let Some(k) = self.cut_at_tick {
+            let _ = writeln!(
+                o,
+                "the force figures below stop before tick {k}, the trip's, as analyze's do: from \
+                 it on the force is zero and the pendulum the rig's, not the controller's"
+            );
+        }
         let _ = writeln!(
             o,
             "commanded force, replayed - recorded, over every command: max |du| {:.4} N, rms \
              {:.4} N",
             self.max_abs_du, self.rms_du
         );
+        self.markdown_forces(&mut o);
+        o
+    }
+
+    /// The table of the force figures, applied and commanded, for [`summary`](Self::summary).
+    fn markdown_forces(&self, o: &mut String) {
         let _ = writeln!(
             o,
             "\n| force | samples | ECI [N] | AICE@100ms [N] | AICE@1ms [N] | max \\|u\\| [N] \
@@ -563,11 +584,10 @@ impl Replay {
             o,
             "\nApplied is the force the rig applied; commanded, the force a controller commanded \
              for each answered measurement, scored at its tick. They part where the rig did not \
-             apply the command: after a safety trip (zero force), a force it clamped. The IAE \
-             needs the plant's response to the replayed forces, which the recording does not \
-             have: it is not computed."
+             apply the command: a force it clamped, or after a safety trip in a recording whose \
+             truth does not flag it (zero force). The IAE needs the plant's response to the \
+             replayed forces, which the recording does not have: it is not computed."
         );
-        o
     }
 }
 
@@ -576,15 +596,18 @@ mod tests {
     use super::*;
     use link::{RunEvent, RunEventKind};
 
-    /// A run of 10 ticks whose controller commanded 2 N for every measurement, and whose
-    /// plant applied it until a trip at tick 5 and zero from then on; the truth of tick 3 is
-    /// lost.
-    fn replayed_tripped_run() -> Replay {
+    /// A run of 10 ticks whose controller commanded 2 N for measurements 0..=3 and 3 N from 4
+    /// on, and whose plant applied each at its tick until a watchdog trip at tick 5 and zero
+    /// from then on; the truth of tick 3 is lost. With `flagged`, the truth flags every tick
+    /// from the trip on `TRIPPED` (a recording of today); without, the trip is only an event
+    /// (a recording from before the flag).
+    fn replayed_tripped_run(flagged: bool) -> Replay {
         let s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
         let mut r = Replayer::new(&s, &s, None);
         for k in 0..10_u64 {
             let t_ns = k * 1_000_000;
             let x = [0.01, 0.0, 0.0, 0.0];
+            let u = if k < 4 { 2.0 } else { 3.0 };
             r.push(&Record::Measurement(
                 Measurement {
                     seq: k,
@@ -600,7 +623,7 @@ mod tests {
                     seq: k,
                     answers_seq: k,
                     t_ns,
-                    u: 2.0,
+                    u,
                     ..ForceCommand::default()
                 },
                 t_ns,
@@ -614,11 +637,17 @@ mod tests {
                 r.push(&Record::Event(e, t_ns));
             }
             if k != 3 {
+                let tripped = k >= 5;
                 let t = PlantTruth {
                     seq: k,
                     t_ns,
                     x,
-                    u_applied: if k < 5 { 2.0 } else { 0.0 },
+                    u_applied: if tripped { 0.0 } else { u },
+                    flags: if tripped && flagged {
+                        PlantTruth::TRIPPED
+                    } else {
+                        0
+                    },
                     ..PlantTruth::default()
                 };
                 r.push(&Record::Truth(t, t_ns));
@@ -629,23 +658,21 @@ mod tests {
     }
 
     #[test]
-    fn applied_and_commanded_force_are_scored_apart_over_the_same_ticks() {
-        let r = replayed_tripped_run();
+    fn applied_and_commanded_force_are_scored_over_the_same_ticks_up_to_the_trip() {
+        let r = replayed_tripped_run(true);
         assert_eq!(r.replayed, 10);
         let (a, c) = (r.applied_indexes, r.recorded_indexes);
         assert_eq!((a.force, c.force), (Force::Applied, Force::Commanded));
-        // The 9 ticks with a truth: applied 2 N at ticks 0, 1, 2 and 4, zero from 5 on.
-        assert_eq!(
-            (a.samples, c.samples, r.replayed_indexes.samples),
-            (9, 9, 9)
-        );
-        // ECI = (4 * 2 N) / 9; AICE = the one step of 2 N, from tick 4 to 5, / 9.
-        assert!((a.eci - 8.0 / 9.0).abs() < 1e-12, "{a:?}");
-        assert!((a.aice_1ms - 2.0 / 9.0).abs() < 1e-12, "{a:?}");
-        // Commanded: 2 N at every one of them, no step.
-        assert!((c.eci - 2.0).abs() < 1e-12, "{c:?}");
-        assert!(c.aice_1ms.abs() < 1e-12, "{c:?}");
-        assert!((a.max_abs_u - 2.0).abs() < 1e-12 && (c.max_abs_u - 2.0).abs() < 1e-12);
+        // Ticks 0, 1, 2 and 4 (3's truth is lost; 5 on are the trip's): 2, 2, 2, 3 N applied
+        // and commanded alike. ECI = 9 N / 4; AICE = the one step of 1 N / 4.
+        for ix in [a, c, r.replayed_indexes] {
+            assert_eq!(ix.samples, 4, "{ix:?}");
+        }
+        for ix in [a, c] {
+            assert!((ix.eci - 2.25).abs() < 1e-12, "{ix:?}");
+            assert!((ix.aice_1ms - 0.25).abs() < 1e-12, "{ix:?}");
+            assert!((ix.max_abs_u - 3.0).abs() < 1e-12, "{ix:?}");
+        }
         assert_eq!(
             r.trip.as_deref(),
             Some("watchdog at tick 5: no fresh command for 100 ms")
@@ -653,21 +680,43 @@ mod tests {
     }
 
     #[test]
+    fn the_figures_say_where_they_stop() {
+        assert_eq!(replayed_tripped_run(true).cut_at_tick, Some(5));
+        assert_eq!(replayed_tripped_run(false).cut_at_tick, None);
+        let text = replayed_tripped_run(true).summary();
+        assert!(
+            text.contains("the force figures below stop before tick 5, the trip's"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn without_the_trip_flag_applied_and_commanded_part_at_the_trip() {
+        let r = replayed_tripped_run(false);
+        let (a, c) = (r.applied_indexes, r.recorded_indexes);
+        // All 9 ticks with a truth: applied 2, 2, 2, 3, then 0 five times; commanded 3 N
+        // from tick 4 on. ECI applied = 9 N / 9; commanded = (3 * 2 + 6 * 3) N / 9.
+        assert_eq!((a.samples, c.samples), (9, 9));
+        assert!((a.eci - 1.0).abs() < 1e-12, "{a:?}");
+        assert!((c.eci - 24.0 / 9.0).abs() < 1e-12, "{c:?}");
+    }
+
+    #[test]
     fn the_summary_labels_every_force_figure() {
-        let text = replayed_tripped_run().summary();
+        let text = replayed_tripped_run(true).summary();
         assert!(
             text.contains("SAFETY TRIP: watchdog at tick 5: no fresh command for 100 ms"),
             "{text}"
         );
         assert!(
-            text.contains("| applied (the plant's truth: analyze's figures) | 9 ticks | 0.8889 |"),
+            text.contains("| applied (the plant's truth: analyze's figures) | 4 ticks | 2.2500 |"),
             "{text}"
         );
         assert!(
-            text.contains("| commanded, recorded (hrntsmc) | 9 measurements | 2.0000 |"),
+            text.contains("| commanded, recorded (hrntsmc) | 4 measurements | 2.2500 |"),
             "{text}"
         );
-        assert!(text.contains("| commanded, replayed (hrntsmc) | 9 measurements |"));
+        assert!(text.contains("| commanded, replayed (hrntsmc) | 4 measurements |"));
         assert!(text.contains("commanded force, replayed - recorded, over every command"));
     }
 }

@@ -515,8 +515,12 @@ fn replay_and_analyze_agree_on_the_applied_force_of_a_tripped_run() {
             .starts_with("watchdog at tick 2099"),
         "{r}"
     );
+    // Both stop at the trip, and say so.
+    assert_eq!(r["cut_at_tick"].as_u64(), Some(2099), "{r}");
+    assert_eq!(analyzed["indexes_cut_at_s"].as_f64(), Some(2.099));
     // The applied force, as both measure it: the same numbers, bit for bit.
     let applied = &r["applied_indexes"];
+    assert_eq!(applied["samples"].as_u64(), Some(2099), "{applied}");
     assert_eq!(applied["force"], "applied");
     for (replayed, analyzed) in [
         (&applied["eci"], &analyzed["metrics"]["eci"]),
@@ -547,6 +551,10 @@ fn replay_and_analyze_agree_on_the_applied_force_of_a_tripped_run() {
     assert!(text.contains("| commanded, recorded (hrntsmc) |"), "{text}");
     assert!(
         text.contains("SAFETY TRIP: watchdog at tick 2099"),
+        "{text}"
+    );
+    assert!(
+        text.contains("the force figures below stop before tick 2099, the trip's"),
         "{text}"
     );
     let (code, report, err) = monitor(&args(&["analyze", &file_s]));
