@@ -275,6 +275,13 @@ fn metrics(r: &Report) -> Vec<Metric> {
         Metric::value("LESO n2 error rms [m/s^2]", leso.n2_err_rms),
         Metric::value("LESO n2 error max [m/s^2]", leso.n2_err_max),
         Metric::count("ticks", r.ticks),
+        // The indexes and statistics above end there (common::sim::Scorer).
+        Metric::new(
+            "indexes stop at the safety trip [s]",
+            Kind::Value,
+            r.indexes_cut_at_s,
+        )
+        .where_any(),
         // Ticks released on time per second: lockstep releases none on a clock.
         Metric::new(
             "achieved rate [Hz]",
@@ -435,7 +442,7 @@ impl Comparison {
         {
             let _ = writeln!(
                 o,
-                "- run {}: {} ({}, {}, case {}, {} clock, seed {}), rig {}",
+                "- run {}: {} ({}, {}, case {}, {} clock, seed {}), rig {}{}",
                 i + 1,
                 printable(&f.display().to_string()),
                 printable(&r.scenario),
@@ -443,7 +450,11 @@ impl Comparison {
                 r.case.map_or_else(|| "-".to_owned(), |c| c.to_string()),
                 r.clock,
                 r.seed,
-                printable(&rig.describe())
+                printable(&rig.describe()),
+                r.trips.first().map_or_else(String::new, |t| format!(
+                    "; SAFETY TRIP: {}",
+                    printable(&t.text)
+                ))
             );
         }
         if !self.run_differences.is_empty() {
@@ -620,6 +631,39 @@ mod tests {
         ] {
             assert!(md.lines().any(|l| l == want), "no line {want} in\n{md}");
         }
+    }
+
+    #[test]
+    fn a_tripped_run_says_so_and_where_its_indexes_stop() {
+        let whole = report(link::Clock::Lockstep);
+        let mut tripped = report(link::Clock::Lockstep);
+        tripped.trips.push(crate::report::TripLine {
+            rule: common::safety::TripRule::Watchdog,
+            tick: 4099,
+            text: "watchdog at tick 4099: no fresh command for 100 ms".to_owned(),
+        });
+        tripped.indexes_cut_at_s = Some(4.099);
+        let sim = || RunRig::of(Some("sim"), Some("sim"));
+        let md = comparison(vec![whole, tripped], vec![sim(), sim()]).markdown();
+        assert!(
+            md.contains(
+                "rig sim in plant-proc; SAFETY TRIP: watchdog at tick 4099: no fresh command for \
+                 100 ms\n"
+            ),
+            "{md}"
+        );
+        assert!(
+            md.lines()
+                .any(|l| l == "| indexes stop at the safety trip [s] | n/a | 4.099 | n/a | n/a |"),
+            "{md}"
+        );
+        // Without a trip in any run, no such row.
+        let md = comparison(
+            vec![report(link::Clock::Lockstep), report(link::Clock::Lockstep)],
+            vec![sim(), sim()],
+        )
+        .markdown();
+        assert!(!md.contains("indexes stop at"), "{md}");
     }
 
     #[test]
