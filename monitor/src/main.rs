@@ -261,10 +261,13 @@ fn replay_cmd(a: &replay::ReplayArgs) -> Result<ExitCode> {
 }
 
 fn plot_cmd(a: &plot::PlotArgs) -> Result<ExitCode> {
-    let files = plot::run(a)?;
+    let plotted = plot::run(a)?;
+    for note in &plotted.notes {
+        emit(&format!("{note}\n"))?;
+    }
     emit(&format!(
         "wrote {} figures to {}\n",
-        files.len(),
+        plotted.files.len(),
         a.out.display()
     ))?;
     Ok(ExitCode::SUCCESS)

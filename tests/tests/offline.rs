@@ -472,3 +472,188 @@ fn replay_of_a_real_time_run_reproduces_every_force_it_can_feed() {
         monitor::record::read_counts(&file).unwrap()["/command"]
     );
 }
+
+/// The texts of an SVG file written by `plotters` (each `<text …>` element's content).
+fn svg_texts(path: &Path) -> Vec<String> {
+    let svg = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|t| {
+            let (_, rest) = t.split_once('>')?;
+            Some(rest.split("</text>").next()?.trim().to_owned())
+        })
+        .collect()
+}
+
+/// `monitor plot FILE --out DIR EXTRA…`: exit code, stdout, stderr.
+fn plot_into(file: &Path, dir: &Path, extra: &[&str]) -> (Option<i32>, String, String) {
+    let mut a = args(&[
+        "plot",
+        &file.display().to_string(),
+        "--out",
+        &dir.display().to_string(),
+    ]);
+    a.extend(args(extra));
+    monitor(&a)
+}
+
+#[test]
+fn plot_marks_a_trip_and_by_default_ends_a_second_after_it() {
+    // A 20-tick controller stall at tick 2000 trips the 5 ms watchdog; the pendulum then
+    // falls. Whether the run goes on after its trip, and how long, is not this test's: it
+    // takes the run's end from the file.
+    let prefix = unique_prefix("plot-trip");
+    let out = OutDir::new(&prefix);
+    let run = monitor_run(
+        &prefix,
+        out.path(),
+        &[
+            "--clock",
+            "lockstep",
+            "--duration",
+            "6s",
+            "--stall-at",
+            "2000",
+            "--stall-ticks",
+            "20",
+            "--watchdog",
+            "5ms",
+            "--allow-trip",
+            "watchdog",
+            "--allow-fall",
+        ],
+    );
+    let (status, _, stderr) = run_with_limit("plot-trip", run, LIMIT);
+    assert!(
+        matches!(status.code(), Some(0 | 3)),
+        "monitor run: {status}\n{stderr}"
+    );
+    let file = out.path().join("run.mcap");
+    let live = report(out.path());
+    let trips = live["trips"].as_array().expect("trips");
+    assert_eq!(trips.len(), 1, "{}", live["trips"]);
+    assert_eq!(trips[0]["rule"], "watchdog");
+    // 1 kHz: the trip's tick in ms is its plant time.
+    let trip_s = trips[0]["tick"].as_u64().unwrap() as f64 * 1e-3;
+    let end_s = monitor::record::read_records(&file)
+        .unwrap()
+        .iter()
+        .filter_map(|r| match r {
+            monitor::record::Record::Truth(t, _) => Some(t.t_ns),
+            _ => None,
+        })
+        .max()
+        .unwrap() as f64
+        * 1e-9;
+    let secs = |s: f64| {
+        let t = format!("{s:.3}");
+        t.trim_end_matches('0').trim_end_matches('.').to_owned()
+    };
+
+    // By default: up to 1 s after the trip, said on stdout and in every title.
+    let figs = out.path().join("figures");
+    let (code, stdout, err) = plot_into(&file, &figs, &[]);
+    assert_eq!(code, Some(0), "{err}");
+    let angle = svg_texts(&figs.join("angle_error.svg"));
+    let window = format!(
+        "0-{} s of {} s: until 1 s after the trip",
+        secs(trip_s + 1.0),
+        secs(end_s)
+    );
+    if trip_s + 1.0 < end_s {
+        assert!(
+            stdout.contains(&format!(
+                "the run tripped (watchdog) at {trip_s:.3} s: plotted 0-{} s",
+                secs(trip_s + 1.0)
+            )) && stdout.contains("--whole plots the whole run"),
+            "{stdout}"
+        );
+        assert!(
+            angle.iter().any(|t| t.starts_with(&window)),
+            "no {window:?} in {angle:?}"
+        );
+        assert!(
+            svg_texts(&figs.join("timing.svg")).contains(&window),
+            "the timing's title names the window too"
+        );
+    } else {
+        // The run ended within a second of its trip: nothing to cut.
+        assert!(!stdout.contains("plotted"), "{stdout}");
+    }
+    // Every time plot marks the run's one trip, labelled with its rule, and says what the
+    // mark is.
+    for name in ["angle_error", "cart_error", "force", "leso_n1", "leso_n2"] {
+        let texts = svg_texts(&figs.join(format!("{name}.svg")));
+        let marks = texts.iter().filter(|t| t.starts_with("trip: ")).count();
+        assert_eq!(marks, trips.len(), "{name}: {texts:?}");
+        assert!(texts.contains(&"trip: watchdog".to_owned()), "{name}");
+        assert!(
+            texts.iter().any(|t| t.starts_with("safety trip")),
+            "{name}: no legend entry for the trip"
+        );
+    }
+    // Lockstep: the timing figure says why it has no lateness, segments or period.
+    let timing = svg_texts(&figs.join("timing.svg")).join(" ");
+    assert!(
+        timing.contains("lockstep clock: ticks are not paced"),
+        "{timing}"
+    );
+    assert!(!timing.contains("period 1 ms"), "{timing}");
+
+    // --whole: all of it, nothing said; an asked window is named and marks only what is in it.
+    let whole = out.path().join("whole");
+    let (code, stdout, err) = plot_into(&file, &whole, &["--whole"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(!stdout.contains("plotted"), "{stdout}");
+    let texts = svg_texts(&whole.join("angle_error.svg"));
+    assert!(!texts.iter().any(|t| t.contains(" s of ")), "{texts:?}");
+    assert!(texts.contains(&"trip: watchdog".to_owned()));
+    let asked = out.path().join("asked");
+    let (code, _, err) = plot_into(&file, &asked, &["--from", "1", "--to", "1.5s"]);
+    assert_eq!(code, Some(0), "{err}");
+    let texts = svg_texts(&asked.join("force.svg"));
+    let named = format!("1-1.5 s of {} s", secs(end_s));
+    assert!(texts.contains(&named), "no {named:?} in {texts:?}");
+    assert!(!texts.iter().any(|t| t.starts_with("trip: ")), "{texts:?}");
+    // --whole with a window is refused as bad input.
+    let (code, _, err) = plot_into(&file, &asked, &["--whole", "--to", "3"]);
+    assert_eq!(code, Some(2), "{err}");
+}
+
+#[test]
+fn plot_of_a_real_time_run_draws_the_round_trip_segments_against_the_period() {
+    let out = recorded_run("plot-realtime", &["--duration", "2s"]);
+    let figs = out.path().join("figures");
+    let (code, _, err) = plot_into(&out.path().join("run.mcap"), &figs, &[]);
+    assert_eq!(code, Some(0), "{err}");
+    let texts = svg_texts(&figs.join("timing.svg"));
+    let legend = |name: &str| {
+        texts
+            .iter()
+            .any(|t| t.starts_with(&format!("{name} (n = ")))
+    };
+    for name in [
+        "tick_lateness (late_release)",
+        "round_trip",
+        "round_trip: wake",
+        "round_trip: compute",
+        "round_trip: delivery",
+    ] {
+        assert!(legend(name), "no {name} in {texts:?}");
+    }
+    // The period of the 1 kHz scenario, in the legend and on its line.
+    assert_eq!(
+        texts.iter().filter(|t| *t == "period 1 ms").count(),
+        2,
+        "{texts:?}"
+    );
+    let other = svg_texts(&figs.join("timing_other.svg"));
+    for name in ["controller_exec", "force_age", "monitor_lag"] {
+        assert!(
+            other
+                .iter()
+                .any(|t| t.starts_with(&format!("{name} (n = "))),
+            "no {name} in {other:?}"
+        );
+    }
+}
