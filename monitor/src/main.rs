@@ -65,8 +65,12 @@ enum Cmd {
     /// one reproduces its forces bit for bit; another shows what it would have
     /// commanded on the same data.
     Replay(replay::ReplayArgs),
-    /// Draws a recorded run's figures (errors, force, LESO estimates, timing
-    /// percentiles) as PNG and SVG.
+    /// Draws a recorded run's figures (errors, force, LESO estimates with the
+    /// trips, stalls and fall marked; timing percentiles against the period) as
+    /// PNG and SVG.
+    ///
+    /// A run that tripped or fell is drawn up to 1 s after its first trip or
+    /// fall, and says so; --whole draws all of it, --from/--to a window.
     Plot(plot::PlotArgs),
     /// Writes one CSV file per channel of a recorded run, with a header row
     /// naming each field and unit.

@@ -500,7 +500,7 @@ fn plot_into(file: &Path, dir: &Path, extra: &[&str]) -> (Option<i32>, String, S
 #[test]
 fn plot_marks_a_trip_and_by_default_ends_a_second_after_it() {
     // A 20-tick controller stall at tick 2000 trips the 5 ms watchdog; the pendulum then
-    // falls. Whether the run goes on after its trip, and how long, is not this test's: it
+    // falls (`monitor_run` allows it). Whether the run goes on after its trip, and how long, is not this test's: it
     // takes the run's end from the file.
     let prefix = unique_prefix("plot-trip");
     let out = OutDir::new(&prefix);
@@ -520,7 +520,6 @@ fn plot_marks_a_trip_and_by_default_ends_a_second_after_it() {
             "5ms",
             "--allow-trip",
             "watchdog",
-            "--allow-fall",
         ],
     );
     let (status, _, stderr) = run_with_limit("plot-trip", run, LIMIT);
@@ -600,23 +599,29 @@ fn plot_marks_a_trip_and_by_default_ends_a_second_after_it() {
     );
     assert!(!timing.contains("period 1 ms"), "{timing}");
 
+    check_plot_windows(&file, out.path(), &secs(end_s));
+}
+
+/// `--whole` draws all of the tripped run at `file`, which spans `end` seconds, and says
+/// nothing; an asked window is named and marks only what is in it; both at once are refused.
+fn check_plot_windows(file: &Path, out: &Path, end: &str) {
     // --whole: all of it, nothing said; an asked window is named and marks only what is in it.
-    let whole = out.path().join("whole");
-    let (code, stdout, err) = plot_into(&file, &whole, &["--whole"]);
+    let whole = out.join("whole");
+    let (code, stdout, err) = plot_into(file, &whole, &["--whole"]);
     assert_eq!(code, Some(0), "{err}");
     assert!(!stdout.contains("plotted"), "{stdout}");
     let texts = svg_texts(&whole.join("angle_error.svg"));
     assert!(!texts.iter().any(|t| t.contains(" s of ")), "{texts:?}");
     assert!(texts.contains(&"trip: watchdog".to_owned()));
-    let asked = out.path().join("asked");
-    let (code, _, err) = plot_into(&file, &asked, &["--from", "1", "--to", "1.5s"]);
+    let asked = out.join("asked");
+    let (code, _, err) = plot_into(file, &asked, &["--from", "1", "--to", "1.5s"]);
     assert_eq!(code, Some(0), "{err}");
     let texts = svg_texts(&asked.join("force.svg"));
-    let named = format!("1-1.5 s of {} s", secs(end_s));
+    let named = format!("1-1.5 s of {end} s");
     assert!(texts.contains(&named), "no {named:?} in {texts:?}");
     assert!(!texts.iter().any(|t| t.starts_with("trip: ")), "{texts:?}");
     // --whole with a window is refused as bad input.
-    let (code, _, err) = plot_into(&file, &asked, &["--whole", "--to", "3"]);
+    let (code, _, err) = plot_into(file, &asked, &["--whole", "--to", "3"]);
     assert_eq!(code, Some(2), "{err}");
 }
 

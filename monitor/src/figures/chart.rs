@@ -11,6 +11,8 @@
 
 use anyhow::Result;
 use plotters::coord::Shift;
+use plotters::coord::combinators::LogCoord;
+use plotters::coord::types::RangedCoordf64;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -47,15 +49,15 @@ pub(crate) struct Instants {
     pub at: Vec<(f64, String)>,
 }
 
-/// Spans of time shaded lightly, all of one kind, with one legend entry. A span narrower than a
-/// pixel is drawn a pixel wide, so that every one shows.
+/// Spans of time shaded lightly, all of one kind, with one legend entry. A span narrower than
+/// two pixels is drawn two pixels wide, so that every one shows.
 pub(crate) struct Spans {
     /// Legend entry.
     pub legend: String,
-    /// Shade colour (drawn at a quarter of its strength).
+    /// Shade colour (drawn at about a third of its strength).
     pub color: RGBColor,
     /// The spans, `(from, to)` [s].
-    pub spans: Vec<(f64, f64)>,
+    pub ranges: Vec<(f64, f64)>,
 }
 
 /// What a time chart marks besides its curves.
@@ -172,8 +174,8 @@ const TITLE_PX: (u32, u32) = (36, 24);
 
 /// Fills `root` white, sets the title and the subtitle at its top, and returns the area
 /// below them.
-fn titled<'a, DB: DrawingBackend>(
-    root: &'a DrawingArea<DB, Shift>,
+fn titled<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
     title: &str,
     subtitle: Option<&str>,
 ) -> Result<DrawingArea<DB, Shift>>
@@ -183,12 +185,8 @@ where
     root.fill(&WHITE)?;
     let height = TITLE_PX.0 + subtitle.map_or(0, |_| TITLE_PX.1) + 8;
     let (top, rest) = root.split_vertically(height);
-    let center = |px: u32| {
-        (
-            i32::try_from(root.dim_in_pixel().0 / 2).unwrap_or(0),
-            px as i32,
-        )
-    };
+    let x = i32::try_from(root.dim_in_pixel().0 / 2)?;
+    let center = |px: i32| (x, px);
     let style =
         |size| TextStyle::from((FONT, size).into_font()).pos(Pos::new(HPos::Center, VPos::Top));
     top.draw_text(title, &style(26), center(8))?;
@@ -196,16 +194,14 @@ where
         top.draw_text(
             s,
             &style(18).color(&RGBColor(80, 80, 80)),
-            center(8 + TITLE_PX.0),
+            center(8 + i32::try_from(TITLE_PX.0)?),
         )?;
     }
     Ok(rest)
 }
 
 /// A chart's frame: its margins and label areas.
-fn builder<'a, 'b, DB: DrawingBackend>(
-    root: &'a DrawingArea<DB, Shift>,
-) -> ChartBuilder<'a, 'b, DB> {
+fn builder<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>) -> ChartBuilder<'_, 'static, DB> {
     let mut b = ChartBuilder::on(root);
     b.margin(18)
         .margin_top(4)
@@ -284,19 +280,9 @@ where
         .light_line_style(RGBColor(232, 232, 232))
         .max_light_lines(4)
         .draw()?;
-    // Under the curves: the spans, each at least a pixel wide, the overlapping ones as one.
+    // Under the curves: the spans; over them, the lines at instants.
     if let Some(sp) = &f.marks.spans {
-        let fill = sp.color.mix(0.25).filled();
-        let pixel = (t1 - t0) / plot_w.max(1.0);
-        let merged = merge_spans(&sp.spans, pixel, (t0, t1));
-        chart
-            .draw_series(
-                merged
-                    .into_iter()
-                    .map(|(a, b)| Rectangle::new([(a, lo), (b, hi)], fill)),
-            )?
-            .label(&sp.legend)
-            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 24, y + 6)], fill));
+        draw_spans(&mut chart, sp, 2.0 * (t1 - t0) / plot_w.max(1.0))?;
     }
     for s in f.series {
         // One pixel: plotters draws wider lines as polygons, which leave gaps
@@ -317,11 +303,60 @@ where
                 .legend(move |(x, y)| legend_line!((x, y), mark, s.dashed));
         }
     }
-    // Over the curves: the lines at instants, each labelled at its foot (stacked when they
-    // are close), to the right of it or, near the right edge, to its left.
+    draw_instants(root, &mut chart, &f.marks.instants)?;
+    chart
+        .configure_series_labels()
+        .label_font(legend_font)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// A time chart's plotting coordinates.
+type TimeChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Shades `spans` over the chart's height, each at least `min_width` [s] wide, the overlapping
+/// ones as one.
+fn draw_spans<'a, DB: DrawingBackend + 'a>(
+    chart: &mut TimeChart<'a, DB>,
+    sp: &Spans,
+    min_width: f64,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let (x, y) = (chart.x_range(), chart.y_range());
+    let fill = sp.color.mix(0.35).filled();
+    let merged = merge_spans(&sp.ranges, min_width, (x.start, x.end));
+    chart
+        .draw_series(
+            merged
+                .into_iter()
+                .map(|(a, b)| Rectangle::new([(a, y.start), (b, y.end)], fill)),
+        )?
+        .label(&sp.legend)
+        .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 24, y + 6)], fill));
+    Ok(())
+}
+
+/// Draws the lines at `instants` over the chart's height, each labelled at its foot (stacked
+/// when they are close), to the right of it or, near the right edge, to its left.
+fn draw_instants<'a, DB: DrawingBackend + 'a>(
+    root: &DrawingArea<DB, Shift>,
+    chart: &mut TimeChart<'a, DB>,
+    instants: &[Instants],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let (lo, hi) = (chart.y_range().start, chart.y_range().end);
+    let t1 = chart.x_range().end;
     let label_font: TextStyle = (FONT, 15).into();
     let mut placed: Vec<(i32, i32)> = Vec::new();
-    for kind in &f.marks.instants {
+    for kind in instants {
         let style = kind.color.stroke_width(2);
         let lines = kind.at.iter().map(|&(t, _)| vec![(t, lo), (t, hi)]);
         let anno = if kind.dashed {
@@ -329,8 +364,9 @@ where
         } else {
             chart.draw_series(lines.map(|p| PathElement::new(p, style)))?
         };
+        let dashed = kind.dashed;
         anno.label(&kind.legend)
-            .legend(move |(x, y)| legend_line!((x, y), style, kind.dashed));
+            .legend(move |(x, y)| legend_line!((x, y), style, dashed));
         for (t, text) in kind.at.iter().filter(|(_, text)| !text.is_empty()) {
             let (tw, th) = root.estimate_text_size(text, &label_font)?;
             let (tw, th) = (i32::try_from(tw)?, i32::try_from(th)?);
@@ -355,14 +391,6 @@ where
             )?;
         }
     }
-    chart
-        .configure_series_labels()
-        .label_font(legend_font)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()?;
-    root.present()?;
     Ok(())
 }
 
@@ -398,23 +426,7 @@ where
     let note_px = 22;
     if f.curves.is_empty() {
         // Nothing to draw: the notes say why, in the middle, rather than empty axes.
-        let (w, h) = area.dim_in_pixel();
-        let centre = TextStyle::from((FONT, 18).into_font()).pos(Pos::new(HPos::Center, VPos::Top));
-        let said = ["no timing values in this window".to_owned()];
-        let notes = if f.notes.is_empty() {
-            &said[..]
-        } else {
-            f.notes
-        };
-        let lines = wrap(root, notes, &centre, w.saturating_sub(140))?;
-        let top = i32::try_from(h / 3)?;
-        for (i, l) in lines.iter().enumerate() {
-            area.draw_text(
-                l,
-                &centre,
-                (i32::try_from(w / 2)?, top + 28 * i32::try_from(i)?),
-            )?;
-        }
+        draw_message(root, &area, f.notes)?;
         root.present()?;
         return Ok(());
     }
@@ -433,7 +445,8 @@ where
         .flat_map(|c| c.points.iter().map(|p| p.0))
         .fold(100.0_f64, f64::max)
         .min(1e7);
-    let decades = x_max.log10().ceil().max(2.0);
+    // n values reach 1/(1-q) = n: 10 001 of them end the axis at 99.99 %, not 99.999 %.
+    let decades = (x_max.log10() - 0.01).ceil().max(2.0);
     let x_max = 10_f64.powf(decades);
     let legend_font: TextStyle = (FONT, 16).into();
     let mut text_w = 0;
@@ -471,31 +484,10 @@ where
         .bold_line_style(RGBColor(190, 190, 190))
         .light_line_style(RGBColor(232, 232, 232))
         .draw()?;
-    if let Some(p) = f.period_us {
-        let style = BLACK.stroke_width(2);
-        let label = format!("period {}", duration_label(p));
-        chart
-            .draw_series(std::iter::once(DashedPathElement::new(
-                vec![(1.0, p), (x_max, p)],
-                10,
-                6,
-                style,
-            )))?
-            .label(&label)
-            .legend(move |(x, y)| legend_line!((x, y), style, true));
-        let font: TextStyle = (FONT, 16).into();
-        let (tw, th) = root.estimate_text_size(&label, &font)?;
-        let (tw, th) = (i32::try_from(tw)?, i32::try_from(th)?);
-        chart.plotting_area().draw(
-            &(EmptyElement::at((x_max, p))
-                + Rectangle::new([(-tw - 12, -th - 8), (-4, -3)], WHITE.mix(0.85).filled())
-                + Text::new(label.clone(), (-tw - 8, -th - 6), font)),
-        )?;
-    }
     for c in f.curves {
         let style = c.color.stroke_width(2);
         // A value below the axis (0 on a log axis) is drawn at its floor.
-        let points = c.points.iter().map(|&(x, y)| (x, y.max(y_lo)));
+        let points = c.points.iter().map(|&(x, y)| (x.min(x_max), y.max(y_lo)));
         chart
             .draw_series(std::iter::once(PathElement::new(
                 points.collect::<Vec<_>>(),
@@ -503,6 +495,10 @@ where
             )))?
             .label(&c.label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+    }
+    // Over the curves, so that its label reads.
+    if let Some(p) = f.period_us {
+        draw_period(root, &mut chart, p)?;
     }
     chart
         .configure_series_labels()
@@ -522,6 +518,68 @@ where
         }
     }
     root.present()?;
+    Ok(())
+}
+
+/// `notes` (or that there are no values) in the middle of `area`, for a chart with nothing to
+/// draw.
+fn draw_message<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    area: &DrawingArea<DB, Shift>,
+    notes: &[String],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let (w, h) = area.dim_in_pixel();
+    let centre = TextStyle::from((FONT, 18).into_font()).pos(Pos::new(HPos::Center, VPos::Top));
+    let said = ["no timing values in this window".to_owned()];
+    let notes = if notes.is_empty() { &said[..] } else { notes };
+    let lines = wrap(root, notes, &centre, w.saturating_sub(140))?;
+    let top = i32::try_from(h / 3)?;
+    for (i, l) in lines.iter().enumerate() {
+        area.draw_text(
+            l,
+            &centre,
+            (i32::try_from(w / 2)?, top + 28 * i32::try_from(i)?),
+        )?;
+    }
+    Ok(())
+}
+
+/// A percentile chart's plotting coordinates.
+type PercentileChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>;
+
+/// The period `p` [us] as a dashed line across the chart, in the legend and labelled at its
+/// right end.
+fn draw_period<'a, DB: DrawingBackend + 'a>(
+    root: &DrawingArea<DB, Shift>,
+    chart: &mut PercentileChart<'a, DB>,
+    p: f64,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let x_max = chart.x_range().end;
+    let style = BLACK.stroke_width(2);
+    let label = format!("period {}", duration_label(p));
+    chart
+        .draw_series(std::iter::once(DashedPathElement::new(
+            vec![(1.0, p), (x_max, p)],
+            10,
+            6,
+            style,
+        )))?
+        .label(&label)
+        .legend(move |(x, y)| legend_line!((x, y), style, true));
+    let font: TextStyle = (FONT, 16).into();
+    let (tw, th) = root.estimate_text_size(&label, &font)?;
+    let (tw, th) = (i32::try_from(tw)?, i32::try_from(th)?);
+    chart.plotting_area().draw(
+        &(EmptyElement::at((x_max, p))
+            + Rectangle::new([(-tw - 12, -th - 8), (-4, -3)], WHITE.mix(0.85).filled())
+            + Text::new(label.clone(), (-tw - 8, -th - 6), font)),
+    )?;
     Ok(())
 }
 
@@ -685,6 +743,8 @@ fn clip(t: &[f64], y: &[f64], lo: f64, hi: f64) -> Vec<Vec<(f64, f64)>> {
 }
 
 #[cfg(test)]
+// Expected values here are exact by construction (binary fractions, or computed the same way).
+#[allow(clippy::float_cmp)]
 mod tests {
     use super::*;
 

@@ -232,6 +232,8 @@ impl MarkLog {
 }
 
 #[cfg(test)]
+// Expected plant times here are exact by construction (k ms as k * 1e6 ns * 1e-9, or given).
+#[allow(clippy::float_cmp)]
 mod tests {
     use super::*;
     use common::control::ControllerKind;

@@ -352,7 +352,7 @@ pub(crate) fn time_marks(m: &Marks) -> TimeMarks {
                 seconds(m.stalled_s() * 1e3)
             ),
             color: STALL,
-            spans: m.stalls.iter().map(|s| (s.from_s, s.to_s)).collect(),
+            ranges: m.stalls.iter().map(|s| (s.from_s, s.to_s)).collect(),
         });
     }
     marks
@@ -495,7 +495,7 @@ mod tests {
         assert_eq!(fall.at, [(5.1, "fell".to_owned())]);
         assert_eq!(fall.legend, "fall: |x1| past 90°");
         let stalls = t.spans.expect("stalls");
-        assert_eq!(stalls.spans.len(), 3000);
+        assert_eq!(stalls.ranges.len(), 3000);
         // 3000 stalls of 1 ms.
         assert_eq!(stalls.legend, "plant stalls: 3000, 3000 ms in all");
     }

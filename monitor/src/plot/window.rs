@@ -130,6 +130,8 @@ pub fn seconds(s: f64) -> String {
 }
 
 #[cfg(test)]
+// Expected plant times here are exact by construction (k ms as k * 1e6 ns * 1e-9, or given).
+#[allow(clippy::float_cmp)]
 mod tests {
     use super::*;
     use crate::plot::marks::{FallMark, FallSource, TripMark};
