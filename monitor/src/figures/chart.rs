@@ -304,14 +304,27 @@ where
         }
     }
     draw_instants(root, &mut chart, &f.marks.instants)?;
+    draw_legend(&mut chart, legend_font, SeriesLabelPosition::UpperRight)?;
+    root.present()?;
+    Ok(())
+}
+
+/// The legend of every series drawn with a label, in a box at `position`.
+fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    font: TextStyle,
+    position: SeriesLabelPosition,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
     chart
         .configure_series_labels()
-        .label_font(legend_font)
+        .label_font(font)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
+        .position(position)
         .draw()?;
-    root.present()?;
     Ok(())
 }
 
@@ -500,13 +513,7 @@ where
     if let Some(p) = f.period_us {
         draw_period(root, &mut chart, p)?;
     }
-    chart
-        .configure_series_labels()
-        .label_font(legend_font)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()?;
+    draw_legend(&mut chart, legend_font, SeriesLabelPosition::UpperLeft)?;
     if let Some(n) = notes_area {
         let style = note_font.color(&RGBColor(80, 80, 80));
         for (i, l) in notes.iter().enumerate() {

@@ -61,7 +61,8 @@ pub struct Marks {
     /// The angle beyond which the pendulum counts as fallen [deg] (the scenario's).
     pub fall_angle_deg: f64,
     /// Plant time the recording spans [s]: that of its last tick (ticks 0 to 100 000 are a
-    /// 100 s run at 1 kHz), or of its last record without truth.
+    /// 100 s run at 1 kHz), or of its last record without truth; the scenario's duration if
+    /// no record has a plant time (a `--record timing` file).
     pub end_s: f64,
 }
 
@@ -180,7 +181,7 @@ impl MarkLog {
                 stalls: Vec::new(),
                 fell_at_s: None,
                 fall_angle_deg: scenario.fall_angle_deg,
-                end_s: 0.0,
+                end_s: scenario.duration_s,
             },
             end_ns: 0,
             fell_at_ns: None,
@@ -226,7 +227,9 @@ impl MarkLog {
         m.trips.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
         m.stalls.sort_by(|a, b| a.from_s.total_cmp(&b.from_s));
         m.fell_at_s = self.fell_at_ns.map(|ns| ns as f64 * 1e-9);
-        m.end_s = self.end_ns as f64 * 1e-9;
+        if self.end_ns > 0 {
+            m.end_s = self.end_ns as f64 * 1e-9;
+        }
         self.marks
     }
 }
@@ -325,8 +328,11 @@ mod tests {
         for k in 0..100 {
             log.push(&truth(k, 0.01));
         }
+        // No record with a plant time: the scenario's 100 s.
+        assert_eq!(MarkLog::new(&scenario()).finish().end_s, 100.0);
         let quiet = log.clone().finish();
         assert_eq!(quiet.first_loss(), None);
+        assert_eq!(quiet.end_s, 0.099);
         assert_eq!(quiet.fall(), None);
         // The supervisor's fallen angle (the safety limits') can be smaller than the scenario's:
         // its trip is the recorded fall, though |x1| never passed 90 degrees.
