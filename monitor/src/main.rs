@@ -161,18 +161,13 @@ fn run_cmd(a: &run::RunArgs) -> Result<ExitCode> {
 fn soak_cmd(a: &soak::SoakArgs) -> Result<ExitCode> {
     let shutdown = runtime::Shutdown::install().context("installing the signal handler")?;
     let outcome = soak::soak(a, &shutdown)?;
-    let out = if a.run.out == std::path::Path::new(run::DEFAULT_OUT) {
-        std::path::PathBuf::from(soak::DEFAULT_OUT)
-    } else {
-        a.run.out.clone()
-    };
     if a.run.json {
         emit(&format!("{}\n", outcome.report.json()?))?;
     } else {
         emit(&outcome.report.markdown())?;
         emit(&format!(
             "\nwrote {}/{{run.mcap, timing.hlog, report.json, report.md}}\n",
-            out.display()
+            a.run.out.display()
         ))?;
     }
     for v in &outcome.violations {

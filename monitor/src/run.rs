@@ -491,11 +491,14 @@ fn bin_path(dir: Option<&Path>, name: &str) -> Result<PathBuf> {
             .context("the monitor binary has no directory")?,
     };
     let p = dir.join(name);
-    anyhow::ensure!(
-        p.exists(),
-        "{} not found: build every binary first (`cargo build --release --workspace`), or pass --bin-dir",
-        p.display()
-    );
+    if !p.exists() {
+        // Nothing is started: bad input (exit 2), as a missing scenario file is.
+        bail!(BadInput(format!(
+            "{} not found: build every binary first (`cargo build --release --workspace`), or \
+             pass --bin-dir",
+            p.display()
+        )));
+    }
     Ok(p)
 }
 

@@ -18,16 +18,25 @@ use crate::verdict::Limits;
 use anyhow::{Context, Result, bail};
 use link::Clock;
 use runtime::{ChildGuard, Shutdown};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// The soak's length when `--duration` is not given.
-pub const DEFAULT_DURATION: Duration = Duration::from_secs(3600);
-
 /// Options of `monitor soak`: those of `monitor run` (in real time), and the limits.
+///
+/// The run's options whose soak default differs from `monitor run`'s get the soak's, so that
+/// `--help` shows the default that is used (clap's `mut_arg` on the flattened `RunArgs`).
 #[derive(Debug, clap::Args)]
 #[command(
+    mut_arg("out", |a| a.default_value(DEFAULT_OUT)),
+    mut_arg("duration", |a| a.default_value("1h").help("Soak length (e.g. 10m, 8h)")),
+    mut_arg("clock", |a| a.help("Clock mode: a soak is real time (lockstep is refused)")),
+    mut_arg("max_missed_cycles", |a| {
+        a.help("Limit on missed cycles (default 0 in a soak)")
+    }),
+    mut_arg("max_dropped", |a| {
+        a.help("Limit on the samples lost on any link (default 0 in a soak)")
+    }),
     after_help = "Default limits: lateness p99.9 <= 300us, round trip p99 <= 250us, \
                         0 missed cycles, 0 dropped samples, 0 overruns, 0 stalls, 0 safety trips, and \
                         the pendulum upright. A limits file sets any of them (see \
@@ -36,7 +45,7 @@ pub const DEFAULT_DURATION: Duration = Duration::from_secs(3600);
                         Ctrl-C or SIGTERM with every limit held so far."
 )]
 pub struct SoakArgs {
-    /// The run's options (`--duration` defaults to 1h, `--out` to out/soak).
+    /// The run's options (`--duration` defaults to 1h, `--out` to out/soak: see `mut_arg` above).
     #[command(flatten)]
     pub run: RunArgs,
     /// A TOML file of limits (`max_lateness_p999 = "300us"`, `max_missed = 0`, ...).
@@ -250,13 +259,9 @@ pub fn soak(a: &SoakArgs, shutdown: &Shutdown) -> Result<Outcome> {
         .into());
     }
     let limits = a.limits()?;
-    let mut run_args = a.run.clone();
-    run_args.duration = Some(a.run.duration.unwrap_or(DEFAULT_DURATION));
-    if run_args.out == Path::new(run::DEFAULT_OUT) {
-        run_args.out = PathBuf::from(DEFAULT_OUT);
-    }
+    let run_args = &a.run;
     // Every option of the run is checked before the load and the floor take their time.
-    run::build_scenario(&run_args)?;
+    run::build_scenario(run_args)?;
     if cfg!(debug_assertions) {
         eprintln!(
             "monitor: WARNING: THIS IS A DEBUG BUILD. Its loop timing says little about a \
@@ -277,7 +282,7 @@ pub fn soak(a: &SoakArgs, shutdown: &Shutdown) -> Result<Outcome> {
         baseline,
         load: a.load.map(|l| l.to_string()),
     };
-    let outcome = run::run_with(&run_args, shutdown, &extras);
+    let outcome = run::run_with(run_args, shutdown, &extras);
     drop(load);
     outcome
 }

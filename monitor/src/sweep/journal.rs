@@ -49,12 +49,13 @@ pub fn spec_text(spec: &Spec) -> Result<String> {
 /// unreadable is an error.
 pub fn read(dir: &Path) -> Result<Contents> {
     let p = dir.join(CAMPAIGN);
-    let spec_text = std::fs::read_to_string(&p).with_context(|| {
-        format!(
-            "reading {} (is {} a sweep directory?)",
+    // A directory without its campaign is not a sweep's: bad input (exit 2), like any input file.
+    let spec_text = std::fs::read_to_string(&p).map_err(|e| {
+        bad(format!(
+            "reading {} (is {} a sweep directory?): {e}",
             p.display(),
             dir.display()
-        )
+        ))
     })?;
     let p = dir.join(SHARD);
     let shard: Shard = serde_json::from_str(
