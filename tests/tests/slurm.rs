@@ -1,8 +1,12 @@
 //! The Slurm array job of deploy/slurm/ on a real (single-node) Slurm: three
 //! array tasks run three shards of a campaign, the merge job combines them,
-//! and the result is the unsharded run's, byte for byte. Skipped, saying why,
-//! where no Slurm answers (`bash scripts/cluster/slurm-single-node.sh` sets
-//! one up; .ci/run does).
+//! and the result is the unsharded run's, byte for byte.
+//!
+//! It needs a Slurm cluster, so it is `#[ignore]`d: `cargo test --workspace` lists it as
+//! ignored, with the reason, instead of passing it. Run it where Slurm answers with
+//! `cargo test -p hil-tests --test slurm -- --ignored` (`bash scripts/cluster/slurm-single-node.sh`
+//! sets up a single-node one; .ci/run does both). Asked for and without a Slurm, it fails, saying
+//! why.
 //!
 //! Bounded in time however Slurm behaves: every Slurm command runs under a limit, the jobs carry
 //! a Slurm time limit, and the test's jobs are cancelled (by their unique name) when it ends,
@@ -77,12 +81,11 @@ impl Drop for CancelOnDrop {
 }
 
 #[test]
+#[ignore = "needs a Slurm cluster: bash scripts/cluster/slurm-single-node.sh, then \
+            cargo test -p hil-tests --test slurm -- --ignored"]
 fn the_slurm_array_job_merges_into_the_unsharded_files() {
     if let Some(why) = slurm_missing() {
-        println!(
-            "skipping the Slurm test: {why} (bash scripts/cluster/slurm-single-node.sh sets one up)"
-        );
-        return;
+        panic!("no Slurm to run on: {why} (bash scripts/cluster/slurm-single-node.sh sets one up)");
     }
     let name = unique_prefix("slurm");
     let _cancel = CancelOnDrop(name.clone());
