@@ -195,8 +195,10 @@ fn two_runs_with_default_prefixes_at_once_are_isolated_with_full_counts() {
             "--duration",
             "5s",
             "--no-progress",
-            // Case 3's paper gains fall with the LESO from zero: a run all the same.
+            // Case 3's paper gains fall with the LESO from zero: a run all the same, to its
+            // end (the fall trips the supervisor's `fallen` rule, which would end it 1 s later).
             "--allow-fall",
+            "--continue-after-trip",
         ])
         .args(["--case", case, "--out"])
         .arg(out.path())
