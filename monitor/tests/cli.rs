@@ -89,7 +89,8 @@ fn missing_children_are_reported_before_anything_is_written() {
         .arg(&run_dir)
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(1));
+    // A --bin-dir without the binaries is bad input (exit 2), as every missing input file is.
+    assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
         err.contains("plant-proc not found") && err.contains("cargo build --release --workspace"),

@@ -101,7 +101,8 @@ pub struct Row {
 }
 
 /// Runs `s` in process until it ends or the pendulum falls (the tick of the
-/// fall is the last one run).
+/// fall is the last one run; a fall after a safety trip does not stop it: the
+/// run then ends its trip tail after the trip, as in the plant).
 pub fn evaluate(s: &Scenario) -> Outcome {
     let fall = s.fall_angle_deg.to_radians();
     let observer = s.controller.kind() == ControllerKind::Hrntsmc;
@@ -116,10 +117,14 @@ pub fn evaluate(s: &Scenario) -> Outcome {
         },
         |step| {
             let r = &step.plant;
-            if observer {
+            // From a safety trip on, the tick is the rig's, not the controller's: the LESO's
+            // errors stop there as the indexes do (`Scorer`, and the monitor's fold), and a fall
+            // after it does not end the run, which ends its trip tail after the trip, as the
+            // plant does.
+            if observer && !r.tripped {
                 leso.borrow_mut().truth(r.tick, r.n1, r.n2);
             }
-            if fallen(r.x[0], r.x[2], fall) {
+            if !r.tripped && fallen(r.x[0], r.x[2], fall) {
                 ControlFlow::Break(())
             } else {
                 ControlFlow::Continue(())
