@@ -384,9 +384,7 @@ fn a_lockstep_stall_as_long_as_the_default_watchdog_trips_it_and_a_shorter_one_d
             rec.truth[2000].u_applied != 0.0,
             "held at the first missed cycle"
         );
-        let plant: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.path().join("plant.json")).unwrap())
-                .unwrap();
+        let plant = hil_tests::json_file(&out.path().join("plant.json"));
         if trips {
             // W ticks after the last fresh command: zero from 1999 + W on.
             let at = 1999 + w;
@@ -497,9 +495,7 @@ fn a_real_time_run_whose_watchdog_trips_says_so_and_ends_its_tail_after_the_trip
     assert!((cut - at as f64 * 1e-3).abs() < 1e-9, "{cut}");
     let rec = read_run(out.path());
     assert_eq!(rec.truth.last().map(|t| t.seq), Some(at + 1000));
-    let plant: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.path().join("plant.json")).unwrap())
-            .unwrap();
+    let plant = hil_tests::json_file(&out.path().join("plant.json"));
     assert_eq!(plant["end"], "tripped");
 }
 
