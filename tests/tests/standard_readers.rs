@@ -7,9 +7,12 @@
 //! The files: a lockstep run (with faults and a stall), a real-time run, and a file rebuilt by
 //! `monitor recover` from a copy of the lockstep run cut in the middle of a chunk.
 //!
-//! A reader that is not installed is skipped with the reason printed; `.ci/run` installs both
-//! (`pip install --target target/ci-tools/python -r scripts/readers/requirements.txt`,
-//! `npm ci --prefix scripts/readers`).
+//! The readers are not part of a fresh clone, so both tests are `#[ignore]`d: `cargo test
+//! --workspace` lists them as ignored, with the reason, instead of passing them. `.ci/run`
+//! installs both readers (`pip install --target target/ci-tools/python -r
+//! scripts/readers/requirements.txt`, `npm ci --prefix scripts/readers`) and runs them with
+//! `cargo test -p hil-tests --test standard_readers -- --ignored`, where a reader that is missing
+//! fails the test with what to install.
 
 use hil_tests::{OutDir, monitor_cmd, monitor_run, run_with_limit, unique_prefix};
 use monitor::record::{Record, RunFile, Topic};
@@ -67,6 +70,19 @@ fn node() -> Result<Command, String> {
         }
         Ok(_) | Err(_) => Err("no node".to_owned()),
     }
+}
+
+/// The two readers, by name.
+const READERS: [&str; 2] = ["python mcap", "foxglove @mcap/core"];
+
+/// A reader's command; a reader that is missing fails the test that asked for it (`--ignored`),
+/// with what to install.
+fn reader(name: &str) -> Command {
+    let found = match name {
+        "python mcap" => python(),
+        _ => node(),
+    };
+    found.unwrap_or_else(|why| panic!("the {name} reader is missing: {why}"))
 }
 
 /// Runs a reader on `file`; its JSON.
@@ -154,14 +170,11 @@ fn run(test: &str, args: &[&str]) -> OutDir {
 }
 
 #[test]
+#[ignore = "needs the Python and Foxglove MCAP readers (see the file's doc): \
+            cargo test -p hil-tests --test standard_readers -- --ignored"]
 fn every_file_the_project_writes_opens_in_the_python_and_foxglove_readers() {
-    let readers: Vec<(&str, Result<Command, String>)> =
-        vec![("python mcap", python()), ("foxglove @mcap/core", node())];
-    if readers.iter().all(|(_, r)| r.is_err()) {
-        for (name, r) in &readers {
-            eprintln!("skipped {name}: {}", r.as_ref().err().unwrap());
-        }
-        return;
+    for name in READERS {
+        drop(reader(name));
     }
     let lockstep = run(
         "readers-lockstep",
@@ -199,28 +212,21 @@ fn every_file_the_project_writes_opens_in_the_python_and_foxglove_readers() {
         (realtime.path().join("run.mcap"), true),
         (fixed, false),
     ];
-    for (name, reader) in readers {
-        match reader {
-            Err(why) => eprintln!("skipped {name}: {why}"),
-            Ok(_) => {
-                for (file, provenance) in &files {
-                    let cmd = match name {
-                        "python mcap" => python(),
-                        _ => node(),
-                    }
-                    .unwrap();
-                    let theirs = read_with(cmd, file);
-                    same_as_ours(file, &theirs, *provenance);
-                }
-            }
+    for name in READERS {
+        for (file, provenance) in &files {
+            let theirs = read_with(reader(name), file);
+            same_as_ours(file, &theirs, *provenance);
         }
     }
 }
 
 #[test]
+#[ignore = "needs the Python and Foxglove MCAP readers (see the file's doc): \
+            cargo test -p hil-tests --test standard_readers -- --ignored"]
 fn the_standard_readers_refuse_a_flipped_bit_in_a_chunk_as_ours_does() {
-    let readers: Vec<(&str, Result<Command, String>)> =
-        vec![("python mcap", python()), ("foxglove @mcap/core", node())];
+    for name in READERS {
+        drop(reader(name));
+    }
     let run = run("readers-crc", &["--clock", "lockstep", "--duration", "3s"]);
     let path = run.path().join("run.mcap");
     let mut bytes = std::fs::read(&path).unwrap();
@@ -243,13 +249,8 @@ fn the_standard_readers_refuse_a_flipped_bit_in_a_chunk_as_ours_does() {
     std::fs::write(&bad, &bytes).unwrap();
     let ours = RunFile::open(&bad).and_then(|f| f.for_each(|_| {}));
     assert!(ours.is_err(), "our reader took a flipped bit");
-    for (name, reader) in readers {
-        match reader {
-            Err(why) => eprintln!("skipped {name}: {why}"),
-            Ok(mut cmd) => {
-                let o = cmd.arg(&bad).output().unwrap();
-                assert!(!o.status.success(), "{name} took a flipped bit in a chunk");
-            }
-        }
+    for name in READERS {
+        let o = reader(name).arg(&bad).output().unwrap();
+        assert!(!o.status.success(), "{name} took a flipped bit in a chunk");
     }
 }
