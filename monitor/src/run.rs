@@ -171,10 +171,12 @@ pub struct RunArgs {
     /// No real-time settings: the children run under the normal scheduler without mlockall.
     #[arg(long, conflicts_with_all = ["rt_fifo", "mlockall"])]
     pub no_rt: bool,
-    /// Pin the plant to this CPU.
+    /// Pin the plant to this CPU. Real time at SCHED_FIFO pins the plant and the controller to
+    /// the highest CPU by default, so that a held vCPU stalls both instead of starving the
+    /// plant of commands (the evidence: `default_shared_cpu`); either option replaces that.
     #[arg(long)]
     pub plant_cpu: Option<usize>,
-    /// Pin the controller to this CPU.
+    /// Pin the controller to this CPU (by default in real time at SCHED_FIFO: the plant's).
     #[arg(long)]
     pub controller_cpu: Option<usize>,
 
@@ -234,6 +236,27 @@ pub fn parse_controller(s: &str) -> Result<ControllerKind, String> {
 /// the plant, the master clock, preempts it.
 pub const DEFAULT_PLANT_FIFO: u8 = 80;
 
+/// The CPU the plant and the controller share by default in real time at SCHED_FIFO: the
+/// highest of the monitor's CPUs, when it has two or more (the monitor keeps the others), and
+/// only where SCHED_FIFO is permitted ([`runtime::fifo_permitted`]); `--plant-cpu` or
+/// `--controller-cpu` replace it.
+///
+/// Why one CPU for both: a virtual machine's vCPU can be held off for up to 100 ms when the host
+/// is busy. Measured 2026-12-24 on the project's 2-vCPU VM beside `stress-ng --cpu 2`:
+/// `monitor baseline --rt-fifo 80 --mlockall` had lateness p99 78 ms and max 100.1 ms (912
+/// overruns in 20 s). Unpinned, the README's main job tripped the 100 ms watchdog twice in two
+/// runs (at 13.4 s and 60.7 s, exit 3): the controller's vCPU stopped while the plant's ran, so
+/// commands stopped coming (202 and 721 measurements lost in the controller's full link).
+/// Pinned to one CPU, a held vCPU stops both: the plant passes it as a stall (counted, the force
+/// held, the watchdog not fed stale ticks), and the run ended upright with exit 0 (77 stalls,
+/// the longest 100 ms, no sample lost). Their work per tick is microseconds, so sharing costs
+/// nothing a period notices (BENCHMARKS.md, "The main job, pinned and unpinned").
+pub fn default_shared_cpu(affinity: &[usize]) -> Option<usize> {
+    (affinity.len() >= 2)
+        .then(|| affinity.iter().copied().max())
+        .flatten()
+}
+
 /// The real-time settings the children ask for, decided once from the options and the clock.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RtPlan {
@@ -243,6 +266,10 @@ pub struct RtPlan {
     pub controller_fifo: Option<u8>,
     /// mlockall in both.
     pub mlockall: bool,
+    /// The plant's CPU: `--plant-cpu`, or by default [`default_shared_cpu`].
+    pub plant_cpu: Option<usize>,
+    /// The controller's CPU: `--controller-cpu`, or by default the plant's.
+    pub controller_cpu: Option<usize>,
 }
 
 impl RtPlan {
@@ -250,13 +277,24 @@ impl RtPlan {
     /// `--no-rt`. Lockstep: only what was asked for; its results do not depend on the machine's
     /// timing, and two real-time spinners would take both cores of a small machine from the
     /// monitor that must record every step.
+    ///
+    /// CPUs: as asked; with neither `--plant-cpu` nor `--controller-cpu`, in real time at
+    /// SCHED_FIFO where it is permitted, both on [`default_shared_cpu`].
     pub fn of(a: &RunArgs) -> Self {
         let realtime = a.clock == Clock::Realtime && !a.no_rt;
         let plant_fifo = a.rt_fifo.or(realtime.then_some(DEFAULT_PLANT_FIFO));
+        let shared = match (a.plant_cpu, a.controller_cpu, plant_fifo) {
+            (None, None, Some(p)) if a.clock == Clock::Realtime && runtime::fifo_permitted(p) => {
+                default_shared_cpu(&runtime::InForce::probe().affinity)
+            }
+            _ => None,
+        };
         Self {
             plant_fifo,
             controller_fifo: plant_fifo.map(|p| p.saturating_sub(1).max(1)),
             mlockall: a.mlockall || realtime,
+            plant_cpu: a.plant_cpu.or(shared),
+            controller_cpu: a.controller_cpu.or(shared),
         }
     }
 
@@ -768,7 +806,7 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
         "--anticipate".to_owned(),
         a.anticipate.to_string(),
     ];
-    if let Some(c) = a.controller_cpu {
+    if let Some(c) = rt.controller_cpu {
         ctrl_extra.extend(["--cpu".to_owned(), c.to_string()]);
     }
     // The emulator first: the plant opens its session when it starts.
@@ -793,7 +831,7 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
         "--startup-timeout".to_owned(),
         humantime::format_duration(a.startup_timeout).to_string(),
     ];
-    if let Some(c) = a.plant_cpu {
+    if let Some(c) = rt.plant_cpu {
         plant_extra.extend(["--cpu".to_owned(), c.to_string()]);
     }
     if a.clock == Clock::Lockstep && wait == Wait::Spin {
@@ -1054,7 +1092,7 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
     let facts = RunFacts {
         rt_requested: format!(
             "fifo={:?} controller_fifo={:?} mlockall={} plant_cpu={:?} controller_cpu={:?}",
-            rt.plant_fifo, rt.controller_fifo, rt.mlockall, a.plant_cpu, a.controller_cpu
+            rt.plant_fifo, rt.controller_fifo, rt.mlockall, rt.plant_cpu, rt.controller_cpu
         ),
         interrupted: shutdown.requested() && write_error.is_none(),
         crash: write_error.clone().or_else(|| crash.clone()),
@@ -1239,5 +1277,14 @@ mod tests {
             losses(&dropped).as_deref(),
             Some("2 on command@plant, 4605 on recorder_queue")
         );
+    }
+
+    #[test]
+    fn the_plant_and_the_controller_share_the_highest_cpu_only_when_there_are_two() {
+        assert_eq!(default_shared_cpu(&[0, 1]), Some(1));
+        assert_eq!(default_shared_cpu(&[2, 5, 3]), Some(5));
+        // One CPU: pinning changes nothing; none known: nothing to pin to.
+        assert_eq!(default_shared_cpu(&[0]), None);
+        assert_eq!(default_shared_cpu(&[]), None);
     }
 }

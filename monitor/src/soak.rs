@@ -200,8 +200,9 @@ fn measure_floor(a: &SoakArgs, shutdown: &Shutdown) -> Result<Option<Baseline>> 
         .arg("--json")
         .arg("--duration")
         .arg(humantime::format_duration(a.baseline).to_string());
-    cmd.args(crate::run::RtPlan::of(&a.run).child_args(true));
-    if let Some(c) = a.run.plant_cpu {
+    let rt = crate::run::RtPlan::of(&a.run);
+    cmd.args(rt.child_args(true));
+    if let Some(c) = rt.plant_cpu {
         cmd.arg("--cpu").arg(c.to_string());
     }
     std::os::unix::process::CommandExt::process_group(&mut cmd, 0);

@@ -495,6 +495,15 @@ mod tests {
     }
 }
 
+/// Whether this process may ask for SCHED_FIFO priority `prio`: root, or an `RLIMIT_RTPRIO`
+/// soft limit of at least `prio` (what `sched_setscheduler` checks for an unprivileged user).
+pub fn fifo_permitted(prio: u8) -> bool {
+    rustix::process::geteuid().is_root()
+        || rustix::process::getrlimit(rustix::process::Resource::Rtprio)
+            .current
+            .is_none_or(|c| c >= u64::from(prio))
+}
+
 /// The effective user id of this process: the owner of every file it creates.
 pub fn effective_uid() -> u32 {
     rustix::process::geteuid().as_raw()
