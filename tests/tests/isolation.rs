@@ -22,7 +22,13 @@ fn a_prefix_in_use_is_refused_at_once_naming_the_holder_and_the_other_run_is_unt
     let prefix = unique_prefix("taken");
     let _cleanup = KillOnDrop(prefix.clone());
     let first = OutDir::new(&prefix);
-    let mut cmd = monitor_run(&prefix, first.path(), &["--duration", "10s"]);
+    // A loaded machine can hold a real-time run's controller off for the watchdog's 100 ms (a
+    // trip, exit 3): the machine's timing, not what this test is about.
+    let mut cmd = monitor_run(
+        &prefix,
+        first.path(),
+        &["--duration", "10s", "--allow-trip", "watchdog"],
+    );
     cmd.stdout(Stdio::null()).stderr(Stdio::null());
     let mut running = runtime::ChildGuard::spawn("monitor", &mut cmd).unwrap();
     wait_until_running(first.path());
@@ -329,7 +335,12 @@ fn a_runs_shared_memory_is_readable_and_writable_by_its_user_only() {
     let prefix = unique_prefix("perms");
     let _cleanup = KillOnDrop(prefix.clone());
     let out = OutDir::new(&prefix);
-    let mut cmd = monitor_run(&prefix, out.path(), &["--duration", "8s"]);
+    // As above: a watchdog trip on a loaded machine is its timing, not this test's subject.
+    let mut cmd = monitor_run(
+        &prefix,
+        out.path(),
+        &["--duration", "8s", "--allow-trip", "watchdog"],
+    );
     cmd.stdout(Stdio::null()).stderr(Stdio::null());
     let mut g = runtime::ChildGuard::spawn("monitor", &mut cmd).unwrap();
     wait_until_running(out.path());
