@@ -436,8 +436,8 @@ fn real_time(tokens: &[String]) -> bool {
 }
 
 /// The exit code `report`'s verdict gives (0 held, 3 broken); checks that it judged each limit
-/// of `judged` and that no other than those of `may_break` (or the watchdog, [`machines_trip`])
-/// broke.
+/// of `judged` and that no other than those of `may_break` (or a timing rule's trip,
+/// [`machines_trip`]) broke.
 fn verdict_code(report: &Path, judged: &[&str], may_break: &[&str]) -> Result<i32, String> {
     let r = hil_tests::json_file(report);
     let checks = r["verdict"]["checks"].as_array().expect("a verdict");
