@@ -18,10 +18,10 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 
-use super::FONT;
+use crate::font::FONT;
 
 /// One labelled curve of a chart.
-pub(crate) struct Series<'a> {
+pub struct Series<'a> {
     /// Legend entry; none if empty (a second piece of a curve).
     pub label: String,
     /// Time [s].
@@ -38,7 +38,7 @@ pub(crate) struct Series<'a> {
 
 /// Vertical lines at instants, all of one kind: one legend entry for them, and each its own
 /// label on the chart.
-pub(crate) struct Instants {
+pub struct Instants {
     /// Legend entry.
     pub legend: String,
     /// Line colour.
@@ -51,7 +51,7 @@ pub(crate) struct Instants {
 
 /// Spans of time shaded lightly, all of one kind, with one legend entry. A span narrower than
 /// two pixels is drawn two pixels wide, so that every one shows.
-pub(crate) struct Spans {
+pub struct Spans {
     /// Legend entry.
     pub legend: String,
     /// Shade colour (drawn at about a third of its strength).
@@ -62,7 +62,7 @@ pub(crate) struct Spans {
 
 /// What a time chart marks besides its curves.
 #[derive(Default)]
-pub(crate) struct TimeMarks {
+pub struct TimeMarks {
     /// Vertical lines, by kind.
     pub instants: Vec<Instants>,
     /// Shaded spans, if any.
@@ -77,7 +77,7 @@ impl TimeMarks {
 }
 
 /// A time-series figure (see [`plot`]).
-pub(crate) struct TimeFigure<'a> {
+pub struct TimeFigure<'a> {
     /// The title.
     pub title: &'a str,
     /// A second, smaller line under the title.
@@ -94,7 +94,7 @@ pub(crate) struct TimeFigure<'a> {
 
 /// One curve of a percentile chart: `(percentile as 1/(1-q), value)` points.
 #[derive(Debug)]
-pub(crate) struct Percentiles {
+pub struct Percentiles {
     /// Legend entry.
     pub label: String,
     /// The points, `x = 1/(1-q)` (1 at the median's left end, 10 at p90, 100 at p99, ...).
@@ -104,7 +104,7 @@ pub(crate) struct Percentiles {
 }
 
 /// A percentile figure (see [`plot_percentiles`]).
-pub(crate) struct PercentileFigure<'a> {
+pub struct PercentileFigure<'a> {
     /// The title.
     pub title: &'a str,
     /// A second, smaller line under the title.
@@ -154,18 +154,14 @@ fn render(path: &Path, size: (u32, u32), chart: &impl Chart) -> Result<()> {
 
 /// Draws `figure` on one chart with a title, axis labels, fine grid, marks and legend, into
 /// `path` (SVG if it ends in `.svg`, else PNG) of `size` [px].
-pub(crate) fn plot(path: &Path, size: (u32, u32), figure: &TimeFigure) -> Result<()> {
+pub fn plot(path: &Path, size: (u32, u32), figure: &TimeFigure) -> Result<()> {
     render(path, size, figure)
 }
 
 /// Draws latency distributions as HdrHistogram's percentile plots: the value against the
 /// percentile, on a log axis of `1/(1-q)` labelled 0 %, 90 %, 99 %, 99.9 %, ..., and a log
 /// latency axis, into `path` (SVG if it ends in `.svg`, else PNG) of `size` [px].
-pub(crate) fn plot_percentiles(
-    path: &Path,
-    size: (u32, u32),
-    figure: &PercentileFigure,
-) -> Result<()> {
+pub fn plot_percentiles(path: &Path, size: (u32, u32), figure: &PercentileFigure) -> Result<()> {
     render(path, size, figure)
 }
 
@@ -645,7 +641,7 @@ fn log_y_range(curves: &[Percentiles], period_us: Option<f64>, legend: (f64, f64
 }
 
 /// A latency given in microseconds, in the unit that reads best: `500 ns`, `10 us`, `2.5 ms`.
-pub(crate) fn duration_label(us: f64) -> String {
+pub fn duration_label(us: f64) -> String {
     let (v, unit) = if us >= 1_000.0 {
         (us / 1_000.0, "ms")
     } else if us >= 1.0 {

@@ -2,8 +2,8 @@
 //! (`common::linear`), printed as tables or JSON, and drawn as a pole-zero
 //! plot (`pole_zero.png`).
 
-use crate::figures::{FONT, register_font};
 use anyhow::{Context, Result};
+use charts::{FONT, register_font};
 use common::linear::{Analysis, LinearSystem, Observed, analyse, observe};
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 pub struct LinearizeArgs {
     /// The loop to linearise.
     #[command(flatten)]
-    pub base: crate::case_args::CaseArgs,
+    pub base: knobs::CaseArgs,
     /// Print the analysis as JSON on stdout instead of the tables.
     #[arg(long)]
     pub json: bool,

@@ -15,9 +15,9 @@
 //! - `convergence.png`: every feasible score and the best so far against the
 //!   evaluation count.
 
-use crate::figures::{FONT, register_font};
 use crate::paper::published;
 use anyhow::{Context, Result, bail};
+use charts::{FONT, register_font};
 use cmaes::{CMAESOptions, DVector};
 use common::control::ControllerKind;
 use common::design::{Candidate, Objective, Problem, ReferenceKind, RunOutcome, Space};
@@ -38,7 +38,7 @@ use std::time::{Duration, Instant};
 pub struct TuneArgs {
     /// The case to tune, and the start gains.
     #[command(flatten)]
-    pub base: crate::case_args::CaseArgs,
+    pub base: knobs::CaseArgs,
     /// An objective TOML: aggregate, tie_break, reference, weights, bounds
     /// (see docs/controller-design.md). Default: the worst ratio to the paper's gains.
     #[arg(long)]

@@ -4,10 +4,10 @@
 //! The binary is thin: it parses options, calls into `common` for the math
 //! and into its own modules for reports, figures and recording.
 
-use monitor::{
-    analyze, baseline, compare, export, figures, linearize, paper, plot, recover, replay, run,
-    soak, sweep, tune,
-};
+use charts::plot;
+use lab::{figures, linearize, paper, sweep, tune};
+use observe::{analyze, compare, export, recover, replay};
+use supervise::{baseline, run, soak};
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -448,7 +448,7 @@ fn main() -> ExitCode {
                     || c.downcast_ref::<common::design::SpaceError>().is_some()
                     || c.downcast_ref::<runtime::LoadError>().is_some()
                     || c.downcast_ref::<runtime::ReadError>().is_some()
-                    || c.downcast_ref::<monitor::record::ReadError>().is_some()
+                    || c.downcast_ref::<record::ReadError>().is_some()
                     || c.downcast_ref::<analyze::BadInput>().is_some()
                     || c.downcast_ref::<common::campaign::CampaignError>()
                         .is_some()

@@ -108,7 +108,7 @@ const TICKS: u64 = 9000;
 
 /// A small finished recording of a real scenario, written by the recorder.
 fn recording(dir: &std::path::Path) -> std::path::PathBuf {
-    use monitor::record::{Record, Recorder, RunMetadata, WhenFull};
+    use record::{Record, Recorder, RunMetadata, WhenFull};
     let s = common::scenario::Scenario::paper(2, common::control::ControllerKind::Hrntsmc).unwrap();
     let path = dir.join("run.mcap");
     let meta = RunMetadata::from([("clock".to_owned(), "lockstep".to_owned())]);
@@ -392,7 +392,7 @@ fn recover_rebuilds_a_cut_file_and_refuses_to_overwrite() {
         out.starts_with("kept ") && out.contains("dropped the last"),
         "{out}"
     );
-    let counts = monitor::record::read_counts(&fixed).unwrap();
+    let counts = record::read_counts(&fixed).unwrap();
     assert!(counts["/truth"] > 0 && counts["/truth"] < TICKS);
     // The output exists now: refused, and the input is never the output.
     let o = monitor()
@@ -421,8 +421,8 @@ fn recover_rebuilds_a_cut_file_and_refuses_to_overwrite() {
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stdout).contains("data section was complete"));
     assert_eq!(
-        monitor::record::read_records(&again).unwrap(),
-        monitor::record::read_records(&good).unwrap()
+        record::read_records(&again).unwrap(),
+        record::read_records(&good).unwrap()
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use link::{ForceCommand, Measurement, PlantTruth, RunEvent, RunEventKind, Telemetry};
-use monitor::record::{Item, ReadError, Record, Recorder, RunFile, RunMetadata, WhenFull, scan};
 use proptest::prelude::*;
+use record::{Item, ReadError, Record, Recorder, RunFile, RunMetadata, WhenFull, scan};
 
 /// The address-space limit of this test process [bytes].
 const MEMORY_LIMIT: u64 = 4 << 30;
@@ -344,7 +344,7 @@ fn the_memory_limit_is_in_force() {
 fn analysable(path: &Path, ticks: u64) {
     use common::control::ControllerKind;
     use common::scenario::Scenario;
-    use monitor::record::Chunks;
+    use record::Chunks;
     let s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
     let meta = RunMetadata::from([("clock".to_owned(), "lockstep".to_owned())]);
     let _ = std::fs::remove_file(path);
@@ -387,9 +387,9 @@ fn zeroed_crcs_in_a_file_of_ours_and_the_gaps_of_a_flipped_bit_are_stated_by_the
     let intact = std::fs::read(&path).unwrap();
     let report_of = |bytes: &[u8]| -> (serde_json::Value, Option<i32>, String) {
         std::fs::write(&path, bytes).unwrap();
-        let (report, _) = monitor::analyze::RecordedRun::open(&path)
+        let (report, _) = observe::analyze::RecordedRun::open(&path)
             .unwrap()
-            .report(monitor::analysis::Window::default())
+            .report(observe::analysis::Window::default())
             .unwrap();
         let json: serde_json::Value = serde_json::from_str(&report.json().unwrap()).unwrap();
         let o = std::process::Command::new(env!("CARGO_BIN_EXE_monitor"))
@@ -452,7 +452,7 @@ fn zeroed_crcs_in_a_file_of_ours_and_the_gaps_of_a_flipped_bit_are_stated_by_the
     // And one bit flipped in the sequence number of the truth of tick 3000: nothing checks it
     // now, so it is read as data, and the gaps it makes are stated, on its link.
     let k: u64 = 3000;
-    let mut pattern = monitor::record::CDR_LE_HEADER.to_vec();
+    let mut pattern = record::CDR_LE_HEADER.to_vec();
     pattern.extend(k.to_le_bytes());
     pattern.extend((k * 1_000_000).to_le_bytes());
     pattern.extend((9_000_000_000 + k * 1_000_000 + 3).to_le_bytes());

@@ -14,17 +14,18 @@
 
 use std::path::{Path, PathBuf};
 
+pub use crate::input::BadInput;
 use anyhow::{Context, Result, anyhow};
 use common::scenario::Scenario;
 
 use crate::analysis::{RunAnalysis, Window};
 use crate::provenance::RunFacts;
-use crate::record::{
+use crate::report::{Metrics, Report};
+use link::Clock;
+use record::{
     Counts, FILE_INDEX_KEY, PROVENANCE_METADATA_NAME, ReadError, Record, RecordMode, RunFile,
     RunMetadata, split_files,
 };
-use crate::report::{Metrics, Report};
-use link::Clock;
 
 /// Options of `monitor analyze`.
 #[derive(Debug, clap::Args)]
@@ -88,11 +89,6 @@ pub fn window(from: Option<f64>, to: Option<f64>) -> Result<Window, BadInput> {
         to_s: to,
     })
 }
-
-/// Input that the offline commands refuse (exit code 2): an option or a file's content.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct BadInput(pub String);
 
 /// A recording opened for analysis: the checked file and what it says about its run.
 #[derive(Debug)]

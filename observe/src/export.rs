@@ -21,7 +21,7 @@ use link::protocol::trip_of;
 use crate::analysis::Window;
 use crate::analysis::events::{kind_name, sender_name};
 use crate::analyze::WindowArgs;
-use crate::record::{Column, Record, RunFile, Topic, Value};
+use record::{Column, Record, RunFile, Topic, Value};
 
 /// Options of `monitor export`.
 #[derive(Debug, clap::Args)]
@@ -202,9 +202,9 @@ fn write_row(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::{Recorder, RunMetadata, WhenFull};
     use link::protocol::Sender;
     use link::{ForceCommand, RunEventKind, Telemetry};
+    use record::{Recorder, RunMetadata, WhenFull};
 
     /// Exports a recording of one command, one telemetry sample, a trip event of the plant and
     /// an event of a kind and sender this build does not know; returns each CSV's rows.

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::baseline::Baseline;
 use crate::verdict::Limits;
 
-use crate::record::{PROVENANCE_METADATA_NAME, RunMetadata};
+use record::{PROVENANCE_METADATA_NAME, RunMetadata};
 
 /// The supervisor's facts about a run; see the module docs.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -258,7 +258,7 @@ mod tests {
             )]),
             baseline: None,
             load: Some("cpu:2".to_owned()),
-            limits: Some(crate::soak::default_limits()),
+            limits: Some(crate::verdict::default_limits()),
         };
         let m = facts.to_metadata();
         assert_eq!(m["plant-proc_exit"], "killed");

@@ -2,21 +2,20 @@
 //! a torn last chunk) or whose index is damaged, rebuilt into a finished, indexed file with every
 //! complete chunk.
 //!
-//! The broken file is scanned from its start ([`record::scan`](crate::record::scan)); every
+//! The broken file is scanned from its start and rebuilt ([`record::rebuild`]): every
 //! schema, channel, metadata record, attachment and every message of every complete,
-//! CRC-checked chunk is written, as it was, to a new file ([`Rebuilder`]), which is then
-//! finished with its summary and indexes. A damaged chunk in the middle is skipped and
+//! CRC-checked chunk is written, as it was, to a new file, which is then finished with its
+//! summary and indexes. A damaged chunk in the middle is skipped and
 //! reported; the scan stops at the first record it cannot frame (the torn end).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use mcap::records::MessageHeader;
 use serde::Serialize;
 
-use crate::analyze::BadInput;
-use crate::record::{Item, RebuildStats, Rebuilder, ScanEnd, scan};
+use crate::BadInput;
+use record::{RebuildStats, rebuild};
 
 /// Options of `monitor recover`.
 #[derive(Debug, clap::Args)]
@@ -118,51 +117,7 @@ pub fn run(a: &RecoverArgs) -> Result<Recovery> {
             a.fixed.display()
         )));
     }
-    let mut out = Rebuilder::create(&a.fixed)?;
-    let mut first_error: Option<anyhow::Error> = None;
-    let end: ScanEnd = scan(&a.broken, |item| {
-        if first_error.is_some() {
-            return;
-        }
-        let r = match item {
-            Item::Schema(id, name, encoding, data) => out.schema(id, name, encoding, data),
-            Item::Channel(c) => out.channel(
-                c.id,
-                c.schema_id,
-                &c.topic,
-                &c.message_encoding,
-                &c.metadata,
-            ),
-            Item::Message {
-                channel,
-                sequence,
-                log_time,
-                publish_time,
-                data,
-            } => out.message(
-                &MessageHeader {
-                    channel_id: channel,
-                    sequence,
-                    log_time,
-                    publish_time,
-                },
-                data,
-            ),
-            Item::Metadata(name, map) => out.metadata(name, map),
-            Item::Attachment(name, media, data) => out.attachment(name, media, data),
-        };
-        if let Err(e) = r {
-            first_error = Some(e);
-        }
-    })
-    .inspect_err(|_| {
-        let _ = std::fs::remove_file(&a.fixed);
-    })?;
-    if let Some(e) = first_error {
-        let _ = std::fs::remove_file(&a.fixed);
-        return Err(e.context(format!("writing {}", a.fixed.display())));
-    }
-    let kept = out.finish()?;
+    let (kept, end) = rebuild(&a.broken, &a.fixed)?;
     Ok(Recovery {
         broken: a.broken.clone(),
         fixed: a.fixed.clone(),

@@ -49,7 +49,7 @@ use link::{ForceCommand, Measurement, PlantTruth, Telemetry};
 use serde::Serialize;
 
 use crate::analyze::{BadInput, RecordedRun};
-use crate::record::Record;
+use record::Record;
 
 /// Options of `monitor replay`.
 #[derive(Debug, clap::Args)]
@@ -58,7 +58,7 @@ pub struct ReplayArgs {
     pub file: PathBuf,
     /// Replay into this controller (chsmc, hntsmc, hrntsmc) with the paper's gains for the
     /// recorded case, instead of the recorded one.
-    #[arg(long, value_parser = parse_controller)]
+    #[arg(long, value_parser = knobs::parse_controller)]
     pub controller: Option<ControllerKind>,
     /// Replay into the controller and readings of this scenario file instead.
     #[arg(long, conflicts_with = "controller", value_name = "FILE")]
@@ -69,11 +69,6 @@ pub struct ReplayArgs {
     /// Also write every force, recorded and replayed, to this CSV file.
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
-}
-
-fn parse_controller(s: &str) -> Result<ControllerKind, String> {
-    ControllerKind::from_name(s)
-        .ok_or_else(|| format!("'{s}' is not one of chsmc, hntsmc, hrntsmc"))
 }
 
 /// The first force that differs.

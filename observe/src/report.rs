@@ -1003,9 +1003,9 @@ impl Report {
 mod tests {
     use super::*;
     use crate::analysis::RunAnalysis;
-    use crate::record::Record;
     use common::control::ControllerKind;
     use link::{RunEvent, RunEventKind};
+    use record::Record;
 
     /// The report of a lockstep run whose only records are a start, `n` missed-cycles events
     /// and a stop.

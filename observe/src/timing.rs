@@ -31,8 +31,8 @@ use hdrhistogram::serialization::{Deserializer, V2DeflateSerializer};
 use link::NO_COMMAND;
 use serde::{Deserialize, Serialize};
 
-use crate::record::Record;
 use link::Clock;
+use record::Record;
 
 /// Lowest discernible value (ns).
 pub const LOWEST_NS: u64 = 1;

@@ -114,7 +114,7 @@ impl Limits {
     pub fn load(path: &Path) -> Result<Self> {
         let text = runtime::read_text(path, "limits file", runtime::MAX_INPUT_BYTES)?;
         toml::from_str(&text).map_err(|e| {
-            anyhow::Error::new(crate::analyze::BadInput(format!(
+            anyhow::Error::new(crate::BadInput(format!(
                 "limits file {}: {e}",
                 path.display()
             )))
@@ -361,6 +361,21 @@ impl Verdict {
     }
 }
 
+/// The soak's default limits.
+pub fn default_limits() -> Limits {
+    Limits {
+        max_lateness_p999: Some(Duration::from_micros(300)),
+        max_round_trip_p99: Some(Duration::from_micros(250)),
+        max_missed: Some(0),
+        max_dropped: Some(0),
+        max_overruns: Some(0),
+        max_stalls: Some(0),
+        max_trips: Some(0),
+        allow_fall: Some(false),
+        ..Limits::default()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -426,7 +441,7 @@ mod tests {
     #[test]
     fn each_limit_is_judged_against_its_measured_value() {
         let mut r = report();
-        let v = crate::soak::default_limits().judge(&r);
+        let v = default_limits().judge(&r);
         let lines: Vec<String> = v.checks.iter().map(Check::line).collect();
         assert_eq!(
             lines,

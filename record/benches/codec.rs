@@ -1,4 +1,4 @@
-//! A/B of the CDR codec: the hand-written one in `monitor::record` against the maintained,
+//! A/B of the CDR codec: the hand-written one in `record` against the maintained,
 //! serde-based `cdr-encoding` crate (RustDDS's), on the three payload shapes: a small one
 //! (`Measurement`, like `ForceCommand`), a large one (`PlantTruth`, like `Telemetry`) and the
 //! event with its `string` text.
@@ -11,7 +11,7 @@
 use byteorder::LittleEndian;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use link::{Measurement, PlantTruth, RunEvent, RunEventKind};
-use monitor::record::{CDR_LE_HEADER, CdrMessage};
+use pendulum_record::{CDR_LE_HEADER, CdrMessage};
 use serde::{Deserialize, Serialize};
 use std::hint::black_box;
 

@@ -23,7 +23,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use link::{ForceCommand, Measurement, PlantTruth, Telemetry};
 use mcap::WriteOptions;
 use mcap::records::MessageHeader;
-use monitor::record::{Chunks, Record, Topic, add_topics, message_header, write_options};
+use pendulum_record::{Chunks, Record, Topic, add_topics, message_header, write_options};
 
 /// Steps written per iteration: enough that opening and finishing the file are a small part.
 const STEPS: u64 = 10_000;

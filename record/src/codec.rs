@@ -676,8 +676,8 @@ pub fn schema_fields(text: &str) -> Vec<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::Topic;
-    use crate::record::test_data::{command, event, records};
+    use crate::Topic;
+    use crate::test_data::{command, event, records};
 
     #[test]
     fn schema_text_lists_fields_in_wire_order_with_units() {

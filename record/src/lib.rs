@@ -8,6 +8,7 @@
 //! | `mode` | [`RecordMode`] (full, decimated, timing only) and [`RecordArgs`] (`--record`, `--split`) |
 //! | `reader` | [`RunFile`]: a finished file, checked (CRCs, bounds, counts) and read on every core |
 //! | `scan` | [`scan`]: a linear walk of a file with no usable end, for `monitor recover` |
+//! | `rebuild` | [`rebuild`]: such a file copied into a finished, indexed one (`monitor recover`) |
 //! | `parse` | record parsing that bounds every length before allocating; chunk decoding |
 //!
 //! # File layout
@@ -44,6 +45,7 @@ mod codec;
 mod mode;
 mod parse;
 mod reader;
+mod rebuild;
 mod scan;
 mod topic;
 mod writer;
@@ -61,6 +63,7 @@ pub use reader::{
     ChannelInfo, Counts, MAGIC, MAX_SUMMARY_BYTES, ReadError, RunFile, read_counts, read_metadata,
     read_metadata_named, read_records, read_scenario,
 };
+pub use rebuild::rebuild;
 pub use scan::{Item, ScanEnd, scan};
 pub use topic::{Record, Topic};
 pub use writer::{

@@ -1113,8 +1113,8 @@ pub fn read_scenario(path: &Path) -> Result<String, ReadError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::test_data::{SCENARIO, meta, push_all, records, same_bits, scratch_dir};
-    use crate::record::{CdrMessage, Recorder, WhenFull};
+    use crate::test_data::{SCENARIO, meta, push_all, records, same_bits, scratch_dir};
+    use crate::{CdrMessage, Recorder, WhenFull};
     use link::{Measurement, RunEvent};
     use mcap::records::MessageHeader;
     use std::io::BufWriter;
@@ -1291,7 +1291,7 @@ mod tests {
                 publish_time: i as u64,
             };
             let data = match Topic::from_name(topic) {
-                Some(Topic::Measurement) => crate::record::encode(&Measurement::default()),
+                Some(Topic::Measurement) => crate::encode(&Measurement::default()),
                 Some(t) => {
                     let mut out = Vec::new();
                     records(1, 0)
@@ -1453,7 +1453,7 @@ mod tests {
             );
         }
         let e = RunEvent::new(link::RunEventKind::Stop, "plant stopped");
-        let mut data = crate::record::CDR_LE_HEADER.to_vec();
+        let mut data = crate::CDR_LE_HEADER.to_vec();
         for v in [e.seq, e.t_ns, e.stamp_ns] {
             data.extend_from_slice(&v.to_le_bytes());
         }

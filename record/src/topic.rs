@@ -85,7 +85,7 @@ impl Topic {
     }
 
     /// Index into per-topic arrays (the position in [`Topic::ALL`]).
-    pub(crate) const fn index(self) -> usize {
+    pub const fn index(self) -> usize {
         self as usize
     }
 }
@@ -219,7 +219,7 @@ impl Record {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::test_data::{command, records};
+    use crate::test_data::{command, records};
 
     #[test]
     fn record_accessors() {

@@ -970,10 +970,8 @@ impl Rebuilder {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::test_data::{SCENARIO, meta, push_all, records, same_bits, scratch_dir};
-    use crate::record::{
-        Item, ReadError, read_counts, read_metadata, read_records, read_scenario, scan,
-    };
+    use crate::test_data::{SCENARIO, meta, push_all, records, same_bits, scratch_dir};
+    use crate::{Item, ReadError, read_counts, read_metadata, read_records, read_scenario, scan};
 
     #[test]
     fn round_trip_through_the_mcap_crate() {
@@ -1100,7 +1098,7 @@ mod tests {
         assert_eq!(stats.files, 3);
         assert_eq!(stats.total_messages(), 1250);
         assert!(!base.exists());
-        let files = crate::record::split_files(&dir);
+        let files = crate::split_files(&dir);
         assert_eq!(
             files,
             (0..3).map(|i| split_path(&base, i)).collect::<Vec<_>>()
@@ -1117,7 +1115,7 @@ mod tests {
             assert_eq!(m.remove(SPLIT_KEY).as_deref(), Some("0.1"));
             assert_eq!(m, meta());
             assert_eq!(read_scenario(f).unwrap(), SCENARIO);
-            let has_provenance = crate::record::read_metadata_named(f, PROVENANCE_METADATA_NAME);
+            let has_provenance = crate::read_metadata_named(f, PROVENANCE_METADATA_NAME);
             assert_eq!(has_provenance.is_ok(), i == 2, "{}", f.display());
             let records = read_records(f).unwrap();
             // Each file starts with the truth of its first tick; the records received before it

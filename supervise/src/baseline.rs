@@ -3,11 +3,12 @@
 //! settings, and nothing else: the floor that the plant's tick lateness is
 //! compared against in the same session.
 
-use crate::timing::Quantiles;
 use anyhow::{Context, Result};
 use hdrhistogram::Histogram;
-use runtime::{Pacer, RtApplied, RtRequest, Shutdown, Sleep, now_ns};
-use serde::{Deserialize, Serialize};
+use observe::timing::Quantiles;
+use runtime::{Pacer, RtRequest, Shutdown, Sleep, now_ns};
+
+pub use observe::baseline::Baseline;
 use std::time::Duration;
 
 /// Options of `monitor baseline`.
@@ -38,23 +39,6 @@ pub struct BaselineArgs {
     /// Print JSON on stdout instead of the table.
     #[arg(long)]
     pub json: bool,
-}
-
-/// The result of a baseline run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Baseline {
-    /// Ticks released.
-    pub ticks: u64,
-    /// Rate [Hz].
-    pub rate_hz: f64,
-    /// Wake-up interval between ticks [us] (0: straight to each deadline).
-    pub poll_us: u64,
-    /// Release lateness [us].
-    pub lateness: Quantiles,
-    /// Ticks released more than a period late.
-    pub overruns: u64,
-    /// The real-time settings actually applied.
-    pub rt: RtApplied,
 }
 
 /// Runs the bare loop.

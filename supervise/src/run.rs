@@ -2,19 +2,9 @@
 //! `plant-proc`, waits for every link, records everything until the plant
 //! stops, and writes the report.
 
-use crate::analysis::RunAnalysis;
-use crate::analyze::BadInput;
 use crate::baseline::Baseline;
-use crate::provenance::{Resident, RunFacts};
-use crate::record::{
-    COMPRESSION_KEY, Chunks, PROVENANCE_METADATA_NAME, RECORD_MODE_KEY, Record, RecordArgs,
-    RecordMode, Recorder, WhenFull, split_files_and_tmp,
-};
-use crate::report::Report;
 use crate::rig_choice::{RigChoice, start_emulator};
 use crate::status::Status;
-use crate::timing::TimingLog;
-use crate::verdict::Limits;
 use anyhow::{Context, Result, bail};
 use common::control::ControllerKind;
 use common::faults::JitterKind;
@@ -22,6 +12,16 @@ use common::safety::TripRule;
 use common::scenario::{MAX_FILE_INTEGER, MAX_NAME_CHARS, Scenario};
 use link::protocol::{ControllerStats, MonitorPorts, PlantStats, read_stats};
 use link::{Clock, Link, RunEventKind, Sender, ServiceNames, Wait};
+use observe::BadInput;
+use observe::analysis::RunAnalysis;
+use observe::provenance::{Resident, RunFacts};
+use observe::report::Report;
+use observe::timing::TimingLog;
+use observe::verdict::Limits;
+use record::{
+    COMPRESSION_KEY, Chunks, PROVENANCE_METADATA_NAME, RECORD_MODE_KEY, Record, RecordArgs,
+    RecordMode, Recorder, WhenFull, split_files_and_tmp,
+};
 use runtime::{ChildGuard, Shutdown, now_ns};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -52,7 +52,7 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=3))]
     pub case: u8,
     /// Controller (ignored with --scenario).
-    #[arg(long, value_parser = parse_controller, default_value = "hrntsmc")]
+    #[arg(long, value_parser = knobs::parse_controller, default_value = "hrntsmc")]
     pub controller: ControllerKind,
     /// A scenario TOML file instead of a preset.
     #[arg(long)]
@@ -222,12 +222,6 @@ pub enum JitterArg {
     Uniform,
     /// Exponential with mean scale.
     Exponential,
-}
-
-/// Parses a controller name for the command line.
-pub fn parse_controller(s: &str) -> Result<ControllerKind, String> {
-    ControllerKind::from_name(&s.to_ascii_lowercase())
-        .ok_or_else(|| format!("'{s}' is not one of chsmc, hntsmc, hrntsmc"))
 }
 
 /// The plant's SCHED_FIFO priority in real time by default. Above the threaded interrupts of a
@@ -522,7 +516,7 @@ impl Sink {
     }
 
     fn take(&mut self, r: Record) {
-        let samples = crate::timing::samples(&r, self.clock);
+        let samples = observe::timing::samples(&r, self.clock);
         self.timing.record_samples(&samples);
         self.analysis.push_timed(&r, &samples);
         if self.mode.keeps(&r) {
@@ -1123,7 +1117,7 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
     let violations = report
         .verdict
         .as_ref()
-        .map(crate::verdict::Verdict::broken)
+        .map(observe::verdict::Verdict::broken)
         .unwrap_or_default();
     // As late as can be: only writing the report itself comes after.
     let ended_ns = now_ns();

@@ -11,12 +11,12 @@
 //! 1 a failed run. Ctrl-C or SIGTERM ends the soak cleanly with the verdict so far: 3 if a
 //! limit is already broken, else 130.
 
-use crate::analyze::BadInput;
 use crate::baseline::Baseline;
 use crate::run::{self, Extras, Outcome, RunArgs};
-use crate::verdict::Limits;
 use anyhow::{Context, Result, bail};
 use link::Clock;
+use observe::BadInput;
+use observe::verdict::{Limits, default_limits};
 use runtime::{ChildGuard, Shutdown};
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
@@ -78,21 +78,6 @@ pub struct SoakArgs {
     /// A competing load beside the loop, for the soak and its floor: cpu:N spins N processes.
     #[arg(long, value_parser = LoadSpec::parse, value_name = "KIND:N")]
     pub load: Option<LoadSpec>,
-}
-
-/// The soak's default limits.
-pub fn default_limits() -> Limits {
-    Limits {
-        max_lateness_p999: Some(Duration::from_micros(300)),
-        max_round_trip_p99: Some(Duration::from_micros(250)),
-        max_missed: Some(0),
-        max_dropped: Some(0),
-        max_overruns: Some(0),
-        max_stalls: Some(0),
-        max_trips: Some(0),
-        allow_fall: Some(false),
-        ..Limits::default()
-    }
 }
 
 impl SoakArgs {

@@ -12,9 +12,9 @@
 //! at 4.246 s: force zero, rig stopped (...); the indexes stop here; the run ends at tick 5246,
 //! 1s after the trip`, and every later status starts with `TRIPPED watchdog at 4.246 s`.
 
-use crate::analysis::RunAnalysis;
-use crate::timing::{Quantiles, Timer};
 use common::safety::Safety;
+use observe::analysis::RunAnalysis;
+use observe::timing::{Quantiles, Timer};
 use std::fmt::Write as _;
 use std::io::IsTerminal as _;
 use std::time::{Duration, Instant};

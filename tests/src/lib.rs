@@ -233,9 +233,9 @@ pub struct Recorded {
 /// Reads `out/run.mcap` back.
 ///
 /// # Panics
-/// If the file does not read back (`monitor::record::RunFile` checks every byte).
+/// If the file does not read back (`record::RunFile` checks every byte).
 pub fn read_run(out: &Path) -> Recorded {
-    use monitor::record::{Record, read_records};
+    use record::{Record, read_records};
     let mut r = Recorded::default();
     for rec in read_records(&out.join("run.mcap")).expect("run.mcap reads back") {
         match rec {

@@ -154,7 +154,7 @@ fn a_full_disk_stops_the_run_at_the_first_write_error_and_leaves_readable_files(
     }
     let scenario = std::fs::read_to_string(files.join("scenario.toml")).unwrap();
     common::scenario::Scenario::from_toml_str(&scenario).expect("scenario.toml is whole");
-    let intervals = monitor::timing::read_log(&files.join("timing.hlog")).expect("timing.hlog");
+    let intervals = observe::timing::read_log(&files.join("timing.hlog")).expect("timing.hlog");
     assert!(!intervals.is_empty());
 
     // The unfinished recording is finished by `monitor recover`, and it analyses.

@@ -12,7 +12,7 @@ use hil_tests::{
     OutDir, assert_no_children, kill9, monitor_run, pid_of, read_run, report, run_with_limit,
     unique_prefix, wait_until_running,
 };
-use monitor::record::read_counts;
+use record::read_counts;
 use std::time::Duration;
 
 /// A hang guard, never a measure: the 100 s lockstep run of the debug build, beside this file's
@@ -310,7 +310,7 @@ fn an_injected_controller_stall_gives_exactly_the_missed_cycles() {
         );
         // The stall is part of the scenario the MCAP carries, and the in-process simulation of
         // that scenario withholds the same forces: the indexes are bit-identical.
-        let toml = monitor::record::read_scenario(&out.path().join("run.mcap")).expect("scenario");
+        let toml = record::read_scenario(&out.path().join("run.mcap")).expect("scenario");
         let recorded = Scenario::from_toml_str(&toml).expect("the recorded scenario parses");
         assert_eq!(
             recorded.faults.stall.map(|s| (s.at_seq, s.ticks)),
@@ -418,8 +418,7 @@ fn a_lockstep_stall_as_long_as_the_default_watchdog_trips_it_and_a_shorter_one_d
             );
             // The in-process simulation of the recorded scenario trips, ends and cuts its
             // indexes at the same ticks: bit-identical.
-            let toml =
-                monitor::record::read_scenario(&out.path().join("run.mcap")).expect("scenario");
+            let toml = record::read_scenario(&out.path().join("run.mcap")).expect("scenario");
             let recorded = Scenario::from_toml_str(&toml).expect("the recorded scenario parses");
             let (_, summary) = in_process(&recorded);
             assert_eq!(summary.cut_at_tick, Some(at as u64));
@@ -555,23 +554,22 @@ fn a_short_real_time_run_accounts_for_every_sample() {
     }
     // Provenance: the scenario and seed up front, the real-time settings actually applied at the end.
     let mcap = out.path().join("run.mcap");
-    let run_meta = monitor::record::read_metadata(&mcap).expect("run metadata");
+    let run_meta = record::read_metadata(&mcap).expect("run metadata");
     assert_eq!(run_meta.get("seed").map(String::as_str), Some("0"));
     assert_eq!(run_meta.get("clock").map(String::as_str), Some("realtime"));
-    let prov =
-        monitor::record::read_metadata_named(&mcap, monitor::record::PROVENANCE_METADATA_NAME)
-            .expect("provenance metadata");
+    let prov = record::read_metadata_named(&mcap, record::PROVENANCE_METADATA_NAME)
+        .expect("provenance metadata");
     for who in ["plant", "controller"] {
         let rt = &prov[&format!("{who}_rt_applied")];
         assert!(rt.contains("timer_slack_ns"), "{who}: {rt}");
     }
     assert!(
-        monitor::record::read_scenario(&mcap)
+        record::read_scenario(&mcap)
             .expect("scenario attached")
             .contains("[controller]")
     );
     let hlog =
-        monitor::timing::read_log(&out.path().join("timing.hlog")).expect("timing.hlog reads back");
+        observe::timing::read_log(&out.path().join("timing.hlog")).expect("timing.hlog reads back");
     assert!(
         hlog.iter()
             .any(|i| i.tag.as_deref() == Some("tick_lateness"))

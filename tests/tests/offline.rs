@@ -211,11 +211,11 @@ fn recover_keeps_all_but_about_the_last_second_of_a_monitor_killed_with_sigkill(
         "{lost} of {sent} truth samples lost: more than about a second"
     );
     // Everything kept is a gapless prefix of the run: every complete chunk, in order.
-    let records = monitor::record::read_records(&fixed).expect("the fixed file reads back");
+    let records = record::read_records(&fixed).expect("the fixed file reads back");
     let truth: Vec<u64> = records
         .iter()
         .filter_map(|r| match r {
-            monitor::record::Record::Truth(t, _) => Some(t.seq),
+            record::Record::Truth(t, _) => Some(t.seq),
             _ => None,
         })
         .collect();
@@ -274,7 +274,7 @@ fn replay_compare_export_and_plot_on_lockstep_runs() {
 fn check_replay(a: &OutDir) {
     let fa = a.path().join("run.mcap");
     let fa_s = fa.display().to_string();
-    let commands = monitor::record::read_counts(&fa).unwrap()["/command"];
+    let commands = record::read_counts(&fa).unwrap()["/command"];
     // Replay into the recorded controller: every force and telemetry sample, bit for bit.
     let (code, out, err) = monitor(&args(&["replay", &fa_s, "--json"]));
     assert_eq!(code, Some(0), "{err}");
@@ -379,7 +379,7 @@ fn check_compare(a: &OutDir, b: &OutDir) {
 fn check_export(a: &OutDir) {
     let fa = a.path().join("run.mcap");
     let fa_s = fa.display().to_string();
-    let counts = monitor::record::read_counts(&fa).unwrap();
+    let counts = record::read_counts(&fa).unwrap();
     // Export: one CSV per channel, a header naming fields and units, every value exact.
     let dir = a.path().join("csv");
     let (code, _, err) = monitor(&args(&[
@@ -389,7 +389,7 @@ fn check_export(a: &OutDir) {
         &dir.display().to_string(),
     ]));
     assert_eq!(code, Some(0), "{err}");
-    let records = monitor::record::read_records(&fa).unwrap();
+    let records = record::read_records(&fa).unwrap();
     for (stem, topic) in [
         ("measurement", "/measurement"),
         ("truth", "/truth"),
@@ -413,7 +413,7 @@ fn check_export(a: &OutDir) {
         .iter()
         .rev()
         .find_map(|r| match r {
-            monitor::record::Record::Truth(t, _) => Some(*t),
+            record::Record::Truth(t, _) => Some(*t),
             _ => None,
         })
         .unwrap();
@@ -479,7 +479,7 @@ fn replay_of_a_real_time_run_reproduces_every_force_it_can_feed() {
     }
     assert_eq!(
         r["replayed"].as_u64().unwrap() + missing,
-        monitor::record::read_counts(&file).unwrap()["/command"]
+        record::read_counts(&file).unwrap()["/command"]
     );
 }
 
@@ -727,11 +727,11 @@ fn plot_marks_a_trip_and_by_default_ends_a_second_after_it() {
     assert_eq!(trips[0]["rule"], "watchdog");
     // 1 kHz: the trip's tick in ms is its plant time.
     let trip_s = trips[0]["tick"].as_u64().unwrap() as f64 * 1e-3;
-    let end_s = monitor::record::read_records(&file)
+    let end_s = record::read_records(&file)
         .unwrap()
         .iter()
         .filter_map(|r| match r {
-            monitor::record::Record::Truth(t, _) => Some(t.t_ns),
+            record::Record::Truth(t, _) => Some(t.t_ns),
             _ => None,
         })
         .max()

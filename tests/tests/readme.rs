@@ -548,7 +548,7 @@ impl Run<'_> {
     }
 
     /// The emulator ends on SIGTERM with exit 0, having served the run's one session.
-    fn check_emulator_served(&mut self, e: &mut monitor::rig_choice::StartedEmulator) {
+    fn check_emulator_served(&mut self, e: &mut supervise::rig_choice::StartedEmulator) {
         e.child.terminate();
         let status = e.child.wait_or_kill(LIMIT);
         let log =
@@ -696,7 +696,10 @@ fn tail(text: &str) -> String {
 
 /// The README's `rig-emulator` line, started on a free port instead of the one written (the
 /// address replaces the real-rig example's).
-fn start_readme_emulator(dir: &Path, commands: &[String]) -> monitor::rig_choice::StartedEmulator {
+fn start_readme_emulator(
+    dir: &Path,
+    commands: &[String],
+) -> supervise::rig_choice::StartedEmulator {
     let line = squeeze(EMULATOR_LINE);
     assert!(
         commands.contains(&line),
@@ -716,7 +719,7 @@ fn start_readme_emulator(dir: &Path, commands: &[String]) -> monitor::rig_choice
     }
     let rig_dir = dir.join("rig-emulator");
     std::fs::create_dir_all(&rig_dir).unwrap();
-    monitor::rig_choice::start_emulator(
+    supervise::rig_choice::start_emulator(
         &bin_dir().join("rig-emulator"),
         &scenario,
         &rig_dir,
@@ -787,11 +790,11 @@ fn the_readme_scenario_is_scenarios_example_toml() {
 fn help_shows_the_defaults_that_are_used() {
     assert_eq!(
         help_default("run", "--out").as_deref(),
-        Some(monitor::run::DEFAULT_OUT)
+        Some(supervise::run::DEFAULT_OUT)
     );
     assert_eq!(
         help_default("soak", "--out").as_deref(),
-        Some(monitor::soak::DEFAULT_OUT)
+        Some(supervise::soak::DEFAULT_OUT)
     );
     assert_eq!(help_default("soak", "--duration").as_deref(), Some("1h"));
     assert_eq!(help_default("run", "--duration"), None);

@@ -6,7 +6,7 @@ use hil_tests::{
     KillOnDrop, OutDir, monitor_cmd, monitor_run, pid_of, report, report_as_recorded,
     run_with_limit, signal, unique_prefix, wait_no_children,
 };
-use monitor::record::{
+use record::{
     FILE_INDEX_KEY, PROVENANCE_METADATA_NAME, RECORD_MODE_KEY, Record, RunFile, Topic, split_files,
 };
 use std::collections::BTreeMap;
@@ -271,7 +271,7 @@ fn a_timing_only_recording_has_a_complete_report_and_hlog() {
     }
     // timing.hlog holds every sample the full run's does.
     let logged = |d: &Path, tag: &str| -> u64 {
-        monitor::timing::read_log(&d.join("timing.hlog"))
+        observe::timing::read_log(&d.join("timing.hlog"))
             .expect("timing.hlog reads back")
             .iter()
             .filter(|i| i.tag.as_deref() == Some(tag))

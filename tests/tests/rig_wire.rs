@@ -178,7 +178,7 @@ fn the_recording_shows_the_force_the_rig_applied_when_it_clamps_the_commands() {
     let out = OutDir::new(&prefix);
     let scenario = out.path().join("case1.toml");
     std::fs::write(&scenario, "base = { case = 1 }\n").unwrap();
-    let started = monitor::rig_choice::start_emulator(
+    let started = supervise::rig_choice::start_emulator(
         &bin_dir().join("rig-emulator"),
         &scenario,
         out.path(),

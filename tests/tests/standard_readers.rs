@@ -15,7 +15,7 @@
 //! fails the test with what to install.
 
 use hil_tests::{OutDir, monitor_cmd, monitor_run, run_with_limit, unique_prefix};
-use monitor::record::{Record, RunFile, Topic};
+use record::{Record, RunFile, Topic};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;

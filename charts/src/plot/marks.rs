@@ -8,7 +8,7 @@ use common::scenario::Scenario;
 use link::RunEventKind;
 use link::protocol::trip_of;
 
-use crate::record::Record;
+use record::Record;
 
 /// One safety trip: the force is zero from its tick on.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -19,11 +19,11 @@
 //!
 //! Long runs are decimated for drawing: the plant-time span is cut into 2000 buckets and each
 //! keeps its smallest and largest value, so peaks and chattering stay visible. The timing
-//! distributions are of the samples `monitor analyze` times (`crate::timing::samples`), in the
+//! distributions are of the samples `monitor analyze` times (`observe::timing::samples`), in the
 //! same window.
 
 pub mod marks;
-pub(crate) mod timing;
+pub mod timing;
 pub mod window;
 
 use std::path::{Path, PathBuf};
@@ -32,14 +32,14 @@ use anyhow::{Context, Result};
 use common::text::printable;
 use plotters::style::RGBColor;
 
-use crate::analyze::{RecordedRun, WindowArgs};
-use crate::figures::{
+use crate::{
     Instants, PercentileFigure, Series, Spans, TimeFigure, TimeMarks, plot, plot_percentiles,
     register_font,
 };
-use crate::record::Record;
-use crate::timing::{Histograms, samples};
 use marks::{FallSource, MarkLog, Marks};
+use observe::analyze::{RecordedRun, WindowArgs};
+use observe::timing::{Histograms, samples};
+use record::Record;
 use timing::timing_figures;
 use window::{PlotWindow, Why, seconds};
 
@@ -310,7 +310,7 @@ fn draw_both(
 /// The marks of `m` as a time chart draws them: a line per trip labelled with its rule (the
 /// first [`MAX_LABELLED`]), the fall as a dashed line (unless a `fallen` trip is the fall), and
 /// the stalls shaded, counted in the legend.
-pub(crate) fn time_marks(m: &Marks) -> TimeMarks {
+pub fn time_marks(m: &Marks) -> TimeMarks {
     let mut marks = TimeMarks::default();
     if !m.trips.is_empty() {
         let legend = match m.trips.len() {

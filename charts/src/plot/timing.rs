@@ -14,13 +14,13 @@
 
 use plotters::style::RGBColor;
 
-use crate::figures::Percentiles;
-use crate::timing::{Histograms, Timer};
+use crate::Percentiles;
 use link::Clock;
+use observe::timing::{Histograms, Timer};
 
 /// One timing figure: its file name, what its title says, its curves and the period line.
 #[derive(Debug)]
-pub(crate) struct TimingFigure {
+pub struct TimingFigure {
     /// File name without extension.
     pub name: &'static str,
     /// What the title says.
@@ -63,7 +63,7 @@ const OTHER: [(Timer, &str, RGBColor); 3] = [
 ];
 
 /// The two timing figures of a run under `clock` whose tick is `tick_ns`, from `h`.
-pub(crate) fn timing_figures(h: &Histograms, clock: Clock, tick_ns: u64) -> [TimingFigure; 2] {
+pub fn timing_figures(h: &Histograms, clock: Clock, tick_ns: u64) -> [TimingFigure; 2] {
     let period_us = (clock == Clock::Realtime).then_some(tick_ns as f64 / 1_000.0);
     let figure = |name, what, timers: &[(Timer, &'static str, RGBColor)]| {
         let mut f = TimingFigure {

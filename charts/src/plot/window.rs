@@ -2,7 +2,7 @@
 //! run (`--whole`), or by default the whole run unless it tripped or fell, and then its
 //! controlled part and [`TAIL_S`] after it.
 
-use crate::analysis::Window;
+use observe::analysis::Window;
 
 use super::marks::{Loss, Marks};
 

@@ -12,27 +12,18 @@
 //! Text is set in DejaVu Sans, embedded by the `dejavu` crate: no font is read
 //! from the system.
 //!
-//! The charts they are drawn as (`chart`: a time series with marks and a legend, and a
-//! percentile chart) are also what `monitor plot` draws a recorded run with.
-
-mod chart;
-
-pub(crate) use chart::{
-    Instants, PercentileFigure, Percentiles, Series, Spans, TimeFigure, TimeMarks, plot,
-    plot_percentiles,
-};
+//! The charts they are drawn as (`charts::chart`: a time series with marks and a legend) are
+//! also what `monitor plot` draws a recorded run with.
 
 use crate::paper::{PaperRun, Trace};
 use anyhow::{Context, Result};
+use charts::{Series, TimeFigure, TimeMarks, plot, register_font};
 use common::control::ControllerKind;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
 /// Size of every figure [px].
 const SIZE: (u32, u32) = (1000, 600);
-/// The family name the embedded font is registered under.
-pub(crate) const FONT: &str = "sans-serif";
 /// Colours of the variant runs, in turn.
 const VARIANT_COLORS: [RGBColor; 3] = [
     RGBColor(255, 127, 14),
@@ -132,19 +123,6 @@ fn write_figures(dir: &Path, runs: &[PaperRun], size: (u32, u32)) -> Result<Vec<
         written.push(path);
     }
     Ok(written)
-}
-
-/// Registers the embedded DejaVu Sans under `FONT`, once per process.
-pub(crate) fn register_font() -> Result<()> {
-    static REGISTERED: OnceLock<bool> = OnceLock::new();
-    let ok = *REGISTERED.get_or_init(|| {
-        plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular()).is_ok()
-    });
-    anyhow::ensure!(
-        ok,
-        "registering the embedded DejaVu Sans font: not a valid font"
-    );
-    Ok(())
 }
 
 /// The curves of one signal in one case: the three controllers, then (in case 3)

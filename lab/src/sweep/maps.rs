@@ -7,8 +7,8 @@
 //! cells where at least half the runs stayed up from those where fewer did.
 //! `stable__A__B.png` shows the fraction that stayed up itself.
 
-use crate::figures::{FONT, register_font};
 use anyhow::{Context, Result};
+use charts::{FONT, register_font};
 use common::campaign::aggregate::{self, Group, Levels, Metric};
 use common::campaign::{Campaign, Row};
 use common::control::ControllerKind;

@@ -36,10 +36,10 @@ use common::sim::{RunSummary, Scorer, TickRecord};
 use link::protocol::trip_of;
 use serde::Serialize;
 
-use crate::record::{Record, Topic};
 use crate::timing::{Histograms, Quantiles};
 use events::{EventLog, EventSummary, StallLog, StallSummary};
 use link::Clock;
+use record::{Record, Topic};
 
 /// A window of plant time: only records whose plant time (`Record::t_ns`) lies in
 /// `[from, to]` enter the fold.

@@ -1,10 +1,16 @@
-//! The scenario options `monitor tune` and `monitor linearize` share: a
-//! paper case and controller, or a scenario file.
+//! The scenario a command runs: a paper case and controller, or a scenario file
+//! (`--case`, `--controller`, `--scenario`).
 
 use anyhow::Result;
 use common::control::ControllerKind;
 use common::scenario::Scenario;
 use std::path::PathBuf;
+
+/// Parses a controller name for the command line.
+pub fn parse_controller(s: &str) -> Result<ControllerKind, String> {
+    ControllerKind::from_name(&s.to_ascii_lowercase())
+        .ok_or_else(|| format!("'{s}' is not one of chsmc, hntsmc, hrntsmc"))
+}
 
 /// `--case`, `--controller` or `--scenario`.
 #[derive(Debug, Clone, clap::Args)]
@@ -13,7 +19,7 @@ pub struct CaseArgs {
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=3))]
     pub case: u8,
     /// Controller (ignored with --scenario).
-    #[arg(long, value_parser = crate::run::parse_controller, default_value = "hrntsmc")]
+    #[arg(long, value_parser = parse_controller, default_value = "hrntsmc")]
     pub controller: ControllerKind,
     /// A scenario TOML (e.g. a tuned.toml) instead of a paper case; its gains are used.
     #[arg(long)]

@@ -1,0 +1,20 @@
+//! A HIL run, supervised: `run` (one run of the three processes), `soak` (a long one judged
+//! against tail limits) and `baseline` (the machine's own timer floor).
+//!
+//! | module | what |
+//! |---|---|
+//! | `run` | spawning `plant-proc` and `controller-proc`, the handshake, the live loop, the stop, the children's facts, the report |
+//! | `soak` | a long real-time run after a baseline, with a live status, judged by `observe::verdict` |
+//! | `baseline` | a bare loop on the plant's pacer, to measure the machine's timer jitter |
+//! | `status` | the live status line |
+//! | `rig_choice` | `--rig`: the simulated plant, or a rig driver (and its emulator) |
+//!
+//! This is the only crate of the monitor that starts processes for a run and reads the clock
+//! for it. It may use everything below it (`common`, `link`, `runtime`, `rig`, `record`,
+//! `observe`), and nothing above (`charts`, `lab`, the `monitor` binary).
+
+pub mod baseline;
+pub mod rig_choice;
+pub mod run;
+pub mod soak;
+pub mod status;
