@@ -11,6 +11,7 @@
 //! and `observe`; it starts no process.
 
 pub mod chart;
+pub mod command;
 pub mod font;
 pub mod plot;
 

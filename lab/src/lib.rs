@@ -8,6 +8,7 @@
 //! and `charts`; it does not use `supervise` (the sweep's lockstep check starts the `monitor`
 //! binary as a separate process).
 
+pub mod command;
 pub mod figures;
 pub mod linearize;
 pub mod paper;

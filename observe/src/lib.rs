@@ -10,6 +10,7 @@
 //! | `baseline` | the machine's timer floor, as the report carries it |
 //! | `input` | [`BadInput`], the error of input that breaks a rule (exit code 2) |
 //! | `analyze`, `compare`, `export`, `recover`, `replay` | the offline tools on a recorded run |
+//! | `command` | those tools as the `monitor` binary's subcommands: options in, [`runtime::Done`] out |
 //!
 //! It owns no process, reads no clock and draws no plot: `supervise` feeds the same fold live,
 //! and `charts` draws what it finds. It may use `common`, `link` (the payload types),
@@ -18,6 +19,7 @@
 pub mod analysis;
 pub mod analyze;
 pub mod baseline;
+pub mod command;
 pub mod compare;
 pub mod export;
 pub mod input;

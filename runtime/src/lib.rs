@@ -7,10 +7,12 @@
 //!
 //! No control math lives here (that is `common`) and no transport (that is `link`).
 
+pub mod done;
 pub mod input;
 pub mod machine;
 pub mod watch;
 
+pub use done::{Done, Exit};
 pub use input::{MAX_INPUT_BYTES, ReadError, ReadProblem, read_text};
 pub use machine::{InForce, Machine};
 use serde::{Deserialize, Serialize};

@@ -7,6 +7,7 @@
 //! | `soak` | a long real-time run after a baseline, with a live status, judged by `observe::verdict` |
 //! | `baseline` | a bare loop on the plant's pacer, to measure the machine's timer jitter |
 //! | `status` | the live status line |
+//! | `command` | run, soak and baseline as the `monitor` binary's subcommands: options in, [`runtime::Done`] out |
 //! | `rig_choice` | `--rig`: the simulated plant, or a rig driver (and its emulator) |
 //!
 //! This is the only crate of the monitor that starts processes for a run and reads the clock
@@ -14,6 +15,7 @@
 //! `observe`), and nothing above (`charts`, `lab`, the `monitor` binary).
 
 pub mod baseline;
+pub mod command;
 pub mod rig_choice;
 pub mod run;
 pub mod soak;
