@@ -2,15 +2,23 @@
 //!
 //! | rule | how it is checked |
 //! | --- | --- |
-//! | `common` names no iceoryx2, no MCAP and no clock | its manifest has no `iceoryx2`, `mcap`, `runtime` (the clock), `nix` or `libc` dependency; its code has no `iceoryx2::`, `mcap::`, `Instant`, `SystemTime`, `UNIX_EPOCH`, `now_ns` or `clock_gettime` |
-//! | only `link` names iceoryx2 | no other manifest depends on `iceoryx2`; no other code has `iceoryx2::` or `use iceoryx2` |
-//! | only the monitor's recording module writes MCAP | no code outside `monitor/src/record.rs`, `monitor/src/record/` and the monitor's tests and benches has `mcap::Writer`, `mcap::WriteOptions` or `mcap::write`; only the monitor's manifest depends on `mcap` |
-//! | `plant-proc` and `controller-proc` do not depend on each other | neither manifest names the other in `[dependencies]`, `[dev-dependencies]` or `[build-dependencies]` (also per target) |
+//! | `common-pure`: `common` names no iceoryx2, no MCAP and no clock | its manifest has no `iceoryx2`, `mcap`, `runtime` (the clock), `nix` or `libc` dependency; its code has no `iceoryx2::`, `mcap::`, `Instant`, `SystemTime`, `UNIX_EPOCH`, `now_ns` or `clock_gettime` |
+//! | `iceoryx2-in-link-only`: only `link` names iceoryx2 | no other manifest depends on `iceoryx2`; no other code has `iceoryx2::` or `use iceoryx2` |
+//! | `mcap-in-record-only`: only `record` touches MCAP (writing and reading) | only `record`'s manifest depends on `mcap`, except the monitor's `[dev-dependencies]` (its tests fabricate damaged and foreign files); no code outside `record/src`, `record/benches` and `monitor/tests` has `mcap::` |
+//! | `observe-pure`: `observe` names no process, no clock and no plot | its manifest depends on none of `plotters`, `iceoryx2`, `indicatif`, `pendulum-supervise`, `pendulum-charts`, `pendulum-lab`; its code, each file up to its first `#[cfg(test)]` line (the tests may use clocks and temporary directories), has no `std::process::Command`, `Command::new`, `Instant::now`, `SystemTime::now`, `now_ns(` or `plotters::`; its `tests/` and `benches/` are not checked |
+//! | `tools-not-supervise`: the layers point one way, knobs, record < observe < supervise, charts < lab, and the tools do not use supervise | no manifest of `knobs`, `record`, `observe`, `supervise`, `charts` or `lab` depends on one of a higher layer (`knobs`, `record`: 0; `observe`: 1; `supervise`, `charts`: 2; `lab`: 3), and neither `lab` nor `charts` depends on `pendulum-supervise` (any section) |
+//! | `no-dependency-on-monitor`: the monitor is a binary, nothing builds on it | no manifest depends on the package `monitor`; `monitor/` has no `src/lib.rs` and its manifest no `[lib]` |
+//! | `processes-independent`: `plant-proc` and `controller-proc` do not depend on each other | neither manifest names the other in `[dependencies]`, `[dev-dependencies]` or `[build-dependencies]` (also per target) |
 //!
-//! Code means Rust source with its comments (`//` to the end of a line) and the insides of its
-//! string literals removed, so that prose about iceoryx2 or clocks in docs, and strings that
-//! merely name them, do not count. (A string that spans lines is not followed; none of the
-//! rules needs it.)
+//! Crates are named by their directory; the dependencies by the package they resolve to
+//! (`supervise.workspace = true` is `pendulum-supervise`). A manifest rule covers every
+//! section (`[dependencies]`, `[dev-dependencies]`, `[build-dependencies]`, also per target)
+//! unless it names one.
+//!
+//! Code means Rust source with its comments (`//` lines and nested `/* */` blocks) removed and
+//! the insides of its string, raw string and character literals blanked, strings that span
+//! lines included, so that prose about iceoryx2 or clocks in docs, and strings that merely name
+//! them, do not count.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -18,8 +26,8 @@ use std::path::{Path, PathBuf};
 /// One broken rule.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Violation {
-    /// Which rule: `common-pure`, `iceoryx2-in-link-only`, `mcap-in-recording-only`,
-    /// `processes-independent`.
+    /// Which rule: `common-pure`, `iceoryx2-in-link-only`, `mcap-in-record-only`,
+    /// `observe-pure`, `tools-not-supervise`, `no-dependency-on-monitor`, `processes-independent`.
     pub rule: &'static str,
     /// Where and what.
     pub detail: String,
@@ -137,48 +145,132 @@ fn rust_files(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
-/// One line of code without its `//` comment and with the insides of its string literals
-/// blanked (`"..."`), so that neither prose nor a string that merely names something counts.
-fn code_of(line: &str) -> String {
-    let mut out = String::with_capacity(line.len());
-    let mut chars = line.chars().peekable();
-    let mut in_string = false;
-    while let Some(c) = chars.next() {
-        if in_string {
-            match c {
-                '\\' => {
-                    chars.next();
+/// Skips a string literal's body from just after its opening quote (`c[i]`); returns the
+/// index after its closing quote (and `hashes` `#`s, for a raw string), pushing only the
+/// newlines inside it.
+fn skip_string(c: &[char], mut i: usize, raw: bool, hashes: usize, out: &mut String) -> usize {
+    while i < c.len() {
+        match c[i] {
+            '\\' if !raw => {
+                if c.get(i + 1) == Some(&'\n') {
+                    out.push('\n');
                 }
-                '"' => {
-                    in_string = false;
-                    out.push('"');
-                }
-                _ => {}
+                i += 2;
             }
-        } else if c == '/' && chars.peek() == Some(&'/') {
-            break;
+            '"' if (1..=hashes).all(|h| c.get(i + h) == Some(&'#')) => {
+                out.push('"');
+                return i + 1 + hashes;
+            }
+            '\n' => {
+                out.push('\n');
+                i += 1;
+            }
+            _ => i += 1,
+        }
+    }
+    i
+}
+
+/// The code of a Rust source: comments removed and the insides of string and character
+/// literals blanked (`"..."` becomes `""`, `'x'` becomes `' '`), newlines kept so that line
+/// numbers hold.
+fn code_text(text: &str) -> String {
+    let c: Vec<char> = text.chars().collect();
+    let ident = |ch: char| ch.is_alphanumeric() || ch == '_';
+    let mut out = String::with_capacity(text.len());
+    let mut i = 0;
+    while i < c.len() {
+        let ch = c[i];
+        let next = c.get(i + 1).copied();
+        let after_ident = i > 0 && ident(c[i - 1]);
+        // A raw string: r"…", r#"…"#, br"…".
+        let raw = (!after_ident && (ch == 'r' || (ch == 'b' && next == Some('r')))).then(|| {
+            let mut j = i + if ch == 'b' { 2 } else { 1 };
+            let start = j;
+            while c.get(j) == Some(&'#') {
+                j += 1;
+            }
+            (c.get(j) == Some(&'"')).then_some((j, j - start))
+        });
+        if let Some(Some((quote, hashes))) = raw {
+            out.push('"');
+            i = skip_string(&c, quote + 1, true, hashes, &mut out);
+        } else if ch == '/' && next == Some('/') {
+            while i < c.len() && c[i] != '\n' {
+                i += 1;
+            }
+        } else if ch == '/' && next == Some('*') {
+            let mut depth = 0usize;
+            while i < c.len() {
+                if c[i] == '/' && c.get(i + 1) == Some(&'*') {
+                    depth += 1;
+                    i += 2;
+                } else if c[i] == '*' && c.get(i + 1) == Some(&'/') {
+                    depth -= 1;
+                    i += 2;
+                    if depth == 0 {
+                        break;
+                    }
+                } else {
+                    if c[i] == '\n' {
+                        out.push('\n');
+                    }
+                    i += 1;
+                }
+            }
+        } else if ch == '"' {
+            out.push('"');
+            i = skip_string(&c, i + 1, false, 0, &mut out);
+        } else if ch == '\'' && next == Some('\\') {
+            // An escaped character: '\n', '\'', '\u{…}'.
+            out.push_str("' '");
+            i += 3;
+            while i < c.len() && c[i] != '\'' {
+                i += 1;
+            }
+            i += 1;
+        } else if ch == '\'' && c.get(i + 2) == Some(&'\'') && next != Some('\n') {
+            out.push_str("' '");
+            i += 3;
         } else {
-            in_string = c == '"';
-            out.push(c);
+            // Also a lifetime's quote.
+            out.push(ch);
+            i += 1;
         }
     }
     out
 }
 
-/// The code of a source file, line by line (see [`code_of`]).
+/// The code of a source file, line by line and numbered from 1 (see [`code_text`]), blank
+/// lines left out.
 fn code_lines(path: &Path) -> Vec<(usize, String)> {
     let text = std::fs::read_to_string(path).unwrap_or_default();
-    text.lines()
+    code_text(&text)
+        .lines()
         .enumerate()
-        .map(|(i, l)| (i + 1, code_of(l)))
+        .map(|(i, l)| (i + 1, l.to_owned()))
         .filter(|(_, l)| !l.trim().is_empty())
         .collect()
 }
 
-fn find(files: &[PathBuf], root: &Path, needles: &[&str]) -> Vec<String> {
+/// The lines before the first `#[cfg(test)]` line: the file without its tests.
+fn before_tests(lines: Vec<(usize, String)>) -> Vec<(usize, String)> {
+    lines
+        .into_iter()
+        .take_while(|(_, l)| !l.trim_start().starts_with("#[cfg(test)]"))
+        .collect()
+}
+
+/// Every line of `files` that has one of `needles`, as `path:line: 'needle' in `code``; with
+/// `without_tests`, each file only up to its first `#[cfg(test)]` line.
+fn find(files: &[PathBuf], root: &Path, needles: &[&str], without_tests: bool) -> Vec<String> {
     let mut hits = Vec::new();
     for f in files {
-        for (n, line) in code_lines(f) {
+        let mut lines = code_lines(f);
+        if without_tests {
+            lines = before_tests(lines);
+        }
+        for (n, line) in lines {
             if let Some(needle) = needles.iter().find(|x| line.contains(**x)) {
                 let rel = f.strip_prefix(root).unwrap_or(f);
                 hits.push(format!(
@@ -192,96 +284,214 @@ fn find(files: &[PathBuf], root: &Path, needles: &[&str]) -> Vec<String> {
     hits
 }
 
+/// A member as the rules see it.
+struct Crate<'a> {
+    root: &'a Path,
+    member: &'a Member,
+    /// Every dependency, as `(section, package)`.
+    deps: Vec<(String, String)>,
+    /// Every `.rs` file under its directory.
+    files: Vec<PathBuf>,
+}
+
+/// The broken rules found, as `(rule, detail)`.
+type Found = Vec<(&'static str, String)>;
+
+impl Crate<'_> {
+    fn is(&self, dir: &str) -> bool {
+        self.member.dir == dir
+    }
+
+    /// `package [section] depends on d`.
+    fn depends(&self, d: &str, section: &str) -> String {
+        format!("{} [{section}] depends on {d}", self.member.package)
+    }
+
+    /// Its files outside the folders `dirs` (relative to the root).
+    fn files_outside(&self, dirs: &[&str]) -> Vec<PathBuf> {
+        self.files
+            .iter()
+            .filter(|f| {
+                let rel = f.strip_prefix(self.root).unwrap_or(f);
+                !dirs.iter().any(|d| rel.starts_with(d))
+            })
+            .cloned()
+            .collect()
+    }
+
+    /// A violation of `rule` for each dependency on one of `packages`.
+    fn banned_dependencies(&self, rule: &'static str, packages: &[&str], out: &mut Found) {
+        for (section, d) in &self.deps {
+            if packages.contains(&d.as_str()) {
+                out.push((rule, self.depends(d, section)));
+            }
+        }
+    }
+}
+
+/// `common-pure`.
+fn common_pure(c: &Crate, out: &mut Found) {
+    if !c.is("common") {
+        return;
+    }
+    for (section, d) in &c.deps {
+        if ["iceoryx2", "mcap", "hil-runtime", "nix", "libc"].contains(&d.as_str()) {
+            out.push(("common-pure", format!("common [{section}] depends on {d}")));
+        }
+    }
+    let needles = [
+        "iceoryx2",
+        "mcap::",
+        "Instant",
+        "SystemTime",
+        "UNIX_EPOCH",
+        "now_ns",
+        "clock_gettime",
+    ];
+    for hit in find(&c.files, c.root, &needles, false) {
+        out.push(("common-pure", hit));
+    }
+}
+
+/// `iceoryx2-in-link-only`.
+fn iceoryx2_in_link_only(c: &Crate, out: &mut Found) {
+    if c.is("link") {
+        return;
+    }
+    c.banned_dependencies("iceoryx2-in-link-only", &["iceoryx2"], out);
+    for hit in find(&c.files, c.root, &["iceoryx2::", "use iceoryx2"], false) {
+        out.push(("iceoryx2-in-link-only", hit));
+    }
+}
+
+/// `mcap-in-record-only`.
+fn mcap_in_record_only(c: &Crate, out: &mut Found) {
+    // The monitor's tests fabricate damaged and foreign files, which our writer cannot make.
+    for (section, d) in &c.deps {
+        let tests_of_monitor = c.is("monitor") && section.ends_with("dev-dependencies");
+        if d == "mcap" && !c.is("record") && !tests_of_monitor {
+            out.push(("mcap-in-record-only", c.depends(d, section)));
+        }
+    }
+    // Record's benches measure the mcap crate's writer with the recording's options against
+    // others.
+    let outside = c.files_outside(&["record/src", "record/benches", "monitor/tests"]);
+    for hit in find(&outside, c.root, &["mcap::"], false) {
+        out.push(("mcap-in-record-only", hit));
+    }
+}
+
+/// `observe-pure`.
+fn observe_pure(c: &Crate, out: &mut Found) {
+    if !c.is("observe") {
+        return;
+    }
+    let banned = [
+        "plotters",
+        "iceoryx2",
+        "indicatif",
+        "pendulum-supervise",
+        "pendulum-charts",
+        "pendulum-lab",
+    ];
+    c.banned_dependencies("observe-pure", &banned, out);
+    let needles = [
+        "std::process::Command",
+        "Command::new",
+        "Instant::now",
+        "SystemTime::now",
+        "now_ns(",
+        "plotters::",
+    ];
+    let library = c.files_outside(&["observe/tests", "observe/benches"]);
+    for hit in find(&library, c.root, &needles, true) {
+        out.push(("observe-pure", hit));
+    }
+}
+
+/// The layer of a crate of the monitor (`tools-not-supervise`): a crate depends on none of a
+/// higher layer.
+fn layer(dir: &str) -> Option<u8> {
+    match dir {
+        "knobs" | "record" => Some(0),
+        "observe" => Some(1),
+        "supervise" | "charts" => Some(2),
+        "lab" => Some(3),
+        _ => None,
+    }
+}
+
+/// `tools-not-supervise`; `dir_of` maps the workspace's packages to their directories.
+fn tools_not_supervise(c: &Crate, dir_of: &BTreeMap<&str, &str>, out: &mut Found) {
+    let Some(mine) = layer(&c.member.dir) else {
+        return;
+    };
+    for (section, d) in &c.deps {
+        let Some(theirs) = dir_of.get(d.as_str()).and_then(|dir| layer(dir)) else {
+            continue;
+        };
+        let tool_on_supervise = (c.is("lab") || c.is("charts")) && d == "pendulum-supervise";
+        if theirs > mine || tool_on_supervise {
+            out.push(("tools-not-supervise", c.depends(d, section)));
+        }
+    }
+}
+
+/// `no-dependency-on-monitor`.
+fn no_dependency_on_monitor(c: &Crate, out: &mut Found) {
+    c.banned_dependencies("no-dependency-on-monitor", &["monitor"], out);
+    if !c.is("monitor") {
+        return;
+    }
+    if c.root.join("monitor/src/lib.rs").exists() {
+        out.push((
+            "no-dependency-on-monitor",
+            "monitor/src/lib.rs exists: the monitor is a binary only".to_owned(),
+        ));
+    }
+    if c.member.manifest.contains_key("lib") {
+        out.push((
+            "no-dependency-on-monitor",
+            "monitor/Cargo.toml has a [lib]: the monitor is a binary only".to_owned(),
+        ));
+    }
+}
+
+/// `processes-independent`: the two children meet only through link.
+fn processes_independent(c: &Crate, out: &mut Found) {
+    match c.member.package.as_str() {
+        "plant-proc" => c.banned_dependencies("processes-independent", &["controller-proc"], out),
+        "controller-proc" => c.banned_dependencies("processes-independent", &["plant-proc"], out),
+        _ => {}
+    }
+}
+
 /// Checks the workspace at `root`; every broken rule, or an error if it cannot be read.
 pub fn check(root: &Path) -> Result<Vec<Violation>, String> {
     let ws = workspace_packages(root)?;
     let members = members(root)?;
-    let mut out = Vec::new();
-    let mut violation = |rule, detail| out.push(Violation { rule, detail });
-    for m in &members {
-        let deps = dependencies(&m.manifest, &ws);
-        let files = rust_files(&root.join(&m.dir));
-        let is = |dir: &str| m.dir == dir;
-        // common: pure.
-        if is("common") {
-            for (section, d) in &deps {
-                if ["iceoryx2", "mcap", "hil-runtime", "nix", "libc"].contains(&d.as_str()) {
-                    violation("common-pure", format!("common [{section}] depends on {d}"));
-                }
-            }
-            let needles = [
-                "iceoryx2",
-                "mcap::",
-                "Instant",
-                "SystemTime",
-                "UNIX_EPOCH",
-                "now_ns",
-                "clock_gettime",
-            ];
-            for hit in find(&files, root, &needles) {
-                violation("common-pure", hit);
-            }
-        }
-        // iceoryx2: link only.
-        if !is("link") {
-            for (section, d) in &deps {
-                if d == "iceoryx2" {
-                    violation(
-                        "iceoryx2-in-link-only",
-                        format!("{} [{section}] depends on iceoryx2", m.package),
-                    );
-                }
-            }
-            for hit in find(&files, root, &["iceoryx2::", "use iceoryx2"]) {
-                violation("iceoryx2-in-link-only", hit);
-            }
-        }
-        // MCAP writing: the monitor's recording module only.
-        if !is("monitor") {
-            for (section, d) in &deps {
-                if d == "mcap" {
-                    violation(
-                        "mcap-in-recording-only",
-                        format!("{} [{section}] depends on mcap", m.package),
-                    );
-                }
-            }
-        }
-        // Outside the recording module only the monitor's tests and benches may write MCAP
-        // themselves: the tests fabricate files of other programs, which our writer cannot
-        // make, and the benches measure the mcap crate's writer with the recording module's
-        // options against others.
-        let recording = |f: &&PathBuf| {
-            let rel = f.strip_prefix(root).unwrap_or(f);
-            !(rel.starts_with("monitor/src/record")
-                || rel == Path::new("monitor/src/record.rs")
-                || rel.starts_with("monitor/tests")
-                || rel.starts_with("monitor/benches"))
-        };
-        let outside: Vec<PathBuf> = files.iter().filter(recording).cloned().collect();
-        for hit in find(
-            &outside,
+    let dir_of: BTreeMap<&str, &str> = members
+        .iter()
+        .map(|m| (m.package.as_str(), m.dir.as_str()))
+        .collect();
+    let mut found = Vec::new();
+    for member in &members {
+        let c = Crate {
             root,
-            &["mcap::Writer", "mcap::WriteOptions", "mcap::write"],
-        ) {
-            violation("mcap-in-recording-only", hit);
-        }
-        // The two children meet only through link.
-        let other = match m.package.as_str() {
-            "plant-proc" => Some("controller-proc"),
-            "controller-proc" => Some("plant-proc"),
-            _ => None,
+            member,
+            deps: dependencies(&member.manifest, &ws),
+            files: rust_files(&root.join(&member.dir)),
         };
-        if let Some(other) = other {
-            for (section, d) in &deps {
-                if d == other {
-                    violation(
-                        "processes-independent",
-                        format!("{} [{section}] depends on {other}", m.package),
-                    );
-                }
-            }
-        }
+        common_pure(&c, &mut found);
+        iceoryx2_in_link_only(&c, &mut found);
+        mcap_in_record_only(&c, &mut found);
+        observe_pure(&c, &mut found);
+        tools_not_supervise(&c, &dir_of, &mut found);
+        no_dependency_on_monitor(&c, &mut found);
+        processes_independent(&c, &mut found);
     }
-    Ok(out)
+    Ok(found
+        .into_iter()
+        .map(|(rule, detail)| Violation { rule, detail })
+        .collect())
 }

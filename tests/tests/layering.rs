@@ -1,7 +1,9 @@
 //! The workspace keeps its layering (`hil_tests::layering`): common is pure, only link names
-//! iceoryx2, only the monitor's recording module writes MCAP, and plant-proc and
-//! controller-proc do not depend on each other. The checker is also run on a planted
-//! workspace that breaks every rule, so that it is known to fail when it should.
+//! iceoryx2, only record touches MCAP, observe names no process, clock or plot, the monitor's
+//! crates point one way and the tools do not use supervise, nothing depends on the monitor
+//! binary, and plant-proc and controller-proc do
+//! not depend on each other. The checker is also run on a planted workspace that breaks every
+//! rule, so that it is known to fail when it should.
 
 use hil_tests::layering::{Violation, check};
 use std::path::{Path, PathBuf};
@@ -19,13 +21,213 @@ fn layering_of_this_workspace_holds() {
     assert!(v.is_empty(), "layering broken:\n{v:#?}");
 }
 
-fn write(dir: &Path, rel: &str, text: &str) {
-    let p = dir.join(rel);
-    std::fs::create_dir_all(p.parent().unwrap()).unwrap();
-    std::fs::write(p, text).unwrap();
-}
+/// A workspace that breaks every rule, in the ways a change could, beside the things the rules
+/// allow: `(path, text)` of each file.
+const PLANTED: &[(&str, &str)] = &[
+    (
+        "Cargo.toml",
+        "[workspace]\nmembers = [\"common\", \"link\", \"runtime\", \"plant-proc\", \
+         \"controller-proc\", \"knobs\", \"record\", \"observe\", \"supervise\", \"charts\", \
+         \"lab\", \"monitor\"]\n[workspace.dependencies]\n\
+         controller = { path = \"controller-proc\", package = \"controller-proc\" }\n\
+         supervise = { path = \"supervise\", package = \"pendulum-supervise\" }\n",
+    ),
+    // common, link, runtime, the two children.
+    (
+        "common/Cargo.toml",
+        "[package]\nname = \"pendulum-common\"\n[dependencies]\nmcap = \"0.26\"\n",
+    ),
+    (
+        "common/src/lib.rs",
+        "//! Docs may say iceoryx2 and Instant freely.\n\
+         pub fn t() -> std::time::Instant { std::time::Instant::now() }\n",
+    ),
+    (
+        "link/Cargo.toml",
+        "[package]\nname = \"pendulum-link\"\n[dependencies]\niceoryx2 = \"0.10\"\n",
+    ),
+    ("link/src/lib.rs", "use iceoryx2::prelude::*;\n"),
+    ("runtime/Cargo.toml", "[package]\nname = \"hil-runtime\"\n"),
+    ("runtime/src/lib.rs", "pub type N = iceoryx2::node::Node;\n"),
+    (
+        "plant-proc/Cargo.toml",
+        "[package]\nname = \"plant-proc\"\n[dev-dependencies]\ncontroller.workspace = true\n",
+    ),
+    (
+        "plant-proc/src/lib.rs",
+        "// mcap::Writer in a comment is fine\n/* and mcap::Reader in a block */\n",
+    ),
+    (
+        "controller-proc/Cargo.toml",
+        "[package]\nname = \"controller-proc\"\n\
+         [target.'cfg(unix)'.dependencies]\nplant-proc = { path = \"../plant-proc\" }\n",
+    ),
+    ("controller-proc/src/lib.rs", ""),
+    // knobs: on observe (a higher layer).
+    (
+        "knobs/Cargo.toml",
+        "[package]\nname = \"pendulum-knobs\"\n[build-dependencies]\n\
+         observe = { path = \"../observe\", package = \"pendulum-observe\" }\n",
+    ),
+    ("knobs/src/lib.rs", ""),
+    // record: MCAP in its manifest, code and benches; on charts (a higher layer).
+    (
+        "record/Cargo.toml",
+        "[package]\nname = \"pendulum-record\"\n[dependencies]\nmcap = \"0.26\"\n\
+         pendulum-charts = { path = \"../charts\" }\n",
+    ),
+    ("record/src/lib.rs", "mod writer;\nmod reader;\n"),
+    (
+        "record/src/writer.rs",
+        "use mcap::WriteOptions;\nfn x() { mcap::WriteOptions::new(); }\n",
+    ),
+    (
+        "record/src/reader.rs",
+        "fn r(b: &[u8]) { let _ = mcap::MessageStream::new(b); }\n",
+    ),
+    (
+        "record/benches/write.rs",
+        "fn w() { let _ = mcap::Writer::new(Vec::new()); }\n",
+    ),
+    // observe: a plot, a process, clocks, MCAP; names in docs and strings (also a string over
+    // lines) do not count, nor its tests, which may use clocks and anything.
+    (
+        "observe/Cargo.toml",
+        "[package]\nname = \"pendulum-observe\"\n[dependencies]\nplotters = \"0.3\"\n\
+         [dev-dependencies]\nsupervise.workspace = true\n",
+    ),
+    ("observe/src/lib.rs", "mod report;\nmod timing;\n"),
+    (
+        "observe/src/timing.rs",
+        "//! Instant::now() in a doc is fine.\n\
+         pub fn t() { let _ = std::time::Instant::now(); }\n\
+         pub fn r() { std::process::Command::new(\"x\"); }\n\
+         pub fn n() -> u64 { runtime::now_ns() }\n\
+         pub fn p() { let _ = plotters::prelude::BLACK; }\n\
+         pub const S: &str = \"a string over lines,\n  SystemTime::now() in it\";\n\
+         pub fn q() -> char { let c = '\"'; let _ = std::time::SystemTime::now(); c }\n\
+         #[cfg(test)]\n\
+         mod tests { fn t() { let _ = std::time::Instant::now(); } }\n",
+    ),
+    (
+        "observe/src/report.rs",
+        "use crate::timing::t;\npub struct R;\n\
+         pub fn read(b: &[u8]) { let _ = mcap::MessageStream::new(b); }\n",
+    ),
+    // supervise: on lab (a higher layer) and on the monitor.
+    (
+        "supervise/Cargo.toml",
+        "[package]\nname = \"pendulum-supervise\"\n\
+         [dependencies]\npendulum-lab = { path = \"../lab\" }\n\
+         [dev-dependencies]\nmonitor = { path = \"../monitor\" }\n",
+    ),
+    ("supervise/src/lib.rs", ""),
+    // charts: on supervise.
+    (
+        "charts/Cargo.toml",
+        "[package]\nname = \"pendulum-charts\"\n\
+         [dev-dependencies]\npendulum-supervise = { path = \"../supervise\" }\n",
+    ),
+    ("charts/src/lib.rs", ""),
+    // lab: on supervise.
+    (
+        "lab/Cargo.toml",
+        "[package]\nname = \"pendulum-lab\"\n[dependencies]\nsupervise.workspace = true\n",
+    ),
+    ("lab/src/lib.rs", ""),
+    // monitor: MCAP in its code and [dependencies], a library; MCAP in its tests and
+    // [dev-dependencies] is allowed.
+    (
+        "monitor/Cargo.toml",
+        "[package]\nname = \"monitor\"\n[lib]\npath = \"src/lib.rs\"\n\
+         [dependencies]\nmcap = \"0.26\"\n[dev-dependencies]\nmcap = \"0.26\"\n",
+    ),
+    (
+        "monitor/src/main.rs",
+        "fn main() { let _ = mcap::Writer::new(Vec::new()); }\n",
+    ),
+    ("monitor/src/lib.rs", "pub fn f() {}\n"),
+    (
+        "monitor/tests/cli.rs",
+        "fn foreign() { let _ = mcap::Writer::new(Vec::new()); }\n",
+    ),
+];
 
-/// A workspace that breaks every rule once, in the ways a change could.
+/// The violations of [`PLANTED`], each as its rule and a part of its detail.
+const EXPECTED: &[(&str, &str)] = &[
+    ("common-pure", "common [dependencies] depends on mcap"),
+    ("common-pure", "common/src/lib.rs:2: 'Instant'"),
+    (
+        "iceoryx2-in-link-only",
+        "runtime/src/lib.rs:1: 'iceoryx2::'",
+    ),
+    (
+        "mcap-in-record-only",
+        "pendulum-common [dependencies] depends on mcap",
+    ),
+    (
+        "mcap-in-record-only",
+        "monitor [dependencies] depends on mcap",
+    ),
+    ("mcap-in-record-only", "monitor/src/main.rs:1: 'mcap::'"),
+    ("mcap-in-record-only", "observe/src/report.rs:3: 'mcap::'"),
+    (
+        "observe-pure",
+        "pendulum-observe [dependencies] depends on plotters",
+    ),
+    (
+        "observe-pure",
+        "pendulum-observe [dev-dependencies] depends on pendulum-supervise",
+    ),
+    ("observe-pure", "observe/src/timing.rs:2: 'Instant::now'"),
+    (
+        "observe-pure",
+        "observe/src/timing.rs:3: 'std::process::Command'",
+    ),
+    ("observe-pure", "observe/src/timing.rs:4: 'now_ns('"),
+    ("observe-pure", "observe/src/timing.rs:5: 'plotters::'"),
+    ("observe-pure", "observe/src/timing.rs:8: 'SystemTime::now'"),
+    (
+        "tools-not-supervise",
+        "pendulum-lab [dependencies] depends on pendulum-supervise",
+    ),
+    (
+        "tools-not-supervise",
+        "pendulum-charts [dev-dependencies] depends on pendulum-supervise",
+    ),
+    (
+        "tools-not-supervise",
+        "pendulum-record [dependencies] depends on pendulum-charts",
+    ),
+    (
+        "tools-not-supervise",
+        "pendulum-knobs [build-dependencies] depends on pendulum-observe",
+    ),
+    (
+        "tools-not-supervise",
+        "pendulum-observe [dev-dependencies] depends on pendulum-supervise",
+    ),
+    (
+        "tools-not-supervise",
+        "pendulum-supervise [dependencies] depends on pendulum-lab",
+    ),
+    (
+        "no-dependency-on-monitor",
+        "pendulum-supervise [dev-dependencies] depends on monitor",
+    ),
+    ("no-dependency-on-monitor", "monitor/src/lib.rs exists"),
+    ("no-dependency-on-monitor", "monitor/Cargo.toml has a [lib]"),
+    (
+        "processes-independent",
+        "plant-proc [dev-dependencies] depends on controller-proc",
+    ),
+    (
+        "processes-independent",
+        "controller-proc [target.cfg(unix).dependencies] depends on plant-proc",
+    ),
+];
+
+/// [`PLANTED`], written to a new temporary directory.
 fn planted() -> PathBuf {
     let dir = std::env::temp_dir().join(format!(
         "layering-planted-{}-{}",
@@ -34,79 +236,11 @@ fn planted() -> PathBuf {
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_nanos())
     ));
-    write(
-        &dir,
-        "Cargo.toml",
-        "[workspace]\nmembers = [\"common\", \"link\", \"runtime\", \"plant-proc\", \
-         \"controller-proc\", \"monitor\"]\n[workspace.dependencies]\n\
-         controller = { path = \"controller-proc\", package = \"controller-proc\" }\n",
-    );
-    let manifest = |name: &str, deps: &str| format!("[package]\nname = \"{name}\"\n{deps}");
-    write(
-        &dir,
-        "common/Cargo.toml",
-        &manifest("pendulum-common", "[dependencies]\nmcap = \"0.26\"\n"),
-    );
-    write(
-        &dir,
-        "common/src/lib.rs",
-        "//! Docs may say iceoryx2 and Instant freely.\n\
-         pub fn t() -> std::time::Instant { std::time::Instant::now() }\n",
-    );
-    write(
-        &dir,
-        "link/Cargo.toml",
-        &manifest("pendulum-link", "[dependencies]\niceoryx2 = \"0.10\"\n"),
-    );
-    write(&dir, "link/src/lib.rs", "use iceoryx2::prelude::*;\n");
-    write(&dir, "runtime/Cargo.toml", &manifest("hil-runtime", ""));
-    write(
-        &dir,
-        "runtime/src/lib.rs",
-        "pub type N = iceoryx2::node::Node;\n",
-    );
-    write(
-        &dir,
-        "plant-proc/Cargo.toml",
-        &manifest(
-            "plant-proc",
-            "[dev-dependencies]\ncontroller.workspace = true\n",
-        ),
-    );
-    write(
-        &dir,
-        "plant-proc/src/lib.rs",
-        "// mcap::Writer in a comment is fine\n",
-    );
-    write(
-        &dir,
-        "controller-proc/Cargo.toml",
-        &manifest(
-            "controller-proc",
-            "[target.'cfg(unix)'.dependencies]\nplant-proc = { path = \"../plant-proc\" }\n",
-        ),
-    );
-    write(&dir, "controller-proc/src/lib.rs", "");
-    write(
-        &dir,
-        "monitor/Cargo.toml",
-        &manifest("monitor", "[dependencies]\nmcap = \"0.26\"\n"),
-    );
-    write(
-        &dir,
-        "monitor/src/record.rs",
-        "fn w() { let _ = mcap::Writer::new(Vec::new()); }\n",
-    );
-    write(
-        &dir,
-        "monitor/src/record/writer.rs",
-        "use mcap::WriteOptions;\nfn x() { mcap::WriteOptions::new(); }\n",
-    );
-    write(
-        &dir,
-        "monitor/src/report.rs",
-        "fn w() { let _ = mcap::Writer::new(Vec::new()); }\n",
-    );
+    for (rel, text) in PLANTED {
+        let p = dir.join(rel);
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::write(p, text).unwrap();
+    }
     dir
 }
 
@@ -120,38 +254,30 @@ fn the_layering_checker_finds_planted_violations() {
     let dir = planted();
     let v = check(&dir).expect("the planted workspace reads");
     let _ = std::fs::remove_dir_all(&dir);
-    for (rule, detail) in [
-        ("common-pure", "common [dependencies] depends on mcap"),
-        ("common-pure", "common/src/lib.rs:2: 'Instant'"),
-        (
-            "mcap-in-recording-only",
-            "pendulum-common [dependencies] depends on mcap",
-        ),
-        (
-            "iceoryx2-in-link-only",
-            "runtime/src/lib.rs:1: 'iceoryx2::'",
-        ),
-        ("mcap-in-recording-only", "monitor/src/report.rs:1"),
-        (
-            "processes-independent",
-            "plant-proc [dev-dependencies] depends on controller-proc",
-        ),
-        (
-            "processes-independent",
-            "controller-proc [target.cfg(unix).dependencies] depends on plant-proc",
-        ),
-    ] {
+    for (rule, detail) in EXPECTED {
         assert!(has(&v, rule, detail), "missing {rule}: {detail} in\n{v:#?}");
     }
-    // Allowed: iceoryx2 in link, MCAP writing in the recording module, names in comments.
-    assert!(!v.iter().any(|x| x.detail.contains("link/src")), "{v:#?}");
-    assert!(
-        !v.iter().any(|x| x.detail.contains("monitor/src/record")),
-        "{v:#?}"
-    );
-    assert!(
-        !v.iter().any(|x| x.detail.contains("plant-proc/src")),
-        "{v:#?}"
-    );
-    assert_eq!(v.len(), 7, "{v:#?}");
+    // Allowed: iceoryx2 in link; MCAP in record (its code, benches and manifest) and in the
+    // monitor's tests and dev-dependencies; names in comments and strings.
+    for allowed in [
+        "link/src",
+        "record/",
+        "pendulum-record [dependencies] depends on mcap",
+        "monitor/tests",
+        "monitor [dev-dependencies]",
+        "plant-proc/src",
+    ] {
+        assert!(
+            !v.iter().any(|x| x.detail.contains(allowed)),
+            "{allowed}: {v:#?}"
+        );
+    }
+    // observe's clock in a doc, in a string over lines and in its tests does not count.
+    let timing: Vec<&str> = v
+        .iter()
+        .filter_map(|x| x.detail.strip_prefix("observe/src/timing.rs:"))
+        .filter_map(|d| d.split(':').next())
+        .collect();
+    assert_eq!(timing, ["2", "3", "4", "5", "8"], "{v:#?}");
+    assert_eq!(v.len(), 25, "{v:#?}");
 }
