@@ -8,6 +8,7 @@
 //! | `observe-pure`: `observe` names no process, no clock and no plot | its manifest depends on none of `plotters`, `iceoryx2`, `indicatif`, `pendulum-supervise`, `pendulum-charts`, `pendulum-lab`; its code, each file up to its first `#[cfg(test)]` line (the tests may use clocks and temporary directories), has no `std::process::Command`, `Command::new`, `Instant::now`, `SystemTime::now`, `now_ns(` or `plotters::`; its `tests/` and `benches/` are not checked |
 //! | `tools-not-supervise`: the layers point one way, knobs, record < observe < supervise, charts < lab, and the tools do not use supervise | no manifest of `knobs`, `record`, `observe`, `supervise`, `charts` or `lab` depends on one of a higher layer (`knobs`, `record`: 0; `observe`: 1; `supervise`, `charts`: 2; `lab`: 3), and neither `lab` nor `charts` depends on `pendulum-supervise` (any section) |
 //! | `no-dependency-on-monitor`: the monitor is a binary, nothing builds on it | no manifest depends on the package `monitor`; `monitor/` has no `src/lib.rs` and its manifest no `[lib]` |
+//! | `no-import-cycle`: no crate's modules use each other in a circle | see below |
 //! | `processes-independent`: `plant-proc` and `controller-proc` do not depend on each other | neither manifest names the other in `[dependencies]`, `[dev-dependencies]` or `[build-dependencies]` (also per target) |
 //!
 //! Crates are named by their directory; the dependencies by the package they resolve to
@@ -19,15 +20,31 @@
 //! the insides of its string, raw string and character literals blanked, strings that span
 //! lines included, so that prose about iceoryx2 or clocks in docs, and strings that merely name
 //! them, do not count.
+//!
+//! # Import cycles
+//!
+//! Modules are files: `src/foo.rs` and `src/foo/mod.rs` are the module `foo`, `src/foo/bar.rs`
+//! is `foo::bar`; `src/lib.rs` and `src/main.rs` are the crate's root, and `src/bin/` holds
+//! other crates (not followed). A file's code up to its first `#[cfg(test)]` line (tests may
+//! use anything) is read for paths: `crate::a::…` (also in `use crate::{a::…, b}` trees, over
+//! lines) and `super::x::…`, resolved from the file's module (an inline `mod m { … }` counts as
+//! a level). A `mod x;` declaration is not an edge; only uses are. A path counts where it
+//! leaves the using file's module: between two top-level modules (`sweep::maps` using
+//! `crate::tune::…` is `sweep -> tune`), or between two sibling files of one folder module
+//! (`sweep::maps` using `super::output::…` is `sweep::maps -> sweep::output`). A use of a
+//! parent or a child is never an edge, nor a path to an item of the root (`crate::Thing`).
+//! Each crate's graph is searched depth first (colour marking); each back edge closes one
+//! cycle, reported once as `crate-name: a -> b -> c -> a`, starting at its smallest module.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// One broken rule.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Violation {
     /// Which rule: `common-pure`, `iceoryx2-in-link-only`, `mcap-in-record-only`,
-    /// `observe-pure`, `tools-not-supervise`, `no-dependency-on-monitor`, `processes-independent`.
+    /// `observe-pure`, `tools-not-supervise`, `no-dependency-on-monitor`, `no-import-cycle`,
+    /// `processes-independent`.
     pub rule: &'static str,
     /// Where and what.
     pub detail: String,
@@ -284,6 +301,238 @@ fn find(files: &[PathBuf], root: &Path, needles: &[&str], without_tests: bool) -
     hits
 }
 
+/// A file's module from its path under `src/`: `[]` for the root (`lib.rs`, `main.rs`),
+/// `["foo"]` for `foo.rs` and `foo/mod.rs`, `["foo", "bar"]` for `foo/bar.rs`; `None` under
+/// `bin/` (other crates).
+fn module_of(rel: &Path) -> Option<Vec<String>> {
+    let mut parts: Vec<String> = rel
+        .iter()
+        .map(|p| p.to_string_lossy().into_owned())
+        .collect();
+    let file = parts.pop()?;
+    if parts.first().is_some_and(|p| p == "bin") {
+        return None;
+    }
+    let stem = file.strip_suffix(".rs")?;
+    match stem {
+        "mod" => {}
+        "lib" | "main" if parts.is_empty() => {}
+        _ => parts.push(stem.to_owned()),
+    }
+    Some(parts)
+}
+
+/// A token of code: an identifier (or keyword, or number), `::`, or one other character.
+fn tokens(lines: &[(usize, String)]) -> Vec<(usize, String)> {
+    let mut out = Vec::new();
+    for (n, line) in lines {
+        let c: Vec<char> = line.chars().collect();
+        let mut i = 0;
+        while i < c.len() {
+            if c[i].is_alphanumeric() || c[i] == '_' {
+                let start = i;
+                while i < c.len() && (c[i].is_alphanumeric() || c[i] == '_') {
+                    i += 1;
+                }
+                out.push((*n, c[start..i].iter().collect()));
+            } else if c[i] == ':' && c.get(i + 1) == Some(&':') {
+                out.push((*n, "::".to_owned()));
+                i += 2;
+            } else {
+                if !c[i].is_whitespace() {
+                    out.push((*n, c[i].to_string()));
+                }
+                i += 1;
+            }
+        }
+    }
+    out
+}
+
+fn is_ident(t: &str) -> bool {
+    t.chars()
+        .next()
+        .is_some_and(|c| c.is_alphabetic() || c == '_')
+}
+
+/// The paths of a use tree (or a plain path) starting at `t[i]`, each prefixed by `base`:
+/// `a::b::{c, d::e as f, self}` gives `base::a::b::c`, `base::a::b::d::e` and `base::a::b`.
+/// Returns the index after the tree.
+fn use_tree(
+    t: &[(usize, String)],
+    mut i: usize,
+    base: Vec<String>,
+    out: &mut Vec<Vec<String>>,
+) -> usize {
+    let tok = |i: usize| t.get(i).map_or("", |(_, s)| s.as_str());
+    let mut path = base;
+    loop {
+        match tok(i) {
+            "{" => {
+                i += 1;
+                while !matches!(tok(i), "}" | "") {
+                    i = use_tree(t, i, path.clone(), out);
+                    if tok(i) == "," {
+                        i += 1;
+                    } else if tok(i) != "}" {
+                        break;
+                    }
+                }
+                return i + 1;
+            }
+            s if is_ident(s) && s != "as" => {
+                if s != "self" {
+                    path.push(s.to_owned());
+                }
+                i += 1;
+                if tok(i) == "::" {
+                    i += 1;
+                    continue;
+                }
+                out.push(path);
+                if tok(i) == "as" {
+                    i += 2;
+                }
+                return i;
+            }
+            _ => {
+                out.push(path);
+                return i;
+            }
+        }
+    }
+}
+
+/// Every `crate::…` and `super::…` path of a file whose module is `module`, resolved to a
+/// path from the crate's root, with its line.
+fn module_paths(lines: &[(usize, String)], module: &[String]) -> Vec<(usize, Vec<String>)> {
+    let t = tokens(lines);
+    let tok = |i: usize| t.get(i).map_or("", |(_, s)| s.as_str());
+    let mut out = Vec::new();
+    // The inline modules (`mod m { … }`) open at this point, with the brace depth inside each.
+    let mut inline: Vec<(String, usize)> = Vec::new();
+    let mut depth = 0usize;
+    let mut pending: Option<String> = None;
+    for i in 0..t.len() {
+        let starts = (i == 0 || tok(i - 1) != "::") && tok(i + 1) == "::";
+        match tok(i) {
+            "{" => {
+                depth += 1;
+                if let Some(name) = pending.take() {
+                    inline.push((name, depth));
+                }
+            }
+            "}" => {
+                if inline.last().is_some_and(|(_, d)| *d == depth) {
+                    inline.pop();
+                }
+                depth = depth.saturating_sub(1);
+            }
+            "mod" if is_ident(tok(i + 1)) && tok(i + 2) == "{" => {
+                pending = Some(tok(i + 1).to_owned());
+            }
+            "crate" if starts => {
+                let mut paths = Vec::new();
+                use_tree(&t, i + 2, Vec::new(), &mut paths);
+                out.extend(paths.into_iter().map(|p| (t[i].0, p)));
+            }
+            "super" if starts => {
+                let mut here: Vec<String> = module.to_vec();
+                here.extend(inline.iter().map(|(m, _)| m.clone()));
+                let mut j = i;
+                while tok(j) == "super" && tok(j + 1) == "::" {
+                    if here.pop().is_none() {
+                        break;
+                    }
+                    j += 2;
+                }
+                if tok(j) != "super" {
+                    let mut paths = Vec::new();
+                    use_tree(&t, j, here, &mut paths);
+                    out.extend(paths.into_iter().map(|p| (t[i].0, p)));
+                }
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+/// The import graph of a crate (its `src/`): module -> modules it uses (`sweep::maps` ->
+/// `sweep::output`), see the module's doc.
+fn import_graph(src: &Path) -> BTreeMap<String, BTreeSet<String>> {
+    let files: Vec<(Vec<String>, PathBuf)> = rust_files(src)
+        .into_iter()
+        .filter_map(|f| Some((module_of(f.strip_prefix(src).ok()?)?, f)))
+        .collect();
+    let known: BTreeSet<&[String]> = files.iter().map(|(m, _)| m.as_slice()).collect();
+    let mut graph: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    for (module, f) in &files {
+        let lines = before_tests(code_lines(f));
+        for (_, path) in module_paths(&lines, module) {
+            // Where the path leaves the module: both sides children of one folder.
+            let k = module.iter().zip(&path).take_while(|(a, b)| a == b).count();
+            if k >= module.len() || k >= path.len() {
+                continue; // itself, a child, or a parent
+            }
+            let from = &module[..=k];
+            let to = &path[..=k];
+            if known.contains(from) && known.contains(to) {
+                graph
+                    .entry(from.join("::"))
+                    .or_default()
+                    .insert(to.join("::"));
+            }
+        }
+    }
+    graph
+}
+
+/// The cycles of `graph` that a depth-first search closes (one per back edge), each as its
+/// modules from the smallest, the first repeated at the end.
+fn cycles(graph: &BTreeMap<String, BTreeSet<String>>) -> BTreeSet<Vec<String>> {
+    #[derive(Clone, Copy, PartialEq)]
+    enum Colour {
+        Grey,
+        Black,
+    }
+    fn visit<'a>(
+        n: &'a str,
+        graph: &'a BTreeMap<String, BTreeSet<String>>,
+        colour: &mut BTreeMap<&'a str, Colour>,
+        stack: &mut Vec<&'a str>,
+        out: &mut BTreeSet<Vec<String>>,
+    ) {
+        colour.insert(n, Colour::Grey);
+        stack.push(n);
+        for m in graph.get(n).into_iter().flatten() {
+            match colour.get(m.as_str()) {
+                None => visit(m, graph, colour, stack, out),
+                Some(Colour::Grey) => {
+                    let at = stack.iter().position(|s| s == m).unwrap_or(0);
+                    let mut cycle: Vec<String> =
+                        stack[at..].iter().map(|s| (*s).to_owned()).collect();
+                    let smallest = (0..cycle.len()).min_by_key(|&i| &cycle[i]).unwrap_or(0);
+                    cycle.rotate_left(smallest);
+                    cycle.push(cycle[0].clone());
+                    out.insert(cycle);
+                }
+                Some(Colour::Black) => {}
+            }
+        }
+        stack.pop();
+        colour.insert(n, Colour::Black);
+    }
+    let mut colour = BTreeMap::new();
+    let mut out = BTreeSet::new();
+    for n in graph.keys() {
+        if !colour.contains_key(n.as_str()) {
+            visit(n, graph, &mut colour, &mut Vec::new(), &mut out);
+        }
+    }
+    out
+}
+
 /// A member as the rules see it.
 struct Crate<'a> {
     root: &'a Path,
@@ -457,6 +706,17 @@ fn no_dependency_on_monitor(c: &Crate, out: &mut Found) {
     }
 }
 
+/// `no-import-cycle`.
+fn no_import_cycle(c: &Crate, out: &mut Found) {
+    let src = c.root.join(&c.member.dir).join("src");
+    for cycle in cycles(&import_graph(&src)) {
+        out.push((
+            "no-import-cycle",
+            format!("{}: {}", c.member.package, cycle.join(" -> ")),
+        ));
+    }
+}
+
 /// `processes-independent`: the two children meet only through link.
 fn processes_independent(c: &Crate, out: &mut Found) {
     match c.member.package.as_str() {
@@ -488,6 +748,7 @@ pub fn check(root: &Path) -> Result<Vec<Violation>, String> {
         observe_pure(&c, &mut found);
         tools_not_supervise(&c, &dir_of, &mut found);
         no_dependency_on_monitor(&c, &mut found);
+        no_import_cycle(&c, &mut found);
         processes_independent(&c, &mut found);
     }
     Ok(found

@@ -1,7 +1,7 @@
 //! The workspace keeps its layering (`hil_tests::layering`): common is pure, only link names
 //! iceoryx2, only record touches MCAP, observe names no process, clock or plot, the monitor's
 //! crates point one way and the tools do not use supervise, nothing depends on the monitor
-//! binary, and plant-proc and controller-proc do
+//! binary, no crate's modules use each other in a circle, and plant-proc and controller-proc do
 //! not depend on each other. The checker is also run on a planted workspace that breaks every
 //! rule, so that it is known to fail when it should.
 
@@ -15,10 +15,46 @@ fn root() -> PathBuf {
         .to_path_buf()
 }
 
+/// The violations the workspace has today, tolerated here by their exact rule and detail: to be
+/// removed by the change that fixes them. (An entry that is no longer found fails the test, so
+/// that the list only shrinks.)
+const KNOWN: &[(&str, &str)] = &[
+    (
+        "no-import-cycle",
+        "pendulum-common: control -> estimation -> control",
+    ),
+    (
+        "no-import-cycle",
+        "pendulum-common: rig -> scenario -> safety -> rig",
+    ),
+    (
+        "no-import-cycle",
+        "pendulum-observe: provenance -> verdict -> report -> provenance",
+    ),
+    (
+        "no-import-cycle",
+        "pendulum-observe: report -> verdict -> report",
+    ),
+    (
+        "no-import-cycle",
+        "pendulum-lab: sweep::maps -> sweep::output -> sweep::maps",
+    ),
+];
+
 #[test]
 fn layering_of_this_workspace_holds() {
     let v = check(&root()).expect("the workspace reads");
-    assert!(v.is_empty(), "layering broken:\n{v:#?}");
+    let known = |x: &Violation| KNOWN.contains(&(x.rule, x.detail.as_str()));
+    let broken: Vec<&Violation> = v.iter().filter(|x| !known(x)).collect();
+    assert!(broken.is_empty(), "layering broken:\n{broken:#?}");
+    let fixed: Vec<&(&str, &str)> = KNOWN
+        .iter()
+        .filter(|(rule, detail)| !v.iter().any(|x| x.rule == *rule && x.detail == *detail))
+        .collect();
+    assert!(
+        fixed.is_empty(),
+        "fixed, so remove them from KNOWN:\n{fixed:#?}"
+    );
 }
 
 /// A workspace that breaks every rule, in the ways a change could, beside the things the rules
@@ -63,13 +99,22 @@ const PLANTED: &[(&str, &str)] = &[
          [target.'cfg(unix)'.dependencies]\nplant-proc = { path = \"../plant-proc\" }\n",
     ),
     ("controller-proc/src/lib.rs", ""),
-    // knobs: on observe (a higher layer).
+    // knobs: on observe (a higher layer); an inline module's `super::` is its file's module,
+    // so `case` does not use `parse`.
     (
         "knobs/Cargo.toml",
         "[package]\nname = \"pendulum-knobs\"\n[build-dependencies]\n\
          observe = { path = \"../observe\", package = \"pendulum-observe\" }\n",
     ),
-    ("knobs/src/lib.rs", ""),
+    ("knobs/src/lib.rs", "mod case;\nmod parse;\n"),
+    (
+        "knobs/src/parse.rs",
+        "use crate::case::Choice;\npub fn p() -> Choice { Choice }\n",
+    ),
+    (
+        "knobs/src/case.rs",
+        "pub struct Choice;\nfn parse() {}\nmod text {\n    use super::parse;\n}\n",
+    ),
     // record: MCAP in its manifest, code and benches; on charts (a higher layer).
     (
         "record/Cargo.toml",
@@ -107,7 +152,7 @@ const PLANTED: &[(&str, &str)] = &[
          pub const S: &str = \"a string over lines,\n  SystemTime::now() in it\";\n\
          pub fn q() -> char { let c = '\"'; let _ = std::time::SystemTime::now(); c }\n\
          #[cfg(test)]\n\
-         mod tests { fn t() { let _ = std::time::Instant::now(); } }\n",
+         mod tests { use crate::report::R; fn t() { let _ = std::time::Instant::now(); } }\n",
     ),
     (
         "observe/src/report.rs",
@@ -122,19 +167,52 @@ const PLANTED: &[(&str, &str)] = &[
          [dev-dependencies]\nmonitor = { path = \"../monitor\" }\n",
     ),
     ("supervise/src/lib.rs", ""),
-    // charts: on supervise.
+    // charts: on supervise; a `mod` declaration and a use of the parent are not a cycle.
     (
         "charts/Cargo.toml",
         "[package]\nname = \"pendulum-charts\"\n\
          [dev-dependencies]\npendulum-supervise = { path = \"../supervise\" }\n",
     ),
-    ("charts/src/lib.rs", ""),
-    // lab: on supervise.
+    ("charts/src/lib.rs", "mod plot;\n"),
+    (
+        "charts/src/plot/mod.rs",
+        "mod marks;\nuse self::marks::Mark;\npub struct Figure;\n",
+    ),
+    (
+        "charts/src/plot/marks.rs",
+        "use super::Figure;\nuse crate::plot::Figure as F;\npub struct Mark;\n",
+    ),
+    // lab: on supervise; a cycle of three top-level modules (one use tree over lines) and a
+    // `super::` cycle of two files of a folder.
     (
         "lab/Cargo.toml",
         "[package]\nname = \"pendulum-lab\"\n[dependencies]\nsupervise.workspace = true\n",
     ),
-    ("lab/src/lib.rs", ""),
+    (
+        "lab/src/lib.rs",
+        "mod linearize;\nmod paper;\nmod sweep;\nmod tune;\n",
+    ),
+    ("lab/src/paper.rs", "pub fn run() { crate::tune::go(); }\n"),
+    (
+        "lab/src/tune.rs",
+        "use crate::linearize::poles;\npub fn go() { poles() }\n",
+    ),
+    (
+        "lab/src/linearize.rs",
+        "use crate::{\n    paper::{self, run},\n};\npub fn poles() {}\n",
+    ),
+    (
+        "lab/src/sweep/mod.rs",
+        "mod maps;\nmod output;\nuse maps::draw;\npub struct Sweep;\n",
+    ),
+    (
+        "lab/src/sweep/maps.rs",
+        "use super::output::Out;\nuse super::Sweep;\npub fn draw() {}\n",
+    ),
+    (
+        "lab/src/sweep/output.rs",
+        "pub struct Out;\nfn f() { super::maps::draw(); }\n",
+    ),
     // monitor: MCAP in its code and [dependencies], a library; MCAP in its tests and
     // [dev-dependencies] is allowed.
     (
@@ -218,6 +296,14 @@ const EXPECTED: &[(&str, &str)] = &[
     ("no-dependency-on-monitor", "monitor/src/lib.rs exists"),
     ("no-dependency-on-monitor", "monitor/Cargo.toml has a [lib]"),
     (
+        "no-import-cycle",
+        "pendulum-lab: linearize -> paper -> tune -> linearize",
+    ),
+    (
+        "no-import-cycle",
+        "pendulum-lab: sweep::maps -> sweep::output -> sweep::maps",
+    ),
+    (
         "processes-independent",
         "plant-proc [dev-dependencies] depends on controller-proc",
     ),
@@ -257,6 +343,21 @@ fn the_layering_checker_finds_planted_violations() {
     for (rule, detail) in EXPECTED {
         assert!(has(&v, rule, detail), "missing {rule}: {detail} in\n{v:#?}");
     }
+    // Exactly the two planted cycles: not the `mod` declarations, the uses of a parent, the
+    // inline module's `super::` (knobs) or the tests' use (observe).
+    let cycles: Vec<&str> = v
+        .iter()
+        .filter(|x| x.rule == "no-import-cycle")
+        .map(|x| x.detail.as_str())
+        .collect();
+    assert_eq!(
+        cycles,
+        [
+            "pendulum-lab: linearize -> paper -> tune -> linearize",
+            "pendulum-lab: sweep::maps -> sweep::output -> sweep::maps",
+        ],
+        "{v:#?}"
+    );
     // Allowed: iceoryx2 in link; MCAP in record (its code, benches and manifest) and in the
     // monitor's tests and dev-dependencies; names in comments and strings.
     for allowed in [
@@ -279,5 +380,5 @@ fn the_layering_checker_finds_planted_violations() {
         .filter_map(|d| d.split(':').next())
         .collect();
     assert_eq!(timing, ["2", "3", "4", "5", "8"], "{v:#?}");
-    assert_eq!(v.len(), 25, "{v:#?}");
+    assert_eq!(v.len(), 27, "{v:#?}");
 }
