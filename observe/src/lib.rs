@@ -23,6 +23,7 @@ pub mod command;
 pub mod compare;
 pub mod export;
 pub mod input;
+pub mod limits;
 pub mod provenance;
 pub mod recover;
 pub mod replay;

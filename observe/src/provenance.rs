@@ -10,7 +10,7 @@ use runtime::{InForce, Machine};
 use serde::{Deserialize, Serialize};
 
 use crate::baseline::Baseline;
-use crate::verdict::Limits;
+use crate::limits::Limits;
 
 use record::{PROVENANCE_METADATA_NAME, RunMetadata};
 
@@ -258,7 +258,7 @@ mod tests {
             )]),
             baseline: None,
             load: Some("cpu:2".to_owned()),
-            limits: Some(crate::verdict::default_limits()),
+            limits: Some(crate::limits::default_limits()),
         };
         let m = facts.to_metadata();
         assert_eq!(m["plant-proc_exit"], "killed");

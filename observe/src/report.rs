@@ -5,9 +5,9 @@
 use crate::analysis::events::{EventSummary, MAX_LISTED, StallSummary};
 use crate::analysis::{Analysis, Window};
 use crate::baseline::Baseline;
+use crate::limits::Verdict;
 use crate::provenance::{Resident, RunFacts};
 use crate::timing::{Quantiles, Timer};
-use crate::verdict::Verdict;
 use anyhow::{Context, Result};
 use common::metrics::LesoErrorValues;
 use common::round_trip::Cause;

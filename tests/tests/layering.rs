@@ -27,18 +27,6 @@ const KNOWN: &[(&str, &str)] = &[
         "no-import-cycle",
         "pendulum-common: rig -> scenario -> safety -> rig",
     ),
-    (
-        "no-import-cycle",
-        "pendulum-observe: provenance -> verdict -> report -> provenance",
-    ),
-    (
-        "no-import-cycle",
-        "pendulum-observe: report -> verdict -> report",
-    ),
-    (
-        "no-import-cycle",
-        "pendulum-lab: sweep::maps -> sweep::output -> sweep::maps",
-    ),
 ];
 
 #[test]

@@ -255,7 +255,7 @@ fn axis_desc(l: &Levels) -> String {
 
 /// A level's tick label: the value (no unit: the axis says it), or the bin's middle.
 fn short(l: &Levels, k: usize) -> String {
-    crate::sweep::output::tidy(l.value(k))
+    super::numbers::tidy(l.value(k))
 }
 
 fn draw_bar(
@@ -276,8 +276,8 @@ fn draw_bar(
         .y_labels(6)
         .y_label_formatter(&|v| match what {
             Shown::Stable => format!("{v:.1}"),
-            Shown::Index(_) => crate::sweep::output::tidy(
-                crate::sweep::output::sig(10f64.powf(*v))
+            Shown::Index(_) => super::numbers::tidy(
+                super::numbers::sig(10f64.powf(*v))
                     .parse()
                     .unwrap_or(f64::NAN),
             ),
