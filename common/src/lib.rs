@@ -28,6 +28,7 @@ pub mod control;
 pub mod design;
 pub mod estimation;
 pub mod faults;
+pub mod knob;
 pub mod linear;
 pub mod metrics;
 pub mod model;

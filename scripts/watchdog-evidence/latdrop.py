@@ -19,7 +19,7 @@ for case, c in CONFIGS:
     conf = {}
     for L in (lo, first_fell):
         if L is None: continue
-        r = run(f"latency/c{case}-{c}/L{L:g}ms", base_args(case, c) + ["--cmd-latency-us", str(int(L * 1000))])
+        r = run(f"latency/c{case}-{c}/L{L:g}ms", base_args(case, c) + ["--cmd-latency", f"{int(L * 1000)}us"])
         s = summary(r); s["up"] = s["stable"] and not s["trips"]; conf[f"{L:g}"] = s
     fell_row = next((r for v, u, r in fine + vals if v == first_fell), None)
     res[f"{case}-{c}"] = dict(largest_up_ms=lo, smallest_fell_ms=first_fell,
@@ -33,7 +33,7 @@ json.dump(res, open(f"{EV}/latency.json", "w"), indent=1)
 BURSTS = "1,2,5,10,20,50,100,150,200,300,500,1000"
 dres = {}
 for case, c in CONFIGS:
-    rows, _ = sweep(f"dropout-sweep/c{case}-{c}/coarse", case, c, ["--dropout", "1e-3", "--dropout-burst", BURSTS, "--seeds", "8"])
+    rows, _ = sweep(f"dropout-sweep/c{case}-{c}/coarse", case, c, ["--dropout-prob", "1e-3", "--dropout-burst", BURSTS, "--seeds", "8"])
     by = {}
     for r in rows:
         b = int(float(r[[k for k in r if "burst" in k][0]]))
@@ -44,7 +44,7 @@ for case, c in CONFIGS:
     fine = {}
     if lo is not None and first_any_fell is not None and first_any_fell - lo > 1:
         step = max(1, (first_any_fell - lo) // 20)
-        rows2, _ = sweep(f"dropout-sweep/c{case}-{c}/fine", case, c, ["--dropout", "1e-3", "--dropout-burst", ",".join(str(b) for b in range(lo, first_any_fell + 1, step)), "--seeds", "8"])
+        rows2, _ = sweep(f"dropout-sweep/c{case}-{c}/fine", case, c, ["--dropout-prob", "1e-3", "--dropout-burst", ",".join(str(b) for b in range(lo, first_any_fell + 1, step)), "--seeds", "8"])
         for r in rows2:
             b = int(float(r[[k for k in r if "burst" in k][0]]))
             fine.setdefault(b, []).append(up(r))

@@ -57,7 +57,7 @@ w("|---|---|---|---|---|")
 for case, c in CONF:
     la = LA[f"{case}-{c}"]; cf = la["lockstep_confirm"]; lo, hi = la["largest_up_ms"], la["smallest_fell_ms"]
     assert cf[f"{lo:g}"]["up"] and not cf[f"{hi:g}"]["up"]
-    w(f"| {case} | {NAME(c)} | {lo:g} ms | {hi:g} ms: {fell(cf[f'{hi:g}'])} | `{cmd(f'latency/c{case}-{c}/L{lo:g}ms')}`; `--cmd-latency-us {int(hi*1000)}` |")
+    w(f"| {case} | {NAME(c)} | {lo:g} ms | {hi:g} ms: {fell(cf[f'{hi:g}'])} | `{cmd(f'latency/c{case}-{c}/L{lo:g}ms')}`; `--cmd-latency {hi:g}ms` |")
 T4 = "\n".join(out); out.clear()
 
 w("| case | controller | largest burst, all 8 seeds up | first burst where a seed fell | lockstep commands (up; fell), the seed that fell |")

@@ -71,14 +71,14 @@ fn bad_options_exit_2_naming_the_option_before_anything_is_written() {
         ),
         (&["--dropout-prob", "2"], "faults.dropout.probability = 2"),
         (
-            &["--meas-latency-us", "1e8", "--duration", "3s"],
+            &["--meas-latency", "100s", "--duration", "3s"],
             "faults.measurement_latency.fixed_us = 100000000: plus jitter_us must be below the run length",
         ),
         (
-            &["--cmd-latency-us", "5e6", "--duration", "5s"],
+            &["--cmd-latency", "5s", "--duration", "5s"],
             "faults.command_latency.fixed_us = 5000000",
         ),
-        (&["--track-limit-m", "-1"], "safety.track_m"),
+        (&["--track-limit", "-1"], "safety.track_m"),
         (
             &["--watchdog-cycles", "0"],
             "safety.watchdog = 0: must be at least one tick",
@@ -157,19 +157,19 @@ fn values_the_children_or_the_running_loop_would_refuse_exit_2_before_anything_i
         ),
         // Limits that would switch their rule off.
         (
-            &["--force-limit-n", "1e308"],
+            &["--force-limit", "1e308"],
             "safety.force_limit_n = 1e308: must be <= readings.u_max",
         ),
         (
-            &["--force-limit-n", "30.5"],
+            &["--force-limit", "30.5"],
             "safety.force_limit_n = 30.5: must be <= readings.u_max",
         ),
         (
-            &["--track-limit-m", "1e308"],
+            &["--track-limit", "1e308"],
             "safety.track_m[0] = -1e308: must be within +-6 m",
         ),
         (
-            &["--track-limit-m", "6.5"],
+            &["--track-limit", "6.5"],
             "safety.track_m[0] = -6.5: must be within +-6 m",
         ),
     ];
@@ -189,12 +189,12 @@ fn a_scenario_file_meets_the_same_safety_bounds_as_the_flags() {
     for (table, flag, rule) in [
         (
             "force_limit_n = 1e308",
-            ["--force-limit-n", "1e308"],
+            ["--force-limit", "1e308"],
             "must be <= readings.u_max, the controller's saturation",
         ),
         (
             "track_m = [-1e308, 1e308]",
-            ["--track-limit-m", "1e308"],
+            ["--track-limit", "1e308"],
             "must be within +-6 m, the simulated track",
         ),
     ] {

@@ -169,8 +169,8 @@ fn faulty(duration_s: f64, seed: u64) -> (Scenario, Vec<String>) {
     let flags = [
         ("--duration", format!("{duration_s}s")),
         ("--seed", seed.to_string()),
-        ("--meas-latency-us", "3000".to_owned()),
-        ("--cmd-latency-us", "2000".to_owned()),
+        ("--meas-latency", "3ms".to_owned()),
+        ("--cmd-latency", "2ms".to_owned()),
         ("--noise-angle", "1e-4".to_owned()),
         ("--noise-rate", "1e-3".to_owned()),
         ("--noise-cart", "1e-4".to_owned()),
@@ -220,7 +220,7 @@ fn a_bench_track_limit_trips_bit_identically_and_the_report_names_rule_and_tick(
         "lockstep",
         "--duration",
         "10s",
-        "--track-limit-m",
+        "--track-limit",
         "0.3",
     ];
     let (status, _, stderr) = run_with_limit(

@@ -228,7 +228,7 @@ fn a_campaign_file_is_the_same_campaign_as_its_flags() {
         &file,
         "case = 2\ncontroller = [\"hrntsmc\", \"chsmc\"]\nseeds = 2\nduration = \"2s\"\n\
          sampling = \"lhs\"\nsamples = 6\nsample_seed = 3\ncheck = 0\n\n[axes]\n\
-         cmd_latency = \"0ms..10ms\"\nquant_cpr = [1024, 4096, 16384]\nmodel_l = \"-20..20\"\n",
+         cmd_latency = \"0ms..10ms\"\nencoder_cpr = [1024, 4096, 16384]\nmodel_l = \"-20..20\"\n",
     )
     .unwrap();
     let a = root.join("a");
@@ -251,7 +251,7 @@ fn a_campaign_file_is_the_same_campaign_as_its_flags() {
             "3",
             "--cmd-latency",
             "0ms..10ms",
-            "--quant-cpr",
+            "--encoder-cpr",
             "1024,4096,16384",
             "--model-l",
             "-20..20",
@@ -264,7 +264,7 @@ fn a_campaign_file_is_the_same_campaign_as_its_flags() {
     assert_eq!(csv.lines().count(), 25);
     let header = csv.lines().next().unwrap();
     assert!(
-        header.contains("cmd_latency_ms,quant_cpr,model_l_pct"),
+        header.contains("cmd_latency_ms,encoder_cpr,model_l_pct"),
         "{header}"
     );
     // A flag overrides the file.

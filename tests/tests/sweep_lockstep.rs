@@ -25,9 +25,9 @@ const CAMPAIGN: [&str; 20] = [
     "0ms,3ms",
     "--noise-angle",
     "0,1e-3",
-    "--dropout",
+    "--dropout-prob",
     "0,0.01",
-    "--quant-cpr",
+    "--encoder-cpr",
     "0,4096",
     "--model-l",
     "0,20",
@@ -93,8 +93,8 @@ fn picked_runs_give_their_rows_bit_for_bit_through_the_real_processes() {
             && r["stable"] == "true"
             && f(r, "cmd_jitter_ms") > 0.0
             && f(r, "noise_angle_rad") > 0.0
-            && f(r, "dropout") > 0.0
-            && f(r, "quant_cpr") > 0.0
+            && f(r, "dropout_prob") > 0.0
+            && f(r, "encoder_cpr") > 0.0
             && f(r, "model_l_pct") > 0.0
     });
     let chsmc = pick("is a CHSMC with jitter", &|r| {

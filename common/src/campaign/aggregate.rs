@@ -704,7 +704,7 @@ mod tests {
         assert_eq!((bins.of(0.0), bins.of(1.5), bins.of(3.0)), (0, 1, 2));
         assert_eq!(bins.value(1), 1.5);
         let q = Levels {
-            axis: Axis::QuantCpr,
+            axis: Axis::EncoderCpr,
             values: Some(vec![1024.0, 4096.0, 16384.0]),
             edges: None,
         };

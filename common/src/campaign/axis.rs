@@ -1,9 +1,7 @@
 //! The axes of the fault space a campaign sweeps, and the values each takes.
 //!
-//! Each axis sets one field of the scenario (see [`Axis::apply`]), in a unit
-//! chosen for reading: milliseconds for latencies, the scenario's own units
-//! for noise and quantization, a probability and samples for dropout, and
-//! per cent for the controller's model error.
+//! Each axis is a knob of the scenario ([`crate::knob`], where its name, unit, bounds and
+//! field are defined once, for `monitor run`'s options too).
 //!
 //! Values are written as text, on the command line and in a campaign file:
 //! - `A..B:S`, a range from A to B by steps of S (B included; it must land on
@@ -14,229 +12,10 @@
 //!
 //! Latency axes need a unit on each number (`ns`, `us`, `ms`, `s`).
 
-use crate::faults::JitterKind;
-use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
-use std::fmt;
-use std::time::Duration;
 
-/// One dimension of the fault space.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Axis {
-    /// Fixed latency of the measurement link (plant -> controller) [ms].
-    MeasLatency,
-    /// Fixed latency of the command link (controller -> plant) [ms].
-    CmdLatency,
-    /// Jitter scale of the measurement link [ms] (distribution: the campaign's `jitter`).
-    MeasJitter,
-    /// Jitter scale of the command link [ms].
-    CmdJitter,
-    /// Gaussian noise std on the angle x1 [rad].
-    NoiseAngle,
-    /// Gaussian noise std on the angular rate x2 [rad/s].
-    NoiseRate,
-    /// Gaussian noise std on the cart position x3 [m].
-    NoiseCart,
-    /// Gaussian noise std on the cart velocity x4 [m/s].
-    NoiseCartVel,
-    /// Angle encoder counts per revolution (0 = no quantization).
-    QuantCpr,
-    /// Cart position resolution [m] (0 = no quantization).
-    CartResolution,
-    /// Probability that a dropout burst starts at a sample.
-    Dropout,
-    /// Dropout burst length [samples].
-    DropoutBurst,
-    /// Error of the controller's model of m_p [%].
-    ModelMp,
-    /// Error of the controller's model of m_t [%].
-    ModelMt,
-    /// Error of the controller's model of L [%].
-    ModelL,
-}
-
-impl Axis {
-    /// Every axis, in the order campaigns list them.
-    pub const ALL: [Self; 15] = [
-        Self::MeasLatency,
-        Self::CmdLatency,
-        Self::MeasJitter,
-        Self::CmdJitter,
-        Self::NoiseAngle,
-        Self::NoiseRate,
-        Self::NoiseCart,
-        Self::NoiseCartVel,
-        Self::QuantCpr,
-        Self::CartResolution,
-        Self::Dropout,
-        Self::DropoutBurst,
-        Self::ModelMp,
-        Self::ModelMt,
-        Self::ModelL,
-    ];
-
-    /// The name in campaign files (`meas_latency`); on the command line with dashes.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::MeasLatency => "meas_latency",
-            Self::CmdLatency => "cmd_latency",
-            Self::MeasJitter => "meas_jitter",
-            Self::CmdJitter => "cmd_jitter",
-            Self::NoiseAngle => "noise_angle",
-            Self::NoiseRate => "noise_rate",
-            Self::NoiseCart => "noise_cart",
-            Self::NoiseCartVel => "noise_cart_vel",
-            Self::QuantCpr => "quant_cpr",
-            Self::CartResolution => "cart_resolution",
-            Self::Dropout => "dropout",
-            Self::DropoutBurst => "dropout_burst",
-            Self::ModelMp => "model_mp",
-            Self::ModelMt => "model_mt",
-            Self::ModelL => "model_l",
-        }
-    }
-
-    /// Parses a name (`meas_latency` or `meas-latency`; `latency` is `meas_latency`).
-    pub fn from_name(s: &str) -> Option<Self> {
-        let s = s.replace('-', "_");
-        if s == "latency" {
-            return Some(Self::MeasLatency);
-        }
-        Self::ALL.into_iter().find(|a| a.name() == s)
-    }
-
-    /// The unit of its values.
-    pub fn unit(self) -> &'static str {
-        match self {
-            Self::MeasLatency | Self::CmdLatency | Self::MeasJitter | Self::CmdJitter => "ms",
-            Self::NoiseAngle => "rad",
-            Self::NoiseRate => "rad/s",
-            Self::NoiseCart | Self::CartResolution => "m",
-            Self::NoiseCartVel => "m/s",
-            Self::QuantCpr => "counts/rev",
-            Self::Dropout => "probability",
-            Self::DropoutBurst => "samples",
-            Self::ModelMp | Self::ModelMt | Self::ModelL => "%",
-        }
-    }
-
-    /// The column name in result files: the name with its unit, e.g. `meas_latency_ms`.
-    pub fn column(self) -> String {
-        let unit = match self.unit() {
-            "ms" => "_ms",
-            "rad" => "_rad",
-            "rad/s" => "_rad_s",
-            "m" => "_m",
-            "m/s" => "_m_s",
-            "%" => "_pct",
-            _ => "",
-        };
-        format!("{}{unit}", self.name())
-    }
-
-    /// Whether values are times written with a unit.
-    pub fn is_time(self) -> bool {
-        self.unit() == "ms"
-    }
-
-    /// Whether values must be whole numbers.
-    pub fn is_integer(self) -> bool {
-        self == Self::DropoutBurst
-    }
-
-    /// Whether it is a latency or jitter of a link.
-    pub fn is_latency(self) -> bool {
-        self.is_time()
-    }
-
-    /// Whether it is sensor noise.
-    pub fn is_noise(self) -> bool {
-        matches!(
-            self,
-            Self::NoiseAngle | Self::NoiseRate | Self::NoiseCart | Self::NoiseCartVel
-        )
-    }
-
-    /// Of two values, whether `a` is the smaller fault: no latency, noise,
-    /// dropout or model error is least; of encoder resolutions the finest
-    /// (0, no quantization, finest of all).
-    pub fn less_fault(self, a: f64, b: f64) -> bool {
-        match self {
-            Self::QuantCpr => {
-                let key = |v: f64| if v == 0.0 { f64::INFINITY } else { v };
-                key(a) > key(b)
-            }
-            Self::ModelMp | Self::ModelMt | Self::ModelL => a.abs() < b.abs(),
-            _ => a < b,
-        }
-    }
-
-    /// Checks one value against what the field accepts.
-    pub fn check(self, v: f64) -> Result<(), String> {
-        if !v.is_finite() {
-            return Err(format!("{v}: must be a finite number"));
-        }
-        match self {
-            Self::Dropout if !(0.0..=1.0).contains(&v) => {
-                Err(format!("{v}: a probability must be within [0, 1]"))
-            }
-            Self::DropoutBurst if v < 1.0 || v.fract() != 0.0 || v > f64::from(u32::MAX) => {
-                Err(format!("{v}: a burst length must be a whole number >= 1"))
-            }
-            Self::ModelMp | Self::ModelMt | Self::ModelL if v <= -100.0 => Err(format!(
-                "{v}: must be > -100 (the controller's parameter must stay positive)"
-            )),
-            Self::ModelMp | Self::ModelMt | Self::ModelL => Ok(()),
-            _ if v < 0.0 => Err(format!("{v}: must be >= 0")),
-            _ => Ok(()),
-        }
-    }
-
-    /// Sets this axis's field of `s` to `v` (in the axis's unit). Jitter axes
-    /// also set the link's jitter distribution to `jitter` where it has none.
-    pub fn apply(self, s: &mut Scenario, v: f64, jitter: JitterKind) {
-        let f = &mut s.faults;
-        let set_jitter = |l: &mut crate::faults::Latency| {
-            l.jitter_us = v * 1e3;
-            if l.jitter == JitterKind::None {
-                l.jitter = jitter;
-            }
-        };
-        match self {
-            Self::MeasLatency => f.measurement_latency.fixed_us = v * 1e3,
-            Self::CmdLatency => f.command_latency.fixed_us = v * 1e3,
-            Self::MeasJitter => set_jitter(&mut f.measurement_latency),
-            Self::CmdJitter => set_jitter(&mut f.command_latency),
-            Self::NoiseAngle => f.noise.std[0] = v,
-            Self::NoiseRate => f.noise.std[1] = v,
-            Self::NoiseCart => f.noise.std[2] = v,
-            Self::NoiseCartVel => f.noise.std[3] = v,
-            Self::QuantCpr => f.quantization.encoder_counts_per_rev = v,
-            Self::CartResolution => f.quantization.cart_resolution_m = v,
-            Self::Dropout => f.dropout.probability = v,
-            Self::DropoutBurst => f.dropout.burst = v as u32,
-            Self::ModelMp => s.model_error.m_p_pct = v,
-            Self::ModelMt => s.model_error.m_t_pct = v,
-            Self::ModelL => s.model_error.l_pct = v,
-        }
-    }
-
-    /// A value for labels: times in ms, others as the shortest exact text.
-    pub fn label(self, v: f64) -> String {
-        if self.is_time() {
-            format!("{v} ms")
-        } else {
-            format!("{v}")
-        }
-    }
-}
-
-impl fmt::Display for Axis {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
+/// One dimension of the fault space: a knob a sweep may vary ([`Knob::axes`]).
+pub use crate::knob::Knob as Axis;
 
 /// The values of one axis.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -268,7 +47,7 @@ impl Values {
     /// Parses `A..B:S`, `A..B`, `a,b,c` or `a` for `axis`, checking every value.
     pub fn parse(axis: Axis, text: &str) -> Result<Self, String> {
         let text = text.trim();
-        let num = |t: &str| parse_number(axis, t);
+        let num = |t: &str| axis.parse_number(t);
         let values = if let Some((a, rest)) = text.split_once("..") {
             let (b, step) = match rest.split_once(':') {
                 Some((b, s)) => (b, Some(s)),
@@ -372,22 +151,6 @@ impl Values {
     }
 }
 
-/// A number for `axis`: a time with its unit for latency axes (as ms), a plain number otherwise.
-fn parse_number(axis: Axis, t: &str) -> Result<f64, String> {
-    let t = t.trim();
-    if axis.is_time() {
-        if t == "0" {
-            return Ok(0.0);
-        }
-        let d: Duration = humantime::parse_duration(t)
-            .map_err(|e| format!("'{t}': {e} (a latency needs a unit, e.g. 2ms or 500us)"))?;
-        Ok(d.as_nanos() as f64 / 1e6)
-    } else {
-        t.parse::<f64>()
-            .map_err(|e| format!("'{t}': {e} (expected a number)"))
-    }
-}
-
 /// `v` rounded to 15 significant digits (as many as an f64 always holds): the decimal a sum of
 /// decimal steps was meant to be.
 fn decimal(v: f64) -> f64 {
@@ -414,7 +177,7 @@ mod tests {
         let v = Values::parse(Axis::NoiseAngle, "0..2e-2:2e-3").unwrap();
         assert_eq!(v.grid().unwrap()[9], 0.018);
         assert_eq!(v.grid().unwrap()[3], 0.006);
-        let v = Values::parse(Axis::QuantCpr, "1024,4096,16384").unwrap();
+        let v = Values::parse(Axis::EncoderCpr, "1024,4096,16384").unwrap();
         assert_eq!(v.bounds(), (1024.0, 16384.0));
         assert_eq!(
             Values::parse(Axis::NoiseAngle, "0..1e-3").unwrap(),
@@ -435,7 +198,7 @@ mod tests {
         assert!(e.contains("do not land on 20"), "{e}");
         let e = Values::parse(Axis::MeasLatency, "0..20:1").unwrap_err();
         assert!(e.contains("needs a unit"), "{e}");
-        let e = Values::parse(Axis::Dropout, "0..2:0.5").unwrap_err();
+        let e = Values::parse(Axis::DropoutProb, "0..2:0.5").unwrap_err();
         assert!(e.contains("within [0, 1]"), "{e}");
         let e = Values::parse(Axis::NoiseAngle, "-1e-3").unwrap_err();
         assert!(e.contains(">= 0"), "{e}");
@@ -449,35 +212,5 @@ mod tests {
         assert!(e.contains("below the start"), "{e}");
         let e = Values::parse(Axis::NoiseAngle, "abc").unwrap_err();
         assert!(e.contains("expected a number"), "{e}");
-    }
-
-    #[test]
-    fn names_and_least_fault() {
-        assert_eq!(Axis::from_name("latency"), Some(Axis::MeasLatency));
-        assert_eq!(Axis::from_name("noise-angle"), Some(Axis::NoiseAngle));
-        assert_eq!(Axis::from_name("bogus"), None);
-        assert_eq!(Axis::MeasLatency.column(), "meas_latency_ms");
-        assert_eq!(Axis::ModelL.column(), "model_l_pct");
-        assert!(Axis::QuantCpr.less_fault(0.0, 16384.0));
-        assert!(Axis::QuantCpr.less_fault(16384.0, 1024.0));
-        assert!(Axis::ModelMp.less_fault(-5.0, 10.0));
-        assert!(Axis::NoiseAngle.less_fault(0.0, 1e-4));
-    }
-
-    #[test]
-    fn apply_sets_the_field_in_its_unit() {
-        let mut s = Scenario::paper(2, crate::control::ControllerKind::Hrntsmc).unwrap();
-        Axis::MeasLatency.apply(&mut s, 2.5, JitterKind::Uniform);
-        Axis::CmdJitter.apply(&mut s, 0.5, JitterKind::Exponential);
-        Axis::NoiseCart.apply(&mut s, 1e-4, JitterKind::None);
-        Axis::DropoutBurst.apply(&mut s, 3.0, JitterKind::None);
-        Axis::ModelMt.apply(&mut s, -10.0, JitterKind::None);
-        assert_eq!(s.faults.measurement_latency.fixed_us, 2500.0);
-        assert_eq!(s.faults.command_latency.jitter_us, 500.0);
-        assert_eq!(s.faults.command_latency.jitter, JitterKind::Exponential);
-        assert_eq!(s.faults.noise.std[2], 1e-4);
-        assert_eq!(s.faults.dropout.burst, 3);
-        assert_eq!(s.model_error.m_t_pct, -10.0);
-        s.validate().unwrap();
     }
 }

@@ -162,7 +162,7 @@ mod tests {
     fn a_grid_is_every_combination_first_axis_slowest() {
         let axes = [
             v(Axis::MeasLatency, "0ms..2ms:1ms"),
-            v(Axis::QuantCpr, "1024,4096"),
+            v(Axis::EncoderCpr, "1024,4096"),
         ];
         let s = Sampling::default();
         assert_eq!(count(&axes, &s), Ok(6));
@@ -203,7 +203,7 @@ mod tests {
     fn random_points_stay_within_their_axes() {
         let axes = [
             v(Axis::NoiseAngle, "1e-4..1e-3"),
-            v(Axis::QuantCpr, "1024,4096"),
+            v(Axis::EncoderCpr, "1024,4096"),
         ];
         let s = Sampling {
             method: Method::Random,

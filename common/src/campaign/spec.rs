@@ -47,7 +47,7 @@ pub struct Spec {
     /// of an unguarded supervisor, which JSON cannot.
     #[serde(with = "scenario_text")]
     pub bases: Vec<Scenario>,
-    /// The swept axes in [`Axis::ALL`] order, each with its values.
+    /// The swept axes in table order (`Knob::axes`), each with its values.
     pub axes: Vec<(Axis, Values)>,
     /// Seeds per point and controller.
     pub seeds: u64,

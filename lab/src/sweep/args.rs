@@ -8,6 +8,7 @@ use common::control::ControllerKind;
 use common::faults::JitterKind;
 use common::safety::Safety;
 use common::scenario::Scenario;
+use knobs::AxisArgs;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -47,57 +48,13 @@ pub struct SweepArgs {
     #[arg(long)]
     pub sample_seed: Option<u64>,
     /// Jitter distribution of the jitter axes: uniform or exponential [default: uniform].
-    #[arg(long, value_parser = parse_jitter)]
+    #[arg(long, value_parser = knobs::parse_jitter)]
     pub jitter: Option<JitterKind>,
 
-    /// Measurement-link latency, e.g. 0ms..20ms:1ms (the same as --meas-latency).
-    #[arg(long, conflicts_with = "meas_latency", allow_hyphen_values = true)]
-    pub latency: Option<String>,
-    /// Measurement-link latency, e.g. 0ms..20ms:1ms.
-    #[arg(long, allow_hyphen_values = true)]
-    pub meas_latency: Option<String>,
-    /// Command-link latency, e.g. 0ms,2ms,5ms.
-    #[arg(long, allow_hyphen_values = true)]
-    pub cmd_latency: Option<String>,
-    /// Measurement-link jitter scale, e.g. 0ms..4ms:1ms.
-    #[arg(long, allow_hyphen_values = true)]
-    pub meas_jitter: Option<String>,
-    /// Command-link jitter scale.
-    #[arg(long, allow_hyphen_values = true)]
-    pub cmd_jitter: Option<String>,
-    /// Angle noise std [rad], e.g. 0..2e-3:5e-4.
-    #[arg(long, allow_hyphen_values = true)]
-    pub noise_angle: Option<String>,
-    /// Angular-rate noise std [rad/s].
-    #[arg(long, allow_hyphen_values = true)]
-    pub noise_rate: Option<String>,
-    /// Cart-position noise std [m].
-    #[arg(long, allow_hyphen_values = true)]
-    pub noise_cart: Option<String>,
-    /// Cart-velocity noise std [m/s].
-    #[arg(long, allow_hyphen_values = true)]
-    pub noise_cart_vel: Option<String>,
-    /// Angle encoder counts per revolution (0 = off), e.g. 1024,4096,16384.
-    #[arg(long, allow_hyphen_values = true)]
-    pub quant_cpr: Option<String>,
-    /// Cart position resolution [m] (0 = off).
-    #[arg(long, allow_hyphen_values = true)]
-    pub cart_resolution: Option<String>,
-    /// Dropout-burst probability per sample, e.g. 0..0.05:0.01.
-    #[arg(long, allow_hyphen_values = true)]
-    pub dropout: Option<String>,
-    /// Dropout burst length [samples], e.g. 1,5,20.
-    #[arg(long, allow_hyphen_values = true)]
-    pub dropout_burst: Option<String>,
-    /// Error of the controller's model of m_p [%], e.g. -30..30:10.
-    #[arg(long, allow_hyphen_values = true)]
-    pub model_mp: Option<String>,
-    /// Error of the controller's model of m_t [%].
-    #[arg(long, allow_hyphen_values = true)]
-    pub model_mt: Option<String>,
-    /// Error of the controller's model of L [%].
-    #[arg(long, allow_hyphen_values = true)]
-    pub model_l: Option<String>,
+    /// The axes, one option each from the knobs' table (`common::knob`): a range A..B:S, a
+    /// continuous range A..B, a list a,b,c, or one value.
+    #[command(flatten)]
+    pub axes: AxisArgs,
 
     /// Output directory.
     #[arg(long, default_value = "out/sweep")]
@@ -141,14 +98,6 @@ fn parse_method(s: &str) -> Result<Method, String> {
         .into_iter()
         .find(|m| m.name() == s)
         .ok_or_else(|| format!("'{s}' is not one of grid, random, lhs"))
-}
-
-fn parse_jitter(s: &str) -> Result<JitterKind, String> {
-    match s {
-        "uniform" => Ok(JitterKind::Uniform),
-        "exponential" => Ok(JitterKind::Exponential),
-        _ => Err(format!("'{s}' is not one of uniform, exponential")),
-    }
 }
 
 /// A campaign file. Every field is optional; flags override them.
@@ -290,7 +239,7 @@ impl SweepArgs {
         let jitter = match (&self.jitter, &file.jitter) {
             (Some(j), _) => *j,
             (None, Some(t)) => {
-                parse_jitter(t).map_err(|e| input(format!("campaign field jitter: {e}")))?
+                knobs::parse_jitter(t).map_err(|e| input(format!("campaign field jitter: {e}")))?
             }
             (None, None) => JitterKind::Uniform,
         };
@@ -301,20 +250,29 @@ impl SweepArgs {
         };
         let mut axes: BTreeMap<Axis, Values> = BTreeMap::new();
         for (name, v) in &file.axes {
-            let axis = Axis::from_name(name).ok_or_else(|| {
-                input(format!(
-                    "campaign file: unknown axis '{name}' (one of {})",
-                    Axis::ALL.map(Axis::name).join(", ")
-                ))
-            })?;
+            let axis = Axis::from_name(name)
+                .filter(|k| k.spec().axis)
+                .ok_or_else(|| {
+                    let names: Vec<&str> = Axis::axes().map(Axis::name).collect();
+                    let what = if Axis::from_name(name).is_some() {
+                        "a setting of a run, not an axis a sweep varies"
+                    } else {
+                        "unknown"
+                    };
+                    input(format!(
+                        "campaign file: axis '{name}' is {what} (the axes: {})",
+                        names.join(", ")
+                    ))
+                })?;
             let text = v.text();
             let values = Values::parse(axis, &text)
                 .map_err(|e| input(format!("campaign axis {name}: {e}")))?;
             axes.insert(axis, values);
         }
-        for (axis, flag, text) in self.axis_flags() {
-            let values = Values::parse(axis, &text).map_err(|e| input(format!("--{flag}: {e}")))?;
-            axes.insert(axis, values);
+        for (axis, text) in &self.axes.set {
+            let values =
+                Values::parse(*axis, text).map_err(|e| input(format!("--{}: {e}", axis.flag())))?;
+            axes.insert(*axis, values);
         }
         let spec = Spec {
             bases,
@@ -326,35 +284,6 @@ impl SweepArgs {
         let campaign = Campaign::new(spec)?;
         let plan = self.check_plan(&file);
         Ok((campaign, plan))
-    }
-
-    fn axis_flags(&self) -> Vec<(Axis, &'static str, String)> {
-        let flags: [(Axis, &'static str, &Option<String>); 16] = [
-            (Axis::MeasLatency, "latency", &self.latency),
-            (Axis::MeasLatency, "meas-latency", &self.meas_latency),
-            (Axis::CmdLatency, "cmd-latency", &self.cmd_latency),
-            (Axis::MeasJitter, "meas-jitter", &self.meas_jitter),
-            (Axis::CmdJitter, "cmd-jitter", &self.cmd_jitter),
-            (Axis::NoiseAngle, "noise-angle", &self.noise_angle),
-            (Axis::NoiseRate, "noise-rate", &self.noise_rate),
-            (Axis::NoiseCart, "noise-cart", &self.noise_cart),
-            (Axis::NoiseCartVel, "noise-cart-vel", &self.noise_cart_vel),
-            (Axis::QuantCpr, "quant-cpr", &self.quant_cpr),
-            (
-                Axis::CartResolution,
-                "cart-resolution",
-                &self.cart_resolution,
-            ),
-            (Axis::Dropout, "dropout", &self.dropout),
-            (Axis::DropoutBurst, "dropout-burst", &self.dropout_burst),
-            (Axis::ModelMp, "model-mp", &self.model_mp),
-            (Axis::ModelMt, "model-mt", &self.model_mt),
-            (Axis::ModelL, "model-l", &self.model_l),
-        ];
-        flags
-            .into_iter()
-            .filter_map(|(a, f, v)| v.clone().map(|v| (a, f, v)))
-            .collect()
     }
 }
 

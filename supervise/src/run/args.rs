@@ -9,6 +9,7 @@ use common::control::ControllerKind;
 use common::faults::JitterKind;
 use common::safety::TripRule;
 use common::scenario::{MAX_FILE_INTEGER, MAX_NAME_CHARS, Scenario};
+use knobs::KnobArgs;
 use link::{Clock, Wait};
 use observe::BadInput;
 use observe::verdict::Limits;
@@ -75,79 +76,16 @@ pub struct RunArgs {
     #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set)]
     pub anticipate: bool,
 
-    /// Fixed measurement-link latency [us].
-    #[arg(long, value_name = "US")]
-    pub meas_latency_us: Option<f64>,
-    /// Measurement-link jitter scale [us] (see --jitter).
-    #[arg(long, value_name = "US")]
-    pub meas_jitter_us: Option<f64>,
-    /// Fixed command-link latency [us].
-    #[arg(long, value_name = "US")]
-    pub cmd_latency_us: Option<f64>,
-    /// Command-link jitter scale [us] (see --jitter).
-    #[arg(long, value_name = "US")]
-    pub cmd_jitter_us: Option<f64>,
     /// Jitter distribution of both links: uniform on [0, scale] or exponential with mean scale.
-    #[arg(long, value_enum)]
-    pub jitter: Option<JitterArg>,
-    /// Gaussian noise std on the angle x1 [rad].
-    #[arg(long)]
-    pub noise_angle: Option<f64>,
-    /// Gaussian noise std on the angular rate x2 [rad/s].
-    #[arg(long)]
-    pub noise_rate: Option<f64>,
-    /// Gaussian noise std on the cart position x3 [m].
-    #[arg(long)]
-    pub noise_cart: Option<f64>,
-    /// Gaussian noise std on the cart velocity x4 [m/s].
-    #[arg(long)]
-    pub noise_cart_vel: Option<f64>,
-    /// Angle encoder counts per revolution (0 = off).
-    #[arg(long)]
-    pub encoder_cpr: Option<f64>,
-    /// Cart position resolution [m] (0 = off).
-    #[arg(long)]
-    pub cart_resolution: Option<f64>,
-    /// Probability that a dropout burst starts at a sample.
-    #[arg(long)]
-    pub dropout_prob: Option<f64>,
-    /// Dropout burst length [samples].
-    #[arg(long)]
-    pub dropout_burst: Option<u32>,
-
-    /// Safety: the longest time without a fresh command before the force is zeroed and the rig
-    /// stopped, on the plant's clock (e.g. 20ms, 1s; default 100ms, the evidence in
-    /// docs/rig-contract.md). A dead controller is caught at the next tick without it.
-    #[arg(long, value_name = "DURATION", value_parser = humantime::parse_duration)]
-    pub watchdog: Option<Duration>,
-    /// Safety: the watchdog in ticks (its older form: N ticks of 1/rate_hz).
-    #[arg(long, value_name = "N", conflicts_with = "watchdog")]
-    pub watchdog_cycles: Option<u32>,
-    /// Safety: the cart track is [-M, M] metres (default 6).
-    #[arg(long, value_name = "M")]
-    pub track_limit_m: Option<f64>,
-    /// Safety: the largest force a command may ask for [N] (default 30).
-    #[arg(long, value_name = "N")]
-    pub force_limit_n: Option<f64>,
-    /// Safety: the angle beyond which the pendulum has fallen [deg] (default 90).
-    #[arg(long, value_name = "DEG")]
-    pub fallen_angle_deg: Option<f64>,
-    /// Safety: how long the run goes on after a trip before it ends, on the plant's clock
-    /// (default 1s: the safe stop and the start of the fall; `[safety] trip_tail`).
-    #[arg(long, value_name = "DURATION", value_parser = humantime::parse_duration)]
-    pub trip_tail: Option<Duration>,
+    #[arg(long, value_parser = knobs::parse_jitter, value_name = "uniform|exponential")]
+    pub jitter: Option<JitterKind>,
+    /// The fault and safety knobs (`common::knob`): one option each, from the knobs' table.
+    #[command(flatten)]
+    pub knobs: KnobArgs,
     /// Safety: a trip does not end the run: it goes on to its end with zero force (the free
     /// swing; `[safety] continue_after_trip`). The indexes stop at the trip either way.
     #[arg(long, conflicts_with = "trip_tail")]
     pub continue_after_trip: bool,
-
-    /// Inject a controller stall before answering this measurement sequence number (the
-    /// scenario's `faults.stall.at_seq`), a tick of the run.
-    #[arg(long, value_parser = clap::value_parser!(u64).range(..=MAX_FILE_INTEGER))]
-    pub stall_at: Option<u64>,
-    /// Length of the injected stall [ticks] (`faults.stall.ticks`), 1 by default.
-    #[arg(long, requires = "stall_at", value_parser = clap::value_parser!(u64).range(1..=MAX_FILE_INTEGER))]
-    pub stall_ticks: Option<u64>,
 
     /// SCHED_FIFO priority (2-99) of the plant; the controller gets one less. Real time
     /// defaults to 80 with mlockall, where permitted (see --no-rt); lockstep asks for none.
@@ -201,15 +139,6 @@ pub struct RunArgs {
     /// its peers).
     #[arg(long, value_parser = humantime::parse_duration, default_value = "15s")]
     pub startup_timeout: Duration,
-}
-
-/// The jitter distributions on the command line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum JitterArg {
-    /// Uniform on [0, scale].
-    Uniform,
-    /// Exponential with mean scale.
-    Exponential,
 }
 
 /// The plant's SCHED_FIFO priority in real time by default. Above the threaded interrupts of a
@@ -310,45 +239,19 @@ pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
     if let Some(seed) = a.seed {
         s.seed = seed;
     }
-    let f = &mut s.faults;
-    let set = |dst: &mut f64, v: Option<f64>| {
-        if let Some(v) = v {
-            *dst = v;
-        }
-    };
-    set(&mut f.measurement_latency.fixed_us, a.meas_latency_us);
-    set(&mut f.measurement_latency.jitter_us, a.meas_jitter_us);
-    set(&mut f.command_latency.fixed_us, a.cmd_latency_us);
-    set(&mut f.command_latency.jitter_us, a.cmd_jitter_us);
-    let jitter = match a.jitter {
-        Some(JitterArg::Uniform) => Some(JitterKind::Uniform),
-        Some(JitterArg::Exponential) => Some(JitterKind::Exponential),
-        None => None,
-    };
-    for l in [&mut f.measurement_latency, &mut f.command_latency] {
-        if let Some(j) = jitter {
+    a.knobs
+        .apply(&mut s, a.jitter.unwrap_or(JitterKind::Uniform));
+    // --jitter sets both links; a jitter scale without a distribution (here or in the file) is
+    // uniform.
+    for l in [
+        &mut s.faults.measurement_latency,
+        &mut s.faults.command_latency,
+    ] {
+        if let Some(j) = a.jitter {
             l.jitter = j;
         } else if l.jitter_us > 0.0 && l.jitter == JitterKind::None {
             l.jitter = JitterKind::Uniform;
         }
-    }
-    for (i, v) in [a.noise_angle, a.noise_rate, a.noise_cart, a.noise_cart_vel]
-        .into_iter()
-        .enumerate()
-    {
-        set(&mut f.noise.std[i], v);
-    }
-    set(&mut f.quantization.encoder_counts_per_rev, a.encoder_cpr);
-    set(&mut f.quantization.cart_resolution_m, a.cart_resolution);
-    set(&mut f.dropout.probability, a.dropout_prob);
-    if let Some(b) = a.dropout_burst {
-        f.dropout.burst = b;
-    }
-    if let Some(at_seq) = a.stall_at {
-        f.stall = Some(common::faults::Stall {
-            at_seq,
-            ticks: a.stall_ticks.unwrap_or(1),
-        });
     }
     if s.faults.any() {
         // Within the longest name a scenario file may give, which the children read back.
@@ -356,23 +259,7 @@ pub fn build_scenario(a: &RunArgs) -> Result<Scenario> {
         let keep = MAX_NAME_CHARS - SUFFIX.len();
         s.name = format!("{}{SUFFIX}", s.name.chars().take(keep).collect::<String>());
     }
-    let tick_ns = s.tick_ns();
-    let safety = &mut s.safety;
-    if let Some(d) = a.watchdog {
-        safety.watchdog = d;
-    }
-    if let Some(n) = a.watchdog_cycles {
-        safety.watchdog = Duration::from_nanos(u64::from(n).saturating_mul(tick_ns));
-    }
-    if let Some(m) = a.track_limit_m {
-        safety.track_m = [-m, m];
-    }
-    set(&mut safety.force_limit_n, a.force_limit_n);
-    set(&mut safety.fallen_angle_deg, a.fallen_angle_deg);
-    if let Some(d) = a.trip_tail {
-        safety.trip_tail = d;
-    }
-    safety.continue_after_trip |= a.continue_after_trip;
+    s.safety.continue_after_trip |= a.continue_after_trip;
     s.validate()
         .context("after applying the command-line options")?;
     // What the children will read: refused here, not by them after the run has started.
