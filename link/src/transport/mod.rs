@@ -73,7 +73,7 @@ use iceoryx2::port::update_connections::UpdateConnections as _;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo, SendError};
 use iceoryx2::prelude::{
     BackpressureStrategy, CallbackProgression, MessagingPattern, NodeName, SemanticString,
-    ServiceName, SignalHandlingMode, ZeroCopySend, ipc,
+    ServiceName, SignalHandlingMode,
 };
 use iceoryx2::service::Service as _;
 use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
@@ -88,28 +88,13 @@ use iceoryx2::service::static_config::message_type_details::{TypeDetail, TypeVar
 use crate::msg::Sequenced;
 use crate::root::{IpcRoot, RootError};
 
-type Svc = ipc::Service;
+mod middleware;
 
-/// The middleware under the links, recorded in each run's provenance.
-pub const TRANSPORT_VERSION: &str = "iceoryx2 0.10";
-
-/// Most publishers one publish/subscribe service accepts: the events service has three
-/// (plant, controller, monitor), plus one spare so a restarted peer can attach before the
-/// dead one is cleaned up.
-pub const MAX_PUBLISHERS: usize = 4;
-/// Most subscribers one publish/subscribe service accepts (the consumer, the monitor, a tap
-/// such as a recorder, and a spare).
-pub const MAX_SUBSCRIBERS: usize = 4;
-/// Most notifiers one event service accepts.
-pub const MAX_NOTIFIERS: usize = 2;
-/// Most listeners one event service accepts.
-pub const MAX_LISTENERS: usize = 4;
-/// Most nodes (processes, roughly) that may have one service open at once.
-pub const MAX_NODES: usize = 8;
-/// Largest accepted [`LinkOptions::depth`].
-pub const MAX_DEPTH: usize = 4096;
-/// Longest accepted service prefix (iceoryx2 service names are limited to 255 bytes).
-pub const MAX_PREFIX_LEN: usize = 200;
+use middleware::Svc;
+pub use middleware::{
+    MAX_DEPTH, MAX_LISTENERS, MAX_NODES, MAX_NOTIFIERS, MAX_PREFIX_LEN, MAX_PUBLISHERS,
+    MAX_SUBSCRIBERS, Payload, TRANSPORT_VERSION,
+};
 
 /// Every failure of this crate. Messages name the service and the operation.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -535,12 +520,6 @@ impl LinkOptions {
         if self.history { self.depth } else { 0 }
     }
 }
-
-/// Everything that can travel over a link: a `#[repr(C)]` `Copy` type deriving iceoryx2's
-/// `ZeroCopySend`. Implemented automatically; the payloads in [`msg`](crate::msg) all qualify.
-pub trait Payload: ZeroCopySend + Copy + fmt::Debug + Send + 'static {}
-
-impl<T: ZeroCopySend + Copy + fmt::Debug + Send + 'static> Payload for T {}
 
 /// Liveness of the ports on the other side of a link.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
