@@ -281,7 +281,8 @@ fn a_campaign_file_is_the_same_campaign_as_its_flags() {
 fn bad_sweep_input_exits_2_naming_what_is_wrong() {
     let root = tmp("bad");
     let cases: [(&[&str], &str); 6] = [
-        (&["--latency", "0ms..20ms:3ms"], "--latency"),
+        // Named by the knob's one name: --latency is its earlier name.
+        (&["--latency", "0ms..20ms:3ms"], "--meas-latency"),
         (&["--latency", "0..20:1"], "needs a unit"),
         (
             &["--noise-angle", "0..1e-3"],

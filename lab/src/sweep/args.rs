@@ -254,15 +254,15 @@ impl SweepArgs {
                 .filter(|k| k.spec().axis)
                 .ok_or_else(|| {
                     let names: Vec<&str> = Axis::axes().map(Axis::name).collect();
-                    let what = if Axis::from_name(name).is_some() {
-                        "a setting of a run, not an axis a sweep varies"
+                    let axes = names.join(", ");
+                    input(if Axis::from_name(name).is_some() {
+                        format!(
+                            "campaign file: '{name}' is a setting of a run, not an axis a sweep \
+                             varies (the axes: {axes})"
+                        )
                     } else {
-                        "unknown"
-                    };
-                    input(format!(
-                        "campaign file: axis '{name}' is {what} (the axes: {})",
-                        names.join(", ")
-                    ))
+                        format!("campaign file: unknown axis '{name}' (the axes: {axes})")
+                    })
                 })?;
             let text = v.text();
             let values = Values::parse(axis, &text)
