@@ -2,35 +2,15 @@
 //!
 //! Exit codes: 0 done or interrupted, 1 run-time failure, 2 bad input.
 
-use clap::Parser;
 use controller_proc::cli::Args;
 use controller_proc::{Inputs, run};
-use runtime::Shutdown;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    let args = Args::parse();
-    let inputs = match Inputs::from_args(&args) {
-        Ok(i) => i,
-        Err(e) => {
-            eprintln!(
-                "controller-proc: error: {}",
-                common::text::printable(&format!("{e:#}"))
-            );
-            return ExitCode::from(2);
-        }
-    };
-    let result = Shutdown::install_with_parent(args.parent.parent_pid)
-        .map_err(anyhow::Error::from)
-        .and_then(|shutdown| run(&args, &inputs, &shutdown));
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!(
-                "controller-proc: error: {}",
-                common::text::printable(&format!("{e:#}"))
-            );
-            ExitCode::FAILURE
-        }
-    }
+    runtime::child_main(
+        "controller-proc",
+        |a: &Args| a.parent,
+        Inputs::from_args,
+        run,
+    )
 }

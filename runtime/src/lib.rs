@@ -375,6 +375,48 @@ pub struct ParentArgs {
     pub parent_pid: Option<u32>,
 }
 
+/// The `main` of a process the monitor starts as a child of a run (`plant-proc`,
+/// `controller-proc`): parses its command line `A`, checks its `inputs` (a failure is bad input,
+/// exit code 2), installs the [`Shutdown`] with its `parent` ([`Shutdown::install_with_parent`])
+/// and calls `run` (a failure is a run-time failure, exit code 1; success, done or interrupted,
+/// is 0). A failure is printed as `PROCESS: error: ` and the error with its causes (`{:#}`),
+/// made [`printable`](common::text::printable).
+pub fn child_main<A, I, E>(
+    process: &str,
+    parent: impl FnOnce(&A) -> ParentArgs,
+    inputs: impl FnOnce(&A) -> Result<I, E>,
+    run: impl FnOnce(&A, &I, &Shutdown) -> Result<(), E>,
+) -> std::process::ExitCode
+where
+    A: clap::Parser,
+    E: std::fmt::Display + From<ShutdownError>,
+{
+    let report = |e: &E| {
+        eprintln!(
+            "{process}: error: {}",
+            common::text::printable(&format!("{e:#}"))
+        );
+    };
+    let args = A::parse();
+    let inputs = match inputs(&args) {
+        Ok(i) => i,
+        Err(e) => {
+            report(&e);
+            return std::process::ExitCode::from(2);
+        }
+    };
+    let result = Shutdown::install_with_parent(parent(&args).parent_pid)
+        .map_err(E::from)
+        .and_then(|shutdown| run(&args, &inputs, &shutdown));
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            report(&e);
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
 /// Why a scenario file could not be loaded: the file, and the field with its rule.
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
