@@ -34,6 +34,7 @@
 //! # }
 //! ```
 
+pub mod child;
 pub mod convert;
 pub mod foreign;
 pub mod msg;
