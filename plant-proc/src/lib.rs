@@ -32,10 +32,11 @@ use anyhow::{Context, Result, bail};
 use common::rig::{Rig, SimRig};
 use common::scenario::Scenario;
 use common::sim::{PlantLoop, Timebase};
+use link::child::{self, Child, Outcome, Stop};
 use link::protocol::{EndKind, PlantPorts, PlantStats};
-use link::{Clock, Link, RunEventKind, Sender, ServiceNames};
+use link::{Clock, Link, LinkError, RunEventKind, Sender, ServiceNames};
 use rig::{Pacing, RigSpec, UdpRig};
-use runtime::{Shutdown, duration_ns, now_ns};
+use runtime::{RtApplied, Shutdown, duration_ns, now_ns};
 use std::time::Duration;
 
 use cli::Args;
@@ -74,103 +75,102 @@ impl Inputs {
     }
 }
 
-/// Runs the plant: applies the real-time settings, opens the ports, runs the session, then
-/// publishes `Stop` and writes the stats file, also after a failure.
-pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
-    let rt = args.rt.request().apply();
-    for w in &rt.warnings {
-        eprintln!("plant-proc: warning: {w}");
-    }
-    let link = Link::open("plant").context("opening the iceoryx2 node")?;
-    let mut ports = PlantPorts::open(
-        &link,
-        &inputs.names,
-        args.clock,
-        args.wait,
-        args.peer_timeout,
-    )
-    .context("opening the plant's ports")?;
-    ports.abort_sends_on(shutdown);
-    let mut progress = Progress::default();
-    let result = match args.rig {
-        RigSpec::Sim => {
-            let rig = SimRig::new(&inputs.scenario);
-            session(args, inputs, &mut ports, rig, shutdown, &mut progress)
-        }
-        RigSpec::Udp(cfg) => {
-            let pacing = match args.clock {
-                Clock::Lockstep => Pacing::Lockstep,
-                Clock::Realtime => Pacing::Realtime,
-            };
-            UdpRig::connect(cfg, pacing)
-                .context("connecting to the rig")
-                .and_then(|rig| session(args, inputs, &mut ports, rig, shutdown, &mut progress))
-        }
-    };
+/// The plant's own part of its life cycle (`link::child::run`): its command line, its inputs
+/// and the run so far.
+struct Plant<'a>(&'a Args, &'a Inputs, Progress);
 
-    // A send given up on a stop request (a dead monitor's full queue), or a controller that
-    // stopped on the same request (both children of a dead monitor), is an interruption.
-    // A monitor killed outright signals both children at once; the controller may stop (and be
-    // seen gone) before this process's own signal has set its flag.
-    let result = result.or_else(|e| {
-        if (shutdown.requested() || runtime::parent_gone(args.parent.parent_pid))
-            && (link::protocol::interrupted(e.chain()) || e.is::<ControllerLost>())
-        {
-            Ok(End::Interrupted)
-        } else {
-            Err(e)
-        }
-    });
-    let t_ns = progress.ticks.saturating_sub(1) * inputs.scenario.tick_ns();
-    let (end, error) = match &result {
-        Ok(End::Finished) => (EndKind::Finished, None),
-        Ok(End::Tripped) => (EndKind::Tripped, None),
-        Ok(End::Interrupted) => (EndKind::Interrupted, None),
-        Err(e) => (EndKind::Error, Some(format!("{e:#}"))),
-    };
-    if let Some(e) = &error {
-        // Best effort: the failure itself is reported by the caller.
-        let _ = ports.events.publish(RunEventKind::Fault, 0, t_ns, e);
+impl Child for Plant<'_> {
+    type Ports = PlantPorts;
+
+    /// Connects to the rig and runs the `rig_session` around it.
+    fn session(&mut self, ports: &mut PlantPorts, shutdown: &Shutdown) -> Result<EndKind> {
+        let Plant(args, inputs, progress) = self;
+        let end = match args.rig {
+            RigSpec::Sim => {
+                let rig = SimRig::new(&inputs.scenario);
+                rig_session(args, inputs, ports, rig, shutdown, progress)
+            }
+            RigSpec::Udp(cfg) => {
+                let pacing = match args.clock {
+                    Clock::Lockstep => Pacing::Lockstep,
+                    Clock::Realtime => Pacing::Realtime,
+                };
+                UdpRig::connect(cfg, pacing)
+                    .context("connecting to the rig")
+                    .and_then(|rig| rig_session(args, inputs, ports, rig, shutdown, progress))
+            }
+        }?;
+        Ok(match end {
+            End::Finished => EndKind::Finished,
+            End::Tripped => EndKind::Tripped,
+            End::Interrupted => EndKind::Interrupted,
+        })
     }
-    let text = format!("plant stopped: {end:?} after {} ticks", progress.ticks).to_lowercase();
-    let stopped = ports
-        .events
-        .publish(RunEventKind::Stop, progress.ticks, t_ns, &text)
-        .context("publishing the stop event");
-    // A controller blocked on `measurement.ready` (an event wait) wakes now and reads the Stop,
-    // instead of at its wait's timeout. Best effort: it also finds the Stop then.
-    let _ = ports.measurement_ready.notify();
-    let written = args.stats_out.as_deref().map_or(Ok(()), |path| {
-        runtime::write_json(
-            path,
-            &PlantStats {
-                process: Sender::Plant.name().to_owned(),
-                clock: args.clock,
-                rig: args.rig.to_string(),
-                rt,
-                ticks: progress.ticks,
-                missed_cycles: progress.missed_cycles,
-                overruns: progress.overruns,
-                trip: progress.trip,
-                rig_stats: progress.rig_stats,
-                rig_round_trip: progress.rig_round_trip,
-                safe_stopped: progress.safe_stopped,
-                links: ports.counters(),
-                wall_s: progress.wall_s(),
-                end,
-                error,
-            },
-        )
-        .with_context(|| format!("writing the statistics to {}", path.display()))
-    });
-    result?;
-    stopped?;
-    written
+
+    fn open(&self, link: &Link) -> Result<PlantPorts, LinkError> {
+        let Plant(a, inputs, _) = self;
+        PlantPorts::open(link, &inputs.names, a.clock, a.wait, a.peer_timeout)
+    }
+
+    /// A send given up on a stop request (a dead monitor's full queue), or a controller that
+    /// stopped on the same request (both children of a dead monitor), is an interruption.
+    /// A monitor killed outright signals both children at once; the controller may stop (and be
+    /// seen gone) before this process's own signal has set its flag.
+    fn interruption(&self, e: &anyhow::Error, shutdown: &Shutdown) -> Option<EndKind> {
+        let Plant(args, ..) = self;
+        let stop_requested = shutdown.requested() || runtime::parent_gone(args.parent.parent_pid);
+        (stop_requested && (link::protocol::interrupted(e.chain()) || e.is::<ControllerLost>()))
+            .then_some(EndKind::Interrupted)
+    }
+
+    fn stop(&self, outcome: &Outcome<Self>) -> Stop {
+        let Plant(_, inputs, progress) = self;
+        let (ticks, end) = (progress.ticks, outcome.end.unwrap_or(EndKind::Error));
+        Stop {
+            value: ticks,
+            t_ns: ticks.saturating_sub(1) * inputs.scenario.tick_ns(),
+            text: format!("plant stopped: {end:?} after {ticks} ticks").to_lowercase(),
+        }
+    }
+
+    /// A controller blocked on `measurement.ready` (an event wait) wakes now and reads the Stop,
+    /// instead of at its wait's timeout. Best effort: it also finds the Stop then.
+    fn stopped(&self, ports: &PlantPorts) {
+        let _ = ports.measurement_ready.notify();
+    }
+
+    fn stats(&self, rt: RtApplied, ports: &PlantPorts, outcome: Outcome<Self>) -> PlantStats {
+        let Plant(args, _, progress) = self;
+        PlantStats {
+            process: Sender::Plant.name().to_owned(),
+            clock: args.clock,
+            rig: args.rig.to_string(),
+            rt,
+            ticks: progress.ticks,
+            missed_cycles: progress.missed_cycles,
+            overruns: progress.overruns,
+            trip: progress.trip,
+            rig_stats: progress.rig_stats,
+            rig_round_trip: progress.rig_round_trip,
+            safe_stopped: progress.safe_stopped,
+            links: ports.counters(),
+            wall_s: progress.wall_s(),
+            end: outcome.end.unwrap_or(EndKind::Error),
+            error: outcome.error,
+        }
+    }
+}
+
+/// Runs the plant: applies the real-time settings, opens the ports, runs the session, then
+/// publishes `Stop` and writes the stats file, also after a failure (`link::child::run`).
+pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
+    let plant = Plant(args, inputs, Progress::default());
+    child::run(plant, &args.rt, args.stats_out.as_deref(), shutdown)
 }
 
 /// Waits for the peers, publishes `Start` and runs the loop of the chosen clock around `rig`.
 /// Whatever ends the loop, the rig is left with zero force and its safe stop.
-fn session<R: Rig>(
+fn rig_session<R: Rig>(
     args: &Args,
     inputs: &Inputs,
     ports: &mut PlantPorts,
