@@ -20,9 +20,10 @@ pub mod stall;
 
 use anyhow::{Context, Result, bail};
 use common::scenario::Scenario;
+use link::child::{self, Child, Outcome, Stop};
 use link::protocol::{ControllerPorts, ControllerStats, StopReason};
-use link::{Link, RunEventKind, Sender, ServiceNames};
-use runtime::{Shutdown, duration_ns, now_ns};
+use link::{Link, LinkError, RunEventKind, Sender, ServiceNames};
+use runtime::{RtApplied, Shutdown, duration_ns, now_ns};
 use std::time::Duration;
 
 use cli::Args;
@@ -51,90 +52,82 @@ impl Inputs {
     }
 }
 
-/// Runs the controller: applies the real-time settings, opens the ports, waits for the plant,
-/// serves, then publishes `Stop` and writes the stats file, also after a failure.
-pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
-    let rt = args.rt.request().apply();
-    for w in &rt.warnings {
-        eprintln!("controller-proc: warning: {w}");
-    }
-    let link = Link::open("controller").context("opening the iceoryx2 node")?;
-    let mut ports = ControllerPorts::open(
-        &link,
-        &inputs.names,
-        args.clock,
-        args.wait,
-        args.peer_timeout,
-    )
-    .context("opening the controller's ports")?;
-    ports.abort_sends_on(shutdown);
-    let mut counts = Counts::default();
-    let result = session(args, inputs, &mut ports, shutdown, &mut counts).or_else(|e| {
-        // A send given up on a stop request (a dead monitor's full queue) is an interruption.
-        if shutdown.requested() && link::protocol::interrupted(e.chain()) {
-            Ok(StopReason::Shutdown)
-        } else {
-            Err(e)
-        }
-    });
+/// The controller's own part of its life cycle (`link::child::run`): its command line, its
+/// inputs and what it counted.
+struct Controller<'a>(&'a Args, &'a Inputs, Counts);
 
-    let error = result.as_ref().err().map(|e| format!("{e:#}"));
-    if let Some(e) = &error {
-        // Best effort: the failure itself is reported by the caller.
-        let _ = ports.events.publish(RunEventKind::Fault, 0, 0, e);
+impl Child for Controller<'_> {
+    type Ports = ControllerPorts;
+
+    /// Waits for the plant, publishes Ready and serves.
+    fn session(&mut self, ports: &mut ControllerPorts, shutdown: &Shutdown) -> Result<StopReason> {
+        if !wait_for_plant(ports, self.0.startup_timeout, shutdown)? {
+            return Ok(StopReason::Shutdown);
+        }
+        let Controller(args, inputs, counts) = self;
+        ports
+            .events
+            .publish(RunEventKind::Ready, 0, 0, "controller ready")?;
+        let opts = serve::Options {
+            clock: args.clock,
+            wait: args.wait,
+            // The flags override the scenario's stall.
+            stall: args.stall().or(inputs.scenario.faults.stall),
+            anticipate: args.anticipate,
+        };
+        let served = serve::serve(ports, &inputs.scenario, &opts, shutdown, counts);
+        // Lockstep: what the telemetry tap still holds reaches the monitor before the controller's Stop.
+        let flushed = ports.flush_taps();
+        served.and_then(|reason| flushed.map(|()| reason).map_err(Into::into))
     }
-    let stop = result.as_ref().ok().copied();
-    let text = format!("controller stopped after {} answers", counts.answered);
-    let stopped = ports
-        .events
-        .publish(RunEventKind::Stop, counts.answered, 0, &text)
-        .context("publishing the stop event");
-    let written = args.stats_out.as_deref().map_or(Ok(()), |path| {
-        runtime::write_json(
-            path,
-            &ControllerStats {
-                process: Sender::Controller.name().to_owned(),
-                clock: args.clock,
-                rt,
-                answered: counts.answered,
-                flagged_missed: counts.flagged_missed,
-                links: ports.counters(),
-                stop,
-                error,
-            },
-        )
-        .with_context(|| format!("writing the statistics to {}", path.display()))
-    });
-    result?;
-    stopped?;
-    written
+
+    fn open(&self, link: &Link) -> Result<ControllerPorts, LinkError> {
+        let Controller(a, inputs, _) = self;
+        ControllerPorts::open(link, &inputs.names, a.clock, a.wait, a.peer_timeout)
+    }
+
+    /// A send given up on a stop request (a dead monitor's full queue) is an interruption.
+    fn interruption(&self, e: &anyhow::Error, shutdown: &Shutdown) -> Option<StopReason> {
+        (shutdown.requested() && link::protocol::interrupted(e.chain()))
+            .then_some(StopReason::Shutdown)
+    }
+
+    fn stop(&self, _: &Outcome<Self>) -> Stop {
+        let Controller(.., counts) = self;
+        let answered = counts.answered;
+        Stop {
+            value: answered,
+            t_ns: 0,
+            text: format!("controller stopped after {answered} answers"),
+        }
+    }
+
+    fn stats(
+        &self,
+        rt: RtApplied,
+        ports: &ControllerPorts,
+        outcome: Outcome<Self>,
+    ) -> ControllerStats {
+        let Controller(args, _, counts) = self;
+        ControllerStats {
+            process: Sender::Controller.name().to_owned(),
+            clock: args.clock,
+            rt,
+            answered: counts.answered,
+            flagged_missed: counts.flagged_missed,
+            links: ports.counters(),
+            stop: outcome.end,
+            error: outcome.error,
+        }
+    }
 }
 
-/// Waits for the plant, publishes Ready and serves.
-fn session(
-    args: &Args,
-    inputs: &Inputs,
-    ports: &mut ControllerPorts,
-    shutdown: &Shutdown,
-    counts: &mut Counts,
-) -> Result<StopReason> {
-    if !wait_for_plant(ports, args.startup_timeout, shutdown)? {
-        return Ok(StopReason::Shutdown);
-    }
-    ports
-        .events
-        .publish(RunEventKind::Ready, 0, 0, "controller ready")?;
-    let opts = serve::Options {
-        clock: args.clock,
-        wait: args.wait,
-        // The flags override the scenario's stall.
-        stall: args.stall().or(inputs.scenario.faults.stall),
-        anticipate: args.anticipate,
-    };
-    let served = serve::serve(ports, &inputs.scenario, &opts, shutdown, counts);
-    // Lockstep: what the telemetry tap still holds reaches the monitor before the controller's Stop.
-    let flushed = ports.flush_taps();
-    served.and_then(|reason| flushed.map(|()| reason).map_err(Into::into))
+/// Runs the controller: applies the real-time settings, opens the ports, waits for the plant,
+/// serves, then publishes `Stop` and writes the stats file, also after a failure
+/// (`link::child::run`).
+pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
+    let controller = Controller(args, inputs, Counts::default());
+    child::run(controller, &args.rt, args.stats_out.as_deref(), shutdown)
 }
 
 /// Waits until the measurement subscriber has a publisher (and is attached to it); `false` on
