@@ -121,7 +121,7 @@ mod duration_text {
         humantime::parse_duration(&text).map_err(|e| {
             D::Error::custom(format!(
                 "'{}' is not a duration ({e}); write it with its unit, e.g. \"100ms\" or \"1s\"",
-                crate::scenario::excerpt(&text, 40)
+                crate::text::excerpt(&text, 40)
             ))
         })
     }

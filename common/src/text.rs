@@ -1,6 +1,6 @@
 //! Text that came from a user (a scenario's name, a key of a file, a path, a child's log line),
 //! made safe to print: [`printable`] is the one function every report, message and title
-//! passes such a string through.
+//! passes such a string through; [`excerpt`] cuts one short for a message.
 
 use std::borrow::Cow;
 
@@ -22,6 +22,17 @@ pub fn printable(text: &str) -> Cow<'_, str> {
         }
     }
     Cow::Owned(out)
+}
+
+/// At most `max` characters of `text`, marked with `...` where cut.
+pub fn excerpt(text: &str, max: usize) -> String {
+    let mut chars = text.chars();
+    let cut: String = chars.by_ref().take(max).collect();
+    if chars.next().is_some() {
+        format!("{cut}...")
+    } else {
+        cut
+    }
 }
 
 /// A control character (Unicode's Cc: C0, DEL, C1), or a bidirectional mark, embedding,

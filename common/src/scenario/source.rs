@@ -2,6 +2,8 @@
 //! error names the field and its line, and quotes at most [`EXCERPT_CHARS`] characters of the
 //! input, however large the file.
 
+// With the other text helpers (`safety` cuts text too); `scenario::excerpt` still names it.
+pub use crate::text::excerpt;
 use toml::de::{DeTable, DeValue};
 
 /// Most characters of the input an error message quotes.
@@ -123,17 +125,6 @@ fn floor_boundary(text: &str, mut i: usize) -> usize {
         i -= 1;
     }
     i
-}
-
-/// At most `max` characters of `text`, marked with `...` where cut.
-pub fn excerpt(text: &str, max: usize) -> String {
-    let mut chars = text.chars();
-    let cut: String = chars.by_ref().take(max).collect();
-    if chars.next().is_some() {
-        format!("{cut}...")
-    } else {
-        cut
-    }
 }
 
 /// What an error quotes of one piece of the input (a key, a line): at most [`EXCERPT_CHARS`]
