@@ -20,7 +20,6 @@ use serde::{Deserialize, Serialize};
 
 use crate::faults::ALL_VALID;
 use crate::model::{Plant, Stage, State};
-use crate::scenario::Scenario;
 
 /// What a rig's sensors read at one tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -311,20 +310,19 @@ pub struct SimRig {
 }
 
 impl SimRig {
-    /// The plant of a validated scenario, at rest in its initial state at tick 0.
-    pub fn new(s: &Scenario) -> Self {
+    /// `plant` in `initial_state` at tick 0, with no force yet, one RK4 step of `tick_ns` per
+    /// tick. That of a scenario is [`SimRig::new`] (defined in [`crate::sim`], which knows
+    /// scenarios: this module does not).
+    pub fn from_parts(plant: Plant, initial_state: [f64; 4], tick_ns: u64) -> Self {
         Self {
-            plant: Plant {
-                params: s.plant,
-                disturbance: s.plant_disturbance(),
-            },
-            x: State::from(s.initial_state),
+            plant,
+            x: State::from(initial_state),
             tick: 0,
-            tick_ns: s.tick_ns(),
+            tick_ns,
             u: 0.0,
             stopped: false,
             truth: ModelTruth {
-                x: s.initial_state,
+                x: initial_state,
                 n1: 0.0,
                 n2: 0.0,
             },
@@ -418,6 +416,7 @@ impl Rig for SimRig {
 mod tests {
     use super::*;
     use crate::control::ControllerKind;
+    use crate::scenario::Scenario;
 
     fn rest() -> Scenario {
         let mut s = Scenario::paper(1, ControllerKind::Hrntsmc).unwrap();

@@ -18,6 +18,7 @@
 use crate::control::{Controller, Output, Sample};
 use crate::faults::{ALL_VALID, DelayLine, LatencyModel, Sensor};
 use crate::metrics::{PaperIndexValues, PaperIndexes, RunStatValues, RunStats};
+use crate::model::Plant;
 use crate::rig::{ModelTruth, Reading, Rig, SimRig};
 use crate::safety::{Supervisor, Trip};
 use crate::scenario::Scenario;
@@ -164,6 +165,18 @@ pub struct PlantLoop<R: Rig = SimRig> {
     skipped_total: u64,
     missed: u64,
     stopped: bool,
+}
+
+impl SimRig {
+    /// The plant of a validated scenario, at rest in its initial state at tick 0. Defined here,
+    /// where scenarios meet rigs, so that `rig` does not depend on `scenario`.
+    pub fn new(s: &Scenario) -> Self {
+        let plant = Plant {
+            params: s.plant,
+            disturbance: s.plant_disturbance(),
+        };
+        Self::from_parts(plant, s.initial_state, s.tick_ns())
+    }
 }
 
 impl PlantLoop<SimRig> {
