@@ -5,7 +5,7 @@
 //! scenario seed, so switching one fault on never shifts another's draws, and
 //! the same seed gives the same perturbations in-process and across processes.
 
-use crate::control::{Check, GainError};
+use crate::check::{Check, GainError};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Exp, Normal};

@@ -24,6 +24,7 @@
 //! ```
 
 pub mod campaign;
+pub mod check;
 pub mod control;
 pub mod design;
 pub mod estimation;

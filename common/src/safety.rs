@@ -40,7 +40,7 @@ use core::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
-use crate::control::{Check, GainError};
+use crate::check::{Check, GainError};
 use crate::rig::{Reading, RigFaults};
 
 /// The supervisor's settings: the `[safety]` table of a scenario.

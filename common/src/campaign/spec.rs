@@ -7,7 +7,8 @@
 
 use super::axis::{Axis, Values};
 use super::sampling::{self, Sampling};
-use crate::control::{ControllerKind, GainError};
+use crate::check::GainError;
+use crate::control::ControllerKind;
 use crate::faults::JitterKind;
 use crate::scenario::Scenario;
 use rand::SeedableRng;

@@ -4,7 +4,8 @@
 //! `b1 u1eq = -(f1 + de1/gamma1)`, `b2 u2eq = -(f2 + de3/gamma3)`. The reaching
 //! law is eq 65, `-kappa2 sw(S)` (no proportional term). No disturbance estimate.
 
-use super::{Check, GainError, Plain, Surfaces};
+use super::{Plain, Surfaces};
+use crate::check::{Check, GainError};
 use crate::model::Terms;
 use serde::{Deserialize, Serialize};
 

@@ -4,7 +4,8 @@
 //! `b1 u1eq = -(f1 + sig(de1)^(2-r1) / (gamma1 r1))`, likewise for the cart.
 //! The reaching law is eq 61, `-kappa1 S - kappa2 sw(S)`. No disturbance estimate.
 
-use super::{Check, GainError, Plain, Surfaces, sig};
+use super::{Plain, Surfaces, sig};
+use crate::check::{Check, GainError};
 use crate::model::Terms;
 use serde::{Deserialize, Serialize};
 

@@ -14,9 +14,10 @@
 //! explicit Euler over the interval between sample stamps.
 
 use super::{
-    Check, Controller, Differencer, GainError, LesoInit, LesoTerms, Output, Readings, Sample,
-    Telemetry, TotalLaw, VelocitySource, sig,
+    Controller, Differencer, LesoInit, LesoTerms, Output, Readings, Sample, Telemetry, TotalLaw,
+    VelocitySource, sig,
 };
+use crate::check::{Check, GainError};
 use crate::estimation::{Estimate, Leso, LesoGains, Observer, ObserverInput, Schedule};
 use crate::model::Params;
 use serde::{Deserialize, Serialize};

@@ -11,7 +11,7 @@
 //! uses `r_max = 10`, `t_ramp = 1 s`, so the gains start at zero.
 
 use super::{Estimate, Observer, ObserverInput};
-use crate::control::{Check, GainError};
+use crate::check::{Check, GainError};
 use serde::{Deserialize, Serialize};
 
 /// The gain schedule of eq 36.

@@ -4,9 +4,8 @@
 //! and override any field of it; without `base` every field must be given.
 //! Unknown keys are refused, and validation names the field and the rule.
 
-use crate::control::{
-    Check, ChsmcGains, ControllerKind, GainError, Gains, HntsmcGains, HrntsmcGains, Readings,
-};
+use crate::check::{Check, GainError};
+use crate::control::{ChsmcGains, ControllerKind, Gains, HntsmcGains, HrntsmcGains, Readings};
 use crate::faults::Faults;
 use crate::model::{Disturbance, ModelError, Params};
 use crate::safety::Safety;

@@ -1,0 +1,64 @@
+//! One number checked against a rule, and the error that names the field and the rule when it
+//! breaks it: the validation of every setting of the crate (the controllers' gains, the
+//! observer's, the faults, the safety limits and the scenario's other fields).
+
+use thiserror::Error;
+
+/// A gain, reading or scenario value that breaks a rule. Names the field and the rule.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("{field} = {}: {rule}", short_number(*value))]
+pub struct GainError {
+    /// Dotted path of the offending field, e.g. `controller.r1`.
+    pub field: String,
+    /// The rule it breaks, e.g. `must be > 1`.
+    pub rule: &'static str,
+    /// The offending value.
+    pub value: f64,
+}
+
+/// A value as an error shows it: as written (`0.9`, `100000000`) up to 1e16, in exponent form
+/// beyond (`1e308`, not its 309 digits).
+fn short_number(v: f64) -> String {
+    if v.abs() >= 1e16 {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
+impl GainError {
+    /// Prefixes the field path with `outer.`.
+    #[must_use]
+    pub fn within(mut self, outer: &str) -> Self {
+        self.field = format!("{outer}.{}", self.field);
+        self
+    }
+}
+
+/// Checks one number against a rule, naming it on failure.
+pub(crate) struct Check;
+
+impl Check {
+    pub(crate) fn finite(field: &str, v: f64) -> Result<(), GainError> {
+        Self::rule(field, v, v.is_finite(), "must be a finite number")
+    }
+    pub(crate) fn positive(field: &str, v: f64) -> Result<(), GainError> {
+        Self::finite(field, v)?;
+        Self::rule(field, v, v > 0.0, "must be > 0")
+    }
+    pub(crate) fn non_negative(field: &str, v: f64) -> Result<(), GainError> {
+        Self::finite(field, v)?;
+        Self::rule(field, v, v >= 0.0, "must be >= 0")
+    }
+    pub(crate) fn rule(field: &str, v: f64, ok: bool, rule: &'static str) -> Result<(), GainError> {
+        if ok {
+            Ok(())
+        } else {
+            Err(GainError {
+                field: field.to_owned(),
+                rule,
+                value: v,
+            })
+        }
+    }
+}
