@@ -15,34 +15,10 @@ fn root() -> PathBuf {
         .to_path_buf()
 }
 
-/// The violations the workspace has today, tolerated here by their exact rule and detail: to be
-/// removed by the change that fixes them. (An entry that is no longer found fails the test, so
-/// that the list only shrinks.)
-const KNOWN: &[(&str, &str)] = &[
-    (
-        "no-import-cycle",
-        "pendulum-common: control -> estimation -> control",
-    ),
-    (
-        "no-import-cycle",
-        "pendulum-common: rig -> scenario -> safety -> rig",
-    ),
-];
-
 #[test]
 fn layering_of_this_workspace_holds() {
     let v = check(&root()).expect("the workspace reads");
-    let known = |x: &Violation| KNOWN.contains(&(x.rule, x.detail.as_str()));
-    let broken: Vec<&Violation> = v.iter().filter(|x| !known(x)).collect();
-    assert!(broken.is_empty(), "layering broken:\n{broken:#?}");
-    let fixed: Vec<&(&str, &str)> = KNOWN
-        .iter()
-        .filter(|(rule, detail)| !v.iter().any(|x| x.rule == *rule && x.detail == *detail))
-        .collect();
-    assert!(
-        fixed.is_empty(),
-        "fixed, so remove them from KNOWN:\n{fixed:#?}"
-    );
+    assert!(v.is_empty(), "layering broken:\n{v:#?}");
 }
 
 /// A workspace that breaks every rule, in the ways a change could, beside the things the rules
