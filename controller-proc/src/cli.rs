@@ -1,8 +1,7 @@
 //! The command line of `controller-proc`.
 
-use link::{Clock, Wait};
-use std::path::PathBuf;
-use std::time::Duration;
+use link::Wait;
+use link::child::ChildArgs;
 
 use crate::stall::Stall;
 
@@ -15,15 +14,9 @@ use crate::stall::Stall;
 #[derive(Debug, Clone, clap::Parser)]
 #[command(name = "controller-proc", version)]
 pub struct Args {
-    /// Service prefix of the run (ASCII letters, digits and -_/.).
-    #[arg(long)]
-    pub prefix: String,
-    /// Scenario TOML file (controller, gains, faults, seed).
-    #[arg(long, value_name = "FILE")]
-    pub scenario: PathBuf,
-    /// Clock mode (must match the plant's).
-    #[arg(long, value_enum, default_value_t = Clock::Realtime)]
-    pub clock: Clock,
+    /// The options of the run, shared with the plant (`link::child::ChildArgs`).
+    #[command(flatten)]
+    pub run: ChildArgs,
     /// How to wait for measurements (spin, event, or spin ~50 us then block).
     #[arg(long, value_enum, default_value_t = Wait::Event)]
     pub wait: Wait,
@@ -39,24 +32,39 @@ pub struct Args {
     /// time sleeps N periods before answering SEQ.
     #[arg(long, value_name = "N", requires = "stall_at", value_parser = clap::value_parser!(u64).range(1..))]
     pub stall_ticks: Option<u64>,
-    /// Real-time settings (SCHED_FIFO, mlockall, CPU pinning), applied when permitted.
-    #[command(flatten)]
-    pub rt: runtime::RtArgs,
-    /// The supervising monitor (`--parent-pid`).
-    #[command(flatten)]
-    pub parent: runtime::ParentArgs,
-    /// Write the run's statistics as JSON to this file.
-    #[arg(long, value_name = "FILE")]
-    pub stats_out: Option<PathBuf>,
-    /// Longest wait for the plant's measurement publisher (e.g. 10s, 500ms).
-    #[arg(long, value_name = "DURATION", default_value = "10s", value_parser = humantime::parse_duration)]
-    pub startup_timeout: Duration,
-    /// Lockstep: longest wait for a full subscriber of the command or telemetry link.
-    #[arg(long, value_name = "DURATION", default_value = "10s", value_parser = humantime::parse_duration)]
-    pub peer_timeout: Duration,
 }
 
 impl Args {
+    /// The controller of the run `run`, everything else at its default.
+    pub fn new(run: ChildArgs) -> Self {
+        Self {
+            run,
+            wait: Wait::Event,
+            anticipate: true,
+            stall_at: None,
+            stall_ticks: None,
+        }
+    }
+
+    /// These options as a command line, as `controller-proc` parses them back (the monitor
+    /// starts it with them).
+    pub fn to_args(&self) -> Vec<String> {
+        let mut args = self.run.to_args();
+        args.extend([
+            "--wait".to_owned(),
+            self.wait.name().to_owned(),
+            "--anticipate".to_owned(),
+            self.anticipate.to_string(),
+        ]);
+        if let Some(at) = self.stall_at {
+            args.extend(["--stall-at".to_owned(), at.to_string()]);
+        }
+        if let Some(n) = self.stall_ticks {
+            args.extend(["--stall-ticks".to_owned(), n.to_string()]);
+        }
+        args
+    }
+
     /// The stall the flags inject, if any (`--stall-ticks` defaults to 1); the scenario's
     /// `faults.stall` applies when there is none.
     pub fn stall(&self) -> Option<Stall> {
@@ -71,6 +79,7 @@ impl Args {
 mod tests {
     use super::*;
     use clap::{CommandFactory, Parser};
+    use link::Clock;
 
     #[test]
     fn the_command_line_is_consistent() {
@@ -81,7 +90,7 @@ mod tests {
     fn defaults_and_stall() {
         let base = ["controller-proc", "--prefix", "p", "--scenario", "s.toml"];
         let a = Args::try_parse_from(base).unwrap();
-        assert_eq!((a.clock, a.wait), (Clock::Realtime, Wait::Event));
+        assert_eq!((a.run.clock, a.wait), (Clock::Realtime, Wait::Event));
         assert_eq!(a.stall(), None);
         let a = Args::try_parse_from(base.iter().copied().chain(["--stall-at", "100"])).unwrap();
         assert_eq!(
@@ -115,5 +124,19 @@ mod tests {
             ]))
             .is_err()
         );
+    }
+
+    #[test]
+    fn the_command_line_the_monitor_builds_parses_back() {
+        let mut a = Args::new(ChildArgs::new("p", "s.toml", Clock::Lockstep));
+        a.wait = Wait::Hybrid;
+        a.anticipate = false;
+        a.stall_at = Some(300);
+        a.stall_ticks = Some(20);
+        for a in [a, Args::new(ChildArgs::new("q", "t.toml", Clock::Realtime))] {
+            let args = std::iter::once("controller-proc".to_owned()).chain(a.to_args());
+            let b = Args::try_parse_from(args).unwrap();
+            assert_eq!(b.to_args(), a.to_args());
+        }
     }
 }

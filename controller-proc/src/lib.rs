@@ -18,38 +18,19 @@ pub mod cli;
 pub mod serve;
 pub mod stall;
 
-use anyhow::{Context, Result, bail};
-use common::scenario::Scenario;
-use link::child::{self, Child, Outcome, Stop};
+use anyhow::{Result, bail};
+use link::child::{self, Child, Inputs, Outcome, STARTUP_POLL, Stop};
 use link::protocol::{ControllerPorts, ControllerStats, StopReason};
-use link::{Link, LinkError, RunEventKind, Sender, ServiceNames};
+use link::{Link, LinkError, RunEventKind, Sender};
 use runtime::{RtApplied, Shutdown, duration_ns, now_ns};
 use std::time::Duration;
 
 use cli::Args;
 use serve::Counts;
 
-/// Poll interval while waiting for the plant: short, since the plant's first tick waits for
-/// the Ready that follows (a look at the links costs a few microseconds).
-const STARTUP_POLL: Duration = Duration::from_micros(100);
-
-/// The validated inputs of a run. Failing to build them is a usage error (exit code 2).
-#[derive(Debug, Clone)]
-pub struct Inputs {
-    /// The scenario.
-    pub scenario: Scenario,
-    /// The run's service names.
-    pub names: ServiceNames,
-}
-
-impl Inputs {
-    /// Loads the scenario and checks the prefix.
-    pub fn from_args(args: &Args) -> Result<Self> {
-        Ok(Self {
-            scenario: runtime::load_scenario(&args.scenario)?,
-            names: ServiceNames::new(&args.prefix).context("--prefix")?,
-        })
-    }
+/// Loads the scenario and checks the prefix (`link::child::ChildArgs::inputs`).
+pub fn inputs(args: &Args) -> Result<Inputs> {
+    args.run.inputs()
 }
 
 /// The controller's own part of its life cycle (`link::child::run`): its command line, its
@@ -61,7 +42,7 @@ impl Child for Controller<'_> {
 
     /// Waits for the plant, publishes Ready and serves.
     fn session(&mut self, ports: &mut ControllerPorts, shutdown: &Shutdown) -> Result<StopReason> {
-        if !wait_for_plant(ports, self.0.startup_timeout, shutdown)? {
+        if !wait_for_plant(ports, self.0.run.startup_timeout, shutdown)? {
             return Ok(StopReason::Shutdown);
         }
         let Controller(args, inputs, counts) = self;
@@ -69,7 +50,7 @@ impl Child for Controller<'_> {
             .events
             .publish(RunEventKind::Ready, 0, 0, "controller ready")?;
         let opts = serve::Options {
-            clock: args.clock,
+            clock: args.run.clock,
             wait: args.wait,
             // The flags override the scenario's stall.
             stall: args.stall().or(inputs.scenario.faults.stall),
@@ -83,7 +64,7 @@ impl Child for Controller<'_> {
 
     fn open(&self, link: &Link) -> Result<ControllerPorts, LinkError> {
         let Controller(a, inputs, _) = self;
-        ControllerPorts::open(link, &inputs.names, a.clock, a.wait, a.peer_timeout)
+        ControllerPorts::open(link, &inputs.names, a.run.clock, a.wait, a.run.peer_timeout)
     }
 
     /// A send given up on a stop request (a dead monitor's full queue) is an interruption.
@@ -111,7 +92,7 @@ impl Child for Controller<'_> {
         let Controller(args, _, counts) = self;
         ControllerStats {
             process: Sender::Controller.name().to_owned(),
-            clock: args.clock,
+            clock: args.run.clock,
             rt,
             answered: counts.answered,
             flagged_missed: counts.flagged_missed,
@@ -127,7 +108,12 @@ impl Child for Controller<'_> {
 /// (`link::child::run`).
 pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
     let controller = Controller(args, inputs, Counts::default());
-    child::run(controller, &args.rt, args.stats_out.as_deref(), shutdown)
+    child::run(
+        controller,
+        &args.run.rt,
+        args.run.stats_out.as_deref(),
+        shutdown,
+    )
 }
 
 /// Waits until the measurement subscriber has a publisher (and is attached to it); `false` on

@@ -3,14 +3,9 @@
 //! Exit codes: 0 done or interrupted, 1 run-time failure, 2 bad input.
 
 use controller_proc::cli::Args;
-use controller_proc::{Inputs, run};
+use controller_proc::{inputs, run};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    runtime::child_main(
-        "controller-proc",
-        |a: &Args| a.parent,
-        Inputs::from_args,
-        run,
-    )
+    runtime::child_main("controller-proc", |a: &Args| a.run.parent, inputs, run)
 }

@@ -1,9 +1,8 @@
 //! The command line of `plant-proc`.
 
-use link::{Clock, Wait};
+use link::Wait;
+use link::child::ChildArgs;
 use rig::RigSpec;
-use std::path::PathBuf;
-use std::time::Duration;
 
 /// `plant-proc`: the plant of a pendulum-hil run.
 ///
@@ -13,18 +12,10 @@ use std::time::Duration;
 /// input.
 #[derive(Debug, Clone, clap::Parser)]
 #[command(name = "plant-proc", version)]
-// Independent command-line switches, one bool each.
-#[allow(clippy::struct_excessive_bools)]
 pub struct Args {
-    /// Service prefix of the run (ASCII letters, digits and -_/.).
-    #[arg(long)]
-    pub prefix: String,
-    /// Scenario TOML file; the single source of duration, rate, faults, safety limits and seed.
-    #[arg(long, value_name = "FILE")]
-    pub scenario: PathBuf,
-    /// Clock mode.
-    #[arg(long, value_enum, default_value_t = Clock::Realtime)]
-    pub clock: Clock,
+    /// The options of the run, shared with the controller (`link::child::ChildArgs`).
+    #[command(flatten)]
+    pub run: ChildArgs,
     /// The rig: `sim` (the simulated cart-pole) or `udp://HOST:PORT[?reply_us=N&lost_after=N&patience_ms=N]`
     /// (a rig's microcontroller, or rig-emulator; see docs/rig-contract.md).
     #[arg(long, value_name = "RIG", default_value = "sim", value_parser = clap::value_parser!(RigSpec))]
@@ -39,31 +30,54 @@ pub struct Args {
     /// Also wait for the monitor's Ready before starting.
     #[arg(long)]
     pub expect_monitor: bool,
-    /// Longest wait for the peers' Ready events (e.g. 10s, 500ms).
-    #[arg(long, value_name = "DURATION", default_value = "10s", value_parser = humantime::parse_duration)]
-    pub startup_timeout: Duration,
-    /// Lockstep: longest wait for one command, or for a full subscriber, before giving up.
-    #[arg(long, value_name = "DURATION", default_value = "10s", value_parser = humantime::parse_duration)]
-    pub peer_timeout: Duration,
     /// Real time: sleep until this long before each deadline, then spin [us]; 0 sleeps all the way.
     #[arg(long, value_name = "US", default_value_t = 0)]
     pub spin_us: u64,
     /// Real time: between ticks, take arriving commands every this many microseconds (their
     /// receive stamps are accurate to about that); 0 takes them only at each tick's release.
-    #[arg(long, value_name = "US", default_value_t = 25)]
+    #[arg(long, value_name = "US", default_value_t = DEFAULT_POLL_US)]
     pub poll_us: u64,
-    /// Real-time settings (SCHED_FIFO, mlockall, CPU pinning), applied when permitted.
-    #[command(flatten)]
-    pub rt: runtime::RtArgs,
-    /// The supervising monitor (`--parent-pid`).
-    #[command(flatten)]
-    pub parent: runtime::ParentArgs,
-    /// Write the run's statistics as JSON to this file.
-    #[arg(long, value_name = "FILE")]
-    pub stats_out: Option<PathBuf>,
 }
 
+/// The plant's wake-ups between ticks in real time [us], unless told (`--poll-us`).
+pub const DEFAULT_POLL_US: u64 = 25;
+
 impl Args {
+    /// The plant of the run `run`, everything else at its default.
+    pub fn new(run: ChildArgs) -> Self {
+        Self {
+            run,
+            rig: RigSpec::Sim,
+            wait: Wait::Hybrid,
+            notify_measurements: true,
+            expect_monitor: false,
+            spin_us: 0,
+            poll_us: DEFAULT_POLL_US,
+        }
+    }
+
+    /// These options as a command line, as `plant-proc` parses them back (the monitor starts it
+    /// with them).
+    pub fn to_args(&self) -> Vec<String> {
+        let mut args = self.run.to_args();
+        args.extend([
+            "--rig".to_owned(),
+            self.rig.to_string(),
+            "--wait".to_owned(),
+            self.wait.name().to_owned(),
+            "--notify-measurements".to_owned(),
+            self.notify_measurements.to_string(),
+            "--spin-us".to_owned(),
+            self.spin_us.to_string(),
+            "--poll-us".to_owned(),
+            self.poll_us.to_string(),
+        ]);
+        if self.expect_monitor {
+            args.push("--expect-monitor".to_owned());
+        }
+        args
+    }
+
     /// How the real-time loop sleeps to each deadline.
     pub fn sleep(&self) -> runtime::Sleep {
         if self.spin_us == 0 {
@@ -80,6 +94,8 @@ impl Args {
 mod tests {
     use super::*;
     use clap::{CommandFactory, Parser};
+    use link::Clock;
+    use std::time::Duration;
 
     #[test]
     fn the_command_line_is_consistent() {
@@ -100,12 +116,12 @@ mod tests {
             "1",
         ])
         .unwrap();
-        assert_eq!(a.clock, Clock::Realtime);
+        assert_eq!(a.run.clock, Clock::Realtime);
         assert_eq!(a.rig, RigSpec::Sim);
         assert_eq!(a.wait, Wait::Hybrid);
         assert!(a.notify_measurements);
-        assert_eq!(a.startup_timeout, Duration::from_secs(10));
-        assert_eq!(a.rt.cpus, [0, 1]);
+        assert_eq!(a.run.startup_timeout, Duration::from_secs(10));
+        assert_eq!(a.run.rt.cpus, [0, 1]);
         assert_eq!(a.sleep(), runtime::Sleep::Absolute);
         let a = Args::try_parse_from([
             "plant-proc",
@@ -126,10 +142,10 @@ mod tests {
         ])
         .unwrap();
         assert!(a.rig.is_hardware());
-        assert_eq!(a.clock, Clock::Lockstep);
+        assert_eq!(a.run.clock, Clock::Lockstep);
         assert!(!a.notify_measurements);
         assert_eq!(a.sleep(), runtime::Sleep::Hybrid { spin_ns: 30_000 });
-        assert_eq!(a.startup_timeout, Duration::from_millis(250));
+        assert_eq!(a.run.startup_timeout, Duration::from_millis(250));
         assert!(
             Args::try_parse_from([
                 "plant-proc",
@@ -142,5 +158,21 @@ mod tests {
             ])
             .is_err()
         );
+    }
+
+    #[test]
+    fn the_command_line_the_monitor_builds_parses_back() {
+        let mut a = Args::new(ChildArgs::new("p", "s.toml", Clock::Lockstep));
+        a.rig = "udp://127.0.0.1:9000?reply_us=300".parse().unwrap();
+        a.wait = Wait::Spin;
+        a.notify_measurements = false;
+        a.expect_monitor = true;
+        a.spin_us = 30;
+        a.poll_us = 0;
+        for a in [a, Args::new(ChildArgs::new("q", "t.toml", Clock::Realtime))] {
+            let args = std::iter::once("plant-proc".to_owned()).chain(a.to_args());
+            let b = Args::try_parse_from(args).unwrap();
+            assert_eq!(b.to_args(), a.to_args());
+        }
     }
 }

@@ -30,11 +30,10 @@ pub mod report;
 
 use anyhow::{Context, Result, bail};
 use common::rig::{Rig, SimRig};
-use common::scenario::Scenario;
 use common::sim::{PlantLoop, Timebase};
-use link::child::{self, Child, Outcome, Stop};
+use link::child::{self, Child, Inputs, Outcome, STARTUP_POLL, Stop};
 use link::protocol::{EndKind, PlantPorts, PlantStats};
-use link::{Clock, Link, LinkError, RunEventKind, Sender, ServiceNames};
+use link::{Clock, Link, LinkError, RunEventKind, Sender};
 use rig::{Pacing, RigSpec, UdpRig};
 use runtime::{RtApplied, Shutdown, duration_ns, now_ns};
 use std::time::Duration;
@@ -44,35 +43,18 @@ use lockstep::End;
 use peers::Peers;
 use report::Progress;
 
-/// Poll interval while waiting for the peers' Ready: short, since the first tick waits for it
-/// (a look at the events costs a few microseconds).
-const STARTUP_POLL: Duration = Duration::from_micros(100);
-
-/// The validated inputs of a run. Failing to build them is a usage error (exit code 2).
-#[derive(Debug, Clone)]
-pub struct Inputs {
-    /// The scenario.
-    pub scenario: Scenario,
-    /// The run's service names.
-    pub names: ServiceNames,
-}
-
-impl Inputs {
-    /// Loads the scenario and checks the prefix; a real rig must run guarded.
-    pub fn from_args(args: &Args) -> Result<Self> {
-        let scenario = runtime::load_scenario(&args.scenario)?;
-        if args.rig.is_hardware() && !scenario.safety.enabled {
-            bail!(
-                "scenario field safety.enabled = false: a real rig ({}) never runs without \
-                 the safety supervisor",
-                args.rig
-            );
-        }
-        Ok(Self {
-            scenario,
-            names: ServiceNames::new(&args.prefix).context("--prefix")?,
-        })
+/// Loads the scenario and checks the prefix (`link::child::ChildArgs::inputs`); a real rig
+/// must run guarded.
+pub fn inputs(args: &Args) -> Result<Inputs> {
+    let inputs = args.run.inputs()?;
+    if args.rig.is_hardware() && !inputs.scenario.safety.enabled {
+        bail!(
+            "scenario field safety.enabled = false: a real rig ({}) never runs without the \
+             safety supervisor",
+            args.rig
+        );
     }
+    Ok(inputs)
 }
 
 /// The plant's own part of its life cycle (`link::child::run`): its command line, its inputs
@@ -91,7 +73,7 @@ impl Child for Plant<'_> {
                 rig_session(args, inputs, ports, rig, shutdown, progress)
             }
             RigSpec::Udp(cfg) => {
-                let pacing = match args.clock {
+                let pacing = match args.run.clock {
                     Clock::Lockstep => Pacing::Lockstep,
                     Clock::Realtime => Pacing::Realtime,
                 };
@@ -109,7 +91,7 @@ impl Child for Plant<'_> {
 
     fn open(&self, link: &Link) -> Result<PlantPorts, LinkError> {
         let Plant(a, inputs, _) = self;
-        PlantPorts::open(link, &inputs.names, a.clock, a.wait, a.peer_timeout)
+        PlantPorts::open(link, &inputs.names, a.run.clock, a.wait, a.run.peer_timeout)
     }
 
     /// A send given up on a stop request (a dead monitor's full queue), or a controller that
@@ -118,7 +100,8 @@ impl Child for Plant<'_> {
     /// seen gone) before this process's own signal has set its flag.
     fn interruption(&self, e: &anyhow::Error, shutdown: &Shutdown) -> Option<EndKind> {
         let Plant(args, ..) = self;
-        let stop_requested = shutdown.requested() || runtime::parent_gone(args.parent.parent_pid);
+        let stop_requested =
+            shutdown.requested() || runtime::parent_gone(args.run.parent.parent_pid);
         (stop_requested && (link::protocol::interrupted(e.chain()) || e.is::<ControllerLost>()))
             .then_some(EndKind::Interrupted)
     }
@@ -143,7 +126,7 @@ impl Child for Plant<'_> {
         let Plant(args, _, progress) = self;
         PlantStats {
             process: Sender::Plant.name().to_owned(),
-            clock: args.clock,
+            clock: args.run.clock,
             rig: args.rig.to_string(),
             rt,
             ticks: progress.ticks,
@@ -165,7 +148,7 @@ impl Child for Plant<'_> {
 /// publishes `Stop` and writes the stats file, also after a failure (`link::child::run`).
 pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
     let plant = Plant(args, inputs, Progress::default());
-    child::run(plant, &args.rt, args.stats_out.as_deref(), shutdown)
+    child::run(plant, &args.run.rt, args.run.stats_out.as_deref(), shutdown)
 }
 
 /// Waits for the peers, publishes `Start` and runs the loop of the chosen clock around `rig`.
@@ -179,52 +162,57 @@ fn rig_session<R: Rig>(
     progress: &mut Progress,
 ) -> Result<End> {
     let s = &inputs.scenario;
-    let timebase = match args.clock {
+    let timebase = match args.run.clock {
         Clock::Lockstep => Timebase::Ticks,
         Clock::Realtime => Timebase::Nanos,
     };
     let mut plant = PlantLoop::with_rig(s, rig, timebase);
-    let result =
-        wait_ready(ports, args.expect_monitor, args.startup_timeout, shutdown).and_then(|ready| {
-            if !ready {
-                return Ok(End::Interrupted);
+    let result = wait_ready(
+        ports,
+        args.expect_monitor,
+        args.run.startup_timeout,
+        shutdown,
+    )
+    .and_then(|ready| {
+        if !ready {
+            return Ok(End::Interrupted);
+        }
+        let peers = Peers::open(ports, args.run.parent.parent_pid);
+        ports
+            .events
+            .publish(RunEventKind::Start, s.steps() + 1, 0, &s.name)?;
+        match args.run.clock {
+            Clock::Lockstep => {
+                let opts = lockstep::Options {
+                    wait: args.wait,
+                    notify_measurements: args.notify_measurements,
+                    peer_timeout: args.run.peer_timeout,
+                    tick_ns: s.tick_ns(),
+                };
+                lockstep::run(&mut plant, ports, &peers, &opts, shutdown, progress)
             }
-            let peers = Peers::open(ports, args.parent.parent_pid);
-            ports
-                .events
-                .publish(RunEventKind::Start, s.steps() + 1, 0, &s.name)?;
-            match args.clock {
-                Clock::Lockstep => {
-                    let opts = lockstep::Options {
-                        wait: args.wait,
-                        notify_measurements: args.notify_measurements,
-                        peer_timeout: args.peer_timeout,
-                        tick_ns: s.tick_ns(),
-                    };
-                    lockstep::run(&mut plant, ports, &peers, &opts, shutdown, progress)
-                }
-                Clock::Realtime => {
-                    let opts = realtime::Options {
-                        sleep: args.sleep(),
-                        poll_ns: args.poll_us.saturating_mul(1_000),
-                        tick_ns: s.tick_ns(),
-                    };
-                    // The loop waits for no reader, not even on the events service.
-                    ports.events.never_wait(true);
-                    let end = realtime::run(&mut plant, ports, &peers, opts, shutdown, progress);
-                    ports.events.never_wait(false);
-                    if ports.events.unsent() > 0 {
-                        eprintln!(
-                            "plant-proc: {} event(s) of the loop found a subscriber's buffer full \
+            Clock::Realtime => {
+                let opts = realtime::Options {
+                    sleep: args.sleep(),
+                    poll_ns: args.poll_us.saturating_mul(1_000),
+                    tick_ns: s.tick_ns(),
+                };
+                // The loop waits for no reader, not even on the events service.
+                ports.events.never_wait(true);
+                let end = realtime::run(&mut plant, ports, &peers, opts, shutdown, progress);
+                ports.events.never_wait(false);
+                if ports.events.unsent() > 0 {
+                    eprintln!(
+                        "plant-proc: {} event(s) of the loop found a subscriber's buffer full \
                              (a stopped monitor?) and were not delivered to it; its gap count on \
                              the events link has them",
-                            ports.events.unsent()
-                        );
-                    }
-                    end
+                        ports.events.unsent()
+                    );
                 }
+                end
             }
-        });
+        }
+    });
     let result = result.map(|end| match end {
         End::Finished if plant.ended_by_trip() => End::Tripped,
         end => end,

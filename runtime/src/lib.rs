@@ -174,6 +174,21 @@ pub struct RtArgs {
 }
 
 impl RtArgs {
+    /// These options as a command line, as the process that takes them parses them back.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut args = Vec::new();
+        if let Some(p) = self.rt_fifo {
+            args.extend(["--rt-fifo".to_owned(), p.to_string()]);
+        }
+        if self.mlockall {
+            args.push("--mlockall".to_owned());
+        }
+        for c in &self.cpus {
+            args.extend(["--cpu".to_owned(), c.to_string()]);
+        }
+        args
+    }
+
     /// The settings asked for, with the loops' timer slack.
     pub fn request(&self) -> RtRequest {
         RtRequest {
@@ -375,6 +390,15 @@ pub struct ParentArgs {
     /// passes its own pid, so that nothing outlives it, not even after a SIGKILL.
     #[arg(long, value_name = "PID")]
     pub parent_pid: Option<u32>,
+}
+
+impl ParentArgs {
+    /// This option as a command line.
+    pub fn to_args(&self) -> Vec<String> {
+        self.parent_pid
+            .map(|p| vec!["--parent-pid".to_owned(), p.to_string()])
+            .unwrap_or_default()
+    }
 }
 
 /// The `main` of a process the monitor starts as a child of a run (`plant-proc`,

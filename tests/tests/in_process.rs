@@ -111,12 +111,12 @@ fn run_threads(
 
     let ctrl = std::thread::spawn(move || {
         let args = controller_proc::cli::Args::try_parse_from(ctrl_args).unwrap();
-        let inputs = controller_proc::Inputs::from_args(&args).unwrap();
+        let inputs = controller_proc::inputs(&args).unwrap();
         controller_proc::run(&args, &inputs, &Shutdown::manual())
     });
     let plant = std::thread::spawn(move || {
         let args = plant_proc::cli::Args::try_parse_from(plant_args).unwrap();
-        let inputs = plant_proc::Inputs::from_args(&args).unwrap();
+        let inputs = plant_proc::inputs(&args).unwrap();
         plant_proc::run(&args, &inputs, &Shutdown::manual())
     });
 

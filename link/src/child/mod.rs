@@ -3,9 +3,16 @@
 //! session, take the failures that are interruptions for the end they stand for, then publish
 //! `Fault` (after a failure) and `Stop`, and write the `--stats-out` file, also after a failure.
 //!
+//! The options the two children share are [`ChildArgs`] (`args`), which the monitor builds to
+//! start them.
+//!
 //! What is each child's own is its [`Child`]: the ports it opens with which flags, its session
 //! and what it counts, which failures it takes for an interruption, its Stop event and its stats
 //! file.
+
+mod args;
+
+pub use args::{ChildArgs, DEFAULT_TIMEOUT, Inputs, STARTUP_POLL};
 
 use crate::protocol::{
     ControllerPorts, ControllerStats, EndKind, Events, PlantPorts, PlantStats, StopReason,
