@@ -15,15 +15,24 @@ use observe::report::Report;
 use observe::timing::TimingLog;
 use observe::verdict::Limits;
 use record::{
-    COMPRESSION_KEY, Chunks, PROVENANCE_METADATA_NAME, RECORD_MODE_KEY, Record, RecordMode,
-    Recorder, WhenFull, split_files_and_tmp,
+    COMPRESSION_KEY, Chunks, PROVENANCE_METADATA_NAME, RECORD_MODE_KEY, Record, Recorder, WhenFull,
 };
 use runtime::{ChildGuard, Shutdown, now_ns};
 
 mod args;
+mod children;
+mod feed;
+mod finish;
+mod plan;
+mod prepare;
 pub use args::*;
+use children::{failed_children, failures, stop_reading};
+use feed::{Last, Sink, drain};
+use finish::losses;
+use plan::bin_path;
+pub use prepare::RUN_FILES;
+use prepare::{other_runs_files, prepare_out_dir};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant, SystemTime};
 
@@ -47,93 +56,6 @@ const RESIDENT_EVERY: Duration = Duration::from_secs(1);
 /// How long the children get to stop after a Ctrl-C or SIGTERM.
 const STOP_GRACE: Duration = Duration::from_secs(5);
 
-/// The newest truth received.
-#[derive(Debug, Clone, Copy, Default)]
-struct Last {
-    tick: u64,
-    t_ns: u64,
-    missed: u64,
-}
-
-/// Takes every sample that has arrived on the four data links into `sink`, each stamped with
-/// the time the monitor began reading its link in this pass (so every sample of a lockstep
-/// batch has the same receive time); whether there was any.
-fn drain(ports: &mut MonitorPorts, sink: &mut Sink, last: &mut Last) -> Result<bool> {
-    let mut any = false;
-    let mut now = now_ns();
-    any |= ports
-        .measurement
-        .drain(|m| sink.take(Record::Measurement(*m, now)))?;
-    now = now_ns();
-    any |= ports.truth.drain(|t| {
-        *last = Last {
-            tick: t.seq,
-            t_ns: t.t_ns,
-            missed: t.missed_cycles,
-        };
-        sink.take(Record::Truth(*t, now));
-    })?;
-    now = now_ns();
-    any |= ports
-        .command
-        .drain(|c| sink.take(Record::Command(*c, now)))?;
-    now = now_ns();
-    any |= ports
-        .telemetry
-        .drain(|t| sink.take(Record::Telemetry(*t, now)))?;
-    Ok(any)
-}
-
-/// Where every received sample goes, in order: the analysis, the timing log, the recorder
-/// (which writes what the recording mode keeps; the analysis and the timing log see all).
-struct Sink {
-    analysis: RunAnalysis,
-    timing: TimingLog,
-    recorder: Recorder,
-    clock: Clock,
-    mode: RecordMode,
-}
-
-impl Sink {
-    /// The first write error of the recording or the timing log, naming the file.
-    fn failure(&self) -> Option<String> {
-        self.recorder
-            .failure()
-            .map(str::to_owned)
-            .or_else(|| self.timing.failure())
-    }
-
-    fn take(&mut self, r: Record) {
-        let samples = observe::timing::samples(&r, self.clock);
-        self.timing.record_samples(&samples);
-        self.analysis.push_timed(&r, &samples);
-        if self.mode.keeps(&r) {
-            self.recorder.push(r);
-        }
-    }
-}
-
-fn bin_path(dir: Option<&Path>, name: &str) -> Result<PathBuf> {
-    let dir = match dir {
-        Some(d) => d.to_path_buf(),
-        None => std::env::current_exe()
-            .context("locating the monitor binary")?
-            .parent()
-            .map(Path::to_path_buf)
-            .context("the monitor binary has no directory")?,
-    };
-    let p = dir.join(name);
-    if !p.exists() {
-        // Nothing is started: bad input (exit 2), as a missing scenario file is.
-        bail!(BadInput(format!(
-            "{} not found: build every binary first (`cargo build --release --workspace`), or \
-             pass --bin-dir",
-            p.display()
-        )));
-    }
-    Ok(p)
-}
-
 /// What a run is judged against and measured beside, beyond its options (`monitor soak`).
 #[derive(Debug, Clone, Default)]
 pub struct Extras {
@@ -151,66 +73,6 @@ pub struct Outcome {
     pub report: Report,
     /// Limits that were exceeded (exit code 3).
     pub violations: Vec<String>,
-}
-
-/// Every file `monitor run` writes into its output directory.
-pub const RUN_FILES: [&str; 12] = [
-    "run.mcap",
-    "timing.hlog",
-    "report.json",
-    "report.md",
-    "scenario.toml",
-    "plant.json",
-    "controller.json",
-    "plant.log",
-    "controller.log",
-    "rig.json",
-    "rig.log",
-    "rig.addr",
-];
-
-/// Looks at `dir`, touching nothing: refuses one holding another run's files (any of
-/// [`RUN_FILES`], or a temporary file of one) unless `force`; the names of the files that
-/// [`prepare_out_dir`] is to remove.
-fn other_runs_files(dir: &Path, force: bool) -> Result<Vec<String>> {
-    if dir.exists() && !dir.is_dir() {
-        bail!(BadInput(format!(
-            "--out {}: is a file, not a directory",
-            dir.display()
-        )));
-    }
-    let mut found: Vec<String> = RUN_FILES
-        .iter()
-        .flat_map(|f| [(*f).to_owned(), format!("{f}.tmp")])
-        .filter(|f| dir.join(f).exists())
-        .collect();
-    // The files of a split recording (`run-000.mcap`, …), and one's temporary file (a monitor
-    // killed while opening it).
-    found.extend(
-        split_files_and_tmp(dir)
-            .iter()
-            .filter_map(|p| Some(p.file_name()?.to_string_lossy().into_owned())),
-    );
-    if !found.is_empty() && !force {
-        bail!(BadInput(format!(
-            "--out {} holds another run's files ({}): choose another --out, or pass --force \
-             to remove them first",
-            dir.display(),
-            found.join(", ")
-        )));
-    }
-    Ok(found)
-}
-
-/// Makes `dir` ready for a run, once the run may go ahead: removes `others` (another run's
-/// files, found by [`other_runs_files`] with `--force`), so that none of them is left beside
-/// the new ones, and creates `dir`. Other files are left alone.
-fn prepare_out_dir(dir: &Path, others: &[String]) -> Result<()> {
-    for f in others {
-        let p = dir.join(f);
-        std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
-    }
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))
 }
 
 /// Runs `monitor run`.
@@ -717,125 +579,9 @@ pub fn run_with(a: &RunArgs, shutdown: &Shutdown, extras: &Extras) -> Result<Out
     Ok(Outcome { report, violations })
 }
 
-/// Stops `child` as `ChildGuard::stop` does (it gets `grace` to exit by itself, then SIGTERM
-/// and `grace` again, then SIGKILL), calling `read` in between, which reads every queue and
-/// says whether it found anything (it pauses `pause` after a pass that found nothing). The exit
-/// status, or `None` if the child had to be killed.
-fn stop_reading(
-    child: &mut ChildGuard,
-    grace: Duration,
-    pause: Duration,
-    mut read: impl FnMut() -> Result<bool>,
-) -> Result<Option<std::process::ExitStatus>> {
-    let mut since = Instant::now();
-    let mut terminated = false;
-    loop {
-        if matches!(child.try_wait(), Ok(Some(_)) | Err(_)) {
-            // Exited (or no longer waitable): `stop` reaps it and gives its status at once.
-            return Ok(child.stop(Duration::ZERO));
-        }
-        let any = read()?;
-        if since.elapsed() > grace {
-            if terminated {
-                return Ok(child.wait_or_kill(Duration::ZERO));
-            }
-            child.terminate();
-            terminated = true;
-            since = Instant::now();
-        }
-        if !any {
-            std::thread::sleep(pause);
-        }
-    }
-}
-
-/// The links that lost anything, with their counts (`"3 on truth@monitor, 256 on
-/// recorder_queue"`), or `None` if nothing was lost.
-fn losses(dropped: &BTreeMap<String, u64>) -> Option<String> {
-    let lost: Vec<String> = dropped
-        .iter()
-        .filter(|(_, n)| **n > 0)
-        .map(|(link, n)| format!("{n} on {link}"))
-        .collect();
-    (!lost.is_empty()).then(|| lost.join(", "))
-}
-
-/// The children that exited with a failure, each named with how it ended and the last error
-/// line of its log (routine status lines are left out: they would bury the cause); `None`
-/// while every child runs or succeeded.
-fn failed_children(children: &mut [ChildGuard], out: &Path) -> Result<Option<String>> {
-    let mut exited = Vec::new();
-    for c in children.iter_mut() {
-        if let Some(status) = c.try_wait()? {
-            exited.push((c.name().to_owned(), Some(status)));
-        }
-    }
-    Ok(failures(&exited, out))
-}
-
-/// The children among `exited` (name, exit status; `None` if the monitor had to kill it)
-/// that failed, described as by [`failed_children`].
-fn failures(exited: &[(String, Option<std::process::ExitStatus>)], out: &Path) -> Option<String> {
-    let failed: Vec<String> = exited
-        .iter()
-        .filter_map(|(name, status)| {
-            let status = status.filter(|s| !s.success())?;
-            let log = out.join(format!("{}.log", name.trim_end_matches("-proc")));
-            Some(describe_exit(name, status, &log))
-        })
-        .collect();
-    (!failed.is_empty()).then(|| failed.join("; "))
-}
-
-/// `"controller-proc was killed by signal 9 (SIGKILL) (log: DIR/controller.log)"`, or
-/// `"plant-proc exited with code 1: plant-proc: error: ... (log: DIR/plant.log)"`: how the
-/// child ended, then its last error line if its log has one.
-fn describe_exit(name: &str, status: std::process::ExitStatus, log: &Path) -> String {
-    let how = format!("{name} {}", runtime::describe_exit(status));
-    let text = std::fs::read_to_string(log).unwrap_or_default();
-    let error = text
-        .lines()
-        .rev()
-        .find(|l| l.contains(": error: "))
-        .map(|l| format!(": {}", excerpt(l.trim(), 500)));
-    format!(
-        "{how}{} (log: {})",
-        error.unwrap_or_default(),
-        log.display()
-    )
-}
-
-/// At most `max` bytes of `text` (cut at a character boundary, marked with `...`).
-fn excerpt(text: &str, max: usize) -> String {
-    if text.len() <= max {
-        return text.to_owned();
-    }
-    let mut end = max;
-    while !text.is_char_boundary(end) {
-        end -= 1;
-    }
-    format!("{}...", &text[..end])
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn losses_name_every_link_that_lost_anything() {
-        let mut dropped = BTreeMap::from([
-            ("truth@monitor".to_owned(), 0),
-            ("recorder_queue".to_owned(), 0),
-        ]);
-        assert_eq!(losses(&dropped), None);
-        dropped.insert("recorder_queue".to_owned(), 4605);
-        dropped.insert("command@plant".to_owned(), 2);
-        assert_eq!(
-            losses(&dropped).as_deref(),
-            Some("2 on command@plant, 4605 on recorder_queue")
-        );
-    }
-
     #[test]
     fn the_plant_and_the_controller_share_the_highest_cpu_only_when_there_are_two() {
         assert_eq!(default_shared_cpu(&[0, 1]), Some(1));
