@@ -3,6 +3,7 @@
 //! | module | what |
 //! |---|---|
 //! | `analysis` | [`analysis::RunAnalysis`], the fold over a run's records (the scorer of eqs 66-68, the LESO errors, timing, gaps, missed cycles, events) |
+//! | `consumer` | [`consumer::Consumer`], what takes a run's records in order (the fold, the timing log; live, the recording too) |
 //! | `timing` | HdrHistogram interval logs (`timing.hlog`) and the timing quantiles |
 //! | `report` | [`report::Report`], `report.json` and `report.md` |
 //! | `verdict` | the limits a run is judged against, and the verdict |
@@ -19,6 +20,7 @@ pub mod analysis;
 pub mod analyze;
 pub mod baseline;
 pub mod compare;
+pub mod consumer;
 pub mod export;
 pub mod input;
 pub mod provenance;
