@@ -1,15 +1,206 @@
-//! The children of a run: how they are stopped, and how a failed one is described.
+//! The children of a run: started ([`Children::spawn`]), waited for until every link is up
+//! ([`Children::connect`]), stopped in order at the end ([`Children::stop`]), and a failed one
+//! described.
 
-use anyhow::Result;
-use runtime::ChildGuard;
+use super::feed::Feed;
+use super::finish::Ending;
+use super::plan::Plan;
+use crate::rig_choice::{StartedEmulator, start_emulator};
+use anyhow::{Context, Result, bail};
+use link::protocol::{MonitorPorts, read_stats};
+use link::{Clock, RunEventKind, Wait};
+use runtime::{ChildGuard, Shutdown};
 use std::path::Path;
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+
+/// How often the monitor looks for its links while they come up: often, since the plant's
+/// first tick waits for the monitor's Ready (a look costs a few microseconds).
+const LINK_POLL: Duration = Duration::from_micros(100);
+/// How long a child gets to exit by itself, and again after SIGTERM, at the end of a run.
+const CHILD_EXIT_GRACE: Duration = Duration::from_secs(3);
+
+/// The processes of a run.
+pub(super) struct Children {
+    /// `controller-proc`, then `plant-proc` (stopped in the reverse order).
+    pub(super) procs: Vec<ChildGuard>,
+    /// `rig-emulator`, with `--rig emulator` (stopped last).
+    pub(super) emulator: Option<StartedEmulator>,
+}
+
+impl Children {
+    /// Starts the emulator if there is one (the plant opens its session when it starts), the
+    /// controller and the plant, each told the run's prefix and `scenario` (every fault, the
+    /// stall too, reaches the children through the scenario file).
+    pub(super) fn spawn(plan: &Plan, scenario: &Path) -> Result<Self> {
+        let rt = &plan.rt;
+        let mut ctrl_extra = vec![
+            "--wait".to_owned(),
+            plan.wait.name().to_owned(),
+            "--anticipate".to_owned(),
+            plan.anticipate.to_string(),
+        ];
+        if let Some(c) = rt.controller_cpu {
+            ctrl_extra.extend(["--cpu".to_owned(), c.to_string()]);
+        }
+        let emulator = plan
+            .bins
+            .emulator
+            .as_ref()
+            .map(|bin| {
+                start_emulator(
+                    bin,
+                    scenario,
+                    &plan.out,
+                    plan.startup_timeout,
+                    &rt.child_args(true),
+                )
+            })
+            .transpose()?;
+        let rig = emulator
+            .as_ref()
+            .map_or(plan.rig.to_string(), |e| e.spec.to_string());
+        let mut plant_extra = vec![
+            "--expect-monitor".to_owned(),
+            "--rig".to_owned(),
+            rig,
+            "--startup-timeout".to_owned(),
+            humantime::format_duration(plan.startup_timeout).to_string(),
+        ];
+        if let Some(c) = rt.plant_cpu {
+            plant_extra.extend(["--cpu".to_owned(), c.to_string()]);
+        }
+        if plan.clock == Clock::Lockstep && plan.wait == Wait::Spin {
+            plant_extra.extend(["--wait".to_owned(), Wait::Spin.name().to_owned()]);
+        }
+        let procs = vec![
+            spawn_one(plan, "controller-proc", scenario, &ctrl_extra)?,
+            spawn_one(plan, "plant-proc", scenario, &plant_extra)?,
+        ];
+        Ok(Self { procs, emulator })
+    }
+
+    /// Waits until every link of `ports` is up, then says so (the plant's first tick waits for
+    /// the monitor's Ready). Fails if a child fails first, on a stop request, or after the
+    /// start-up timeout.
+    pub(super) fn connect(
+        &mut self,
+        plan: &Plan,
+        ports: &mut MonitorPorts,
+        shutdown: &Shutdown,
+    ) -> Result<()> {
+        let t_up = Instant::now();
+        while !ports.all_up() {
+            if let Some(text) = failed_children(&mut self.procs, &plan.out)? {
+                bail!("{text}");
+            }
+            if shutdown.requested() {
+                bail!("interrupted before the links came up");
+            }
+            if t_up.elapsed() > plan.startup_timeout {
+                bail!(
+                    "the links did not come up within {} (see {}/plant.log and controller.log)",
+                    humantime::format_duration(plan.startup_timeout),
+                    plan.out.display()
+                );
+            }
+            std::thread::sleep(LINK_POLL);
+        }
+        // The monitor's own events (real stamps, its own sequence numbers) come back through
+        // its events subscriber and are recorded like everyone's.
+        ports
+            .events
+            .publish(RunEventKind::Ready, 0, 0, "monitor ready")?;
+        Ok(())
+    }
+
+    /// Stops every child, in order, reading `feed` meanwhile, and notes in `ending` how each
+    /// ended (a crash among them, too): the plant first (it is the master clock), then the
+    /// controller, which stops on the plant's Stop; each gets SIGTERM and then SIGKILL if it
+    /// does not stop by itself. Every queue is read meanwhile, so a child still sending (a
+    /// lockstep tap flushed into a full queue) finishes and exits instead of being stopped with
+    /// its samples unsent. The rig's emulator last, once the plant has left it safe; then the
+    /// last pass reads what they all sent.
+    pub(super) fn stop(&mut self, plan: &Plan, feed: &mut Feed, ending: &mut Ending) -> Result<()> {
+        let mut statuses = Vec::new();
+        for c in self.procs.iter_mut().rev() {
+            let status = stop_reading(c, CHILD_EXIT_GRACE, plan.idle_poll(), || feed.read())?;
+            statuses.push((c.name().to_owned(), status));
+        }
+        statuses.reverse();
+        // A child that failed just before the loop ended (it published its Stop, then exited
+        // 1) is a crash all the same. (The emulator is the rig: its loss is the supervisor's
+        // `link_lost` trip, not a crash of the run.)
+        if ending.crash.is_none() {
+            ending.crash = failures(&statuses, &plan.out);
+            if let Some(text) = &ending.crash {
+                let _ = feed
+                    .ports
+                    .events
+                    .publish(RunEventKind::Fault, 0, feed.last.t_ns, text);
+            }
+        }
+        // The emulator's counters once it exited.
+        if let Some(mut e) = self.emulator.take() {
+            e.child.terminate();
+            let status = e.child.wait_or_kill(CHILD_EXIT_GRACE);
+            statuses.push(("rig-emulator".to_owned(), status));
+            ending.rig_emulator_stats = read_stats(&plan.out.join("rig.json"));
+        }
+        ending.exits = statuses;
+        // Every child has exited: this pass reads the last of what they sent.
+        feed.read()?;
+        Ok(())
+    }
+}
+
+/// Starts `proc_name` (`plant-proc` or `controller-proc`) with its own options `extra`, its
+/// stderr into its log in the output directory.
+fn spawn_one(
+    plan: &Plan,
+    proc_name: &str,
+    scenario: &Path,
+    extra: &[String],
+) -> Result<ChildGuard> {
+    let plant = proc_name == "plant-proc";
+    let bin = if plant {
+        &plan.bins.plant
+    } else {
+        &plan.bins.controller
+    };
+    let stem = proc_name.trim_end_matches("-proc");
+    let log_path = plan.out.join(format!("{stem}.log"));
+    let log = std::fs::File::create(&log_path)
+        .with_context(|| format!("creating {}", log_path.display()))?;
+    let mut cmd = Command::new(bin);
+    // Its own process group: a terminal's Ctrl-C reaches the monitor alone, which then stops
+    // the plant (the master clock) first and the controller after it. Signalling both at once
+    // races: a controller that stops first is "gone" to a running plant.
+    std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+    cmd.arg("--prefix")
+        .arg(plan.prefix())
+        .arg("--scenario")
+        .arg(scenario)
+        .arg("--clock")
+        .arg(plan.clock.name())
+        .arg("--stats-out")
+        .arg(plan.out.join(format!("{stem}.json")))
+        .args(extra)
+        // Its parent-death signal: a monitor killed outright takes its children with it.
+        .arg("--parent-pid")
+        .arg(std::process::id().to_string())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(log);
+    cmd.args(plan.rt.child_args(plant));
+    ChildGuard::spawn(proc_name, &mut cmd).with_context(|| format!("starting {}", bin.display()))
+}
 
 /// Stops `child` as `ChildGuard::stop` does (it gets `grace` to exit by itself, then SIGTERM
 /// and `grace` again, then SIGKILL), calling `read` in between, which reads every queue and
 /// says whether it found anything (it pauses `pause` after a pass that found nothing). The exit
 /// status, or `None` if the child had to be killed.
-pub(super) fn stop_reading(
+fn stop_reading(
     child: &mut ChildGuard,
     grace: Duration,
     pause: Duration,
@@ -52,10 +243,7 @@ pub(super) fn failed_children(children: &mut [ChildGuard], out: &Path) -> Result
 
 /// The children among `exited` (name, exit status; `None` if the monitor had to kill it)
 /// that failed, described as by [`failed_children`].
-pub(super) fn failures(
-    exited: &[(String, Option<std::process::ExitStatus>)],
-    out: &Path,
-) -> Option<String> {
+fn failures(exited: &[(String, Option<std::process::ExitStatus>)], out: &Path) -> Option<String> {
     let failed: Vec<String> = exited
         .iter()
         .filter_map(|(name, status)| {

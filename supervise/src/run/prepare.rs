@@ -1,9 +1,62 @@
-//! Before anything starts: the output directory.
+//! The first phase of a run: the prefix claimed, the output directory made ready, the scenario
+//! written for the children, every consumer created. Nothing is written before the prefix is
+//! this run's: a refused run leaves its `--out` as it found it.
 
+use super::feed::{Consumers, Feed, Last};
+use super::plan::Plan;
 use anyhow::{Context, Result, bail};
+use link::Link;
+use link::protocol::MonitorPorts;
 use observe::BadInput;
 use record::split_files_and_tmp;
-use std::path::Path;
+use runtime::Machine;
+use std::path::{Path, PathBuf};
+
+/// A run, prepared: its prefix claimed, its files begun.
+pub(super) struct Prepared {
+    /// The machine, probed at the start.
+    pub(super) machine: Machine,
+    /// `scenario.toml`, which the children read.
+    pub(super) scenario_path: PathBuf,
+    /// The monitor's ports and every consumer.
+    pub(super) feed: Feed,
+    /// The monitor's node, held to the end of the run (dropped after its ports).
+    _link: Link,
+}
+
+/// Prepares `plan`'s run; see the module docs.
+pub(super) fn prepare(plan: &Plan) -> Result<Prepared> {
+    let machine = Machine::probe();
+    // Read, not touched, until the prefix is this run's.
+    let others = other_runs_files(&plan.out, plan.force)?;
+    let link = Link::open("monitor")?;
+    // A prefix held by a live run is refused before anything of this run exists: the other
+    // run is not touched.
+    link.claim(&plan.names)
+        .map_err(|e| BadInput(e.to_string()))?;
+    let ports = MonitorPorts::open(&link, &plan.names, plan.clock)
+        .context("opening the monitor's ports")?;
+    // Two monitors started on one prefix at the same instant both got past the first check.
+    link.claim(&plan.names)
+        .map_err(|e| BadInput(e.to_string()))?;
+    // Only now is anything written.
+    prepare_out_dir(&plan.out, &others)?;
+    let scenario_toml = plan.scenario.to_toml_string();
+    let scenario_path = plan.out.join("scenario.toml");
+    std::fs::write(&scenario_path, &scenario_toml)
+        .with_context(|| format!("writing {}", scenario_path.display()))?;
+    let consumers = Consumers::new(plan, &scenario_toml)?;
+    Ok(Prepared {
+        machine,
+        scenario_path,
+        feed: Feed {
+            consumers,
+            ports,
+            last: Last::default(),
+        },
+        _link: link,
+    })
+}
 
 /// Every file `monitor run` writes into its output directory.
 pub const RUN_FILES: [&str; 12] = [
@@ -24,7 +77,7 @@ pub const RUN_FILES: [&str; 12] = [
 /// Looks at `dir`, touching nothing: refuses one holding another run's files (any of
 /// [`RUN_FILES`], or a temporary file of one) unless `force`; the names of the files that
 /// [`prepare_out_dir`] is to remove.
-pub(super) fn other_runs_files(dir: &Path, force: bool) -> Result<Vec<String>> {
+fn other_runs_files(dir: &Path, force: bool) -> Result<Vec<String>> {
     if dir.exists() && !dir.is_dir() {
         bail!(BadInput(format!(
             "--out {}: is a file, not a directory",
@@ -57,7 +110,7 @@ pub(super) fn other_runs_files(dir: &Path, force: bool) -> Result<Vec<String>> {
 /// Makes `dir` ready for a run, once the run may go ahead: removes `others` (another run's
 /// files, found by [`other_runs_files`] with `--force`), so that none of them is left beside
 /// the new ones, and creates `dir`. Other files are left alone.
-pub(super) fn prepare_out_dir(dir: &Path, others: &[String]) -> Result<()> {
+fn prepare_out_dir(dir: &Path, others: &[String]) -> Result<()> {
     for f in others {
         let p = dir.join(f);
         std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
