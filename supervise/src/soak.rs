@@ -3,21 +3,23 @@
 //! In order: the limits are read (defaults, then `--limits FILE`, then the options), the
 //! competing load is started if asked (`--load cpu:N`), the machine's floor is measured with a
 //! bare loop (`monitor baseline`, as a child with the plant's real-time options, for
-//! `--baseline`), and the run itself is [`run::run_with`] in real time with a live status. Its
-//! report carries the verdict (each limit, held or broken, with the measured value), the floor
-//! with the plant's lateness as a ratio to it, the load, and what was in force.
+//! `--baseline`), and the run itself is [`run::run_plan`] in real time with a live status. The
+//! run's [`Plan`] is made first, once: every option of the run is checked before the load and
+//! the floor take their time, and the floor runs with the plant's real-time plan. Its report
+//! carries the verdict (each limit, held or broken, with the measured value), the floor with the
+//! plant's lateness as a ratio to it, the load, and what was in force.
 //!
 //! Exit codes are those of `monitor run`: 0 every limit held, 3 a limit broken, 2 bad input,
 //! 1 a failed run. Ctrl-C or SIGTERM ends the soak cleanly with the verdict so far: 3 if a
 //! limit is already broken, else 130.
 
 use crate::baseline::Baseline;
-use crate::run::{self, Extras, Outcome, RunArgs};
+use crate::run::{self, Extras, Outcome, Plan, RtPlan, RunArgs};
 use anyhow::{Context, Result, bail};
 use link::Clock;
 use observe::BadInput;
 use observe::verdict::{Limits, default_limits};
-use runtime::{ChildGuard, Shutdown};
+use runtime::{ChildGuard, Shutdown, now_ns};
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -174,8 +176,8 @@ fn start_load(spec: LoadSpec) -> Result<Vec<ChildGuard>> {
         .collect()
 }
 
-/// Measures the floor: `monitor baseline` as a child, with the plant's real-time options.
-fn measure_floor(a: &SoakArgs, shutdown: &Shutdown) -> Result<Option<Baseline>> {
+/// Measures the floor: `monitor baseline` as a child, with the plant's real-time options `rt`.
+fn measure_floor(a: &SoakArgs, rt: &RtPlan, shutdown: &Shutdown) -> Result<Option<Baseline>> {
     if a.baseline.is_zero() {
         return Ok(None);
     }
@@ -185,7 +187,6 @@ fn measure_floor(a: &SoakArgs, shutdown: &Shutdown) -> Result<Option<Baseline>> 
         .arg("--json")
         .arg("--duration")
         .arg(humantime::format_duration(a.baseline).to_string());
-    let rt = crate::run::RtPlan::of(&a.run);
     cmd.args(rt.child_args(true));
     if let Some(c) = rt.plant_cpu {
         cmd.arg("--cpu").arg(c.to_string());
@@ -245,9 +246,8 @@ pub fn soak(a: &SoakArgs, shutdown: &Shutdown) -> Result<Outcome> {
         .into());
     }
     let limits = a.limits()?;
-    let run_args = &a.run;
     // Every option of the run is checked before the load and the floor take their time.
-    run::build_scenario(run_args)?;
+    let plan = Plan::new(&a.run)?;
     if cfg!(debug_assertions) {
         eprintln!(
             "monitor: WARNING: THIS IS A DEBUG BUILD. Its loop timing says little about a \
@@ -259,7 +259,7 @@ pub fn soak(a: &SoakArgs, shutdown: &Shutdown) -> Result<Outcome> {
     if let Some(spec) = a.load {
         eprintln!("monitor: competing load: {spec}");
     }
-    let baseline = measure_floor(a, shutdown)?;
+    let baseline = measure_floor(a, &plan.rt, shutdown)?;
     if shutdown.requested() {
         bail!("interrupted while measuring the machine's floor; nothing was run");
     }
@@ -268,7 +268,8 @@ pub fn soak(a: &SoakArgs, shutdown: &Shutdown) -> Result<Outcome> {
         baseline,
         load: a.load.map(|l| l.to_string()),
     };
-    let outcome = run::run_with(run_args, shutdown, &extras);
+    // The run starts now: its `startup_ms` counts from here.
+    let outcome = run::run_plan(&plan, now_ns(), shutdown, &extras);
     drop(load);
     outcome
 }
