@@ -3,8 +3,8 @@
 //!
 //! | module | what |
 //! |---|---|
-//! | `run` | spawning `plant-proc` and `controller-proc`, the handshake, the live loop, the stop, the children's facts, the report |
-//! | `soak` | a long real-time run after a baseline, with a live status, judged by `observe::verdict` |
+//! | `run` | one run, as a sequence of phases (`run::run_plan`): the plan from the options, the prefix and the output directory, spawning `plant-proc` and `controller-proc`, the handshake, the live loop (a `run::Source` into every `observe::consumer::Consumer`), the stop, the facts, the report |
+//! | `soak` | a long real-time run after a baseline, with a live status, judged by `observe::verdict`: the run's plan first, then its phases |
 //! | `baseline` | a bare loop on the plant's pacer, to measure the machine's timer jitter |
 //! | `status` | the live status line |
 //! | `rig_choice` | `--rig`: the simulated plant, or a rig driver (and its emulator) |
