@@ -263,3 +263,93 @@ impl Feed {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use anyhow::anyhow;
+    use common::control::ControllerKind;
+    use common::scenario::Scenario;
+    use link::PlantTruth;
+    use record::WhenFull;
+
+    /// A consumer beyond the built-in ones: counts what it sees, drops every other record, and
+    /// fails to finish if told to.
+    struct Counter {
+        seen: u64,
+        fail: bool,
+    }
+
+    impl Consumer for Counter {
+        fn name(&self) -> &'static str {
+            "counter"
+        }
+
+        fn push(&mut self, _r: &Record, _samples: &Samples) {
+            self.seen += 1;
+        }
+
+        fn dropped(&self) -> u64 {
+            self.seen / 2
+        }
+
+        fn finish(&mut self) -> Result<()> {
+            if self.fail {
+                Err(anyhow!("counter {} failed", self.seen))
+            } else {
+                Ok(())
+            }
+        }
+    }
+
+    #[test]
+    fn every_consumer_sees_every_record_and_the_first_error_of_the_others_is_kept() {
+        let s = Scenario::paper(2, ControllerKind::Hrntsmc).unwrap();
+        let dir = std::env::temp_dir().join(format!("feed-consumers-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let recorder = Recorder::create(
+            &dir.join("run.mcap"),
+            RunMetadata::new(),
+            &s.to_toml_string(),
+            WhenFull::Wait,
+        )
+        .unwrap();
+        let mut consumers = Consumers {
+            analysis: RunAnalysis::new(&s, Clock::Lockstep),
+            recording: Recording {
+                recorder,
+                mode: RecordMode::Full,
+            },
+            others: vec![
+                Box::new(Counter {
+                    seen: 0,
+                    fail: false,
+                }),
+                Box::new(Counter {
+                    seen: 0,
+                    fail: true,
+                }),
+            ],
+            clock: Clock::Lockstep,
+        };
+        for k in 0..10 {
+            let t = PlantTruth {
+                seq: k,
+                ..PlantTruth::default()
+            };
+            consumers.push(&Record::Truth(t, k));
+            consumers.pass(k, false);
+        }
+        assert_eq!(consumers.analysis.ticks_so_far(), 10);
+        assert_eq!(
+            consumers.others_dropped(),
+            [("counter".to_owned(), 5), ("counter".to_owned(), 5)]
+        );
+        assert_eq!(consumers.failure(), None);
+        let e = consumers.finish().unwrap_err();
+        assert_eq!(e.to_string(), "counter 10 failed");
+        let stats = consumers.recording.close(RunMetadata::new()).unwrap();
+        assert_eq!(stats.messages["/truth"], 10);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
