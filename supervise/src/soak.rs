@@ -187,10 +187,7 @@ fn measure_floor(a: &SoakArgs, rt: &RtPlan, shutdown: &Shutdown) -> Result<Optio
         .arg("--json")
         .arg("--duration")
         .arg(humantime::format_duration(a.baseline).to_string());
-    cmd.args(rt.child_args(true));
-    if let Some(c) = rt.plant_cpu {
-        cmd.arg("--cpu").arg(c.to_string());
-    }
+    cmd.args(rt.rt_args(true).to_args());
     std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
     let out = std::env::temp_dir().join(format!("pendulum-soak-floor-{}.json", std::process::id()));
     let file =

@@ -14,6 +14,7 @@ use link::{Clock, Wait};
 use observe::BadInput;
 use observe::verdict::Limits;
 use record::RecordArgs;
+use runtime::RtArgs;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -209,21 +210,19 @@ impl RtPlan {
         }
     }
 
-    /// The options of one child: `--rt-fifo P` and `--mlockall`.
-    pub fn child_args(&self, plant: bool) -> Vec<String> {
-        let fifo = if plant {
-            self.plant_fifo
+    /// The real-time options of the plant (`plant`) or of the controller, as each child takes
+    /// them: its priority, mlockall, and its CPU.
+    pub fn rt_args(&self, plant: bool) -> RtArgs {
+        let (fifo, cpu) = if plant {
+            (self.plant_fifo, self.plant_cpu)
         } else {
-            self.controller_fifo
+            (self.controller_fifo, self.controller_cpu)
         };
-        let mut args = Vec::new();
-        if let Some(p) = fifo {
-            args.extend(["--rt-fifo".to_owned(), p.to_string()]);
+        RtArgs {
+            rt_fifo: fifo,
+            mlockall: self.mlockall,
+            cpus: cpu.into_iter().collect(),
         }
-        if self.mlockall {
-            args.push("--mlockall".to_owned());
-        }
-        args
     }
 }
 

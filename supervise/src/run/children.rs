@@ -5,11 +5,12 @@
 use super::feed::Feed;
 use super::finish::Ending;
 use super::plan::Plan;
-use crate::rig_choice::{StartedEmulator, start_emulator};
+use crate::rig_choice::{RigChoice, StartedEmulator, start_emulator};
 use anyhow::{Context, Result, bail};
+use link::child::ChildArgs;
 use link::protocol::{MonitorPorts, read_stats};
 use link::{Clock, RunEventKind, Wait};
-use runtime::{ChildGuard, Shutdown};
+use runtime::{ChildGuard, RtArgs, Shutdown};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -33,49 +34,51 @@ impl Children {
     /// controller and the plant, each told the run's prefix and `scenario` (every fault, the
     /// stall too, reaches the children through the scenario file).
     pub(super) fn spawn(plan: &Plan, scenario: &Path) -> Result<Self> {
-        let rt = &plan.rt;
-        let mut ctrl_extra = vec![
-            "--wait".to_owned(),
-            plan.wait.name().to_owned(),
-            "--anticipate".to_owned(),
-            plan.anticipate.to_string(),
-        ];
-        if let Some(c) = rt.controller_cpu {
-            ctrl_extra.extend(["--cpu".to_owned(), c.to_string()]);
-        }
+        let run = |plant: bool| {
+            let stem = if plant { "plant" } else { "controller" };
+            let mut run = ChildArgs::new(plan.prefix(), scenario, plan.clock);
+            run.stats_out = Some(plan.out.join(format!("{stem}.json")));
+            run.rt = plan.rt.rt_args(plant);
+            // Its parent-death signal: a monitor killed outright takes its children with it.
+            run.parent.parent_pid = Some(std::process::id());
+            run
+        };
+        let mut controller = controller_proc::cli::Args::new(run(false));
+        controller.wait = plan.wait;
+        controller.anticipate = plan.anticipate;
         let emulator = plan
             .bins
             .emulator
             .as_ref()
             .map(|bin| {
+                // The emulator runs at the plant's priority, on any CPU.
+                let rt = RtArgs {
+                    cpus: Vec::new(),
+                    ..plan.rt.rt_args(true)
+                };
                 start_emulator(
                     bin,
                     scenario,
                     &plan.out,
                     plan.startup_timeout,
-                    &rt.child_args(true),
+                    &rt.to_args(),
                 )
             })
             .transpose()?;
-        let rig = emulator
-            .as_ref()
-            .map_or(plan.rig.to_string(), |e| e.spec.to_string());
-        let mut plant_extra = vec![
-            "--expect-monitor".to_owned(),
-            "--rig".to_owned(),
-            rig,
-            "--startup-timeout".to_owned(),
-            humantime::format_duration(plan.startup_timeout).to_string(),
-        ];
-        if let Some(c) = rt.plant_cpu {
-            plant_extra.extend(["--cpu".to_owned(), c.to_string()]);
-        }
+        let mut plant = plant_proc::cli::Args::new(run(true));
+        plant.run.startup_timeout = plan.startup_timeout;
+        plant.expect_monitor = true;
+        plant.rig = match (&emulator, plan.rig) {
+            (Some(e), _) => e.spec,
+            (None, RigChoice::Spec(spec)) => spec,
+            (None, RigChoice::Emulator) => bail!("--rig emulator: no rig-emulator binary found"),
+        };
         if plan.clock == Clock::Lockstep && plan.wait == Wait::Spin {
-            plant_extra.extend(["--wait".to_owned(), Wait::Spin.name().to_owned()]);
+            plant.wait = Wait::Spin;
         }
         let procs = vec![
-            spawn_one(plan, "controller-proc", scenario, &ctrl_extra)?,
-            spawn_one(plan, "plant-proc", scenario, &plant_extra)?,
+            spawn_one(plan, "controller-proc", &controller.to_args())?,
+            spawn_one(plan, "plant-proc", &plant.to_args())?,
         ];
         Ok(Self { procs, emulator })
     }
@@ -154,16 +157,10 @@ impl Children {
     }
 }
 
-/// Starts `proc_name` (`plant-proc` or `controller-proc`) with its own options `extra`, its
+/// Starts `proc_name` (`plant-proc` or `controller-proc`) with its command line `args`, its
 /// stderr into its log in the output directory.
-fn spawn_one(
-    plan: &Plan,
-    proc_name: &str,
-    scenario: &Path,
-    extra: &[String],
-) -> Result<ChildGuard> {
-    let plant = proc_name == "plant-proc";
-    let bin = if plant {
+fn spawn_one(plan: &Plan, proc_name: &str, args: &[String]) -> Result<ChildGuard> {
+    let bin = if proc_name == "plant-proc" {
         &plan.bins.plant
     } else {
         &plan.bins.controller
@@ -177,22 +174,10 @@ fn spawn_one(
     // the plant (the master clock) first and the controller after it. Signalling both at once
     // races: a controller that stops first is "gone" to a running plant.
     std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
-    cmd.arg("--prefix")
-        .arg(plan.prefix())
-        .arg("--scenario")
-        .arg(scenario)
-        .arg("--clock")
-        .arg(plan.clock.name())
-        .arg("--stats-out")
-        .arg(plan.out.join(format!("{stem}.json")))
-        .args(extra)
-        // Its parent-death signal: a monitor killed outright takes its children with it.
-        .arg("--parent-pid")
-        .arg(std::process::id().to_string())
+    cmd.args(args)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(log);
-    cmd.args(plan.rt.child_args(plant));
     ChildGuard::spawn(proc_name, &mut cmd).with_context(|| format!("starting {}", bin.display()))
 }
 
