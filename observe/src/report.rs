@@ -126,7 +126,7 @@ pub struct Report {
     pub crash: Option<String>,
     /// Exit status of each child.
     pub exits: BTreeMap<String, String>,
-    /// Start-up [ms]: from the start of `monitor run` (the top of `run::run_with`, after the
+    /// Start-up [ms]: from the start of `monitor run` (the top of `run::run_plan`, after the
     /// options were parsed) to the plant's first tick (the stamp of its first truth), both on the
     /// `CLOCK_MONOTONIC` every process reads; typically 30-60 ms. Measured live only: a
     /// recording does not hold it (`monitor analyze` leaves it out), nor a run without a tick.
