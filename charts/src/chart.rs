@@ -19,6 +19,8 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 
 use crate::font::FONT;
+use crate::labels::{duration_label, tick_label};
+use crate::style::{self, NOTE_COLOUR, Rgb, TEXT};
 
 /// One labelled curve of a chart.
 pub struct Series<'a> {
@@ -29,7 +31,7 @@ pub struct Series<'a> {
     /// Values, one per time.
     pub y: &'a [f64],
     /// Line colour.
-    pub color: RGBColor,
+    pub color: Rgb,
     /// Dashed instead of solid.
     pub dashed: bool,
     /// Whether the curve sets the y range (false for a run that fell).
@@ -42,7 +44,7 @@ pub struct Instants {
     /// Legend entry.
     pub legend: String,
     /// Line colour.
-    pub color: RGBColor,
+    pub color: Rgb,
     /// Dashed instead of solid.
     pub dashed: bool,
     /// Each line: its time [s] and its label on the chart (none if empty).
@@ -55,7 +57,7 @@ pub struct Spans {
     /// Legend entry.
     pub legend: String,
     /// Shade colour (drawn at about a third of its strength).
-    pub color: RGBColor,
+    pub color: Rgb,
     /// The spans, `(from, to)` [s].
     pub ranges: Vec<(f64, f64)>,
 }
@@ -100,7 +102,7 @@ pub struct Percentiles {
     /// The points, `x = 1/(1-q)` (1 at the median's left end, 10 at p90, 100 at p99, ...).
     pub points: Vec<(f64, f64)>,
     /// Line colour.
-    pub color: RGBColor,
+    pub color: Rgb,
 }
 
 /// A percentile figure (see [`plot_percentiles`]).
@@ -145,6 +147,7 @@ impl Chart for PercentileFigure<'_> {
 
 /// Draws `chart` into `path`: SVG if it ends in `.svg`, else PNG.
 fn render(path: &Path, size: (u32, u32), chart: &impl Chart) -> Result<()> {
+    crate::register_font()?;
     if path.extension().is_some_and(|e| e == "svg") {
         chart.draw_on(&SVGBackend::new(path, size).into_drawing_area())
     } else {
@@ -185,25 +188,21 @@ where
     let center = |px: i32| (x, px);
     let style =
         |size| TextStyle::from((FONT, size).into_font()).pos(Pos::new(HPos::Center, VPos::Top));
-    top.draw_text(title, &style(26), center(8))?;
+    top.draw_text(title, &style(TEXT.title), center(8))?;
     if let Some(s) = subtitle {
         top.draw_text(
             s,
-            &style(18).color(&RGBColor(80, 80, 80)),
+            &style(18).color(&NOTE_COLOUR),
             center(8 + i32::try_from(TITLE_PX.0)?),
         )?;
     }
     Ok(rest)
 }
 
-/// A chart's frame: its margins and label areas.
+/// A chart's frame under [`titled`]'s title: the style's, close under the title.
 fn builder<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>) -> ChartBuilder<'_, 'static, DB> {
-    let mut b = ChartBuilder::on(root);
-    b.margin(18)
-        .margin_top(4)
-        .margin_right(35)
-        .x_label_area_size(55)
-        .y_label_area_size(90);
+    let mut b = style::frame(root);
+    b.margin_top(4);
     b
 }
 
@@ -240,7 +239,7 @@ where
     let t1 = if t1 > t0 { t1 } else { t0 + 1.0 };
     // The legend box as fractions of the plot area (about the size left by the margins and
     // label areas), to keep the curves clear of it.
-    let legend_font: TextStyle = (FONT, 16).into();
+    let legend_font: TextStyle = (FONT, TEXT.legend).into();
     let labels = f
         .series
         .iter()
@@ -262,18 +261,13 @@ where
     let box_h = (20.0 * entries as f64 + 32.0) / plot_h.max(1.0);
     let (lo, hi) = y_range(f.series, (t1 - box_w * (t1 - t0), box_h.min(0.5)));
     let mut chart = builder(&area).build_cartesian_2d(t0..t1, lo..hi)?;
-    chart
-        .configure_mesh()
+    style::axes(&mut chart.configure_mesh(), TEXT)
         .x_desc("t [s]")
         .y_desc(f.y_label)
-        .axis_desc_style((FONT, 20))
-        .label_style((FONT, 15))
         .x_labels(11)
         .y_labels(11)
         .x_label_formatter(&|v| tick_label(*v, t1 - t0))
         .y_label_formatter(&|v| tick_label(*v, hi - lo))
-        .bold_line_style(RGBColor(190, 190, 190))
-        .light_line_style(RGBColor(232, 232, 232))
         .max_light_lines(4)
         .draw()?;
     // Under the curves: the spans; over them, the lines at instants.
@@ -283,7 +277,8 @@ where
     for s in f.series {
         // One pixel: plotters draws wider lines as polygons, which leave gaps
         // in a chattering force.
-        let (style, mark) = (s.color.stroke_width(1), s.color.stroke_width(2));
+        let color = RGBColor::from(s.color);
+        let (style, mark) = (color.stroke_width(1), color.stroke_width(2));
         let pieces = clip(s.t, s.y, lo, hi);
         let anno = if s.dashed {
             chart.draw_series(
@@ -300,27 +295,8 @@ where
         }
     }
     draw_instants(root, &mut chart, &f.marks.instants)?;
-    draw_legend(&mut chart, legend_font, SeriesLabelPosition::UpperRight)?;
+    style::legend(&mut chart, TEXT.legend, SeriesLabelPosition::UpperRight)?;
     root.present()?;
-    Ok(())
-}
-
-/// The legend of every series drawn with a label, in a box at `position`.
-fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
-    chart: &mut ChartContext<'a, DB, CT>,
-    font: TextStyle,
-    position: SeriesLabelPosition,
-) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    chart
-        .configure_series_labels()
-        .label_font(font)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(position)
-        .draw()?;
     Ok(())
 }
 
@@ -338,7 +314,7 @@ where
     DB::ErrorType: 'static,
 {
     let (x, y) = (chart.x_range(), chart.y_range());
-    let fill = sp.color.mix(0.35).filled();
+    let fill = RGBColor::from(sp.color).mix(0.35).filled();
     let merged = merge_spans(&sp.ranges, min_width, (x.start, x.end));
     chart
         .draw_series(
@@ -366,7 +342,7 @@ where
     let label_font: TextStyle = (FONT, 15).into();
     let mut placed: Vec<(i32, i32)> = Vec::new();
     for kind in instants {
-        let style = kind.color.stroke_width(2);
+        let style = RGBColor::from(kind.color).stroke_width(2);
         let lines = kind.at.iter().map(|&(t, _)| vec![(t, lo), (t, hi)]);
         let anno = if kind.dashed {
             chart.draw_series(lines.map(|p| DashedPathElement::new(p, 8, 5, style)))?
@@ -389,7 +365,7 @@ where
                 .count();
             placed.push(span);
             let dy = -8 - (th + 6) * (i32::try_from(stack)? + 1);
-            let color = kind.color;
+            let color = RGBColor::from(kind.color);
             chart.plotting_area().draw(
                 &(EmptyElement::at((*t, lo))
                     + Rectangle::new(
@@ -457,7 +433,7 @@ where
     // n values reach 1/(1-q) = n: 10 001 of them end the axis at 99.99 %, not 99.999 %.
     let decades = (x_max.log10() - 0.01).ceil().max(2.0);
     let x_max = 10_f64.powf(decades);
-    let legend_font: TextStyle = (FONT, 16).into();
+    let legend_font: TextStyle = (FONT, TEXT.legend).into();
     let mut text_w = 0;
     for c in f.curves {
         text_w = text_w.max(root.estimate_text_size(&c.label, &legend_font)?.0);
@@ -475,12 +451,9 @@ where
     let y_decades = (y_hi / y_lo).log10().ceil().max(1.0);
     let mut chart =
         builder(&area).build_cartesian_2d((1.0..x_max).log_scale(), (y_lo..y_hi).log_scale())?;
-    chart
-        .configure_mesh()
+    style::axes(&mut chart.configure_mesh(), TEXT)
         .x_desc("percentile")
         .y_desc("latency")
-        .axis_desc_style((FONT, 20))
-        .label_style((FONT, 15))
         .x_labels(decades as usize + 1)
         .y_labels(y_decades as usize + 1)
         .x_label_formatter(&|x| {
@@ -490,11 +463,9 @@ where
             format!("{q:.decimals$} %")
         })
         .y_label_formatter(&|v| duration_label(*v))
-        .bold_line_style(RGBColor(190, 190, 190))
-        .light_line_style(RGBColor(232, 232, 232))
         .draw()?;
     for c in f.curves {
-        let style = c.color.stroke_width(2);
+        let style = RGBColor::from(c.color).stroke_width(2);
         // A value below the axis (0 on a log axis) is drawn at its floor.
         let points = c.points.iter().map(|&(x, y)| (x.min(x_max), y.max(y_lo)));
         chart
@@ -509,9 +480,9 @@ where
     if let Some(p) = f.period_us {
         draw_period(root, &mut chart, p)?;
     }
-    draw_legend(&mut chart, legend_font, SeriesLabelPosition::UpperLeft)?;
+    style::legend(&mut chart, TEXT.legend, SeriesLabelPosition::UpperLeft)?;
     if let Some(n) = notes_area {
-        let style = note_font.color(&RGBColor(80, 80, 80));
+        let style = note_font.color(&NOTE_COLOUR);
         for (i, l) in notes.iter().enumerate() {
             n.draw_text(
                 l,
@@ -640,19 +611,6 @@ fn log_y_range(curves: &[Percentiles], period_us: Option<f64>, legend: (f64, f64
     (lo, hi.max(10_f64.powf(needed) * 1.2))
 }
 
-/// A latency given in microseconds, in the unit that reads best: `500 ns`, `10 us`, `2.5 ms`.
-pub fn duration_label(us: f64) -> String {
-    let (v, unit) = if us >= 1_000.0 {
-        (us / 1_000.0, "ms")
-    } else if us >= 1.0 {
-        (us, "us")
-    } else {
-        (us * 1_000.0, "ns")
-    };
-    let s = format!("{v:.2}");
-    format!("{} {unit}", s.trim_end_matches('0').trim_end_matches('.'))
-}
-
 /// The y range: that of the finite values of the curves that set it (of all if
 /// none does), with a 5 % margin, and the top raised if needed so that the
 /// legend, over `t >= legend.0` and the top fraction `legend.1` of the range,
@@ -683,23 +641,6 @@ fn y_range(series: &[Series], legend: (f64, f64)) -> (f64, f64) {
         lo,
         hi.max((under_legend - legend.1 * lo) / (1.0 - legend.1)),
     )
-}
-
-/// A tick label on an axis spanning `span`: as many decimals as a tenth of the
-/// span needs, without trailing zeros or "-0".
-fn tick_label(v: f64, span: f64) -> String {
-    let decimals = (2.0 - span.log10().floor()).clamp(0.0, 6.0) as usize;
-    let s = format!("{v:.decimals$}");
-    let s = if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.')
-    } else {
-        &s
-    };
-    if s == "-0" {
-        "0".to_owned()
-    } else {
-        s.to_owned()
-    }
 }
 
 /// The pieces of the polyline (t, y) within `lo <= y <= hi`: cut where it
@@ -761,9 +702,6 @@ mod tests {
             vec![vec![(0.0, 0.0), (0.5, 1.0)], vec![(1.5, 1.0), (2.0, 0.0)]]
         );
         assert_eq!(y_range(&[], (0.0, 0.2)), (-1.0, 1.0));
-        assert_eq!(tick_label(-0.0001, 0.5), "0");
-        assert_eq!(tick_label(0.150, 0.5), "0.15");
-        assert_eq!(tick_label(40.0, 100.0), "40");
     }
 
     #[test]
@@ -789,7 +727,7 @@ mod tests {
         let curve = |points: Vec<(f64, f64)>| Percentiles {
             label: String::new(),
             points,
-            color: BLACK,
+            color: crate::style::BLACK,
         };
         // 12 us to 9 ms with a 0 (drawn at the floor): from just below 10 us up to twice 9 ms.
         let c = [curve(vec![
@@ -810,9 +748,5 @@ mod tests {
         // log(hi / 1.2) - log(80) = log(80) - log(9.99), so hi = 1.2 * 80^2 / 9.99 = 768.8 us.
         let (_, hi) = log_y_range(&c, None, (200.0, 0.5));
         assert!((hi - 1.2 * 6400.0 / 9.99).abs() < 1e-6, "{hi}");
-        assert_eq!(duration_label(1000.0), "1 ms");
-        assert_eq!(duration_label(12.5), "12.5 us");
-        assert_eq!(duration_label(0.1), "100 ns");
-        assert_eq!(duration_label(2500.0), "2.5 ms");
     }
 }

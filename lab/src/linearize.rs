@@ -3,9 +3,9 @@
 //! plot (`pole_zero.png`).
 
 use anyhow::{Context, Result};
-use charts::{FONT, register_font};
+use charts::style::{BLUE, GREY, RED};
+use charts::{PoleZeroMap, Roots, plot_pole_zero};
 use common::linear::{Analysis, LinearSystem, Observed, analyse, observe};
-use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -163,89 +163,36 @@ pub fn table(l: &Linearized, files: &[PathBuf]) -> String {
 
 /// Poles of the three systems and the zeros of each channel in the s-plane.
 fn plot(path: &Path, l: &Linearized) -> Result<()> {
-    register_font()?;
     let an = &l.analysis;
-    let systems = [
-        (&an.plant, RGBColor(120, 120, 120)),
-        (&an.equivalent, RGBColor(214, 39, 40)),
-        (&an.lipschitz, RGBColor(31, 119, 180)),
-    ];
-    let points = || {
-        systems
-            .iter()
-            .flat_map(|(s, _)| s.modes.iter().map(|m| (m.re, m.im)))
-            .chain(
-                an.channels
-                    .iter()
-                    .flat_map(|c| c.zeros.iter().map(|z| (z[0], z[1]))),
-            )
+    let poles = [
+        (&an.plant, GREY),
+        (&an.equivalent, RED),
+        (&an.lipschitz, BLUE),
+    ]
+    .map(|(sys, color)| Roots {
+        label: sys.name.to_owned(),
+        color,
+        at: sys.modes.iter().map(|m| (m.re, m.im)).collect(),
+    });
+    let zeros: Vec<Roots> = an
+        .channels
+        .iter()
+        .zip([GREY, BLUE])
+        .map(|(ch, color)| Roots {
+            label: format!("{} {} -> {}", ch.system, ch.input, ch.output),
+            color,
+            at: ch.zeros.iter().map(|z| (z[0], z[1])).collect(),
+        })
+        .collect();
+    let title = format!(
+        "Pole-zero map: {} ({})",
+        an.controller.name().to_uppercase(),
+        l.scenario
+    );
+    let map = PoleZeroMap {
+        title: &title,
+        poles: &poles,
+        zeros: &zeros,
     };
-    let r = points()
-        .map(|(x, y)| x.abs().max(y.abs()))
-        .fold(1.0_f64, f64::max)
-        .min(1e4)
-        * 1.15;
-    let root = BitMapBackend::new(path, (900, 800)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!(
-                "Pole-zero map: {} ({})",
-                an.controller.name().to_uppercase(),
-                l.scenario
-            ),
-            (FONT, 24),
-        )
-        .margin(18)
-        .x_label_area_size(50)
-        .y_label_area_size(70)
-        .build_cartesian_2d(-r..r, -r..r)?;
-    chart
-        .configure_mesh()
-        .x_desc("Re [1/s]")
-        .y_desc("Im [rad/s]")
-        .axis_desc_style((FONT, 18))
-        .label_style((FONT, 14))
-        .bold_line_style(RGBColor(200, 200, 200))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()?;
-    chart.draw_series(std::iter::once(PathElement::new(
-        vec![(0.0, -r), (0.0, r)],
-        BLACK.stroke_width(1),
-    )))?;
-    for (sys, color) in systems {
-        let c = color;
-        chart
-            .draw_series(
-                sys.modes
-                    .iter()
-                    .map(move |m| Cross::new((m.re, m.im), 6, c.stroke_width(2))),
-            )?
-            .label(format!("poles: {}", sys.name))
-            .legend(move |(x, y)| Cross::new((x + 10, y), 5, c.stroke_width(2)));
-    }
-    let zero_colors = [RGBColor(120, 120, 120), RGBColor(31, 119, 180)];
-    for (ch, color) in an.channels.iter().zip(zero_colors) {
-        let c = color;
-        chart
-            .draw_series(
-                ch.zeros
-                    .iter()
-                    .map(move |z| Circle::new((z[0], z[1]), 6, c.stroke_width(2))),
-            )?
-            .label(format!(
-                "zeros: {} {} -> {}",
-                ch.system, ch.input, ch.output
-            ))
-            .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.stroke_width(2)));
-    }
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 15))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()?;
-    root.present()?;
-    Ok(())
+    plot_pole_zero(path, &map)
 }

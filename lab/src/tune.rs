@@ -17,13 +17,11 @@
 
 use crate::paper::published;
 use anyhow::{Context, Result, bail};
-use charts::{FONT, register_font};
+use charts::{Convergence, plot_convergence};
 use cmaes::{CMAESOptions, DVector};
 use common::control::ControllerKind;
 use common::design::{Candidate, Objective, Problem, ReferenceKind, RunOutcome, Space};
 use common::scenario::Scenario;
-use plotters::element::DashedPathElement;
-use plotters::prelude::*;
 use runtime::Shutdown;
 use serde::Serialize;
 use std::collections::HashMap;
@@ -616,53 +614,18 @@ fn write_outputs(
         &format!("{}\n", serde_json::to_string_pretty(timing)?),
     )?;
     let png = a.out.join("convergence.png");
-    plot_convergence(&png, problem, result, evaluated)
-        .with_context(|| format!("writing {}", png.display()))?;
+    plot(&png, problem, result, evaluated).with_context(|| format!("writing {}", png.display()))?;
     files.push(png);
     Ok(files)
 }
 
-/// Every feasible score (grey), the best so far (blue) and the start (dashed)
-/// against the evaluation count, on a log scale.
-fn plot_convergence(
+/// Every feasible score, the best so far and the reference against the evaluation count.
+fn plot(
     path: &Path,
     problem: &Problem,
     result: &TuneResult,
     evaluated: &[(usize, f64)],
 ) -> Result<()> {
-    register_font()?;
-    let limit = common::design::objective::INFEASIBLE;
-    let feasible: Vec<(f64, f64)> = evaluated
-        .iter()
-        .filter(|(_, s)| *s < limit)
-        .map(|&(i, s)| (i as f64, s))
-        .collect();
-    let mut best = Vec::new();
-    let mut b = result.start.score;
-    if b < limit {
-        best.push((0.0, b));
-    }
-    for &(i, s) in evaluated {
-        if s < b {
-            b = s;
-        }
-        if b < limit {
-            best.push((i as f64, b));
-        }
-    }
-    let values = || {
-        feasible
-            .iter()
-            .chain(&best)
-            .map(|p| p.1)
-            .chain((result.start.score < limit).then_some(result.start.score))
-    };
-    let lo = values().fold(f64::INFINITY, f64::min).min(0.9);
-    let hi = values().fold(0.0_f64, f64::max).max(1.1);
-    let hi = hi.min(lo * 1e4);
-    let x_max = (evaluated.len().max(1)) as f64;
-    let root = BitMapBackend::new(path, (1000, 600)).into_drawing_area();
-    root.fill(&WHITE)?;
     let title = format!(
         "monitor tune: {} {}, {} evaluations",
         problem.base.kind().name().to_uppercase(),
@@ -672,57 +635,15 @@ fn plot_convergence(
         ),
         result.evaluations
     );
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, (FONT, 26))
-        .margin(18)
-        .margin_right(35)
-        .x_label_area_size(55)
-        .y_label_area_size(90)
-        .build_cartesian_2d(0.0..x_max, (lo * 0.95..hi * 1.05).log_scale())?;
-    chart
-        .configure_mesh()
-        .x_desc("evaluation")
-        .y_desc("score (worst index ratio to the reference)")
-        .x_label_formatter(&|v| format!("{v:.0}"))
-        .axis_desc_style((FONT, 20))
-        .label_style((FONT, 15))
-        .bold_line_style(RGBColor(190, 190, 190))
-        .light_line_style(RGBColor(232, 232, 232))
-        .draw()?;
-    let grey = RGBColor(150, 150, 150);
-    chart
-        .draw_series(
-            feasible
-                .iter()
-                .filter(|p| p.1 <= hi)
-                .map(|&p| Circle::new(p, 2, grey.filled())),
-        )?
-        .label("feasible candidates")
-        .legend(move |(x, y)| Circle::new((x + 12, y), 3, grey.filled()));
-    let blue = RGBColor(31, 119, 180);
-    chart
-        .draw_series(LineSeries::new(best.iter().copied(), blue.stroke_width(2)))?
-        .label("best so far")
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], blue.stroke_width(2)));
-    let red = RGBColor(214, 39, 40);
-    chart
-        .draw_series(std::iter::once(DashedPathElement::new(
-            vec![(0.0, 1.0), (x_max, 1.0)],
-            9,
-            5,
-            red.stroke_width(1),
-        )))?
-        .label("1 = the reference on the worst index")
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], red.stroke_width(1)));
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()?;
-    root.present()?;
-    Ok(())
+    let chart = Convergence {
+        title: &title,
+        y_label: "score (worst index ratio to the reference)",
+        scores: evaluated,
+        start: result.start.score,
+        infeasible: common::design::objective::INFEASIBLE,
+        reference: (1.0, "1 = the reference on the worst index"),
+    };
+    plot_convergence(path, &chart)
 }
 
 /// The table printed without `--json`.

@@ -30,11 +30,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use common::text::printable;
-use plotters::style::RGBColor;
 
+use crate::style::{self, Rgb, SIZE};
 use crate::{
     Instants, PercentileFigure, Series, Spans, TimeFigure, TimeMarks, plot, plot_percentiles,
-    register_font,
 };
 use marks::{FallSource, MarkLog, Marks};
 use observe::analyze::{RecordedRun, WindowArgs};
@@ -69,9 +68,6 @@ pub struct Plotted {
     /// nothing to draw.
     pub notes: Vec<String>,
 }
-
-/// Size of every figure [px].
-const SIZE: (u32, u32) = (1000, 600);
 
 /// Buckets of plant time per curve.
 const BUCKETS: usize = 2000;
@@ -190,17 +186,17 @@ impl Curves {
     }
 }
 
-const TRUE: RGBColor = RGBColor(0, 0, 0);
-const OTHER: RGBColor = RGBColor(44, 160, 44);
-const TRIP: RGBColor = RGBColor(214, 39, 40);
-const FALL: RGBColor = RGBColor(148, 103, 189);
-const STALL: RGBColor = RGBColor(255, 127, 14);
+const TRUE: Rgb = style::BLACK;
+const OTHER: Rgb = style::GREEN;
+const TRIP: Rgb = style::RED;
+const FALL: Rgb = style::PURPLE;
+const STALL: Rgb = style::ORANGE;
 
 /// Trips labelled one by one on a plot; more are only counted in the legend.
 const MAX_LABELLED: usize = 5;
 
 /// One curve of a figure: its data, legend, colour and dash.
-type Curve<'a> = (&'a Decimated, &'static str, RGBColor, bool);
+type Curve<'a> = (&'a Decimated, &'static str, Rgb, bool);
 
 /// One figure: file name, title, y label and its two curves.
 struct Figure<'a> {
@@ -232,7 +228,6 @@ pub fn run(a: &PlotArgs) -> Result<Plotted> {
         }
     })?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    register_font()?;
     let label = format!(
         "{} ({}, {} clock)",
         printable(&s.name),

@@ -12,7 +12,7 @@
 //! against each other and against the period; the other three would cross them and fill the
 //! legend.
 
-use plotters::style::RGBColor;
+use crate::style::{BLACK, BLUE, BROWN, CYAN, GREEN, ORANGE, PURPLE, RED, Rgb};
 
 use crate::Percentiles;
 use link::Clock;
@@ -35,37 +35,25 @@ pub struct TimingFigure {
 }
 
 /// The timers of the round-trip figure, with their legend names and colours.
-const ROUND_TRIP: [(Timer, &str, RGBColor); 5] = [
-    (
-        Timer::TickLateness,
-        "tick_lateness (late_release)",
-        RGBColor(31, 119, 180),
-    ),
-    (Timer::RoundTrip, "round_trip", RGBColor(0, 0, 0)),
-    (Timer::Wake, "round_trip: wake", RGBColor(255, 127, 14)),
-    (Timer::Compute, "round_trip: compute", RGBColor(44, 160, 44)),
-    (
-        Timer::Delivery,
-        "round_trip: delivery",
-        RGBColor(214, 39, 40),
-    ),
+const ROUND_TRIP: [(Timer, &str, Rgb); 5] = [
+    (Timer::TickLateness, "tick_lateness (late_release)", BLUE),
+    (Timer::RoundTrip, "round_trip", BLACK),
+    (Timer::Wake, "round_trip: wake", ORANGE),
+    (Timer::Compute, "round_trip: compute", GREEN),
+    (Timer::Delivery, "round_trip: delivery", RED),
 ];
 
 /// The timers of the other figure.
-const OTHER: [(Timer, &str, RGBColor); 3] = [
-    (
-        Timer::ControllerExec,
-        "controller_exec",
-        RGBColor(148, 103, 189),
-    ),
-    (Timer::ForceAge, "force_age", RGBColor(140, 86, 75)),
-    (Timer::MonitorLag, "monitor_lag", RGBColor(23, 190, 207)),
+const OTHER: [(Timer, &str, Rgb); 3] = [
+    (Timer::ControllerExec, "controller_exec", PURPLE),
+    (Timer::ForceAge, "force_age", BROWN),
+    (Timer::MonitorLag, "monitor_lag", CYAN),
 ];
 
 /// The two timing figures of a run under `clock` whose tick is `tick_ns`, from `h`.
 pub fn timing_figures(h: &Histograms, clock: Clock, tick_ns: u64) -> [TimingFigure; 2] {
     let period_us = (clock == Clock::Realtime).then_some(tick_ns as f64 / 1_000.0);
-    let figure = |name, what, timers: &[(Timer, &'static str, RGBColor)]| {
+    let figure = |name, what, timers: &[(Timer, &'static str, Rgb)]| {
         let mut f = TimingFigure {
             name,
             what,
@@ -114,7 +102,7 @@ const QUANTILE_STEPS: u32 = 5;
 
 /// The percentile curve of `timer` [us]: `(1/(1-q), value)` from the minimum at q = 0 up to
 /// the maximum, which `n` values resolve at q = 1 - 1/n.
-fn curve(h: &Histograms, timer: Timer, label: &str, color: RGBColor) -> Percentiles {
+fn curve(h: &Histograms, timer: Timer, label: &str, color: Rgb) -> Percentiles {
     let hist = h.histogram(timer);
     let x_max = (hist.len() as f64).max(10.0);
     let mut points: Vec<(f64, f64)> = hist

@@ -1,4 +1,4 @@
-//! The paper's Figures 4-14 as PNG files, drawn with `plotters` from the
+//! The paper's Figures 4-14 as PNG files, drawn as `charts`' time series from the
 //! decimated traces of `monitor paper`.
 //!
 //! Figures 4-6, 7-9 and 12-14 overlay the three controllers' angle error e1,
@@ -9,27 +9,19 @@
 //! stayed up, so a diverged curve leaves the frame instead of flattening the
 //! others. A figure none of whose runs is given is skipped.
 //!
-//! Text is set in DejaVu Sans, embedded by the `dejavu` crate: no font is read
-//! from the system.
-//!
-//! The charts they are drawn as (`charts::chart`: a time series with marks and a legend) are
-//! also what `monitor plot` draws a recorded run with.
+//! The charts they are drawn as (`charts::chart`: a time series with marks and a legend, in
+//! `charts::style`, set in the embedded DejaVu Sans) are also what `monitor plot` draws a
+//! recorded run with. Here: which runs, signals, labels and colours make each figure.
 
 use crate::paper::{PaperRun, Trace};
 use anyhow::{Context, Result};
-use charts::{Series, TimeFigure, TimeMarks, plot, register_font};
+use charts::style::{BLACK, BLUE, CYAN, GREEN, ORANGE, PURPLE, RED};
+use charts::{Rgb, SIZE, Series, TimeFigure, TimeMarks, plot};
 use common::control::ControllerKind;
-use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
-/// Size of every figure [px].
-const SIZE: (u32, u32) = (1000, 600);
 /// Colours of the variant runs, in turn.
-const VARIANT_COLORS: [RGBColor; 3] = [
-    RGBColor(255, 127, 14),
-    RGBColor(148, 103, 189),
-    RGBColor(23, 190, 207),
-];
+const VARIANT_COLORS: [Rgb; 3] = [ORANGE, PURPLE, CYAN];
 
 /// Which signal a figure of Figures 4-9, 12-14 shows: file-name slug, what the
 /// title says, y label and how to pick it from a trace.
@@ -58,7 +50,6 @@ pub fn write_paper_figures(dir: &Path, runs: &[PaperRun]) -> Result<Vec<PathBuf>
 
 /// `write_paper_figures` at `size` [px] (the tests draw small ones: it is faster).
 fn write_figures(dir: &Path, runs: &[PaperRun], size: (u32, u32)) -> Result<Vec<PathBuf>> {
-    register_font()?;
     let mut figures: Vec<(String, String, &str, Vec<Series>)> = Vec::new();
     for (case, first) in [(1_u8, 4_usize), (2, 7), (3, 12)] {
         for (k, &(slug, what, y_label, pick)) in SIGNALS.iter().enumerate() {
@@ -163,11 +154,11 @@ fn case_series(runs: &[PaperRun], case: u8, pick: fn(&Trace) -> &[f64]) -> Vec<S
 }
 
 /// The line colour of a controller.
-fn controller_color(k: ControllerKind) -> RGBColor {
+fn controller_color(k: ControllerKind) -> Rgb {
     match k {
-        ControllerKind::Chsmc => RGBColor(214, 39, 40),
-        ControllerKind::Hntsmc => RGBColor(31, 119, 180),
-        ControllerKind::Hrntsmc => RGBColor(44, 160, 44),
+        ControllerKind::Chsmc => RED,
+        ControllerKind::Hntsmc => BLUE,
+        ControllerKind::Hrntsmc => GREEN,
     }
 }
 

@@ -12,7 +12,6 @@ pub mod args;
 pub mod check;
 pub mod journal;
 pub mod maps;
-pub mod numbers;
 pub mod output;
 
 pub use args::{CheckPlan, InputError, SweepArgs};

@@ -8,8 +8,8 @@
 
 use super::journal::write;
 use super::maps;
-pub use super::numbers::{sig, tidy};
 use anyhow::Result;
+use charts::labels::sig;
 use common::campaign::aggregate::{self, ControllerSummary, Doubling, Metric, Stat};
 use common::campaign::{Axis, Campaign, Row, Spec};
 use common::control::ControllerKind;
