@@ -370,21 +370,37 @@ fn key(z: &[f64]) -> Vec<u64> {
     z.iter().map(|v| v.to_bits()).collect()
 }
 
-/// Runs the search and writes its files into `a.out`.
-#[allow(clippy::too_many_lines)] // one linear sequence: problem, start, search, files
-pub fn tune(a: &TuneArgs, shutdown: &Shutdown) -> Result<Outcome> {
-    let budget = usize::try_from(a.budget).unwrap_or(usize::MAX);
-    let objective = match &a.objective {
+/// The problem a search solves, with what tune.json says of its scenarios.
+struct Setup {
+    /// The scenarios, the tuned case first, each with where it came from.
+    named: Vec<(Scenario, String)>,
+    /// Their names.
+    names: Vec<String>,
+    /// Their entries in tune.json.
+    entries: Vec<ScenarioEntry>,
+    /// The problem: the scenarios, the box, the objective and the references.
+    problem: Problem,
+}
+
+/// The objective: `a.objective`'s file, or the default.
+fn objective(a: &TuneArgs) -> Result<Objective> {
+    match &a.objective {
         Some(p) => {
             let text = runtime::read_text(p, "objective file", runtime::MAX_INPUT_BYTES)?;
-            Objective::from_toml_str(&text).with_context(|| p.display().to_string())?
+            Objective::from_toml_str(&text).with_context(|| p.display().to_string())
         }
-        None => Objective::default(),
-    };
+        None => Ok(Objective::default()),
+    }
+}
+
+/// The problem of `a`, each scenario's reference taken from the start gains' runs (on every
+/// core); creates the output directory first.
+fn setup(a: &TuneArgs) -> Result<Setup> {
+    let objective = objective(a)?;
     let named = scenarios(a)?;
     let base = named[0].0.controller;
-    let kind = base.kind();
-    let space = Space::with_bounds(kind, objective.bounds.iter().map(|(k, v)| (k.as_str(), *v)))?;
+    let bounds = objective.bounds.iter().map(|(k, v)| (k.as_str(), *v));
+    let space = Space::with_bounds(base.kind(), bounds)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
 
     // The start's runs give the references.
@@ -405,7 +421,6 @@ pub fn tune(a: &TuneArgs, shutdown: &Shutdown) -> Result<Outcome> {
             reference: refs.into(),
         });
     }
-    let names: Vec<String> = named.iter().map(|(s, _)| s.name.clone()).collect();
     let problem = Problem {
         scenarios: named.iter().map(|(s, _)| s.clone()).collect(),
         space,
@@ -413,9 +428,113 @@ pub fn tune(a: &TuneArgs, shutdown: &Shutdown) -> Result<Outcome> {
         base,
         references,
     };
-    let z0 = problem.start();
-    let start = problem.evaluate_gains(z0.clone(), problem.space.values(&z0), base);
+    Ok(Setup {
+        names: named.iter().map(|(s, _)| s.name.clone()).collect(),
+        named,
+        entries,
+        problem,
+    })
+}
 
+/// A search's course: what tune.json's counts and history, the convergence plot and
+/// tune-timing.json are made of.
+struct Search {
+    /// Candidates per generation.
+    population: usize,
+    /// The best candidate so far, the start included.
+    best: Candidate,
+    /// The evaluation it was found at (0: the start).
+    best_eval: usize,
+    /// Evaluations run (the start not counted).
+    seen: usize,
+    /// Feasible evaluations among them.
+    feasible: usize,
+    /// Each evaluation's number and score, in order.
+    evaluated: Vec<(usize, f64)>,
+    /// One entry per generation.
+    history: Vec<Generation>,
+    /// Why the search stopped.
+    stopped: String,
+    /// Plant time simulated, every scenario run of every candidate [s].
+    simulated_s: f64,
+    /// Wall time of the search [s].
+    wall_s: f64,
+}
+
+impl Search {
+    /// Counts in one generation's candidates, in their fixed order, at CMA-ES step `sigma`.
+    fn record(&mut self, generation: &[Candidate], sigma: f64) {
+        for c in generation {
+            self.seen += 1;
+            self.simulated_s += c.runs.iter().map(|r| r.survived_s).sum::<f64>();
+            self.feasible += usize::from(c.evaluation.feasible);
+            self.evaluated.push((self.seen, c.evaluation.score));
+            if c.evaluation.score < self.best.evaluation.score {
+                self.best = c.clone();
+                self.best_eval = self.seen;
+            }
+        }
+        self.history.push(Generation {
+            generation: self.history.len() + 1,
+            evaluations: self.seen,
+            sigma,
+            best_so_far: self.best.evaluation.score,
+            scores: generation.iter().map(|c| c.evaluation.score).collect(),
+        });
+    }
+
+    /// The progress line on stderr.
+    fn progress(&self) {
+        eprintln!(
+            "tune: generation {}, {} evaluations, best {:.4}{}",
+            self.history.len(),
+            self.seen,
+            self.best.evaluation.score,
+            if beats(&self.best) {
+                " (beats the reference)"
+            } else {
+                ""
+            }
+        );
+    }
+
+    /// Its wall-clock figures.
+    fn timing(&self) -> TuneTiming {
+        TuneTiming {
+            wall_s: self.wall_s,
+            evaluations_per_s: self.seen as f64 / self.wall_s.max(1e-9),
+            simulated_s_per_s: self.simulated_s / self.wall_s.max(1e-9),
+            threads: std::thread::available_parallelism().map_or(1, usize::from),
+        }
+    }
+}
+
+/// The candidates evaluated since the last call, in a fixed order (score, then coordinates).
+fn drain(cache: &Mutex<HashMap<Vec<u64>, Candidate>>) -> Vec<Candidate> {
+    let mut generation: Vec<Candidate> = cache
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .drain()
+        .map(|(_, c)| c)
+        .collect();
+    generation.sort_by(|x, y| {
+        x.evaluation
+            .score
+            .total_cmp(&y.evaluation.score)
+            .then_with(|| key(&x.z).cmp(&key(&y.z)))
+    });
+    generation
+}
+
+/// CMA-ES from `start`, a generation at a time on every core, until the budget is spent,
+/// CMA-ES stops or `shutdown` is asked for.
+fn search(
+    a: &TuneArgs,
+    problem: &Problem,
+    start: Candidate,
+    shutdown: &Shutdown,
+) -> Result<Search> {
+    let budget = usize::try_from(a.budget).unwrap_or(usize::MAX);
     let n = problem.space.len();
     let population = a
         .population
@@ -434,7 +553,7 @@ pub fn tune(a: &TuneArgs, shutdown: &Shutdown) -> Result<Outcome> {
             .insert(key(&c.z), c);
         score
     };
-    let mut cma = CMAESOptions::new(z0.clone(), a.sigma)
+    let mut cma = CMAESOptions::new(start.z.clone(), a.sigma)
         .population_size(population)
         .seed(a.seed)
         .max_function_evals(usize::MAX)
@@ -442,128 +561,105 @@ pub fn tune(a: &TuneArgs, shutdown: &Shutdown) -> Result<Outcome> {
         .map_err(|e| anyhow::anyhow!("setting up CMA-ES: {e:?}"))?;
 
     let t0 = Instant::now();
-    let mut history = Vec::new();
-    let mut best = start.clone();
-    let mut best_eval = 0usize;
-    let mut seen = 0usize;
-    let mut feasible = 0usize;
-    let mut evaluated: Vec<(usize, f64)> = Vec::new();
-    let mut stopped = String::from("budget");
-    let mut simulated_s = 0.0;
-    while seen < budget {
+    let mut s = Search {
+        population,
+        best: start,
+        best_eval: 0,
+        seen: 0,
+        feasible: 0,
+        evaluated: Vec::new(),
+        history: Vec::new(),
+        stopped: String::from("budget"),
+        simulated_s: 0.0,
+        wall_s: 0.0,
+    };
+    while s.seen < budget {
         let term = cma.next_parallel();
         if shutdown.requested() {
-            "interrupted".clone_into(&mut stopped);
+            "interrupted".clone_into(&mut s.stopped);
             break;
         }
-        // This generation's candidates, in a fixed order (score, then coordinates).
-        let mut generation: Vec<Candidate> = cache
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner)
-            .drain()
-            .map(|(_, c)| c)
-            .collect();
-        generation.sort_by(|x, y| {
-            x.evaluation
-                .score
-                .total_cmp(&y.evaluation.score)
-                .then_with(|| key(&x.z).cmp(&key(&y.z)))
-        });
-        for c in &generation {
-            seen += 1;
-            simulated_s += c.runs.iter().map(|r| r.survived_s).sum::<f64>();
-            feasible += usize::from(c.evaluation.feasible);
-            evaluated.push((seen, c.evaluation.score));
-            if c.evaluation.score < best.evaluation.score {
-                best = c.clone();
-                best_eval = seen;
-            }
-        }
-        history.push(Generation {
-            generation: history.len() + 1,
-            evaluations: seen,
-            sigma: cma.sigma(),
-            best_so_far: best.evaluation.score,
-            scores: generation.iter().map(|c| c.evaluation.score).collect(),
-        });
-        if !a.quiet && (history.len() % 10 == 1 || seen >= budget) {
-            eprintln!(
-                "tune: generation {}, {seen} evaluations, best {:.4}{}",
-                history.len(),
-                best.evaluation.score,
-                if beats(&best) {
-                    " (beats the reference)"
-                } else {
-                    ""
-                }
-            );
+        s.record(&drain(&cache), cma.sigma());
+        if !a.quiet && (s.history.len() % 10 == 1 || s.seen >= budget) {
+            s.progress();
         }
         if let Some(t) = term {
-            stopped = format!("cma-es: {:?}", t.reasons);
+            s.stopped = format!("cma-es: {:?}", t.reasons);
             break;
         }
     }
-    let wall = t0.elapsed().as_secs_f64();
-    let interrupted = stopped == "interrupted";
+    s.wall_s = t0.elapsed().as_secs_f64();
+    Ok(s)
+}
 
+/// What tune.json holds, from the problem, its start and the search.
+fn result(a: &TuneArgs, setup: &Setup, start: &Candidate, s: &Search) -> TuneResult {
+    let problem = &setup.problem;
+    let kind = problem.base.kind();
     let published_case = problem.scenarios[0]
         .case
         .map(|c| Indexes::from(published(kind, c)));
-    let best_entry = entry(&problem, &names, &best, best_eval);
     let best_beats_published = published_case.map(|p| {
-        let b = &best.runs[0];
-        best.evaluation.feasible
+        let b = &s.best.runs[0];
+        s.best.evaluation.feasible
             && b.indexes
                 .iter()
                 .zip([p.iae_x1, p.iae_x3, p.eci, p.aice_100ms])
                 .all(|(ours, theirs)| *ours < theirs)
     });
-    let result = TuneResult {
+    TuneResult {
         controller: kind,
         case: problem.scenarios[0].case,
         options: OptionsEntry {
             budget: a.budget,
             seed: a.seed,
             sigma: a.sigma,
-            population,
+            population: s.population,
             robust_seeds: a.robust_seeds,
         },
         objective: problem.objective.clone(),
         space: problem.space.clone(),
-        scenarios: entries,
+        scenarios: setup.entries.clone(),
         published: published_case,
-        start: entry(&problem, &names, &start, 0),
-        best: best_entry,
+        start: entry(problem, &setup.names, start, 0),
+        best: entry(problem, &setup.names, &s.best, s.best_eval),
         best_beats_published,
-        stopped,
-        evaluations: seen,
-        feasible_evaluations: feasible,
-        history,
-    };
-    let timing = TuneTiming {
-        wall_s: wall,
-        evaluations_per_s: seen as f64 / wall.max(1e-9),
-        simulated_s_per_s: simulated_s / wall.max(1e-9),
-        threads: std::thread::available_parallelism().map_or(1, usize::from),
-    };
-    let files = write_outputs(a, &problem, &named, &best, &result, &timing, &evaluated)?;
+        stopped: s.stopped.clone(),
+        evaluations: s.seen,
+        feasible_evaluations: s.feasible,
+        history: s.history.clone(),
+    }
+}
+
+/// Runs the search and writes its files into `a.out`: the problem, its start, the search,
+/// the files.
+pub fn tune(a: &TuneArgs, shutdown: &Shutdown) -> Result<Outcome> {
+    let setup = setup(a)?;
+    let problem = &setup.problem;
+    let z0 = problem.start();
+    let start = problem.evaluate_gains(z0.clone(), problem.space.values(&z0), problem.base);
+    let search = search(a, problem, start.clone(), shutdown)?;
+    let result = result(a, &setup, &start, &search);
+    let timing = search.timing();
+    let files = write_outputs(a, &setup, &search, &result, &timing)?;
     Ok(Outcome {
         result,
         timing,
         files,
-        interrupted,
+        interrupted: search.stopped == "interrupted",
     })
 }
 
+/// Writes tuned.toml (and a tuned-<name>.toml per robust scenario), tune.json,
+/// tune-timing.json and convergence.png into `a.out`.
 fn write_outputs(
     a: &TuneArgs,
-    problem: &Problem,
-    named: &[(Scenario, String)],
-    best: &Candidate,
+    setup: &Setup,
+    search: &Search,
     result: &TuneResult,
     timing: &TuneTiming,
-    evaluated: &[(usize, f64)],
 ) -> Result<Vec<PathBuf>> {
+    let best = &search.best;
     let mut files = Vec::new();
     let mut write = |name: &str, text: &str| -> Result<()> {
         let p = a.out.join(name);
@@ -571,7 +667,7 @@ fn write_outputs(
         files.push(p);
         Ok(())
     };
-    for (i, (s, _)) in named.iter().enumerate() {
+    for (i, (s, _)) in setup.named.iter().enumerate() {
         let mut tuned = s.clone();
         tuned.controller = best.gains;
         tuned.name = format!("{}-tuned", s.name);
@@ -614,7 +710,8 @@ fn write_outputs(
         &format!("{}\n", serde_json::to_string_pretty(timing)?),
     )?;
     let png = a.out.join("convergence.png");
-    plot(&png, problem, result, evaluated).with_context(|| format!("writing {}", png.display()))?;
+    plot(&png, &setup.problem, result, &search.evaluated)
+        .with_context(|| format!("writing {}", png.display()))?;
     files.push(png);
     Ok(files)
 }
