@@ -10,7 +10,7 @@ use super::journal::write;
 use super::maps;
 use anyhow::Result;
 use charts::labels::sig;
-use common::campaign::aggregate::{self, ControllerSummary, Doubling, Metric, Stat};
+use common::campaign::aggregate::{self, ControllerSummary, Doubling, Metric, NoiseResponse, Stat};
 use common::campaign::{Axis, Campaign, Row, Spec};
 use common::control::ControllerKind;
 use serde::Serialize;
@@ -275,11 +275,33 @@ fn base_description(c: &Campaign) -> String {
     format!("{what}, {} s per run", b.duration_s)
 }
 
-/// `summary.txt`.
-#[allow(clippy::too_many_lines)] // one document, top to bottom
+/// `summary.txt`: what was run, then each controller's tolerance of latency and response to
+/// noise.
 pub fn summary_text(c: &Campaign, rows: &[Row], summaries: &[ControllerSummary]) -> String {
     let mut t = String::new();
+    campaign_head(&mut t, c, rows);
+    for s in summaries {
+        let name = s.controller.name().to_uppercase();
+        let _ = writeln!(
+            t,
+            "\n## {name}: {} of {} runs stayed up{}\n",
+            s.all.stable,
+            s.all.runs,
+            s.all.fell_at_s.map_or_else(String::new, |f| format!(
+                "; the others fell after {} s",
+                stat(Some(&f))
+            ))
+        );
+        latency_sections(&mut t, s);
+        noise_sections(&mut t, s, &name);
+    }
+    t
+}
+
+/// The summary's head: the runs, the base, the axes, and how seeds and axes are aggregated.
+fn campaign_head(t: &mut String, c: &Campaign, rows: &[Row]) {
     let spec = c.spec();
+    let grid = spec.sampling.method == common::campaign::Method::Grid;
     let _ = writeln!(
         t,
         "# Sweep: {} runs = {} points x {} controllers x {} seeds ({} of them finished)\n",
@@ -294,7 +316,7 @@ pub fn summary_text(c: &Campaign, rows: &[Row], summaries: &[ControllerSummary])
         "Base: {}; {} sampling{}.",
         base_description(c),
         spec.sampling.method.name(),
-        if spec.sampling.method == common::campaign::Method::Grid {
+        if grid {
             String::new()
         } else {
             format!(
@@ -315,147 +337,152 @@ pub fn summary_text(c: &Campaign, rows: &[Row], summaries: &[ControllerSummary])
         "\nSeeds are aggregated as mean ± sample standard deviation [min .. max]. The indexes\n\
          of a run that fell cover only the time up to the fall, so index statistics are over\n\
          the runs that stayed up. {}",
-        if spec.sampling.method == common::campaign::Method::Grid {
+        if grid {
             "Along one axis, the other axes are held at their least-fault values."
         } else {
             "Along one axis, the runs are binned by it and the other axes are taken as they come."
         }
     );
-    for s in summaries {
-        let name = s.controller.name().to_uppercase();
-        let _ = writeln!(
+}
+
+/// Per latency axis: the largest value tolerated, and a table of its levels.
+fn latency_sections(t: &mut String, s: &ControllerSummary) {
+    if s.latency.is_empty() {
+        let _ = writeln!(t, "Latency: no latency axis in this campaign.");
+    }
+    for lat in &s.latency {
+        let axis = lat.profile.axis;
+        let answer = match (lat.tolerated, lat.first_fall) {
+            (Some(v), None) => format!(
+                "every run stayed up, up to the largest value run ({})",
+                axis.label(v)
+            ),
+            (Some(v), Some((f, up))) => format!(
+                "tolerates up to {} with every run up; at {} {:.0}% stayed up",
+                axis.label(v),
+                axis.label(f),
+                100.0 * up
+            ),
+            (None, Some((f, up))) => format!(
+                "falls already at the smallest value run ({}: {:.0}% stayed up)",
+                axis.label(f),
+                100.0 * up
+            ),
+            (None, None) => "no runs".into(),
+        };
+        let _ = writeln!(t, "Largest {} tolerated: {answer}.\n", axis.name());
+        level_table(
             t,
-            "\n## {name}: {} of {} runs stayed up{}\n",
-            s.all.stable,
-            s.all.runs,
-            s.all.fell_at_s.map_or_else(String::new, |f| format!(
-                "; the others fell after {} s",
-                stat(Some(&f))
-            ))
+            axis,
+            &lat.profile.levels,
+            &["fell at [s]", "IAE x1 [rad]", "ECI [N]", "AICE@100ms [N]"],
+            |g| {
+                vec![
+                    stat(g.fell_at_s.as_ref()),
+                    stat(g.metrics.get(&Metric::IaeX1)),
+                    stat(g.metrics.get(&Metric::Eci)),
+                    stat(g.metrics.get(&Metric::Aice100ms)),
+                ]
+            },
         );
-        if s.latency.is_empty() {
-            let _ = writeln!(t, "Latency: no latency axis in this campaign.");
+        t.push('\n');
+    }
+}
+
+/// Per noise axis: a table of its levels, how the LESO's error grows with it, and where AICE
+/// doubles; `name` is the controller's.
+fn noise_sections(t: &mut String, s: &ControllerSummary, name: &str) {
+    if s.noise.is_empty() {
+        let _ = writeln!(t, "Noise: no noise axis in this campaign.");
+    }
+    for n in &s.noise {
+        let axis = n.profile.axis;
+        let _ = writeln!(t, "Against {} [{}]:\n", axis.name(), axis.unit());
+        level_table(
+            t,
+            axis,
+            &n.profile.levels,
+            &[
+                "LESO n1 RMS [rad/s^2]",
+                "LESO n2 RMS [m/s^2]",
+                "AICE@100ms [N]",
+                "AICE@1ms [N]",
+            ],
+            |g| {
+                [
+                    Metric::LesoN1Rms,
+                    Metric::LesoN2Rms,
+                    Metric::Aice100ms,
+                    Metric::Aice1ms,
+                ]
+                .map(|m| stat(g.metrics.get(&m)))
+                .to_vec()
+            },
+        );
+        leso_growth(t, s, n, name);
+        for (label, d) in [
+            ("AICE@100ms", n.aice_100ms_doubles),
+            ("AICE@1ms", n.aice_1ms_doubles),
+        ] {
+            let _ = writeln!(t, "{}.", doubling(label, d, axis));
         }
-        for lat in &s.latency {
-            let axis = lat.profile.axis;
-            let answer = match (lat.tolerated, lat.first_fall) {
-                (Some(v), None) => format!(
-                    "every run stayed up, up to the largest value run ({})",
-                    axis.label(v)
-                ),
-                (Some(v), Some((f, up))) => format!(
-                    "tolerates up to {} with every run up; at {} {:.0}% stayed up",
-                    axis.label(v),
-                    axis.label(f),
-                    100.0 * up
-                ),
-                (None, Some((f, up))) => format!(
-                    "falls already at the smallest value run ({}: {:.0}% stayed up)",
-                    axis.label(f),
-                    100.0 * up
-                ),
-                (None, None) => "no runs".into(),
-            };
-            let _ = writeln!(t, "Largest {} tolerated: {answer}.\n", axis.name());
-            level_table(
-                &mut t,
-                axis,
-                &lat.profile.levels,
-                &["fell at [s]", "IAE x1 [rad]", "ECI [N]", "AICE@100ms [N]"],
-                |g| {
-                    vec![
-                        stat(g.fell_at_s.as_ref()),
-                        stat(g.metrics.get(&Metric::IaeX1)),
-                        stat(g.metrics.get(&Metric::Eci)),
-                        stat(g.metrics.get(&Metric::Aice100ms)),
-                    ]
-                },
+        t.push('\n');
+    }
+}
+
+/// How the LESO's RMS error grows along the noise axis of `n`, or why that is not said.
+fn leso_growth(t: &mut String, s: &ControllerSummary, n: &NoiseResponse, name: &str) {
+    let axis = n.profile.axis;
+    match (n.leso_slope, n.leso_growth) {
+        (Some([a, b]), Some([ga, gb])) => {
+            let _ = writeln!(
+                t,
+                "\nLESO error against {}: the RMS error grows by {} (n1) and {} (n2) per {} of noise \
+                 (least squares over the levels that stayed up), x{} and x{} from the least to the most noise.",
+                axis.name(),
+                sig(a),
+                sig(b),
+                axis.unit(),
+                sig(ga),
+                sig(gb)
             );
-            t.push('\n');
         }
-        if s.noise.is_empty() {
-            let _ = writeln!(t, "Noise: no noise axis in this campaign.");
+        _ if s.controller == ControllerKind::Hrntsmc => {
+            let _ = writeln!(t, "\nLESO error: fewer than two noise levels stayed up.");
         }
-        for n in &s.noise {
-            let axis = n.profile.axis;
-            let _ = writeln!(t, "Against {} [{}]:\n", axis.name(), axis.unit());
-            level_table(
-                &mut t,
-                axis,
-                &n.profile.levels,
-                &[
-                    "LESO n1 RMS [rad/s^2]",
-                    "LESO n2 RMS [m/s^2]",
-                    "AICE@100ms [N]",
-                    "AICE@1ms [N]",
-                ],
-                |g| {
-                    [
-                        Metric::LesoN1Rms,
-                        Metric::LesoN2Rms,
-                        Metric::Aice100ms,
-                        Metric::Aice1ms,
-                    ]
-                    .map(|m| stat(g.metrics.get(&m)))
-                    .to_vec()
-                },
-            );
-            match (n.leso_slope, n.leso_growth) {
-                (Some([a, b]), Some([ga, gb])) => {
-                    let _ = writeln!(
-                        t,
-                        "\nLESO error against {}: the RMS error grows by {} (n1) and {} (n2) per {} of noise \
-                         (least squares over the levels that stayed up), x{} and x{} from the least to the most noise.",
-                        axis.name(),
-                        sig(a),
-                        sig(b),
-                        axis.unit(),
-                        sig(ga),
-                        sig(gb)
-                    );
-                }
-                _ if s.controller == ControllerKind::Hrntsmc => {
-                    let _ = writeln!(t, "\nLESO error: fewer than two noise levels stayed up.");
-                }
-                _ => {
-                    let _ = writeln!(t, "\nLESO error: the {name} has no observer.");
-                }
-            }
-            for (label, d) in [
-                ("AICE@100ms", n.aice_100ms_doubles),
-                ("AICE@1ms", n.aice_1ms_doubles),
-            ] {
-                let line = match d {
-                    Doubling::At { noise, baseline } => format!(
-                        "{label} doubles at {} ≈ {} {} (from {} N at the least noise; linear between levels)",
-                        axis.name(),
-                        sig(noise),
-                        axis.unit(),
-                        sig(baseline)
-                    ),
-                    Doubling::Never {
-                        max_ratio,
-                        baseline,
-                    } => format!(
-                        "{label} does not double within the levels run (at most x{} of {} N)",
-                        sig(max_ratio),
-                        sig(baseline)
-                    ),
-                    Doubling::FallsFirst { noise } => format!(
-                        "{label}: every run fell at {} = {} before it doubled",
-                        axis.name(),
-                        sig(noise)
-                    ),
-                    Doubling::NoBaseline => {
-                        format!("{label}: no run stayed up at the least noise")
-                    }
-                };
-                let _ = writeln!(t, "{line}.");
-            }
-            t.push('\n');
+        _ => {
+            let _ = writeln!(t, "\nLESO error: the {name} has no observer.");
         }
     }
-    t
+}
+
+/// Where `label` (an AICE) doubles along the noise `axis`, as `d` says.
+fn doubling(label: &str, d: Doubling, axis: Axis) -> String {
+    match d {
+        Doubling::At { noise, baseline } => format!(
+            "{label} doubles at {} ≈ {} {} (from {} N at the least noise; linear between levels)",
+            axis.name(),
+            sig(noise),
+            axis.unit(),
+            sig(baseline)
+        ),
+        Doubling::Never {
+            max_ratio,
+            baseline,
+        } => format!(
+            "{label} does not double within the levels run (at most x{} of {} N)",
+            sig(max_ratio),
+            sig(baseline)
+        ),
+        Doubling::FallsFirst { noise } => format!(
+            "{label}: every run fell at {} = {} before it doubled",
+            axis.name(),
+            sig(noise)
+        ),
+        Doubling::NoBaseline => {
+            format!("{label}: no run stayed up at the least noise")
+        }
+    }
 }
 
 /// Writes every result file into `out` and returns their paths.
