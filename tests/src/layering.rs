@@ -5,6 +5,7 @@
 //! | `common-pure`: `common` names no iceoryx2, no MCAP and no clock | its manifest has no `iceoryx2`, `mcap`, `runtime` (the clock), `nix` or `libc` dependency; its code has no `iceoryx2::`, `mcap::`, `Instant`, `SystemTime`, `UNIX_EPOCH`, `now_ns` or `clock_gettime` |
 //! | `iceoryx2-in-link-only`: only `link` names iceoryx2 | no other manifest depends on `iceoryx2`; no other code has `iceoryx2::` or `use iceoryx2` |
 //! | `mcap-in-record-only`: only `record` touches MCAP (writing and reading) | only `record`'s manifest depends on `mcap`, except the monitor's `[dev-dependencies]` (its tests fabricate damaged and foreign files); no code outside `record/src`, `record/benches` and `monitor/tests` has `mcap::` |
+//! | `plotters-in-charts-only`: only `charts` draws | no manifest but `charts`' depends on `plotters`; no code outside `charts/` has `plotters::` or `use plotters` |
 //! | `observe-pure`: `observe` names no process, no clock and no plot | its manifest depends on none of `plotters`, `iceoryx2`, `indicatif`, `pendulum-supervise`, `pendulum-charts`, `pendulum-lab`; its code, each file up to its first `#[cfg(test)]` line (the tests may use clocks and temporary directories), has no `std::process::Command`, `Command::new`, `Instant::now`, `SystemTime::now`, `now_ns(` or `plotters::`; its `tests/` and `benches/` are not checked |
 //! | `tools-not-supervise`: the layers point one way, knobs, record < observe < supervise, charts < lab, and the tools do not use supervise | no manifest of `knobs`, `record`, `observe`, `supervise`, `charts` or `lab` depends on one of a higher layer (`knobs`, `record`: 0; `observe`: 1; `supervise`, `charts`: 2; `lab`: 3), and neither `lab` nor `charts` depends on `pendulum-supervise` (any section) |
 //! | `no-dependency-on-monitor`: the monitor is a binary, nothing builds on it | no manifest depends on the package `monitor`; `monitor/` has no `src/lib.rs` and its manifest no `[lib]` |
@@ -43,7 +44,7 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Violation {
     /// Which rule: `common-pure`, `iceoryx2-in-link-only`, `mcap-in-record-only`,
-    /// `observe-pure`, `tools-not-supervise`, `no-dependency-on-monitor`, `no-import-cycle`,
+    /// `plotters-in-charts-only`, `observe-pure`, `tools-not-supervise`, `no-dependency-on-monitor`, `no-import-cycle`,
     /// `processes-independent`.
     pub rule: &'static str,
     /// Where and what.
@@ -630,6 +631,17 @@ fn mcap_in_record_only(c: &Crate, out: &mut Found) {
     }
 }
 
+/// `plotters-in-charts-only`.
+fn plotters_in_charts_only(c: &Crate, out: &mut Found) {
+    if c.is("charts") {
+        return;
+    }
+    c.banned_dependencies("plotters-in-charts-only", &["plotters"], out);
+    for hit in find(&c.files, c.root, &["plotters::", "use plotters"], false) {
+        out.push(("plotters-in-charts-only", hit));
+    }
+}
+
 /// `observe-pure`.
 fn observe_pure(c: &Crate, out: &mut Found) {
     if !c.is("observe") {
@@ -745,6 +757,7 @@ pub fn check(root: &Path) -> Result<Vec<Violation>, String> {
         common_pure(&c, &mut found);
         iceoryx2_in_link_only(&c, &mut found);
         mcap_in_record_only(&c, &mut found);
+        plotters_in_charts_only(&c, &mut found);
         observe_pure(&c, &mut found);
         tools_not_supervise(&c, &dir_of, &mut found);
         no_dependency_on_monitor(&c, &mut found);

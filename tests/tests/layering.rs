@@ -1,5 +1,6 @@
 //! The workspace keeps its layering (`hil_tests::layering`): common is pure, only link names
-//! iceoryx2, only record touches MCAP, observe names no process, clock or plot, the monitor's
+//! iceoryx2, only record touches MCAP, only charts names plotters, observe names no process,
+//! clock or plot, the monitor's
 //! crates point one way and the tools do not use supervise, nothing depends on the monitor
 //! binary, no crate's modules use each other in a circle, and plant-proc and controller-proc do
 //! not depend on each other. The checker is also run on a planted workspace that breaks every
@@ -155,13 +156,17 @@ const PLANTED: &[(&str, &str)] = &[
          [dev-dependencies]\nmonitor = { path = \"../monitor\" }\n",
     ),
     ("supervise/src/lib.rs", ""),
-    // charts: on supervise; a `mod` declaration and a use of the parent are not a cycle.
+    // charts: on supervise; a `mod` declaration and a use of the parent are not a cycle;
+    // plotters in its manifest and code is allowed.
     (
         "charts/Cargo.toml",
-        "[package]\nname = \"pendulum-charts\"\n\
+        "[package]\nname = \"pendulum-charts\"\n[dependencies]\nplotters = \"0.3\"\n\
          [dev-dependencies]\npendulum-supervise = { path = \"../supervise\" }\n",
     ),
-    ("charts/src/lib.rs", "mod plot;\n"),
+    (
+        "charts/src/lib.rs",
+        "mod plot;\nuse plotters::prelude::*;\n",
+    ),
     (
         "charts/src/plot/mod.rs",
         "mod marks;\nuse self::marks::Mark;\npub struct Figure;\n",
@@ -181,6 +186,11 @@ const PLANTED: &[(&str, &str)] = &[
         "mod linearize;\nmod paper;\nmod sweep;\nmod tune;\n",
     ),
     ("lab/src/paper.rs", "pub fn run() { crate::tune::go(); }\n"),
+    // lab drawing a chart itself again (plotters in its docs does not count).
+    (
+        "lab/src/figures.rs",
+        "//! Drawn with plotters::prelude.\nuse plotters::prelude::*;\n",
+    ),
     (
         "lab/src/tune.rs",
         "use crate::linearize::poles;\npub fn go() { poles() }\n",
@@ -244,6 +254,18 @@ const EXPECTED: &[(&str, &str)] = &[
     (
         "observe-pure",
         "pendulum-observe [dev-dependencies] depends on pendulum-supervise",
+    ),
+    (
+        "plotters-in-charts-only",
+        "lab/src/figures.rs:2: 'plotters::'",
+    ),
+    (
+        "plotters-in-charts-only",
+        "pendulum-observe [dependencies] depends on plotters",
+    ),
+    (
+        "plotters-in-charts-only",
+        "observe/src/timing.rs:5: 'plotters::'",
     ),
     ("observe-pure", "observe/src/timing.rs:2: 'Instant::now'"),
     (
@@ -347,13 +369,15 @@ fn the_layering_checker_finds_planted_violations() {
         "{v:#?}"
     );
     // Allowed: iceoryx2 in link; MCAP in record (its code, benches and manifest) and in the
-    // monitor's tests and dev-dependencies; names in comments and strings.
+    // monitor's tests and dev-dependencies; plotters in charts; names in comments and strings.
     for allowed in [
         "link/src",
         "record/",
         "pendulum-record [dependencies] depends on mcap",
         "monitor/tests",
         "monitor [dev-dependencies]",
+        "charts/src",
+        "pendulum-charts [dependencies] depends on plotters",
         "plant-proc/src",
     ] {
         assert!(
@@ -364,9 +388,10 @@ fn the_layering_checker_finds_planted_violations() {
     // observe's clock in a doc, in a string over lines and in its tests does not count.
     let timing: Vec<&str> = v
         .iter()
+        .filter(|x| x.rule == "observe-pure")
         .filter_map(|x| x.detail.strip_prefix("observe/src/timing.rs:"))
         .filter_map(|d| d.split(':').next())
         .collect();
     assert_eq!(timing, ["2", "3", "4", "5", "8"], "{v:#?}");
-    assert_eq!(v.len(), 27, "{v:#?}");
+    assert_eq!(v.len(), 30, "{v:#?}");
 }
