@@ -3,15 +3,24 @@
 //! for a result (the colour bar of a heat map, the sweep's summary), [`tidy`] for an axis value
 //! (a heat map's levels).
 
+/// The power of ten of `v`'s leading digit, or how `v` is written if it has none: `-` when it
+/// is not a number, `0` when it is 0.
+fn decade(v: f64) -> Result<f64, String> {
+    if !v.is_finite() {
+        Err("-".into())
+    } else if v == 0.0 {
+        Err("0".into())
+    } else {
+        Ok(v.abs().log10().floor())
+    }
+}
+
 /// A number with four significant digits, for reading.
 pub fn sig(v: f64) -> String {
-    if !v.is_finite() {
-        return "-".into();
-    }
-    if v == 0.0 {
-        return "0".into();
-    }
-    let e = v.abs().log10().floor();
+    let e = match decade(v) {
+        Ok(e) => e,
+        Err(written) => return written,
+    };
     if (-3.0..5.0).contains(&e) {
         let decimals = (3.0 - e).max(0.0) as usize;
         format!("{v:.decimals$}")
@@ -23,13 +32,10 @@ pub fn sig(v: f64) -> String {
 /// A value with at most six significant digits and no trailing zeros, for
 /// axis values (0.0015, 10, 2e-5).
 pub fn tidy(v: f64) -> String {
-    if !v.is_finite() {
-        return "-".into();
-    }
-    if v == 0.0 {
-        return "0".into();
-    }
-    let e = v.abs().log10().floor();
+    let e = match decade(v) {
+        Ok(e) => e,
+        Err(written) => return written,
+    };
     if !(-4.0..6.0).contains(&e) {
         let t = format!("{v:.5e}");
         let (m, x) = t.split_once('e').unwrap_or((&t, "0"));
@@ -88,5 +94,29 @@ mod tests {
         assert_eq!(duration_label(12.5), "12.5 us");
         assert_eq!(duration_label(0.1), "100 ns");
         assert_eq!(duration_label(2500.0), "2.5 ms");
+    }
+
+    #[test]
+    fn four_significant_digits_and_tidy_axis_values() {
+        let significant = [
+            (1234.5678, "1235"),
+            (0.5, "0.5000"),
+            (1e6, "1.000e6"),
+            (0.0, "0"),
+            (f64::NAN, "-"),
+        ];
+        for (v, written) in significant {
+            assert_eq!(sig(v), written, "{v}");
+        }
+        let axis = [
+            (0.0015, "0.0015"),
+            (10.0, "10"),
+            (2e-5, "2e-5"),
+            (-0.0, "0"),
+            (f64::INFINITY, "-"),
+        ];
+        for (v, written) in axis {
+            assert_eq!(tidy(v), written, "{v}");
+        }
     }
 }

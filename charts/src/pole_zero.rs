@@ -38,6 +38,25 @@ pub struct PoleZeroMap<'a> {
     pub zeros: &'a [Roots],
 }
 
+/// Draws each of `roots` (`&[Roots]`) on `chart` as `marker`s (`Cross`, `Circle`), in the legend
+/// as "`what`: its label".
+macro_rules! roots {
+    ($chart:expr, $roots:expr, $what:literal, $marker:ident) => {
+        for roots in $roots {
+            let c = RGBColor::from(roots.color);
+            $chart
+                .draw_series(
+                    roots
+                        .at
+                        .iter()
+                        .map(move |&p| $marker::new(p, 6, c.stroke_width(2))),
+                )?
+                .label(format!("{}: {}", $what, roots.label))
+                .legend(move |(x, y)| $marker::new((x + 10, y), 5, c.stroke_width(2)));
+        }
+    };
+}
+
 /// Draws `map` into the PNG `path`: both axes from -r to r, r 15 % beyond the largest |re| or
 /// |im| (at least 1, at most 10^4), the legend at the upper left.
 pub fn plot_pole_zero(path: &Path, map: &PoleZeroMap) -> Result<()> {
@@ -67,30 +86,8 @@ pub fn plot_pole_zero(path: &Path, map: &PoleZeroMap) -> Result<()> {
         vec![(0.0, -r), (0.0, r)],
         BLACK.stroke_width(1),
     )))?;
-    for poles in map.poles {
-        let c = RGBColor::from(poles.color);
-        chart
-            .draw_series(
-                poles
-                    .at
-                    .iter()
-                    .map(move |&p| Cross::new(p, 6, c.stroke_width(2))),
-            )?
-            .label(format!("poles: {}", poles.label))
-            .legend(move |(x, y)| Cross::new((x + 10, y), 5, c.stroke_width(2)));
-    }
-    for zeros in map.zeros {
-        let c = RGBColor::from(zeros.color);
-        chart
-            .draw_series(
-                zeros
-                    .at
-                    .iter()
-                    .map(move |&z| Circle::new(z, 6, c.stroke_width(2))),
-            )?
-            .label(format!("zeros: {}", zeros.label))
-            .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.stroke_width(2)));
-    }
+    roots!(chart, map.poles, "poles", Cross);
+    roots!(chart, map.zeros, "zeros", Circle);
     style::legend(&mut chart, TEXT.legend, SeriesLabelPosition::UpperLeft)?;
     root.present()?;
     Ok(())
