@@ -603,15 +603,23 @@ fn common_pure(c: &Crate, out: &mut Found) {
     }
 }
 
-/// `iceoryx2-in-link-only`.
-fn iceoryx2_in_link_only(c: &Crate, out: &mut Found) {
-    if c.is("link") {
+/// A rule that only the crate `owner` names `package`: no other manifest depends on it, and no
+/// other crate's code has `package::` or `use package`.
+fn only_in(c: &Crate, rule: &'static str, owner: &str, package: &str, out: &mut Found) {
+    if c.is(owner) {
         return;
     }
-    c.banned_dependencies("iceoryx2-in-link-only", &["iceoryx2"], out);
-    for hit in find(&c.files, c.root, &["iceoryx2::", "use iceoryx2"], false) {
-        out.push(("iceoryx2-in-link-only", hit));
+    c.banned_dependencies(rule, &[package], out);
+    let needles = [format!("{package}::"), format!("use {package}")];
+    let needles: Vec<&str> = needles.iter().map(String::as_str).collect();
+    for hit in find(&c.files, c.root, &needles, false) {
+        out.push((rule, hit));
     }
+}
+
+/// `iceoryx2-in-link-only`.
+fn iceoryx2_in_link_only(c: &Crate, out: &mut Found) {
+    only_in(c, "iceoryx2-in-link-only", "link", "iceoryx2", out);
 }
 
 /// `mcap-in-record-only`.
@@ -633,13 +641,7 @@ fn mcap_in_record_only(c: &Crate, out: &mut Found) {
 
 /// `plotters-in-charts-only`.
 fn plotters_in_charts_only(c: &Crate, out: &mut Found) {
-    if c.is("charts") {
-        return;
-    }
-    c.banned_dependencies("plotters-in-charts-only", &["plotters"], out);
-    for hit in find(&c.files, c.root, &["plotters::", "use plotters"], false) {
-        out.push(("plotters-in-charts-only", hit));
-    }
+    only_in(c, "plotters-in-charts-only", "charts", "plotters", out);
 }
 
 /// `observe-pure`.
