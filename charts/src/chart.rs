@@ -1,5 +1,5 @@
-//! The two charts every figure of the monitor is drawn as, on any `plotters` backend (a path
-//! ending in `.svg` gets an SVG file, any other a PNG):
+//! The two charts `monitor plot` and the paper's figures are drawn as, on any `plotters`
+//! backend (a path ending in `.svg` gets an SVG file, any other a PNG):
 //!
 //! * a time series ([`plot`]): curves against plant time, with marks at instants (vertical
 //!   lines with a label, a safety trip say) and over spans of time (shaded, a stall say), and a

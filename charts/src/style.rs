@@ -17,21 +17,23 @@ impl From<Rgb> for RGBColor {
     }
 }
 
+// The palette: black, and matplotlib's "tab10" colours by name.
+
 /// Black: a true value, a reference line.
 pub const BLACK: Rgb = Rgb(0, 0, 0);
-/// The palette's curves, in its order (matplotlib's "tab10").
+/// tab10's first colour.
 pub const BLUE: Rgb = Rgb(31, 119, 180);
-/// The palette's second colour.
+/// tab10's second colour.
 pub const ORANGE: Rgb = Rgb(255, 127, 14);
-/// The palette's third colour.
+/// tab10's third colour.
 pub const GREEN: Rgb = Rgb(44, 160, 44);
-/// The palette's fourth colour.
+/// tab10's fourth colour.
 pub const RED: Rgb = Rgb(214, 39, 40);
-/// The palette's fifth colour.
+/// tab10's fifth colour.
 pub const PURPLE: Rgb = Rgb(148, 103, 189);
-/// The palette's sixth colour.
+/// tab10's sixth colour.
 pub const BROWN: Rgb = Rgb(140, 86, 75);
-/// The palette's tenth colour.
+/// tab10's tenth colour.
 pub const CYAN: Rgb = Rgb(23, 190, 207);
 /// Grey: what the others are set against (the plant alone, say).
 pub const GREY: Rgb = Rgb(120, 120, 120);

@@ -6,7 +6,8 @@
 //!
 //! Everything here runs the math of `common` in process. It may use `common`, `runtime`, `knobs`
 //! and `charts`; it does not use `supervise` (the sweep's lockstep check starts the `monitor`
-//! binary as a separate process).
+//! binary as a separate process). Its charts (the paper's figures, the tuner's convergence, the
+//! pole-zero map, the sweep's heat maps) are drawn by `charts`: here is only what they show.
 
 pub mod command;
 pub mod figures;
