@@ -5,6 +5,7 @@
 //! | `common-pure`: `common` names no iceoryx2, no MCAP and no clock | its manifest has no `iceoryx2`, `mcap`, `runtime` (the clock), `nix` or `libc` dependency; its code has no `iceoryx2::`, `mcap::`, `Instant`, `SystemTime`, `UNIX_EPOCH`, `now_ns` or `clock_gettime` |
 //! | `iceoryx2-in-link-only`: only `link` names iceoryx2 | no other manifest depends on `iceoryx2`; no other code has `iceoryx2::` or `use iceoryx2` |
 //! | `mcap-in-record-only`: only `record` touches MCAP (writing and reading) | only `record`'s manifest depends on `mcap`, except the monitor's `[dev-dependencies]` (its tests fabricate damaged and foreign files); no code outside `record/src`, `record/benches` and `monitor/tests` has `mcap::` |
+//! | `plotters-in-charts-only`: only `charts` draws | no manifest but `charts`' depends on `plotters`; no code outside `charts/` has `plotters::` or `use plotters` |
 //! | `observe-pure`: `observe` names no process, no clock and no plot | its manifest depends on none of `plotters`, `iceoryx2`, `indicatif`, `pendulum-supervise`, `pendulum-charts`, `pendulum-lab`; its code, each file up to its first `#[cfg(test)]` line (the tests may use clocks and temporary directories), has no `std::process::Command`, `Command::new`, `Instant::now`, `SystemTime::now`, `now_ns(` or `plotters::`; its `tests/` and `benches/` are not checked |
 //! | `tools-not-supervise`: the layers point one way, knobs, record < observe < supervise, charts < lab, and the tools do not use supervise | no manifest of `knobs`, `record`, `observe`, `supervise`, `charts` or `lab` depends on one of a higher layer (`knobs`, `record`: 0; `observe`: 1; `supervise`, `charts`: 2; `lab`: 3), and neither `lab` nor `charts` depends on `pendulum-supervise` (any section) |
 //! | `no-dependency-on-monitor`: the monitor is a binary, nothing builds on it | no manifest depends on the package `monitor`; `monitor/` has no `src/lib.rs` and its manifest no `[lib]` |
@@ -43,7 +44,7 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Violation {
     /// Which rule: `common-pure`, `iceoryx2-in-link-only`, `mcap-in-record-only`,
-    /// `observe-pure`, `tools-not-supervise`, `no-dependency-on-monitor`, `no-import-cycle`,
+    /// `plotters-in-charts-only`, `observe-pure`, `tools-not-supervise`, `no-dependency-on-monitor`, `no-import-cycle`,
     /// `processes-independent`.
     pub rule: &'static str,
     /// Where and what.
@@ -602,15 +603,23 @@ fn common_pure(c: &Crate, out: &mut Found) {
     }
 }
 
-/// `iceoryx2-in-link-only`.
-fn iceoryx2_in_link_only(c: &Crate, out: &mut Found) {
-    if c.is("link") {
+/// A rule that only the crate `owner` names `package`: no other manifest depends on it, and no
+/// other crate's code has `package::` or `use package`.
+fn only_in(c: &Crate, rule: &'static str, owner: &str, package: &str, out: &mut Found) {
+    if c.is(owner) {
         return;
     }
-    c.banned_dependencies("iceoryx2-in-link-only", &["iceoryx2"], out);
-    for hit in find(&c.files, c.root, &["iceoryx2::", "use iceoryx2"], false) {
-        out.push(("iceoryx2-in-link-only", hit));
+    c.banned_dependencies(rule, &[package], out);
+    let needles = [format!("{package}::"), format!("use {package}")];
+    let needles: Vec<&str> = needles.iter().map(String::as_str).collect();
+    for hit in find(&c.files, c.root, &needles, false) {
+        out.push((rule, hit));
     }
+}
+
+/// `iceoryx2-in-link-only`.
+fn iceoryx2_in_link_only(c: &Crate, out: &mut Found) {
+    only_in(c, "iceoryx2-in-link-only", "link", "iceoryx2", out);
 }
 
 /// `mcap-in-record-only`.
@@ -628,6 +637,11 @@ fn mcap_in_record_only(c: &Crate, out: &mut Found) {
     for hit in find(&outside, c.root, &["mcap::"], false) {
         out.push(("mcap-in-record-only", hit));
     }
+}
+
+/// `plotters-in-charts-only`.
+fn plotters_in_charts_only(c: &Crate, out: &mut Found) {
+    only_in(c, "plotters-in-charts-only", "charts", "plotters", out);
 }
 
 /// `observe-pure`.
@@ -745,6 +759,7 @@ pub fn check(root: &Path) -> Result<Vec<Violation>, String> {
         common_pure(&c, &mut found);
         iceoryx2_in_link_only(&c, &mut found);
         mcap_in_record_only(&c, &mut found);
+        plotters_in_charts_only(&c, &mut found);
         observe_pure(&c, &mut found);
         tools_not_supervise(&c, &dir_of, &mut found);
         no_dependency_on_monitor(&c, &mut found);
