@@ -24,6 +24,8 @@
 //! every schema and channel, then its messages; a closed file is finished and synced before the
 //! next one takes messages. The provenance record, written at the end, is in the last file.
 
+mod sync_ahead;
+
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -45,6 +47,7 @@ use super::{
     Chunks, FILE_INDEX_KEY, MESSAGE_ENCODING, RUN_METADATA_NAME, Record, RunMetadata,
     SCENARIO_ATTACHMENT, SCENARIO_MEDIA_TYPE, SCHEMA_ENCODING, SPLIT_KEY, Topic, split_path,
 };
+use sync_ahead::SyncAhead;
 
 /// Default capacity of the queue between [`Recorder::push`] and the writer thread, in records
 /// (≈ 13 s of all five links at 1 kHz).
@@ -129,100 +132,6 @@ struct WriterReport {
 }
 
 type McapWriter = mcap::Writer<BufWriter<SyncAhead>>;
-
-/// How many bytes the writer may write before [`SyncAhead`] syncs them (on its helper thread).
-const SYNC_AHEAD_EVERY: u64 = 4 << 20;
-
-/// The file under an MCAP writer, synced ahead: every [`SYNC_AHEAD_EVERY`] bytes written, a
-/// helper thread syncs the data written so far (`sync_data`) while the writer goes on. The
-/// sync that closes the file then has at most the last few megabytes left to write, not the
-/// whole run: the 30 MB of a 100 s lockstep run, written in about a second, took about 40 ms to
-/// sync when the run ended, on this project's machine. (Only starting the write-back, without
-/// the sync, is not enough: the disk's cache flush then falls on the next sync of any file, the
-/// children's stats files at the end of the run.) The file is still synced when closed, and a
-/// failed sync of the helper is reported then ([`SyncAhead::finish`]): both go through one open
-/// file, which reports a write-back error to one sync only.
-#[derive(Debug)]
-struct SyncAhead {
-    file: File,
-    /// Bytes written since the helper was last woken.
-    pending: u64,
-    /// Wakes the helper (`None` if it could not be started: nothing is synced ahead then).
-    wake: Option<SyncSender<()>>,
-    helper: Option<JoinHandle<()>>,
-    /// The helper's first failed sync.
-    failed: Arc<OnceLock<std::io::Error>>,
-}
-
-impl SyncAhead {
-    fn new(file: File) -> Self {
-        let failed = Arc::new(OnceLock::new());
-        let (wake, woken) = mpsc::sync_channel::<()>(1);
-        let helper = file.try_clone().ok().and_then(|clone| {
-            let failed = Arc::clone(&failed);
-            std::thread::Builder::new()
-                .name("mcap-sync".into())
-                .spawn(move || {
-                    while woken.recv().is_ok() {
-                        if let Err(e) = clone.sync_data() {
-                            let _ = failed.set(e);
-                        }
-                    }
-                })
-                .ok()
-        });
-        Self {
-            file,
-            pending: 0,
-            wake: helper.is_some().then_some(wake),
-            helper,
-            failed,
-        }
-    }
-
-    /// Stops the helper (after the sync it is in) and returns its first error, if any.
-    fn finish(&mut self) -> std::io::Result<()> {
-        self.wake = None;
-        if let Some(h) = self.helper.take() {
-            let _ = h.join();
-        }
-        match Arc::get_mut(&mut self.failed).and_then(OnceLock::take) {
-            Some(e) => Err(e),
-            None => Ok(()),
-        }
-    }
-}
-
-impl Write for SyncAhead {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        let n = self.file.write(buf)?;
-        self.pending += n as u64;
-        if self.pending >= SYNC_AHEAD_EVERY {
-            self.pending = 0;
-            // A helper still syncing syncs this too when it is done: no need to wait for it.
-            if let Some(w) = &self.wake {
-                let _ = w.try_send(());
-            }
-        }
-        Ok(n)
-    }
-
-    fn flush(&mut self) -> std::io::Result<()> {
-        self.file.flush()
-    }
-}
-
-impl std::io::Seek for SyncAhead {
-    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
-        self.file.seek(pos)
-    }
-}
-
-impl Drop for SyncAhead {
-    fn drop(&mut self) {
-        let _ = self.finish();
-    }
-}
 
 /// Writes `run.mcap` on a background thread; see the module docs.
 ///
