@@ -26,10 +26,10 @@
 
 mod file;
 mod rebuilder;
+mod rotation;
 mod sync_ahead;
 
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender};
@@ -41,10 +41,11 @@ use anyhow::{Context, Result, anyhow, ensure};
 use mcap::records::Metadata;
 use serde::Serialize;
 
-use super::{Chunks, FILE_INDEX_KEY, Record, RunMetadata, SPLIT_KEY, Topic, split_path};
+use super::{Chunks, Record, RunMetadata, Topic};
 pub use file::{LIBRARY, add_topics, message_header, write_options};
-use file::{McapWriter, close, open_file, start_file};
+use file::{McapWriter, close, open_file};
 pub use rebuilder::{RebuildStats, Rebuilder};
+use rotation::Rotation;
 
 /// Default capacity of the queue between [`Recorder::push`] and the writer thread, in records
 /// (≈ 13 s of all five links at 1 kHz).
@@ -244,21 +245,11 @@ impl Recorder {
             options.capacity > 0,
             "recorder queue capacity must be at least 1"
         );
-        let rotation = options.split.map(|every| Rotation {
-            base: path.to_owned(),
-            every_ns: u64::try_from(every.as_nanos()).unwrap_or(u64::MAX).max(1),
-            next_ns: u64::try_from(every.as_nanos()).unwrap_or(u64::MAX).max(1),
-            index: 0,
-            meta: meta.clone(),
-            scenario: scenario_toml.to_owned(),
-            chunks: options.chunks,
-        });
+        let rotation = options
+            .split
+            .map(|every| Rotation::new(path, every, meta.clone(), scenario_toml, options.chunks));
         let (file_path, (writer, channels)) = match &rotation {
-            Some(r) => {
-                let first = split_path(path, 0);
-                let opened = open_split_file(&first, r.file_meta(), scenario_toml, r.chunks)?;
-                (first, opened)
-            }
+            Some(r) => (r.path(), r.open()?),
             None => (
                 path.to_owned(),
                 open_file(path, meta, scenario_toml, options.chunks)?,
@@ -416,62 +407,6 @@ impl Drop for Recorder {
     }
 }
 
-/// [`open_file`] for a split file, whose name the recorder makes up: it is written as
-/// `NAME.tmp` and renamed once its preamble is on disk, so that a split file that exists always
-/// says what it is (its header, run metadata, scenario and channels), even when the monitor
-/// dies while opening it. A kill in that moment leaves only the `.tmp` file, which holds no
-/// message (and which `monitor run --force` removes with the rest).
-fn open_split_file(
-    path: &Path,
-    meta: RunMetadata,
-    scenario_toml: &str,
-    chunks: Chunks,
-) -> Result<(McapWriter, [u16; Topic::ALL.len()])> {
-    let tmp = runtime::tmp_path(path);
-    let file = File::create(&tmp).with_context(|| format!("creating {}", path.display()))?;
-    let started = start_file(file, meta, scenario_toml, chunks)
-        .with_context(|| format!("writing {}", path.display()))
-        .and_then(|opened| {
-            std::fs::rename(&tmp, path)
-                .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
-            Ok(opened)
-        });
-    if started.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    started
-}
-
-/// Where a split recording is: the next file's index and when it starts.
-struct Rotation {
-    /// The unsplit name (`DIR/run.mcap`).
-    base: PathBuf,
-    /// The period [ns of plant time].
-    every_ns: u64,
-    /// Plant time at which the next file starts [ns].
-    next_ns: u64,
-    /// Index of the file being written.
-    index: u32,
-    /// The run metadata, without the file index.
-    meta: RunMetadata,
-    scenario: String,
-    /// Every file's chunk compression.
-    chunks: Chunks,
-}
-
-impl Rotation {
-    /// The run metadata of the file being written.
-    fn file_meta(&self) -> RunMetadata {
-        let mut meta = self.meta.clone();
-        meta.insert(FILE_INDEX_KEY.to_owned(), self.index.to_string());
-        meta.insert(
-            SPLIT_KEY.to_owned(),
-            (self.every_ns as f64 * 1e-9).to_string(),
-        );
-        meta
-    }
-}
-
 /// The file being written (`None` only after a rotation failed to open the next one).
 fn open_writer(writer: &mut Option<McapWriter>) -> Result<&mut McapWriter> {
     writer
@@ -527,7 +462,7 @@ impl WriterThread {
         Ok(WriterReport {
             counts: self.counts,
             bytes: self.closed_bytes + bytes,
-            files: self.rotation.as_ref().map_or(1, |r| r.index + 1),
+            files: self.rotation.as_ref().map_or(1, Rotation::files),
         })
     }
 
@@ -537,14 +472,12 @@ impl WriterThread {
         let Record::Truth(truth, _) = record else {
             return Ok(());
         };
-        let Some(r) = self.rotation.as_mut().filter(|r| truth.t_ns >= r.next_ns) else {
+        let Some(r) = self.rotation.as_mut() else {
             return Ok(());
         };
-        r.index += 1;
-        r.next_ns = (truth.t_ns / r.every_ns)
-            .saturating_add(1)
-            .saturating_mul(r.every_ns);
-        let (path, meta) = (split_path(&r.base, r.index), r.file_meta());
+        if !r.advance(truth.t_ns) {
+            return Ok(());
+        }
         // The old file is finished and synced before the next one exists: a crash at any
         // moment leaves at most one unfinished file, the last.
         if let Some(mut old) = self.writer.take() {
@@ -555,8 +488,8 @@ impl WriterThread {
             self.closed_bytes +=
                 closed.with_context(|| format!("closing {}", self.path.display()))?;
         }
-        self.path = path;
-        let (writer, channels) = open_split_file(&self.path, meta, &r.scenario, r.chunks)?;
+        self.path = r.path();
+        let (writer, channels) = r.open()?;
         self.writer = Some(writer);
         self.channels = channels;
         Ok(())
@@ -616,90 +549,8 @@ impl WriterThread {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_data::{SCENARIO, meta, push_all, records, same_bits, scratch_dir};
-    use crate::{Item, ReadError, read_counts, read_metadata, read_records, read_scenario, scan};
-
-    #[test]
-    fn a_split_recording_rotates_on_plant_time_and_loses_nothing() {
-        let dir = scratch_dir("split");
-        let base = dir.join("run.mcap");
-        // 250 ticks of 1 ms, split every 100 ms: ticks 0-99, 100-199, 200-249.
-        let written = records(250, 0);
-        let mut rec = Recorder::create_split(
-            &base,
-            meta(),
-            SCENARIO,
-            WhenFull::Wait,
-            Duration::from_millis(100),
-        )
-        .unwrap();
-        push_all(&mut rec, &written);
-        rec.metadata(PROVENANCE_METADATA_NAME, meta());
-        let stats = rec.finish().unwrap();
-        assert_eq!(stats.files, 3);
-        assert_eq!(stats.total_messages(), 1250);
-        assert!(!base.exists());
-        let files = crate::split_files(&dir);
-        assert_eq!(
-            files,
-            (0..3).map(|i| split_path(&base, i)).collect::<Vec<_>>()
-        );
-        let bytes: u64 = files
-            .iter()
-            .map(|f| std::fs::metadata(f).unwrap().len())
-            .sum();
-        assert_eq!(stats.bytes, bytes);
-        let mut back = Vec::new();
-        for (i, f) in files.iter().enumerate() {
-            let mut m = read_metadata(f).unwrap();
-            assert_eq!(m.remove(FILE_INDEX_KEY), Some(i.to_string()));
-            assert_eq!(m.remove(SPLIT_KEY).as_deref(), Some("0.1"));
-            assert_eq!(m, meta());
-            assert_eq!(read_scenario(f).unwrap(), SCENARIO);
-            let has_provenance = crate::read_metadata_named(f, PROVENANCE_METADATA_NAME);
-            assert_eq!(has_provenance.is_ok(), i == 2, "{}", f.display());
-            let records = read_records(f).unwrap();
-            // Each file starts with the truth of its first tick; the records received before it
-            // (that tick's measurement, command, telemetry) are in the file before.
-            let truth: Vec<u64> = records
-                .iter()
-                .filter(|r| r.topic() == Topic::Truth)
-                .map(Record::seq)
-                .collect();
-            let first = 100 * i as u64;
-            assert_eq!(truth, (first..(first + 100).min(250)).collect::<Vec<_>>());
-            back.extend(records);
-        }
-        assert_eq!(back.len(), written.len());
-        assert!(back.iter().zip(&written).all(|(a, b)| same_bits(a, b)));
-        std::fs::remove_dir_all(dir).unwrap();
-    }
-
-    #[test]
-    fn a_split_file_that_exists_already_names_its_channels() {
-        // What a monitor killed right after opening a (split) file leaves: no `.tmp`, and
-        // a file whose preamble is on disk, so that `monitor recover` rebuilds a recording.
-        let dir = scratch_dir("preamble");
-        let path = dir.join("run-002.mcap");
-        let (writer, _) = open_split_file(&path, meta(), SCENARIO, Chunks::Zstd).unwrap();
-        assert!(!runtime::tmp_path(&path).exists());
-        let mut topics = Vec::new();
-        let end = scan(&path, |item| {
-            if let Item::Channel(c) = item {
-                topics.push(c.topic.clone());
-            }
-        })
-        .unwrap();
-        assert!(!end.finished);
-        assert_eq!(topics, Topic::ALL.map(|t| t.name().to_owned()));
-        drop(writer);
-        let names: Vec<_> = std::fs::read_dir(&dir)
-            .unwrap()
-            .map(|e| e.unwrap().file_name())
-            .collect();
-        assert_eq!(names, ["run-002.mcap"]);
-        std::fs::remove_dir_all(dir).unwrap();
-    }
+    use crate::test_data::{SCENARIO, meta, push_all, records, scratch_dir};
+    use crate::{Item, ReadError, read_counts, read_records, scan};
 
     #[test]
     fn full_queue_counts_drops() {
