@@ -10,11 +10,11 @@ use anyhow::{Context, Result};
 use super::file::{McapWriter, start_file};
 use crate::{Chunks, FILE_INDEX_KEY, RunMetadata, SPLIT_KEY, Topic, split_path};
 
-/// [`open_file`](super::file::open_file) for a split file, whose name the recorder makes up: it is written as
-/// `NAME.tmp` and renamed once its preamble is on disk, so that a split file that exists always
-/// says what it is (its header, run metadata, scenario and channels), even when the monitor
-/// dies while opening it. A kill in that moment leaves only the `.tmp` file, which holds no
-/// message (and which `monitor run --force` removes with the rest).
+/// [`open_file`](super::file::open_file) for a split file, whose name the recorder makes up: it
+/// is written as `NAME.tmp` and renamed once its preamble is on disk, so that a split file that
+/// exists always says what it is (its header, run metadata, scenario and channels), even when
+/// the monitor dies while opening it. A kill in that moment leaves only the `.tmp` file, which
+/// holds no message (and which `monitor run --force` removes with the rest).
 pub(super) fn open_split_file(
     path: &Path,
     meta: RunMetadata,
