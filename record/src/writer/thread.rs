@@ -214,7 +214,7 @@ impl WriterThread {
 mod tests {
     use super::*;
     use crate::test_data::{SCENARIO, meta, push_all, records, scratch_dir};
-    use crate::writer::Options;
+    use crate::writer::recorder::Options;
     use crate::{Chunks, Item, ReadError, Recorder, WhenFull, read_records, scan};
 
     #[test]
