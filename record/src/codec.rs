@@ -677,7 +677,7 @@ pub fn schema_fields(text: &str) -> Vec<String> {
 mod tests {
     use super::*;
     use crate::Topic;
-    use crate::test_data::{command, event, records};
+    use crate::test_data::{command, event, legacy_event_bytes, records};
 
     #[test]
     fn schema_text_lists_fields_in_wire_order_with_units() {
@@ -761,14 +761,7 @@ mod tests {
     fn legacy_events_still_decode() {
         // The layout of files written before the string text: 96 NUL-padded bytes.
         let e = event(3);
-        let mut b = CDR_LE_HEADER.to_vec();
-        for v in [e.seq, e.t_ns, e.stamp_ns] {
-            b.extend_from_slice(&v.to_le_bytes());
-        }
-        b.extend_from_slice(&e.kind.to_le_bytes());
-        b.extend_from_slice(&e.code.to_le_bytes());
-        b.extend_from_slice(&e.value.to_le_bytes());
-        b.extend_from_slice(&e.text);
+        let b = legacy_event_bytes(&e);
         assert_eq!(decode_event_legacy(&b).unwrap(), e);
         assert!(decode::<RunEvent>(&b).is_err());
         assert_eq!(legacy_event_fields().last().unwrap(), "uint8[96] text");

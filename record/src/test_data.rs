@@ -1,10 +1,17 @@
 //! Records and files for the recording module's tests.
 
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
 
 use link::{ForceCommand, Measurement, NO_COMMAND, PlantTruth, RunEvent, RunEventKind, Telemetry};
+use mcap::records::MessageHeader;
 
-use super::{Record, Recorder, RunMetadata};
+use super::{
+    CDR_LE_HEADER, MESSAGE_ENCODING, Record, Recorder, RunMetadata, SCHEMA_ENCODING, Topic,
+    WhenFull,
+};
 
 /// A fresh, empty directory for one test.
 pub(crate) fn scratch_dir(name: &str) -> PathBuf {
@@ -160,4 +167,90 @@ pub(crate) fn push_all(rec: &mut Recorder, records: &[Record]) {
         // The default queue is far larger than these tests; a drop is a bug here.
         assert!(rec.push(*r), "record dropped");
     }
+}
+
+/// A finished recording of `n` ticks of every topic, and its records.
+pub(crate) fn recording(dir: &Path, n: u64) -> (PathBuf, Vec<Record>) {
+    let path = dir.join("run.mcap");
+    let written = records(n, 0);
+    let mut rec = Recorder::create(&path, meta(), SCENARIO, WhenFull::Wait).unwrap();
+    push_all(&mut rec, &written);
+    rec.finish().unwrap();
+    (path, written)
+}
+
+/// A copy of `path`, called `name` (beside it), with bit `bit` of byte `at` flipped.
+pub(crate) fn flipped(path: &Path, at: u64, bit: u8, name: &str) -> PathBuf {
+    let mut bytes = std::fs::read(path).unwrap();
+    bytes[at as usize] ^= 1 << bit;
+    let out = path.with_file_name(name);
+    std::fs::write(&out, bytes).unwrap();
+    out
+}
+
+/// Writes an MCAP file with the given channels: `(topic, schema name, schema text)`.
+pub(crate) fn foreign(path: &Path, channels: &[(&str, &str, &str)]) {
+    foreign_with(path, channels, mcap::WriteOptions::new());
+}
+
+/// [`foreign`] with the `mcap` writer's `options`.
+pub(crate) fn foreign_with(
+    path: &Path,
+    channels: &[(&str, &str, &str)],
+    options: mcap::WriteOptions,
+) {
+    let mut w = options
+        .create(BufWriter::new(File::create(path).unwrap()))
+        .unwrap();
+    for (i, (topic, schema, text)) in channels.iter().enumerate() {
+        let s = w
+            .add_schema(schema, SCHEMA_ENCODING, text.as_bytes())
+            .unwrap();
+        let c = w
+            .add_channel(s, topic, MESSAGE_ENCODING, &BTreeMap::new())
+            .unwrap();
+        let header = MessageHeader {
+            channel_id: c,
+            sequence: 0,
+            log_time: i as u64,
+            publish_time: i as u64,
+        };
+        let data = match Topic::from_name(topic) {
+            Some(Topic::Measurement) => crate::encode(&Measurement::default()),
+            Some(t) => {
+                let mut out = Vec::new();
+                records(1, 0)
+                    .iter()
+                    .find(|r| r.topic() == t)
+                    .unwrap()
+                    .encode_into(&mut out);
+                out
+            }
+            None => vec![0, 1, 0, 0],
+        };
+        w.write_to_known_channel(&header, &data).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+/// Every topic's name, schema name and schema text, as this build writes them.
+pub(crate) fn our_channels() -> Vec<(String, &'static str, String)> {
+    Topic::ALL
+        .iter()
+        .map(|t| (t.name().to_owned(), t.schema_name(), t.schema_text()))
+        .collect()
+}
+
+/// The CDR bytes of `e` in the layout of files written before the string text: its fields,
+/// then the 96 NUL-padded bytes of its text.
+pub(crate) fn legacy_event_bytes(e: &RunEvent) -> Vec<u8> {
+    let mut b = CDR_LE_HEADER.to_vec();
+    for v in [e.seq, e.t_ns, e.stamp_ns] {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    b.extend_from_slice(&e.kind.to_le_bytes());
+    b.extend_from_slice(&e.code.to_le_bytes());
+    b.extend_from_slice(&e.value.to_le_bytes());
+    b.extend_from_slice(&e.text);
+    b
 }

@@ -1113,29 +1113,14 @@ pub fn read_scenario(path: &Path) -> Result<String, ReadError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_data::{SCENARIO, meta, push_all, records, same_bits, scratch_dir};
-    use crate::{CdrMessage, Recorder, WhenFull};
-    use link::{Measurement, RunEvent};
+    use crate::CdrMessage;
+    use crate::test_data::{
+        SCENARIO, flipped, foreign, foreign_with, legacy_event_bytes, meta, our_channels,
+        recording, same_bits, scratch_dir,
+    };
+    use link::RunEvent;
     use mcap::records::MessageHeader;
     use std::io::BufWriter;
-
-    /// A finished recording of `n` ticks of every topic, and its records.
-    fn recording(dir: &Path, n: u64) -> (PathBuf, Vec<Record>) {
-        let path = dir.join("run.mcap");
-        let written = records(n, 0);
-        let mut rec = Recorder::create(&path, meta(), SCENARIO, WhenFull::Wait).unwrap();
-        push_all(&mut rec, &written);
-        rec.finish().unwrap();
-        (path, written)
-    }
-
-    fn flipped(path: &Path, at: u64, bit: u8, name: &str) -> PathBuf {
-        let mut bytes = std::fs::read(path).unwrap();
-        bytes[at as usize] ^= 1 << bit;
-        let out = path.with_file_name(name);
-        std::fs::write(&out, bytes).unwrap();
-        out
-    }
 
     #[test]
     fn a_finished_file_reads_back_bit_for_bit_in_order() {
@@ -1267,54 +1252,10 @@ mod tests {
         std::fs::remove_dir_all(dir).unwrap();
     }
 
-    /// Writes an MCAP file with the given channels: `(topic, schema name, schema text)`.
-    fn foreign(path: &Path, channels: &[(&str, &str, &str)]) {
-        foreign_with(path, channels, mcap::WriteOptions::new());
-    }
-
-    /// [`foreign`] with the `mcap` writer's `options`.
-    fn foreign_with(path: &Path, channels: &[(&str, &str, &str)], options: mcap::WriteOptions) {
-        let mut w = options
-            .create(BufWriter::new(File::create(path).unwrap()))
-            .unwrap();
-        for (i, (topic, schema, text)) in channels.iter().enumerate() {
-            let s = w
-                .add_schema(schema, SCHEMA_ENCODING, text.as_bytes())
-                .unwrap();
-            let c = w
-                .add_channel(s, topic, MESSAGE_ENCODING, &BTreeMap::new())
-                .unwrap();
-            let header = MessageHeader {
-                channel_id: c,
-                sequence: 0,
-                log_time: i as u64,
-                publish_time: i as u64,
-            };
-            let data = match Topic::from_name(topic) {
-                Some(Topic::Measurement) => crate::encode(&Measurement::default()),
-                Some(t) => {
-                    let mut out = Vec::new();
-                    records(1, 0)
-                        .iter()
-                        .find(|r| r.topic() == t)
-                        .unwrap()
-                        .encode_into(&mut out);
-                    out
-                }
-                None => vec![0, 1, 0, 0],
-            };
-            w.write_to_known_channel(&header, &data).unwrap();
-        }
-        w.finish().unwrap();
-    }
-
     #[test]
     fn another_programs_file_a_missing_channel_or_an_unknown_schema_is_refused() {
         let dir = scratch_dir("reader-foreign");
-        let ours: Vec<(String, &str, String)> = Topic::ALL
-            .iter()
-            .map(|t| (t.name().to_owned(), t.schema_name(), t.schema_text()))
-            .collect();
+        let ours = our_channels();
         let all: Vec<(&str, &str, &str)> = ours
             .iter()
             .map(|(a, b, c)| (a.as_str(), *b, c.as_str()))
@@ -1378,10 +1319,7 @@ mod tests {
         assert_eq!(f.unchecked(&counts), None);
         // Another writer that computes no chunk or data CRC (MCAP allows it): said, as its
         // writer's choice.
-        let ours: Vec<(String, &str, String)> = Topic::ALL
-            .iter()
-            .map(|t| (t.name().to_owned(), t.schema_name(), t.schema_text()))
-            .collect();
+        let ours = our_channels();
         let all: Vec<(&str, &str, &str)> = ours
             .iter()
             .map(|(a, b, c)| (a.as_str(), *b, c.as_str()))
@@ -1435,10 +1373,7 @@ mod tests {
     fn files_with_the_earlier_event_layout_still_read() {
         let dir = scratch_dir("reader-legacy");
         let legacy_schema = legacy_event_fields().join("\n") + "\n";
-        let mut chans: Vec<(String, &str, String)> = Topic::ALL
-            .iter()
-            .map(|t| (t.name().to_owned(), t.schema_name(), t.schema_text()))
-            .collect();
+        let mut chans = our_channels();
         chans[4].2 = legacy_schema;
         let path = dir.join("legacy.mcap");
         let mut w = mcap::Writer::new(BufWriter::new(File::create(&path).unwrap())).unwrap();
@@ -1453,14 +1388,7 @@ mod tests {
             );
         }
         let e = RunEvent::new(link::RunEventKind::Stop, "plant stopped");
-        let mut data = crate::CDR_LE_HEADER.to_vec();
-        for v in [e.seq, e.t_ns, e.stamp_ns] {
-            data.extend_from_slice(&v.to_le_bytes());
-        }
-        data.extend_from_slice(&e.kind.to_le_bytes());
-        data.extend_from_slice(&e.code.to_le_bytes());
-        data.extend_from_slice(&e.value.to_le_bytes());
-        data.extend_from_slice(&e.text);
+        let data = legacy_event_bytes(&e);
         let header = MessageHeader {
             channel_id: ids[4],
             sequence: 0,
