@@ -23,6 +23,7 @@
 //! `monitor recover`, which scans it linearly ([`scan`](super::scan)).
 
 mod error;
+mod head;
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -44,9 +45,9 @@ use super::{
 };
 pub use error::ReadError;
 use error::io_error;
-
-/// The MCAP magic, at both ends of a file.
-pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+pub use head::MAGIC;
+pub(crate) use head::open_mcap;
+use head::{header_library, le64};
 
 /// Footer record (opcode, length, 20-byte body) and the end magic [bytes].
 const FOOTER_AND_MAGIC: u64 = 9 + 20 + 8;
@@ -608,65 +609,6 @@ impl RunFile {
     }
 }
 
-fn le64(b: &[u8]) -> u64 {
-    let mut raw = [0; 8];
-    raw.copy_from_slice(&b[..8]);
-    u64::from_le_bytes(raw)
-}
-
-/// The `library` string of the header record just after the magic (bounded by `data_end`);
-/// `None` if there is none or it does not parse (a damaged header: the data section's CRC, if
-/// the file has one, tells when its records are read).
-fn header_library(file: &File, data_end: u64) -> Option<String> {
-    let mut prefix = [0; RECORD_PREFIX as usize];
-    file.read_exact_at(&mut prefix, 8).ok()?;
-    let len = le64(&prefix[1..]);
-    if prefix[0] != op::HEADER || len > MAX_RECORD_BYTES || 8 + RECORD_PREFIX + len > data_end {
-        return None;
-    }
-    let mut body = vec![0; usize::try_from(len).ok()?];
-    file.read_exact_at(&mut body, 8 + RECORD_PREFIX).ok()?;
-    let mut b = parse::Bytes::new(&body, "header");
-    let _profile = b.string().ok()?;
-    let library = b.string().ok()?;
-    b.is_empty().then_some(library)
-}
-
-/// Opens `path` and checks that it is a regular, non-empty file starting with the MCAP magic;
-/// returns it and its length.
-pub(super) fn open_mcap(path: &Path) -> Result<(File, u64), ReadError> {
-    let not = |what: String| ReadError::NotARecording {
-        path: path.to_owned(),
-        what,
-    };
-    let file = File::open(path).map_err(io_error(path, "opening"))?;
-    let meta = file
-        .metadata()
-        .map_err(io_error(path, "reading its size"))?;
-    if meta.is_dir() {
-        return Err(not("is a directory, not an MCAP file".into()));
-    }
-    if !meta.is_file() {
-        return Err(not("is not a regular file".into()));
-    }
-    let len = meta.len();
-    if len == 0 {
-        return Err(not("is empty".into()));
-    }
-    if len < 8 {
-        return Err(not(format!("has {len} bytes, fewer than an MCAP magic")));
-    }
-    let mut magic = [0; 8];
-    file.read_exact_at(&mut magic, 0)
-        .map_err(io_error(path, "reading the magic"))?;
-    if &magic != MAGIC {
-        return Err(not(format!(
-            "is not an MCAP file (it starts with {magic:02x?}, not the MCAP magic)"
-        )));
-    }
-    Ok((file, len))
-}
-
 /// The footer, checked.
 struct Footer {
     /// Its bytes (record and end magic).
@@ -1122,38 +1064,6 @@ mod tests {
         let bad = flipped(&path, m.offset + m.length - 3, 0, "meta.mcap");
         let bad_file = RunFile::open(&bad).unwrap();
         assert!(bad_file.for_each(|_| {}).is_err());
-        std::fs::remove_dir_all(dir).unwrap();
-    }
-
-    #[test]
-    fn damaged_and_foreign_files_are_clear_errors() {
-        let dir = scratch_dir("reader-bad");
-        let (path, _) = recording(&dir, 200);
-        let bytes = std::fs::read(&path).unwrap();
-        let write = |name: &str, b: &[u8]| {
-            let p = dir.join(name);
-            std::fs::write(&p, b).unwrap();
-            p
-        };
-        let msg = |p: &Path| RunFile::open(p).unwrap_err().to_string();
-        assert!(msg(&dir).contains("is a directory"));
-        assert!(msg(&write("empty.mcap", b"")).contains("is empty"));
-        assert!(msg(&write("short.mcap", b"\x89MC")).contains("fewer than an MCAP magic"));
-        let random: Vec<u8> = (0..5000_u32)
-            .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8)
-            .collect();
-        assert!(msg(&write("random.mcap", &random)).contains("is not an MCAP file"));
-        let mut magic = bytes.clone();
-        magic[0] ^= 1;
-        assert!(msg(&write("magic.mcap", &magic)).contains("is not an MCAP file"));
-        // Cut short: no footer.
-        let half = write("half.mcap", &bytes[..bytes.len() / 2]);
-        let e = msg(&half);
-        assert!(
-            e.contains("unfinished") && e.contains("monitor recover"),
-            "{e}"
-        );
-        assert!(msg(&dir.join("missing.mcap")).contains("opening"));
         std::fs::remove_dir_all(dir).unwrap();
     }
 
