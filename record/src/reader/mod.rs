@@ -6,7 +6,7 @@
 //! * the summary's CRC (pendulum-hil files always carry one; a file without it is refused, since
 //!   nothing could then vouch for its index), then every record of the summary;
 //! * the chunk index: chunks inside the data section, in order, not overlapping, each below
-//!   [`MAX_CHUNK_BYTES`];
+//!   [`MAX_CHUNK_BYTES`](crate::MAX_CHUNK_BYTES);
 //! * the five channels of a pendulum-hil recording, each with the schema this build writes (or
 //!   the earlier `RunEvent` layout, see [`codec`](super::codec)); a file of another program is
 //!   an error that lists what it has.
@@ -25,6 +25,7 @@
 mod error;
 mod footer;
 mod head;
+mod index;
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -36,9 +37,7 @@ use std::sync::{Arc, Mutex};
 use mcap::records::{self, op};
 
 use super::codec::{legacy_event_fields, schema_fields};
-use super::parse::{
-    self, BadRecord, Decoder, MAX_CHUNK_BYTES, MAX_RECORD_BYTES, RECORD_PREFIX, Scratch,
-};
+use super::parse::{self, Decoder, MAX_RECORD_BYTES, RECORD_PREFIX, Scratch};
 use super::writer::LIBRARY;
 use super::{
     MESSAGE_ENCODING, RUN_METADATA_NAME, Record, RunMetadata, SCENARIO_ATTACHMENT, SCHEMA_ENCODING,
@@ -50,6 +49,7 @@ pub use footer::MAX_SUMMARY_BYTES;
 pub use head::MAGIC;
 use head::header_library;
 pub(crate) use head::open_mcap;
+use index::{Span, Summary, spans};
 
 /// One channel of the file.
 #[derive(Debug, Clone)]
@@ -62,18 +62,6 @@ pub struct ChannelInfo {
     pub decoder: Decoder,
     /// Messages on it per the summary's statistics.
     pub stated_count: Option<u64>,
-}
-
-/// A chunk's place in the file.
-#[derive(Debug, Clone, Copy)]
-struct Span {
-    /// Offset of the chunk record.
-    offset: u64,
-    /// Length of the chunk record (opcode and length included).
-    chunk_len: u64,
-    /// End of the bytes up to the next chunk (or the `DataEnd` record): message indexes and
-    /// metadata records after the chunk are hashed by the same worker.
-    end: u64,
 }
 
 /// Messages read, per topic and in all.
@@ -138,20 +126,9 @@ impl RunFile {
         let parsed = Summary::parse(&summary).map_err(|e| index(e.0))?;
         let channels = channels(&parsed, path)?;
         let spans = spans(&parsed.chunks, data_end).map_err(|e| index(e.0))?;
-        for (offset, length) in parsed
-            .metadata
-            .iter()
-            .map(|m| (m.offset, m.length))
-            .chain(parsed.attachments.iter().map(|a| (a.offset, a.length)))
-        {
-            if offset < 8 || offset.saturating_add(length) > data_end {
-                return Err(index(format!(
-                    "a metadata or attachment index points at bytes {offset}..{}, outside the \
-                     data",
-                    offset.saturating_add(length)
-                )));
-            }
-        }
+        parsed
+            .check_record_indexes(data_end)
+            .map_err(|e| index(e.0))?;
         let library = header_library(&file, data_end);
         Ok(Self {
             path: path.to_owned(),
@@ -611,98 +588,6 @@ struct Buffers {
     file: Vec<u8>,
     /// Decompression.
     scratch: Scratch,
-}
-
-/// The records of a (CRC-checked) summary section.
-struct Summary {
-    schemas: BTreeMap<u16, (String, String, Vec<u8>)>,
-    channels: BTreeMap<u16, records::Channel>,
-    chunks: Vec<records::ChunkIndex>,
-    stats: Option<records::Statistics>,
-    metadata: Vec<records::MetadataIndex>,
-    attachments: Vec<records::AttachmentIndex>,
-}
-
-impl Summary {
-    fn parse(mut buf: &[u8]) -> Result<Self, BadRecord> {
-        let mut s = Self {
-            schemas: BTreeMap::new(),
-            channels: BTreeMap::new(),
-            chunks: Vec::new(),
-            stats: None,
-            metadata: Vec::new(),
-            attachments: Vec::new(),
-        };
-        while !buf.is_empty() {
-            let (opcode, body, rest) = parse::split_record(buf)?;
-            buf = rest;
-            // The summary's CRC matched: mcap's own parser is safe here.
-            let record = mcap::parse_record(opcode, body)
-                .map_err(|e| BadRecord(format!("a record with opcode {opcode:#04x}: {e}")))?;
-            match record {
-                records::Record::Schema { header, data } => {
-                    s.schemas
-                        .insert(header.id, (header.name, header.encoding, data.into_owned()));
-                }
-                records::Record::Channel(c) => {
-                    s.channels.insert(c.id, c);
-                }
-                records::Record::ChunkIndex(c) => s.chunks.push(c),
-                records::Record::Statistics(st) => s.stats = Some(st),
-                records::Record::MetadataIndex(m) => s.metadata.push(m),
-                records::Record::AttachmentIndex(a) => s.attachments.push(a),
-                _ => {}
-            }
-        }
-        Ok(s)
-    }
-}
-
-/// The chunks' places, checked to lie in order inside the data section.
-fn spans(chunks: &[records::ChunkIndex], data_end: u64) -> Result<Vec<Span>, BadRecord> {
-    let mut out: Vec<Span> = Vec::with_capacity(chunks.len());
-    let mut sorted: Vec<&records::ChunkIndex> = chunks.iter().collect();
-    sorted.sort_by_key(|c| c.chunk_start_offset);
-    for c in sorted {
-        let end = c.chunk_start_offset.saturating_add(c.chunk_length);
-        if c.chunk_start_offset < 8 || end > data_end || c.chunk_length < RECORD_PREFIX {
-            return Err(BadRecord(format!(
-                "a chunk index points at bytes {}..{end}, outside the data section (8..{data_end})",
-                c.chunk_start_offset
-            )));
-        }
-        if c.chunk_length > MAX_CHUNK_BYTES || c.uncompressed_size > MAX_CHUNK_BYTES {
-            return Err(BadRecord(format!(
-                "a chunk of {} bytes ({} uncompressed), above the {MAX_CHUNK_BYTES}-byte limit",
-                c.chunk_length, c.uncompressed_size
-            )));
-        }
-        if let Some(prev) = out.last_mut() {
-            if c.chunk_start_offset < prev.offset + prev.chunk_len {
-                return Err(BadRecord(format!(
-                    "chunks at bytes {} and {} overlap",
-                    prev.offset, c.chunk_start_offset
-                )));
-            }
-            prev.end = c.chunk_start_offset;
-        }
-        out.push(Span {
-            offset: c.chunk_start_offset,
-            chunk_len: c.chunk_length,
-            end: data_end,
-        });
-    }
-    // Each worker reads its chunk and what follows it; keep those reads bounded too.
-    for s in &out {
-        if s.end - s.offset > MAX_CHUNK_BYTES + MAX_RECORD_BYTES {
-            return Err(BadRecord(format!(
-                "{} bytes between the chunk at byte {} and the next, above the limit",
-                s.end - s.offset,
-                s.offset
-            )));
-        }
-    }
-    Ok(out)
 }
 
 /// The channels, each checked against this build's topics and schemas.
