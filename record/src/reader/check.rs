@@ -3,7 +3,8 @@
 
 use std::collections::BTreeMap;
 
-use super::{ReadError, RunFile};
+use super::error::ReadError;
+use super::run_file::RunFile;
 use crate::Topic;
 use crate::parse::Decoder;
 

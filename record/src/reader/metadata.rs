@@ -7,7 +7,8 @@ use std::path::Path;
 
 use mcap::records::op;
 
-use super::{ReadError, RunFile};
+use super::error::ReadError;
+use super::run_file::RunFile;
 use crate::parse::{self, MAX_RECORD_BYTES, RECORD_PREFIX};
 use crate::{RUN_METADATA_NAME, RunMetadata, SCENARIO_ATTACHMENT};
 

@@ -9,7 +9,9 @@ use std::sync::{Arc, Mutex};
 
 use mcap::records::op;
 
-use super::{Counts, ReadError, RunFile};
+use super::check::Counts;
+use super::error::ReadError;
+use super::run_file::RunFile;
 use crate::parse::{self, RECORD_PREFIX, Scratch};
 use crate::{Record, Topic};
 
