@@ -4,12 +4,18 @@
 //! |---|---|
 //! | `topic` | [`Topic`] (one link, one channel) and [`Record`] (one sample and its receive time) |
 //! | `codec` | the CDR codec and the `ros2msg` schemas, with units and named constants |
-//! | `writer` | [`Recorder`], the writer thread: **the only code of the project that writes MCAP** (also the rebuilt file of `monitor recover`), and its rotation into split files |
+//! | `writer/` | [`Recorder`], the writer thread: **the only code of the project that writes MCAP** (also the rebuilt file of `monitor recover`), and its rotation into split files; a file per idea: `recorder` ([`Recorder`], its bounded queue, [`WhenFull`]), `thread` (the writer thread), `rotation` (split files), `file` (one run's file: write options, preamble, channels, message headers), `sync_ahead` (the file synced ahead), `rebuilder` ([`Rebuilder`]) |
 //! | `mode` | [`RecordMode`] (full, decimated, timing only) and [`RecordArgs`] (`--record`, `--split`) |
-//! | `reader` | [`RunFile`]: a finished file, checked (CRCs, bounds, counts) and read on every core |
+//! | `reader/` | [`RunFile`]: a finished file, checked (CRCs, bounds, counts) and read on every core; a file per idea: `run_file` ([`RunFile`], opened and checked), `head` (the magic, the header's writer), `footer` (footer, summary CRC, `DataEnd`), `index` (the summary's records, bounded), `channels` (topics and schemas checked), `parallel` (the chunks decoded on every core), `check` ([`Counts`], data CRC and counts), `metadata` (metadata records, attachments), `error` ([`ReadError`]) |
 //! | `scan` | [`scan`]: a linear walk of a file with no usable end, for `monitor recover` |
 //! | `rebuild` | [`rebuild`]: such a file copied into a finished, indexed one (`monitor recover`) |
 //! | `parse` | record parsing that bounds every length before allocating; chunk decoding |
+//!
+//! The modules use each other one way (`a` < `b`: `b` uses `a`): `codec` < `topic` < `parse`;
+//! `topic` < `mode` < `writer` < `reader` < `scan` < `rebuild`; `parse` < `reader`. So do the
+//! files of `writer/` (`sync_ahead` < `file` < `rotation` < `thread` < `recorder`; `file` <
+//! `rebuilder`) and of `reader/` (`error` < `head` < `footer`; `index` < `channels`; all of
+//! these < `run_file` < `check` < `parallel`; `run_file` < `metadata`).
 //!
 //! # File layout
 //!
