@@ -68,17 +68,39 @@ impl RecordStats {
 /// Recorder settings beyond the public constructors' (tests shorten the flush interval and
 /// hold the writer thread back).
 pub(super) struct Options {
-    pub(super) capacity: usize,
-    pub(super) when_full: WhenFull,
-    pub(super) flush_interval: Duration,
+    capacity: usize,
+    when_full: WhenFull,
+    flush_interval: Duration,
     /// If set, the writer thread waits for a message (or hang-up) on it before reading the queue.
-    pub(super) gate: Option<Receiver<()>>,
+    gate: Option<Receiver<()>>,
     /// Records handed to the writer thread at once.
-    pub(super) batch: usize,
+    batch: usize,
     /// Rotation period in plant time, if split.
-    pub(super) split: Option<Duration>,
+    split: Option<Duration>,
     /// Chunk compression.
-    pub(super) chunks: Chunks,
+    chunks: Chunks,
+}
+
+impl Options {
+    /// A run's settings: the queue, the hand-over, the rotation and the chunks as given, the
+    /// flush interval [`FLUSH_INTERVAL`], no gate.
+    fn new(
+        capacity: usize,
+        when_full: WhenFull,
+        batch: usize,
+        split: Option<Duration>,
+        chunks: Chunks,
+    ) -> Self {
+        Self {
+            capacity,
+            when_full,
+            flush_interval: FLUSH_INTERVAL,
+            gate: None,
+            batch,
+            split,
+            chunks,
+        }
+    }
 }
 
 /// Writes `run.mcap` on a background thread; see the docs of [`writer`](super).
@@ -122,20 +144,8 @@ impl Recorder {
         capacity: usize,
         when_full: WhenFull,
     ) -> Result<Self> {
-        Self::create_with_options(
-            path,
-            meta,
-            scenario_toml,
-            Options {
-                capacity,
-                when_full,
-                flush_interval: FLUSH_INTERVAL,
-                gate: None,
-                batch: BATCH,
-                split: None,
-                chunks: Chunks::Zstd,
-            },
-        )
+        let options = Options::new(capacity, when_full, BATCH, None, Chunks::Zstd);
+        Self::create_with_options(path, meta, scenario_toml, options)
     }
 
     /// Like [`create`](Self::create), but rotating the file every `every` of plant time (see
@@ -168,23 +178,12 @@ impl Recorder {
         split: Option<Duration>,
         chunks: Chunks,
     ) -> Result<Self> {
-        Self::create_with_options(
-            path,
-            meta,
-            scenario_toml,
-            Options {
-                capacity: DEFAULT_QUEUE_CAPACITY,
-                when_full,
-                flush_interval: FLUSH_INTERVAL,
-                gate: None,
-                batch: match when_full {
-                    WhenFull::Drop => BATCH,
-                    WhenFull::Wait => WAIT_BATCH,
-                },
-                split,
-                chunks,
-            },
-        )
+        let batch = match when_full {
+            WhenFull::Drop => BATCH,
+            WhenFull::Wait => WAIT_BATCH,
+        };
+        let options = Options::new(DEFAULT_QUEUE_CAPACITY, when_full, batch, split, chunks);
+        Self::create_with_options(path, meta, scenario_toml, options)
     }
 
     pub(super) fn create_with_options(
@@ -352,26 +351,43 @@ impl Drop for Recorder {
 }
 
 #[cfg(test)]
+impl Options {
+    /// A test's options: a queue of `capacity` records, handed over one at a time, and the
+    /// writer thread held at `gate` if there is one.
+    pub(super) fn test(
+        capacity: usize,
+        when_full: WhenFull,
+        flush_interval: Duration,
+        gate: Option<Receiver<()>>,
+    ) -> Self {
+        Self {
+            flush_interval,
+            gate,
+            ..Self::new(capacity, when_full, 1, None, Chunks::Zstd)
+        }
+    }
+}
+
+#[cfg(test)]
 mod tests {
     use super::*;
     use crate::test_data::{SCENARIO, meta, push_all, records, scratch_dir};
     use crate::{read_counts, read_records};
 
+    /// A recorder of `path` with a queue of 4 records, whose writer thread waits until the
+    /// returned sender opens its gate (or hangs up).
+    fn gated(path: &Path, when_full: WhenFull) -> (Recorder, mpsc::Sender<()>) {
+        let (open, gate) = mpsc::channel();
+        let options = Options::test(4, when_full, FLUSH_INTERVAL, Some(gate));
+        let rec = Recorder::create_with_options(path, meta(), SCENARIO, options).unwrap();
+        (rec, open)
+    }
+
     #[test]
     fn full_queue_counts_drops() {
         let dir = scratch_dir("full-queue");
         let path = dir.join("run.mcap");
-        let (open, gate) = mpsc::channel();
-        let options = Options {
-            capacity: 4,
-            when_full: WhenFull::Drop,
-            flush_interval: FLUSH_INTERVAL,
-            gate: Some(gate),
-            batch: 1,
-            split: None,
-            chunks: Chunks::Zstd,
-        };
-        let mut rec = Recorder::create_with_options(&path, meta(), SCENARIO, options).unwrap();
+        let (mut rec, open) = gated(&path, WhenFull::Drop);
         // The writer thread waits at the gate, so exactly `capacity` records fit.
         let pushed = records(20, 0);
         let accepted = pushed.iter().filter(|r| rec.push(**r)).count();
@@ -393,17 +409,7 @@ mod tests {
     fn a_waiting_recorder_blocks_on_a_full_queue_and_drops_nothing() {
         let dir = scratch_dir("wait-queue");
         let path = dir.join("run.mcap");
-        let (open, gate) = mpsc::channel();
-        let options = Options {
-            capacity: 4,
-            when_full: WhenFull::Wait,
-            flush_interval: FLUSH_INTERVAL,
-            gate: Some(gate),
-            batch: 1,
-            split: None,
-            chunks: Chunks::Zstd,
-        };
-        let mut rec = Recorder::create_with_options(&path, meta(), SCENARIO, options).unwrap();
+        let (mut rec, open) = gated(&path, WhenFull::Wait);
         let (progress_tx, progress) = mpsc::channel();
         let pusher = std::thread::spawn(move || {
             let mut accepted = 0;

@@ -215,21 +215,13 @@ mod tests {
     use super::*;
     use crate::test_data::{SCENARIO, meta, push_all, records, scratch_dir};
     use crate::writer::recorder::Options;
-    use crate::{Chunks, Item, ReadError, Recorder, WhenFull, read_records, scan};
+    use crate::{Item, ReadError, Recorder, WhenFull, read_records, scan};
 
     #[test]
     fn flushed_chunks_are_readable_before_finish() {
         let dir = scratch_dir("flush");
         let path = dir.join("run.mcap");
-        let options = Options {
-            capacity: 64,
-            when_full: WhenFull::Drop,
-            flush_interval: Duration::ZERO,
-            gate: None,
-            batch: 1,
-            split: None,
-            chunks: Chunks::Zstd,
-        };
+        let options = Options::test(64, WhenFull::Drop, Duration::ZERO, None);
         let mut rec = Recorder::create_with_options(&path, meta(), SCENARIO, options).unwrap();
         // An unfinished file is refused by the reader, with a pointer to `monitor recover`.
         let err = read_records(&path).unwrap_err();
