@@ -241,6 +241,17 @@ pub(crate) fn our_channels() -> Vec<(String, &'static str, String)> {
         .collect()
 }
 
+/// `channels` (as [`our_channels`] gives them) as the `(topic, schema name, schema text)` that
+/// [`foreign`] takes.
+pub(crate) fn borrowed<'a>(
+    channels: &'a [(String, &'static str, String)],
+) -> Vec<(&'a str, &'a str, &'a str)> {
+    channels
+        .iter()
+        .map(|(a, b, c)| (a.as_str(), *b, c.as_str()))
+        .collect()
+}
+
 /// The CDR bytes of `e` in the layout of files written before the string text: its fields,
 /// then the 96 NUL-padded bytes of its text.
 pub(crate) fn legacy_event_bytes(e: &RunEvent) -> Vec<u8> {

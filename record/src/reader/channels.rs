@@ -129,7 +129,7 @@ fn check_schema(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_data::{foreign, legacy_event_bytes, our_channels, scratch_dir};
+    use crate::test_data::{borrowed, foreign, legacy_event_bytes, our_channels, scratch_dir};
     use crate::{CdrMessage, Record, RunFile, read_records};
     use link::RunEvent;
     use mcap::records::MessageHeader;
@@ -140,10 +140,7 @@ mod tests {
     fn another_programs_file_a_missing_channel_or_an_unknown_schema_is_refused() {
         let dir = scratch_dir("reader-foreign");
         let ours = our_channels();
-        let all: Vec<(&str, &str, &str)> = ours
-            .iter()
-            .map(|(a, b, c)| (a.as_str(), *b, c.as_str()))
-            .collect();
+        let all = borrowed(&ours);
 
         let other = dir.join("other.mcap");
         foreign(&other, &[("/imu", "sensor_msgs/msg/Imu", "float64 x\n")]);

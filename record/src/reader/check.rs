@@ -150,7 +150,7 @@ impl RunFile {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_data::{flipped, foreign_with, our_channels, recording, scratch_dir};
+    use crate::test_data::{borrowed, flipped, foreign_with, our_channels, recording, scratch_dir};
 
     #[test]
     fn a_flipped_bit_between_chunks_or_in_metadata_is_an_error() {
@@ -185,10 +185,7 @@ mod tests {
         // Another writer that computes no chunk or data CRC (MCAP allows it): said, as its
         // writer's choice.
         let ours = our_channels();
-        let all: Vec<(&str, &str, &str)> = ours
-            .iter()
-            .map(|(a, b, c)| (a.as_str(), *b, c.as_str()))
-            .collect();
+        let all = borrowed(&ours);
         let other = dir.join("no-crc.mcap");
         foreign_with(
             &other,
