@@ -9,8 +9,8 @@ use link::{ForceCommand, Measurement, NO_COMMAND, PlantTruth, RunEvent, RunEvent
 use mcap::records::MessageHeader;
 
 use super::{
-    CDR_LE_HEADER, MESSAGE_ENCODING, Record, Recorder, RunMetadata, SCHEMA_ENCODING, Topic,
-    WhenFull,
+    CDR_LE_HEADER, MESSAGE_ENCODING, Record, Recorder, RunFile, RunMetadata, SCHEMA_ENCODING,
+    Topic, WhenFull,
 };
 
 /// A fresh, empty directory for one test.
@@ -169,14 +169,23 @@ pub(crate) fn push_all(rec: &mut Recorder, records: &[Record]) {
     }
 }
 
-/// A finished recording of `n` ticks of every topic, and its records.
-pub(crate) fn recording(dir: &Path, n: u64) -> (PathBuf, Vec<Record>) {
+/// A fresh directory for one test, `name`, holding a finished recording of `n` ticks of every
+/// topic: the directory, the file and its records.
+pub(crate) fn recording(name: &str, n: u64) -> (PathBuf, PathBuf, Vec<Record>) {
+    let dir = scratch_dir(name);
     let path = dir.join("run.mcap");
     let written = records(n, 0);
     let mut rec = Recorder::create(&path, meta(), SCENARIO, WhenFull::Wait).unwrap();
     push_all(&mut rec, &written);
     rec.finish().unwrap();
-    (path, written)
+    (dir, path, written)
+}
+
+/// A [`recording`], opened: the directory and the file.
+pub(crate) fn opened(name: &str, n: u64) -> (PathBuf, RunFile) {
+    let (dir, path, _) = recording(name, n);
+    let f = RunFile::open(&path).unwrap();
+    (dir, f)
 }
 
 /// A copy of `path`, called `name` (beside it), with bit `bit` of byte `at` flipped.

@@ -150,21 +150,19 @@ impl RunFile {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_data::{borrowed, flipped, foreign_with, our_channels, recording, scratch_dir};
+    use crate::test_data::{borrowed, flipped, foreign_with, opened, our_channels};
 
     #[test]
     fn a_flipped_bit_between_chunks_or_in_metadata_is_an_error() {
-        let dir = scratch_dir("reader-between");
-        let (path, _) = recording(&dir, 2000);
-        let f = RunFile::open(&path).unwrap();
+        let (dir, f) = opened("reader-between", 2000);
         // The message index after the first chunk, and the run metadata before it: outside any
         // chunk CRC, but inside the data section's.
         let span = f.spans[0];
-        let bad = flipped(&path, span.offset + span.chunk_len + 20, 0, "index.mcap");
+        let bad = flipped(f.path(), span.offset + span.chunk_len + 20, 0, "index.mcap");
         let err = RunFile::open(&bad).unwrap().for_each(|_| {}).unwrap_err();
         assert!(matches!(err, ReadError::DataCrc { .. }), "{err}");
         let m = &f.metadata[0];
-        let bad = flipped(&path, m.offset + m.length - 3, 0, "meta.mcap");
+        let bad = flipped(f.path(), m.offset + m.length - 3, 0, "meta.mcap");
         let bad_file = RunFile::open(&bad).unwrap();
         assert!(bad_file.for_each(|_| {}).is_err());
         std::fs::remove_dir_all(dir).unwrap();
@@ -172,10 +170,8 @@ mod tests {
 
     #[test]
     fn a_zero_crc_is_a_finding_in_a_file_of_ours_and_a_writers_choice_in_anothers() {
-        let dir = scratch_dir("reader-zero-crc");
         // Ours, intact: every CRC there.
-        let (path, _) = recording(&dir, 3000);
-        let f = RunFile::open(&path).unwrap();
+        let (dir, f) = opened("reader-zero-crc", 3000);
         assert!(f.written_by_this_harness(), "{:?}", f.library());
         assert!(f.library().unwrap().starts_with("pendulum-hil monitor "));
         let counts = f.for_each(|_| {}).unwrap();
@@ -211,9 +207,7 @@ mod tests {
 
     #[test]
     fn a_long_list_of_zero_crc_chunks_says_how_many_more_there_are() {
-        let dir = scratch_dir("reader-zero-crc-list");
-        let (path, _) = recording(&dir, 100);
-        let f = RunFile::open(&path).unwrap();
+        let (dir, f) = opened("reader-zero-crc-list", 100);
         // 8 zero chunk CRCs: 5 named, 3 counted.
         let counts = Counts {
             chunks: 9,

@@ -147,15 +147,14 @@ impl Footer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_data::{flipped, recording, scratch_dir};
+    use crate::test_data::{flipped, recording};
     use crate::{RunFile, read_counts};
 
     #[test]
     fn a_flipped_bit_in_the_footer_length_is_an_error_not_an_abort() {
         // Measured before this reader: bit 52 of the footer's length made mcap's linear reader
         // allocate 4.5 PB and abort the process.
-        let dir = scratch_dir("reader-footer");
-        let (path, _) = recording(&dir, 100);
+        let (dir, path, _) = recording("reader-footer", 100);
         let len = std::fs::metadata(&path).unwrap().len();
         let bad = flipped(&path, len - FOOTER_AND_MAGIC + 1 + 6, 4, "footer.mcap");
         let err = RunFile::open(&bad).unwrap_err();

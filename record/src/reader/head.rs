@@ -77,12 +77,11 @@ pub(crate) fn open_mcap(path: &Path) -> Result<(File, u64), ReadError> {
 mod tests {
     use super::*;
     use crate::RunFile;
-    use crate::test_data::{recording, scratch_dir};
+    use crate::test_data::recording;
 
     #[test]
     fn damaged_and_foreign_files_are_clear_errors() {
-        let dir = scratch_dir("reader-bad");
-        let (path, _) = recording(&dir, 200);
+        let (dir, path, _) = recording("reader-bad", 200);
         let bytes = std::fs::read(&path).unwrap();
         let write = |name: &str, b: &[u8]| {
             let p = dir.join(name);

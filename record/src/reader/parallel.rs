@@ -222,12 +222,11 @@ pub fn read_counts(path: &Path) -> Result<BTreeMap<String, u64>, ReadError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_data::{SCENARIO, flipped, meta, recording, same_bits, scratch_dir};
+    use crate::test_data::{SCENARIO, flipped, meta, opened, recording, same_bits};
 
     #[test]
     fn a_finished_file_reads_back_bit_for_bit_in_order() {
-        let dir = scratch_dir("reader-ok");
-        let (path, written) = recording(&dir, 3000);
+        let (dir, path, written) = recording("reader-ok", 3000);
         let f = RunFile::open(&path).unwrap();
         assert!(f.chunk_count() >= 1);
         for workers in [1, 2, 3] {
@@ -248,9 +247,7 @@ mod tests {
     fn a_flipped_bit_inside_a_chunk_is_an_error_naming_the_chunk() {
         // Measured before this reader: such a file read back without an error, with a changed
         // value.
-        let dir = scratch_dir("reader-chunk");
-        let (path, _) = recording(&dir, 2000);
-        let f = RunFile::open(&path).unwrap();
+        let (dir, f) = opened("reader-chunk", 2000);
         let span = *f.spans.last().unwrap();
         let i = f.spans.len() - 1;
         let mut errors = 0;
@@ -258,7 +255,7 @@ mod tests {
         // About 200 bytes spread over the chunk (a prime stride varies the bit and phase).
         let stride = (span.chunk_len / 200).max(1) | 1;
         for at in (span.offset + 9 + 48..span.offset + span.chunk_len).step_by(stride as usize) {
-            let bad = flipped(&path, at, (at % 8) as u8, "chunk.mcap");
+            let bad = flipped(f.path(), at, (at % 8) as u8, "chunk.mcap");
             let err = RunFile::open(&bad)
                 .unwrap()
                 .for_each(|_| {})
@@ -276,7 +273,7 @@ mod tests {
         }
         assert!(errors > 10);
         // Counts come from what was read, not from the summary.
-        let bad = flipped(&path, span.offset + 200, 3, "chunk2.mcap");
+        let bad = flipped(f.path(), span.offset + 200, 3, "chunk2.mcap");
         assert!(read_counts(&bad).is_err());
         std::fs::remove_dir_all(dir).unwrap();
     }
