@@ -57,6 +57,38 @@ def peaks(case, c, at, T):
                 held_u=w[0][3], x1_start_deg=w[0][1] * D,
                 x1_end_deg=end[0][1] * D if end else None, x3_dev_end_m=(end[0][2] - b[[row[0] for row in b].index(end[0][0])][2]) if end else None)
 
+def bisect_outage(case, c, at):
+    """The largest stall (ticks, 1..1000) starting at tick `at` that stays up, and the smallest that falls
+    (None if 1000 stays up), by 1 ms bisection of in-process sweeps."""
+    if not sweep(case, c, at, 1)["up"]: return 0, 1
+    if sweep(case, c, at, 1000)["up"]: return 1000, None
+    a, b = 1, 1000
+    while b - a > 1:
+        m = (a + b) // 2
+        if sweep(case, c, at, m)["up"]: a = m
+        else: b = m
+    return a, b
+
+
+def phase_sweep(name, configs, ats_of, skip=()):
+    """For each (case, controller) of `configs` and stall start in `ats_of(case, c)`, the bisection, kept in
+    EVIDENCE_DIR/`name` after each start (a rerun continues); starts already in the files `skip` are left out."""
+    ev = os.environ.get("EVIDENCE_DIR", "out/watchdog-evidence")
+    done = {}
+    for f in skip:
+        if os.path.exists(f"{ev}/{f}"): done.update(json.load(open(f"{ev}/{f}")))
+    path = f"{ev}/{name}"
+    res = json.load(open(path)) if os.path.exists(path) else {}
+    for case, c in configs:
+        for at in ats_of(case, c):
+            k = f"{case}-{c}-{at}"
+            if k in res or k in done: continue
+            a, b = bisect_outage(case, c, at)
+            res[k] = dict(case=case, controller=c, at=at, largest_up=a, smallest_fell=b)
+            json.dump(res, open(path, "w"), indent=1)
+            print(k, a, b, flush=True)
+
+
 def main():
     res = json.load(open(f"{EV}/outage.json")) if os.path.exists(f"{EV}/outage.json") else {}
     for case, c in CONFIGS:
