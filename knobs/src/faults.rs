@@ -39,6 +39,30 @@ fn value_name(spec: &Spec) -> String {
     }
 }
 
+/// Sets `set` to the knobs of `knobs` given in `m` (each with its value of type `T`), in table
+/// order, keeping what an earlier parse gave for the others.
+fn update<T: Clone + Send + Sync + 'static>(
+    set: &mut Vec<(Knob, T)>,
+    knobs: impl Iterator<Item = Knob>,
+    m: &ArgMatches,
+) {
+    for k in knobs {
+        if let Some(v) = m.get_one::<T>(k.name()) {
+            set.retain(|(x, _)| *x != k);
+            set.push((k, v.clone()));
+        }
+    }
+    set.sort_by_key(|(k, _)| *k);
+}
+
+/// How an axis's help names the unit of its values.
+fn values_unit(spec: &Spec) -> String {
+    match spec.kind {
+        Kind::Time => "with a unit each (ns, us, ms, s)".to_owned(),
+        Kind::Real | Kind::Count => format!("in {}", spec.unit),
+    }
+}
+
 /// `monitor run`'s knob options: the knobs given, each with its value in the knob's unit, in
 /// table order.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -70,13 +94,7 @@ impl FromArgMatches for KnobArgs {
     }
 
     fn update_from_arg_matches(&mut self, m: &ArgMatches) -> Result<(), clap::Error> {
-        for k in Knob::ALL {
-            if let Some(&v) = m.get_one::<f64>(k.name()) {
-                self.set.retain(|(x, _)| *x != k);
-                self.set.push((k, v));
-            }
-        }
-        self.set.sort_by_key(|(k, _)| *k);
+        update(&mut self.set, Knob::ALL.into_iter(), m);
         Ok(())
     }
 }
@@ -120,13 +138,7 @@ impl FromArgMatches for AxisArgs {
     }
 
     fn update_from_arg_matches(&mut self, m: &ArgMatches) -> Result<(), clap::Error> {
-        for k in Knob::axes() {
-            if let Some(v) = m.get_one::<String>(k.name()) {
-                self.set.retain(|(x, _)| *x != k);
-                self.set.push((k, v.clone()));
-            }
-        }
-        self.set.sort_by_key(|(k, _)| *k);
+        update(&mut self.set, Knob::axes(), m);
         Ok(())
     }
 }
@@ -140,9 +152,10 @@ impl Args for AxisArgs {
                     .value_name("VALUES")
                     .allow_hyphen_values(true)
                     .help(format!(
-                        "{} [{}]: a range A..B:S, a range A..B (random, lhs), a list a,b,c or one value",
-                        spec.help.trim_end_matches(|c| c != ')' && c != ']').trim_end(),
-                        spec.unit
+                        "{}. Values {}: a range A..B:S, a range A..B (random, lhs), a list \
+                         a,b,c or one value",
+                        spec.help,
+                        values_unit(spec)
                     )),
             )
         })
@@ -246,5 +259,16 @@ mod tests {
             ]
         );
         assert!(Sweep::try_parse_from(["sweep", "--watchdog", "1ms"]).is_err());
+        // Each axis's help is its knob's, with its unit.
+        let cmd = <Sweep as clap::CommandFactory>::command();
+        for k in Knob::axes() {
+            let arg = cmd
+                .get_arguments()
+                .find(|a| a.get_id() == k.name())
+                .unwrap();
+            let help = arg.get_help().unwrap().to_string();
+            assert!(help.starts_with(k.spec().help), "{k}: {help}");
+            assert!(help.contains(&values_unit(k.spec())), "{k}: {help}");
+        }
     }
 }
