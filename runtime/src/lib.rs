@@ -393,6 +393,13 @@ pub struct ParentArgs {
 }
 
 impl ParentArgs {
+    /// The option a process gives a child it starts: its own pid.
+    pub fn this_process() -> Self {
+        Self {
+            parent_pid: Some(std::process::id()),
+        }
+    }
+
     /// This option as a command line.
     pub fn to_args(&self) -> Vec<String> {
         self.parent_pid

@@ -98,8 +98,7 @@ pub fn start_emulator(
         .arg("127.0.0.1:0")
         .arg("--stats-out")
         .arg(out.join("rig.json"))
-        .arg("--parent-pid")
-        .arg(std::process::id().to_string())
+        .args(runtime::ParentArgs::this_process().to_args())
         .args(args)
         .stdin(Stdio::null())
         .stdout(

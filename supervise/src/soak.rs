@@ -165,8 +165,7 @@ fn start_load(spec: LoadSpec) -> Result<Vec<ChildGuard>> {
         .map(|i| {
             let mut cmd = Command::new(&exe);
             cmd.arg("load-worker")
-                .arg("--parent-pid")
-                .arg(std::process::id().to_string())
+                .args(runtime::ParentArgs::this_process().to_args())
                 .stdin(Stdio::null())
                 .stdout(Stdio::null())
                 .stderr(Stdio::null());

@@ -10,7 +10,7 @@ use anyhow::{Context, Result, bail};
 use link::child::ChildArgs;
 use link::protocol::{MonitorPorts, read_stats};
 use link::{Clock, RunEventKind, Wait};
-use runtime::{ChildGuard, RtArgs, Shutdown};
+use runtime::{ChildGuard, ParentArgs, RtArgs, Shutdown};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -40,7 +40,7 @@ impl Children {
             run.stats_out = Some(plan.out.join(format!("{stem}.json")));
             run.rt = plan.rt.rt_args(plant);
             // Its parent-death signal: a monitor killed outright takes its children with it.
-            run.parent.parent_pid = Some(std::process::id());
+            run.parent = ParentArgs::this_process();
             run
         };
         let mut controller = controller_proc::cli::Args::new(run(false));
