@@ -14,7 +14,7 @@
 
 use std::path::{Path, PathBuf};
 
-pub use crate::input::BadInput;
+use crate::BadInput;
 use anyhow::{Context, Result, anyhow};
 use common::scenario::Scenario;
 

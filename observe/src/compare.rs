@@ -14,8 +14,9 @@ use anyhow::Result;
 use common::text::printable;
 use serde::Serialize;
 
+use crate::BadInput;
 use crate::analysis::Window;
-use crate::analyze::{BadInput, RecordedRun, WindowArgs};
+use crate::analyze::{RecordedRun, WindowArgs};
 use crate::report::Report;
 
 /// Options of `monitor compare`.

@@ -48,7 +48,8 @@ use link::protocol::trip_of;
 use link::{ForceCommand, Measurement, PlantTruth, Telemetry};
 use serde::Serialize;
 
-use crate::analyze::{BadInput, RecordedRun};
+use crate::BadInput;
+use crate::analyze::RecordedRun;
 use record::Record;
 
 /// Options of `monitor replay`.

@@ -6,7 +6,7 @@
 //! the same verdict as the live one for the same limits.
 
 use crate::limits::Check;
-pub use crate::limits::{Limits, Verdict, default_limits};
+use crate::limits::{Limits, Verdict};
 use crate::report::Report;
 use std::fmt::Write as _;
 
@@ -153,6 +153,7 @@ impl Limits {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::limits::default_limits;
     use common::safety::TripRule;
     use std::time::Duration;
 

@@ -18,7 +18,7 @@ use crate::run::{self, Extras, Outcome, Plan, RtPlan, RunArgs};
 use anyhow::{Context, Result, bail};
 use link::Clock;
 use observe::BadInput;
-use observe::verdict::{Limits, default_limits};
+use observe::limits::{Limits, default_limits};
 use runtime::{ChildGuard, Shutdown, now_ns};
 use std::path::PathBuf;
 use std::process::{Command, Stdio};

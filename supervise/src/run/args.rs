@@ -12,7 +12,7 @@ use common::scenario::{MAX_FILE_INTEGER, MAX_NAME_CHARS, Scenario};
 use knobs::KnobArgs;
 use link::{Clock, Wait};
 use observe::BadInput;
-use observe::verdict::Limits;
+use observe::limits::Limits;
 use record::RecordArgs;
 use runtime::RtArgs;
 use std::path::PathBuf;

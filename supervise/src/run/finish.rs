@@ -73,7 +73,7 @@ pub(super) fn report(
     let violations = report
         .verdict
         .as_ref()
-        .map(observe::verdict::Verdict::broken)
+        .map(observe::limits::Verdict::broken)
         .unwrap_or_default();
     let reported = report.write(&plan.out);
     if let Some(e) = ending.write_error {

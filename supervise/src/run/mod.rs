@@ -19,8 +19,8 @@
 
 use crate::baseline::Baseline;
 use anyhow::Result;
+use observe::limits::Limits;
 use observe::report::Report;
-use observe::verdict::Limits;
 use runtime::{Shutdown, now_ns};
 
 mod args;
