@@ -479,6 +479,13 @@ impl Knob {
         if !v.is_finite() {
             return Err(format!("{v}: must be a finite number"));
         }
+        // A time is held as whole nanoseconds in the scenario (`u64`, and at most
+        // `MAX_FILE_INTEGER` in its file): a longer one is refused, not clipped.
+        if self.is_time() && v * 1e6 > MAX_FILE_INTEGER as f64 {
+            return Err(format!(
+                "{v} ms: a time must be under 2^63 ns (about 292 years)"
+            ));
+        }
         let whole = |lo: f64, hi: f64, what: &str| {
             if v < lo || v.fract() != 0.0 || v > hi {
                 Err(format!("{v}: {what}"))
@@ -667,6 +674,14 @@ mod tests {
                 .contains("probability")
         );
         assert!(Knob::StallAt.parse("9223372036854775808").is_err());
+        // 100 000 000 h does not fit in the scenario's nanoseconds: refused, not clipped.
+        assert!(
+            Knob::Watchdog
+                .parse("100000000h")
+                .unwrap_err()
+                .contains("292 years")
+        );
+        assert_eq!(Knob::Watchdog.parse("8760h"), Ok(8760.0 * 3600e3));
         assert!(Knob::StallTicks.parse("0").is_err());
         assert!(Knob::DropoutBurst.parse("2.5").is_err());
         assert!(Knob::ForceLimit.check(-1.0).is_err());
