@@ -303,5 +303,25 @@ fn bad_sweep_input_exits_2_naming_what_is_wrong() {
     let o = sweep(&root.join("file"), &["--campaign", file.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown axis 'latencyy'"));
+    // A run's knob is not an axis; a knob under its name and its earlier name is one axis twice.
+    for (i, (axes, says)) in [
+        ("watchdog = \"1ms\"\n", "'watchdog' is a setting of a run"),
+        (
+            "encoder_cpr = [1024]\nquant_cpr = [4096]\n",
+            "is encoder_cpr, given twice",
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        std::fs::write(&file, format!("[axes]\n{axes}")).unwrap();
+        let o = sweep(
+            &root.join(format!("file{i}")),
+            &["--campaign", file.to_str().unwrap()],
+        );
+        assert_eq!(o.status.code(), Some(2), "{axes}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(says), "{axes}: {err}");
+    }
     let _ = std::fs::remove_dir_all(&root);
 }

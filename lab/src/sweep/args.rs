@@ -267,7 +267,12 @@ impl SweepArgs {
             let text = v.text();
             let values = Values::parse(axis, &text)
                 .map_err(|e| input(format!("campaign axis {name}: {e}")))?;
-            axes.insert(axis, values);
+            // A knob's earlier name and its name are one axis: given both, which would win?
+            if axes.insert(axis, values).is_some() {
+                return Err(input(format!(
+                    "campaign file: axis '{name}' is {axis}, given twice under its names"
+                )));
+            }
         }
         for (axis, text) in &self.axes.set {
             let values =
