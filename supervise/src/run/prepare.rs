@@ -34,11 +34,14 @@ pub(super) fn prepare(plan: &Plan) -> Result<Prepared> {
     // run is not touched.
     link.claim(&plan.names)
         .map_err(|e| BadInput(e.to_string()))?;
-    let ports = MonitorPorts::open(&link, &plan.names, plan.clock)
-        .context("opening the monitor's ports")?;
-    // Two monitors started on one prefix at the same instant both got past the first check.
+    // Two monitors started on one prefix at the same instant both get past that check. The
+    // second one to open a port then either fails to (the first one's subscriber is the only
+    // one a tap allows) or opens it beside the first's; in both cases the claim, asked again,
+    // names the other run, and that is the error, not the port's.
+    let ports = MonitorPorts::open(&link, &plan.names, plan.clock);
     link.claim(&plan.names)
         .map_err(|e| BadInput(e.to_string()))?;
+    let ports = ports.context("opening the monitor's ports")?;
     // Only now is anything written.
     prepare_out_dir(&plan.out, &others)?;
     let scenario_toml = plan.scenario.to_toml_string();
