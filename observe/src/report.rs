@@ -174,11 +174,43 @@ pub struct Report {
     /// What this report could not know, or where it differs from the live one.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub notes: Vec<String>,
+    /// The live view (`--live`): where it served and what each viewer was sent and missed.
+    /// A viewer's misses are its own, never a lost sample of the run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub live: Option<LiveViewers>,
     /// Findings about the recording itself (`monitor analyze`): CRCs that a file of this
     /// harness always has but this one lacks, so that nothing checked the bytes its numbers
     /// come from. Absent for an intact file and for a live run.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub integrity: Vec<String>,
+}
+
+/// The live view of a run ([`Report::live`]).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct LiveViewers {
+    /// The address it served.
+    pub addr: String,
+    /// Messages the loop could not hand to the server (real time, its queue full).
+    pub hub_dropped: u64,
+    /// Connections refused (not a Foxglove viewer, too many, a failed handshake).
+    pub refused: u64,
+    /// Every viewer, in the order they came.
+    pub viewers: Vec<Viewer>,
+}
+
+/// One viewer of a live run.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Viewer {
+    /// Its address.
+    pub addr: String,
+    /// Messages queued for it.
+    pub sent: u64,
+    /// Messages it missed: its queue was full, since it read too slowly or stopped reading.
+    pub dropped: u64,
+    /// Parameter changes it asked for.
+    pub set_requests: u64,
+    /// Why it went, if it did before the end.
+    pub closed: Option<String>,
 }
 
 /// The gaps in one link's sequence numbers ([`Report::sequence_gaps`]).
@@ -664,6 +696,7 @@ impl Report {
             load: facts.and_then(|f| f.load.clone()),
             verdict: None,
             notes,
+            live: None,
             integrity: Vec::new(),
         };
         // Judged last, from the report itself: the same verdict live and offline.
@@ -920,6 +953,42 @@ impl Report {
             .map(|(k, v)| format!("{k} {v}"))
             .collect();
         let _ = writeln!(o, "- lost samples: {}", drops.join(", "));
+        if let Some(l) = &self.live {
+            let viewers: Vec<String> = l
+                .viewers
+                .iter()
+                .map(|v| {
+                    format!(
+                        "{} sent {}, missed {}{}{}",
+                        v.addr,
+                        v.sent,
+                        v.dropped,
+                        if v.set_requests > 0 {
+                            format!(", {} parameter changes asked", v.set_requests)
+                        } else {
+                            String::new()
+                        },
+                        v.closed
+                            .as_ref()
+                            .map_or_else(String::new, |c| format!(" ({c})"))
+                    )
+                })
+                .collect();
+            let _ = writeln!(
+                o,
+                "- live view at ws://{}: {} viewer(s){}; not handed to the server {}, \
+                 connections refused {} (a viewer's misses are its own, not the run's)",
+                l.addr,
+                l.viewers.len(),
+                if viewers.is_empty() {
+                    String::new()
+                } else {
+                    format!(": {}", viewers.join("; "))
+                },
+                l.hub_dropped,
+                l.refused
+            );
+        }
         if !self.sequence_gaps.is_empty() {
             let gaps: Vec<String> = self
                 .sequence_gaps

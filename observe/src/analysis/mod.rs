@@ -292,8 +292,9 @@ impl RunAnalysis {
         self.links.iter().map(|g| g.lost).sum()
     }
 
-    /// The missed cycles per cause, summing to `missed` (see [`Analysis::missed_by_cause`]).
-    fn missed_by_cause(&self, missed: u64) -> Option<BTreeMap<&'static str, u64>> {
+    /// The missed cycles per cause so far, summing to `missed` (the plant's count; see
+    /// [`Analysis::missed_by_cause`]): `None` in lockstep.
+    pub fn missed_by_cause_so_far(&self, missed: u64) -> Option<BTreeMap<&'static str, u64>> {
         if self.clock != Clock::Realtime {
             return None;
         }
@@ -315,7 +316,7 @@ impl RunAnalysis {
         let last_tick = self.last_tick.unwrap_or(0);
         let wall_s = self.truth_span_s();
         Analysis {
-            missed_by_cause: self.missed_by_cause(summary.missed_cycles),
+            missed_by_cause: self.missed_by_cause_so_far(summary.missed_cycles),
             summary,
             leso: self.leso.values(),
             timing: self.timing.quantiles(),

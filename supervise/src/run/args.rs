@@ -130,6 +130,16 @@ pub struct RunArgs {
     /// No progress bar and no status lines.
     #[arg(long)]
     pub no_progress: bool,
+    /// Serve the run live over the Foxglove WebSocket protocol at ADDR (127.0.0.1:8765 when
+    /// given alone): every link, the events as logs, the timing and the status, and the gains
+    /// as parameters. Loopback unless told otherwise: whoever reaches the port can watch and
+    /// move the controller. A slow viewer misses messages (counted), never the loop.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = live::DEFAULT_ADDR)]
+    pub live: Option<std::net::SocketAddr>,
+    /// With --live: hold the start until a viewer has subscribed, for up to this long (a
+    /// lockstep run is over before a viewer could connect otherwise).
+    #[arg(long, value_parser = humantime::parse_duration, value_name = "DURATION", requires = "live")]
+    pub live_wait: Option<Duration>,
     /// How often a plain status line goes to stderr when it is not a terminal (a CI log).
     #[arg(long, value_parser = humantime::parse_duration, default_value = "10s", value_name = "DURATION")]
     pub status_every: Duration,

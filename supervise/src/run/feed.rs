@@ -35,6 +35,7 @@
 //! in [`Feed::read`] after the taps; its records reach every consumer the same way. The taps
 //! stay the run's control: its events, and the peers' Stop.
 
+use super::foxglove::LiveView;
 use super::plan::Plan;
 use anyhow::Result;
 use link::Clock;
@@ -134,13 +135,15 @@ pub(super) struct Consumers {
     pub(super) recording: Recording,
     /// The others: the timing log, and any added (see the module docs).
     pub(super) others: Vec<Box<dyn Consumer>>,
+    /// The live view (`--live`): it reads the fold once a second (`super::foxglove`).
+    pub(super) live: Option<LiveView>,
     clock: Clock,
 }
 
 impl Consumers {
     /// Creates every consumer of `plan`'s run, writing into its output directory; the
     /// recording begins with the run's metadata and `scenario_toml`.
-    pub(super) fn new(plan: &Plan, scenario_toml: &str) -> Result<Self> {
+    pub(super) fn new(plan: &Plan, scenario_toml: &str, live: Option<LiveView>) -> Result<Self> {
         let recorder = Recorder::create_for_run(
             &plan.out.join("run.mcap"),
             plan.metadata(),
@@ -160,6 +163,7 @@ impl Consumers {
                 mode: plan.record_mode,
             },
             others,
+            live,
             clock: plan.clock,
         })
     }
@@ -184,12 +188,18 @@ impl Consumers {
         for c in self.all() {
             c.push(r, &samples);
         }
+        if let Some(l) = &mut self.live {
+            l.push(r, &samples);
+        }
     }
 
     /// The end of a pass of the live loop at `now_ns`; `idle`: it found nothing.
     pub(super) fn pass(&mut self, now_ns: u64, idle: bool) {
         for c in self.all() {
             c.pass(now_ns, idle);
+        }
+        if let Some(l) = &mut self.live {
+            l.pass(now_ns, &self.analysis);
         }
     }
 
@@ -330,6 +340,7 @@ mod tests {
                     fail: true,
                 }),
             ],
+            live: None,
             clock: Clock::Lockstep,
         };
         for k in 0..10 {

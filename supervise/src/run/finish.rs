@@ -70,6 +70,9 @@ pub(super) fn report(
 
     let mut report = build_report(plan, &analysis, &facts, started_ns);
     report.dropped.extend(others_dropped);
+    if let Some(live) = consumers.live.take() {
+        report.live = Some(live.end(&report));
+    }
     let violations = report
         .verdict
         .as_ref()

@@ -27,6 +27,7 @@ mod args;
 mod children;
 mod feed;
 mod finish;
+mod foxglove;
 mod live;
 mod plan;
 mod prepare;
@@ -34,7 +35,7 @@ mod timing_log;
 
 pub use args::*;
 pub use feed::Source;
-pub use plan::{Bins, Plan};
+pub use plan::{Bins, LivePlan, Plan};
 pub use prepare::RUN_FILES;
 
 /// What a run is judged against and measured beside, beyond its options (`monitor soak`).

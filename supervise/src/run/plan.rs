@@ -2,6 +2,7 @@
 //! ([`Plan::new`]): the later phases read the plan, not the options.
 
 use super::args::{RtPlan, RunArgs, build_scenario, check_options};
+pub use super::foxglove::LivePlan;
 use crate::rig_choice::RigChoice;
 use anyhow::{Context, Result, bail};
 use common::scenario::Scenario;
@@ -66,6 +67,8 @@ pub struct Plan {
     pub quiet: bool,
     /// How often a plain status line is printed (`--status-every`).
     pub status_every: Duration,
+    /// The live view (`--live`), if asked for.
+    pub live: Option<LivePlan>,
 }
 
 impl Plan {
@@ -119,6 +122,10 @@ impl Plan {
             startup_timeout: a.startup_timeout,
             quiet: a.no_progress,
             status_every: a.status_every,
+            live: a.live.map(|addr| LivePlan {
+                addr,
+                wait: a.live_wait,
+            }),
         })
     }
 

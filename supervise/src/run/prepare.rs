@@ -3,6 +3,7 @@
 //! this run's: a refused run leaves its `--out` as it found it.
 
 use super::feed::{Consumers, Feed, Last};
+use super::foxglove::LiveView;
 use super::plan::Plan;
 use anyhow::{Context, Result, bail};
 use link::Link;
@@ -42,13 +43,16 @@ pub(super) fn prepare(plan: &Plan) -> Result<Prepared> {
     link.claim(&plan.names)
         .map_err(|e| BadInput(e.to_string()))?;
     let ports = ports.context("opening the monitor's ports")?;
+    // The live view's port is taken before anything is written too: a port in use leaves the
+    // output directory as it was.
+    let live = LiveView::start(plan)?;
     // Only now is anything written.
     prepare_out_dir(&plan.out, &others)?;
     let scenario_toml = plan.scenario.to_toml_string();
     let scenario_path = plan.out.join("scenario.toml");
     std::fs::write(&scenario_path, &scenario_toml)
         .with_context(|| format!("writing {}", scenario_path.display()))?;
-    let consumers = Consumers::new(plan, &scenario_toml)?;
+    let consumers = Consumers::new(plan, &scenario_toml, live)?;
     Ok(Prepared {
         machine,
         scenario_path,
