@@ -72,13 +72,13 @@ impl LiveView {
         // Lockstep has no deadline: the loop waits for the server as it waits for the disk.
         opts.lossless = plan.clock == Clock::Lockstep;
         let server = Server::start(&opts)?;
-        if !plan.quiet {
-            eprintln!(
-                "monitor: live view at ws://{} (open it in Foxglove: Open connection, Foxglove \
-                 WebSocket; layout docs/foxglove/pendulum-hil.json)",
-                server.local_addr()
-            );
-        }
+        // Said even with --no-progress: with `--live 127.0.0.1:0` it is the only way to know
+        // the port.
+        eprintln!(
+            "monitor: live view at ws://{} (in Foxglove: Open connection, Foxglove WebSocket; \
+             layout docs/foxglove/pendulum-hil.json)",
+            server.local_addr()
+        );
         if let Some(wait) = lp.wait {
             if server.wait_for_viewer(wait) {
                 if !plan.quiet {

@@ -1,0 +1,226 @@
+//! The live view (`monitor run --live`) seen by a viewer we did not write: Foxglove's npm
+//! `@foxglove/ws-protocol` client (`scripts/readers/live-client.mjs`, over `ws`, asking for the
+//! `foxglove.sdk.v1` subprotocol) subscribes to every channel of a lockstep run and receives, for
+//! every message it got, exactly the bytes and the log time that `run.mcap` holds for the same
+//! link and sequence number.
+//!
+//! The client is not part of a fresh clone, so the test is `#[ignore]`d: `.ci/run` installs it
+//! (`npm ci --prefix scripts/readers`) and runs it with `cargo test -p hil-tests --test
+//! live_view -- --ignored`, where a missing client fails the test with what to install.
+
+use base64::Engine as _;
+use hil_tests::{KillOnDrop, OutDir, monitor_run, unique_prefix, wait_no_children};
+use record::{Item, Record, Topic};
+use std::collections::BTreeMap;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+const LIMIT: Duration = Duration::from_secs(300);
+
+fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("the workspace")
+        .to_path_buf()
+}
+
+/// The npm client's command, or a panic saying what to install.
+fn client() -> Command {
+    let dir = workspace().join("scripts/readers");
+    assert!(
+        dir.join("node_modules/@foxglove/ws-protocol").exists()
+            && dir.join("node_modules/ws").exists(),
+        "scripts/readers/node_modules has no @foxglove/ws-protocol or ws; install them with \
+         `npm ci --prefix scripts/readers`"
+    );
+    let mut c = Command::new("node");
+    c.arg(dir.join("live-client.mjs"));
+    c
+}
+
+/// Starts `monitor run` with `args` and `--live 127.0.0.1:0`; the child and the address the
+/// monitor said it serves.
+fn start_live(prefix: &str, out: &Path, args: &[&str]) -> (std::process::Child, String) {
+    let mut all = args.to_vec();
+    all.extend(["--live", "127.0.0.1:0", "--live-wait", "120s"]);
+    let mut child = monitor_run(prefix, out, &all)
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("monitor starts");
+    let mut lines = BufReader::new(child.stderr.take().expect("stderr")).lines();
+    let addr = loop {
+        let line = lines
+            .next()
+            .expect("the monitor says where it serves before it ends")
+            .expect("stderr is text");
+        if let Some(rest) = line.split("live view at ws://").nth(1) {
+            break rest
+                .split_whitespace()
+                .next()
+                .expect("an address")
+                .to_owned();
+        }
+    };
+    // The rest of stderr is drained, so the monitor never blocks on a full pipe.
+    std::thread::spawn(move || for _ in lines {});
+    (child, addr)
+}
+
+/// What names one message of a link: its topic, its sender (events: each sender numbers its
+/// own) and its sequence number.
+type Key = (String, u32, u64);
+
+fn key(topic: &str, r: &Record) -> Key {
+    let sender = match r {
+        Record::Event(e, _) => e.code,
+        _ => 0,
+    };
+    (topic.to_owned(), sender, r.seq())
+}
+
+/// Every message of `run.mcap` on a link, by [`Key`]: its log time and bytes.
+fn recorded(out: &Path) -> BTreeMap<Key, (u64, Vec<u8>)> {
+    let mut topics = BTreeMap::new();
+    let mut found = BTreeMap::new();
+    record::scan(&out.join("run.mcap"), |item| match item {
+        Item::Channel(c) => {
+            topics.insert(c.id, c.topic.clone());
+        }
+        Item::Message {
+            channel,
+            log_time,
+            data,
+            ..
+        } => {
+            let topic = topics[&channel].clone();
+            if let Some(t) = Topic::from_name(&topic) {
+                let r = Record::decode(t, log_time, data).expect("our file decodes");
+                found.insert(key(&topic, &r), (log_time, data.to_vec()));
+            }
+        }
+        _ => {}
+    })
+    .expect("run.mcap scans");
+    found
+}
+
+#[test]
+#[ignore = "needs Foxglove's npm client: npm ci --prefix scripts/readers (.ci/run does)"]
+fn foxglove_s_own_client_receives_the_bytes_run_mcap_holds_for_every_link_of_a_lockstep_run() {
+    let mut client = client();
+    let prefix = unique_prefix("live-npm");
+    let _cleanup = KillOnDrop(prefix.clone());
+    let out = OutDir::new(&prefix);
+    let (mut monitor, addr) = start_live(
+        &prefix,
+        out.path(),
+        &["--clock", "lockstep", "--duration", "3s", "--case", "1"],
+    );
+    let got_path = out.path().join("client.json");
+    let o = client
+        .arg(format!("ws://{addr}"))
+        .arg(&got_path)
+        .output()
+        .expect("node starts");
+    assert!(
+        o.status.success(),
+        "the client failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let status = monitor.wait().expect("the monitor ends");
+    assert!(status.success(), "monitor run --live: {status}");
+    let got: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&got_path).expect("the client's file")).unwrap();
+
+    // The server said who it is, advertised every link with the file's schema names, and the
+    // client asked for the subprotocol the SDK names.
+    assert!(
+        got["serverInfo"]["name"]
+            .as_str()
+            .unwrap()
+            .contains(&prefix)
+    );
+    let advertised: Vec<&str> = got["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["topic"].as_str().unwrap())
+        .collect();
+    for t in Topic::ALL {
+        assert!(
+            advertised.contains(&t.name()),
+            "{} not advertised",
+            t.name()
+        );
+        let ch = got["channels"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["topic"] == t.name())
+            .unwrap();
+        assert_eq!(ch["schemaName"], t.schema_name());
+        assert_eq!(ch["encoding"], "cdr");
+        assert_eq!(ch["schema"], t.schema_text());
+    }
+
+    let file = recorded(out.path());
+    let b64 = base64::engine::general_purpose::STANDARD;
+    let mut per_topic: BTreeMap<String, u64> = BTreeMap::new();
+    for m in got["messages"].as_array().unwrap() {
+        let topic = m["topic"].as_str().unwrap();
+        let Some(t) = Topic::from_name(topic) else {
+            continue;
+        };
+        let bytes = b64.decode(m["data"].as_str().unwrap()).unwrap();
+        let log_time: u64 = m["logTime"].as_str().unwrap().parse().unwrap();
+        let r = Record::decode(t, log_time, &bytes).expect("what the viewer got decodes");
+        let k = key(topic, &r);
+        let (file_time, file_bytes) = file
+            .get(&k)
+            .unwrap_or_else(|| panic!("{k:?}: served but not in run.mcap"));
+        assert_eq!(&bytes, file_bytes, "{k:?}: other bytes than run.mcap's");
+        assert_eq!(log_time, *file_time, "{k:?}: another log time");
+        *per_topic.entry(topic.to_owned()).or_default() += 1;
+    }
+    // A lockstep run waits for the server (nothing is lost before a viewer's queue), and a
+    // viewer that reads keeps up: every sample of every link arrived.
+    let report = hil_tests::report(out.path());
+    let viewers = report["live"]["viewers"].as_array().expect("live.viewers");
+    assert_eq!(viewers.len(), 1, "{viewers:?}");
+    let dropped = viewers[0]["dropped"].as_u64().unwrap();
+    for t in [
+        Topic::Measurement,
+        Topic::Truth,
+        Topic::Command,
+        Topic::Telemetry,
+    ] {
+        let n = per_topic.get(t.name()).copied().unwrap_or(0);
+        let in_file = file.keys().filter(|(topic, ..)| topic == t.name()).count() as u64;
+        assert!(
+            n + dropped >= in_file && n > 0,
+            "{}: {n} received, {in_file} in run.mcap, {dropped} dropped for the viewer",
+            t.name()
+        );
+    }
+    // The events came as foxglove.Log messages too, and the verdict as a status at the end.
+    assert!(
+        got["messages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|m| m["topic"] == "/log")
+    );
+    let last = got["statuses"]
+        .as_array()
+        .unwrap()
+        .last()
+        .expect("a status");
+    assert!(
+        last["message"].as_str().unwrap().contains("run ended"),
+        "{last}"
+    );
+    assert!(wait_no_children(&prefix, LIMIT).is_some());
+}
