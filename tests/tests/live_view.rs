@@ -107,6 +107,32 @@ fn recorded(out: &Path) -> BTreeMap<Key, (u64, Vec<u8>)> {
     found
 }
 
+/// The server advertised every link with the file's schema name, text and encoding.
+fn every_link_advertised(got: &serde_json::Value) {
+    let advertised: Vec<&str> = got["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["topic"].as_str().unwrap())
+        .collect();
+    for t in Topic::ALL {
+        assert!(
+            advertised.contains(&t.name()),
+            "{} not advertised",
+            t.name()
+        );
+        let ch = got["channels"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["topic"] == t.name())
+            .unwrap();
+        assert_eq!(ch["schemaName"], t.schema_name());
+        assert_eq!(ch["encoding"], "cdr");
+        assert_eq!(ch["schema"], t.schema_text());
+    }
+}
+
 #[test]
 #[ignore = "needs Foxglove's npm client: npm ci --prefix scripts/readers (.ci/run does)"]
 fn foxglove_s_own_client_receives_the_bytes_run_mcap_holds_for_every_link_of_a_lockstep_run() {
@@ -143,28 +169,7 @@ fn foxglove_s_own_client_receives_the_bytes_run_mcap_holds_for_every_link_of_a_l
             .unwrap()
             .contains(&prefix)
     );
-    let advertised: Vec<&str> = got["channels"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|c| c["topic"].as_str().unwrap())
-        .collect();
-    for t in Topic::ALL {
-        assert!(
-            advertised.contains(&t.name()),
-            "{} not advertised",
-            t.name()
-        );
-        let ch = got["channels"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|c| c["topic"] == t.name())
-            .unwrap();
-        assert_eq!(ch["schemaName"], t.schema_name());
-        assert_eq!(ch["encoding"], "cdr");
-        assert_eq!(ch["schema"], t.schema_text());
-    }
+    every_link_advertised(&got);
 
     let file = recorded(out.path());
     let b64 = base64::engine::general_purpose::STANDARD;
