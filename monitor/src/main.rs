@@ -69,7 +69,10 @@ enum Cmd {
     /// Feeds a run's recorded measurements into a controller: the recorded
     /// one reproduces its forces bit for bit; another shows what it would have
     /// commanded on the same data.
-    Replay(replay::ReplayArgs),
+    ///
+    /// With --live it streams the recording to Foxglove instead, paced as
+    /// recorded (or --speed times faster).
+    Replay(ReplayCmd),
     /// Draws a recorded run's figures (errors, force, LESO estimates with the
     /// trips, stalls and fall marked; timing percentiles against the period) as
     /// PNG and SVG.
@@ -88,6 +91,15 @@ enum Cmd {
     /// Merges the directories of a sharded sweep into the files one
     /// unsharded run writes, byte for byte.
     Merge(sweep::MergeArgs),
+}
+
+/// `monitor replay`: into a controller, or with `--live` to the live view.
+#[derive(Debug, clap::Args)]
+struct ReplayCmd {
+    #[command(flatten)]
+    replay: replay::ReplayArgs,
+    #[command(flatten)]
+    stream: supervise::stream::StreamArgs,
 }
 
 /// Writes to stdout. A closed pipe (`monitor paper | head`) means the reader is done, not
@@ -113,7 +125,10 @@ fn command(cmd: &Cmd) -> Result<Done> {
         Cmd::Analyze(a) => observe::command::analyze(a),
         Cmd::Recover(a) => observe::command::recover(a),
         Cmd::Compare(a) => observe::command::compare(a),
-        Cmd::Replay(a) => observe::command::replay(a),
+        Cmd::Replay(a) if a.stream.live.is_some() => {
+            supervise::command::stream(&a.replay.file, &a.stream)
+        }
+        Cmd::Replay(a) => observe::command::replay(&a.replay),
         Cmd::Plot(a) => charts::command::plot(a),
         Cmd::Export(a) => observe::command::export(a),
         Cmd::Sweep(a) => lab::command::sweep(a),

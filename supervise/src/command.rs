@@ -93,3 +93,10 @@ pub fn baseline(a: &baseline::BaselineArgs) -> Result<Done> {
         done
     })
 }
+
+/// `monitor replay --live`: the recording `file` streamed to the live view (see
+/// [`crate::stream`]).
+pub fn stream(file: &std::path::Path, a: &crate::stream::StreamArgs) -> Result<Done> {
+    let shutdown = Shutdown::install().context("installing the signal handler")?;
+    crate::stream::run(file, a, &shutdown)
+}

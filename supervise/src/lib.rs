@@ -20,3 +20,4 @@ pub mod rig_choice;
 pub mod run;
 pub mod soak;
 pub mod status;
+pub mod stream;

@@ -45,7 +45,13 @@ fn client() -> Command {
 fn start_live(prefix: &str, out: &Path, args: &[&str]) -> (std::process::Child, String) {
     let mut all = args.to_vec();
     all.extend(["--live", "127.0.0.1:0", "--live-wait", "120s"]);
-    let mut child = monitor_run(prefix, out, &all)
+    spawn_serving(monitor_run(prefix, out, &all))
+}
+
+/// Spawns `cmd` (a monitor that serves a live view); the child and the address it said it
+/// serves.
+fn spawn_serving(mut cmd: Command) -> (std::process::Child, String) {
+    let mut child = cmd
         .stderr(Stdio::piped())
         .stdout(Stdio::null())
         .spawn()
@@ -56,7 +62,7 @@ fn start_live(prefix: &str, out: &Path, args: &[&str]) -> (std::process::Child, 
             .next()
             .expect("the monitor says where it serves before it ends")
             .expect("stderr is text");
-        if let Some(rest) = line.split("live view at ws://").nth(1) {
+        if let Some(rest) = line.split(" at ws://").nth(1) {
             break rest
                 .split_whitespace()
                 .next()
@@ -67,6 +73,22 @@ fn start_live(prefix: &str, out: &Path, args: &[&str]) -> (std::process::Child, 
     // The rest of stderr is drained, so the monitor never blocks on a full pipe.
     std::thread::spawn(move || for _ in lines {});
     (child, addr)
+}
+
+/// Runs the npm client against `addr` until the server closes; what it received.
+fn watch(addr: &str, out: &Path) -> serde_json::Value {
+    let got_path = out.join("client.json");
+    let o = client()
+        .arg(format!("ws://{addr}"))
+        .arg(&got_path)
+        .output()
+        .expect("node starts");
+    assert!(
+        o.status.success(),
+        "the client failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&std::fs::read(&got_path).expect("the client's file")).unwrap()
 }
 
 /// What names one message of a link: its topic, its sender (events: each sender numbers its
@@ -136,7 +158,6 @@ fn every_link_advertised(got: &serde_json::Value) {
 #[test]
 #[ignore = "needs Foxglove's npm client: npm ci --prefix scripts/readers (.ci/run does)"]
 fn foxglove_s_own_client_receives_the_bytes_run_mcap_holds_for_every_link_of_a_lockstep_run() {
-    let mut client = client();
     let prefix = unique_prefix("live-npm");
     let _cleanup = KillOnDrop(prefix.clone());
     let out = OutDir::new(&prefix);
@@ -145,21 +166,9 @@ fn foxglove_s_own_client_receives_the_bytes_run_mcap_holds_for_every_link_of_a_l
         out.path(),
         &["--clock", "lockstep", "--duration", "3s", "--case", "1"],
     );
-    let got_path = out.path().join("client.json");
-    let o = client
-        .arg(format!("ws://{addr}"))
-        .arg(&got_path)
-        .output()
-        .expect("node starts");
-    assert!(
-        o.status.success(),
-        "the client failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let got = watch(&addr, out.path());
     let status = monitor.wait().expect("the monitor ends");
     assert!(status.success(), "monitor run --live: {status}");
-    let got: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(&got_path).expect("the client's file")).unwrap();
 
     // The server said who it is, advertised every link with the file's schema names, and the
     // client asked for the subprotocol the SDK names.
@@ -228,4 +237,44 @@ fn foxglove_s_own_client_receives_the_bytes_run_mcap_holds_for_every_link_of_a_l
         "{last}"
     );
     assert!(wait_no_children(&prefix, LIMIT).is_some());
+}
+
+#[test]
+#[ignore = "needs Foxglove's npm client: npm ci --prefix scripts/readers (.ci/run does)"]
+fn a_recorded_run_streamed_by_replay_live_reaches_foxglove_s_client_byte_for_byte() {
+    let prefix = unique_prefix("live-replay");
+    let _cleanup = KillOnDrop(prefix.clone());
+    let out = OutDir::new(&prefix);
+    let o = monitor_run(
+        &prefix,
+        out.path(),
+        &["--clock", "lockstep", "--duration", "1s"],
+    )
+    .output()
+    .expect("monitor runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut cmd = hil_tests::monitor_cmd(&["replay", "--live", "127.0.0.1:0", "--speed", "50"]);
+    cmd.arg(out.path().join("run.mcap"))
+        .args(["--live-wait", "120s"]);
+    let (mut monitor, addr) = spawn_serving(cmd);
+    let got = watch(&addr, out.path());
+    assert!(monitor.wait().expect("the monitor ends").success());
+    every_link_advertised(&got);
+    let file = recorded(out.path());
+    let b64 = base64::engine::general_purpose::STANDARD;
+    let mut seen = 0usize;
+    for m in got["messages"].as_array().unwrap() {
+        let topic = m["topic"].as_str().unwrap();
+        let Some(t) = Topic::from_name(topic) else {
+            continue;
+        };
+        let bytes = b64.decode(m["data"].as_str().unwrap()).unwrap();
+        let log_time: u64 = m["logTime"].as_str().unwrap().parse().unwrap();
+        let k = key(topic, &Record::decode(t, log_time, &bytes).unwrap());
+        assert_eq!(file.get(&k), Some(&(log_time, bytes)), "{k:?}");
+        seen += 1;
+    }
+    // Streaming waits for the server, and a viewer that reads misses nothing here: the whole
+    // file arrived.
+    assert_eq!(seen, file.len(), "messages of the links streamed");
 }
