@@ -55,12 +55,12 @@ pub fn advertise() -> Advertise<'static> {
             .expect("foxglove.Log's protobuf schema encodes"),
     );
     for (id, topic, name, schema) in [
-        (TIMING, TIMING_TOPIC, "pendulum_hil.Timing", TIMING_SCHEMA),
-        (STATUS, STATUS_TOPIC, "pendulum_hil.Status", STATUS_SCHEMA),
+        (TIMING, TIMING_TOPIC, "pendulum_hil.Timing", timing_schema()),
+        (STATUS, STATUS_TOPIC, "pendulum_hil.Status", status_schema()),
     ] {
         channels.push(
             Channel::builder(id, topic, "json")
-                .with_schema(Schema::new(name, "jsonschema", schema.as_bytes()))
+                .with_schema(Schema::new(name, "jsonschema", schema.into_bytes()))
                 .build()
                 .expect("a JSON schema is UTF-8"),
         );
@@ -111,29 +111,113 @@ pub fn encode_record(r: &Record) -> Vec<u8> {
     out
 }
 
-const TIMING_SCHEMA: &str = r#"{
-  "title": "pendulum_hil.Timing",
-  "description": "The loop's timing over the last second and the run so far: percentiles in microseconds, missed cycles by cause.",
-  "type": "object",
-  "properties": {
-    "t_s": {"type": "number", "description": "plant time at the end of the interval [s]"},
-    "interval": {"type": "object", "description": "per series: p50, p99, p99_9, max [us] over the interval, and count"},
-    "run": {"type": "object", "description": "the same over the run so far"},
-    "missed": {"type": "object", "description": "missed cycles by cause, the run so far"}
-  }
-}"#;
+/// The timing series of [`TIMING_TOPIC`], as `observe::timing::Timer` names them.
+pub const TIMING_SERIES: [&str; 6] = [
+    "tick_lateness",
+    "round_trip",
+    "wake",
+    "compute",
+    "delivery",
+    "controller_exec",
+];
 
-const STATUS_SCHEMA: &str = r#"{
-  "title": "pendulum_hil.Status",
-  "description": "The run's live status once a second, and at the end its verdict.",
-  "type": "object",
-  "properties": {
-    "phase": {"type": "string", "description": "running, or ended"},
-    "t_s": {"type": "number"},
-    "line": {"type": "string", "description": "the status line the terminal shows"},
-    "verdict": {"type": "object", "description": "at the end: the verdict and the rules that failed"}
-  }
-}"#;
+/// The causes of a missed cycle, as `common::round_trip::Cause` names them.
+pub const MISS_CAUSES: [&str; 5] = ["late_release", "wake", "compute", "delivery", "unanswered"];
+
+fn number(description: &str) -> serde_json::Value {
+    serde_json::json!({"type": "number", "description": description})
+}
+
+/// An object with `fields`, every one declared: Foxglove's JSON-schema reader walks each
+/// object's `properties` and drops a channel whose object has none.
+fn object(description: &str, fields: &[(&str, serde_json::Value)]) -> serde_json::Value {
+    let properties: serde_json::Map<String, serde_json::Value> = fields
+        .iter()
+        .map(|(k, v)| ((*k).to_owned(), v.clone()))
+        .collect();
+    serde_json::json!({"type": "object", "description": description, "properties": properties})
+}
+
+/// The JSON schema of [`TIMING_TOPIC`]'s messages.
+pub fn timing_schema() -> String {
+    let quantiles = object(
+        "microseconds",
+        &[
+            ("p50", number("median [us]")),
+            ("p99", number("99th percentile [us]")),
+            ("p99_9", number("99.9th percentile [us]")),
+            ("max", number("largest [us]")),
+            ("count", number("values")),
+        ],
+    );
+    let series = |what: &str| -> serde_json::Value {
+        let fields: Vec<(&str, serde_json::Value)> = TIMING_SERIES
+            .iter()
+            .map(|s| (*s, quantiles.clone()))
+            .collect();
+        object(what, &fields)
+    };
+    let causes: Vec<(&str, serde_json::Value)> = MISS_CAUSES
+        .iter()
+        .map(|c| (*c, number("missed cycles of this cause")))
+        .collect();
+    let mut schema = object(
+        "The loop's timing over the last second and the run so far, and the missed cycles.",
+        &[
+            ("t_s", number("plant time [s]")),
+            ("tick", number("the newest tick")),
+            ("interval", series("over the last second")),
+            ("run", series("over the run so far")),
+            ("missed", number("missed cycles so far")),
+            (
+                "missed_by_cause",
+                object(
+                    "missed cycles by cause (real time; absent in lockstep)",
+                    &causes,
+                ),
+            ),
+        ],
+    );
+    schema["title"] = "pendulum_hil.Timing".into();
+    schema.to_string()
+}
+
+/// The JSON schema of [`STATUS_TOPIC`]'s messages.
+pub fn status_schema() -> String {
+    let mut schema = object(
+        "The run's live status once a second, and at the end its verdict.",
+        &[
+            (
+                "phase",
+                serde_json::json!({"type": "string", "description": "running, or ended"}),
+            ),
+            ("tick", number("the newest tick")),
+            ("t_s", number("plant time [s]")),
+            (
+                "line",
+                serde_json::json!({"type": "string", "description": "the status line"}),
+            ),
+            ("missed", number("missed cycles so far")),
+            ("lost", number("samples lost so far")),
+            (
+                "verdict",
+                object(
+                    "at the end",
+                    &[
+                        ("held", serde_json::json!({"type": "boolean"})),
+                        ("stable", serde_json::json!({"type": "boolean"})),
+                        (
+                            "broken",
+                            serde_json::json!({"type": "array", "items": {"type": "string"}}),
+                        ),
+                    ],
+                ),
+            ),
+        ],
+    );
+    schema["title"] = "pendulum_hil.Status".into();
+    schema.to_string()
+}
 
 #[cfg(test)]
 mod tests {
@@ -150,6 +234,27 @@ mod tests {
             assert!(c.schema_encoding.is_some(), "{}", c.topic);
         }
         assert_eq!(a.channels[0].topic, Topic::ALL[0].name());
+    }
+
+    /// Every object of a JSON schema declares its properties (Foxglove drops the channel
+    /// otherwise).
+    fn every_object_has_properties(v: &serde_json::Value, path: &str) {
+        if v["type"] == "object" {
+            let props = v["properties"]
+                .as_object()
+                .unwrap_or_else(|| panic!("{path}: an object without properties"));
+            for (k, p) in props {
+                every_object_has_properties(p, &format!("{path}.{k}"));
+            }
+        }
+    }
+
+    #[test]
+    fn the_json_channels_schemas_declare_every_object_s_fields() {
+        for s in [timing_schema(), status_schema()] {
+            let v: serde_json::Value = serde_json::from_str(&s).unwrap();
+            every_object_has_properties(&v, "");
+        }
     }
 
     #[test]

@@ -161,6 +161,16 @@ impl LiveView {
     }
 
     fn timing(&self, a: &RunAnalysis) -> serde_json::Value {
+        let mut msg = self.timing_series(a);
+        if self.clock == Clock::Realtime
+            && let Some(by) = a.missed_by_cause_so_far(self.last.2)
+        {
+            msg["missed_by_cause"] = json!(by);
+        }
+        msg
+    }
+
+    fn timing_series(&self, a: &RunAnalysis) -> serde_json::Value {
         let series = |h: &Histograms| -> serde_json::Value {
             TIMED
                 .iter()
@@ -181,8 +191,6 @@ impl LiveView {
             "interval": series(&self.interval),
             "run": series(a.histograms()),
             "missed": self.last.2,
-            "missed_by_cause": (self.clock == Clock::Realtime)
-                .then(|| a.missed_by_cause_so_far(self.last.2)),
         })
     }
 
@@ -214,8 +222,7 @@ impl LiveView {
                 "tick": self.last.0,
                 "t_s": self.last.1 as f64 * 1e-9,
                 "line": summary,
-                "verdict": {"held": held, "stable": report.stable, "broken": broken,
-                            "checks": report.verdict},
+                "verdict": {"held": held, "stable": report.stable, "broken": broken},
             });
             self.server.publish(
                 channels::STATUS,
@@ -242,5 +249,21 @@ impl LiveView {
                 })
                 .collect(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_timing_channel_s_schema_names_the_series_and_causes_it_is_sent() {
+        let tags: Vec<&str> = TIMED.iter().map(|t| t.tag()).collect();
+        assert_eq!(tags, channels::TIMING_SERIES);
+        let causes: Vec<&str> = common::round_trip::Cause::ALL
+            .iter()
+            .map(|c| c.name())
+            .collect();
+        assert_eq!(causes, channels::MISS_CAUSES);
     }
 }
