@@ -6,8 +6,8 @@
 //! | `iceoryx2-in-link-only`: only `link` names iceoryx2 | no other manifest depends on `iceoryx2`; no other code has `iceoryx2::` or `use iceoryx2` |
 //! | `mcap-in-record-only`: only `record` touches MCAP (writing and reading) | only `record`'s manifest depends on `mcap`, except the monitor's `[dev-dependencies]` (its tests fabricate damaged and foreign files); no code outside `record/src`, `record/benches` and `monitor/tests` has `mcap::` |
 //! | `plotters-in-charts-only`: only `charts` draws | no manifest but `charts`' depends on `plotters`; no code outside `charts/` has `plotters::` or `use plotters` |
-//! | `observe-pure`: `observe` names no process, no clock and no plot | its manifest depends on none of `plotters`, `iceoryx2`, `indicatif`, `pendulum-supervise`, `pendulum-charts`, `pendulum-lab`; its code, each file up to its first `#[cfg(test)]` line (the tests may use clocks and temporary directories), has no `std::process::Command`, `Command::new`, `Instant::now`, `SystemTime::now`, `now_ns(` or `plotters::`; its `tests/` and `benches/` are not checked |
-//! | `tools-not-supervise`: the layers point one way, knobs, record < observe < supervise, charts < lab, and the tools do not use supervise | no manifest of `knobs`, `record`, `observe`, `supervise`, `charts` or `lab` depends on one of a higher layer (`knobs`, `record`: 0; `observe`: 1; `supervise`, `charts`: 2; `lab`: 3), and neither `lab` nor `charts` depends on `pendulum-supervise` (any section) |
+//! | `observe-pure`: `observe` names no process, no clock and no plot | its manifest depends on none of `plotters`, `iceoryx2`, `indicatif`, `pendulum-supervise`, `pendulum-charts`, `pendulum-lab`, `pendulum-live`, `tokio` (a socket is not observe's); its code, each file up to its first `#[cfg(test)]` line (the tests may use clocks and temporary directories), has no `std::process::Command`, `Command::new`, `Instant::now`, `SystemTime::now`, `now_ns(` or `plotters::`; its `tests/` and `benches/` are not checked |
+//! | `tools-not-supervise`: the layers point one way, knobs, record < observe, live < supervise, charts < lab, and the tools do not use supervise | no manifest of `knobs`, `record`, `observe`, `live`, `supervise`, `charts` or `lab` depends on one of a higher layer (`knobs`, `record`: 0; `observe`, `live`: 1; `supervise`, `charts`: 2; `lab`: 3), and neither `lab` nor `charts` depends on `pendulum-supervise` (any section) |
 //! | `no-dependency-on-monitor`: the monitor is a binary, nothing builds on it | no manifest depends on the package `monitor`; `monitor/` has no `src/lib.rs` and its manifest no `[lib]` |
 //! | `no-import-cycle`: no crate's modules use each other in a circle | see below |
 //! | `processes-independent`: `plant-proc` and `controller-proc` do not depend on each other | neither manifest names the other in `[dependencies]`, `[dev-dependencies]` or `[build-dependencies]` (also per target) |
@@ -656,6 +656,8 @@ fn observe_pure(c: &Crate, out: &mut Found) {
         "pendulum-supervise",
         "pendulum-charts",
         "pendulum-lab",
+        "pendulum-live",
+        "tokio",
     ];
     c.banned_dependencies("observe-pure", &banned, out);
     let needles = [
@@ -677,7 +679,7 @@ fn observe_pure(c: &Crate, out: &mut Found) {
 fn layer(dir: &str) -> Option<u8> {
     match dir {
         "knobs" | "record" => Some(0),
-        "observe" => Some(1),
+        "observe" | "live" => Some(1),
         "supervise" | "charts" => Some(2),
         "lab" => Some(3),
         _ => None,

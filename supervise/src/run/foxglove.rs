@@ -22,17 +22,6 @@ use observe::report::{LiveViewers, Report, Viewer};
 use observe::timing::{Histograms, Quantiles, Samples, Timer};
 use record::Record;
 use serde_json::json;
-use std::net::SocketAddr;
-use std::time::Duration;
-
-/// `--live`: where, and whether the start waits for a viewer.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct LivePlan {
-    /// The address served.
-    pub addr: SocketAddr,
-    /// Hold the start until a viewer has subscribed, for up to this long (`--live-wait`).
-    pub wait: Option<Duration>,
-}
 
 /// The timers of the once-a-second timing message: the tick's lateness, the round trip and its
 /// three segments, the controller's execution time.

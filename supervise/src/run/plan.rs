@@ -2,7 +2,6 @@
 //! ([`Plan::new`]): the later phases read the plan, not the options.
 
 use super::args::{RtPlan, RunArgs, build_scenario, check_options};
-pub use super::foxglove::LivePlan;
 use crate::rig_choice::RigChoice;
 use anyhow::{Context, Result, bail};
 use common::scenario::Scenario;
@@ -28,6 +27,15 @@ pub struct Bins {
     pub controller: PathBuf,
     /// `rig-emulator`, with `--rig emulator`.
     pub emulator: Option<PathBuf>,
+}
+
+/// `--live`: where, and whether the start waits for a viewer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LivePlan {
+    /// The address served.
+    pub addr: std::net::SocketAddr,
+    /// Hold the start until a viewer has subscribed, for up to this long (`--live-wait`).
+    pub wait: Option<Duration>,
 }
 
 /// What a run is to do; see the module docs.
