@@ -14,4 +14,6 @@ pub mod server;
 
 pub use channels::{ChannelId, Level};
 pub use foxglove::ws_protocol::parameter::Parameter;
-pub use server::{ClientId, ClientStats, DEFAULT_ADDR, LiveStats, Options, Server, SetRequest};
+pub use server::{
+    ClientId, ClientStats, DEFAULT_ADDR, LiveStats, Options, Server, SetRequest, new_token,
+};

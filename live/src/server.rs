@@ -73,6 +73,10 @@ pub struct Options {
     pub lossless: bool,
     /// Offer parameters (`getParameters`, `setParameters`, updates).
     pub parameters: bool,
+    /// Parameter changes are taken only from a viewer that opened the URL with
+    /// `?token=THIS` ([`Server::url`]); every other viewer may watch and read the parameters,
+    /// not set them. `None`: no viewer may set them.
+    pub token: Option<String>,
 }
 
 impl Options {
@@ -85,8 +89,49 @@ impl Options {
             hub_queue: 8192,
             lossless: false,
             parameters: true,
+            token: None,
         }
     }
+}
+
+/// A fresh token for [`Options::token`]: 128 bits from the kernel's random source, in hex.
+///
+/// # Errors
+/// `/dev/urandom` cannot be read.
+pub fn new_token() -> Result<String> {
+    use std::io::Read as _;
+    let mut bytes = [0u8; 16];
+    std::fs::File::open("/dev/urandom")
+        .and_then(|mut f| f.read_exact(&mut bytes))
+        .context("reading /dev/urandom for the live view's token")?;
+    Ok(bytes.iter().fold(String::new(), |mut s, b| {
+        use std::fmt::Write as _;
+        let _ = write!(s, "{b:02x}");
+        s
+    }))
+}
+
+/// Whether a browser page from `origin` may connect: none (a native client), the Foxglove
+/// web app, the desktop app (`file://`, `null`) and pages of this host. Any other page a
+/// browser on this machine opens could otherwise reach the loopback port and watch the run.
+fn origin_allowed(origin: Option<&str>) -> bool {
+    let Some(o) = origin else { return true };
+    if matches!(
+        o,
+        "null" | "file://" | "https://app.foxglove.dev" | "https://studio.foxglove.dev"
+    ) {
+        return true;
+    }
+    let host = o
+        .strip_prefix("http://")
+        .or_else(|| o.strip_prefix("https://"))
+        .unwrap_or("");
+    let host = if host.starts_with('[') {
+        host.split(']').next().map_or("", |h| &h[1..])
+    } else {
+        host.split(':').next().unwrap_or("")
+    };
+    matches!(host, "localhost" | "127.0.0.1" | "::1")
 }
 
 /// A viewer's id, for the replies to its parameter changes.
@@ -157,6 +202,8 @@ struct ClientEntry {
     /// channel → subscription id
     subs: HashMap<ChannelId, u32>,
     param_subs: HashSet<String>,
+    /// It opened the URL with the run's token: it may set parameters.
+    may_set: bool,
     stats: ClientStats,
 }
 
@@ -225,6 +272,7 @@ pub struct Server {
     requests: std_mpsc::Receiver<SetRequest>,
     shared: Arc<Shared>,
     local_addr: SocketAddr,
+    token: Option<String>,
     lossless: bool,
     hub_dropped: u64,
     stop: Option<oneshot::Sender<()>>,
@@ -255,6 +303,7 @@ impl Server {
             requests: req_tx,
             info: server_info(opts),
             client_queue: opts.client_queue.max(1),
+            token: opts.token.clone(),
         };
         let thread = std::thread::Builder::new()
             .name("live-view".to_owned())
@@ -272,6 +321,7 @@ impl Server {
             requests,
             shared,
             local_addr,
+            token: opts.token.clone(),
             lossless: opts.lossless,
             hub_dropped: 0,
             stop: Some(stop),
@@ -282,6 +332,15 @@ impl Server {
     /// Where it listens (the port, when `:0` was asked for).
     pub fn local_addr(&self) -> SocketAddr {
         self.local_addr
+    }
+
+    /// The URL to open: with the token, when there is one (a viewer that opens it may set
+    /// parameters).
+    pub fn url(&self) -> String {
+        match &self.token {
+            Some(t) => format!("ws://{}/?token={t}", self.local_addr),
+            None => format!("ws://{}", self.local_addr),
+        }
     }
 
     /// Whether any viewer is subscribed to `channel`: the loop encodes a message only then.
@@ -411,6 +470,7 @@ struct Ctx {
     requests: std_mpsc::SyncSender<SetRequest>,
     info: ServerInfo,
     client_queue: usize,
+    token: Option<String>,
 }
 
 async fn serve(
@@ -524,24 +584,7 @@ async fn connection(stream: tokio::net::TcpStream, addr: SocketAddr, id: ClientI
         refuse(&ctx.shared);
         return;
     }
-    let callback = |req: &Request, mut resp: Response| -> Result<Response, ErrorResponse> {
-        let Some(p) = pick_subprotocol(req) else {
-            let mut e = ErrorResponse::new(Some(format!(
-                "a Foxglove WebSocket viewer is expected: ask for the subprotocol {}",
-                SUBPROTOCOLS.join(" or ")
-            )));
-            *e.status_mut() = StatusCode::BAD_REQUEST;
-            return Err(e);
-        };
-        resp.headers_mut()
-            .insert("sec-websocket-protocol", HeaderValue::from_static(p));
-        Ok(resp)
-    };
-    let config = WebSocketConfig::default()
-        .max_message_size(Some(MAX_CLIENT_MESSAGE))
-        .max_frame_size(Some(MAX_CLIENT_MESSAGE));
-    let handshake = tokio_tungstenite::accept_hdr_async_with_config(stream, callback, Some(config));
-    let Ok(Ok(ws)) = tokio::time::timeout(HANDSHAKE_TIMEOUT, handshake).await else {
+    let Some((ws, may_set)) = handshake(stream, ctx.token.clone()).await else {
         refuse(&ctx.shared);
         return;
     };
@@ -554,6 +597,7 @@ async fn connection(stream: tokio::net::TcpStream, addr: SocketAddr, id: ClientI
             tx: Some(tx),
             subs: HashMap::new(),
             param_subs: HashSet::new(),
+            may_set,
             stats: ClientStats {
                 addr: addr.to_string(),
                 sent: 0,
@@ -597,6 +641,60 @@ async fn connection(stream: tokio::net::TcpStream, addr: SocketAddr, id: ClientI
         c.stats.closed = Some(why.to_owned());
     }
     ctx.shared.recount(&clients);
+}
+
+/// The WebSocket handshake of a new connection, within [`HANDSHAKE_TIMEOUT`]: a Foxglove
+/// subprotocol asked for, an allowed origin; the socket and whether the URL carried `token`.
+async fn handshake(
+    stream: tokio::net::TcpStream,
+    token: Option<String>,
+) -> Option<(
+    tokio_tungstenite::WebSocketStream<tokio::net::TcpStream>,
+    bool,
+)> {
+    let mut may_set = false;
+    let callback = |req: &Request, mut resp: Response| -> Result<Response, ErrorResponse> {
+        let refuse = |status: StatusCode, why: String| {
+            let mut e = ErrorResponse::new(Some(why));
+            *e.status_mut() = status;
+            Err(e)
+        };
+        let origin = req.headers().get("origin").and_then(|v| v.to_str().ok());
+        if !origin_allowed(origin) {
+            return refuse(
+                StatusCode::FORBIDDEN,
+                format!(
+                    "a page from {} may not watch this run",
+                    origin.unwrap_or_default()
+                ),
+            );
+        }
+        let Some(p) = pick_subprotocol(req) else {
+            return refuse(
+                StatusCode::BAD_REQUEST,
+                format!(
+                    "a Foxglove WebSocket viewer is expected: ask for the subprotocol {}",
+                    SUBPROTOCOLS.join(" or ")
+                ),
+            );
+        };
+        may_set = token.as_ref().is_some_and(|t| {
+            req.uri()
+                .query()
+                .is_some_and(|q| q.split('&').any(|kv| kv == format!("token={t}")))
+        });
+        resp.headers_mut()
+            .insert("sec-websocket-protocol", HeaderValue::from_static(p));
+        Ok(resp)
+    };
+    let config = WebSocketConfig::default()
+        .max_message_size(Some(MAX_CLIENT_MESSAGE))
+        .max_frame_size(Some(MAX_CLIENT_MESSAGE));
+    let handshake = tokio_tungstenite::accept_hdr_async_with_config(stream, callback, Some(config));
+    let Ok(Ok(ws)) = tokio::time::timeout(HANDSHAKE_TIMEOUT, handshake).await else {
+        return None;
+    };
+    Some((ws, may_set))
 }
 
 /// One message from viewer `id`.
@@ -657,6 +755,14 @@ fn handle(ctx: &Ctx, id: ClientId, m: &Message) {
         ClientMessage::SetParameters(s) => {
             for p in s.parameters {
                 c.stats.set_requests += 1;
+                if !c.may_set {
+                    c.send(Message::from(&Status::error(format!(
+                        "setParameters: {} not taken: this viewer may watch, not steer; open \
+                         the URL with the token the monitor printed (ws://…/?token=…)",
+                        p.name
+                    ))));
+                    continue;
+                }
                 let value = match p.value {
                     Some(ParameterValue::Float64(v)) => v,
                     Some(ParameterValue::Integer(v)) => v as f64,
@@ -691,5 +797,34 @@ fn handle(ctx: &Ctx, id: ClientId, m: &Message) {
         _ => c.send(Message::from(&Status::warning(
             "this server serves channels and parameters only: the request is ignored",
         ))),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::origin_allowed;
+
+    #[test]
+    fn only_native_clients_foxglove_s_apps_and_this_host_s_pages_may_connect() {
+        for ok in [
+            None,
+            Some("null"),
+            Some("file://"),
+            Some("https://app.foxglove.dev"),
+            Some("http://localhost:8080"),
+            Some("http://127.0.0.1"),
+            Some("http://[::1]:3000"),
+        ] {
+            assert!(origin_allowed(ok), "{ok:?}");
+        }
+        for bad in [
+            "https://evil.example",
+            "http://localhost.evil.example",
+            "https://app.foxglove.dev.evil.example",
+            "http://127.0.0.1.nip.io",
+            "",
+        ] {
+            assert!(!origin_allowed(Some(bad)), "{bad}");
+        }
     }
 }

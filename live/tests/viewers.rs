@@ -128,3 +128,90 @@ fn a_port_in_use_is_an_error_that_names_the_address() {
     };
     assert!(format!("{e:#}").contains(&taken.to_string()), "{e:#}");
 }
+
+/// Reads until a message with `op` arrives; it.
+async fn next_op(ws: &mut Ws, op: &str) -> serde_json::Value {
+    loop {
+        let m = ws.next().await.unwrap().unwrap();
+        if let Ok(t) = m.to_text() {
+            let v: serde_json::Value = serde_json::from_str(t).unwrap();
+            if v["op"] == op {
+                return v;
+            }
+        }
+    }
+}
+
+#[test]
+fn only_a_viewer_with_the_run_s_token_may_set_parameters() {
+    let mut opts = Options::new("127.0.0.1:0".parse().unwrap());
+    opts.token = Some("0123abcd".to_owned());
+    let server = Server::start(&opts).unwrap();
+    assert!(
+        server.url().ends_with("/?token=0123abcd"),
+        "{}",
+        server.url()
+    );
+    let addr = server.local_addr();
+    let rt = runtime();
+    let set = r#"{"op":"setParameters","parameters":[{"name":"k1","value":2.5,"type":"float64"}],"id":"x"}"#;
+    // Without the token: refused, with a status that says why.
+    let mut watcher = rt.block_on(connect(addr, "foxglove.sdk.v1")).unwrap();
+    rt.block_on(watcher.send(Message::text(set))).unwrap();
+    let status = rt.block_on(next_op(&mut watcher, "status"));
+    assert!(
+        status["message"].as_str().unwrap().contains("token"),
+        "{status}"
+    );
+    assert!(server.take_requests().is_empty());
+    // With a wrong one: the same.
+    let mut req = format!("ws://{addr}/?token=0123abce")
+        .into_client_request()
+        .unwrap();
+    req.headers_mut().insert(
+        "sec-websocket-protocol",
+        HeaderValue::from_static("foxglove.sdk.v1"),
+    );
+    let (mut wrong, _) = rt.block_on(tokio_tungstenite::connect_async(req)).unwrap();
+    rt.block_on(wrong.send(Message::text(set))).unwrap();
+    rt.block_on(next_op(&mut wrong, "status"));
+    assert!(server.take_requests().is_empty());
+    // With the token: the change goes to the loop.
+    let mut req = server.url().into_client_request().unwrap();
+    req.headers_mut().insert(
+        "sec-websocket-protocol",
+        HeaderValue::from_static("foxglove.sdk.v1"),
+    );
+    let (mut steer, _) = rt.block_on(tokio_tungstenite::connect_async(req)).unwrap();
+    rt.block_on(steer.send(Message::text(set))).unwrap();
+    let mut taken = Vec::new();
+    for _ in 0..500 {
+        taken.extend(server.take_requests());
+        if !taken.is_empty() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert_eq!(taken.len(), 1, "{taken:?}");
+    assert_eq!(taken[0].name, "k1");
+    assert_eq!(taken[0].value.to_bits(), 2.5f64.to_bits());
+    assert_eq!(taken[0].id.as_deref(), Some("x"));
+}
+
+#[test]
+fn a_page_from_another_site_is_refused() {
+    let server = Server::start(&Options::new("127.0.0.1:0".parse().unwrap())).unwrap();
+    let mut req = format!("ws://{}", server.local_addr())
+        .into_client_request()
+        .unwrap();
+    req.headers_mut().insert(
+        "sec-websocket-protocol",
+        HeaderValue::from_static("foxglove.sdk.v1"),
+    );
+    req.headers_mut()
+        .insert("origin", HeaderValue::from_static("https://evil.example"));
+    let e = runtime()
+        .block_on(tokio_tungstenite::connect_async(req))
+        .expect_err("refused");
+    assert!(e.to_string().contains("403"), "{e}");
+}

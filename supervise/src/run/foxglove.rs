@@ -60,12 +60,16 @@ impl LiveView {
         opts.name = format!("pendulum-hil {}", plan.prefix());
         // Lockstep has no deadline: the loop waits for the server as it waits for the disk.
         opts.lossless = plan.clock == Clock::Lockstep;
+        // Steering the controller takes the URL printed below; any other viewer only watches.
+        opts.token = Some(live::new_token()?);
         let server = Server::start(&opts)?;
         // Said even with --no-progress: with `--live 127.0.0.1:0` it is the only way to know
         // the port.
         eprintln!(
-            "monitor: live view at ws://{} (in Foxglove: Open connection, Foxglove WebSocket; \
-             layout docs/foxglove/pendulum-hil.json)",
+            "monitor: live view at {} (in Foxglove: Open connection, Foxglove WebSocket; \
+             layout docs/foxglove/pendulum-hil.json; this URL may set parameters, ws://{} \
+             only watches)",
+            server.url(),
             server.local_addr()
         );
         if let Some(wait) = lp.wait {
