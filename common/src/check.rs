@@ -62,3 +62,49 @@ impl Check {
         }
     }
 }
+
+/// A live change of one parameter (a gain, the LESO's schedule or a safety limit) that cannot be
+/// made: the name is unknown, the new value breaks a rule of the whole new setting, or it would
+/// loosen a safety limit. Names the parameter and the problem.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ParamError {
+    /// Not a tunable parameter of this controller (or of the safety supervisor).
+    #[error("{name}: not a tunable parameter of the {owner}; its parameters are {known}")]
+    Unknown {
+        /// The name given.
+        name: String,
+        /// Whose parameters were looked in (`hrntsmc`, `safety supervisor`, ...).
+        owner: String,
+        /// The names it has, comma-separated.
+        known: String,
+    },
+    /// The new setting breaks a rule.
+    #[error("{0}")]
+    Invalid(GainError),
+    /// The new value would loosen a safety limit.
+    #[error(
+        "{name} = {}: loosens the safety limit (now {}); a live change may only tighten it",
+        short_number(*new),
+        short_number(*old)
+    )]
+    Loosens {
+        /// The limit.
+        name: String,
+        /// Its value now.
+        old: f64,
+        /// The value asked for.
+        new: f64,
+    },
+    /// The safety supervisor is off: its limits are not there to change.
+    #[error("{name}: the safety supervisor is disabled, so its limits cannot be changed live")]
+    Disabled {
+        /// The limit.
+        name: String,
+    },
+}
+
+impl From<GainError> for ParamError {
+    fn from(e: GainError) -> Self {
+        Self::Invalid(e)
+    }
+}

@@ -605,6 +605,16 @@ impl fmt::Display for Knob {
 #[allow(clippy::float_cmp)]
 mod tests {
     use super::*;
+
+    /// The live limits of the safety supervisor are its knobs, by the same names and units.
+    #[test]
+    fn the_live_safety_limits_are_knobs_of_the_same_name_and_unit() {
+        let units = ["N", "m", "deg", "ms"];
+        for (name, unit) in crate::safety::LIVE_LIMITS.iter().zip(units) {
+            let knob = Knob::from_name(name).unwrap();
+            assert_eq!((knob.name(), knob.unit()), (*name, unit));
+        }
+    }
     use crate::control::ControllerKind;
 
     #[test]

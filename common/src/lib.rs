@@ -33,6 +33,7 @@ pub mod knob;
 pub mod linear;
 pub mod metrics;
 pub mod model;
+pub mod params;
 pub mod rig;
 pub mod round_trip;
 pub mod safety;

@@ -40,7 +40,7 @@ use core::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
-use crate::check::{Check, GainError};
+use crate::check::{Check, GainError, ParamError};
 use crate::rig::{Reading, RigFaults};
 
 /// The supervisor's settings: the `[safety]` table of a scenario.
@@ -260,6 +260,89 @@ impl Safety {
     }
 }
 
+/// The limits of [`Safety`] that may be changed while a run goes on, each only tightened
+/// ([`Safety::tightened`]), by the name and in the unit of its knob (`common::knob`, which a
+/// test holds them to): `force_limit` [N], `track_limit` [m] (the track becomes `[-M, M]`),
+/// `fallen_angle` [deg] and `watchdog` [ms].
+pub const LIVE_LIMITS: [&str; 4] = ["force_limit", "track_limit", "fallen_angle", "watchdog"];
+
+impl Safety {
+    /// The value of the live limit `name` ([`LIVE_LIMITS`]) in its unit; `None` for another
+    /// name. `track_limit` is the narrower side of the track, `min(-track_m[0], track_m[1])`.
+    pub fn param(&self, name: &str) -> Option<f64> {
+        Some(match name {
+            "force_limit" => self.force_limit_n,
+            "track_limit" => (-self.track_m[0]).min(self.track_m[1]),
+            "fallen_angle" => self.fallen_angle_deg,
+            "watchdog" => self.watchdog.as_secs_f64() * 1e3,
+            _ => return None,
+        })
+    }
+
+    /// Every live limit and its value, in the order of [`LIVE_LIMITS`].
+    pub fn params(&self) -> Vec<(&'static str, f64)> {
+        LIVE_LIMITS
+            .iter()
+            .filter_map(|&n| Some((n, self.param(n)?)))
+            .collect()
+    }
+
+    /// These settings with the live limit `name` set to `value` (in its unit, see
+    /// [`LIVE_LIMITS`]), which must tighten it or leave it as it is: a lower force limit, a
+    /// track `[-value, value]` inside the current one, a smaller fallen angle, a shorter
+    /// watchdog. A loosening is refused ([`ParamError::Loosens`]), as is any limit of a
+    /// disabled supervisor, a value that is not a positive finite number, and an unknown name.
+    pub fn tightened(&self, name: &str, value: f64) -> Result<Self, ParamError> {
+        let Some(old) = self.param(name) else {
+            return Err(ParamError::Unknown {
+                name: name.to_owned(),
+                owner: "safety supervisor".to_owned(),
+                known: LIVE_LIMITS.join(", "),
+            });
+        };
+        if !self.enabled {
+            return Err(ParamError::Disabled {
+                name: name.to_owned(),
+            });
+        }
+        Check::positive(name, value)?;
+        let mut out = *self;
+        let loosens = match name {
+            "force_limit" => {
+                out.force_limit_n = value;
+                value > self.force_limit_n
+            }
+            "track_limit" => {
+                out.track_m = [-value, value];
+                -value < self.track_m[0] || value > self.track_m[1]
+            }
+            "fallen_angle" => {
+                out.fallen_angle_deg = value;
+                value > self.fallen_angle_deg
+            }
+            _ => {
+                let ns = (value * 1e6).round();
+                Check::rule(
+                    name,
+                    value,
+                    ns < u64::MAX as f64,
+                    "must fit the watchdog's nanoseconds",
+                )?;
+                out.watchdog = Duration::from_nanos(ns as u64);
+                out.watchdog > self.watchdog
+            }
+        };
+        if loosens {
+            return Err(ParamError::Loosens {
+                name: name.to_owned(),
+                old,
+                new: value,
+            });
+        }
+        Ok(out)
+    }
+}
+
 /// Which rule tripped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -386,6 +469,14 @@ impl Supervisor {
         &self.cfg
     }
 
+    /// Takes new settings between two ticks (tightened ones, [`Safety::tightened`]), keeping
+    /// its state: a latched trip, the watchdog's count of misses and whether it is armed. The
+    /// next tick is checked against them.
+    pub fn retune(&mut self, cfg: Safety) {
+        self.cfg = cfg;
+        self.watchdog_ticks = cfg.watchdog_ticks(self.tick_ns);
+    }
+
     /// The latched trip, if any.
     pub fn trip(&self) -> Option<Trip> {
         self.trip
@@ -474,6 +565,83 @@ impl Supervisor {
 mod tests {
     use super::*;
     use crate::faults::ALL_VALID;
+
+    #[test]
+    fn a_live_limit_is_only_tightened_and_a_loosening_is_refused_naming_it() {
+        let s = Safety::default();
+        // 30 N -> 20 N tightens.
+        assert_eq!(
+            s.tightened("force_limit", 20.0).unwrap().force_limit_n,
+            20.0
+        );
+        let e = s.tightened("force_limit", 40.0).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "force_limit = 40: loosens the safety limit (now 30); a live change may only \
+             tighten it"
+        );
+        // The same value is no loosening.
+        assert_eq!(s.tightened("force_limit", 30.0).unwrap(), s);
+        assert_eq!(
+            s.tightened("track_limit", 0.5).unwrap().track_m,
+            [-0.5, 0.5]
+        );
+        assert!(matches!(
+            s.tightened("track_limit", 7.0),
+            Err(ParamError::Loosens { .. })
+        ));
+        // An asymmetric track [-1, 5]: its narrower side is 1 m, so 2 m would widen it.
+        let asym = Safety {
+            track_m: [-1.0, 5.0],
+            ..s
+        };
+        assert_eq!(asym.param("track_limit"), Some(1.0));
+        assert!(asym.tightened("track_limit", 2.0).is_err());
+        assert_eq!(
+            s.tightened("fallen_angle", 45.0).unwrap().fallen_angle_deg,
+            45.0
+        );
+        assert!(s.tightened("fallen_angle", 120.0).is_err());
+        // 100 ms -> 20 ms.
+        let w = s.tightened("watchdog", 20.0).unwrap();
+        assert_eq!(w.watchdog, Duration::from_millis(20));
+        assert_eq!(w.param("watchdog"), Some(20.0));
+        let e = s.tightened("watchdog", 250.0).unwrap_err();
+        assert!(e.to_string().starts_with("watchdog = 250: loosens"), "{e}");
+        // Not positive, unknown, or a disabled supervisor.
+        assert_eq!(
+            s.tightened("force_limit", -1.0).unwrap_err().to_string(),
+            "force_limit = -1: must be > 0"
+        );
+        assert!(s.tightened("force_limit", f64::NAN).is_err());
+        let e = s.tightened("trip_tail", 1.0).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("trip_tail: not a tunable parameter of the safety supervisor"),
+            "{e}"
+        );
+        assert!(matches!(
+            Safety::OFF.tightened("force_limit", 10.0),
+            Err(ParamError::Disabled { .. })
+        ));
+    }
+
+    #[test]
+    fn a_retuned_supervisor_keeps_its_state_and_checks_the_next_tick_by_the_new_limits() {
+        let mut sup = Supervisor::new(Safety::default(), 1_000_000);
+        for k in 0..20 {
+            assert_eq!(sup.force(k, 25.0, true), 25.0);
+        }
+        assert!(sup.watchdog_armed());
+        sup.retune(Safety::default().tightened("force_limit", 20.0).unwrap());
+        assert!(sup.watchdog_armed(), "the watchdog stays armed");
+        assert_eq!(sup.force(20, 25.0, true), 0.0);
+        let trip = sup.trip().unwrap();
+        assert_eq!(
+            (trip.rule, trip.tick, trip.value),
+            (TripRule::Force, 20, 25.0)
+        );
+    }
 
     fn reading(x1: f64, x3: f64) -> Reading {
         Reading {

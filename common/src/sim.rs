@@ -15,10 +15,11 @@
 //! delivered at tick `j + Lm`; its command, produced then, arrives at
 //! `j + Lm + Lc` and acts from that tick on.
 
-use crate::control::{Controller, Output, Sample};
+use crate::control::{Controller, Gains, Output, Sample};
 use crate::faults::{ALL_VALID, DelayLine, LatencyModel, Sensor};
 use crate::metrics::{PaperIndexValues, PaperIndexes, RunStatValues, RunStats};
 use crate::model::Plant;
+use crate::params::{ChangeQueue, ChangeRecord, Outcome, ParamChange, late};
 use crate::rig::{ModelTruth, Reading, Rig, SimRig};
 use crate::safety::{Supervisor, Trip};
 use crate::scenario::Scenario;
@@ -165,6 +166,10 @@ pub struct PlantLoop<R: Rig = SimRig> {
     skipped_total: u64,
     missed: u64,
     stopped: bool,
+    /// Changes of the safety limits waiting for their tick.
+    changes: ChangeQueue,
+    /// Changes applied or refused since the last [`take_changes`](PlantLoop::take_changes).
+    changed: Vec<ChangeRecord>,
 }
 
 impl SimRig {
@@ -218,6 +223,8 @@ impl<R: Rig> PlantLoop<R> {
             skipped_total: 0,
             missed: 0,
             stopped: false,
+            changes: ChangeQueue::default(),
+            changed: Vec::new(),
         }
     }
 
@@ -272,16 +279,76 @@ impl<R: Rig> PlantLoop<R> {
         self.supervisor.trip()
     }
 
+    /// The safety settings in force.
+    pub fn safety(&self) -> &crate::safety::Safety {
+        self.supervisor.settings()
+    }
+
+    /// Takes a change of a live safety limit (`crate::params`, [`Safety::tightened`]) to apply
+    /// before its tick is sensed. A change whose tick has been sensed already is refused at once
+    /// (as a record for [`take_changes`](Self::take_changes)).
+    ///
+    /// [`Safety::tightened`]: crate::safety::Safety::tightened
+    pub fn schedule(&mut self, c: ParamChange) {
+        let passed = self.changes.passed();
+        if let Err(c) = self.changes.push(c) {
+            let why = late(&c, passed);
+            let r = self.limit_refused(c, why);
+            self.changed.push(r);
+        }
+    }
+
+    /// The changes applied or refused since the last call, in order: each becomes an event.
+    pub fn take_changes(&mut self) -> Vec<ChangeRecord> {
+        std::mem::take(&mut self.changed)
+    }
+
+    fn limit_refused(&self, c: ParamChange, why: String) -> ChangeRecord {
+        ChangeRecord {
+            tick: c.tick,
+            old: self.safety().param(&c.name).unwrap_or(f64::NAN),
+            name: c.name,
+            new: c.value,
+            outcome: Outcome::Refused(why),
+        }
+    }
+
+    /// Applies the changes due at the current tick, before it is sensed.
+    fn apply_changes(&mut self) {
+        for c in self.changes.due(self.tick) {
+            let r = match self.safety().tightened(&c.name, c.value) {
+                Ok(cfg) => {
+                    let old = self.safety().param(&c.name).unwrap_or(f64::NAN);
+                    self.supervisor.retune(cfg);
+                    ChangeRecord {
+                        tick: c.tick,
+                        name: c.name,
+                        old,
+                        new: c.value,
+                        outcome: Outcome::Applied,
+                    }
+                }
+                Err(e) => {
+                    let why = e.to_string();
+                    self.limit_refused(c, why)
+                }
+            };
+            self.changed.push(r);
+        }
+    }
+
     /// Senses the current tick (lockstep). Call once per tick, first.
     pub fn sense(&mut self) -> Measured {
         self.sense_at(self.tick)
     }
 
-    /// Reads the rig at the current tick, checks the reading with the supervisor, perturbs it
+    /// Applies the safety changes due at this tick ([`schedule`](Self::schedule)), reads the rig
+    /// at the current tick, checks the reading with the supervisor, perturbs it
     /// (noise, quantization, dropout; a channel the rig marked invalid stays invalid) and queues
     /// the measurement on the measurement link, due `now` plus its latency. Call once per tick,
     /// first.
     pub fn sense_at(&mut self, now: u64) -> Measured {
+        self.apply_changes();
         let r = self.rig.read(self.tick);
         self.truth = self.rig.truth().unwrap_or(ModelTruth {
             x: r.x,
@@ -520,11 +587,13 @@ impl SensorHold {
     }
 }
 
-/// The controller side of one measurement: hold invalid channels, update.
-/// Shared by the simulation and `controller-proc`.
+/// The controller side of one measurement: take the gain changes due, hold invalid channels,
+/// update. Shared by the simulation, `controller-proc` and the replay.
 pub struct ControllerLoop {
     controller: Box<dyn Controller>,
     hold: SensorHold,
+    gains: Gains,
+    changes: ChangeQueue,
 }
 
 impl ControllerLoop {
@@ -535,13 +604,73 @@ impl ControllerLoop {
         Self {
             controller: s.controller.build(s.controller_params(), s.readings),
             hold: SensorHold::new([0.0; 4]),
+            gains: s.controller,
+            changes: ChangeQueue::default(),
+        }
+    }
+
+    /// The gains in force.
+    pub fn gains(&self) -> &Gains {
+        &self.gains
+    }
+
+    /// Takes a change of a gain (`crate::params`) to apply before the first measurement sensed
+    /// at its tick or later is answered. A change whose tick has passed (a measurement of that
+    /// tick or a later one was answered) is refused at once: its record is returned.
+    pub fn schedule(&mut self, c: ParamChange) -> Option<ChangeRecord> {
+        let passed = self.changes.passed();
+        self.changes.push(c).err().map(|c| {
+            let why = late(&c, passed);
+            self.refused(c, why)
+        })
+    }
+
+    fn refused(&self, c: ParamChange, why: String) -> ChangeRecord {
+        ChangeRecord {
+            tick: c.tick,
+            old: self.gains.param(&c.name).unwrap_or(f64::NAN),
+            name: c.name,
+            new: c.value,
+            outcome: Outcome::Refused(why),
         }
     }
 
     /// Answers one measurement.
     pub fn answer(&mut self, m: &Measured) -> Output {
+        self.answer_logged(m, |_| {})
+    }
+
+    /// Answers one measurement, first applying the gain changes due at its tick (in order,
+    /// each validated with the gains then in force, [`Gains::with_param`]), each handed to
+    /// `log` as applied or refused. The controller keeps its state across a change
+    /// ([`Controller::retune`]).
+    pub fn answer_logged(&mut self, m: &Measured, mut log: impl FnMut(ChangeRecord)) -> Output {
+        for c in self.changes.due(m.seq) {
+            log(self.apply(c));
+        }
         let y = self.hold.apply(m);
         self.controller.update(&y)
+    }
+
+    fn apply(&mut self, c: ParamChange) -> ChangeRecord {
+        match self.gains.with_param(&c.name, c.value) {
+            Ok(g) => {
+                let old = self.gains.param(&c.name).unwrap_or(f64::NAN);
+                self.controller.retune(&g);
+                self.gains = g;
+                ChangeRecord {
+                    tick: c.tick,
+                    name: c.name,
+                    old,
+                    new: c.value,
+                    outcome: Outcome::Applied,
+                }
+            }
+            Err(e) => {
+                let why = e.to_string();
+                self.refused(c, why)
+            }
+        }
     }
 
     /// Eq-24 guard activations so far.
@@ -742,6 +871,147 @@ mod tests {
         fn truth(&self) -> Option<ModelTruth> {
             self.sim.truth()
         }
+    }
+
+    fn k1_at(tick: u64, value: f64) -> ParamChange {
+        ParamChange {
+            seq: 0,
+            tick,
+            name: "k1".to_owned(),
+            value,
+        }
+    }
+
+    /// A gain changed at tick 1000 leaves every answer before it bit for bit as it was, and
+    /// changes the force from its tick on; the LESO's estimates and the integrals carry over
+    /// (the estimates at the tick are those of the unchanged run, not a fresh observer's).
+    #[test]
+    #[allow(clippy::float_cmp)] // bit-identical by construction
+    fn a_gain_change_keeps_the_observer_and_changes_the_force_from_its_tick() {
+        let s = Scenario::paper(1, ControllerKind::Hrntsmc).unwrap();
+        let mut measured = Vec::new();
+        let mut probe = s.clone();
+        probe.duration_s = 1.5;
+        simulate_observed(
+            &probe,
+            |m, _| measured.push(*m),
+            |_| ControlFlow::Continue(()),
+        );
+        let mut plain = ControllerLoop::new(&s);
+        let mut tuned = ControllerLoop::new(&s);
+        assert!(tuned.schedule(k1_at(1000, 2.5)).is_none());
+        let mut fresh_gains = s.clone();
+        fresh_gains.controller = s.controller.with_param("k1", 2.5).unwrap();
+        let mut fresh = ControllerLoop::new(&fresh_gains);
+        let mut log = Vec::new();
+        for m in &measured {
+            let a = plain.answer(m);
+            let b = tuned.answer_logged(m, |r| log.push((m.seq, r)));
+            let c = fresh.answer(m);
+            if m.seq < 1000 {
+                assert_eq!(a.u.to_bits(), b.u.to_bits(), "seq {}", m.seq);
+            } else if m.seq == 1000 {
+                assert_ne!(a.u, b.u, "the force changes at the tick");
+                // The observer was not reset: its estimates are the unchanged run's...
+                assert_eq!(a.telemetry.x_hat, b.telemetry.x_hat);
+                assert_eq!(a.telemetry.n1_hat, b.telemetry.n1_hat);
+                assert_ne!(b.telemetry.n1_hat, 0.0);
+                // ...and the integral of sig(s1)^r2 too: sigma1 - s1 is gamma2 times it.
+                let integral = |o: &Output| o.telemetry.sigma1 - o.telemetry.s1;
+                assert_eq!(integral(&a), integral(&b));
+                // A controller that ran with k1 = 2.5 from the start is elsewhere.
+                assert_ne!(c.telemetry.n1_hat, b.telemetry.n1_hat);
+            }
+        }
+        assert_eq!(tuned.gains().param("k1"), Some(2.5));
+        assert_eq!(log.len(), 1);
+        let (seq, r) = &log[0];
+        assert_eq!((*seq, r.tick, r.old, r.new), (1000, 1000, 2.0, 2.5));
+        assert!(r.applied());
+        // Its tick has passed now: refused, and the gains stay.
+        let late = tuned.schedule(k1_at(1200, 3.0)).unwrap();
+        assert_eq!(
+            late.outcome,
+            Outcome::Refused("tick 1200 had passed (at 1500)".to_owned())
+        );
+        assert_eq!((late.old, late.new), (2.5, 3.0));
+        // A value that breaks a rule is refused at its tick, naming the field.
+        let mut bad = ControllerLoop::new(&s);
+        bad.schedule(ParamChange {
+            name: "r2".to_owned(),
+            value: 1.5,
+            ..k1_at(3, 0.0)
+        });
+        let mut refused = Vec::new();
+        for m in &measured[..5] {
+            bad.answer_logged(m, |r| refused.push(r));
+        }
+        assert_eq!(
+            refused[0].outcome,
+            Outcome::Refused("r2 = 1.5: must satisfy 0 < r < 1".to_owned())
+        );
+        assert_eq!(bad.gains(), &s.controller);
+    }
+
+    /// A safety limit tightened at tick 500 is in force from that tick: a force limit below
+    /// the commands trips the supervisor exactly there.
+    #[test]
+    #[allow(clippy::float_cmp)] // limits copied in and out
+    fn a_tightened_limit_is_checked_from_its_tick() {
+        let mut s = Scenario::paper(1, ControllerKind::Hrntsmc).unwrap();
+        s.duration_s = 1.0;
+        let mut plant = PlantLoop::new(&s);
+        let mut ctrl = ControllerLoop::new(&s);
+        plant.schedule(ParamChange {
+            seq: 0,
+            tick: 500,
+            name: "force_limit".to_owned(),
+            value: 1e-3,
+        });
+        let mut changed = Vec::new();
+        while !plant.done() {
+            plant.sense();
+            changed.extend(plant.take_changes());
+            while let Some(m) = plant.deliver() {
+                let out = ctrl.answer(&m);
+                plant.submit(Command {
+                    answers: m.seq,
+                    u: out.u,
+                    missed: false,
+                });
+            }
+            plant.finish_tick();
+        }
+        let trip = plant.trip().unwrap();
+        assert_eq!(
+            (trip.rule, trip.tick),
+            (crate::safety::TripRule::Force, 500)
+        );
+        assert_eq!(changed.len(), 1);
+        assert!(changed[0].applied());
+        assert_eq!((changed[0].old, changed[0].new), (30.0, 1e-3));
+        // A loosening is refused at its tick; a change for a tick sensed already at once.
+        let mut plant = PlantLoop::new(&s);
+        plant.schedule(ParamChange {
+            seq: 1,
+            tick: 0,
+            name: "force_limit".to_owned(),
+            value: 40.0,
+        });
+        plant.sense();
+        plant.schedule(ParamChange {
+            seq: 2,
+            tick: 0,
+            name: "watchdog".to_owned(),
+            value: 50.0,
+        });
+        let r = plant.take_changes();
+        assert!(matches!(&r[0].outcome, Outcome::Refused(w) if w.contains("loosens")));
+        assert_eq!(
+            r[1].outcome,
+            Outcome::Refused("tick 0 had passed (at 0)".to_owned())
+        );
+        assert_eq!(plant.safety().force_limit_n, 30.0);
     }
 
     #[test]

@@ -4,7 +4,7 @@
 //! `b1 u1eq = -(f1 + de1/gamma1)`, `b2 u2eq = -(f2 + de3/gamma3)`. The reaching
 //! law is eq 65, `-kappa2 sw(S)` (no proportional term). No disturbance estimate.
 
-use super::{Plain, Surfaces};
+use super::{Gains, Plain, Surfaces};
 use crate::check::{Check, GainError};
 use crate::model::Terms;
 use serde::{Deserialize, Serialize};
@@ -69,5 +69,11 @@ impl Surfaces for ChsmcGains {
             -(k.f1 + de1 / self.gamma1),
             -(k.f2 + de3 / self.gamma3),
         )
+    }
+    fn of(g: &Gains) -> Option<Self> {
+        match g {
+            Gains::Chsmc(g) => Some(*g),
+            _ => None,
+        }
     }
 }

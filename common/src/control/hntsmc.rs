@@ -4,7 +4,7 @@
 //! `b1 u1eq = -(f1 + sig(de1)^(2-r1) / (gamma1 r1))`, likewise for the cart.
 //! The reaching law is eq 61, `-kappa1 S - kappa2 sw(S)`. No disturbance estimate.
 
-use super::{Plain, Surfaces, sig};
+use super::{Gains, Plain, Surfaces, sig};
 use crate::check::{Check, GainError};
 use crate::model::Terms;
 use serde::{Deserialize, Serialize};
@@ -90,5 +90,11 @@ impl Surfaces for HntsmcGains {
             -(k.f1 + sig(de1, 2.0 - self.r1) / (self.gamma1 * self.r1)),
             -(k.f2 + sig(de3, 2.0 - self.r3) / (self.gamma3 * self.r3)),
         )
+    }
+    fn of(g: &Gains) -> Option<Self> {
+        match g {
+            Gains::Hntsmc(g) => Some(*g),
+            _ => None,
+        }
     }
 }

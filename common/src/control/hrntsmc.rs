@@ -14,8 +14,8 @@
 //! explicit Euler over the interval between sample stamps.
 
 use super::{
-    Controller, Differencer, LesoInit, LesoTerms, Output, Readings, Sample, Telemetry, TotalLaw,
-    VelocitySource, sig,
+    Controller, Differencer, Gains, LesoInit, LesoTerms, Output, Readings, Sample, Telemetry,
+    TotalLaw, VelocitySource, sig,
 };
 use crate::check::{Check, GainError};
 use crate::estimation::{Estimate, Leso, LesoGains, Observer, ObserverInput, Schedule};
@@ -189,14 +189,7 @@ impl Hrntsmc {
             gains,
             params,
             readings,
-            law: TotalLaw {
-                alpha: gains.alpha,
-                kappa1: gains.kappa1,
-                kappa2: gains.kappa2,
-                switching: readings.switching,
-                guard_min_den: readings.guard_min_den,
-                u_max: readings.u_max,
-            },
+            law: Self::law(&gains, &readings),
             leso1: Leso::new(gains.leso1(), gains.schedule),
             leso2: Leso::new(gains.leso2(), gains.schedule),
             integral: (0.0, 0.0),
@@ -204,6 +197,17 @@ impl Hrntsmc {
             prev_t_ns: None,
             diff: Differencer::default(),
             guard_count: 0,
+        }
+    }
+
+    fn law(gains: &HrntsmcGains, readings: &Readings) -> TotalLaw {
+        TotalLaw {
+            alpha: gains.alpha,
+            kappa1: gains.kappa1,
+            kappa2: gains.kappa2,
+            switching: readings.switching,
+            guard_min_den: readings.guard_min_den,
+            u_max: readings.u_max,
         }
     }
 
@@ -312,5 +316,16 @@ impl Controller for Hrntsmc {
 
     fn guard_activations(&self) -> u64 {
         self.guard_count
+    }
+
+    fn retune(&mut self, gains: &Gains) -> bool {
+        let Gains::Hrntsmc(g) = *gains else {
+            return false;
+        };
+        self.gains = g;
+        self.law = Self::law(&g, &self.readings);
+        self.leso1.retune(g.leso1(), g.schedule);
+        self.leso2.retune(g.leso2(), g.schedule);
+        true
     }
 }

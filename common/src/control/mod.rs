@@ -11,6 +11,7 @@ mod chsmc;
 mod hntsmc;
 mod hrntsmc;
 mod plain;
+mod tunable;
 
 pub use chsmc::{Chsmc, ChsmcGains};
 pub use hntsmc::{Hntsmc, HntsmcGains};
@@ -20,7 +21,7 @@ pub use plain::{Plain, Surfaces};
 use crate::check::Check;
 // The validation of every setting lives below all of them, in `check`; the error keeps its path
 // here too.
-pub use crate::check::GainError;
+pub use crate::check::{GainError, ParamError};
 use crate::model::{Params, Terms};
 use serde::{Deserialize, Serialize};
 
@@ -216,6 +217,11 @@ pub trait Controller: Send {
     fn reset(&mut self);
     /// How often the eq-24 singularity guard has acted since the last reset.
     fn guard_activations(&self) -> u64;
+    /// Takes new, validated gains between two updates, keeping every state: the integrals, the
+    /// LESOs' estimates and latched inputs, the differencer, the guard count. The next update
+    /// uses them throughout (the Euler step of the observer and the integrals into its sample
+    /// included). `false`, and nothing changed, when they are another controller's gains.
+    fn retune(&mut self, gains: &Gains) -> bool;
 }
 
 /// The shared tail of eq 24: reaching law, singularity guard, saturation.

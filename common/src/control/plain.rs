@@ -3,7 +3,7 @@
 //! their surfaces and equivalent controls, which their gains type supplies.
 
 use super::{
-    Controller, Differencer, Output, Readings, Sample, Telemetry, TotalLaw, plain_velocities,
+    Controller, Differencer, Gains, Output, Readings, Sample, Telemetry, TotalLaw, plain_velocities,
 };
 use crate::model::{Params, Terms};
 
@@ -17,6 +17,8 @@ pub trait Surfaces: Copy + Send {
     fn kappa2(&self) -> f64;
     /// `(s1, s2, b1 u1eq, b2 u2eq)` at errors `e = [e1, de1, e3, de3]` with nominal terms `k`.
     fn surfaces(&self, e: [f64; 4], k: &Terms) -> (f64, f64, f64, f64);
+    /// These gains, out of `g`, if `g` is of this controller.
+    fn of(g: &Gains) -> Option<Self>;
 }
 
 /// A hierarchical SMC with the surfaces of `G` and the total law of eq 24.
@@ -37,16 +39,20 @@ impl<G: Surfaces> Plain<G> {
             gains,
             params,
             readings,
-            law: TotalLaw {
-                alpha: gains.alpha(),
-                kappa1: gains.kappa1(),
-                kappa2: gains.kappa2(),
-                switching: readings.switching,
-                guard_min_den: readings.guard_min_den,
-                u_max: readings.u_max,
-            },
+            law: Self::law(&gains, &readings),
             diff: Differencer::default(),
             guard_count: 0,
+        }
+    }
+
+    fn law(gains: &G, readings: &Readings) -> TotalLaw {
+        TotalLaw {
+            alpha: gains.alpha(),
+            kappa1: gains.kappa1(),
+            kappa2: gains.kappa2(),
+            switching: readings.switching,
+            guard_min_den: readings.guard_min_den,
+            u_max: readings.u_max,
         }
     }
 }
@@ -86,5 +92,14 @@ impl<G: Surfaces> Controller for Plain<G> {
 
     fn guard_activations(&self) -> u64 {
         self.guard_count
+    }
+
+    fn retune(&mut self, gains: &Gains) -> bool {
+        let Some(g) = G::of(gains) else {
+            return false;
+        };
+        self.gains = g;
+        self.law = Self::law(&g, &self.readings);
+        true
     }
 }

@@ -108,6 +108,13 @@ impl Leso {
         }
     }
 
+    /// New coefficients and schedule, keeping the estimates and the latched input: the next
+    /// [`advance`](Observer::advance) uses them.
+    pub fn retune(&mut self, gains: LesoGains, schedule: Schedule) {
+        self.gains = gains;
+        self.schedule = schedule;
+    }
+
     /// Back to zero, with nothing latched.
     pub fn reset(&mut self) {
         self.est = Estimate::default();
