@@ -13,9 +13,10 @@
 //! stops; the plant taps the commands as it receives them (`link::protocol::Taken`).
 
 use anyhow::Result;
+use common::params::{ChangeRecord, Owner, owner};
 use common::scenario::Scenario;
 use common::sim::{ControllerLoop, Measured};
-use link::protocol::{ControllerPorts, StopReason, pause};
+use link::protocol::{ControllerPorts, StopReason, drain_params, param_event, pause};
 use link::{Clock, ForceCommand, Measurement, RunEventKind, Sender, Telemetry, Wait};
 use runtime::{Shutdown, Sleep, now_ns, sleep_until};
 
@@ -65,6 +66,8 @@ struct Server {
     lockstep: bool,
     /// Real time, waiting on events, measurements on the plant's grid: when the next one comes.
     anticipate: Option<Anticipator>,
+    /// Gain changes applied or refused, to report as events.
+    changed: Vec<ChangeRecord>,
 }
 
 impl Server {
@@ -82,7 +85,31 @@ impl Server {
                 && opts.anticipate
                 && s.faults.measurement_latency.jitter_us == 0.0)
                 .then(|| Anticipator::new(s.tick_ns())),
+            changed: Vec::new(),
         }
+    }
+
+    /// Takes the gain changes the monitor sent (`link::protocol::param`): each waits for its
+    /// tick in the `ControllerLoop`, or is refused at once when its tick has passed. The plant's
+    /// names (the safety limits) are left to the plant.
+    fn take_params(&mut self, ports: &mut ControllerPorts) -> Result<()> {
+        let Self { ctrl, changed, .. } = self;
+        drain_params(&mut ports.params, |c| {
+            if owner(ctrl.gains(), &c.name) != Some(Owner::Plant)
+                && let Some(refused) = ctrl.schedule(c)
+            {
+                changed.push(refused);
+            }
+        })?;
+        self.report_changes(ports)
+    }
+
+    /// Publishes each change applied or refused as a `ParamChange` event.
+    fn report_changes(&mut self, ports: &mut ControllerPorts) -> Result<()> {
+        for r in self.changed.drain(..) {
+            ports.events.send(param_event(&r, self.tick_ns))?;
+        }
+        Ok(())
     }
 
     /// Answers every measurement pending on the link; whether there was any.
@@ -90,6 +117,11 @@ impl Server {
         let mut any = false;
         while let Some(m) = ports.measurement.try_recv()? {
             let recv = now_ns();
+            if !any {
+                // Every change sent before this measurement was published is taken before it
+                // is answered: in lockstep, all of `monitor run --set` (sent before the run).
+                self.take_params(ports)?;
+            }
             self.answer(ports, &m, recv, counts)?;
             any = true;
         }
@@ -115,7 +147,8 @@ impl Server {
         }
         let measured = Measured::from(m);
         let t0 = now_ns();
-        let out = self.ctrl.answer(&measured);
+        let changed = &mut self.changed;
+        let out = self.ctrl.answer_logged(&measured, |r| changed.push(r));
         let exec_ns = now_ns().saturating_sub(t0);
         let seq = counts.answered;
         let mut c = ForceCommand::from_output(&out, seq, &measured);
@@ -139,7 +172,8 @@ impl Server {
             ports.telemetry.send(&telemetry)?;
         }
         counts.answered += 1;
-        Ok(())
+        // After the answer, off its round trip.
+        self.report_changes(ports)
     }
 }
 

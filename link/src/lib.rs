@@ -4,7 +4,7 @@
 //! 1 kHz over iceoryx2 zero-copy shared memory. This crate holds
 //!
 //! * [`msg`]: the `#[repr(C)]` payloads ([`Measurement`], [`PlantTruth`], [`ForceCommand`],
-//!   [`Telemetry`], [`RunEvent`]), versioned by [`PAYLOAD_VERSION`] so that a peer built with
+//!   [`Telemetry`], [`RunEvent`], [`ParamChange`]), versioned by [`PAYLOAD_VERSION`] so that a peer built with
 //!   another layout is refused ([`LinkError::IncompatiblePayload`]);
 //! * the transport (module `transport`, re-exported here): [`Link`] (one per process),
 //!   typed [`Tx`]/[`Rx`] with sequence-gap accounting, [`Notifier`]/[`Listener`] wake-ups,
@@ -44,9 +44,9 @@ mod transport;
 
 pub use convert::{EVENT_DEPTH, EVENT_OPTIONS, MONITOR_DEPTH, PEER_DEPTH, TruthTiming};
 pub use msg::{
-    Batch, CommandBatch, ForceCommand, Measurement, MeasurementBatch, NO_COMMAND, PAYLOAD_VERSION,
-    PlantTruth, RUN_EVENT_TEXT_LEN, RunEvent, RunEventKind, Sequenced, TAP_BATCH, Telemetry,
-    TelemetryBatch, TruthBatch,
+    Batch, CommandBatch, ForceCommand, Measurement, MeasurementBatch, NO_COMMAND, PARAM_NAME_LEN,
+    PAYLOAD_VERSION, ParamChange, PlantTruth, RUN_EVENT_TEXT_LEN, RunEvent, RunEventKind,
+    Sequenced, TAP_BATCH, Telemetry, TelemetryBatch, TruthBatch,
 };
 pub use protocol::{Clock, Sender, Wait};
 pub use root::{IpcRoot, ROOT_ENV, RootError};

@@ -6,7 +6,7 @@
 //! sample), `*_stamp_ns` are the sender's or receiver's `CLOCK_MONOTONIC` readings.
 //!
 //! Each payload carries an iceoryx2 type name that embeds [`PAYLOAD_VERSION`]
-//! (e.g. `"pendulum_hil::Measurement::v5"`). iceoryx2 compares type name, size and alignment
+//! (e.g. `"pendulum_hil::Measurement::v6"`). iceoryx2 compares type name, size and alignment
 //! whenever a port opens an existing service, so a peer built with another layout or version is
 //! refused with [`LinkError::IncompatiblePayload`](crate::LinkError::IncompatiblePayload) instead
 //! of silently reading garbage.
@@ -17,10 +17,13 @@
 use core::fmt;
 
 /// Version of the payload layouts in this module; embedded in every payload's iceoryx2 type name.
-pub const PAYLOAD_VERSION: u32 = 5;
+pub const PAYLOAD_VERSION: u32 = 6;
 
 /// [`PlantTruth::command_seq`] value meaning "no command has been applied yet".
 pub const NO_COMMAND: u64 = u64::MAX;
+
+/// Capacity in bytes of [`ParamChange::name`].
+pub const PARAM_NAME_LEN: usize = 32;
 
 /// Capacity in bytes of [`RunEvent::text`].
 pub const RUN_EVENT_TEXT_LEN: usize = 96;
@@ -49,7 +52,7 @@ use iceoryx2::prelude::ZeroCopySend;
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::Measurement::v5")]
+#[type_name("pendulum_hil::Measurement::v6")]
 pub struct Measurement {
     /// Sequence number of this measurement.
     pub seq: u64,
@@ -83,7 +86,7 @@ impl Measurement {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::PlantTruth::v5")]
+#[type_name("pendulum_hil::PlantTruth::v6")]
 pub struct PlantTruth {
     /// Sequence number (same as the measurement published on this tick).
     pub seq: u64,
@@ -197,7 +200,7 @@ impl PlantTruth {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::ForceCommand::v5")]
+#[type_name("pendulum_hil::ForceCommand::v6")]
 pub struct ForceCommand {
     /// Sequence number of this command.
     pub seq: u64,
@@ -231,7 +234,7 @@ impl ForceCommand {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::Telemetry::v5")]
+#[type_name("pendulum_hil::Telemetry::v6")]
 pub struct Telemetry {
     /// Sequence number (same as the command of this step).
     pub seq: u64,
@@ -280,7 +283,7 @@ pub struct Telemetry {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::RunEvent::v5")]
+#[type_name("pendulum_hil::RunEvent::v6")]
 pub struct RunEvent {
     /// Sequence number of this event.
     pub seq: u64,
@@ -298,6 +301,69 @@ pub struct RunEvent {
     pub text: [u8; RUN_EVENT_TEXT_LEN],
 }
 
+/// A live parameter change, monitor → controller and plant (`common::params`): the parameter
+/// `name` becomes `value` before tick `tick`. Each applies the names it holds (the controller its
+/// gains, the plant its safety limits) and reports each as a `ParamChange` event, applied or
+/// refused (`protocol::param_event`). Added in payload version 6.
+#[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
+#[repr(C)]
+#[derive(Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("pendulum_hil::ParamChange::v6")]
+pub struct ParamChange {
+    /// Sequence number of this change (per publisher).
+    pub seq: u64,
+    /// The tick before which it takes effect: the measurement sequence number for the
+    /// controller, the plant's tick for the plant.
+    pub tick: u64,
+    /// The new value, in the parameter's unit.
+    pub value: f64,
+    /// The parameter's name, UTF-8, NUL padded (`k1`, `schedule.r_max`, `force_limit`, ...).
+    pub name: [u8; PARAM_NAME_LEN],
+}
+
+impl ParamChange {
+    /// A change of `name` (at most [`PARAM_NAME_LEN`] bytes; `None` if longer or holding a
+    /// NUL) to `value` before `tick`, numbered `seq`.
+    pub fn new(seq: u64, tick: u64, name: &str, value: f64) -> Option<Self> {
+        if name.len() > PARAM_NAME_LEN || name.contains('\0') {
+            return None;
+        }
+        let mut bytes = [0; PARAM_NAME_LEN];
+        bytes[..name.len()].copy_from_slice(name.as_bytes());
+        Some(Self {
+            seq,
+            tick,
+            value,
+            name: bytes,
+        })
+    }
+
+    /// The name up to the first NUL (the longest valid UTF-8 prefix of what a peer sent).
+    pub fn name_str(&self) -> &str {
+        let len = self
+            .name
+            .iter()
+            .position(|&b| b == 0)
+            .unwrap_or(PARAM_NAME_LEN);
+        let bytes = &self.name[..len];
+        match core::str::from_utf8(bytes) {
+            Ok(s) => s,
+            Err(e) => core::str::from_utf8(&bytes[..e.valid_up_to()]).unwrap_or_default(),
+        }
+    }
+}
+
+impl fmt::Debug for ParamChange {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("ParamChange")
+            .field("seq", &self.seq)
+            .field("tick", &self.tick)
+            .field("name", &self.name_str())
+            .field("value", &self.value)
+            .finish()
+    }
+}
+
 // Layout is part of the wire contract: these fail to compile if a field change alters it.
 const _: () = {
     assert!(size_of::<Measurement>() == 72);
@@ -305,6 +371,8 @@ const _: () = {
     assert!(size_of::<ForceCommand>() == 64);
     assert!(size_of::<Telemetry>() == 160);
     assert!(size_of::<RunEvent>() == 136);
+    assert!(size_of::<ParamChange>() == 56);
+    assert!(align_of::<ParamChange>() == 8);
     assert!(align_of::<Measurement>() == 8);
     assert!(align_of::<PlantTruth>() == 8);
     assert!(align_of::<ForceCommand>() == 8);
@@ -333,6 +401,10 @@ pub enum RunEventKind {
     /// ticks as a stall (`value` = the stalled ticks, `t_ns` = the first one's plant time; the
     /// text says the length and what the plant did). Added in payload version 4.
     Stall = 7,
+    /// A live parameter change was applied or refused (`value` = the new value's f64 bits,
+    /// `t_ns` = the plant time of the tick it named; the text says applied or refused, the
+    /// name and old -> new, see `protocol::param_event`). Added in payload version 6.
+    ParamChange = 8,
 }
 
 impl RunEventKind {
@@ -351,6 +423,7 @@ impl RunEventKind {
             5 => Some(Self::Ready),
             6 => Some(Self::Trip),
             7 => Some(Self::Stall),
+            8 => Some(Self::ParamChange),
             _ => None,
         }
     }
@@ -366,6 +439,7 @@ impl fmt::Display for RunEventKind {
             Self::Ready => "ready",
             Self::Trip => "trip",
             Self::Stall => "stall",
+            Self::ParamChange => "param-change",
         };
         f.write_str(name)
     }
@@ -455,7 +529,7 @@ macro_rules! impl_sequenced {
     };
 }
 
-impl_sequenced!(PlantTruth, ForceCommand, Telemetry, RunEvent);
+impl_sequenced!(PlantTruth, ForceCommand, Telemetry, RunEvent, ParamChange);
 
 /// Samples per batch on a lockstep tap ([`TruthBatch`] and the others).
 pub const TAP_BATCH: usize = 256;
@@ -541,13 +615,13 @@ macro_rules! batch {
 
 batch! {
     /// A batch of [`Measurement`]s, plant → monitor (lockstep).
-    MeasurementBatch, Measurement, "pendulum_hil::MeasurementBatch::v5";
+    MeasurementBatch, Measurement, "pendulum_hil::MeasurementBatch::v6";
     /// A batch of [`PlantTruth`], plant → monitor (lockstep).
-    TruthBatch, PlantTruth, "pendulum_hil::TruthBatch::v5";
+    TruthBatch, PlantTruth, "pendulum_hil::TruthBatch::v6";
     /// A batch of [`ForceCommand`]s, controller → monitor (lockstep).
-    CommandBatch, ForceCommand, "pendulum_hil::CommandBatch::v5";
+    CommandBatch, ForceCommand, "pendulum_hil::CommandBatch::v6";
     /// A batch of [`Telemetry`], controller → monitor (lockstep).
-    TelemetryBatch, Telemetry, "pendulum_hil::TelemetryBatch::v5";
+    TelemetryBatch, Telemetry, "pendulum_hil::TelemetryBatch::v6";
 }
 
 impl Sequenced for Measurement {
@@ -579,6 +653,7 @@ mod tests {
             (type_name_of::<ForceCommand>(), "ForceCommand"),
             (type_name_of::<Telemetry>(), "Telemetry"),
             (type_name_of::<RunEvent>(), "RunEvent"),
+            (type_name_of::<ParamChange>(), "ParamChange"),
             (type_name_of::<MeasurementBatch>(), "MeasurementBatch"),
             (type_name_of::<TruthBatch>(), "TruthBatch"),
             (type_name_of::<CommandBatch>(), "CommandBatch"),
@@ -622,11 +697,12 @@ mod tests {
             RunEventKind::Ready,
             RunEventKind::Trip,
             RunEventKind::Stall,
+            RunEventKind::ParamChange,
         ] {
             assert_eq!(RunEventKind::from_u32(k.as_u32()), Some(k));
         }
         assert_eq!(RunEventKind::from_u32(0), None);
-        assert_eq!(RunEventKind::from_u32(8), None);
+        assert_eq!(RunEventKind::from_u32(9), None);
     }
 
     #[test]

@@ -24,7 +24,7 @@ use runtime::{Shutdown, duration_ns, now_ns};
 use std::time::Duration;
 
 use crate::peers::Peers;
-use crate::report::{Progress, Throttle, announce, watch_trip};
+use crate::report::{Progress, Throttle, announce, report_changes, take_params, watch_trip};
 use crate::{ControllerLost, controller_gone};
 
 /// How the lockstep loop behaves.
@@ -84,6 +84,7 @@ pub fn run<R: Rig>(
         if shutdown.requested() {
             return Ok(End::Interrupted);
         }
+        take_params(plant, &mut ports.params)?;
         plant.sense();
         let mut round_trip_ns = 0;
         while lost.is_none()
@@ -131,6 +132,7 @@ pub fn run<R: Rig>(
         progress.missed_cycles = rec.missed_cycles;
         progress.finished_ns = now;
         watch_trip(plant, &mut ports.events, progress, opts.tick_ns)?;
+        report_changes(plant, &mut ports.events, opts.tick_ns)?;
         if let Some(why) = lost {
             return Err(ControllerLost(why).into());
         }

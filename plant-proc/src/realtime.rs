@@ -52,7 +52,7 @@ use runtime::{Pacer, Shutdown, Sleep, now_ns, sleep_until};
 
 use crate::lockstep::{CHECK_NS, End};
 use crate::peers::Peers;
-use crate::report::{Progress, Throttle, announce, watch_trip};
+use crate::report::{Progress, Throttle, announce, report_changes, take_params, watch_trip};
 use crate::{ControllerLost, controller_gone};
 
 /// How many recent stamps are kept (by measurement seq).
@@ -222,6 +222,7 @@ pub fn run<R: Rig>(
             lost = Some(why);
         }
         // The actual release (nominal + lateness): what is due is decided now.
+        take_params(plant, &mut ports.params)?;
         let released = now_ns();
         let m = plant.sense_at(released);
         stamps.sensed.put(m.seq, released);
@@ -238,6 +239,7 @@ pub fn run<R: Rig>(
         progress.missed_cycles = rec.missed_cycles;
         progress.finished_ns = now;
         watch_trip(plant, &mut ports.events, progress, tick_ns)?;
+        report_changes(plant, &mut ports.events, tick_ns)?;
         if let Some(why) = lost {
             return Err(ControllerLost(why).into());
         }

@@ -1,13 +1,15 @@
 //! Counting the run as it goes, and reporting missed cycles and overruns at human rates:
 //! at most one stderr line and one `MissedCycles` event a second, never one per cycle. A
-//! safety trip is reported the tick it happens: one stderr line and one `Trip` event.
+//! safety trip is reported the tick it happens: one stderr line and one `Trip` event. A live
+//! change of a safety limit is taken before its tick ([`take_params`]) and reported as one
+//! `ParamChange` event, applied or refused ([`report_changes`]).
 
 use anyhow::{Context, Result};
 use common::rig::{Rig, RigStats, RoundTrip};
 use common::safety::Trip;
 use common::sim::PlantLoop;
-use link::RunEventKind;
-use link::protocol::{Events, trip_event};
+use link::protocol::{Events, drain_params, param_event, trip_event};
+use link::{ParamChange, RunEventKind, Rx};
 
 /// Shortest interval between two reports [ns].
 pub const REPORT_INTERVAL_NS: u64 = 1_000_000_000;
@@ -142,6 +144,33 @@ pub fn watch_trip<R: Rig>(
     let e = trip_event(&trip, trip.tick * tick_ns);
     eprintln!("plant-proc: safety trip: {}", e.text_str());
     events.send(e).context("publishing the trip event")
+}
+
+/// Takes the changes of the safety limits the monitor sent (`link::protocol::param`): each
+/// waits for its tick in the `PlantLoop`, or is refused when its tick was sensed already. The
+/// controller's names (the gains) are left to the controller. Once a tick, before it is sensed.
+pub fn take_params<R: Rig>(plant: &mut PlantLoop<R>, params: &mut Rx<ParamChange>) -> Result<()> {
+    drain_params(params, |c| {
+        if common::safety::LIVE_LIMITS.contains(&c.name.as_str()) {
+            plant.schedule(c);
+        }
+    })
+    .context("reading the parameter changes")
+}
+
+/// Publishes each change of a safety limit applied or refused since the last call as a
+/// `ParamChange` event (with a stderr line).
+pub fn report_changes<R: Rig>(
+    plant: &mut PlantLoop<R>,
+    events: &mut Events,
+    tick_ns: u64,
+) -> Result<()> {
+    for r in plant.take_changes() {
+        let e = param_event(&r, tick_ns);
+        eprintln!("plant-proc: {}", e.text_str());
+        events.send(e).context("publishing a parameter change")?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -10,6 +10,7 @@
 //! | the ports of each process | [`PlantPorts`], [`ControllerPorts`], [`MonitorPorts`] | `--prefix` |
 //! | what each process counts and leaves behind | [`PlantStats`], [`ControllerStats`] | `--stats-out FILE` |
 //! | a safety trip | [`trip_event`] / [`trip_of`] | |
+//! | a live parameter change | [`ParamSender`], [`drain_params`] / [`param_event`], [`param_of`] | `monitor run --set` |
 //!
 //! The overflow rule: in lockstep every data link is [`Overflow::Block`], so nothing is ever
 //! lost and a slow reader slows the run down; in real time it is [`Overflow::Overwrite`], so the
@@ -31,6 +32,7 @@ mod counters;
 mod endpoint;
 mod event;
 mod mode;
+mod param;
 mod ports;
 mod stats;
 mod tap;
@@ -41,6 +43,10 @@ pub use counters::{ControllerLinks, MonitorLinks, PlantLinks, RxCounters, TxCoun
 pub use endpoint::{Inbox, Out, Peer, Taken};
 pub use event::{EVENT_SEND_TIMEOUT, Events, PeerNews, Sender, sender_of};
 pub use mode::{Clock, Wait};
+pub use param::{
+    PARAM_DEPTH, PARAM_OPTIONS, PARAM_SEND_TIMEOUT, PARAM_SUBSCRIBERS, ParamSender, drain_params,
+    param_event, param_of, param_subscriber,
+};
 pub use ports::{ControllerPorts, MonitorPorts, PlantPorts};
 pub use stats::{ControllerStats, EndKind, PlantStats, StopReason, interrupted, read_stats};
 pub use tap::{TAP_DEPTH, TAP_OPTIONS, Tap};

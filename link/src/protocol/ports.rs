@@ -7,8 +7,10 @@ use super::counters::{ControllerLinks, MonitorLinks, PlantLinks, RxCounters, TxC
 use super::endpoint::{Inbox, Out, Peer, Taken};
 use super::event::{Events, Sender};
 use super::mode::{Clock, Wait};
+use super::param::param_subscriber;
 use crate::msg::{
-    CommandBatch, ForceCommand, Measurement, MeasurementBatch, TelemetryBatch, TruthBatch,
+    CommandBatch, ForceCommand, Measurement, MeasurementBatch, ParamChange, TelemetryBatch,
+    TruthBatch,
 };
 use crate::transport::{Link, LinkError, Listener, Notifier, Rx, ServiceNames, Tx};
 
@@ -17,6 +19,8 @@ use crate::transport::{Link, LinkError, Listener, Notifier, Rx, ServiceNames, Tx
 pub struct PlantPorts {
     /// Run events, as [`Sender::Plant`].
     pub events: Events,
+    /// Live changes of the safety limits from the monitor (`protocol::param`).
+    pub params: Rx<ParamChange>,
     /// Commands from the controller (and in lockstep, each as received, to the monitor's tap;
     /// in real time the monitor subscribes to this link itself).
     pub command: Taken<CommandBatch>,
@@ -43,6 +47,8 @@ impl PlantPorts {
         // Another plant on this prefix: refused before this one joins anything.
         link.claim_role(names)?;
         let events = Events::open(link, names, Sender::Plant)?;
+        // Before the data ports, which the monitor waits for before it sends a change.
+        let params = param_subscriber(link, names)?;
         let command = Taken::open(
             link,
             names.command(),
@@ -64,6 +70,7 @@ impl PlantPorts {
         let measurement_ready = link.notifier(names.measurement_ready())?;
         Ok(Self {
             events,
+            params,
             command,
             measurement,
             truth,
@@ -121,6 +128,8 @@ impl PlantPorts {
 pub struct ControllerPorts {
     /// Run events, as [`Sender::Controller`].
     pub events: Events,
+    /// Live changes of the gains from the monitor (`protocol::param`).
+    pub params: Rx<ParamChange>,
     /// Measurements from the plant.
     pub measurement: Rx<Measurement>,
     /// Commands to the plant (and in real time to the monitor, which subscribes to this link;
@@ -147,6 +156,8 @@ impl ControllerPorts {
         // Another controller on this prefix: refused before this one joins anything.
         link.claim_role(names)?;
         let events = Events::open(link, names, Sender::Controller)?;
+        // Before the data ports, which the monitor waits for before it sends a change.
+        let params = param_subscriber(link, names)?;
         let measurement = link.subscriber(names.measurement(), data)?;
         let measurement_ready = wait
             .listens()
@@ -164,6 +175,7 @@ impl ControllerPorts {
         let command_ready = link.notifier(names.command_ready())?;
         Ok(Self {
             events,
+            params,
             measurement,
             command,
             telemetry,

@@ -16,6 +16,7 @@ pub struct ServiceNames {
     command: String,
     telemetry: String,
     events: String,
+    params: String,
     measurement_ready: String,
     command_ready: String,
     taps: [String; 4],
@@ -53,6 +54,7 @@ impl ServiceNames {
             command: format!("{prefix}/command"),
             telemetry: format!("{prefix}/telemetry"),
             events: format!("{prefix}/events"),
+            params: format!("{prefix}/params"),
             measurement_ready: format!("{prefix}/measurement.ready"),
             command_ready: format!("{prefix}/command.ready"),
             taps: ["measurement", "truth", "command", "telemetry"]
@@ -84,6 +86,11 @@ impl ServiceNames {
     pub fn events(&self) -> &str {
         &self.events
     }
+    /// `{prefix}/params`: [`ParamChange`](crate::msg::ParamChange), monitor → controller and
+    /// plant: live parameter changes.
+    pub fn params(&self) -> &str {
+        &self.params
+    }
     /// `{prefix}/measurement.ready`: event service, "a measurement was published".
     pub fn measurement_ready(&self) -> &str {
         &self.measurement_ready
@@ -111,13 +118,14 @@ impl ServiceNames {
     }
 
     /// Every service of the run, with whether it is publish/subscribe (or an event service).
-    pub(super) fn all(&self) -> [(&str, bool); 11] {
+    pub(super) fn all(&self) -> [(&str, bool); 12] {
         [
             (&self.measurement, true),
             (&self.truth, true),
             (&self.command, true),
             (&self.telemetry, true),
             (&self.events, true),
+            (&self.params, true),
             (&self.measurement_ready, false),
             (&self.command_ready, false),
             (&self.taps[0], true),
@@ -161,6 +169,7 @@ mod tests {
         assert_eq!(n.command(), "run-1/a.b_c/command");
         assert_eq!(n.telemetry(), "run-1/a.b_c/telemetry");
         assert_eq!(n.events(), "run-1/a.b_c/events");
+        assert_eq!(n.params(), "run-1/a.b_c/params");
         assert_eq!(n.measurement_ready(), "run-1/a.b_c/measurement.ready");
         assert_eq!(n.command_ready(), "run-1/a.b_c/command.ready");
         assert_eq!(n.truth_tap(), "run-1/a.b_c/truth.tap");
