@@ -83,6 +83,14 @@ pub struct RunArgs {
     /// The fault and safety knobs (`common::knob`): one option each, from the knobs' table.
     #[command(flatten)]
     pub knobs: KnobArgs,
+    /// Change a parameter during the run: NAME=VALUE@TIME, TIME in plant time (e.g. k1=2.5@1s,
+    /// schedule.r_max=20@2s, force_limit=20@500ms). NAME is a gain of the controller (its field
+    /// in the scenario's [controller], the LESO schedule as schedule.r_max and schedule.t_ramp)
+    /// or a safety limit (force_limit [N], track_limit [m], fallen_angle [deg], watchdog [ms]),
+    /// which may only be tightened. Applied before the tick at TIME (rounded up to a tick) and
+    /// recorded as a param-change event; repeatable, at most 64.
+    #[arg(long = "set", value_name = "NAME=VALUE@TIME", value_parser = super::params::parse_set)]
+    pub set: Vec<super::params::SetArg>,
     /// Safety: a trip does not end the run: it goes on to its end with zero force (the free
     /// swing; `[safety] continue_after_trip`). The indexes stop at the trip either way.
     #[arg(long, conflicts_with = "trip_tail")]

@@ -4,6 +4,7 @@
 
 use super::feed::Feed;
 use super::finish::Ending;
+use super::params::ParamsPort;
 use super::plan::Plan;
 use crate::rig_choice::{RigChoice, StartedEmulator, start_emulator};
 use anyhow::{Context, Result, bail};
@@ -83,13 +84,15 @@ impl Children {
         Ok(Self { procs, emulator })
     }
 
-    /// Waits until every link of `ports` is up, then says so (the plant's first tick waits for
+    /// Waits until every link of `ports` is up, sends the planned parameter changes, then says
+    /// so (the plant's first tick waits for
     /// the monitor's Ready). Fails if a child fails first, on a stop request, or after the
     /// start-up timeout.
     pub(super) fn connect(
         &mut self,
         plan: &Plan,
         ports: &mut MonitorPorts,
+        params: &mut ParamsPort,
         shutdown: &Shutdown,
     ) -> Result<()> {
         let t_up = Instant::now();
@@ -109,6 +112,8 @@ impl Children {
             }
             std::thread::sleep(LINK_POLL);
         }
+        // Before the plant's first tick, which waits for the Ready: each is applied at its tick.
+        params.send_planned(&plan.changes)?;
         // The monitor's own events (real stamps, its own sequence numbers) come back through
         // its events subscriber and are recorded like everyone's.
         ports

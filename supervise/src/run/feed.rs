@@ -241,6 +241,8 @@ pub(super) struct Feed {
     pub(super) ports: MonitorPorts,
     /// The newest truth received.
     pub(super) last: Last,
+    /// The live parameter changes: current values, and `set` (`params.rs`).
+    pub(super) params: super::params::ParamsPort,
 }
 
 impl Feed {
@@ -250,6 +252,7 @@ impl Feed {
             consumers,
             ports,
             last,
+            params,
         } = self;
         ports.poll(&mut |r| {
             if let Record::Truth(t, _) = &r {
@@ -259,6 +262,7 @@ impl Feed {
                     missed: t.missed_cycles,
                 };
             }
+            params.note(&r);
             consumers.push(&r);
         })
     }

@@ -8,7 +8,7 @@
 //! | [`Plan::new`] | `plan.rs` | the options checked and decided: scenario, paths, clock, real-time plan, programs; touches nothing |
 //! | `prepare` | `prepare.rs` | the prefix claimed, the output directory made ready, `scenario.toml` written, every consumer created |
 //! | `Children::spawn` | `children.rs` | the emulator (with `--rig emulator`), the controller and the plant started |
-//! | `Children::connect` | `children.rs` | every link up, then the monitor's Ready |
+//! | `Children::connect` | `children.rs` | every link up, the `--set` changes sent (`params.rs`), then the monitor's Ready |
 //! | `observe` | `live.rs` | the live loop: every record into every consumer, the status line, the children watched |
 //! | `Children::stop` | `children.rs` | the shutdown order: the plant, the controller, the emulator, reading meanwhile |
 //! | `report` | `finish.rs` | the facts, the recording and the timing log finished, the report, the verdict |
@@ -28,12 +28,14 @@ mod children;
 mod feed;
 mod finish;
 mod live;
+mod params;
 mod plan;
 mod prepare;
 mod timing_log;
 
 pub use args::*;
 pub use feed::Source;
+pub use params::{LIVE_MARGIN_TICKS, ParamsPort, SetArg, parse_set, plan_changes};
 pub use plan::{Bins, Plan};
 pub use prepare::RUN_FILES;
 
@@ -85,7 +87,7 @@ pub fn run_plan(
     // Declared after `run`, dropped before it: on an early failure the children are stopped
     // before the files are finished and the ports closed.
     let mut children = children::Children::spawn(plan, &run.scenario_path)?;
-    children.connect(plan, &mut run.feed.ports, shutdown)?;
+    children.connect(plan, &mut run.feed.ports, &mut run.feed.params, shutdown)?;
     let mut ending = live::observe(plan, &mut run.feed, &mut children, shutdown)?;
     children.stop(plan, &mut run.feed, &mut ending)?;
     finish::report(plan, run, ending, started_ns, shutdown, extras)

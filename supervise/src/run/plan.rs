@@ -66,6 +66,8 @@ pub struct Plan {
     pub quiet: bool,
     /// How often a plain status line is printed (`--status-every`).
     pub status_every: Duration,
+    /// The parameter changes of `--set`, checked, with their ticks (`params.rs`).
+    pub changes: Vec<common::params::ParamChange>,
 }
 
 impl Plan {
@@ -74,6 +76,7 @@ impl Plan {
     pub fn new(a: &RunArgs) -> Result<Self> {
         let scenario = build_scenario(a)?;
         check_options(a)?;
+        let changes = super::params::plan_changes(&scenario, &a.set)?;
         for off in scenario
             .safety
             .rules_off(scenario.steps(), scenario.tick_ns())
@@ -119,6 +122,7 @@ impl Plan {
             startup_timeout: a.startup_timeout,
             quiet: a.no_progress,
             status_every: a.status_every,
+            changes,
         })
     }
 

@@ -3,6 +3,7 @@
 //! this run's: a refused run leaves its `--out` as it found it.
 
 use super::feed::{Consumers, Feed, Last};
+use super::params::ParamsPort;
 use super::plan::Plan;
 use anyhow::{Context, Result, bail};
 use link::Link;
@@ -42,6 +43,7 @@ pub(super) fn prepare(plan: &Plan) -> Result<Prepared> {
     link.claim(&plan.names)
         .map_err(|e| BadInput(e.to_string()))?;
     let ports = ports.context("opening the monitor's ports")?;
+    let params = ParamsPort::open(&link, &plan.names, &plan.scenario)?;
     // Only now is anything written.
     prepare_out_dir(&plan.out, &others)?;
     let scenario_toml = plan.scenario.to_toml_string();
@@ -56,6 +58,7 @@ pub(super) fn prepare(plan: &Plan) -> Result<Prepared> {
             consumers,
             ports,
             last: Last::default(),
+            params,
         },
         _link: link,
     })
