@@ -31,6 +31,15 @@
 //! ([`Replay::cut_at_tick`]). A measurement whose truth the recording lacks (lost on its link)
 //! is not scored.
 //!
+//! # Live gain changes
+//!
+//! A run whose gains were changed while it ran (`monitor run --set`, a viewer's parameter) has
+//! each change in its events, as the controller applied it (`link::protocol::param_of`). The
+//! replay reads those first, then applies each applied one before the first measurement of its
+//! tick, as the controller did (`common::sim::ControllerLoop::schedule`), so the forces are
+//! reproduced across the changes too. A refused change is not applied. Into another controller
+//! (`--controller`), the recorded changes are not applied: they are the recorded controller's.
+//!
 //! A measurement the controller answered but the monitor did not record (lost on its link)
 //! cannot be fed: the replay counts it, and from the first one on its controller state differs
 //! from the recorded one's.
@@ -41,10 +50,11 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use common::control::ControllerKind;
+use common::params::ParamChange;
 use common::scenario::Scenario;
 use common::sim::{ControllerLoop, Measured, RunSummary, Scorer, TickRecord};
 use common::text::printable;
-use link::protocol::trip_of;
+use link::protocol::{Sender, param_of, sender_of, trip_of};
 use link::{ForceCommand, Measurement, PlantTruth, Telemetry};
 use serde::Serialize;
 
@@ -125,6 +135,9 @@ pub struct Replay {
     pub recorded_indexes: ForceIndexes,
     /// The force the replayed controller commanded, over the same measurements.
     pub replayed_indexes: ForceIndexes,
+    /// The recorded gain changes the replay applied at their ticks (the controller's applied
+    /// `ParamChange` events; none into another controller).
+    pub gain_changes: u64,
     /// Every force bit for bit as recorded (with the same controller: the verdict).
     pub reproduced: bool,
 }
@@ -211,6 +224,30 @@ pub fn run(a: &ReplayArgs) -> Result<Replay> {
         })
         .transpose()?;
     let mut replay = Replayer::new(&run.scenario, &scenario, csv);
+    // A first pass for the gain changes: each must be scheduled before the measurement of its
+    // tick is fed, and its event may come after that measurement in the file.
+    let tick_ns = run.scenario.tick_ns();
+    let mut changes = Vec::new();
+    if scenario.controller.kind() == run.scenario.controller.kind() {
+        run.for_each(|r| {
+            if let Record::Event(e, _) = r
+                && sender_of(e) == Some(Sender::Controller)
+                && let Some(c) = param_of(e, tick_ns)
+                && c.applied()
+            {
+                changes.push(c);
+            }
+        })?;
+    }
+    for (seq, c) in changes.into_iter().enumerate() {
+        replay.ctrl.schedule(ParamChange {
+            seq: seq as u64,
+            tick: c.tick,
+            name: c.name,
+            value: c.new,
+        });
+        replay.acc.gain_changes += 1;
+    }
     run.for_each(|r| replay.push(r))?;
     replay.drain(true);
     if let Some(e) = replay.csv_error {
@@ -376,6 +413,8 @@ struct Acc {
     replayed_ix: Scorer,
     /// The first trip's text.
     trip: Option<String>,
+    /// Recorded gain changes scheduled.
+    gain_changes: u64,
 }
 
 impl Acc {
@@ -393,6 +432,7 @@ impl Acc {
             recorded: Scorer::new(s),
             replayed_ix: Scorer::new(s),
             trip: None,
+            gain_changes: 0,
         }
     }
 
@@ -462,6 +502,7 @@ impl Acc {
             applied_indexes: ForceIndexes::of(Force::Applied, &applied),
             recorded_indexes: ForceIndexes::of(Force::Commanded, &self.recorded.summary(0)),
             replayed_indexes: ForceIndexes::of(Force::Commanded, &self.replayed_ix.summary(0)),
+            gain_changes: self.gain_changes,
             reproduced: same
                 && self.missing == 0
                 && self.replayed > 0
@@ -488,6 +529,13 @@ impl Replay {
                 ""
             }
         );
+        if self.gain_changes > 0 {
+            let _ = writeln!(
+                o,
+                "{} recorded gain change(s) applied at their ticks",
+                self.gain_changes
+            );
+        }
         if self.missing_measurements > 0 {
             let _ = writeln!(
                 o,

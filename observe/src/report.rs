@@ -2,7 +2,7 @@
 //! [`Analysis`] (the fold over its records) and its [`RunFacts`] (the supervisor's provenance),
 //! the same whether built live by `monitor run` or from the file by `monitor analyze`.
 
-use crate::analysis::events::{EventSummary, MAX_LISTED, StallSummary};
+use crate::analysis::events::{EventSummary, MAX_LISTED, ParamChangeLine, StallSummary};
 use crate::analysis::{Analysis, Window};
 use crate::baseline::Baseline;
 use crate::limits::Verdict;
@@ -115,6 +115,11 @@ pub struct Report {
     /// The safety supervisor's trips (at most one per run: the trip latches), from the trip
     /// events of the run.
     pub trips: Vec<TripLine>,
+    /// The live parameter changes (`monitor run --set`, a viewer's), each as the process that
+    /// held the parameter ended it: tick, time, name, old and new value, applied or refused.
+    /// Absent when there was none.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub param_changes: Vec<ParamChangeLine>,
     /// The safety rules that were off for the whole run, each a sentence that starts with the
     /// rule (`common::safety::Safety::rules_off`: the supervisor disabled, a watchdog not
     /// shorter than the run); absent when every rule was on.
@@ -642,6 +647,7 @@ impl Report {
                     text: text.clone(),
                 })
                 .collect(),
+            param_changes: a.param_changes.clone(),
             safety_off: scenario
                 .safety
                 .rules_off(scenario.steps(), scenario.tick_ns()),
@@ -774,6 +780,30 @@ impl Report {
                 t.tick,
                 printable(link::protocol::trip_detail(&t.text))
             );
+        }
+        if !self.param_changes.is_empty() {
+            let _ = writeln!(o, "- parameter changes: {}", self.param_changes.len());
+            let _ = writeln!(
+                o,
+                "\n  | tick | t [s] | by | parameter | old | new | outcome |\n  |---|---|---|---|---|---|---|"
+            );
+            for c in &self.param_changes {
+                let outcome = c.refused_because.as_ref().map_or_else(
+                    || "applied".to_owned(),
+                    |why| format!("refused: {}", printable(why)),
+                );
+                let _ = writeln!(
+                    o,
+                    "  | {} | {:.3} | {} | {} | {:?} | {:?} | {outcome} |",
+                    c.tick,
+                    c.t_s,
+                    c.by,
+                    printable(&c.name),
+                    c.old,
+                    c.new
+                );
+            }
+            let _ = writeln!(o);
         }
         for off in &self.safety_off {
             let _ = writeln!(o, "- SAFETY RULE OFF for the whole run: {off}");

@@ -721,6 +721,9 @@ mod tests {
             "uint32 KIND_FAULT=3\n",
             "uint32 KIND_MISSED_CYCLES=4\n",
             "uint32 KIND_READY=5\n",
+            "uint32 KIND_TRIP=6\n",
+            "uint32 KIND_STALL=7\n",
+            "uint32 KIND_PARAM_CHANGE=8\n",
             "uint32 CODE_PLANT=1\n",
             "uint32 CODE_CONTROLLER=2\n",
             "uint32 CODE_MONITOR=3\n",
@@ -751,6 +754,23 @@ mod tests {
         let back: RunEvent = decode(&b).unwrap();
         assert_eq!(back, e);
         assert_eq!(back.text_str(), "event 7: überlauf");
+        // A live parameter change: the new value's bits in `value`, old -> new in the text.
+        let change = link::protocol::param_event(
+            &common::params::ChangeRecord {
+                tick: 1000,
+                name: "k1".to_owned(),
+                old: 2.0,
+                new: 2.5,
+                outcome: common::params::Outcome::Applied,
+            },
+            1_000_000,
+        );
+        let back: RunEvent = decode(&encode(&change)).unwrap();
+        assert_eq!(back, change);
+        assert_eq!(
+            link::protocol::param_of(&back, 1_000_000).map(|c| c.new.to_bits()),
+            Some(2.5f64.to_bits())
+        );
         // An empty text is a string of one NUL.
         let empty = RunEvent::default();
         assert_eq!(encode(&empty).len(), 4 + 40 + 4 + 1);

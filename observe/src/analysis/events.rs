@@ -98,6 +98,75 @@ impl StallLog {
     }
 }
 
+/// One live parameter change, as the process that held the parameter ended it (its
+/// `ParamChange` event, `link::protocol::param_event`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ParamChangeLine {
+    /// The tick it named.
+    pub tick: u64,
+    /// That tick's plant time [s].
+    pub t_s: f64,
+    /// `controller` (a gain) or `plant` (a safety limit).
+    pub by: String,
+    /// The parameter.
+    pub name: String,
+    /// Its value before [in its unit].
+    pub old: f64,
+    /// The value asked for.
+    pub new: f64,
+    /// Whether it was applied.
+    pub applied: bool,
+    /// Why it was refused (as much as the event's text kept).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub refused_because: Option<String>,
+}
+
+/// The parameter changes the events of a run whose tick is `tick_ns` report, in order.
+#[derive(Debug, Clone, Default)]
+pub struct ParamLog {
+    tick_ns: u64,
+    lines: Vec<ParamChangeLine>,
+}
+
+impl ParamLog {
+    /// An empty fold for a run whose tick is `tick_ns`.
+    pub fn new(tick_ns: u64) -> Self {
+        Self {
+            tick_ns,
+            lines: Vec::new(),
+        }
+    }
+
+    /// Folds in one event (only parameter changes count; at most [`MAX_LISTED`]).
+    pub fn push(&mut self, e: &RunEvent) {
+        let Some(c) = link::protocol::param_of(e, self.tick_ns) else {
+            return;
+        };
+        if self.lines.len() >= MAX_LISTED {
+            return;
+        }
+        let refused_because = match c.outcome {
+            common::params::Outcome::Applied => None,
+            common::params::Outcome::Refused(why) => Some(why),
+        };
+        self.lines.push(ParamChangeLine {
+            tick: c.tick,
+            t_s: e.t_ns as f64 * 1e-9,
+            by: sender_name(e.code),
+            applied: refused_because.is_none(),
+            name: c.name,
+            old: c.old,
+            new: c.new,
+            refused_because,
+        });
+    }
+
+    /// The changes so far.
+    pub fn lines(&self) -> &[ParamChangeLine] {
+        &self.lines
+    }
+}
+
 /// The name of a sender code.
 pub fn sender_name(code: u32) -> String {
     Sender::from_code(code).map_or_else(|| format!("code {code}"), |s| s.name().to_owned())

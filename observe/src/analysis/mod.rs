@@ -37,7 +37,7 @@ use link::protocol::trip_of;
 use serde::Serialize;
 
 use crate::timing::{Histograms, Quantiles};
-use events::{EventLog, EventSummary, StallLog, StallSummary};
+use events::{EventLog, EventSummary, ParamChangeLine, ParamLog, StallLog, StallSummary};
 use link::Clock;
 use record::{Record, Topic};
 
@@ -95,6 +95,8 @@ pub struct Analysis {
     pub events: EventSummary,
     /// The safety trips the events announce: rule, tick, text (`link::protocol::trip_of`).
     pub trips: Vec<(TripRule, u64, String)>,
+    /// The live parameter changes, applied or refused (`link::protocol::param_of`).
+    pub param_changes: Vec<ParamChangeLine>,
     /// The window the fold was restricted to.
     pub window: Window,
     /// Records that entered the fold.
@@ -136,6 +138,7 @@ pub struct RunAnalysis {
     tick_ns: u64,
     late_ticks: u64,
     trips: Vec<(TripRule, u64, String)>,
+    params: ParamLog,
     first_truth_stamp: Option<u64>,
     last_truth_stamp: u64,
     first_tick: Option<u64>,
@@ -166,6 +169,7 @@ impl RunAnalysis {
             tick_ns: scenario.tick_ns(),
             late_ticks: 0,
             trips: Vec::new(),
+            params: ParamLog::new(scenario.tick_ns()),
             first_truth_stamp: None,
             last_truth_stamp: 0,
             first_tick: None,
@@ -252,6 +256,7 @@ impl RunAnalysis {
                 self.events.push(e, *log_time);
                 self.stalls.push(e);
                 self.trips.extend(trip_of(e));
+                self.params.push(e);
             }
             Record::Measurement(..) | Record::Command(..) => {}
         }
@@ -334,6 +339,7 @@ impl RunAnalysis {
             guard_activations: self.guard_activations,
             events: self.events.summary(),
             trips: self.trips.clone(),
+            param_changes: self.params.lines().to_vec(),
             window: self.window_s,
             records: self.records,
             seq_step: self.seq_step,
