@@ -3,7 +3,11 @@
 //! before, it is a `ParamChange` event in `run.mcap` and a line of the report, `monitor replay`
 //! reproduces the run across it bit for bit, and two runs with it are bit-identical. A safety
 //! limit is only tightened: a loosening is refused before anything starts (exit 2, naming the
-//! parameter), a tightening is in force from its tick. Counts, ticks and bits; never times.
+//! parameter), a tightening is in force from its tick. In real time, changes given in advance
+//! are applied at their ticks too. Counts, ticks and bits; never times.
+
+// Values copied in and out of events: exact comparison is the point.
+#![allow(clippy::float_cmp)]
 
 use hil_tests::{
     KillOnDrop, OutDir, Recorded, monitor_cmd, monitor_run, read_run, report, run_with_limit,
@@ -191,4 +195,49 @@ fn a_loosened_safety_limit_is_refused_naming_it_and_a_tightening_is_in_force_fro
         (common::safety::TripRule::Force, CHANGE_TICK)
     );
     assert_eq!(report(out.path())["param_changes"][0]["by"], "plant");
+}
+
+#[test]
+fn a_realtime_run_applies_a_change_given_in_advance_at_its_tick() {
+    let prefix = unique_prefix("gains-realtime");
+    let _kill = KillOnDrop(prefix.clone());
+    let out = OutDir::new(&prefix);
+    let args = [
+        "--clock",
+        "realtime",
+        "--case",
+        "1",
+        "--duration",
+        "1s",
+        "--set",
+        "schedule.r_max=12@500ms",
+        "--set",
+        "watchdog=80@250ms",
+    ];
+    let (status, _, err) = run_with_limit(
+        "gains-realtime",
+        monitor_run(&prefix, out.path(), &args),
+        LIMIT,
+    );
+    assert!(status.success(), "{err}");
+    let ch = changes(&read_run(out.path()).events);
+    assert_eq!(ch.len(), 2, "{ch:?}");
+    for (sender, c) in &ch {
+        assert!(c.applied(), "{c:?}");
+        match c.name.as_str() {
+            "schedule.r_max" => {
+                assert_eq!(
+                    (*sender, c.tick, c.old, c.new),
+                    (Some(Sender::Controller), 500, 10.0, 12.0)
+                );
+            }
+            "watchdog" => {
+                assert_eq!(
+                    (*sender, c.tick, c.old, c.new),
+                    (Some(Sender::Plant), 250, 100.0, 80.0)
+                );
+            }
+            other => panic!("unexpected change of {other}"),
+        }
+    }
 }

@@ -29,16 +29,19 @@ use std::time::Duration;
 /// How far ahead of the newest tick the monitor has seen a live change is set
 /// ([`ParamsPort::live_tick`]): 200 ticks, 200 ms at 1 kHz.
 ///
-/// The evidence (real time, the project's 2-vCPU VM, `monitor run --clock realtime --duration
-/// 10s`, report.json's `timing.monitor_lag`): the monitor reads a truth 0.2-0.5 ms after the
-/// plant published it at the median and up to a few ms at p99.9, its idle poll being 200 us, and
-/// the change then reaches the controller within one tick. A vCPU held by the host stalls the
-/// whole loop for up to 100 ms (ARCHITECTURE.md, "one CPU"); 200 ms covers such a hold twice
-/// over, while a change made by hand still takes effect a fifth of a second after it was asked
-/// for. In lockstep the monitor sees the ticks through taps of 256 samples, flushed every 100 ms,
-/// and the loop runs many ticks per millisecond: a live change there is as likely refused as
-/// applied, and is recorded either way. A lockstep run that must be reproducible takes its
-/// changes in advance (`--set`).
+/// The monitor's newest tick is late by its lag (a truth's publish to the monitor's read), and
+/// the change must reach the controller before the plant gets to its tick. The evidence:
+/// `monitor run --clock realtime --case 1 --duration 10s` on the project's 2-vCPU VM
+/// (2026-12-24, the defaults: SCHED_FIFO plant and controller sharing one CPU), report.json's
+/// `timing.monitor_lag` over 29 545 truths: p50 0.14 ms, p90 0.31 ms, p99 21 ms, p99.9 91 ms,
+/// max 100.4 ms (the monitor runs at normal priority beside the SCHED_FIFO pair, and a vCPU
+/// held by the host stops it for up to 100 ms: ARCHITECTURE.md, "one CPU"). The change itself
+/// is one shared-memory send, which the controller reads before its next answer. 200 ms is
+/// twice the worst lag seen, and a change made by hand still takes effect a fifth of a second
+/// after it was asked for. In lockstep the monitor sees the ticks through taps of 256 samples,
+/// flushed every 100 ms, while the loop runs many ticks per millisecond: a live change there is
+/// as likely refused as applied (recorded either way), and a lockstep run that must be
+/// reproducible takes its changes in advance (`--set`).
 pub const LIVE_MARGIN_TICKS: u64 = 200;
 
 /// One `--set NAME=VALUE@TIME`: the parameter `name` becomes `value` at plant time `at`.
@@ -449,5 +452,63 @@ mod tests {
             e.to_string().ends_with("r2 = 2: must satisfy 0 < r < 1"),
             "{e}"
         );
+    }
+
+    /// The live setter: checked against what was sent, delivered to both children, refused for
+    /// a passed tick or a loosening; the values in force follow the children's events.
+    #[test]
+    #[allow(clippy::float_cmp)] // values copied in and out
+    fn a_live_set_is_checked_sent_and_followed_by_the_childrens_events() {
+        let s = Scenario::paper(1, ControllerKind::Hrntsmc).unwrap();
+        let link = Link::open("params-unit").unwrap();
+        let names = ServiceNames::new(&link::fresh_run_id()).unwrap();
+        let mut port = ParamsPort::open(&link, &names, &s).unwrap();
+        let mut controller = link::protocol::param_subscriber(&link, &names).unwrap();
+        assert_eq!(
+            port.set("k1", 2.5, 10).unwrap_err(),
+            "k1: the controller or the plant no longer reads the params service"
+        );
+        let mut plant = link::protocol::param_subscriber(&link, &names).unwrap();
+        assert_eq!(port.live_tick(), 0);
+        port.note(&Record::Truth(
+            link::PlantTruth {
+                seq: 300,
+                ..link::PlantTruth::default()
+            },
+            0,
+        ));
+        assert_eq!((port.last_tick(), port.live_tick()), (Some(300), 500));
+        port.set("k1", 2.5, port.live_tick()).unwrap();
+        for rx in [&mut controller, &mut plant] {
+            let c = rx.try_recv().unwrap().unwrap();
+            assert_eq!((c.tick, c.name_str(), c.value), (500, "k1", 2.5));
+        }
+        let e = port.set("k1", 3.0, 300).unwrap_err();
+        assert!(e.starts_with("k1: tick 300 has passed"), "{e}");
+        let e = port.set("force_limit", 31.0, 600).unwrap_err();
+        assert!(e.contains("loosens the safety limit"), "{e}");
+        let e = port.set("r2", 1.0, 600).unwrap_err();
+        assert_eq!(e, "r2 = 1: must satisfy 0 < r < 1");
+        // Sent, not yet applied: the values in force are the scenario's until the event.
+        let current = |p: &ParamsPort, n: &str| {
+            p.current()
+                .into_iter()
+                .find(|(k, _)| k == n)
+                .map(|(_, v)| v)
+        };
+        assert_eq!(current(&port, "k1"), Some(2.0));
+        assert_eq!(current(&port, "watchdog"), Some(100.0));
+        let applied = common::params::ChangeRecord {
+            tick: 500,
+            name: "k1".to_owned(),
+            old: 2.0,
+            new: 2.5,
+            outcome: common::params::Outcome::Applied,
+        };
+        let mut e = link::protocol::param_event(&applied, port.tick_ns());
+        e.code = Sender::Controller.code();
+        port.note(&Record::Event(e, 0));
+        assert_eq!(current(&port, "k1"), Some(2.5));
+        assert_eq!(port.current().len(), 21 + 4);
     }
 }
