@@ -382,6 +382,8 @@ impl Tunables {
 }
 
 #[cfg(test)]
+// Values are copied in and out: exact comparison is the point.
+#[allow(clippy::float_cmp)]
 mod tests {
     use super::*;
     use common::control::ControllerKind;
@@ -457,7 +459,6 @@ mod tests {
     /// The live setter: checked against what was sent, delivered to both children, refused for
     /// a passed tick or a loosening; the values in force follow the children's events.
     #[test]
-    #[allow(clippy::float_cmp)] // values copied in and out
     fn a_live_set_is_checked_sent_and_followed_by_the_childrens_events() {
         let s = Scenario::paper(1, ControllerKind::Hrntsmc).unwrap();
         let link = Link::open("params-unit").unwrap();
