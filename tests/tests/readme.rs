@@ -130,6 +130,11 @@ const EXAMPLES: &[Example] = &[
         &[("--duration", "1s")],
     ),
     example(
+        "./target/release/monitor run --clock lockstep --duration 10s --set k1=2.5@1s --set \
+         force_limit=20@1s --out out/gains",
+        &[("--duration", "2s")],
+    ),
+    example(
         "./target/release/monitor run --case 3 --controller hntsmc --noise-angle 1e-3 \
          --encoder-cpr 4096 --out out/case3",
         SHORT,
