@@ -127,7 +127,8 @@ pub enum Timebase {
 /// The plant side of the loop, above a [`Rig`]: the one definition of a tick for every rig and
 /// both clocks.
 ///
-/// Per tick, in this order: [`sense_at`](Self::sense_at) (read the rig, check the reading with
+/// Per tick, in this order: [`sense_at`](Self::sense_at) (apply the safety changes due,
+/// [`schedule`](Self::schedule); read the rig, check the reading with
 /// the supervisor, inject noise, quantization and dropout, queue the measurement behind its
 /// latency), [`deliver_at`](Self::deliver_at) until `None` (the measurements due for the
 /// controller now), [`submit_at`](Self::submit_at) for each command as it arrives (queued behind
