@@ -117,9 +117,11 @@ impl Server {
         let mut any = false;
         while let Some(m) = ports.measurement.try_recv()? {
             let recv = now_ns();
-            if !any {
-                // Every change sent before this measurement was published is taken before it
-                // is answered: in lockstep, all of `monitor run --set` (sent before the run).
+            if !any && (!self.lockstep || counts.answered == 0) {
+                // Real time: every change sent before this measurement was published is taken
+                // before it is answered. Lockstep: all of `monitor run --set` (sent before the
+                // run) before the first answer, later ones at the peer checks (a receive at
+                // every tick, here and in the plant, cost a lockstep step 10 %, measured).
                 self.take_params(ports)?;
             }
             self.answer(ports, &m, recv, counts)?;
@@ -208,6 +210,7 @@ pub fn serve(
             next_check = now + CHECK_NS;
             // The monitor sees a slow run's progress at least this often.
             ports.flush_taps()?;
+            server.take_params(ports)?;
             if let Some(reason) = check_plant(ports, counts)? {
                 server.answer_pending(ports, counts)?;
                 return Ok(reason);

@@ -80,11 +80,15 @@ pub fn run<R: Rig>(
     let mut lost: Option<String> = None;
     progress.started_ns = now_ns();
     progress.finished_ns = progress.started_ns;
+    // Every change of `monitor run --set` came before the monitor's Ready: each is applied at
+    // its tick. Later ones are taken at the peer checks: a receive at every tick, here and in
+    // the controller, cost a lockstep step (about 5 us) 10 %, measured (100 s of case 1 in
+    // 0.47-0.49 s without them, 0.52-0.55 s with them; 0.48-0.49 s taken this way).
+    take_params(plant, &mut ports.params)?;
     while !plant.done() {
         if shutdown.requested() {
             return Ok(End::Interrupted);
         }
-        take_params(plant, &mut ports.params)?;
         plant.sense();
         let mut round_trip_ns = 0;
         while lost.is_none()
@@ -153,6 +157,7 @@ pub fn run<R: Rig>(
             next_check = now + CHECK_NS;
             // The monitor sees a slow run's progress at least this often.
             ports.flush_taps()?;
+            take_params(plant, &mut ports.params)?;
             // Lost between two waits (e.g. while measurements were in flight): the next tick
             // is finished with zero force, then the run fails.
             if let Some(why) = controller_gone(ports, peers, rec.tick)? {

@@ -39,9 +39,10 @@ use std::time::Duration;
 /// is one shared-memory send, which the controller reads before its next answer. 200 ms is
 /// twice the worst lag seen, and a change made by hand still takes effect a fifth of a second
 /// after it was asked for. In lockstep the monitor sees the ticks through taps of 256 samples,
-/// flushed every 100 ms, while the loop runs many ticks per millisecond: a live change there is
-/// as likely refused as applied (recorded either way), and a lockstep run that must be
-/// reproducible takes its changes in advance (`--set`).
+/// flushed every 100 ms, the children take a change at their peer checks (every 100 ms; a receive
+/// at every tick cost a lockstep step 10 %, measured), and the loop runs a few hundred ticks per
+/// millisecond: a live change there is as likely refused as applied (recorded either way), and a
+/// lockstep run that must be reproducible takes its changes in advance (`--set`).
 pub const LIVE_MARGIN_TICKS: u64 = 200;
 
 /// One `--set NAME=VALUE@TIME`: the parameter `name` becomes `value` at plant time `at`.
