@@ -77,6 +77,8 @@ pub struct Plan {
     pub status_every: Duration,
     /// The live view (`--live`), if asked for.
     pub live: Option<LivePlan>,
+    /// The parameter changes of `--set`, checked, with their ticks (`params.rs`).
+    pub changes: Vec<common::params::ParamChange>,
 }
 
 impl Plan {
@@ -85,6 +87,7 @@ impl Plan {
     pub fn new(a: &RunArgs) -> Result<Self> {
         let scenario = build_scenario(a)?;
         check_options(a)?;
+        let changes = super::params::plan_changes(&scenario, &a.set)?;
         for off in scenario
             .safety
             .rules_off(scenario.steps(), scenario.tick_ns())
@@ -134,6 +137,7 @@ impl Plan {
                 addr,
                 wait: a.live_wait,
             }),
+            changes,
         })
     }
 

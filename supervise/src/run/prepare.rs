@@ -4,6 +4,7 @@
 
 use super::feed::{Consumers, Feed, Last};
 use super::foxglove::LiveView;
+use super::params::ParamsPort;
 use super::plan::Plan;
 use anyhow::{Context, Result, bail};
 use link::Link;
@@ -46,6 +47,7 @@ pub(super) fn prepare(plan: &Plan) -> Result<Prepared> {
     // The live view's port is taken before anything is written too: a port in use leaves the
     // output directory as it was.
     let live = LiveView::start(plan)?;
+    let params = ParamsPort::open(&link, &plan.names, &plan.scenario)?;
     // Only now is anything written.
     prepare_out_dir(&plan.out, &others)?;
     let scenario_toml = plan.scenario.to_toml_string();
@@ -60,6 +62,7 @@ pub(super) fn prepare(plan: &Plan) -> Result<Prepared> {
             consumers,
             ports,
             last: Last::default(),
+            params,
         },
         _link: link,
     })
