@@ -80,6 +80,11 @@ pub struct ReplayArgs {
     /// Also write every force, recorded and replayed, to this CSV file.
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
+    /// Replay as if no parameter had been changed during the run (`--set`, a live view): the
+    /// forces then part from the recorded ones at the first change's tick (and the exit code
+    /// is 4, as for any replay that does not reproduce them).
+    #[arg(long)]
+    pub ignore_changes: bool,
 }
 
 /// The first force that differs.
@@ -228,7 +233,7 @@ pub fn run(a: &ReplayArgs) -> Result<Replay> {
     // tick is fed, and its event may come after that measurement in the file.
     let tick_ns = run.scenario.tick_ns();
     let mut changes = Vec::new();
-    if scenario.controller.kind() == run.scenario.controller.kind() {
+    if !a.ignore_changes && scenario.controller.kind() == run.scenario.controller.kind() {
         run.for_each(|r| {
             if let Record::Event(e, _) = r
                 && sender_of(e) == Some(Sender::Controller)

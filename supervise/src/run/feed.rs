@@ -256,6 +256,13 @@ pub(super) struct Feed {
 }
 
 impl Feed {
+    /// After a pass: the live view's parameter changes, if it serves, go to the children.
+    pub(super) fn steer(&mut self) {
+        if let Some(live) = &mut self.consumers.live {
+            live.steer(&mut self.params);
+        }
+    }
+
     /// Reads every record that has arrived into every consumer; whether there was any.
     pub(super) fn read(&mut self) -> Result<bool> {
         let Self {

@@ -10,11 +10,12 @@
 //! read the fold, and what its viewers missed is theirs, not the run's, so it is reported in
 //! `report.json`'s `live` (per viewer), never as a lost sample.
 
+use super::params::ParamsPort;
 use super::plan::Plan;
 use anyhow::Result;
 use link::{Clock, RunEventKind};
-use live::Server;
 use live::channels::{self, Level};
+use live::{Parameter, Server};
 use observe::analysis::RunAnalysis;
 use observe::analysis::events::sender_name;
 use observe::limits::Verdict;
@@ -48,10 +49,12 @@ pub(crate) struct LiveView {
     next_ns: u64,
     /// The newest truth: its tick, plant time and the plant's missed cycles.
     last: (u64, u64, u64),
+    /// The parameters as the viewers were last told them.
+    told: Vec<(String, f64)>,
 }
 
 impl LiveView {
-    /// Starts serving `plan`'s run, if `--live` asked for it; waits for a viewer as told.
+    /// Starts serving `plan`'s run, if `--live` asked for it.
     pub(crate) fn start(plan: &Plan) -> Result<Option<Self>> {
         let Some(lp) = plan.live else {
             return Ok(None);
@@ -72,18 +75,6 @@ impl LiveView {
             server.url(),
             server.local_addr()
         );
-        if let Some(wait) = lp.wait {
-            if server.wait_for_viewer(wait) {
-                if !plan.quiet {
-                    eprintln!("monitor: a viewer subscribed; starting");
-                }
-            } else {
-                eprintln!(
-                    "monitor: warning: no viewer subscribed within {}; starting without one",
-                    humantime::format_duration(wait)
-                );
-            }
-        }
         Ok(Some(Self {
             server,
             clock: plan.clock,
@@ -91,7 +82,25 @@ impl LiveView {
             interval: Histograms::new()?,
             next_ns: runtime::now_ns() + EVERY_NS,
             last: (0, 0, 0),
+            told: Vec::new(),
         }))
+    }
+
+    /// Holds the start until a viewer has subscribed, for up to `--live-wait`, if given.
+    pub(crate) fn wait_for_viewer(&self, plan: &Plan) {
+        let Some(wait) = plan.live.and_then(|l| l.wait) else {
+            return;
+        };
+        if self.server.wait_for_viewer(wait) {
+            if !plan.quiet {
+                eprintln!("monitor: a viewer subscribed; starting");
+            }
+        } else {
+            eprintln!(
+                "monitor: warning: no viewer subscribed within {}; starting without one",
+                humantime::format_duration(wait)
+            );
+        }
     }
 
     /// Takes the next record: onto its link's channel, an event onto the log too.
@@ -185,6 +194,52 @@ impl LiveView {
             "run": series(a.histograms()),
             "missed": self.last.2,
         })
+    }
+
+    /// After a pass of the loop: the viewers' parameter changes sent to the children through
+    /// `params` (each to apply at `params.live_tick()`, the newest tick seen plus a margin; a
+    /// refusal goes back to its viewer as an error status), and every parameter whose value in
+    /// force changed since the viewers were last told, to those subscribed to it.
+    pub(crate) fn steer(&mut self, params: &mut ParamsPort) {
+        for req in self.server.take_requests() {
+            let tick = params.live_tick();
+            match params.set(&req.name, req.value, tick) {
+                Ok(()) => {
+                    let at = tick as f64 * params.tick_ns() as f64 * 1e-9;
+                    self.server.status(
+                        Some(req.client),
+                        Level::Info,
+                        &format!(
+                            "{} = {:?} sent: applies before tick {tick} (t = {at:.3} s), and is \
+                             recorded in run.mcap",
+                            req.name, req.value
+                        ),
+                    );
+                }
+                Err(e) => {
+                    self.server
+                        .status(Some(req.client), Level::Error, &format!("not set: {e}"));
+                    // The viewer's panel goes back to the value in force.
+                    let now: Vec<Parameter> = params
+                        .current()
+                        .into_iter()
+                        .filter(|(n, _)| *n == req.name)
+                        .map(|(n, v)| Parameter::float64(n, v))
+                        .collect();
+                    self.server.parameters(now, Some((req.client, req.id)));
+                }
+            }
+        }
+        let now = params.current();
+        if now != self.told {
+            let changed: Vec<Parameter> = now
+                .iter()
+                .filter(|p| !self.told.contains(p))
+                .map(|(n, v)| Parameter::float64(n.clone(), *v))
+                .collect();
+            self.server.parameters(changed, None);
+            self.told = now;
+        }
     }
 
     /// The end of the run, reported in `report`: the verdict on the status channel and as a

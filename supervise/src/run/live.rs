@@ -119,6 +119,7 @@ impl<'a> Live<'a> {
         let last = feed.last;
         let plant_stopped = feed.ports.events.news().stopped(Sender::Plant);
         feed.consumers.pass(now_ns(), !any);
+        feed.steer();
         self.status
             .update(&feed.consumers.analysis, last.tick, last.missed);
         if plant_stopped.is_none() && self.resident_read.elapsed() >= RESIDENT_EVERY {

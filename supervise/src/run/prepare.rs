@@ -46,8 +46,13 @@ pub(super) fn prepare(plan: &Plan) -> Result<Prepared> {
     let ports = ports.context("opening the monitor's ports")?;
     // The live view's port is taken before anything is written too: a port in use leaves the
     // output directory as it was.
-    let live = LiveView::start(plan)?;
-    let params = ParamsPort::open(&link, &plan.names, &plan.scenario)?;
+    let mut live = LiveView::start(plan)?;
+    let mut params = ParamsPort::open(&link, &plan.names, &plan.scenario)?;
+    if let Some(l) = &mut live {
+        // The parameters are there for a viewer that connects while the start waits for one.
+        l.steer(&mut params);
+        l.wait_for_viewer(plan);
+    }
     // Only now is anything written.
     prepare_out_dir(&plan.out, &others)?;
     let scenario_toml = plan.scenario.to_toml_string();
