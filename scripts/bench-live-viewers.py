@@ -73,7 +73,7 @@ def one_run(config, seconds, out):
     if viewers is not None:
         for line in mon.stderr:
             if " at ws://" in line:
-                addr = line.split(" at ws://")[1].split()[0]
+                addr = line.split(" at ws://")[1].split()[0].split("/")[0]
                 break
     threading.Thread(target=lambda: mon.stderr.read(), daemon=True).start()
     if viewers == "stalled":

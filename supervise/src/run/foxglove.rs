@@ -16,6 +16,7 @@ use anyhow::Result;
 use link::{Clock, RunEventKind};
 use live::channels::{self, Level};
 use live::{Parameter, Server};
+use observe::BadInput;
 use observe::analysis::RunAnalysis;
 use observe::analysis::events::sender_name;
 use observe::limits::Verdict;
@@ -65,7 +66,8 @@ impl LiveView {
         opts.lossless = plan.clock == Clock::Lockstep;
         // Steering the controller takes the URL printed below; any other viewer only watches.
         opts.token = Some(live::new_token()?);
-        let server = Server::start(&opts)?;
+        // An address this host cannot listen on is the option's fault: exit 2, as bad input.
+        let server = Server::start(&opts).map_err(|e| BadInput(format!("{e:#}")))?;
         // Said even with --no-progress: with `--live 127.0.0.1:0` it is the only way to know
         // the port.
         eprintln!(
