@@ -172,18 +172,28 @@ fn a_gain_set_by_a_viewer_mid_run_applies_from_the_tick_it_names_is_recorded_and
     let replay: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(replay["reproduced"], true, "{replay}");
     assert_eq!(replay["gain_changes"], 1, "{replay}");
-    // Without it: the same forces up to the measurement of the named tick, another from there.
+    // Without it: the same forces up to the measurement of the named tick, another from there
+    // (the first measurement at or after the tick that a recorded command answers: on a loaded
+    // machine the controller may skip a stale measurement, and replay feeds only the answered).
     let tick_ns = 1_000_000;
-    let at = RunFile::open(&file)
-        .unwrap()
-        .read_all()
-        .unwrap()
-        .into_iter()
-        .find_map(|r| match r {
-            Record::Measurement(m, _) if m.t_ns >= tick * tick_ns => Some(m.seq),
+    let records = RunFile::open(&file).unwrap().read_all().unwrap();
+    let answered: std::collections::BTreeSet<u64> = records
+        .iter()
+        .filter_map(|r| match r {
+            Record::Command(c, _) => Some(c.answers_seq),
             _ => None,
         })
-        .expect("a measurement at or after the tick");
+        .collect();
+    let at = records
+        .iter()
+        .filter_map(|r| match r {
+            Record::Measurement(m, _) if m.t_ns >= tick * tick_ns && answered.contains(&m.seq) => {
+                Some(m.seq)
+            }
+            _ => None,
+        })
+        .min()
+        .expect("an answered measurement at or after the tick");
     let o = monitor_cmd(&["replay", "--json", "--ignore-changes"])
         .arg(&file)
         .output()
