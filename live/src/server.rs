@@ -54,6 +54,11 @@ const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(5);
 /// How long the end of a run waits for the viewers' queues to drain (the verdict is in them).
 const DRAIN_TIMEOUT: Duration = Duration::from_secs(2);
 
+/// How long a viewer's subscriptions must stay unchanged before [`Server::wait_for_viewer`]
+/// lets the run start: Foxglove and the npm client send one subscription per channel, back to
+/// back, and a start on the first would lose the others' first messages.
+pub const SETTLE: Duration = Duration::from_millis(500);
+
 /// Parameter changes waiting for the loop, from every viewer together.
 const REQUEST_QUEUE: usize = 256;
 
@@ -237,8 +242,8 @@ struct Shared {
     params: Mutex<Vec<Parameter>>,
     watching: [AtomicU32; SLOTS],
     refused: AtomicU32,
-    /// Set once any viewer has subscribed to anything.
-    subscribed: (Mutex<bool>, Condvar),
+    /// When a viewer last subscribed to something (`None`: nobody yet).
+    subscribed: (Mutex<Option<std::time::Instant>>, Condvar),
 }
 
 impl Shared {
@@ -260,7 +265,7 @@ impl Shared {
         }
         if counts.iter().any(|&n| n > 0) {
             let (lock, cv) = &self.subscribed;
-            *lock.lock().unwrap_or_else(PoisonError::into_inner) = true;
+            *lock.lock().unwrap_or_else(PoisonError::into_inner) = Some(std::time::Instant::now());
             cv.notify_all();
         }
     }
@@ -348,14 +353,26 @@ impl Server {
         slot(channel).is_some_and(|s| self.shared.watching[s].load(Ordering::Relaxed) > 0)
     }
 
-    /// Waits up to `timeout` for a first viewer to subscribe to any channel; whether one did.
+    /// Waits up to `timeout` for a first viewer to subscribe, then until its subscriptions
+    /// have settled ([`SETTLE`]: a viewer subscribes channel by channel, as its panels ask);
+    /// whether one did.
     pub fn wait_for_viewer(&self, timeout: Duration) -> bool {
+        let deadline = std::time::Instant::now() + timeout;
         let (lock, cv) = &self.shared.subscribed;
-        let guard = lock.lock().unwrap_or_else(PoisonError::into_inner);
-        let (guard, _) = cv
-            .wait_timeout_while(guard, timeout, |s| !*s)
-            .unwrap_or_else(PoisonError::into_inner);
-        *guard
+        let mut guard = lock.lock().unwrap_or_else(PoisonError::into_inner);
+        loop {
+            let now = std::time::Instant::now();
+            let wait = match *guard {
+                Some(last) if now >= last + SETTLE => return true,
+                Some(last) => last + SETTLE - now,
+                None if now >= deadline => return false,
+                None => deadline - now,
+            };
+            guard = cv
+                .wait_timeout(guard, wait)
+                .unwrap_or_else(PoisonError::into_inner)
+                .0;
+        }
     }
 
     /// Hands `bytes` on `channel`, stamped `log_time_ns`, to every viewer subscribed to it.
