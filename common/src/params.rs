@@ -56,6 +56,17 @@ pub struct ChangeRecord {
 }
 
 impl ChangeRecord {
+    /// What became of `c`, whose parameter was `old` before it.
+    pub fn of(c: ParamChange, old: f64, outcome: Outcome) -> Self {
+        Self {
+            tick: c.tick,
+            name: c.name,
+            old,
+            new: c.value,
+            outcome,
+        }
+    }
+
     /// Whether it was applied.
     pub fn applied(&self) -> bool {
         self.outcome == Outcome::Applied

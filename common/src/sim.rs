@@ -305,13 +305,8 @@ impl<R: Rig> PlantLoop<R> {
     }
 
     fn limit_refused(&self, c: ParamChange, why: String) -> ChangeRecord {
-        ChangeRecord {
-            tick: c.tick,
-            old: self.safety().param(&c.name).unwrap_or(f64::NAN),
-            name: c.name,
-            new: c.value,
-            outcome: Outcome::Refused(why),
-        }
+        let old = self.safety().param(&c.name).unwrap_or(f64::NAN);
+        ChangeRecord::of(c, old, Outcome::Refused(why))
     }
 
     /// Applies the changes due at the current tick, before it is sensed.
@@ -321,13 +316,7 @@ impl<R: Rig> PlantLoop<R> {
                 Ok(cfg) => {
                     let old = self.safety().param(&c.name).unwrap_or(f64::NAN);
                     self.supervisor.retune(cfg);
-                    ChangeRecord {
-                        tick: c.tick,
-                        name: c.name,
-                        old,
-                        new: c.value,
-                        outcome: Outcome::Applied,
-                    }
+                    ChangeRecord::of(c, old, Outcome::Applied)
                 }
                 Err(e) => {
                     let why = e.to_string();
@@ -627,13 +616,8 @@ impl ControllerLoop {
     }
 
     fn refused(&self, c: ParamChange, why: String) -> ChangeRecord {
-        ChangeRecord {
-            tick: c.tick,
-            old: self.gains.param(&c.name).unwrap_or(f64::NAN),
-            name: c.name,
-            new: c.value,
-            outcome: Outcome::Refused(why),
-        }
+        let old = self.gains.param(&c.name).unwrap_or(f64::NAN);
+        ChangeRecord::of(c, old, Outcome::Refused(why))
     }
 
     /// Answers one measurement.
@@ -659,13 +643,7 @@ impl ControllerLoop {
                 let old = self.gains.param(&c.name).unwrap_or(f64::NAN);
                 self.controller.retune(&g);
                 self.gains = g;
-                ChangeRecord {
-                    tick: c.tick,
-                    name: c.name,
-                    old,
-                    new: c.value,
-                    outcome: Outcome::Applied,
-                }
+                ChangeRecord::of(c, old, Outcome::Applied)
             }
             Err(e) => {
                 let why = e.to_string();
