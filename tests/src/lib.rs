@@ -32,6 +32,17 @@ pub fn bin_dir() -> PathBuf {
     dir
 }
 
+/// The workspace's root directory (`scripts/`, `README.md`, …).
+///
+/// # Panics
+/// Never: the tests crate is a member directory of the workspace.
+pub fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("the workspace")
+        .to_path_buf()
+}
+
 /// A prefix no other test or run uses: test name, pid, time.
 pub fn unique_prefix(test: &str) -> String {
     let nanos = std::time::SystemTime::now()

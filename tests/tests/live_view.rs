@@ -9,22 +9,15 @@
 //! live_view -- --ignored`, where a missing client fails the test with what to install.
 
 use base64::Engine as _;
-use hil_tests::{KillOnDrop, OutDir, monitor_run, unique_prefix, wait_no_children};
+use hil_tests::{KillOnDrop, OutDir, monitor_run, unique_prefix, wait_no_children, workspace};
 use record::{Item, Record, Topic};
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
 const LIMIT: Duration = Duration::from_secs(300);
-
-fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("the workspace")
-        .to_path_buf()
-}
 
 /// The npm client's command, or a panic saying what to install.
 fn client() -> Command {
@@ -129,6 +122,24 @@ fn recorded(out: &Path) -> BTreeMap<Key, (u64, Vec<u8>)> {
     found
 }
 
+/// Every message of a link the viewer received, decoded: its key, log time and bytes.
+fn received_links(got: &serde_json::Value) -> Vec<(Key, u64, Vec<u8>)> {
+    let b64 = base64::engine::general_purpose::STANDARD;
+    got["messages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|m| {
+            let topic = m["topic"].as_str().unwrap();
+            let t = Topic::from_name(topic)?;
+            let bytes = b64.decode(m["data"].as_str().unwrap()).unwrap();
+            let log_time: u64 = m["logTime"].as_str().unwrap().parse().unwrap();
+            let r = Record::decode(t, log_time, &bytes).expect("what the viewer got decodes");
+            Some((key(topic, &r), log_time, bytes))
+        })
+        .collect()
+}
+
 /// The server advertised every link with the file's schema name, text and encoding.
 fn every_link_advertised(got: &serde_json::Value) {
     let advertised: Vec<&str> = got["channels"]
@@ -181,23 +192,14 @@ fn foxglove_s_own_client_receives_the_bytes_run_mcap_holds_for_every_link_of_a_l
     every_link_advertised(&got);
 
     let file = recorded(out.path());
-    let b64 = base64::engine::general_purpose::STANDARD;
     let mut per_topic: BTreeMap<String, u64> = BTreeMap::new();
-    for m in got["messages"].as_array().unwrap() {
-        let topic = m["topic"].as_str().unwrap();
-        let Some(t) = Topic::from_name(topic) else {
-            continue;
-        };
-        let bytes = b64.decode(m["data"].as_str().unwrap()).unwrap();
-        let log_time: u64 = m["logTime"].as_str().unwrap().parse().unwrap();
-        let r = Record::decode(t, log_time, &bytes).expect("what the viewer got decodes");
-        let k = key(topic, &r);
+    for (k, log_time, bytes) in received_links(&got) {
         let (file_time, file_bytes) = file
             .get(&k)
             .unwrap_or_else(|| panic!("{k:?}: served but not in run.mcap"));
         assert_eq!(&bytes, file_bytes, "{k:?}: other bytes than run.mcap's");
         assert_eq!(log_time, *file_time, "{k:?}: another log time");
-        *per_topic.entry(topic.to_owned()).or_default() += 1;
+        *per_topic.entry(k.0).or_default() += 1;
     }
     // A lockstep run waits for the server (nothing is lost before a viewer's queue), and a
     // viewer that reads keeps up: every sample of every link arrived.
@@ -261,16 +263,8 @@ fn a_recorded_run_streamed_by_replay_live_reaches_foxglove_s_client_byte_for_byt
     assert!(monitor.wait().expect("the monitor ends").success());
     every_link_advertised(&got);
     let file = recorded(out.path());
-    let b64 = base64::engine::general_purpose::STANDARD;
     let mut seen = 0usize;
-    for m in got["messages"].as_array().unwrap() {
-        let topic = m["topic"].as_str().unwrap();
-        let Some(t) = Topic::from_name(topic) else {
-            continue;
-        };
-        let bytes = b64.decode(m["data"].as_str().unwrap()).unwrap();
-        let log_time: u64 = m["logTime"].as_str().unwrap().parse().unwrap();
-        let k = key(topic, &Record::decode(t, log_time, &bytes).unwrap());
+    for (k, log_time, bytes) in received_links(&got) {
         assert_eq!(file.get(&k), Some(&(log_time, bytes)), "{k:?}");
         seen += 1;
     }

@@ -14,20 +14,13 @@
 //! `cargo test -p hil-tests --test standard_readers -- --ignored`, where a reader that is missing
 //! fails the test with what to install.
 
-use hil_tests::{OutDir, monitor_cmd, monitor_run, run_with_limit, unique_prefix};
+use hil_tests::{OutDir, monitor_cmd, monitor_run, run_with_limit, unique_prefix, workspace};
 use record::{Record, RunFile, Topic};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
 const LIMIT: Duration = Duration::from_secs(300);
-
-fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("the workspace")
-        .to_path_buf()
-}
 
 /// The Python reader's command, or why it cannot run.
 fn python() -> Result<Command, String> {
