@@ -192,7 +192,7 @@ impl Histograms {
     }
 
     /// Empties every histogram (the clamp counts too).
-    fn reset(&mut self) {
+    pub fn reset(&mut self) {
         for (h, clamped) in &mut self.timers {
             h.reset();
             *clamped = 0;

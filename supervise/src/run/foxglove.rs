@@ -161,7 +161,7 @@ impl LiveView {
             self.server
                 .publish(channels::STATUS, now_ns, msg.to_string().into_bytes());
         }
-        self.interval = Histograms::new().unwrap_or_else(|_| self.interval.clone());
+        self.interval.reset();
     }
 
     fn timing(&self, a: &RunAnalysis) -> serde_json::Value {
