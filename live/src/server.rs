@@ -731,13 +731,9 @@ fn handle(ctx: &Ctx, id: ClientId, m: &Message) {
     };
     match msg {
         ClientMessage::Subscribe(s) => {
-            let known: HashSet<u64> = channels::advertise()
-                .channels
-                .iter()
-                .map(|c| c.id)
-                .collect();
             for sub in s.subscriptions {
-                if known.contains(&sub.channel_id) {
+                // The advertised channels are the slots' (a test holds the two together).
+                if slot(sub.channel_id).is_some() {
                     c.subs.insert(sub.channel_id, sub.id);
                 } else {
                     c.send(Message::from(&Status::warning(format!(
@@ -820,6 +816,23 @@ fn handle(ctx: &Ctx, id: ClientId, m: &Message) {
 #[cfg(test)]
 mod tests {
     use super::origin_allowed;
+
+    #[test]
+    fn every_advertised_channel_has_a_slot_and_no_other_does() {
+        let ids: Vec<u64> = crate::channels::advertise()
+            .channels
+            .iter()
+            .map(|c| c.id)
+            .collect();
+        assert_eq!(ids.len(), super::SLOTS);
+        let mut slots: Vec<usize> = ids.iter().filter_map(|id| super::slot(*id)).collect();
+        slots.sort_unstable();
+        slots.dedup();
+        assert_eq!(slots.len(), super::SLOTS, "{ids:?}");
+        for other in [0, 6, 100, 104] {
+            assert!(super::slot(other).is_none(), "{other}");
+        }
+    }
 
     #[test]
     fn only_native_clients_foxglove_s_apps_and_this_host_s_pages_may_connect() {
