@@ -101,7 +101,9 @@ pub fn run(file: &Path, a: &StreamArgs, shutdown: &Shutdown) -> Result<Done> {
                 }
                 last_log = log_time;
                 server.publish(channels::topic_channel(topic), log_time, data.to_vec());
-                if let Ok(Record::Event(e, _)) = Record::decode(topic, log_time, data) {
+                if topic == Topic::Events
+                    && let Ok(Record::Event(e, _)) = Record::decode(topic, log_time, data)
+                {
                     let text = e.text_str().to_owned();
                     let bytes =
                         channels::encode_log(log_time, Level::Info, &sender_name(e.code), &text);
