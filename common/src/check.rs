@@ -36,21 +36,25 @@ impl GainError {
 }
 
 /// Checks one number against a rule, naming it on failure.
-pub(crate) struct Check;
+pub struct Check;
 
 impl Check {
-    pub(crate) fn finite(field: &str, v: f64) -> Result<(), GainError> {
+    /// `v` must be finite.
+    pub fn finite(field: &str, v: f64) -> Result<(), GainError> {
         Self::rule(field, v, v.is_finite(), "must be a finite number")
     }
-    pub(crate) fn positive(field: &str, v: f64) -> Result<(), GainError> {
+    /// `v` must be finite and above 0.
+    pub fn positive(field: &str, v: f64) -> Result<(), GainError> {
         Self::finite(field, v)?;
         Self::rule(field, v, v > 0.0, "must be > 0")
     }
-    pub(crate) fn non_negative(field: &str, v: f64) -> Result<(), GainError> {
+    /// `v` must be finite and 0 or above.
+    pub fn non_negative(field: &str, v: f64) -> Result<(), GainError> {
         Self::finite(field, v)?;
         Self::rule(field, v, v >= 0.0, "must be >= 0")
     }
-    pub(crate) fn rule(field: &str, v: f64, ok: bool, rule: &'static str) -> Result<(), GainError> {
+    /// `ok` says whether `v` keeps `rule`; if not, the error names `field`.
+    pub fn rule(field: &str, v: f64, ok: bool, rule: &'static str) -> Result<(), GainError> {
         if ok {
             Ok(())
         } else {

@@ -13,6 +13,7 @@
 //! `docs/rig-contract.md` is the driver author's guide. This crate does no control math and
 //! names no iceoryx2 type.
 
+pub mod calibration;
 pub mod conformance;
 pub mod emulator;
 pub mod udp;

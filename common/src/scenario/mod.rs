@@ -192,6 +192,26 @@ impl Source<'_> {
     }
 }
 
+/// Reads one of the harness's other TOML files (a rig's calibration, `rig::calibration`) into
+/// `T` with a scenario's errors: a syntax error with its line and column, an unknown, missing or
+/// mistyped key with its field and line, and the first rule `validate` finds broken with its
+/// field and line. At most [`MAX_SCENARIO_BYTES`] of text.
+pub fn read_toml<T: serde::de::DeserializeOwned>(
+    text: &str,
+    validate: impl FnOnce(&T) -> Result<(), GainError>,
+) -> Result<T, ScenarioError> {
+    if text.len() > MAX_SCENARIO_BYTES {
+        return Err(ScenarioError::TooLarge { bytes: text.len() });
+    }
+    let src = Source::new(text);
+    let table: toml::Table = toml::from_str(text).map_err(|e| src.syntax(&e))?;
+    let value: T = table
+        .try_into()
+        .map_err(|e: toml::de::Error| src.field("", &e))?;
+    validate(&value).map_err(|e| src.invalid(e))?;
+    Ok(value)
+}
+
 /// The preset a scenario file starts from.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
