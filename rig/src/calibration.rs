@@ -24,9 +24,8 @@
 //! [actuator]
 //! unit = "duty"           # what the value is, for reports ("duty", "mA", ...)
 //! per_newton = 1000.0     # actuator units per newton on the cart (negative: wired the other way)
-//! zero = 0                # the value of no force
 //! min = -30000            # its saturation: the rig is never sent less ...
-//! max = 30000             # ... or more (within -32768..32767, the wire's i16)
+//! max = 30000             # ... or more (within -32767..32767, the wire's i16; 0 is no force)
 //!
 //! [limits]                # the rig's own (optional)
 //! force_n = 30.0          # the rig's own force limit: a command beyond it is applied clamped
@@ -42,8 +41,8 @@ use common::scenario::{ScenarioError, read_toml};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
-/// The wire's actuator range (an `i16`).
-const ACTUATOR_RANGE: (i32, i32) = (i16::MIN as i32, i16::MAX as i32);
+/// The wire's actuator range (an `i16`, symmetric).
+const ACTUATOR_RANGE: (i32, i32) = (-(i16::MAX as i32), i16::MAX as i32);
 
 /// A rig's calibration: its encoders, its actuator and its own limits.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -87,7 +86,9 @@ pub struct PositionEncoder {
     pub zero: i32,
 }
 
-/// The actuator: newtons on the cart -> the actuator's unit, and its saturation.
+/// The actuator: newtons on the cart -> the actuator's unit, and its saturation. On the wire the
+/// actuator's value is a signed `i16` whose 0 is no force (what the rig's safe state applies):
+/// a PWM's offset, a deadband, are the firmware's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Actuator {
@@ -96,9 +97,6 @@ pub struct Actuator {
     pub unit: String,
     /// Actuator units per newton (negative: the motor is wired the other way).
     pub per_newton: f64,
-    /// The value of no force.
-    #[serde(default)]
-    pub zero: i32,
     /// The least value the rig is ever sent.
     pub min: i32,
     /// The greatest value the rig is ever sent.
@@ -157,7 +155,6 @@ impl Default for Calibration {
             actuator: Actuator {
                 unit: "mN".to_owned(),
                 per_newton: 1000.0,
-                zero: 0,
                 min: -30_000,
                 max: 30_000,
             },
@@ -227,23 +224,25 @@ impl Calibration {
             a.per_newton != 0.0,
             "must not be 0 (no force could be asked for)",
         )?;
-        for (field, v) in [
-            ("actuator.min", a.min),
-            ("actuator.max", a.max),
-            ("actuator.zero", a.zero),
-        ] {
+        for (field, v) in [("actuator.min", a.min), ("actuator.max", a.max)] {
             Check::rule(
                 field,
                 f64::from(v),
                 (ACTUATOR_RANGE.0..=ACTUATOR_RANGE.1).contains(&v),
-                "must be within -32768..32767 (the wire carries an i16)",
+                "must be within -32767..32767 (the wire carries an i16)",
             )?;
         }
         Check::rule(
-            "actuator.zero",
-            f64::from(a.zero),
-            a.min < a.zero && a.zero < a.max,
-            "must lie strictly between actuator.min and actuator.max",
+            "actuator.min",
+            f64::from(a.min),
+            a.min < 0,
+            "must be below 0 (0 is no force: the actuator must push both ways)",
+        )?;
+        Check::rule(
+            "actuator.max",
+            f64::from(a.max),
+            a.max > 0,
+            "must be above 0 (0 is no force: the actuator must push both ways)",
         )?;
         if let Some(f) = self.limits.force_n {
             Check::positive("limits.force_n", f)?;
@@ -270,7 +269,7 @@ impl Calibration {
     /// apply in both directions.
     pub fn saturation_n(&self) -> f64 {
         let a = &self.actuator;
-        let ends = [a.min, a.max].map(|v| (f64::from(v - a.zero) / a.per_newton).abs());
+        let ends = [a.min, a.max].map(|v| (f64::from(v) / a.per_newton).abs());
         ends[0].min(ends[1])
     }
 
@@ -283,7 +282,7 @@ impl Calibration {
     pub fn actuator_range(&self) -> (i16, i16) {
         let a = &self.actuator;
         let f = self.force_limit_n();
-        let ends = [-f, f].map(|u| f64::from(a.zero) + u * a.per_newton);
+        let ends = [-f, f].map(|u| u * a.per_newton);
         let (lo, hi) = (ends[0].min(ends[1]), ends[0].max(ends[1]));
         let lo = (lo.ceil() as i32).max(a.min);
         let hi = (hi.floor() as i32).min(a.max);
@@ -349,9 +348,9 @@ impl Calibration {
         let a = &self.actuator;
         let (lo, hi) = self.actuator_range();
         let v = if u.is_nan() {
-            f64::from(a.zero)
+            0.0
         } else {
-            (f64::from(a.zero) + u * a.per_newton).round()
+            (u * a.per_newton).round()
         };
         to_i16(saturate(v).clamp(i32::from(lo), i32::from(hi)))
     }
@@ -359,7 +358,7 @@ impl Calibration {
     /// The force [N] of actuator value `v`.
     pub fn to_newtons(&self, v: i16) -> f64 {
         let a = &self.actuator;
-        f64::from(i32::from(v) - a.zero) / a.per_newton
+        f64::from(v) / a.per_newton
     }
 }
 
@@ -386,7 +385,6 @@ zero = -5
 [actuator]
 unit = "duty"
 per_newton = -500.0
-zero = 10
 min = -20000
 max = 20000
 [limits]
@@ -409,14 +407,14 @@ track_m = [-0.35, 0.35]
     #[test]
     fn forces_map_to_the_actuator_within_its_saturation_and_the_rigs_limit() {
         let c = Calibration::from_toml_str(BENCH).unwrap();
-        // -500 per newton, zero at 10: +2 N is -990.
-        assert_eq!(c.to_actuator(2.0), -990);
-        assert_eq!(c.to_newtons(-990), 2.0);
+        // -500 per newton: +2 N is -1000.
+        assert_eq!(c.to_actuator(2.0), -1000);
+        assert_eq!(c.to_newtons(-1000), 2.0);
         // The rig's 12 N limit cuts before the saturation (40 N).
-        assert_eq!(c.actuator_range(), (-5990, 6010));
-        assert_eq!(c.to_actuator(100.0), -5990);
-        assert_eq!(c.to_actuator(-100.0), 6010);
-        assert_eq!(c.to_actuator(f64::NAN), 10);
+        assert_eq!(c.actuator_range(), (-6000, 6000));
+        assert_eq!(c.to_actuator(100.0), -6000);
+        assert_eq!(c.to_actuator(-100.0), 6000);
+        assert_eq!(c.to_actuator(f64::NAN), 0);
         assert!((c.force_limit_n() - 12.0).abs() < 1e-12);
     }
 
@@ -444,8 +442,8 @@ track_m = [-0.35, 0.35]
         assert!(e(&bad).contains("limits.force_n") && e(&bad).contains("saturation"));
         let bad = BENCH.replace("[limits]", "[limits]\nspeed = 3");
         assert!(e(&bad).contains("unknown field `speed`"), "{}", e(&bad));
-        let bad = BENCH.replace("zero = 10\n", "zero = 30000\n");
-        assert!(e(&bad).contains("actuator.zero"), "{}", e(&bad));
+        let bad = BENCH.replace("min = -20000", "min = 5");
+        assert!(e(&bad).contains("actuator.min") && e(&bad).contains("both ways"));
         assert!(e("[angle\n").contains("line 1"));
     }
 

@@ -8,30 +8,45 @@
 //! * [`conformance`]: the checks every `Rig` must pass (signs, units, step response, watchdog,
 //!   limit trips, timing counts), run against `SimRig` and against `UdpRig` with the emulator,
 //!   or against real hardware;
-//! * [`RigSpec`]: the rig as chosen on the command line (`--rig sim` or `--rig udp://ADDR`).
+//! * [`serial::SerialRig`]: the driver for a rig on a serial line, speaking the compact protocol
+//!   of the `no_std` crate `rigwire` (which the rig's firmware shares), with the rig's
+//!   [`calibration`] (`rig.toml`: what its counts mean);
+//! * [`serial_emulator::SerialEmulator`]: the simulated cart-pole behind a pseudo-terminal
+//!   (`rig-emulator --serial`), with the line's bandwidth and faults on its bytes;
+//! * [`RigSpec`]: the rig as chosen on the command line (`--rig sim`, `--rig udp://ADDR` or
+//!   `--rig serial:PATH`).
 //!
 //! `docs/rig-contract.md` is the driver author's guide. This crate does no control math and
 //! names no iceoryx2 type.
 
 pub mod calibration;
 pub mod conformance;
+pub mod driver;
 pub mod emulator;
+pub mod serial;
+pub mod serial_emulator;
 pub mod udp;
 pub mod wire;
 
 use core::fmt;
 use std::str::FromStr;
 
-pub use udp::{Pacing, UdpConfig, UdpRig};
+pub use driver::Pacing;
+pub use serial::{SerialConfig, SerialRig};
+pub use udp::{UdpConfig, UdpRig};
 
 /// The rig a plant drives, by its one name on the command line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub enum RigSpec {
     /// The simulated cart-pole in process (`common::rig::SimRig`): `sim`.
     #[default]
     Sim,
     /// A rig (or `rig-emulator`) over UDP: `udp://HOST:PORT[?reply_us=N&lost_after=N&patience_ms=N]`.
     Udp(UdpConfig),
+    /// A rig (or `rig-emulator --serial`) on a serial line, which reports counts (its
+    /// calibration says what they mean):
+    /// `serial:PATH[?baud=N&reply_us=N&lost_after=N&patience_ms=N]`.
+    Serial(SerialConfig),
 }
 
 impl RigSpec {
@@ -51,7 +66,12 @@ impl FromStr for RigSpec {
         if let Some(rest) = s.strip_prefix("udp://") {
             return UdpConfig::parse(rest).map(Self::Udp);
         }
-        Err(format!("'{s}' is not a rig: use sim or udp://HOST:PORT"))
+        if let Some(rest) = s.strip_prefix("serial:") {
+            return SerialConfig::parse(rest).map(Self::Serial);
+        }
+        Err(format!(
+            "'{s}' is not a rig: use sim, udp://HOST:PORT or serial:PATH"
+        ))
     }
 }
 
@@ -60,6 +80,7 @@ impl fmt::Display for RigSpec {
         match self {
             Self::Sim => f.write_str("sim"),
             Self::Udp(c) => write!(f, "udp://{}", c.to_query()),
+            Self::Serial(c) => write!(f, "serial:{}", c.to_query()),
         }
     }
 }
@@ -74,8 +95,11 @@ mod tests {
         let u: RigSpec = "udp://127.0.0.1:9000".parse().unwrap();
         assert!(u.is_hardware());
         assert_eq!(u.to_string().parse::<RigSpec>(), Ok(u));
+        let s: RigSpec = "serial:/dev/ttyUSB0?baud=115200".parse().unwrap();
+        assert!(s.is_hardware());
+        assert_eq!(s.to_string().parse::<RigSpec>(), Ok(s));
         assert!(
-            "serial:///dev/ttyUSB0"
+            "can:0"
                 .parse::<RigSpec>()
                 .unwrap_err()
                 .contains("not a rig")

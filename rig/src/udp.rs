@@ -24,8 +24,9 @@ use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
 use std::time::Duration;
 
 use common::rig::{ModelTruth, Reading, Rig, RigFaults, RigStats, RoundTrip};
-use hdrhistogram::Histogram;
-use runtime::{Sleep, duration_ns, now_ns, sleep_until};
+use runtime::{duration_ns, now_ns};
+
+use crate::driver::{Pacing, Patience, RETRANSMIT_NS, RoundTrips, pause, query_options};
 
 use crate::wire::{
     AckBody, Body, LOCKSTEP, MAX_LEN, Packet, ReadingBody, SeqCheck, TRUTH, Verdict,
@@ -67,53 +68,30 @@ impl UdpConfig {
             .next()
             .ok_or_else(|| format!("'{host}' resolves to no address"))?;
         let mut c = Self::new(addr);
-        for kv in query.split('&').filter(|kv| !kv.is_empty()) {
-            let (k, v) = kv
-                .split_once('=')
-                .ok_or_else(|| format!("option '{kv}' is not KEY=VALUE"))?;
-            let n: u64 = v
-                .parse()
-                .map_err(|_| format!("option {k} = '{v}': not a whole number"))?;
-            if n == 0 {
-                return Err(format!("option {k} = 0: must be >= 1"));
-            }
-            match k {
-                "reply_us" => c.reply_timeout = Duration::from_micros(n),
-                "lost_after" => {
-                    c.lost_after = u32::try_from(n)
-                        .map_err(|_| format!("option lost_after = {n}: too big"))?;
-                }
-                "patience_ms" => c.patience = Duration::from_millis(n),
-                _ => {
-                    return Err(format!(
-                        "unknown option '{k}' (known: reply_us, lost_after, patience_ms)"
-                    ));
-                }
+        let mut p = c.patience();
+        for (k, n) in query_options(query)? {
+            if !p.option(k, n)? {
+                return Err(format!(
+                    "unknown option '{k}' (known: reply_us, lost_after, patience_ms)"
+                ));
             }
         }
+        (c.reply_timeout, c.lost_after, c.patience) = (p.reply_timeout, p.lost_after, p.patience);
         Ok(c)
+    }
+
+    fn patience(&self) -> Patience {
+        Patience {
+            reply_timeout: self.reply_timeout,
+            lost_after: self.lost_after,
+            patience: self.patience,
+        }
     }
 
     /// The canonical `HOST:PORT?...` form (what [`parse`](Self::parse) reads).
     pub fn to_query(&self) -> String {
-        format!(
-            "{}?reply_us={}&lost_after={}&patience_ms={}",
-            self.addr,
-            self.reply_timeout.as_micros(),
-            self.lost_after,
-            self.patience.as_millis()
-        )
+        format!("{}?{}", self.addr, self.patience().to_query())
     }
-}
-
-/// How the driver waits: lockstep waits for each answer, real time at most a fraction of a
-/// tick.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Pacing {
-    /// Wait for every answer (up to [`UdpConfig::patience`]).
-    Lockstep,
-    /// Wait at most [`UdpConfig::reply_timeout`].
-    Realtime,
 }
 
 /// Why a session could not be opened.
@@ -177,15 +155,6 @@ enum Want {
     Ack,
 }
 
-/// Spin this long before sleeping while waiting for an answer [ns].
-const SPIN_NS: u64 = 5_000;
-/// Sleep this long between polls once the answer is late [ns]. A sleep, not a yield: on a
-/// loaded two-core machine the rig (or its emulator) may need this very core to answer, and
-/// `sched_yield` does not give it away.
-const POLL_NS: u64 = 10_000;
-/// Lockstep: re-send an unanswered `Sample` this often [ns].
-const RETRANSMIT_NS: u64 = 50_000_000;
-
 /// The driver.
 #[derive(Debug)]
 pub struct UdpRig {
@@ -207,7 +176,7 @@ pub struct UdpRig {
     misses: u32,
     lost: bool,
     stats: RigStats,
-    round_trips: Option<Histogram<u64>>,
+    round_trips: RoundTrips,
     out: Vec<u8>,
     buf: [u8; 256],
 }
@@ -242,8 +211,7 @@ impl UdpRig {
             misses: 0,
             lost: false,
             stats: RigStats::default(),
-            // 1 ns to 60 s at 3 significant digits; `None` only if hdrhistogram refused it.
-            round_trips: Histogram::new_with_bounds(1, 60_000_000_000, 3).ok(),
+            round_trips: RoundTrips::new(),
             out: Vec::with_capacity(MAX_LEN),
             buf: [0; 256],
         };
@@ -397,11 +365,7 @@ impl UdpRig {
                 self.stats.retransmits += 1;
                 next_resend = now + RETRANSMIT_NS;
             }
-            if now - start < SPIN_NS {
-                std::hint::spin_loop();
-            } else {
-                sleep_until((now + POLL_NS).min(deadline_ns), Sleep::Absolute);
-            }
+            pause(start, now, deadline_ns);
         }
     }
 
@@ -432,9 +396,7 @@ impl Rig for UdpRig {
         };
         match self.await_answer(seq, sent + duration_ns(wait), resend, Want::Reading(tick)) {
             Some(Answer::Reading(_, r)) => {
-                if let Some(h) = &mut self.round_trips {
-                    h.saturating_record(now_ns().saturating_sub(sent).max(1));
-                }
+                self.round_trips.record(now_ns().saturating_sub(sent));
                 self.misses = 0;
                 self.take(&r);
                 return self.last;
@@ -513,16 +475,7 @@ impl Rig for UdpRig {
     }
 
     fn round_trip(&self) -> Option<RoundTrip> {
-        let h = self.round_trips.as_ref()?;
-        let us = |q: f64| h.value_at_quantile(q) as f64 / 1_000.0;
-        Some(RoundTrip {
-            count: h.len(),
-            p50_us: us(0.5),
-            p90_us: us(0.9),
-            p99_us: us(0.99),
-            p999_us: us(0.999),
-            max_us: h.max() as f64 / 1_000.0,
-        })
+        self.round_trips.summary()
     }
 }
 

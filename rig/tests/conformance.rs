@@ -1,14 +1,17 @@
 //! The conformance suite (`rig::conformance`) against every rig we have: the simulated
-//! cart-pole in process, `UdpRig` talking to the emulator over loopback (lockstep and real
-//! time), and real hardware when `PENDULUM_RIG` names one (skipped, with the reason printed,
+//! cart-pole in process, `UdpRig` talking to the emulator over loopback, `SerialRig` talking to
+//! the serial emulator over a pseudo-terminal at 921 600 baud (each in lockstep and real time),
+//! and real hardware when `PENDULUM_RIG` names one (skipped, with the reason printed,
 //! otherwise). The tests assert signs, units, values and counts, never times.
 
 use common::control::ControllerKind;
 use common::rig::{Rig, SimRig};
 use common::scenario::Scenario;
+use rig::calibration::Calibration;
 use rig::conformance::{self, Subject};
 use rig::emulator::{Emulator, Rules};
-use rig::{Pacing, UdpConfig, UdpRig};
+use rig::serial_emulator::{LineFaults, SerialEmulator};
+use rig::{Pacing, SerialConfig, SerialRig, UdpConfig, UdpRig};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
@@ -91,6 +94,69 @@ fn udp(pacing: Pacing) -> (Subject, Served) {
     (subject, served)
 }
 
+/// A serial emulator on a pty, served on a thread until dropped.
+struct ServedSerial {
+    path: String,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl ServedSerial {
+    fn start(s: &Scenario) -> Self {
+        let mut e = SerialEmulator::open(
+            s,
+            Calibration::default(),
+            rig::serial::DEFAULT_BAUD,
+            Duration::from_secs(5),
+            Duration::from_secs(1),
+            LineFaults::default(),
+        )
+        .expect("opening the serial emulator");
+        let path = e.path().to_owned();
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = Arc::clone(&stop);
+        let thread = std::thread::spawn(move || {
+            e.serve(|| flag.load(Ordering::Relaxed)).unwrap();
+        });
+        Self {
+            path,
+            stop,
+            thread: Some(thread),
+        }
+    }
+}
+
+impl Drop for ServedSerial {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// `SerialRig` and the serial emulator over a pty at 921 600 baud. The emulator's model is the
+/// simulation's, seen through the counts of the default calibration (4096 counts/rev, 43 956
+/// counts/m): the step response is the model's to within half a count, 0.77 mrad in x1, which
+/// is 2.2 % of the step's excursion (34 mrad after 100 ticks of 2 N), and far less in x3.
+fn serial(pacing: Pacing) -> (Subject, ServedSerial) {
+    let s = at_rest();
+    let served = ServedSerial::start(&s);
+    let cfg = SerialConfig::new(&served.path, rig::serial::DEFAULT_BAUD);
+    let subject = Subject {
+        name: format!("serial+emulator ({pacing:?})"),
+        scenario: s,
+        pacing,
+        tolerance: 0.03,
+        make: Box::new(move || {
+            SerialRig::connect(cfg.clone(), Calibration::default(), pacing)
+                .map(|r| Box::new(r) as Box<dyn Rig>)
+                .map_err(|e| e.to_string())
+        }),
+    };
+    (subject, served)
+}
+
 fn check(name: &str, r: conformance::Outcome) {
     if let Err(e) = r {
         panic!("{name}: {e}");
@@ -127,6 +193,16 @@ suite! {
     conformance_udp_realtime_rig_side_rules: udp(Pacing::Realtime) => conformance::rig_side_rules;
     conformance_udp_one_session_at_a_time: udp(Pacing::Lockstep) => conformance::one_session_at_a_time;
     conformance_udp_realtime_one_session_at_a_time: udp(Pacing::Realtime) => conformance::one_session_at_a_time;
+    conformance_serial_signs_and_units: serial(Pacing::Lockstep) => conformance::signs_and_units;
+    conformance_serial_step_response: serial(Pacing::Lockstep) => conformance::step_response;
+    conformance_serial_watchdog: serial(Pacing::Lockstep) => conformance::watchdog;
+    conformance_serial_limit_trips: serial(Pacing::Lockstep) => conformance::limit_trips;
+    conformance_serial_timing_counts: serial(Pacing::Lockstep) => |s| conformance::timing_counts(s, 2000);
+    conformance_serial_realtime_timing_counts: serial(Pacing::Realtime) => |s| conformance::timing_counts(s, 1000);
+    conformance_serial_rig_side_rules: serial(Pacing::Lockstep) => conformance::rig_side_rules;
+    conformance_serial_realtime_rig_side_rules: serial(Pacing::Realtime) => conformance::rig_side_rules;
+    conformance_serial_one_session_at_a_time: serial(Pacing::Lockstep) => conformance::one_session_at_a_time;
+    conformance_serial_realtime_one_session_at_a_time: serial(Pacing::Realtime) => conformance::one_session_at_a_time;
 }
 
 /// The same suite against the hardware named by `PENDULUM_RIG` (see `rig::conformance`).

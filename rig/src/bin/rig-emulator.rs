@@ -1,14 +1,19 @@
-//! `rig-emulator`: the simulated cart-pole behind the UDP protocol of `pendulum-rig`, as a
-//! rig's microcontroller would run it. See `rig::emulator` and `docs/rig-contract.md`.
+//! `rig-emulator`: the simulated cart-pole behind the UDP protocol of `pendulum-rig`, or with
+//! `--serial` behind a pseudo-terminal speaking the serial protocol (`rigwire`), as a rig's
+//! microcontroller would run it. See `rig::emulator`, `rig::serial_emulator` and
+//! `docs/rig-contract.md`.
 //!
-//! Prints the address it listens on as the first line of stdout (so that `--listen
-//! 127.0.0.1:0` can pick a free port), serves until SIGINT/SIGTERM (or, with `--parent-pid`,
+//! Prints the address it listens on (with `--serial`, the pty's path, `/dev/pts/N`) as the first
+//! line of stdout (so that `--listen 127.0.0.1:0` can pick a free port), serves until
+//! SIGINT/SIGTERM (or, with `--parent-pid`,
 //! the death of that process), waits up to `--idle-timeout` for an open session's `SafeStop`
 //! (then enters the safe state by itself), then writes its counters to `--stats-out`. Exit codes: 0 stopped by a signal, 1 run-time failure, 2 bad input.
 
 use anyhow::{Context, Result};
 use clap::Parser;
+use rig::calibration::Calibration;
 use rig::emulator::{BindError, Emulator, Rules};
+use rig::serial_emulator::{LineFaults, OpenError, SerialEmulator};
 use std::io::Write as _;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -41,6 +46,38 @@ struct Args {
     /// watchdog allows; it bounds one packet's work to 1000 model steps at 1 kHz.
     #[arg(long, value_name = "DURATION", default_value = "1s", value_parser = humantime::parse_duration)]
     max_ahead: Duration,
+    /// Emulate a rig on USB serial instead: open a pseudo-terminal pair, print the path a PC
+    /// opens (`/dev/pts/N`, for `--rig serial:PATH`), and speak the serial protocol (encoder
+    /// counts, the actuator's unit) at `--baud`.
+    #[arg(long)]
+    serial: bool,
+    /// With --serial: the line's speed [baud] (its bytes per second are emulated, 8N1).
+    #[arg(long, value_name = "N", default_value_t = rig::serial::DEFAULT_BAUD, requires = "serial")]
+    baud: u32,
+    /// With --serial: the rig's calibration (rig.toml: counts per revolution and per metre,
+    /// signs, zeros, the actuator's map); default: the built-in one (4096 counts/rev, 43 956
+    /// counts/m, 1 mN per unit to +-30 N).
+    #[arg(long, value_name = "FILE", requires = "serial")]
+    calibration: Option<PathBuf>,
+    /// With --serial: the probability that a byte on the line has a bit flipped.
+    #[arg(long, value_name = "P", default_value_t = 0.0, requires = "serial")]
+    flip_prob: f64,
+    /// With --serial: the probability that a byte on the line is lost.
+    #[arg(long, value_name = "P", default_value_t = 0.0, requires = "serial")]
+    drop_prob: f64,
+    /// With --serial: the probability of a burst of noise (1-16 random bytes) before a frame.
+    #[arg(long, value_name = "P", default_value_t = 0.0, requires = "serial")]
+    noise_prob: f64,
+    /// With --serial: pause the line this often (e.g. 2s): it carries nothing for
+    /// --pause-for, then delivers what it held.
+    #[arg(long, value_name = "DURATION", value_parser = humantime::parse_duration, requires = "serial")]
+    pause_every: Option<Duration>,
+    /// With --serial: how long a pause lasts.
+    #[arg(long, value_name = "DURATION", default_value = "50ms", value_parser = humantime::parse_duration, requires = "serial")]
+    pause_for: Duration,
+    /// With --serial: the seed of the line's faults.
+    #[arg(long, value_name = "N", default_value_t = 0, requires = "serial")]
+    line_seed: u64,
     /// Write the counters as JSON to this file at exit.
     #[arg(long, value_name = "FILE")]
     stats_out: Option<PathBuf>,
@@ -77,8 +114,80 @@ fn serve(args: &Args, mut emulator: Emulator) -> Result<()> {
     served.context("receiving")
 }
 
+fn serve_serial(args: &Args, mut emulator: SerialEmulator) -> Result<()> {
+    let shutdown = runtime::Shutdown::install_with_parent(args.parent.parent_pid)?;
+    for w in args.rt.request().apply().warnings {
+        eprintln!("rig-emulator: warning: {w}");
+    }
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{}", emulator.path())
+        .and_then(|()| out.flush())
+        .context("writing the path")?;
+    drop(out);
+    eprintln!(
+        "rig-emulator: serial rig on {} at {} baud",
+        emulator.path(),
+        args.baud
+    );
+    let served = emulator
+        .serve(|| shutdown.requested())
+        .and_then(|()| emulator.shut_down());
+    let stats = emulator.stats();
+    eprintln!("rig-emulator: stopped; {stats:?}");
+    if let Some(p) = &args.stats_out {
+        runtime::write_json(p, &stats).with_context(|| format!("writing {}", p.display()))?;
+    }
+    served.context("serving the line")
+}
+
+/// The serial emulator of `args`, or the bad input's error.
+fn open_serial(args: &Args, s: &common::scenario::Scenario) -> Result<SerialEmulator> {
+    let cal = match &args.calibration {
+        Some(p) => {
+            let text =
+                runtime::read_text(p, "calibration file", common::scenario::MAX_SCENARIO_BYTES)?;
+            Calibration::from_toml_str(&text)
+                .with_context(|| format!("calibration file {}", p.display()))?
+        }
+        None => Calibration::default(),
+    };
+    let faults = LineFaults {
+        flip_prob: args.flip_prob,
+        drop_prob: args.drop_prob,
+        noise_prob: args.noise_prob,
+        pause_every: args.pause_every,
+        pause_for: args.pause_for,
+        seed: args.line_seed,
+    };
+    SerialEmulator::open(s, cal, args.baud, args.idle_timeout, args.max_ahead, faults).map_err(
+        |e| match e {
+            OpenError::Rules(e) => anyhow::Error::from(e),
+            OpenError::Pty(e) => anyhow::Error::from(e).context("opening a pseudo-terminal"),
+        },
+    )
+}
+
 fn main() -> ExitCode {
     let args = Args::parse();
+    if args.serial {
+        let setup = runtime::load_scenario(&args.scenario)
+            .map_err(anyhow::Error::from)
+            .and_then(|s| open_serial(&args, &s));
+        let emulator = match setup {
+            Ok(e) => e,
+            Err(e) => {
+                eprintln!("rig-emulator: error: {e:#}");
+                return ExitCode::from(2);
+            }
+        };
+        return match serve_serial(&args, emulator) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("rig-emulator: error: {e:#}");
+                ExitCode::FAILURE
+            }
+        };
+    }
     let setup = runtime::load_scenario(&args.scenario)
         .map_err(anyhow::Error::from)
         .and_then(|s| {

@@ -1,0 +1,672 @@
+//! [`SerialRig`]: a [`Rig`] driver for a rig's microcontroller on a serial line (USB CDC, an
+//! FTDI cable, or `rig-emulator --serial`'s pseudo-terminal), speaking the compact protocol of
+//! [`rigwire`] (version 3: COBS frames, encoder counts, the actuator's own unit).
+//!
+//! [`connect`](SerialRig::connect) opens the port for this process alone (`TIOCEXCL` and an
+//! exclusive `flock`: a second PC process on the same port is refused), drops whatever the line
+//! held, and opens a session with `Hello`, keeping the token the rig answers with. Per tick:
+//! [`read`](Rig::read) sends a `Sample` and waits for its `Reading` (in lockstep as long as it
+//! takes, re-sending now and then; in real time at most the reply timeout), whose counts the
+//! [`Calibration`] turns into the SI state of the contract; [`write`](Rig::write) turns the force
+//! into the actuator's unit (within its saturation and the rig's own limit, a cut counted as
+//! `clamped`; a force of no finite value is refused here, never sent, and the force in effect
+//! held) and sends it as a `Force`. Lockstep waits for its `Ack`. In real time the read and the
+//! write of a tick share one reply timeout, and at 921 600 baud the four frames of a tick (77
+//! bytes, 0.84 ms one after the other) do not fit in it: the `Ack` then comes during the next
+//! tick's read, where it is taken (not a rejection) and its verdict counted, and the tick's write
+//! is `unconfirmed` (the recording flags its force as the one written). A frame that does not
+//! decode (a flipped bit, a lost byte, noise) is counted in `rejected` (`framing`, or the
+//! packet's own reason) and never applied; the framing resynchronises at the next delimiter.
+//! `lost_after` missing readings in a row are [`RigFaults::LINK_LOST`]. Dropping the driver ends
+//! the session with `Bye`.
+//!
+//! The wire carries the tick as a `u32`: a session is limited to 2^32 ticks (49.7 days at
+//! 1 kHz); a read beyond it is refused by the driver (counted `out_of_window`, no reading).
+
+use std::io::{Read as _, Write as _};
+use std::time::Duration;
+
+use common::rig::{RawReading, Reading, Rig, RigFaults, RigStats, RoundTrip};
+use rigwire::{
+    AckBody, Body, DecodeError, Deframer, FrameError, LOCKSTEP, MAX_FRAME, Packet, ReadingBody,
+    SeqCheck, SeqError, Verdict,
+};
+use runtime::{duration_ns, now_ns};
+use serialport::{SerialPort as _, TTYPort};
+
+use crate::calibration::Calibration;
+use crate::driver::{Pacing, Patience, RETRANSMIT_NS, RoundTrips, pause, query_options};
+
+/// The line's default speed [baud]: the fastest rate every common USB-serial bridge (FTDI,
+/// CP210x, CH340) and a microcontroller's UART at 72-180 MHz hit within 2 %.
+pub const DEFAULT_BAUD: u32 = 921_600;
+/// Bits on the line per byte: 8N1 (a start bit, 8 data bits, a stop bit).
+pub const BITS_PER_BYTE: u64 = 10;
+/// The frames of a read, on the line [bytes]: a `Sample` (16) and its `Reading` (45).
+pub const READ_FRAMES_BYTES: u64 = 16 + 45;
+/// The real-time reply timeout beyond the read's bytes on the line: the rig's work, the USB
+/// bridge's latency and this host's wake-up [us]. 150 us: a CDC device answers within one
+/// full-speed USB frame's microframe schedule on an idle bus; the emulator within tens of us.
+const REPLY_SLACK_US: u64 = 150;
+
+/// Where a serial rig is, how fast its line is and how patient its driver is.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SerialConfig {
+    /// The port (`/dev/ttyACM0`, `/dev/ttyUSB0`, a pty's `/dev/pts/N`).
+    pub path: String,
+    /// The line's speed [baud].
+    pub baud: u32,
+    /// The waits (the real-time reply timeout defaults to the read's bytes on the line at this
+    /// baud rate plus 150 us: 812 us at 921 600 baud).
+    pub patience: Patience,
+    /// The longest wait for the answer to the `Hello` that opens a session (2 s).
+    pub connect_timeout: Duration,
+}
+
+impl SerialConfig {
+    /// The defaults for the port at `path` at `baud`.
+    pub fn new(path: &str, baud: u32) -> Self {
+        Self {
+            path: path.to_owned(),
+            baud,
+            patience: Patience::new(Duration::from_micros(default_reply_us(baud))),
+            connect_timeout: Duration::from_secs(2),
+        }
+    }
+
+    /// Parses `PATH[?baud=N&reply_us=N&lost_after=N&patience_ms=N]` (the part after
+    /// `serial:`).
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let (path, query) = s.split_once('?').unwrap_or((s, ""));
+        if path.is_empty() {
+            return Err("no port given: serial:PATH, e.g. serial:/dev/ttyACM0".to_owned());
+        }
+        let options = query_options(query)?;
+        let baud = match options.iter().find(|(k, _)| *k == "baud") {
+            Some((_, n)) => u32::try_from(*n)
+                .ok()
+                .filter(|b| (300..=12_000_000).contains(b))
+                .ok_or_else(|| format!("option baud = {n}: must be within 300..12000000"))?,
+            None => DEFAULT_BAUD,
+        };
+        let mut c = Self::new(path, baud);
+        for (k, n) in options {
+            if k != "baud" && !c.patience.option(k, n)? {
+                return Err(format!(
+                    "unknown option '{k}' (known: baud, reply_us, lost_after, patience_ms)"
+                ));
+            }
+        }
+        Ok(c)
+    }
+
+    /// The canonical `PATH?...` form (what [`parse`](Self::parse) reads).
+    pub fn to_query(&self) -> String {
+        format!(
+            "{}?baud={}&{}",
+            self.path,
+            self.baud,
+            self.patience.to_query()
+        )
+    }
+
+    /// How long `bytes` take on the line [ns].
+    pub fn wire_ns(&self, bytes: u64) -> u64 {
+        wire_ns(self.baud, bytes)
+    }
+}
+
+/// How long `bytes` take on a line of `baud` [ns].
+pub fn wire_ns(baud: u32, bytes: u64) -> u64 {
+    bytes * BITS_PER_BYTE * 1_000_000_000 / u64::from(baud.max(1))
+}
+
+fn default_reply_us(baud: u32) -> u64 {
+    wire_ns(baud, READ_FRAMES_BYTES) / 1_000 + REPLY_SLACK_US
+}
+
+/// Why a session could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum ConnectError {
+    /// The port could not be opened.
+    #[error("opening the serial port {path}: {error}")]
+    Open {
+        /// The port.
+        path: String,
+        /// The driver's error.
+        error: serialport::Error,
+    },
+    /// Another process has the port open.
+    #[error(
+        "the serial port {path} is open in another process (a serial rig takes one PC at a time)"
+    )]
+    Busy {
+        /// The port.
+        path: String,
+    },
+    /// No answer to `Hello`.
+    #[error(
+        "no rig answers on serial:{path} within {timeout:?} (is rig-emulator --serial or the rig running, at {baud} baud?)"
+    )]
+    NoAnswer {
+        /// The port.
+        path: String,
+        /// Its speed.
+        baud: u32,
+        /// How long it was given.
+        timeout: Duration,
+    },
+    /// The rig refused the `Hello`.
+    #[error("the rig on serial:{path} refused a session: {verdict:?}")]
+    Refused {
+        /// The port.
+        path: String,
+        /// Why.
+        verdict: Verdict,
+    },
+}
+
+/// An answer the driver was waiting for.
+#[derive(Debug, Clone, Copy)]
+enum Answer {
+    /// A `Reading`, with the session token it carries.
+    Reading(u16, ReadingBody),
+    /// An `Ack`: the rig's verdict.
+    Ack(AckBody),
+}
+
+/// What a wait is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Want {
+    /// The `Reading` of a tick (or a refusal of the request).
+    Reading(u32),
+    /// The `Ack` of a `Force`.
+    Ack,
+}
+
+/// The driver.
+#[derive(Debug)]
+pub struct SerialRig {
+    port: TTYPort,
+    cfg: SerialConfig,
+    cal: Calibration,
+    pacing: Pacing,
+    seq: u16,
+    session: u16,
+    peer: SeqCheck,
+    deframer: Deframer,
+    /// Bytes read from the port and not yet framed, from `rx_at` on.
+    rx: [u8; 512],
+    rx_len: usize,
+    rx_at: usize,
+    last: Reading,
+    raw: Option<RawReading>,
+    /// The force the rig reported applying from the last write on [N].
+    applied: Option<f64>,
+    /// The `seq` of the last `Force` whose answer has not come yet.
+    pending_force: Option<u16>,
+    /// Real time: the tick last read and the end of its waits [ns].
+    tick_deadline: (u64, u64),
+    rig_faults: RigFaults,
+    misses: u32,
+    lost: bool,
+    stats: RigStats,
+    round_trips: RoundTrips,
+}
+
+impl SerialRig {
+    /// Opens the port and a session with the rig on it; `cal` says what its counts mean.
+    pub fn connect(
+        cfg: SerialConfig,
+        cal: Calibration,
+        pacing: Pacing,
+    ) -> Result<Self, ConnectError> {
+        let port = serialport::new(&cfg.path, cfg.baud)
+            .timeout(Duration::ZERO)
+            .open_native()
+            .map_err(|error| match error.kind() {
+                serialport::ErrorKind::NoDevice => ConnectError::Busy {
+                    path: cfg.path.clone(),
+                },
+                _ => ConnectError::Open {
+                    path: cfg.path.clone(),
+                    error,
+                },
+            })?;
+        // What the line held for the PC from before this session (a stale answer, a half
+        // frame). Only the input: the output may still hold the last PC's `Bye`, which the rig
+        // must get (without it the rig sees this session's `Hello` as a takeover of a live one,
+        // and keeps its safe state).
+        let _ = port.clear(serialport::ClearBuffer::Input);
+        let mut rig = Self {
+            port,
+            cfg,
+            cal,
+            pacing,
+            seq: 0,
+            session: 0,
+            peer: SeqCheck::default(),
+            deframer: Deframer::new(),
+            rx: [0; 512],
+            rx_len: 0,
+            rx_at: 0,
+            last: Reading::MISSING,
+            raw: None,
+            applied: None,
+            pending_force: None,
+            tick_deadline: (u64::MAX, 0),
+            rig_faults: RigFaults::NONE,
+            misses: 0,
+            lost: false,
+            stats: RigStats::default(),
+            round_trips: RoundTrips::new(),
+        };
+        let flags = if pacing == Pacing::Lockstep {
+            LOCKSTEP
+        } else {
+            0
+        };
+        let deadline = now_ns() + duration_ns(rig.cfg.connect_timeout);
+        let seq = rig.next_seq();
+        rig.send(seq, 0, Body::Hello(flags));
+        let answer = rig.await_answer(
+            seq,
+            deadline,
+            Some((0, Body::Hello(flags))),
+            Want::Reading(0),
+        );
+        match answer {
+            Some(Answer::Reading(session, r)) => {
+                rig.session = session;
+                rig.take(&r);
+                rig.applied = Some(rig.last.force);
+                Ok(rig)
+            }
+            Some(Answer::Ack(a)) => Err(ConnectError::Refused {
+                path: rig.cfg.path.clone(),
+                verdict: a.verdict,
+            }),
+            None => Err(ConnectError::NoAnswer {
+                path: rig.cfg.path.clone(),
+                baud: rig.cfg.baud,
+                timeout: rig.cfg.connect_timeout,
+            }),
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SerialConfig {
+        &self.cfg
+    }
+
+    /// The calibration.
+    pub fn calibration(&self) -> &Calibration {
+        &self.cal
+    }
+
+    fn next_seq(&mut self) -> u16 {
+        self.seq = self.seq.wrapping_add(1);
+        self.seq
+    }
+
+    /// Sends a packet of the session as one frame.
+    fn send(&mut self, seq: u16, tick: u32, body: Body) {
+        let mut frame = [0u8; MAX_FRAME];
+        let n = Packet {
+            seq,
+            tick,
+            session: self.session,
+            body,
+        }
+        .encode_frame(&mut frame);
+        // A failed write shows up as a missing answer; nothing else to do here.
+        let _ = self.port.write_all(&frame[..n]);
+    }
+
+    /// The next byte the line has, without waiting.
+    fn next_byte(&mut self) -> Option<u8> {
+        if self.rx_at == self.rx_len {
+            self.rx_at = 0;
+            // Nothing yet (the port's timeout is zero), or an error a later read repeats.
+            self.rx_len = self.port.read(&mut self.rx).unwrap_or_default();
+        }
+        let b = self.rx[..self.rx_len].get(self.rx_at).copied();
+        self.rx_at += usize::from(b.is_some());
+        b
+    }
+
+    /// Checks one frame against the awaited answer: to a request sent with a `seq` in
+    /// `first..=self.seq` (the request and its re-sends), a `Reading` of the wanted tick or an
+    /// `Ack`; counts it if refused.
+    fn check(
+        &mut self,
+        frame: Result<Packet, FrameError>,
+        first: u16,
+        want: Want,
+    ) -> Option<Answer> {
+        let last = self.seq;
+        let rejected = &mut self.stats.rejected;
+        let p = match frame {
+            Ok(p) => p,
+            Err(FrameError::Framing(_)) => {
+                rejected.framing += 1;
+                return None;
+            }
+            Err(FrameError::Packet(e)) => {
+                count_decode(e, rejected);
+                return None;
+            }
+        };
+        // Wrap-aware: `ack` is one of `first..=last`.
+        let answers = |ack: u16| ack.wrapping_sub(first) <= last.wrapping_sub(first);
+        if p.session == 0 {
+            return match p.body {
+                Body::Ack(a) if self.session == 0 && a.verdict.refused() && answers(a.ack) => {
+                    Some(Answer::Ack(a))
+                }
+                _ => {
+                    rejected.foreign += 1;
+                    None
+                }
+            };
+        }
+        if self.session != 0 && p.session != self.session {
+            rejected.foreign += 1;
+            return None;
+        }
+        let (ack, answer) = match p.body {
+            Body::Reading(r) => (r.ack, Answer::Reading(p.session, r)),
+            Body::Ack(a) if self.session != 0 => (a.ack, Answer::Ack(a)),
+            _ => {
+                rejected.unexpected += 1;
+                return None;
+            }
+        };
+        if let Err(e) = self.peer.accept(p.seq) {
+            match e {
+                SeqError::Duplicate => rejected.duplicate += 1,
+                SeqError::OutOfOrder => rejected.out_of_order += 1,
+            }
+            return None;
+        }
+        // The `Ack` of the last `Force`, come after its tick (a real-time write does not wait
+        // for it beyond the tick): its verdict is counted here.
+        if let Answer::Ack(a) = answer
+            && want != Want::Ack
+            && self.pending_force == Some(a.ack)
+        {
+            self.pending_force = None;
+            a.verdict.count(&mut self.stats.refused);
+            return None;
+        }
+        if !answers(ack) {
+            // An answer to an earlier request (a late reading), or to none sent.
+            if first.wrapping_sub(ack) < 0x8000 {
+                rejected.out_of_order += 1;
+            } else {
+                rejected.unexpected += 1;
+            }
+            return None;
+        }
+        let fits = match (answer, want) {
+            (Answer::Reading(..), Want::Reading(tick)) => p.tick == tick,
+            (Answer::Ack(_), _) => true,
+            (Answer::Reading(..), Want::Ack) => false,
+        };
+        if !fits {
+            rejected.unexpected += 1;
+            return None;
+        }
+        Some(answer)
+    }
+
+    /// Waits until `deadline_ns` for the answer to the request `seq`; with `resend`, re-sends
+    /// the request now and then as a new packet (a new `seq`), any of whose answers will do.
+    fn await_answer(
+        &mut self,
+        seq: u16,
+        deadline_ns: u64,
+        resend: Option<(u32, Body)>,
+        want: Want,
+    ) -> Option<Answer> {
+        let start = now_ns();
+        let mut next_resend = start + RETRANSMIT_NS;
+        loop {
+            while let Some(b) = self.next_byte() {
+                if let Some(frame) = self.deframer.push(b)
+                    && let Some(a) = self.check(frame, seq, want)
+                {
+                    return Some(a);
+                }
+            }
+            let now = now_ns();
+            if now >= deadline_ns {
+                return None;
+            }
+            if let Some((tick, body)) = resend
+                && now >= next_resend
+            {
+                let seq = self.next_seq();
+                self.send(seq, tick, body);
+                self.stats.retransmits += 1;
+                next_resend = now + RETRANSMIT_NS;
+            }
+            pause(start, now, deadline_ns);
+        }
+    }
+
+    fn take(&mut self, r: &ReadingBody) {
+        let valid = u32::from(r.valid) & 0b1111;
+        self.last = Reading {
+            x: self.cal.to_state(r.counts),
+            valid,
+            force: self.cal.to_newtons(r.actuator),
+        };
+        // The link is the PC's to judge: a rig never reports it.
+        self.rig_faults = RigFaults(u32::from(r.faults) & !RigFaults::LINK_LOST.0);
+        self.raw = Some(RawReading {
+            counts: r.counts,
+            valid: r.valid & 0b1111,
+            actuator: i32::from(r.actuator),
+            rig_us: r.rig_us,
+        });
+        // The reading confirms the last `Force` the rig took, if its `Ack` was lost.
+        if self.pending_force.is_some() && self.pending_force == Some(r.force_ack) {
+            self.pending_force = None;
+            r.verdict.count(&mut self.stats.refused);
+        }
+    }
+
+    fn missing(&mut self) -> Reading {
+        self.stats.missing += 1;
+        self.misses = self.misses.saturating_add(1);
+        if self.misses >= self.cfg.patience.lost_after {
+            self.lost = true;
+        }
+        Reading {
+            valid: 0,
+            force: f64::NAN,
+            ..self.last
+        }
+    }
+}
+
+/// Counts a packet that did not decode.
+fn count_decode(e: DecodeError, r: &mut common::rig::Rejected) {
+    match e {
+        DecodeError::Truncated { .. } => r.truncated += 1,
+        DecodeError::Malformed(_) => r.malformed += 1,
+        DecodeError::WrongVersion(_) => r.wrong_version += 1,
+        DecodeError::BadChecksum => r.bad_checksum += 1,
+    }
+}
+
+/// Counts a verdict of the rig into the driver's refusals.
+trait CountVerdict {
+    fn count(self, r: &mut common::rig::Refused);
+}
+
+impl CountVerdict for Verdict {
+    fn count(self, r: &mut common::rig::Refused) {
+        match self {
+            Self::Clamped => r.clamped += 1,
+            Self::OutOfWindow => r.out_of_window += 1,
+            Self::Busy => r.busy += 1,
+            Self::Applied | Self::SafeState => {}
+        }
+    }
+}
+
+impl Rig for SerialRig {
+    fn read(&mut self, tick: u64) -> Reading {
+        self.stats.reads += 1;
+        let Ok(wire_tick) = u32::try_from(tick) else {
+            // Beyond what the wire's tick holds: the rig never sees it.
+            self.stats.refused.out_of_window += 1;
+            return self.missing();
+        };
+        let seq = self.next_seq();
+        let sent = now_ns();
+        self.send(seq, wire_tick, Body::Sample);
+        self.tick_deadline = (tick, sent + duration_ns(self.cfg.patience.reply_timeout));
+        let (wait, resend) = match self.pacing {
+            Pacing::Lockstep if !self.lost => {
+                (self.cfg.patience.patience, Some((wire_tick, Body::Sample)))
+            }
+            _ => (self.cfg.patience.reply_timeout, None),
+        };
+        match self.await_answer(
+            seq,
+            sent + duration_ns(wait),
+            resend,
+            Want::Reading(wire_tick),
+        ) {
+            Some(Answer::Reading(_, r)) => {
+                self.round_trips.record(now_ns().saturating_sub(sent));
+                self.misses = 0;
+                self.take(&r);
+                return self.last;
+            }
+            Some(Answer::Ack(a)) => a.verdict.count(&mut self.stats.refused),
+            None => {}
+        }
+        self.missing()
+    }
+
+    fn write(&mut self, tick: u64, u: f64) {
+        self.stats.writes += 1;
+        if !u.is_finite() {
+            // The actuator's unit has no value for it: refused here, never sent; the force in
+            // effect is held.
+            self.stats.refused.non_finite += 1;
+            return;
+        }
+        let actuator = self.cal.to_actuator(u);
+        if (self.cal.to_newtons(actuator) - u).abs() > 0.5 / self.cal.actuator.per_newton.abs() {
+            self.stats.refused.clamped += 1;
+        }
+        let wire_tick = u32::try_from(tick).unwrap_or(u32::MAX);
+        let seq = self.next_seq();
+        self.send(seq, wire_tick, Body::Force(actuator));
+        self.pending_force = Some(seq);
+        let now = now_ns();
+        let budget = match self.tick_deadline {
+            (t, end) if t == tick => end,
+            _ => now + duration_ns(self.cfg.patience.reply_timeout),
+        };
+        let (deadline, resend) = match self.pacing {
+            Pacing::Lockstep if !self.lost && self.misses == 0 => (
+                now + duration_ns(self.cfg.patience.patience),
+                Some((wire_tick, Body::Force(actuator))),
+            ),
+            Pacing::Lockstep => (now + duration_ns(self.cfg.patience.reply_timeout), None),
+            Pacing::Realtime => (budget.max(now), None),
+        };
+        self.applied = match self.await_answer(seq, deadline, resend, Want::Ack) {
+            Some(Answer::Ack(a)) => {
+                self.pending_force = None;
+                a.verdict.count(&mut self.stats.refused);
+                Some(self.cal.to_newtons(a.actuator))
+            }
+            _ => None,
+        };
+        if self.applied.is_none() {
+            self.stats.unconfirmed += 1;
+        }
+        if let (Some(raw), Some(_)) = (&mut self.raw, self.applied) {
+            raw.actuator = i32::from(actuator);
+        }
+    }
+
+    fn faults(&self) -> RigFaults {
+        if self.lost {
+            self.rig_faults.with(RigFaults::LINK_LOST)
+        } else {
+            self.rig_faults
+        }
+    }
+
+    fn safe_stop(&mut self) {
+        let seq = self.next_seq();
+        let tick = u32::try_from(self.tick_deadline.0).unwrap_or(u32::MAX);
+        self.send(seq, tick, Body::SafeStop);
+    }
+
+    fn applied(&self) -> Option<f64> {
+        self.applied
+    }
+
+    fn raw(&self) -> Option<RawReading> {
+        self.raw
+    }
+
+    fn stats(&self) -> RigStats {
+        self.stats
+    }
+
+    fn round_trip(&self) -> Option<RoundTrip> {
+        self.round_trips.summary()
+    }
+}
+
+/// Ends the session: the rig goes to its safe state and takes a `Hello` at once.
+impl Drop for SerialRig {
+    fn drop(&mut self) {
+        if self.session != 0 {
+            let seq = self.next_seq();
+            self.send(seq, 0, Body::Bye);
+        }
+    }
+}
+
+// The verdict of a reading that names no force yet is `Applied`: nothing to count.
+const _: () = assert!(matches!(Verdict::Applied as u8, 0));
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ports_and_options_parse_or_are_named() {
+        let c = SerialConfig::parse("/dev/ttyACM0").unwrap();
+        assert_eq!(c, SerialConfig::new("/dev/ttyACM0", DEFAULT_BAUD));
+        // 61 bytes at 921 600 baud are 661 us on the line, and 150 us of slack.
+        assert_eq!(c.patience.reply_timeout, Duration::from_micros(811));
+        let c = SerialConfig::parse("/dev/pts/3?baud=2000000&reply_us=400&lost_after=3").unwrap();
+        assert_eq!((c.baud, c.patience.lost_after), (2_000_000, 3));
+        assert_eq!(c.patience.reply_timeout, Duration::from_micros(400));
+        assert_eq!(SerialConfig::parse(&c.to_query()), Ok(c));
+        let e = |s| SerialConfig::parse(s).unwrap_err();
+        assert!(e("").contains("no port"), "{}", e(""));
+        assert!(e("/dev/x?baud=10").contains("baud = 10"));
+        assert!(e("/dev/x?speed=1").contains("unknown option 'speed'"));
+        assert!(e("/dev/x?baud=fast").contains("not a whole number"));
+    }
+
+    #[test]
+    fn a_lines_bytes_take_their_time() {
+        // 1 byte at 921 600 baud: 10 bits, 10.85 us.
+        assert_eq!(wire_ns(921_600, 1), 10_850);
+        assert_eq!(wire_ns(115_200, 92), 7_986_111);
+    }
+}
