@@ -33,7 +33,7 @@
 //! ```
 //!
 //! Every field is checked like a scenario's: an unknown key, a missing one or a broken rule is
-//! refused naming the field and its line (`common::scenario::read_toml`). Pure: no I/O here.
+//! refused naming the field and its line (`common::scenario::read_toml`). Pure but for [`Calibration::load`].
 
 use common::check::{Check, GainError};
 use common::safety::Safety;
@@ -199,6 +199,17 @@ impl Calibration {
     /// Parses and checks `rig.toml`; errors name the field and its line.
     pub fn from_toml_str(text: &str) -> Result<Self, ScenarioError> {
         read_toml(text, Self::validate)
+    }
+
+    /// Reads and checks the calibration file at `path` (at most a scenario's size).
+    pub fn load(path: &std::path::Path) -> anyhow::Result<Self> {
+        let text = runtime::read_text(
+            path,
+            "calibration file",
+            common::scenario::MAX_SCENARIO_BYTES,
+        )?;
+        Self::from_toml_str(&text)
+            .map_err(|e| anyhow::anyhow!("calibration file {}: {e}", path.display()))
     }
 
     /// The calibration as TOML.

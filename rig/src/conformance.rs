@@ -17,8 +17,9 @@
 //! | [`rig_side_rules`] | (a rig behind a wire) a force of no finite value is refused and the force in effect held, the state stays finite; a read 2^40 ticks ahead gets no reading and the next tick reads normally |
 //! | [`one_session_at_a_time`] | (a rig behind a wire) a second PC cannot open a session while the first one's is live, and the first one's latched safe stop stays; after its `Bye` a new session opens |
 //!
-//! Real hardware: set `PENDULUM_RIG=udp://HOST:PORT` and `PENDULUM_RIG_SCENARIO=rig.toml` (the
-//! rig's parameters, its initial state at rest, and safety limits for a bench), optionally
+//! Real hardware: set `PENDULUM_RIG=udp://HOST:PORT` (or `serial:/dev/ttyACM0` with
+//! `PENDULUM_RIG_CALIBRATION=rig.toml`, its counts' meaning) and `PENDULUM_RIG_SCENARIO=bench.toml`
+//! (the rig's parameters, its initial state at rest, and safety limits for a bench), optionally
 //! `PENDULUM_RIG_TOLERANCE` (relative, default 0.3), and run `cargo test -p pendulum-rig --test
 //! conformance hardware`. See [`hardware_subject`].
 
@@ -32,7 +33,8 @@ use common::scenario::Scenario;
 use common::sim::{Command, PlantLoop, TickRecord, Timebase};
 use runtime::{Pacer, Sleep, now_ns};
 
-use crate::{Pacing, RigSpec, UdpRig};
+use crate::calibration::Calibration;
+use crate::{Pacing, RigSpec};
 
 /// The force of the sign and step tests [N]: small enough for a bench rig (0.1 s of it moves
 /// the paper's cart by about 1.5 cm).
@@ -601,9 +603,10 @@ pub fn one_session_at_a_time(s: &mut Subject) -> Outcome {
     Ok(())
 }
 
-/// The subject named by `PENDULUM_RIG` (a rig spec, e.g. `udp://192.168.1.50:9000`) with the
-/// scenario file `PENDULUM_RIG_SCENARIO`, driven in real time; `None` when `PENDULUM_RIG` is
-/// unset (the caller skips, saying why).
+/// The subject named by `PENDULUM_RIG` (a rig spec, e.g. `udp://192.168.1.50:9000` or
+/// `serial:/dev/ttyACM0`) with the scenario file `PENDULUM_RIG_SCENARIO` (and, for a serial rig,
+/// its calibration `PENDULUM_RIG_CALIBRATION`), driven in real time; `None` when `PENDULUM_RIG`
+/// is unset (the caller skips, saying why).
 pub fn hardware_subject() -> Result<Option<Subject>, String> {
     let Ok(spec) = std::env::var("PENDULUM_RIG") else {
         return Ok(None);
@@ -619,18 +622,36 @@ pub fn hardware_subject() -> Result<Option<Subject>, String> {
             .map_err(|_| format!("PENDULUM_RIG_TOLERANCE = '{t}': not a number"))?,
         Err(_) => 0.3,
     };
-    let RigSpec::Udp(cfg) = spec else {
-        return Err("PENDULUM_RIG must name a real rig (udp://HOST:PORT), not sim".to_owned());
+    if !spec.is_hardware() {
+        return Err(
+            "PENDULUM_RIG must name a real rig (udp://HOST:PORT or serial:PATH), not sim"
+                .to_owned(),
+        );
+    }
+    let calibration = match std::env::var("PENDULUM_RIG_CALIBRATION") {
+        Ok(p) => Some(
+            Calibration::load(std::path::Path::new(&p))
+                .map_err(|e| format!("PENDULUM_RIG_CALIBRATION: {e:#}"))?,
+        ),
+        Err(_) if spec.needs_calibration() => {
+            return Err(format!(
+                "PENDULUM_RIG_CALIBRATION must name the calibration (rig.toml) of {spec}"
+            ));
+        }
+        Err(_) => None,
     };
+    if let Some(c) = &calibration {
+        c.check_scenario(&scenario.safety)
+            .map_err(|e| format!("PENDULUM_RIG_SCENARIO: {e}"))?;
+    }
     Ok(Some(Subject {
         name: format!("hardware at {spec}"),
         scenario,
         pacing: Pacing::Realtime,
         tolerance,
         make: Box::new(move || {
-            UdpRig::connect(cfg, Pacing::Realtime)
-                .map(|r| Box::new(r) as Box<dyn Rig>)
-                .map_err(|e| e.to_string())
+            spec.connect(Pacing::Realtime, calibration.as_ref())
+                .map_err(|e| format!("{e:#}"))
         }),
     }))
 }

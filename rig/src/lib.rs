@@ -29,6 +29,8 @@ pub mod udp;
 pub mod wire;
 
 use core::fmt;
+
+use calibration::Calibration;
 use std::str::FromStr;
 
 pub use driver::Pacing;
@@ -53,6 +55,34 @@ impl RigSpec {
     /// Whether this is a real rig (anything but the simulation), which must run guarded.
     pub fn is_hardware(&self) -> bool {
         !matches!(self, Self::Sim)
+    }
+
+    /// Whether the rig reports counts and needs its calibration (`rig.toml`).
+    pub fn needs_calibration(&self) -> bool {
+        matches!(self, Self::Serial(_))
+    }
+
+    /// Opens a session with a wire rig (not [`Sim`](Self::Sim), which the caller builds from
+    /// its scenario), driven with `pacing`; a serial rig needs its `calibration`.
+    pub fn connect(
+        &self,
+        pacing: Pacing,
+        calibration: Option<&Calibration>,
+    ) -> anyhow::Result<Box<dyn common::rig::Rig>> {
+        Ok(match self {
+            Self::Sim => anyhow::bail!("the simulated rig is built in process, not connected to"),
+            Self::Udp(cfg) => Box::new(UdpRig::connect(*cfg, pacing)?),
+            Self::Serial(cfg) => {
+                let cal = calibration.ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "serial:{}: a serial rig reports counts; give its calibration \
+                         (--rig-calibration rig.toml, see docs/rig-contract.md)",
+                        cfg.path
+                    )
+                })?;
+                Box::new(SerialRig::connect(cfg.clone(), cal.clone(), pacing)?)
+            }
+        })
     }
 }
 
