@@ -399,3 +399,242 @@ impl Packet {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reading() -> Packet {
+        Packet {
+            seq: 7,
+            tick: 1234,
+            session: 0xbeef,
+            body: Body::Reading(ReadingBody {
+                ack: 41,
+                rig_us: 0xdead_beef,
+                valid: 0b1011,
+                faults: SENSOR | SAFE_STATE,
+                counts: [i32::MIN, -2, 3, i32::MAX],
+                actuator: -1500,
+                force_ack: 40,
+                verdict: Verdict::Clamped,
+            }),
+        }
+    }
+
+    fn bytes(p: &Packet) -> ([u8; MAX_PACKET], usize) {
+        let mut b = [0; MAX_PACKET];
+        let n = p.encode(&mut b);
+        (b, n)
+    }
+
+    /// Sets the CRC of `b[..n]` right (a packet with a bad value but a good CRC).
+    fn fix_crc(b: &mut [u8], n: usize) {
+        let c = crc(&b[..n - CRC]);
+        b[n - CRC..n].copy_from_slice(&c.to_le_bytes());
+    }
+
+    #[test]
+    fn every_kind_round_trips_at_its_documented_length() {
+        let p = |seq, tick, session, body| Packet {
+            seq,
+            tick,
+            session,
+            body,
+        };
+        let ack = AckBody {
+            ack: 2,
+            verdict: Verdict::OutOfWindow,
+            actuator: i16::MIN,
+        };
+        for (p, len) in [
+            (p(0, 0, 0, Body::Hello(LOCKSTEP)), 15),
+            (p(1, 9, 7, Body::Sample), 14),
+            (p(2, 9, 7, Body::Force(-29_750)), 16),
+            (p(u16::MAX, u32::MAX, u16::MAX, Body::SafeStop), 14),
+            (p(4, 9, 7, Body::Ack(ack)), 19),
+            (reading(), 43),
+            (p(3, 10, 7, Body::Bye), 14),
+        ] {
+            let (b, n) = bytes(&p);
+            assert_eq!((n, p.body.kind().packet_len()), (len, len), "{p:?}");
+            assert_eq!(Packet::decode(&b[..n]), Ok(p));
+        }
+        assert_eq!(MAX_PACKET, 43);
+        // COBS adds one byte per 254 (here 1) to the longest packet, then the 0x00.
+        assert_eq!(MAX_FRAME, 45);
+    }
+
+    #[test]
+    fn the_layout_is_the_documented_one() {
+        let (b, n) = bytes(&Packet {
+            seq: 0x0102,
+            tick: 0x0304_0506,
+            session: 0x0a0b,
+            body: Body::Force(-2),
+        });
+        assert_eq!(n, 16);
+        assert_eq!(&b[..2], &[3, 3]); // version 3, kind 3 (Force)
+        assert_eq!(&b[2..4], &[0x02, 0x01]);
+        assert_eq!(&b[4..8], &[0x06, 0x05, 0x04, 0x03]);
+        assert_eq!(&b[8..10], &[0x0b, 0x0a]);
+        assert_eq!(&b[10..12], &[0xfe, 0xff]); // -2 as an i16
+        // The CRC of the zlib/Ethernet polynomial, over everything before it: the standard
+        // check value of CRC-32/ISO-HDLC, "123456789" -> 0xCBF43926, pins the algorithm.
+        assert_eq!(crc(b"123456789"), 0xcbf4_3926);
+        assert_eq!(&b[12..16], &crc(&b[..12]).to_le_bytes());
+
+        let (b, n) = bytes(&reading());
+        assert_eq!(n, 43);
+        assert_eq!(b[1], 5);
+        assert_eq!(&b[10..12], &41u16.to_le_bytes()); // ack
+        assert_eq!(&b[12..16], &0xdead_beefu32.to_le_bytes()); // rig_us
+        assert_eq!((b[16], b[17]), (0b1011, SENSOR | SAFE_STATE)); // valid, faults
+        assert_eq!(&b[18..22], &i32::MIN.to_le_bytes()); // counts[0]
+        assert_eq!(&b[22..26], &(-2i32).to_le_bytes());
+        assert_eq!(&b[26..30], &3i32.to_le_bytes());
+        assert_eq!(&b[30..34], &i32::MAX.to_le_bytes()); // counts[3]
+        assert_eq!(&b[34..36], &(-1500i16).to_le_bytes()); // actuator
+        assert_eq!(&b[36..38], &40u16.to_le_bytes()); // force_ack
+        assert_eq!(b[38], 1); // verdict Clamped
+        assert_eq!(&b[39..43], &crc(&b[..39]).to_le_bytes());
+
+        let (b, n) = bytes(&Packet {
+            seq: 1,
+            tick: 5,
+            session: 9,
+            body: Body::Ack(AckBody {
+                ack: 0x0102,
+                verdict: Verdict::SafeState,
+                actuator: 0x0304,
+            }),
+        });
+        assert_eq!((n, b[1]), (19, 6));
+        assert_eq!(&b[10..15], &[0x02, 0x01, 5, 0x04, 0x03]);
+        let (b, _) = bytes(&Packet {
+            seq: 0,
+            tick: 0,
+            session: 0,
+            body: Body::Hello(LOCKSTEP),
+        });
+        assert_eq!((b[1], b[10]), (1, 1));
+    }
+
+    #[test]
+    fn bad_packets_are_named() {
+        let (good, n) = bytes(&reading());
+        let good = &good[..n];
+        let err = |b: &[u8]| Packet::decode(b).unwrap_err();
+        assert_eq!(err(&[]), DecodeError::Truncated { len: 0, need: 14 });
+        assert_eq!(
+            err(&good[..13]),
+            DecodeError::Truncated { len: 13, need: 14 }
+        );
+        assert_eq!(
+            err(&good[..42]),
+            DecodeError::Truncated { len: 42, need: 43 }
+        );
+        let mut long = [0; MAX_PACKET + 1];
+        long[..n].copy_from_slice(good);
+        assert_eq!(err(&long), DecodeError::Malformed("longer than its kind"));
+        // A packet of version 2 (the UDP protocol starts "PH": 0x50) is refused as such.
+        let mut b = [0; MAX_PACKET];
+        b.copy_from_slice(good);
+        b[0] = 2;
+        assert_eq!(err(&b), DecodeError::WrongVersion(2));
+        b[0] = b'P';
+        assert_eq!(err(&b), DecodeError::WrongVersion(b'P'));
+        b.copy_from_slice(good);
+        for kind in [0, 8, 255] {
+            b[1] = kind;
+            assert_eq!(err(&b), DecodeError::Malformed("unknown kind"));
+        }
+        for i in [2, 4, 8, 10, 20, 38, 42] {
+            b.copy_from_slice(good);
+            b[i] ^= 0x10;
+            assert_eq!(err(&b), DecodeError::BadChecksum, "byte {i} flipped");
+        }
+        // Values no version defines, under a good CRC.
+        let bad = |at: usize, v: u8| {
+            let mut b = [0; MAX_PACKET];
+            b.copy_from_slice(good);
+            b[at] = v;
+            fix_crc(&mut b, n);
+            err(&b)
+        };
+        // 2 was NonFinite in version 2: reserved.
+        for v in [2, 6, 255] {
+            assert_eq!(bad(38, v), DecodeError::Malformed("unknown verdict"));
+        }
+        assert_eq!(
+            bad(16, 0b1_0000),
+            DecodeError::Malformed("valid has bits above 3")
+        );
+        assert_eq!(
+            bad(17, LINK_LOST),
+            DecodeError::Malformed("faults has bit 0 (LINK_LOST, the PC's own)")
+        );
+        assert_eq!(
+            bad(17, 1 << 5),
+            DecodeError::Malformed("faults has bits above 4")
+        );
+        assert_eq!(
+            Packet::decode(&{
+                let mut b = [0; MAX_PACKET];
+                b.copy_from_slice(good);
+                b[16] = VALID_ALL;
+                b[17] = RIG_FAULTS;
+                fix_crc(&mut b, n);
+                b
+            })
+            .map(|p| p.seq),
+            Ok(7)
+        );
+        let (mut ack, m) = bytes(&Packet {
+            seq: 1,
+            tick: 5,
+            session: 9,
+            body: Body::Ack(AckBody {
+                ack: 0,
+                verdict: Verdict::Applied,
+                actuator: 0,
+            }),
+        });
+        ack[12] = 2;
+        fix_crc(&mut ack, m);
+        assert_eq!(err(&ack[..m]), DecodeError::Malformed("unknown verdict"));
+    }
+
+    #[test]
+    fn a_frame_is_cobs_of_the_packet_then_one_delimiter() {
+        let p = reading();
+        let (b, n) = bytes(&p);
+        let mut f = [0; MAX_FRAME];
+        let m = p.encode_frame(&mut f);
+        assert_eq!(f[m - 1], 0);
+        assert!(f[..m - 1].iter().all(|&x| x != 0));
+        let mut d = [0; MAX_PACKET];
+        assert_eq!(cobs::decode(&f[..m - 1], &mut d), Ok(n));
+        assert_eq!(&d[..n], &b[..n]);
+    }
+
+    #[test]
+    fn errors_say_what_is_wrong() {
+        use core::fmt::Write;
+        struct Buf([u8; 64], usize);
+        impl Write for Buf {
+            fn write_str(&mut self, s: &str) -> core::fmt::Result {
+                let end = self.1 + s.len();
+                self.0
+                    .get_mut(self.1..end)
+                    .ok_or(core::fmt::Error)?
+                    .copy_from_slice(s.as_bytes());
+                self.1 = end;
+                Ok(())
+            }
+        }
+        let mut b = Buf([0; 64], 0);
+        write!(b, "{}", DecodeError::Truncated { len: 3, need: 14 }).unwrap();
+        assert_eq!(&b.0[..b.1], b"truncated packet: 3 bytes, 14 needed");
+    }
+}

@@ -70,3 +70,32 @@ impl SeqCheck {
         self.last
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn newer_wraps_around_and_duplicates_and_old_are_refused() {
+        let mut s = SeqCheck::new();
+        assert_eq!(s.last(), None);
+        assert!(s.newer(12_345));
+        assert_eq!(s.accept(65_534), Ok(()));
+        assert_eq!(s.accept(65_535), Ok(()));
+        assert_eq!(s.accept(65_535), Err(SeqError::Duplicate));
+        assert_eq!(s.accept(65_530), Err(SeqError::OutOfOrder));
+        // 65535 -> 0 is newer: (0 - 65535) mod 2^16 = 1.
+        assert!(s.newer(0));
+        assert_eq!(s.accept(0), Ok(()));
+        assert_eq!(s.accept(65_535), Err(SeqError::OutOfOrder));
+        // 32767 ahead is newer, 32768 ahead is old (the half the other way round).
+        assert!(s.newer(32_767) && !s.newer(32_768));
+        assert_eq!(s.accept(32_768), Err(SeqError::OutOfOrder));
+        assert_eq!(s.accept(32_767), Ok(()));
+        assert_eq!(s.last(), Some(32_767));
+        s.restart(9);
+        assert_eq!((s.last(), s.accept(9)), (Some(9), Err(SeqError::Duplicate)));
+        assert_eq!(s.accept(10), Ok(()));
+        assert!(is_newer(1, 0) && !is_newer(0, 0) && !is_newer(0, 1));
+    }
+}
