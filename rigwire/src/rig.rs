@@ -117,9 +117,10 @@ const RNG_FALLBACK: u32 = 0x9e37_79b9;
 ///
 /// **A `Hello` while the session is live** (not ended, not idle). A serial line has one peer,
 /// so there is no other address to refuse (no `Busy`); a `Hello` is one of:
-/// - *the session's own `Hello` again*: the same `seq` as the `Hello` that opened it, with
-///   nothing accepted since (its answer was lost; a PC re-sends an unanswered `Hello` as the
-///   same packet): answered within the same session (a `Reading`), resetting nothing;
+/// - *the session's own `Hello` again*: the same `seq`, tick and flags as the `Hello` that
+///   opened it, with nothing accepted since (its answer was lost; a PC re-sends an unanswered
+///   `Hello` as the same packet): answered within the same session (a `Reading`), resetting
+///   nothing;
 /// - *any other `Hello`*: the PC restarted (the old driver process died, a new one opened the
 ///   port). It opens a new session (a new token, the actuator 0), a *takeover*. Whether its
 ///   `seq` is newer or older than the old session's does not matter: nothing on a serial line
@@ -154,8 +155,8 @@ pub struct RigSession {
     lockstep: bool,
     /// The PC's `seq`s.
     peer: SeqCheck,
-    /// The `seq` of the `Hello` that opened the session.
-    hello_seq: u16,
+    /// The `Hello` that opened the session: its `seq`, tick and flags.
+    hello: (u16, u32, u8),
     /// The rig's own next `seq` (from 0 in each session).
     seq: u16,
     /// The rig's tick: the last tick taken.
@@ -189,7 +190,7 @@ impl RigSession {
             last_token: 0,
             lockstep: false,
             peer: SeqCheck::new(),
-            hello_seq: 0,
+            hello: (0, 0, 0),
             seq: 0,
             tick: 0,
             heard_us: 0,
@@ -279,7 +280,7 @@ impl RigSession {
     /// A `Hello` (see the type's docs).
     fn hello(&mut self, p: &Packet, flags: u8, now_us: u32) -> Action {
         let live = self.live();
-        if live && self.hello_seq == p.seq && self.peer.last() == Some(p.seq) {
+        if live && self.hello == (p.seq, p.tick, flags) && self.peer.last() == Some(p.seq) {
             bump(&mut self.stats.hello_repeats);
             self.heard_us = now_us;
             self.answering = p.seq;
@@ -309,7 +310,7 @@ impl RigSession {
         self.token = self.next_token(now_us);
         self.lockstep = flags & LOCKSTEP != 0;
         self.peer.restart(p.seq);
-        self.hello_seq = p.seq;
+        self.hello = (p.seq, p.tick, flags);
         self.seq = 0;
         self.tick = p.tick;
         self.heard_us = now_us;
