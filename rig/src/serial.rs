@@ -28,8 +28,8 @@ use std::time::Duration;
 
 use common::rig::{RawReading, Reading, Rig, RigFaults, RigStats, RoundTrip};
 use rigwire::{
-    AckBody, Body, DecodeError, Deframer, FrameError, LOCKSTEP, MAX_FRAME, Packet, ReadingBody,
-    SeqCheck, SeqError, Verdict,
+    Answer, Body, DecodeError, Deframer, FrameError, LOCKSTEP, MAX_FRAME, Packet, PcReject,
+    PcSession, ReadingBody, Verdict,
 };
 use runtime::{duration_ns, now_ns};
 use serialport::{SerialPort as _, TTYPort};
@@ -166,13 +166,16 @@ pub enum ConnectError {
     },
 }
 
-/// An answer the driver was waiting for.
+/// How an unanswered request is asked again (lockstep).
 #[derive(Debug, Clone, Copy)]
-enum Answer {
-    /// A `Reading`, with the session token it carries.
-    Reading(u16, ReadingBody),
-    /// An `Ack`: the rig's verdict.
-    Ack(AckBody),
+enum Resend {
+    /// Not at all (real time: the tick goes on without it).
+    No,
+    /// As the same packet (a `Hello`).
+    Same(Packet),
+    /// As a new request (a new `seq`: the rig drops a repeated one as a duplicate), any of whose
+    /// answers will do.
+    New(u32, Body),
 }
 
 /// What a wait is for.
@@ -191,9 +194,8 @@ pub struct SerialRig {
     cfg: SerialConfig,
     cal: Calibration,
     pacing: Pacing,
-    seq: u16,
-    session: u16,
-    peer: SeqCheck,
+    /// The session's numbering and its checks of the rig's answers.
+    pc: PcSession,
     deframer: Deframer,
     /// Bytes read from the port and not yet framed, from `rx_at` on.
     rx: [u8; 512],
@@ -243,9 +245,7 @@ impl SerialRig {
             cfg,
             cal,
             pacing,
-            seq: 0,
-            session: 0,
-            peer: SeqCheck::default(),
+            pc: PcSession::new(),
             deframer: Deframer::new(),
             rx: [0; 512],
             rx_len: 0,
@@ -267,17 +267,13 @@ impl SerialRig {
             0
         };
         let deadline = now_ns() + duration_ns(rig.cfg.connect_timeout);
-        let seq = rig.next_seq();
-        rig.send(seq, 0, Body::Hello(flags));
-        let answer = rig.await_answer(
-            seq,
-            deadline,
-            Some((0, Body::Hello(flags))),
-            Want::Reading(0),
-        );
+        // An unanswered `Hello` is re-sent as the same packet: the rig takes a `Hello` of
+        // another `seq` for a new PC.
+        let hello = rig.pc.request(0, Body::Hello(flags));
+        rig.send(&hello);
+        let answer = rig.await_answer(hello.seq, deadline, Resend::Same(hello), Want::Reading(0));
         match answer {
-            Some(Answer::Reading(session, r)) => {
-                rig.session = session;
+            Some(Answer::Reading(r)) => {
                 rig.take(&r);
                 rig.applied = Some(rig.last.force);
                 Ok(rig)
@@ -304,21 +300,17 @@ impl SerialRig {
         &self.cal
     }
 
-    fn next_seq(&mut self) -> u16 {
-        self.seq = self.seq.wrapping_add(1);
-        self.seq
+    /// The next request of the session, sent: its `seq`.
+    fn request(&mut self, tick: u32, body: Body) -> u16 {
+        let p = self.pc.request(tick, body);
+        self.send(&p);
+        p.seq
     }
 
-    /// Sends a packet of the session as one frame.
-    fn send(&mut self, seq: u16, tick: u32, body: Body) {
+    /// Sends a packet as one frame.
+    fn send(&mut self, p: &Packet) {
         let mut frame = [0u8; MAX_FRAME];
-        let n = Packet {
-            seq,
-            tick,
-            session: self.session,
-            body,
-        }
-        .encode_frame(&mut frame);
+        let n = p.encode_frame(&mut frame);
         // A failed write shows up as a missing answer; nothing else to do here.
         let _ = self.port.write_all(&frame[..n]);
     }
@@ -335,16 +327,17 @@ impl SerialRig {
         b
     }
 
-    /// Checks one frame against the awaited answer: to a request sent with a `seq` in
-    /// `first..=self.seq` (the request and its re-sends), a `Reading` of the wanted tick or an
-    /// `Ack`; counts it if refused.
+    /// Checks one frame against the awaited answer: to a request sent with a `seq` from
+    /// `first` on (the request and its re-sends; `rigwire::PcSession::check`), a `Reading` of
+    /// the wanted tick or an `Ack`; counts it if refused. The `Ack` of the last `Force`, come
+    /// after its tick (a real-time write does not wait for it beyond the tick), is taken while
+    /// waiting for a reading: its verdict is counted, and it is not a rejection.
     fn check(
         &mut self,
         frame: Result<Packet, FrameError>,
         first: u16,
         want: Want,
     ) -> Option<Answer> {
-        let last = self.seq;
         let rejected = &mut self.stats.rejected;
         let p = match frame {
             Ok(p) => p,
@@ -357,61 +350,36 @@ impl SerialRig {
                 return None;
             }
         };
-        // Wrap-aware: `ack` is one of `first..=last`.
-        let answers = |ack: u16| ack.wrapping_sub(first) <= last.wrapping_sub(first);
-        if p.session == 0 {
-            return match p.body {
-                Body::Ack(a) if self.session == 0 && a.verdict.refused() && answers(a.ack) => {
-                    Some(Answer::Ack(a))
+        let late_force = self.pending_force.filter(|_| want != Want::Ack);
+        let answer = match self.pc.check(&p, late_force.unwrap_or(first)) {
+            Ok(a) => a,
+            Err(e) => {
+                match e {
+                    PcReject::Foreign => rejected.foreign += 1,
+                    PcReject::Duplicate => rejected.duplicate += 1,
+                    PcReject::OutOfOrder => rejected.out_of_order += 1,
+                    PcReject::Unexpected => rejected.unexpected += 1,
                 }
-                _ => {
-                    rejected.foreign += 1;
-                    None
-                }
-            };
-        }
-        if self.session != 0 && p.session != self.session {
-            rejected.foreign += 1;
-            return None;
-        }
-        let (ack, answer) = match p.body {
-            Body::Reading(r) => (r.ack, Answer::Reading(p.session, r)),
-            Body::Ack(a) if self.session != 0 => (a.ack, Answer::Ack(a)),
-            _ => {
-                rejected.unexpected += 1;
                 return None;
             }
         };
-        if let Err(e) = self.peer.accept(p.seq) {
-            match e {
-                SeqError::Duplicate => rejected.duplicate += 1,
-                SeqError::OutOfOrder => rejected.out_of_order += 1,
-            }
-            return None;
-        }
-        // The `Ack` of the last `Force`, come after its tick (a real-time write does not wait
-        // for it beyond the tick): its verdict is counted here.
         if let Answer::Ack(a) = answer
-            && want != Want::Ack
-            && self.pending_force == Some(a.ack)
+            && late_force.is_some_and(|f| f == a.ack)
         {
             self.pending_force = None;
             a.verdict.count(&mut self.stats.refused);
             return None;
         }
-        if !answers(ack) {
-            // An answer to an earlier request (a late reading), or to none sent.
-            if first.wrapping_sub(ack) < 0x8000 {
-                rejected.out_of_order += 1;
-            } else {
-                rejected.unexpected += 1;
-            }
-            return None;
-        }
+        // Since `first` was moved back to the pending force, a reading must still answer a
+        // request from the original `first` on.
+        let last = self.pc.seq();
         let fits = match (answer, want) {
-            (Answer::Reading(..), Want::Reading(tick)) => p.tick == tick,
+            (Answer::Reading(r), Want::Reading(tick)) => {
+                p.tick == tick && r.ack.wrapping_sub(first) <= last.wrapping_sub(first)
+            }
+            // An `Ack` answers a `Force`, or refuses a `Sample` or a `Hello`.
             (Answer::Ack(_), _) => true,
-            (Answer::Reading(..), Want::Ack) => false,
+            (Answer::Reading(_), Want::Ack) => false,
         };
         if !fits {
             rejected.unexpected += 1;
@@ -426,7 +394,7 @@ impl SerialRig {
         &mut self,
         seq: u16,
         deadline_ns: u64,
-        resend: Option<(u32, Body)>,
+        resend: Resend,
         want: Want,
     ) -> Option<Answer> {
         let start = now_ns();
@@ -443,12 +411,15 @@ impl SerialRig {
             if now >= deadline_ns {
                 return None;
             }
-            if let Some((tick, body)) = resend
-                && now >= next_resend
-            {
-                let seq = self.next_seq();
-                self.send(seq, tick, body);
-                self.stats.retransmits += 1;
+            if now >= next_resend {
+                match resend {
+                    Resend::No => {}
+                    Resend::Same(p) => self.send(&p),
+                    Resend::New(tick, body) => {
+                        self.request(tick, body);
+                    }
+                }
+                self.stats.retransmits += u64::from(!matches!(resend, Resend::No));
                 next_resend = now + RETRANSMIT_NS;
             }
             pause(start, now, deadline_ns);
@@ -525,15 +496,15 @@ impl Rig for SerialRig {
             self.stats.refused.out_of_window += 1;
             return self.missing();
         };
-        let seq = self.next_seq();
         let sent = now_ns();
-        self.send(seq, wire_tick, Body::Sample);
+        let seq = self.request(wire_tick, Body::Sample);
         self.tick_deadline = (tick, sent + duration_ns(self.cfg.patience.reply_timeout));
         let (wait, resend) = match self.pacing {
-            Pacing::Lockstep if !self.lost => {
-                (self.cfg.patience.patience, Some((wire_tick, Body::Sample)))
-            }
-            _ => (self.cfg.patience.reply_timeout, None),
+            Pacing::Lockstep if !self.lost => (
+                self.cfg.patience.patience,
+                Resend::New(wire_tick, Body::Sample),
+            ),
+            _ => (self.cfg.patience.reply_timeout, Resend::No),
         };
         match self.await_answer(
             seq,
@@ -541,7 +512,7 @@ impl Rig for SerialRig {
             resend,
             Want::Reading(wire_tick),
         ) {
-            Some(Answer::Reading(_, r)) => {
+            Some(Answer::Reading(r)) => {
                 self.round_trips.record(now_ns().saturating_sub(sent));
                 self.misses = 0;
                 self.take(&r);
@@ -566,8 +537,7 @@ impl Rig for SerialRig {
             self.stats.refused.clamped += 1;
         }
         let wire_tick = u32::try_from(tick).unwrap_or(u32::MAX);
-        let seq = self.next_seq();
-        self.send(seq, wire_tick, Body::Force(actuator));
+        let seq = self.request(wire_tick, Body::Force(actuator));
         self.pending_force = Some(seq);
         let now = now_ns();
         let budget = match self.tick_deadline {
@@ -577,10 +547,13 @@ impl Rig for SerialRig {
         let (deadline, resend) = match self.pacing {
             Pacing::Lockstep if !self.lost && self.misses == 0 => (
                 now + duration_ns(self.cfg.patience.patience),
-                Some((wire_tick, Body::Force(actuator))),
+                Resend::New(wire_tick, Body::Force(actuator)),
             ),
-            Pacing::Lockstep => (now + duration_ns(self.cfg.patience.reply_timeout), None),
-            Pacing::Realtime => (budget.max(now), None),
+            Pacing::Lockstep => (
+                now + duration_ns(self.cfg.patience.reply_timeout),
+                Resend::No,
+            ),
+            Pacing::Realtime => (budget.max(now), Resend::No),
         };
         self.applied = match self.await_answer(seq, deadline, resend, Want::Ack) {
             Some(Answer::Ack(a)) => {
@@ -607,9 +580,8 @@ impl Rig for SerialRig {
     }
 
     fn safe_stop(&mut self) {
-        let seq = self.next_seq();
         let tick = u32::try_from(self.tick_deadline.0).unwrap_or(u32::MAX);
-        self.send(seq, tick, Body::SafeStop);
+        self.request(tick, Body::SafeStop);
     }
 
     fn applied(&self) -> Option<f64> {
@@ -632,9 +604,8 @@ impl Rig for SerialRig {
 /// Ends the session: the rig goes to its safe state and takes a `Hello` at once.
 impl Drop for SerialRig {
     fn drop(&mut self) {
-        if self.session != 0 {
-            let seq = self.next_seq();
-            self.send(seq, 0, Body::Bye);
+        if self.pc.token() != 0 {
+            self.request(0, Body::Bye);
         }
     }
 }
