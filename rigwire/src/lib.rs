@@ -51,6 +51,12 @@
 //! every 0x00: a corrupted frame costs that frame (and, if its delimiter was hit, the next),
 //! never more, and the CRC keeps a corrupted one from being taken.
 //!
+//! Every frame is its packet plus 2 bytes (one COBS code byte, since no packet reaches 254
+//! bytes, and the delimiter): `Hello` 17, `Sample` 16, `Force` 18, `SafeStop` and `Bye` 16,
+//! `Reading` 45, `Ack` 21. At 1 kHz a tick's `Sample` and `Force` are 34 bytes and their
+//! `Reading` and `Ack` 66: at 8N1 (10 bits a byte) that is 340 kbit/s to the rig and 660 kbit/s
+//! back, so the line needs 1 Mbaud or more.
+//!
 //! # Sessions
 //!
 //! [`RigSession`] holds the rig's rules (its docs have them all): the token, the sequence
@@ -77,8 +83,12 @@
 //!     uart_write(&frame[..n]);
 //! }
 //!
-//! let rules = RigRules { max_ahead_ticks: 1000, idle_timeout_us: 1_000_000,
-//!                        actuator_min: -800, actuator_max: 800 };
+//! let rules = RigRules {
+//!     max_ahead_ticks: 1000,
+//!     idle_timeout_us: 1_000_000,
+//!     actuator_min: -800,
+//!     actuator_max: 800,
+//! };
 //! rules.check().expect("the rig's rules");
 //! let mut rig = RigSession::new(rules, 0x2f6b_91c3 /* e.g. from ADC noise */);
 //! let mut rx = Deframer::new();

@@ -459,6 +459,8 @@ mod tests {
             let (b, n) = bytes(&p);
             assert_eq!((n, p.body.kind().packet_len()), (len, len), "{p:?}");
             assert_eq!(Packet::decode(&b[..n]), Ok(p));
+            // On the line: one COBS code byte (a packet under 254 bytes) and the delimiter.
+            assert_eq!(p.encode_frame(&mut [0; MAX_FRAME]), len + 2, "{p:?}");
         }
         assert_eq!(MAX_PACKET, 43);
         // COBS adds one byte per 254 (here 1) to the longest packet, then the 0x00.

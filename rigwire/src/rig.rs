@@ -399,6 +399,8 @@ impl RigSession {
 
     /// The rig's own stop (an emergency stop, an amplifier fault, a shutdown): the actuator 0
     /// and the safe state, latched like a `SafeStop` (until a session after this one ended).
+    /// Call it again while its cause lasts (a pressed emergency stop), since a new session
+    /// clears the latch; report the cause in the `Reading`'s faults too.
     pub fn safe_stop(&mut self) {
         self.safe = true;
         self.actuator = 0;

@@ -653,3 +653,59 @@ fn a_pc_and_a_rig_talk_through_frames() {
         (49, 50, 9, 0)
     );
 }
+
+proptest::proptest! {
+    /// Whatever a PC sends, whenever: the session never panics, the actuator stays in its
+    /// range and is 0 in the safe state, and a live session has a token.
+    #[test]
+    fn any_packets_at_any_times_keep_the_rules(
+        steps in proptest::collection::vec(
+            (0u8..8, proptest::prelude::any::<u16>(), 0u32..3000, proptest::prelude::any::<i16>(),
+             0u8..3, proptest::prelude::any::<u32>()),
+            1..200,
+        ),
+    ) {
+        let mut rig = RigSession::new(RULES, 5);
+        let mut now = 0u32;
+        for (kind, seq, tick, a, token, dt) in steps {
+            let body = match kind {
+                0 => Body::Hello(a as u8 & 1),
+                1 => Body::Sample,
+                2 | 3 => Body::Force(a),
+                4 => Body::SafeStop,
+                5 => Body::Bye,
+                6 => Body::Ack(AckBody { ack: seq, verdict: Verdict::Applied, actuator: a }),
+                _ => Body::Reading(ReadingBody {
+                    ack: seq,
+                    rig_us: dt,
+                    valid: 0,
+                    faults: 0,
+                    counts: [0; 4],
+                    actuator: a,
+                    force_ack: 0,
+                    verdict: Verdict::Applied,
+                }),
+            };
+            // Mostly the right token, sometimes none or a wrong one.
+            let session = match token {
+                0 | 1 => rig.token(),
+                _ => rig.token().wrapping_add(1),
+            };
+            now = now.wrapping_add(dt % 2_000_000);
+            let p = Packet { seq, tick, session, body };
+            let action = rig.on_packet(&p, now);
+            rig.poll(now);
+            let act = rig.actuator();
+            proptest::prop_assert!((RULES.actuator_min..=RULES.actuator_max).contains(&act));
+            proptest::prop_assert!(!rig.safe() || act == 0);
+            proptest::prop_assert!(!rig.live() || rig.token() != 0);
+            if let Action::Force { actuator, .. } = action {
+                proptest::prop_assert_eq!(actuator, act);
+            }
+            let r = rig.reading(tick, now, 0xff, 0xff, [0; 4], act);
+            let mut buf = [0; rigwire::MAX_PACKET];
+            let n = r.encode(&mut buf);
+            proptest::prop_assert_eq!(Packet::decode(&buf[..n]), Ok(r));
+        }
+    }
+}
