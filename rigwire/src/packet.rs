@@ -4,16 +4,16 @@ use core::fmt;
 
 /// The protocol version in every packet.
 pub const VERSION: u8 = 3;
-/// Header length [bytes]: version, kind, seq, tick, session.
+/// Header length \[bytes\]: version, kind, seq, tick, session.
 pub const HEADER: usize = 10;
-/// CRC length [bytes].
+/// CRC length \[bytes\].
 pub const CRC: usize = 4;
 /// `Hello` flags bit 0: a lockstep session (the PC drives a model tick by tick and may fall
 /// silent for long, so the rig's silence watchdog is off).
 pub const LOCKSTEP: u8 = 1;
-/// The longest packet [bytes] (a `Reading`).
+/// The longest packet \[bytes\] (a `Reading`).
 pub const MAX_PACKET: usize = HEADER + READING_BODY + CRC;
-/// The longest frame on the line [bytes]: a `Reading` COBS-encoded, plus its 0x00 delimiter.
+/// The longest frame on the line \[bytes\]: a `Reading` COBS-encoded, plus its 0x00 delimiter.
 pub const MAX_FRAME: usize = cobs::max_encoding_length(MAX_PACKET) + 1;
 
 /// [`ReadingBody::valid`]: every channel's bit (bit i: `counts[i]` valid).
@@ -70,7 +70,7 @@ impl Kind {
         }
     }
 
-    /// The body length of this kind [bytes].
+    /// The body length of this kind \[bytes\].
     pub const fn body_len(self) -> usize {
         match self {
             Self::Sample | Self::SafeStop | Self::Bye => 0,
@@ -81,7 +81,7 @@ impl Kind {
         }
     }
 
-    /// The whole packet's length [bytes]: header, body and CRC.
+    /// The whole packet's length \[bytes\]: header, body and CRC.
     pub const fn packet_len(self) -> usize {
         HEADER + self.body_len() + CRC
     }
@@ -128,13 +128,13 @@ impl Verdict {
 pub struct ReadingBody {
     /// The `seq` of the request this answers (a `Hello` or a `Sample`).
     pub ack: u16,
-    /// The rig's own clock at the sample [us], wrapping.
+    /// The rig's own clock at the sample \[us\], wrapping.
     pub rig_us: u32,
     /// Bit i: `counts[i]` is valid ([`VALID_ALL`]); bits above 3 are malformed.
     pub valid: u8,
     /// The rig's faults ([`RIG_FAULTS`]); bit 0 ([`LINK_LOST`]) and bits above 4 are malformed.
     pub faults: u8,
-    /// Angle [counts], angle rate [counts/s], position [counts], position rate [counts/s], as
+    /// Angle \[counts\], angle rate \[counts/s\], position \[counts\], position rate \[counts/s\], as
     /// the rig's calibration defines a count.
     pub counts: [i32; 4],
     /// The actuator value in effect at the sample (a PWM duty or current setpoint count).

@@ -14,11 +14,11 @@ use crate::seq::SeqCheck;
 /// fail the check make no sense.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RigRules {
-    /// How far ahead of the rig's tick a `Sample` or `Force` may be [ticks], and how far from
+    /// How far ahead of the rig's tick a `Sample` or `Force` may be \[ticks\], and how far from
     /// 0 a `Hello`'s tick; typically 1 s of ticks (1000 at 1 kHz). 1 ..= 2^31 - 1.
     pub max_ahead_ticks: u32,
     /// A real-time session with no accepted packet for longer than this ends in the safe state
-    /// (the silence watchdog) [us]; typically 1_000_000. 1 ..= 2^31 - 1 (half the wrap of the
+    /// (the silence watchdog) \[us\]; typically 1_000_000. 1 ..= 2^31 - 1 (half the wrap of the
     /// microsecond clock, so that elapsed times compare wrap-safe).
     pub idle_timeout_us: u32,
     /// The lowest actuator value the rig applies (a `Force` below is clamped to it).
@@ -161,7 +161,7 @@ pub struct RigSession {
     seq: u16,
     /// The rig's tick: the last tick taken.
     tick: u32,
-    /// When the last packet was accepted [us].
+    /// When the last packet was accepted \[us\].
     heard_us: u32,
     /// The session went silent (the watchdog fired).
     idle: bool,
