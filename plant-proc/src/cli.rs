@@ -16,10 +16,15 @@ pub struct Args {
     /// The options of the run, shared with the controller (`link::child::ChildArgs`).
     #[command(flatten)]
     pub run: ChildArgs,
-    /// The rig: `sim` (the simulated cart-pole) or `udp://HOST:PORT[?reply_us=N&lost_after=N&patience_ms=N]`
-    /// (a rig's microcontroller, or rig-emulator; see docs/rig-contract.md).
+    /// The rig: `sim` (the simulated cart-pole), `udp://HOST:PORT[?reply_us=N&lost_after=N&patience_ms=N]`
+    /// or `serial:PATH[?baud=N&...]` (a rig's microcontroller, or rig-emulator; see
+    /// docs/rig-contract.md).
     #[arg(long, value_name = "RIG", default_value = "sim", value_parser = clap::value_parser!(RigSpec))]
     pub rig: RigSpec,
+    /// The rig's calibration (rig.toml) for a rig that reports counts (a serial one): what its
+    /// counts and its actuator's unit mean; see docs/rig-contract.md.
+    #[arg(long, value_name = "FILE")]
+    pub rig_calibration: Option<std::path::PathBuf>,
     /// Lockstep: how to wait for each command (spin, event, or spin ~50 us then block).
     #[arg(long, value_enum, default_value_t = Wait::Hybrid)]
     pub wait: Wait,
@@ -48,6 +53,7 @@ impl Args {
         Self {
             run,
             rig: RigSpec::Sim,
+            rig_calibration: None,
             wait: Wait::Hybrid,
             notify_measurements: true,
             expect_monitor: false,
@@ -74,6 +80,9 @@ impl Args {
         ]);
         if self.expect_monitor {
             args.push("--expect-monitor".to_owned());
+        }
+        if let Some(p) = &self.rig_calibration {
+            args.extend(["--rig-calibration".to_owned(), p.display().to_string()]);
         }
         args
     }

@@ -34,7 +34,8 @@ use common::sim::{PlantLoop, Timebase};
 use link::child::{self, Child, Inputs, Outcome, STARTUP_POLL, Stop};
 use link::protocol::{EndKind, PlantPorts, PlantStats};
 use link::{Clock, Link, LinkError, RunEventKind, Sender};
-use rig::{Pacing, RigSpec, UdpRig};
+use rig::calibration::Calibration;
+use rig::{Pacing, RigSpec};
 use runtime::{RtApplied, Shutdown, duration_ns, now_ns};
 use std::time::Duration;
 
@@ -43,9 +44,20 @@ use lockstep::End;
 use peers::Peers;
 use report::Progress;
 
+/// What the plant reads before it starts: the run's inputs, and the calibration of a rig that
+/// reports counts.
+#[derive(Debug)]
+pub struct PlantInputs {
+    /// The scenario and the service names.
+    pub run: Inputs,
+    /// `--rig-calibration`, read and checked.
+    pub calibration: Option<Calibration>,
+}
+
 /// Loads the scenario and checks the prefix (`link::child::ChildArgs::inputs`); a real rig
-/// must run guarded.
-pub fn inputs(args: &Args) -> Result<Inputs> {
+/// must run guarded; a rig that reports counts needs its calibration (and only such a rig
+/// takes one), whose end stops the scenario's track must lie within.
+pub fn inputs(args: &Args) -> Result<PlantInputs> {
     let inputs = args.run.inputs()?;
     if args.rig.is_hardware() && !inputs.scenario.safety.enabled {
         bail!(
@@ -54,12 +66,34 @@ pub fn inputs(args: &Args) -> Result<Inputs> {
             args.rig
         );
     }
-    Ok(inputs)
+    let calibration = match (&args.rig_calibration, args.rig.needs_calibration()) {
+        (Some(p), true) => Some(Calibration::load(p)?),
+        (None, false) => None,
+        (None, true) => bail!(
+            "--rig {}: a serial rig reports counts; give its calibration with \
+             --rig-calibration rig.toml (see docs/rig-contract.md)",
+            args.rig
+        ),
+        (Some(p), false) => bail!(
+            "--rig-calibration {}: the rig {} reports SI values; a calibration is for a rig \
+             that reports counts (serial:PATH)",
+            p.display(),
+            args.rig
+        ),
+    };
+    if let Some(c) = &calibration {
+        c.check_scenario(&inputs.scenario.safety)
+            .map_err(|e| anyhow::anyhow!("--rig-calibration: {e}"))?;
+    }
+    Ok(PlantInputs {
+        run: inputs,
+        calibration,
+    })
 }
 
 /// The plant's own part of its life cycle (`link::child::run`): its command line, its inputs
 /// and the run so far.
-struct Plant<'a>(&'a Args, &'a Inputs, Progress);
+struct Plant<'a>(&'a Args, &'a PlantInputs, Progress);
 
 impl Child for Plant<'_> {
     type Ports = PlantPorts;
@@ -67,19 +101,19 @@ impl Child for Plant<'_> {
     /// Connects to the rig and runs the `rig_session` around it.
     fn session(&mut self, ports: &mut PlantPorts, shutdown: &Shutdown) -> Result<EndKind> {
         let Plant(args, inputs, progress) = self;
-        let end = match args.rig {
+        let end = match &args.rig {
             RigSpec::Sim => {
-                let rig = SimRig::new(&inputs.scenario);
-                rig_session(args, inputs, ports, rig, shutdown, progress)
+                let rig = SimRig::new(&inputs.run.scenario);
+                rig_session(args, &inputs.run, ports, rig, shutdown, progress)
             }
-            RigSpec::Udp(cfg) => {
+            spec => {
                 let pacing = match args.run.clock {
                     Clock::Lockstep => Pacing::Lockstep,
                     Clock::Realtime => Pacing::Realtime,
                 };
-                UdpRig::connect(cfg, pacing)
+                spec.connect(pacing, inputs.calibration.as_ref())
                     .context("connecting to the rig")
-                    .and_then(|rig| rig_session(args, inputs, ports, rig, shutdown, progress))
+                    .and_then(|rig| rig_session(args, &inputs.run, ports, rig, shutdown, progress))
             }
         }?;
         Ok(match end {
@@ -91,7 +125,7 @@ impl Child for Plant<'_> {
 
     fn open(&self, link: &Link) -> Result<PlantPorts, LinkError> {
         let Plant(a, inputs, _) = self;
-        PlantPorts::open(link, &inputs.names, a.run.clock, a.wait, a.run.peer_timeout)
+        PlantPorts::open(link, &inputs.run.names, a.run.clock, a.wait, a.run.peer_timeout)
     }
 
     /// A send given up on a stop request (a dead monitor's full queue), or a controller that
@@ -111,7 +145,7 @@ impl Child for Plant<'_> {
         let (ticks, end) = (progress.ticks, outcome.end.unwrap_or(EndKind::Error));
         Stop {
             value: ticks,
-            t_ns: ticks.saturating_sub(1) * inputs.scenario.tick_ns(),
+            t_ns: ticks.saturating_sub(1) * inputs.run.scenario.tick_ns(),
             text: format!("plant stopped: {end:?} after {ticks} ticks").to_lowercase(),
         }
     }
@@ -146,7 +180,7 @@ impl Child for Plant<'_> {
 
 /// Runs the plant: applies the real-time settings, opens the ports, runs the session, then
 /// publishes `Stop` and writes the stats file, also after a failure (`link::child::run`).
-pub fn run(args: &Args, inputs: &Inputs, shutdown: &Shutdown) -> Result<()> {
+pub fn run(args: &Args, inputs: &PlantInputs, shutdown: &Shutdown) -> Result<()> {
     let plant = Plant(args, inputs, Progress::default());
     child::run(plant, &args.run.rt, args.run.stats_out.as_deref(), shutdown)
 }

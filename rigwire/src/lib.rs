@@ -55,7 +55,11 @@
 //! bytes, and the delimiter): `Hello` 17, `Sample` 16, `Force` 18, `SafeStop` and `Bye` 16,
 //! `Reading` 45, `Ack` 21. At 1 kHz a tick's `Sample` and `Force` are 34 bytes and their
 //! `Reading` and `Ack` 66: at 8N1 (10 bits a byte) that is 340 kbit/s to the rig and 660 kbit/s
-//! back, so the line needs 1 Mbaud or more.
+//! back. At 921 600 baud (92 160 bytes/s, 92.16 bytes a tick each way) the rig's side uses 72 %
+//! of the line and has a margin of 26 bytes a tick (28 %), the PC's side 37 %. The four frames
+//! of one tick, one after the other, take 1.09 ms there: a real-time PC cannot wait for a
+//! `Force`'s `Ack` within its tick, and takes it (or the next `Reading`'s `force_ack`) at the
+//! next one.
 //!
 //! # Sessions
 //!

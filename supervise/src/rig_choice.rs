@@ -4,12 +4,15 @@
 //! * `emulator`: the monitor starts `rig-emulator` on a free loopback port (its log in
 //!   `DIR/rig.log`, its counters in `DIR/rig.json`) and the plant drives it over UDP, so the
 //!   whole wire path runs on this machine;
-//! * `udp://HOST:PORT[?...]`: a rig (or an emulator someone else started) that is already
-//!   listening.
+//! * `serial-emulator`: the monitor starts `rig-emulator --serial` on a pseudo-terminal (921 600
+//!   baud emulated, with the run's calibration `DIR/rig.toml`) and the plant drives it as a serial
+//!   rig, counts and all;
+//! * `udp://HOST:PORT[?...]`, `serial:PATH[?...]`: a rig (or an emulator someone else started)
+//!   that is already listening.
 
 use anyhow::{Context, Result, bail};
 use core::fmt;
-use rig::{RigSpec, UdpConfig};
+use rig::{RigSpec, SerialConfig, UdpConfig};
 use runtime::ChildGuard;
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -17,24 +20,45 @@ use std::str::FromStr;
 use std::time::{Duration, Instant};
 
 /// The rig chosen on the command line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum RigChoice {
     /// A rig `plant-proc` can open by itself.
     Spec(RigSpec),
-    /// `rig-emulator`, started by the monitor on loopback.
-    Emulator,
+    /// `rig-emulator`, started by the monitor on loopback (UDP) or on a pty (serial).
+    Emulator(Line),
+}
+
+/// How the monitor's own emulator is reached.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Line {
+    /// UDP on loopback (`--rig emulator`).
+    Udp,
+    /// A serial line on a pseudo-terminal (`--rig serial-emulator`).
+    Serial,
+}
+
+impl RigChoice {
+    /// Whether the rig reports counts and needs its calibration (`rig.toml`).
+    pub fn needs_calibration(&self) -> bool {
+        match self {
+            Self::Spec(s) => s.needs_calibration(),
+            Self::Emulator(line) => *line == Line::Serial,
+        }
+    }
 }
 
 impl FromStr for RigChoice {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Self, String> {
-        if s == "emulator" {
-            return Ok(Self::Emulator);
+        match s {
+            "emulator" => return Ok(Self::Emulator(Line::Udp)),
+            "serial-emulator" => return Ok(Self::Emulator(Line::Serial)),
+            _ => {}
         }
         let spec = s
             .parse::<RigSpec>()
-            .map_err(|e| format!("{e}, or emulator"))?;
+            .map_err(|e| format!("{e}, or emulator, or serial-emulator"))?;
         if let RigSpec::Udp(cfg) = &spec {
             reachable(cfg.addr)?;
         }
@@ -65,7 +89,8 @@ impl fmt::Display for RigChoice {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Spec(s) => s.fmt(f),
-            Self::Emulator => f.write_str("emulator"),
+            Self::Emulator(Line::Udp) => f.write_str("emulator"),
+            Self::Emulator(Line::Serial) => f.write_str("serial-emulator"),
         }
     }
 }
@@ -74,15 +99,17 @@ impl fmt::Display for RigChoice {
 pub struct StartedEmulator {
     /// The child; stopped (SIGTERM, then SIGKILL) when dropped.
     pub child: ChildGuard,
-    /// `udp://127.0.0.1:PORT`.
+    /// `udp://127.0.0.1:PORT`, or `serial:/dev/pts/N`.
     pub spec: RigSpec,
 }
 
-/// Starts `bin` (rig-emulator) on the scenario at `scenario` with more options `args` (the
-/// real-time settings `monitor run` gives it, a test's rig rules), writing into `out`, and waits
-/// up to `timeout` for the address it listens on.
+/// Starts `bin` (rig-emulator) on `line` with the scenario at `scenario` and more options `args`
+/// (the real-time settings `monitor run` gives it, a test's rig rules; for a serial line, its
+/// `--calibration`), writing into `out`, and waits up to `timeout` for the address it listens
+/// on (a serial one: its pty's path).
 pub fn start_emulator(
     bin: &Path,
+    line: Line,
     scenario: &Path,
     out: &Path,
     timeout: Duration,
@@ -92,11 +119,12 @@ pub fn start_emulator(
     let log = out.join("rig.log");
     let mut cmd = Command::new(bin);
     std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
-    cmd.arg("--scenario")
-        .arg(scenario)
-        .arg("--listen")
-        .arg("127.0.0.1:0")
-        .arg("--stats-out")
+    cmd.arg("--scenario").arg(scenario);
+    match line {
+        Line::Udp => cmd.arg("--listen").arg("127.0.0.1:0"),
+        Line::Serial => cmd.arg("--serial"),
+    };
+    cmd.arg("--stats-out")
         .arg(out.join("rig.json"))
         .args(runtime::ParentArgs::this_process().to_args())
         .args(args)
@@ -113,13 +141,14 @@ pub fn start_emulator(
     let start = Instant::now();
     loop {
         let text = std::fs::read_to_string(&addr_file).unwrap_or_default();
-        if let Some(line) = text.lines().next().filter(|_| text.contains('\n')) {
-            let cfg = UdpConfig::parse(line.trim())
-                .map_err(|e| anyhow::anyhow!("rig-emulator printed '{line}': {e}"))?;
-            return Ok(StartedEmulator {
-                child,
-                spec: RigSpec::Udp(cfg),
-            });
+        if let Some(text_line) = text.lines().next().filter(|_| text.contains('\n')) {
+            let printed = text_line.trim();
+            let spec = match line {
+                Line::Udp => UdpConfig::parse(printed).map(RigSpec::Udp),
+                Line::Serial => SerialConfig::parse(printed).map(RigSpec::Serial),
+            }
+            .map_err(|e| anyhow::anyhow!("rig-emulator printed '{printed}': {e}"))?;
+            return Ok(StartedEmulator { child, spec });
         }
         if let Some(status) = child.try_wait()? {
             bail!(
@@ -143,7 +172,15 @@ mod tests {
 
     #[test]
     fn choices_parse() {
-        assert_eq!("emulator".parse(), Ok(RigChoice::Emulator));
+        assert_eq!("emulator".parse(), Ok(RigChoice::Emulator(Line::Udp)));
+        assert_eq!(
+            "serial-emulator".parse(),
+            Ok(RigChoice::Emulator(Line::Serial))
+        );
+        assert!(matches!(
+            "serial:/dev/ttyACM0".parse::<RigChoice>(),
+            Ok(RigChoice::Spec(RigSpec::Serial(_)))
+        ));
         assert_eq!("sim".parse(), Ok(RigChoice::Spec(RigSpec::Sim)));
         assert!(matches!(
             "udp://127.0.0.1:7".parse::<RigChoice>(),

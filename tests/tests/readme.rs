@@ -726,6 +726,7 @@ fn start_readme_emulator(
     std::fs::create_dir_all(&rig_dir).unwrap();
     supervise::rig_choice::start_emulator(
         &bin_dir().join("rig-emulator"),
+        supervise::rig_choice::Line::Udp,
         &scenario,
         &rig_dir,
         Duration::from_secs(60),

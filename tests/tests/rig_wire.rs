@@ -180,6 +180,7 @@ fn the_recording_shows_the_force_the_rig_applied_when_it_clamps_the_commands() {
     std::fs::write(&scenario, "base = { case = 1 }\n").unwrap();
     let started = supervise::rig_choice::start_emulator(
         &bin_dir().join("rig-emulator"),
+        supervise::rig_choice::Line::Udp,
         &scenario,
         out.path(),
         LIMIT,

@@ -51,9 +51,16 @@ pub struct RunArgs {
     #[arg(long, value_enum, default_value_t = Clock::Realtime)]
     pub clock: Clock,
     /// The rig: sim (simulated in plant-proc), emulator (start rig-emulator on loopback and
-    /// drive it over UDP), or udp://HOST:PORT (a rig or emulator already listening).
+    /// drive it over UDP), serial-emulator (start rig-emulator --serial on a pseudo-terminal and
+    /// drive it as a serial rig), udp://HOST:PORT or serial:PATH[?baud=N] (a rig or emulator
+    /// already listening).
     #[arg(long, value_name = "RIG", default_value = "sim", value_parser = clap::value_parser!(RigChoice))]
     pub rig: RigChoice,
+    /// The rig's calibration (rig.toml) for a rig that reports counts (serial:PATH; for
+    /// serial-emulator, the built-in one by default): copied into the output directory and
+    /// recorded with the run. See docs/rig-contract.md.
+    #[arg(long, value_name = "FILE")]
+    pub rig_calibration: Option<PathBuf>,
     /// Run length (e.g. 100s, 2m); defaults to the scenario's.
     #[arg(long, value_parser = humantime::parse_duration)]
     pub duration: Option<Duration>,

@@ -6,7 +6,7 @@ use super::feed::Feed;
 use super::finish::Ending;
 use super::params::ParamsPort;
 use super::plan::Plan;
-use crate::rig_choice::{RigChoice, StartedEmulator, start_emulator};
+use crate::rig_choice::{Line, RigChoice, StartedEmulator, start_emulator};
 use anyhow::{Context, Result, bail};
 use link::child::ChildArgs;
 use link::protocol::{MonitorPorts, read_stats};
@@ -47,33 +47,43 @@ impl Children {
         let mut controller = controller_proc::cli::Args::new(run(false));
         controller.wait = plan.wait;
         controller.anticipate = plan.anticipate;
-        let emulator = plan
-            .bins
-            .emulator
+        let calibration = plan
+            .calibration
             .as_ref()
-            .map(|bin| {
+            .map(|_| plan.out.join(super::prepare::RIG_CALIBRATION_FILE));
+        let emulator = match (&plan.bins.emulator, &plan.rig) {
+            (Some(bin), RigChoice::Emulator(line)) => {
                 // The emulator runs at the plant's priority, on any CPU.
                 let rt = RtArgs {
                     cpus: Vec::new(),
                     ..plan.rt.rt_args(true)
                 };
-                start_emulator(
+                let mut args = rt.to_args();
+                if let (Line::Serial, Some(c)) = (line, &calibration) {
+                    args.extend(["--calibration".to_owned(), c.display().to_string()]);
+                }
+                Some(start_emulator(
                     bin,
+                    *line,
                     scenario,
                     &plan.out,
                     plan.startup_timeout,
-                    &rt.to_args(),
-                )
-            })
-            .transpose()?;
+                    &args,
+                )?)
+            }
+            _ => None,
+        };
         let mut plant = plant_proc::cli::Args::new(run(true));
         plant.run.startup_timeout = plan.startup_timeout;
         plant.expect_monitor = true;
-        plant.rig = match (&emulator, plan.rig) {
-            (Some(e), _) => e.spec,
-            (None, RigChoice::Spec(spec)) => spec,
-            (None, RigChoice::Emulator) => bail!("--rig emulator: no rig-emulator binary found"),
+        plant.rig = match (&emulator, &plan.rig) {
+            (Some(e), _) => e.spec.clone(),
+            (None, RigChoice::Spec(spec)) => spec.clone(),
+            (None, RigChoice::Emulator(_)) => {
+                bail!("--rig {}: no rig-emulator binary found", plan.rig)
+            }
         };
+        plant.rig_calibration = calibration;
         if plan.clock == Clock::Lockstep && plan.wait == Wait::Spin {
             plant.wait = Wait::Spin;
         }

@@ -2,7 +2,8 @@
 //! ([`Plan::new`]): the later phases read the plan, not the options.
 
 use super::args::{RtPlan, RunArgs, build_scenario, check_options};
-use crate::rig_choice::RigChoice;
+use crate::rig_choice::{Line, RigChoice};
+use rig::calibration::Calibration;
 use anyhow::{Context, Result, bail};
 use common::scenario::Scenario;
 use link::{Clock, ServiceNames, Wait};
@@ -47,6 +48,10 @@ pub struct Plan {
     pub clock: Clock,
     /// The rig (`--rig`).
     pub rig: RigChoice,
+    /// The rig's calibration and its text (`--rig-calibration`, or the serial emulator's
+    /// built-in one), for a rig that reports counts; written to `rig.toml` in the output
+    /// directory.
+    pub calibration: Option<(Calibration, String)>,
     /// The output directory.
     pub out: PathBuf,
     /// Whether another run's files in it are removed (`--force`) instead of refused.
@@ -88,6 +93,7 @@ impl Plan {
         let scenario = build_scenario(a)?;
         check_options(a)?;
         let changes = super::params::plan_changes(&scenario, &a.set)?;
+        let calibration = calibration(a, &scenario)?;
         for off in scenario
             .safety
             .rules_off(scenario.steps(), scenario.tick_ns())
@@ -97,7 +103,7 @@ impl Plan {
         let bins = Bins {
             plant: bin_path(a.bin_dir.as_deref(), "plant-proc")?,
             controller: bin_path(a.bin_dir.as_deref(), "controller-proc")?,
-            emulator: (a.rig == RigChoice::Emulator)
+            emulator: matches!(a.rig, RigChoice::Emulator(_))
                 .then(|| bin_path(a.bin_dir.as_deref(), "rig-emulator"))
                 .transpose()?,
         };
@@ -106,7 +112,8 @@ impl Plan {
         Ok(Self {
             scenario,
             clock: a.clock,
-            rig: a.rig,
+            rig: a.rig.clone(),
+            calibration,
             out: a.out.clone(),
             force: a.force,
             names,
@@ -209,4 +216,43 @@ fn bin_path(dir: Option<&Path>, name: &str) -> Result<PathBuf> {
         )));
     }
     Ok(p)
+}
+
+/// The calibration of `--rig-calibration`, read and checked against the scenario, or the serial
+/// emulator's built-in one; none for a rig that reports SI values (given one, that is bad
+/// input, as a serial rig without one is).
+fn calibration(a: &RunArgs, scenario: &Scenario) -> Result<Option<(Calibration, String)>> {
+    let needs = a.rig.needs_calibration();
+    let found = match (&a.rig_calibration, needs) {
+        (Some(p), true) => {
+            let text = runtime::read_text(p, "calibration file", common::scenario::MAX_SCENARIO_BYTES)
+                .map_err(|e| BadInput(format!("--rig-calibration: {e}")))?;
+            let c = Calibration::from_toml_str(&text).map_err(|e| {
+                BadInput(format!("--rig-calibration: calibration file {}: {e}", p.display()))
+            })?;
+            (c, text)
+        }
+        (None, true) if a.rig == RigChoice::Emulator(Line::Serial) => {
+            let c = Calibration::default();
+            let text = c.to_toml_string();
+            (c, text)
+        }
+        (None, true) => bail!(BadInput(format!(
+            "--rig {}: a serial rig reports counts; give its calibration with \
+             --rig-calibration rig.toml (see docs/rig-contract.md)",
+            a.rig
+        ))),
+        (None, false) => return Ok(None),
+        (Some(p), false) => bail!(BadInput(format!(
+            "--rig-calibration {}: the rig {} reports SI values; a calibration is for a rig \
+             that reports counts (serial:PATH, serial-emulator)",
+            p.display(),
+            a.rig
+        ))),
+    };
+    found
+        .0
+        .check_scenario(&scenario.safety)
+        .map_err(|e| BadInput(format!("--rig-calibration: {e}")))?;
+    Ok(Some(found))
 }

@@ -59,6 +59,10 @@ pub(super) fn prepare(plan: &Plan) -> Result<Prepared> {
     let scenario_path = plan.out.join("scenario.toml");
     std::fs::write(&scenario_path, &scenario_toml)
         .with_context(|| format!("writing {}", scenario_path.display()))?;
+    if let Some((_, text)) = &plan.calibration {
+        let path = plan.out.join(RIG_CALIBRATION_FILE);
+        std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+    }
     let consumers = Consumers::new(plan, &scenario_toml, live)?;
     Ok(Prepared {
         machine,
@@ -73,8 +77,11 @@ pub(super) fn prepare(plan: &Plan) -> Result<Prepared> {
     })
 }
 
+/// The rig's calibration in the output directory, which the plant and the serial emulator read.
+pub const RIG_CALIBRATION_FILE: &str = "rig.toml";
+
 /// Every file `monitor run` writes into its output directory.
-pub const RUN_FILES: [&str; 12] = [
+pub const RUN_FILES: [&str; 13] = [
     "run.mcap",
     "timing.hlog",
     "report.json",
@@ -87,6 +94,7 @@ pub const RUN_FILES: [&str; 12] = [
     "rig.json",
     "rig.log",
     "rig.addr",
+    RIG_CALIBRATION_FILE,
 ];
 
 /// Looks at `dir`, touching nothing: refuses one holding another run's files (any of
