@@ -45,9 +45,12 @@ pub const BITS_PER_BYTE: u64 = 10;
 /// The frames of a read, on the line [bytes]: a `Sample` (16) and its `Reading` (45).
 pub const READ_FRAMES_BYTES: u64 = 16 + 45;
 /// The real-time reply timeout beyond the read's bytes on the line: the rig's work, the USB
-/// bridge's latency and this host's wake-up [us]. 150 us: a CDC device answers within one
-/// full-speed USB frame's microframe schedule on an idle bus; the emulator within tens of us.
-const REPLY_SLACK_US: u64 = 150;
+/// bridge's latency and both hosts' wake-ups [us]. 250 us: at 921 600 baud the read's bytes
+/// take 661 us, and the emulator on this 2-vCPU VM answered at p50 815 us and p99 1.8 ms with
+/// both cores busy (`monitor run --rig serial-emulator`, BENCHMARKS.md "The serial line"); 911
+/// us leaves the plant 89 us of a 1 kHz tick to publish the measurement and write the force.
+/// A faster line (`?baud=2000000`) shrinks it with the bytes' time.
+const REPLY_SLACK_US: u64 = 250;
 
 /// Where a serial rig is, how fast its line is and how patient its driver is.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -57,7 +60,7 @@ pub struct SerialConfig {
     /// The line's speed [baud].
     pub baud: u32,
     /// The waits (the real-time reply timeout defaults to the read's bytes on the line at this
-    /// baud rate plus 150 us: 812 us at 921 600 baud).
+    /// baud rate plus 250 us: 911 us at 921 600 baud).
     pub patience: Patience,
     /// The longest wait for the answer to the `Hello` that opens a session (2 s).
     pub connect_timeout: Duration,
@@ -621,8 +624,8 @@ mod tests {
     fn ports_and_options_parse_or_are_named() {
         let c = SerialConfig::parse("/dev/ttyACM0").unwrap();
         assert_eq!(c, SerialConfig::new("/dev/ttyACM0", DEFAULT_BAUD));
-        // 61 bytes at 921 600 baud are 661 us on the line, and 150 us of slack.
-        assert_eq!(c.patience.reply_timeout, Duration::from_micros(811));
+        // 61 bytes at 921 600 baud are 661 us on the line, and 250 us of slack.
+        assert_eq!(c.patience.reply_timeout, Duration::from_micros(911));
         let c = SerialConfig::parse("/dev/pts/3?baud=2000000&reply_us=400&lost_after=3").unwrap();
         assert_eq!((c.baud, c.patience.lost_after), (2_000_000, 3));
         assert_eq!(c.patience.reply_timeout, Duration::from_micros(400));
