@@ -120,6 +120,23 @@ pub struct ModelTruth {
     pub n2: f64,
 }
 
+/// The rig's own integers behind its SI [`Reading`], for a rig that reports counts (a
+/// microcontroller on a serial line): what the encoders and the actuator said before its
+/// calibration turned them into radians, metres and newtons, so a recording keeps them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RawReading {
+    /// Angle counts, angle rate [counts/s], position counts, position rate [counts/s]: the
+    /// integers behind `x1..x4`.
+    pub counts: [i32; 4],
+    /// Bit `i` set: `counts[i]` is valid (bits 4-7 are 0).
+    pub valid: u8,
+    /// The actuator value in effect (a PWM duty or a current setpoint count: the rig's unit, as
+    /// its calibration defines it).
+    pub actuator: i32,
+    /// The rig's own microsecond clock at the sample (wrapping u32, about 71.6 min a turn).
+    pub rig_us: u32,
+}
+
 /// Packets a wire driver refused, by reason. Each was counted and never applied.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Rejected {
@@ -261,6 +278,12 @@ pub trait Rig {
     fn round_trip(&self) -> Option<RoundTrip> {
         None
     }
+    /// The integers behind the last reading, for a rig that reports counts (called after
+    /// [`write`](Rig::write), so `actuator` is the value in effect from that write on as far as
+    /// the rig has said); a model or an SI rig returns `None`.
+    fn raw(&self) -> Option<RawReading> {
+        None
+    }
 }
 
 impl<R: Rig + ?Sized> Rig for Box<R> {
@@ -287,6 +310,9 @@ impl<R: Rig + ?Sized> Rig for Box<R> {
     }
     fn round_trip(&self) -> Option<RoundTrip> {
         (**self).round_trip()
+    }
+    fn raw(&self) -> Option<RawReading> {
+        (**self).raw()
     }
 }
 

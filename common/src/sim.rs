@@ -20,7 +20,7 @@ use crate::faults::{ALL_VALID, DelayLine, LatencyModel, Sensor};
 use crate::metrics::{PaperIndexValues, PaperIndexes, RunStatValues, RunStats};
 use crate::model::Plant;
 use crate::params::{ChangeQueue, ChangeRecord, Outcome, ParamChange, late};
-use crate::rig::{ModelTruth, Reading, Rig, SimRig};
+use crate::rig::{ModelTruth, RawReading, Reading, Rig, SimRig};
 use crate::safety::{Supervisor, Trip};
 use crate::scenario::Scenario;
 use serde::Serialize;
@@ -96,6 +96,11 @@ pub struct TickRecord {
     /// the force is zero and the rig in its safe stop, so the tick is no longer the
     /// controller's and the [`Scorer`] leaves it out.
     pub tripped: bool,
+    /// The rig's integers behind this tick's reading and the actuator value in effect from its
+    /// write on ([`Rig::raw`], asked after the write), for a rig that reports counts; `None`
+    /// for a model or an SI rig. A stalled tick writes nothing to the rig and repeats the last
+    /// one, as its truth does for a rig without a model.
+    pub raw: Option<RawReading>,
 }
 
 /// What the plant did across a stall ([`PlantLoop::stall`]).
@@ -161,6 +166,8 @@ pub struct PlantLoop<R: Rig = SimRig> {
     /// The force the rig reported applying from the last write on, if it said so
     /// ([`Rig::applied`]): what its amplifier holds across a stall.
     reported: Option<f64>,
+    /// The rig's counts after the last write ([`Rig::raw`]).
+    raw: Option<RawReading>,
     /// Ticks stalled since the last sensed measurement (declared by the next one).
     skipped: u64,
     /// Ticks stalled since the start ([`Measured::skipped_total`]).
@@ -220,6 +227,7 @@ impl<R: Rig> PlantLoop<R> {
             u: 0.0,
             written: 0.0,
             reported,
+            raw: None,
             skipped: 0,
             skipped_total: 0,
             missed: 0,
@@ -420,6 +428,7 @@ impl<R: Rig> PlantLoop<R> {
         self.rig.write(self.tick, u);
         self.written = u;
         self.reported = self.rig.applied();
+        self.raw = self.rig.raw();
         if self.supervisor.tripped() && !self.stopped {
             self.rig.safe_stop();
             self.stopped = true;
@@ -453,6 +462,7 @@ impl<R: Rig> PlantLoop<R> {
             missed_cycles: self.missed,
             stalled,
             tripped: self.supervisor.tripped(),
+            raw: self.raw,
         }
     }
 
@@ -1237,5 +1247,88 @@ mod tests {
                 records.push(plant.finish_tick());
             }
         }
+    }
+
+    /// A rig that reports counts: the model's readings, with the tick as every count, the force
+    /// written in centinewtons as its actuator value and the tick in ms as its clock.
+    struct Counting {
+        model: SimRig,
+        tick: u64,
+        actuator: i32,
+    }
+
+    impl Rig for Counting {
+        fn read(&mut self, tick: u64) -> Reading {
+            self.tick = tick;
+            self.model.read(tick)
+        }
+        fn write(&mut self, tick: u64, u: f64) {
+            self.actuator = (u * 100.0).round() as i32;
+            self.model.write(tick, u);
+        }
+        fn faults(&self) -> crate::rig::RigFaults {
+            self.model.faults()
+        }
+        fn safe_stop(&mut self) {
+            self.model.safe_stop();
+        }
+        fn raw(&self) -> Option<RawReading> {
+            let k = self.tick as i32;
+            Some(RawReading {
+                counts: [k, -k, 2 * k, 0],
+                valid: 0b0111,
+                actuator: self.actuator,
+                rig_us: (self.tick * 1000) as u32,
+            })
+        }
+    }
+
+    /// Each tick's record carries the counts the rig gave for that tick, with the actuator
+    /// value of that tick's write (asked after it); a stalled tick repeats the last counts; a
+    /// model gives none.
+    #[test]
+    fn a_counting_rigs_raw_reading_is_in_each_tick_record() {
+        let mut s = Scenario::paper(1, ControllerKind::Hrntsmc).unwrap();
+        s.initial_state = [0.0; 4];
+        let rig = Counting {
+            model: SimRig::new(&s),
+            tick: 0,
+            actuator: 0,
+        };
+        let mut plant = PlantLoop::with_rig(&s, rig, Timebase::Ticks);
+        for k in 0..5_i32 {
+            plant.sense();
+            while let Some(m) = plant.deliver() {
+                plant.submit(Command {
+                    answers: m.seq,
+                    u: 0.25,
+                    missed: false,
+                });
+            }
+            let rec = plant.finish_tick();
+            let raw = rec.raw.expect("a counting rig gives counts");
+            assert_eq!(raw.counts, [k, -k, 2 * k, 0]);
+            assert_eq!(raw.valid, 0b0111);
+            // 0.25 N * 100 = 25: each tick's command is due at once in lockstep.
+            assert_eq!(raw.actuator, 25);
+            assert_eq!(raw.rig_us, k as u32 * 1000);
+        }
+        let mut stalled = Vec::new();
+        plant
+            .stall(2, |r| {
+                stalled.push(*r);
+                Ok::<(), ()>(())
+            })
+            .unwrap();
+        assert_eq!(stalled.len(), 2);
+        assert!(
+            stalled
+                .iter()
+                .all(|r| r.raw.unwrap().counts == [4, -4, 8, 0])
+        );
+
+        let mut model = PlantLoop::new(&s);
+        model.sense();
+        assert_eq!(model.finish_tick().raw, None);
     }
 }

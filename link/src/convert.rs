@@ -26,6 +26,7 @@
 //! everywhere. The options per clock are in [`crate::protocol::Clock`].
 
 use common::control::Output;
+use common::rig::RawReading;
 use common::sim::{Command, Measured, TickRecord};
 
 use crate::msg::{ForceCommand, Measurement, NO_COMMAND, PlantTruth, Telemetry};
@@ -144,6 +145,7 @@ pub struct TruthTiming {
 impl PlantTruth {
     /// The truth of tick `r`, with its wall-clock timing.
     pub fn from_record(r: &TickRecord, timing: TruthTiming) -> Self {
+        let raw = r.raw.unwrap_or_default();
         Self {
             seq: r.tick,
             t_ns: r.t_ns,
@@ -157,7 +159,8 @@ impl PlantTruth {
                 } else {
                     0
                 })
-                | (if r.tripped { PlantTruth::TRIPPED } else { 0 }),
+                | (if r.tripped { PlantTruth::TRIPPED } else { 0 })
+                | (if r.raw.is_some() { PlantTruth::RAW } else { 0 }),
             n1: r.n1,
             n2: r.n2,
             u_applied: r.u_applied,
@@ -170,6 +173,11 @@ impl PlantTruth {
             compute_ns: timing.segments[1],
             delivery_ns: timing.segments[2],
             missed_by_cause: timing.missed_by_cause,
+            raw_counts: raw.counts,
+            raw_actuator: raw.actuator,
+            raw_rig_us: raw.rig_us,
+            raw_valid: u32::from(raw.valid),
+            _pad: 0,
         }
     }
 }
@@ -199,6 +207,13 @@ impl From<&PlantTruth> for TickRecord {
             missed_cycles: t.missed_cycles,
             stalled: t.stalled(),
             tripped: t.tripped(),
+            raw: t.has_raw().then_some(RawReading {
+                counts: t.raw_counts,
+                // Only bits 0-3 are ever set (one per count).
+                valid: (t.raw_valid & 0xff) as u8,
+                actuator: t.raw_actuator,
+                rig_us: t.raw_rig_us,
+            }),
         }
     }
 }
@@ -302,6 +317,7 @@ mod tests {
             missed_cycles: 3,
             stalled: false,
             tripped: false,
+            raw: None,
         };
         let timing = TruthTiming {
             stamp_ns: 11,
@@ -349,6 +365,27 @@ mod tests {
         );
         assert_eq!(unreported.flags, PlantTruth::FORCE_UNREPORTED);
         assert!(TickRecord::from(&unreported).u_unreported);
+        assert_eq!((t.raw_counts, t.raw_actuator, t.raw_valid), ([0; 4], 0, 0));
+        let raw = RawReading {
+            counts: [-123_456, 7, i32::MAX, i32::MIN],
+            valid: 0b1101,
+            actuator: -512,
+            rig_us: u32::MAX,
+        };
+        let counted = PlantTruth::from_record(
+            &TickRecord {
+                raw: Some(raw),
+                ..r
+            },
+            timing,
+        );
+        assert_eq!(counted.flags, PlantTruth::RAW);
+        assert_eq!(counted.raw_counts, raw.counts);
+        assert_eq!(
+            (counted.raw_actuator, counted.raw_rig_us, counted.raw_valid),
+            (-512, u32::MAX, 0b1101)
+        );
+        assert_eq!(TickRecord::from(&counted).raw, Some(raw));
     }
 
     fn recv_patiently(rx: &mut Rx<Measurement>) -> Option<Measurement> {

@@ -40,7 +40,7 @@ impl Sequenced for OtherVersionMeasurement {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; sound for this repr(C) POD.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("pendulum_hil::Measurement::v6")]
+#[type_name("pendulum_hil::Measurement::v7")]
 pub struct ImpostorMeasurement {
     /// As in `Measurement`.
     pub seq: u64,

@@ -1,12 +1,12 @@
 //! The payloads that cross process boundaries.
 //!
-//! Every payload is a `#[repr(C)]` plain-old-data struct (only `u32`, `u64`, `f64` and arrays of
-//! them, laid out without implicit padding) so it can live in iceoryx2 shared memory and be copied
+//! Every payload is a `#[repr(C)]` plain-old-data struct (only `u32`, `i32`, `u64`, `f64` and arrays
+//! of them, laid out without implicit padding) so it can live in iceoryx2 shared memory and be copied
 //! bit for bit. All times are `u64` nanoseconds: `t_ns` is *plant* time (simulation time of the
 //! sample), `*_stamp_ns` are the sender's or receiver's `CLOCK_MONOTONIC` readings.
 //!
 //! Each payload carries an iceoryx2 type name that embeds [`PAYLOAD_VERSION`]
-//! (e.g. `"pendulum_hil::Measurement::v6"`). iceoryx2 compares type name, size and alignment
+//! (e.g. `"pendulum_hil::Measurement::v7"`). iceoryx2 compares type name, size and alignment
 //! whenever a port opens an existing service, so a peer built with another layout or version is
 //! refused with [`LinkError::IncompatiblePayload`](crate::LinkError::IncompatiblePayload) instead
 //! of silently reading garbage.
@@ -17,7 +17,7 @@
 use core::fmt;
 
 /// Version of the payload layouts in this module; embedded in every payload's iceoryx2 type name.
-pub const PAYLOAD_VERSION: u32 = 6;
+pub const PAYLOAD_VERSION: u32 = 7;
 
 /// [`PlantTruth::command_seq`] value meaning "no command has been applied yet".
 pub const NO_COMMAND: u64 = u64::MAX;
@@ -52,7 +52,7 @@ use iceoryx2::prelude::ZeroCopySend;
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::Measurement::v6")]
+#[type_name("pendulum_hil::Measurement::v7")]
 pub struct Measurement {
     /// Sequence number of this measurement.
     pub seq: u64,
@@ -86,7 +86,7 @@ impl Measurement {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::PlantTruth::v6")]
+#[type_name("pendulum_hil::PlantTruth::v7")]
 pub struct PlantTruth {
     /// Sequence number (same as the measurement published on this tick).
     pub seq: u64,
@@ -101,7 +101,8 @@ pub struct PlantTruth {
     /// Bit `i` set = channel `sensed[i]` was valid.
     pub valid: u32,
     /// Bit flags: [`PlantTruth::STALLED`], [`PlantTruth::FORCE_UNREPORTED`],
-    /// [`PlantTruth::TRIPPED`]. Added in payload version 4 (it was padding).
+    /// [`PlantTruth::TRIPPED`], [`PlantTruth::RAW`]. Added in payload version 4 (it was
+    /// padding).
     pub flags: u32,
     /// True matched disturbance.
     pub n1: f64,
@@ -137,6 +138,21 @@ pub struct PlantTruth {
     /// a miss is counted once its answer came (or a later one): their sum trails
     /// `missed_cycles` by the misses still waiting. Real time only: all 0 in lockstep.
     pub missed_by_cause: [u64; 5],
+    /// With [`PlantTruth::RAW`], the rig's own integers behind `x` (`common::rig::RawReading`):
+    /// angle counts, angle rate [counts/s], position counts, position rate [counts/s]; all 0
+    /// without. Added in payload version 7, as the four after it.
+    pub raw_counts: [i32; 4],
+    /// The rig's actuator value in effect from this tick's write on (a PWM duty or current
+    /// setpoint count, in the unit of the rig's calibration, `rig.toml`); 0 without `RAW`.
+    pub raw_actuator: i32,
+    /// The rig's own microsecond clock at the sample (wrapping); 0 without `RAW`.
+    pub raw_rig_us: u32,
+    /// Bit `i` set = `raw_counts[i]` was valid; 0 without `RAW`.
+    pub raw_valid: u32,
+    /// Explicit padding, always 0.
+    // `_pad` is the agreed field name; it is public so other crates can use struct literals.
+    #[allow(clippy::pub_underscore_fields)]
+    pub _pad: u32,
 }
 
 impl Default for PlantTruth {
@@ -162,6 +178,11 @@ impl Default for PlantTruth {
             compute_ns: 0,
             delivery_ns: 0,
             missed_by_cause: [0; 5],
+            raw_counts: [0; 4],
+            raw_actuator: 0,
+            raw_rig_us: 0,
+            raw_valid: 0,
+            _pad: 0,
         }
     }
 }
@@ -180,9 +201,18 @@ impl PlantTruth {
     /// flag bit, not a layout change (a recording from before it has the trip only as an event).
     pub const TRIPPED: u32 = 4;
 
+    /// The rig reported counts at this tick (`common::rig::Rig::raw`, a rig on a serial line):
+    /// `raw_counts`, `raw_actuator`, `raw_rig_us` and `raw_valid` hold them. Payload version 7.
+    pub const RAW: u32 = 8;
+
     /// Whether the supervisor had tripped by this tick.
     pub fn tripped(&self) -> bool {
         self.flags & Self::TRIPPED != 0
+    }
+
+    /// Whether the rig's counts are in the `raw_*` fields.
+    pub fn has_raw(&self) -> bool {
+        self.flags & Self::RAW != 0
     }
 
     /// Whether this tick was one of a stall.
@@ -200,7 +230,7 @@ impl PlantTruth {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::ForceCommand::v6")]
+#[type_name("pendulum_hil::ForceCommand::v7")]
 pub struct ForceCommand {
     /// Sequence number of this command.
     pub seq: u64,
@@ -234,7 +264,7 @@ impl ForceCommand {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::Telemetry::v6")]
+#[type_name("pendulum_hil::Telemetry::v7")]
 pub struct Telemetry {
     /// Sequence number (same as the command of this step).
     pub seq: u64,
@@ -283,7 +313,7 @@ pub struct Telemetry {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::RunEvent::v6")]
+#[type_name("pendulum_hil::RunEvent::v7")]
 pub struct RunEvent {
     /// Sequence number of this event.
     pub seq: u64,
@@ -308,7 +338,7 @@ pub struct RunEvent {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::ParamChange::v6")]
+#[type_name("pendulum_hil::ParamChange::v7")]
 pub struct ParamChange {
     /// Sequence number of this change (per publisher).
     pub seq: u64,
@@ -367,7 +397,7 @@ impl fmt::Debug for ParamChange {
 // Layout is part of the wire contract: these fail to compile if a field change alters it.
 const _: () = {
     assert!(size_of::<Measurement>() == 72);
-    assert!(size_of::<PlantTruth>() == 224);
+    assert!(size_of::<PlantTruth>() == 256);
     assert!(size_of::<ForceCommand>() == 64);
     assert!(size_of::<Telemetry>() == 160);
     assert!(size_of::<RunEvent>() == 136);
@@ -615,13 +645,13 @@ macro_rules! batch {
 
 batch! {
     /// A batch of [`Measurement`]s, plant → monitor (lockstep).
-    MeasurementBatch, Measurement, "pendulum_hil::MeasurementBatch::v6";
+    MeasurementBatch, Measurement, "pendulum_hil::MeasurementBatch::v7";
     /// A batch of [`PlantTruth`], plant → monitor (lockstep).
-    TruthBatch, PlantTruth, "pendulum_hil::TruthBatch::v6";
+    TruthBatch, PlantTruth, "pendulum_hil::TruthBatch::v7";
     /// A batch of [`ForceCommand`]s, controller → monitor (lockstep).
-    CommandBatch, ForceCommand, "pendulum_hil::CommandBatch::v6";
+    CommandBatch, ForceCommand, "pendulum_hil::CommandBatch::v7";
     /// A batch of [`Telemetry`], controller → monitor (lockstep).
-    TelemetryBatch, Telemetry, "pendulum_hil::TelemetryBatch::v6";
+    TelemetryBatch, Telemetry, "pendulum_hil::TelemetryBatch::v7";
 }
 
 impl Sequenced for Measurement {

@@ -72,7 +72,7 @@ fn every_payload_type_round_trips_unchanged() {
         x: [1.0, 2.0, 3.0, 4.0],
         sensed: [1.1, 2.1, 3.1, 4.1],
         valid: 0xf,
-        flags: 0,
+        flags: PlantTruth::RAW,
         n1: 0.5,
         n2: -0.5,
         u_applied: 7.25,
@@ -85,6 +85,11 @@ fn every_payload_type_round_trips_unchanged() {
         compute_ns: 15,
         delivery_ns: 16,
         missed_by_cause: [1, 0, 2, 0, 0],
+        raw_counts: [-1, 2, -3, 4],
+        raw_actuator: -5,
+        raw_rig_us: 6,
+        raw_valid: 0xf,
+        _pad: 0,
     };
     round_trip(&link, n.truth(), &[truth, PlantTruth { seq: 1, ..truth }]);
 

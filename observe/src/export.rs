@@ -178,6 +178,7 @@ fn write_row(
         // Writing to a Vec cannot fail.
         let _ = match v {
             Value::U64(n) => write!(cell, "{n}"),
+            Value::I64(n) => write!(cell, "{n}"),
             Value::F64(x) => write!(cell, "{x:?}"),
             Value::Str(s) => cell.write_all(s.as_bytes()),
         };
@@ -203,11 +204,12 @@ fn write_row(
 mod tests {
     use super::*;
     use link::protocol::Sender;
-    use link::{ForceCommand, RunEventKind, Telemetry};
+    use link::{ForceCommand, PlantTruth, RunEventKind, Telemetry};
     use record::{Recorder, RunMetadata, WhenFull};
 
-    /// Exports a recording of one command, one telemetry sample, a trip event of the plant and
-    /// an event of a kind and sender this build does not know; returns each CSV's rows.
+    /// Exports a recording of one command, one telemetry sample, one truth with a rig's counts,
+    /// a trip event of the plant and an event of a kind and sender this build does not know;
+    /// returns each CSV's rows.
     fn exported(name: &str) -> Vec<(Topic, Vec<csv::StringRecord>)> {
         let dir =
             std::env::temp_dir().join(format!("monitor-export-{name}-{}", std::process::id()));
@@ -236,6 +238,16 @@ mod tests {
         trip.code = Sender::Plant.code();
         trip.value = 4099;
         assert!(rec.push(Record::Event(trip, 12)));
+        let truth = PlantTruth {
+            seq: 3,
+            flags: PlantTruth::RAW,
+            raw_counts: [-2048, 512, 77, -9],
+            raw_actuator: -1200,
+            raw_rig_us: 4_000_000_123,
+            raw_valid: 0b0111,
+            ..PlantTruth::default()
+        };
+        assert!(rec.push(Record::Truth(truth, 14)));
         let mut unknown = RunEvent::new(RunEventKind::Fault, "from a later build");
         unknown.kind = 42;
         unknown.code = 9;
@@ -321,5 +333,27 @@ mod tests {
         );
         // Unknown to this build: named as the report names them, by number.
         assert_eq!(&row(2)[4..10], ["kind 42", "42", "code 9", "9", "0", ""]);
+    }
+
+    #[test]
+    fn a_truths_raw_counts_are_signed_columns_of_truth_csv() {
+        let files = exported("raw");
+        let (_, truth) = &files[Topic::Truth.index()];
+        let header: Vec<&str> = truth[0].iter().collect();
+        let row: Vec<&str> = truth[1].iter().collect();
+        let at = |name: &str| {
+            let i = header.iter().position(|h| *h == name);
+            row[i.unwrap_or_else(|| panic!("no column {name} in {header:?}"))]
+        };
+        assert_eq!(at("flags"), "8");
+        assert_eq!(at("raw_counts[0] [counts]"), "-2048");
+        assert_eq!(at("raw_counts[1] [counts/s]"), "512");
+        assert_eq!(at("raw_counts[2] [counts]"), "77");
+        assert_eq!(at("raw_counts[3] [counts/s]"), "-9");
+        assert_eq!(at("raw_actuator"), "-1200");
+        assert_eq!(at("raw_rig_us [us]"), "4000000123");
+        assert_eq!(at("raw_valid"), "7");
+        // The counts close the row: the padding after them is left out.
+        assert_eq!(header.last(), Some(&"raw_valid"));
     }
 }

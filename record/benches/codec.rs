@@ -75,6 +75,11 @@ struct TruthWire {
     compute_ns: u64,
     delivery_ns: u64,
     missed_by_cause: [u64; 5],
+    raw_counts: [i32; 4],
+    raw_actuator: i32,
+    raw_rig_us: u32,
+    raw_valid: u32,
+    pad2: u32,
 }
 
 impl From<&PlantTruth> for TruthWire {
@@ -99,6 +104,11 @@ impl From<&PlantTruth> for TruthWire {
             compute_ns: t.compute_ns,
             delivery_ns: t.delivery_ns,
             missed_by_cause: t.missed_by_cause,
+            raw_counts: t.raw_counts,
+            raw_actuator: t.raw_actuator,
+            raw_rig_us: t.raw_rig_us,
+            raw_valid: t.raw_valid,
+            pad2: t._pad,
         }
     }
 }
@@ -125,6 +135,11 @@ impl From<TruthWire> for PlantTruth {
             compute_ns: t.compute_ns,
             delivery_ns: t.delivery_ns,
             missed_by_cause: t.missed_by_cause,
+            raw_counts: t.raw_counts,
+            raw_actuator: t.raw_actuator,
+            raw_rig_us: t.raw_rig_us,
+            raw_valid: t.raw_valid,
+            _pad: t.pad2,
         }
     }
 }

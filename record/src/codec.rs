@@ -91,6 +91,8 @@ impl Column {
 pub enum Value<'a> {
     /// An unsigned integer.
     U64(u64),
+    /// A signed integer (a rig's counts).
+    I64(i64),
     /// A float.
     F64(f64),
     /// Text.
@@ -183,6 +185,7 @@ macro_rules! cdr_prims {
 cdr_prims! {
     u8 => "uint8", |v| Value::U64(u64::from(v));
     u32 => "uint32", |v| Value::U64(u64::from(v));
+    i32 => "int32", |v| Value::I64(i64::from(v));
     u64 => "uint64", Value::U64;
     f64 => "float64", Value::F64;
 }
@@ -476,7 +479,7 @@ cdr_messages! {
         x: "rad, rad/s, m, m/s" "true state x1..x4",
         sensed: "rad, rad/s, m, m/s" "the perturbed values published (before latency)",
         valid: "" "bit i set: sensed[i] was valid",
-        flags: "" "bit 0 (STALLED): a tick of a plant stall, not sensed; bit 1 (FORCE_UNREPORTED): the rig did not report the force it applied, u_applied is the force written; bit 2 (TRIPPED): the safety supervisor had tripped by this tick, the force is zero, the indexes leave it out; was pad before v4",
+        flags: "" "bit 0 (STALLED): a tick of a plant stall, not sensed; bit 1 (FORCE_UNREPORTED): the rig did not report the force it applied, u_applied is the force written; bit 2 (TRIPPED): the safety supervisor had tripped by this tick, the force is zero, the indexes leave it out; bit 3 (RAW): the rig reported counts, raw_* hold them (v7); was pad before v4",
         n1: "rad/s^2" "true matched disturbance (acts on x2)",
         n2: "m/s^2" "true unmatched disturbance (acts on x4)",
         u_applied: "N" "force applied from this tick to the next, as the rig reported it",
@@ -489,6 +492,11 @@ cdr_messages! {
         compute_ns: "ns" "that command's controller took the measurement -> command published; 0 when no fresh command",
         delivery_ns: "ns" "that command's publish -> the plant took it; 0 when no fresh command",
         missed_by_cause: "" "missed cycles attributed so far: late release, wake, compute, delivery, unanswered; 0 in lockstep",
+        raw_counts: "counts, counts/s, counts, counts/s" "with flag RAW: the rig's integers behind x: angle, angle rate, position, position rate (its calibration, rig.toml, gives their units); 0 without; new in v7",
+        raw_actuator: "" "with flag RAW: the rig's actuator value in effect from this tick's write on (PWM duty or current setpoint count, as rig.toml defines); new in v7",
+        raw_rig_us: "us" "with flag RAW: the rig's own microsecond clock at the sample (wrapping u32); new in v7",
+        raw_valid: "" "with flag RAW: bit i set: raw_counts[i] was valid; new in v7",
+        _pad: "" "always 0",
     }
     ForceCommand => "pendulum_hil/msg/ForceCommand", "a force command, controller -> plant" {
         seq: "" "sequence number of this command",
@@ -677,7 +685,7 @@ pub fn schema_fields(text: &str) -> Vec<String> {
 mod tests {
     use super::*;
     use crate::Topic;
-    use crate::test_data::{command, event, legacy_event_bytes, records};
+    use crate::test_data::{command, event, legacy_event_bytes, records, truth};
 
     #[test]
     fn schema_text_lists_fields_in_wire_order_with_units() {
@@ -903,6 +911,74 @@ mod tests {
                 .any(|c| c.header() == "u_applied [N]")
         );
         assert_eq!(RunEvent::columns().last().unwrap().name, "text");
+    }
+
+    #[test]
+    fn a_truth_with_raw_counts_round_trips_with_signed_columns() {
+        // test_data's odd ticks carry counts: tick 1's are [-4097, 17, i32::MIN + 1, i32::MAX - 1].
+        let t = truth(1);
+        assert!(t.has_raw() && !truth(2).has_raw());
+        let b = encode(&t);
+        let back: PlantTruth = decode(&b).unwrap();
+        // Bit for bit (its `sensed` holds a NaN, so not by `==` on the struct).
+        assert_eq!(encode(&back), b);
+        assert_eq!(
+            (back.flags, back.raw_counts, back.raw_actuator),
+            (t.flags, t.raw_counts, t.raw_actuator)
+        );
+        assert_eq!(
+            (back.raw_rig_us, back.raw_valid),
+            (t.raw_rig_us, t.raw_valid)
+        );
+        // The counts are signed on the wire: `int32[4]` in the schema, the last 20 bytes of the
+        // body before the padding (4 + 16 + 4 + 4 + 4 = 32 bytes from the end, header excluded).
+        let fields = schema_fields(&PlantTruth::schema_text());
+        assert_eq!(
+            &fields[fields.len() - 5..],
+            [
+                "int32[4] raw_counts",
+                "int32 raw_actuator",
+                "uint32 raw_rig_us",
+                "uint32 raw_valid",
+                "uint32 pad"
+            ]
+        );
+        let at = b.len() - 32;
+        assert_eq!(b[at..at + 4], (-4097_i32).to_le_bytes());
+        assert_eq!(b[at + 8..at + 12], (i32::MIN + 1).to_le_bytes());
+        assert_eq!(b[at + 16..at + 20], (-301_i32).to_le_bytes());
+        // One column per value, with the counts' units, and the values as signed integers.
+        let headers: Vec<String> = PlantTruth::columns().iter().map(Column::header).collect();
+        assert_eq!(
+            &headers[headers.len() - 8..],
+            [
+                "raw_counts[0] [counts]",
+                "raw_counts[1] [counts/s]",
+                "raw_counts[2] [counts]",
+                "raw_counts[3] [counts/s]",
+                "raw_actuator",
+                "raw_rig_us [us]",
+                "raw_valid",
+                "pad"
+            ]
+        );
+        let mut values = Vec::new();
+        t.visit(&mut |v| values.push(format!("{v:?}")));
+        assert_eq!(values.len(), headers.len());
+        assert_eq!(
+            &values[values.len() - 8..],
+            [
+                "I64(-4097)".to_owned(),
+                "I64(17)".to_owned(),
+                format!("I64({})", i64::from(i32::MIN) + 1),
+                format!("I64({})", i64::from(i32::MAX) - 1),
+                "I64(-301)".to_owned(),
+                // (2^32 - 1 - 1000) + 1000 = 2^32 - 1.
+                format!("U64({})", u32::MAX),
+                "U64(11)".to_owned(),
+                "U64(0)".to_owned(),
+            ]
+        );
     }
 
     #[test]

@@ -66,6 +66,9 @@ pub(crate) fn measurement(i: u64) -> Measurement {
 }
 
 pub(crate) fn truth(i: u64) -> PlantTruth {
+    // Every other tick as from a rig that reports counts: signed, one of them invalid.
+    let raw = i % 2 == 1;
+    let k = i as i32;
     PlantTruth {
         seq: i,
         t_ns: i * 1_000_000,
@@ -73,7 +76,7 @@ pub(crate) fn truth(i: u64) -> PlantTruth {
         x: [odd(i, 4), odd(i, 5), odd(i, 6), odd(i, 7)],
         sensed: [odd(i, 8), odd(i, 9), odd(i, 10), odd(i, 11)],
         valid: 0b1111,
-        flags: 0,
+        flags: if raw { PlantTruth::RAW } else { 0 },
         n1: odd(i, 12),
         n2: odd(i, 13),
         u_applied: odd(i, 14),
@@ -86,6 +89,19 @@ pub(crate) fn truth(i: u64) -> PlantTruth {
         compute_ns: 20_000 + i,
         delivery_ns: 800_000 + i,
         missed_by_cause: [i / 400, i / 300, 0, i / 500, i / 1000],
+        raw_counts: if raw {
+            [-4096 - k, 17 * k, i32::MIN + k, i32::MAX - k]
+        } else {
+            [0; 4]
+        },
+        raw_actuator: if raw { -300 - k } else { 0 },
+        raw_rig_us: if raw {
+            (u32::MAX - 1000).wrapping_add((i as u32).wrapping_mul(1000))
+        } else {
+            0
+        },
+        raw_valid: if raw { 0b1011 } else { 0 },
+        _pad: 0,
     }
 }
 
