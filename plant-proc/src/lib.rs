@@ -125,7 +125,13 @@ impl Child for Plant<'_> {
 
     fn open(&self, link: &Link) -> Result<PlantPorts, LinkError> {
         let Plant(a, inputs, _) = self;
-        PlantPorts::open(link, &inputs.run.names, a.run.clock, a.wait, a.run.peer_timeout)
+        PlantPorts::open(
+            link,
+            &inputs.run.names,
+            a.run.clock,
+            a.wait,
+            a.run.peer_timeout,
+        )
     }
 
     /// A send given up on a stop request (a dead monitor's full queue), or a controller that

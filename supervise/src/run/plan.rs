@@ -3,12 +3,12 @@
 
 use super::args::{RtPlan, RunArgs, build_scenario, check_options};
 use crate::rig_choice::{Line, RigChoice};
-use rig::calibration::Calibration;
 use anyhow::{Context, Result, bail};
 use common::scenario::Scenario;
 use link::{Clock, ServiceNames, Wait};
 use observe::BadInput;
 use record::{COMPRESSION_KEY, Chunks, RECORD_MODE_KEY, RecordMode, RunMetadata, WhenFull};
+use rig::calibration::Calibration;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -225,10 +225,14 @@ fn calibration(a: &RunArgs, scenario: &Scenario) -> Result<Option<(Calibration, 
     let needs = a.rig.needs_calibration();
     let found = match (&a.rig_calibration, needs) {
         (Some(p), true) => {
-            let text = runtime::read_text(p, "calibration file", common::scenario::MAX_SCENARIO_BYTES)
-                .map_err(|e| BadInput(format!("--rig-calibration: {e}")))?;
+            let text =
+                runtime::read_text(p, "calibration file", common::scenario::MAX_SCENARIO_BYTES)
+                    .map_err(|e| BadInput(format!("--rig-calibration: {e}")))?;
             let c = Calibration::from_toml_str(&text).map_err(|e| {
-                BadInput(format!("--rig-calibration: calibration file {}: {e}", p.display()))
+                BadInput(format!(
+                    "--rig-calibration: calibration file {}: {e}",
+                    p.display()
+                ))
             })?;
             (c, text)
         }
