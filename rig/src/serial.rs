@@ -10,11 +10,16 @@
 //! [`Calibration`] turns into the SI state of the contract; [`write`](Rig::write) turns the force
 //! into the actuator's unit (within its saturation and the rig's own limit, a cut counted as
 //! `clamped`; a force of no finite value is refused here, never sent, and the force in effect
-//! held) and sends it as a `Force`. Lockstep waits for its `Ack`. In real time the read and the
-//! write of a tick share one reply timeout, and at 921 600 baud the four frames of a tick (77
-//! bytes, 0.84 ms one after the other) do not fit in it: the `Ack` then comes during the next
-//! tick's read, where it is taken (not a rejection) and its verdict counted, and the tick's write
-//! is `unconfirmed` (the recording flags its force as the one written). A frame that does not
+//! held) and sends it as a `Force`; lockstep waits for its `Ack`. In real time a read asked for
+//! at its tick's release would spend 662 us of the 1 ms tick on the line at 921 600 baud (a
+//! `Sample` there, a `Reading` back), so the write sends a `Step` instead: the force, and the
+//! request for the next tick's reading, which the rig samples when the `Step` arrives (before
+//! that tick's release, by the rest of this tick; its `rig_us` stamps when) and sends back while
+//! this tick ends. The next read then only waits for what is already on its way (at most the
+//! reply timeout); its `Reading` also confirms the force (`force_ack` and its verdict, counted
+//! then), so a real-time write is `unconfirmed` in its own tick (the recording shows the force
+//! written, flagged). The first read of a session, and one after a write that did not go, ask
+//! with a `Sample`. A frame that does not
 //! decode (a flipped bit, a lost byte, noise) is counted in `rejected` (`framing`, or the
 //! packet's own reason) and never applied; the framing resynchronises at the next delimiter.
 //! `lost_after` missing readings in a row are [`RigFaults::LINK_LOST`]. Dropping the driver ends
@@ -35,7 +40,7 @@ use runtime::{duration_ns, now_ns};
 use serialport::{SerialPort as _, TTYPort};
 
 use crate::calibration::Calibration;
-use crate::driver::{Pacing, Patience, RETRANSMIT_NS, RoundTrips, pause, query_options};
+use crate::driver::{Pacing, Patience, RETRANSMIT_NS, RoundTrips, query_options};
 
 /// The line's default speed [baud]: the fastest rate every common USB-serial bridge (FTDI,
 /// CP210x, CH340) and a microcontroller's UART at 72-180 MHz hit within 2 %.
@@ -210,8 +215,11 @@ pub struct SerialRig {
     applied: Option<f64>,
     /// The `seq` of the last `Force` whose answer has not come yet.
     pending_force: Option<u16>,
-    /// Real time: the tick last read and the end of its waits [ns].
-    tick_deadline: (u64, u64),
+    /// The tick last read.
+    last_tick: u64,
+    /// Real time: the tick whose reading the last `Step` asked for, that request's `seq` and
+    /// when it was sent [ns].
+    asked: Option<(u64, u16, u64)>,
     rig_faults: RigFaults,
     misses: u32,
     lost: bool,
@@ -257,7 +265,8 @@ impl SerialRig {
             raw: None,
             applied: None,
             pending_force: None,
-            tick_deadline: (u64::MAX, 0),
+            last_tick: 0,
+            asked: None,
             rig_faults: RigFaults::NONE,
             misses: 0,
             lost: false,
@@ -400,8 +409,7 @@ impl SerialRig {
         resend: Resend,
         want: Want,
     ) -> Option<Answer> {
-        let start = now_ns();
-        let mut next_resend = start + RETRANSMIT_NS;
+        let mut next_resend = now_ns() + RETRANSMIT_NS;
         loop {
             while let Some(b) = self.next_byte() {
                 if let Some(frame) = self.deframer.push(b)
@@ -425,8 +433,26 @@ impl SerialRig {
                 self.stats.retransmits += u64::from(!matches!(resend, Resend::No));
                 next_resend = now + RETRANSMIT_NS;
             }
-            pause(start, now, deadline_ns);
+            // Sleep in the kernel until the line has a byte or the wait is over: the answer is
+            // taken the moment it arrives, and the wait costs no CPU.
+            let until = deadline_ns.min(if matches!(resend, Resend::No) {
+                u64::MAX
+            } else {
+                next_resend
+            });
+            self.fill(Duration::from_nanos(until.saturating_sub(now)));
         }
+    }
+
+    /// Reads what the line has into the receive buffer (which must be empty), waiting at most
+    /// `wait` for the first byte.
+    fn fill(&mut self, wait: Duration) {
+        if self.rx_at < self.rx_len || self.port.set_timeout(wait).is_err() {
+            return;
+        }
+        self.rx_at = 0;
+        self.rx_len = self.port.read(&mut self.rx).unwrap_or_default();
+        let _ = self.port.set_timeout(Duration::ZERO);
     }
 
     fn take(&mut self, r: &ReadingBody) {
@@ -499,9 +525,13 @@ impl Rig for SerialRig {
             self.stats.refused.out_of_window += 1;
             return self.missing();
         };
-        let sent = now_ns();
-        let seq = self.request(wire_tick, Body::Sample);
-        self.tick_deadline = (tick, sent + duration_ns(self.cfg.patience.reply_timeout));
+        // A real-time tick's reading was asked for with the last tick's force (a `Step`);
+        // otherwise (the first tick, lockstep, after a write that did not go) by a `Sample` now.
+        let (seq, sent) = match self.asked.take() {
+            Some((t, seq, sent)) if t == tick && self.pacing == Pacing::Realtime => (seq, sent),
+            _ => (self.request(wire_tick, Body::Sample), now_ns()),
+        };
+        self.last_tick = tick;
         let (wait, resend) = match self.pacing {
             Pacing::Lockstep if !self.lost => (
                 self.cfg.patience.patience,
@@ -509,9 +539,15 @@ impl Rig for SerialRig {
             ),
             _ => (self.cfg.patience.reply_timeout, Resend::No),
         };
+        // Real time waits the reply timeout from now, the tick's release, at most.
+        let start = if self.pacing == Pacing::Realtime {
+            now_ns()
+        } else {
+            sent
+        };
         match self.await_answer(
             seq,
-            sent + duration_ns(wait),
+            start + duration_ns(wait),
             resend,
             Want::Reading(wire_tick),
         ) {
@@ -540,13 +576,17 @@ impl Rig for SerialRig {
             self.stats.refused.clamped += 1;
         }
         let wire_tick = u32::try_from(tick).unwrap_or(u32::MAX);
-        let seq = self.request(wire_tick, Body::Force(actuator));
-        self.pending_force = Some(seq);
-        let now = now_ns();
-        let budget = match self.tick_deadline {
-            (t, end) if t == tick => end,
-            _ => now + duration_ns(self.cfg.patience.reply_timeout),
+        let body = match self.pacing {
+            // The force, and the next tick's sample (see the module docs).
+            Pacing::Realtime => Body::Step(actuator),
+            Pacing::Lockstep => Body::Force(actuator),
         };
+        let seq = self.request(wire_tick, body);
+        self.pending_force = Some(seq);
+        if self.pacing == Pacing::Realtime {
+            self.asked = Some((tick + 1, seq, now_ns()));
+        }
+        let now = now_ns();
         let (deadline, resend) = match self.pacing {
             Pacing::Lockstep if !self.lost && self.misses == 0 => (
                 now + duration_ns(self.cfg.patience.patience),
@@ -556,7 +596,9 @@ impl Rig for SerialRig {
                 now + duration_ns(self.cfg.patience.reply_timeout),
                 Resend::No,
             ),
-            Pacing::Realtime => (budget.max(now), Resend::No),
+            // A real-time session's `Force` is confirmed by the next `Reading`, not an `Ack`:
+            // only what already came is looked at.
+            Pacing::Realtime => (now, Resend::No),
         };
         self.applied = match self.await_answer(seq, deadline, resend, Want::Ack) {
             Some(Answer::Ack(a)) => {
@@ -583,8 +625,11 @@ impl Rig for SerialRig {
     }
 
     fn safe_stop(&mut self) {
-        let tick = u32::try_from(self.tick_deadline.0).unwrap_or(u32::MAX);
+        let tick = u32::try_from(self.last_tick).unwrap_or(u32::MAX);
         self.request(tick, Body::SafeStop);
+        // The reading a `Step` asked for was sampled before the stop: the next read asks anew,
+        // so that it shows the safe state.
+        self.asked = None;
     }
 
     fn applied(&self) -> Option<f64> {

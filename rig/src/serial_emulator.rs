@@ -433,6 +433,11 @@ impl SerialEmulator {
                     .write(u64::from(tick), self.cal.to_newtons(actuator));
                 self.reply();
             }
+            Action::Step { tick, actuator } => {
+                self.model
+                    .write(u64::from(tick), self.cal.to_newtons(actuator));
+                self.answer(tick.wrapping_add(1));
+            }
             Action::SafeStop | Action::Bye => self.model.safe_stop(),
             Action::Reply => self.reply(),
         }

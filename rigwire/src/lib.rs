@@ -33,9 +33,12 @@
 //! | 5 `Reading` | rig -> PC | [`ReadingBody`]: `ack: u16, rig_us: u32, valid: u8, faults: u8, counts: [i32; 4], actuator: i16, force_ack: u16, verdict: u8` (29 bytes) | 43 |
 //! | 6 `Ack` | rig -> PC | [`AckBody`]: `ack: u16, verdict: u8, actuator: i16` (5 bytes) | 19 |
 //! | 7 `Bye` | PC -> rig | - | 14 |
+//! | 8 `Step` | PC -> rig | `actuator: i16`: a `Force` for the packet's tick and the `Sample` of the next tick in one, answered by the `Reading` of tick + 1 | 16 |
 //!
-//! A `Reading` also confirms the last `Force` (`force_ack`, `verdict`), so a real-time PC that
-//! cannot wait for an `Ack` within its tick learns at the next tick what the rig applied.
+//! A `Reading` also confirms the last `Force` (`force_ack`, `verdict`): a `Force` is answered
+//! with an `Ack` in a lockstep session only, where the PC waits for every answer; a real-time PC
+//! cannot have it within its tick at a UART's speed, and learns at the next tick's `Reading` what
+//! the rig applied. (A refused request is always answered with an `Ack`.)
 //! [`Verdict`]s: 0 `Applied`, 1 `Clamped`, 3 `OutOfWindow`, 4 `Busy`, 5 `SafeState` (2 was
 //! `NonFinite` in version 2; an i16 is always finite, so 2 is reserved and malformed).
 //!
@@ -53,13 +56,15 @@
 //!
 //! Every frame is its packet plus 2 bytes (one COBS code byte, since no packet reaches 254
 //! bytes, and the delimiter): `Hello` 17, `Sample` 16, `Force` 18, `SafeStop` and `Bye` 16,
-//! `Reading` 45, `Ack` 21. At 1 kHz a tick's `Sample` and `Force` are 34 bytes and their
-//! `Reading` and `Ack` 66: at 8N1 (10 bits a byte) that is 340 kbit/s to the rig and 660 kbit/s
-//! back. At 921 600 baud (92 160 bytes/s, 92.16 bytes a tick each way) the rig's side uses 72 %
-//! of the line and has a margin of 26 bytes a tick (28 %), the PC's side 37 %. The four frames
-//! of one tick, one after the other, take 1.09 ms there: a real-time PC cannot wait for a
-//! `Force`'s `Ack` within its tick, and takes it (or the next `Reading`'s `force_ack`) at the
-//! next one.
+//! `Reading` 45, `Ack` 21, `Step` 18. A read asked for at its tick's release is a `Sample` there
+//! and a `Reading` back, 61 bytes one after the other: 662 us of a 1 ms tick at 921 600 baud
+//! (92 160 bytes/s, 92.16 bytes a tick each way) on the line alone, before any host's latency.
+//! So a real-time PC asks for tick k's reading with tick k-1's force, in one `Step`: the rig
+//! samples when the `Step` arrives (before tick k's release, by the rest of tick k-1; `rig_us`
+//! stamps it), and its `Reading` is on the line while tick k-1 ends. A real-time tick is then a
+//! `Step` to the rig (18 bytes, 20 % of the line) and a `Reading` back (45 bytes, 49 %: a
+//! margin of 47 bytes a tick); a lockstep tick is a `Sample` and a `Force` (34 bytes) and a
+//! `Reading` and an `Ack` (66 bytes, 72 %).
 //!
 //! # Sessions
 //!
@@ -107,6 +112,11 @@
 //!                 Action::Opened { tick, .. } | Action::Sample { tick } => {
 //!                     let counts = sensors();
 //!                     send(&rig.reading(tick, micros(), VALID_ALL, 0, counts, rig.actuator()));
+//!                 }
+//!                 Action::Step { tick, actuator } => {
+//!                     set_actuator(actuator); // the force first, then the next tick's sample
+//!                     let counts = sensors();
+//!                     send(&rig.reading(tick + 1, micros(), VALID_ALL, 0, counts, actuator));
 //!                 }
 //!                 Action::Force { .. } | Action::Reply => {
 //!                     if let Some(answer) = rig.reply() {

@@ -54,6 +54,10 @@ pub enum Kind {
     Ack = 6,
     /// PC -> rig: end the session (zero force, safe state).
     Bye = 7,
+    /// PC -> rig: a real-time tick's `Force` for the packet's tick and the `Sample` of the next
+    /// tick in one (the rig applies the actuator value, then samples and answers with the
+    /// `Reading` of tick + 1): a read then costs no request on the line in its own tick.
+    Step = 8,
 }
 
 impl Kind {
@@ -66,6 +70,7 @@ impl Kind {
             5 => Some(Self::Reading),
             6 => Some(Self::Ack),
             7 => Some(Self::Bye),
+            8 => Some(Self::Step),
             _ => None,
         }
     }
@@ -75,7 +80,7 @@ impl Kind {
         match self {
             Self::Sample | Self::SafeStop | Self::Bye => 0,
             Self::Hello => 1,
-            Self::Force => 2,
+            Self::Force | Self::Step => 2,
             Self::Reading => READING_BODY,
             Self::Ack => ACK_BODY,
         }
@@ -166,6 +171,8 @@ pub enum Body {
     Sample,
     /// `Force` of an actuator value (the actuator's own unit).
     Force(i16),
+    /// `Step`: `Force` of an actuator value, then the `Sample` of the next tick.
+    Step(i16),
     /// `SafeStop`.
     SafeStop,
     /// `Reading`.
@@ -183,6 +190,7 @@ impl Body {
             Self::Hello(_) => Kind::Hello,
             Self::Sample => Kind::Sample,
             Self::Force(_) => Kind::Force,
+            Self::Step(_) => Kind::Step,
             Self::SafeStop => Kind::SafeStop,
             Self::Reading(_) => Kind::Reading,
             Self::Ack(_) => Kind::Ack,
@@ -280,7 +288,7 @@ impl Packet {
         match &self.body {
             Body::Sample | Body::SafeStop | Body::Bye => {}
             Body::Hello(flags) => w.put(&[*flags]),
-            Body::Force(a) => w.put(&a.to_le_bytes()),
+            Body::Force(a) | Body::Step(a) => w.put(&a.to_le_bytes()),
             Body::Reading(r) => {
                 w.put(&r.ack.to_le_bytes());
                 w.put(&r.rig_us.to_le_bytes());
@@ -357,6 +365,7 @@ impl Packet {
             Kind::Hello => Body::Hello(u8_at(o)),
             Kind::Sample => Body::Sample,
             Kind::Force => Body::Force(i16_at(o)),
+            Kind::Step => Body::Step(i16_at(o)),
             Kind::SafeStop => Body::SafeStop,
             Kind::Bye => Body::Bye,
             Kind::Ack => Body::Ack(AckBody {
@@ -451,6 +460,7 @@ mod tests {
             (p(0, 0, 0, Body::Hello(LOCKSTEP)), 15),
             (p(1, 9, 7, Body::Sample), 14),
             (p(2, 9, 7, Body::Force(-29_750)), 16),
+            (p(2, 9, 7, Body::Step(29_750)), 16),
             (p(u16::MAX, u32::MAX, u16::MAX, Body::SafeStop), 14),
             (p(4, 9, 7, Body::Ack(ack)), 19),
             (reading(), 43),
@@ -547,7 +557,7 @@ mod tests {
         b[0] = b'P';
         assert_eq!(err(&b), DecodeError::WrongVersion(b'P'));
         b.copy_from_slice(good);
-        for kind in [0, 8, 255] {
+        for kind in [0, 9, 255] {
             b[1] = kind;
             assert_eq!(err(&b), DecodeError::Malformed("unknown kind"));
         }

@@ -86,9 +86,19 @@ pub enum Action {
         tick: u32,
     },
     /// The firmware applies `actuator` from `tick` on; it is already clamped to the rules, and
-    /// 0 in the safe state. The `Ack` is ready in [`RigSession::reply`].
+    /// 0 in the safe state. In a lockstep session the `Ack` is ready in [`RigSession::reply`];
+    /// a real-time session's next `Reading` confirms the force instead (`force_ack`).
     Force {
         /// The tick it applies from.
+        tick: u32,
+        /// The actuator value to apply.
+        actuator: i16,
+    },
+    /// A `Step`: the firmware applies `actuator` from `tick` on (clamped, 0 in the safe state,
+    /// as for `Force`), then samples its sensors and answers with [`RigSession::reading`] of
+    /// `tick + 1`. No `Ack`: the `Reading` confirms the force.
+    Step {
+        /// The tick the force applies from; the reading is of the next one.
         tick: u32,
         /// The actuator value to apply.
         actuator: i16,
@@ -229,7 +239,7 @@ impl RigSession {
         self.heard_us = now_us;
         let in_window = p.tick.wrapping_sub(self.tick) <= self.rules.max_ahead_ticks;
         match p.body {
-            Body::Sample | Body::Force(_) if !in_window => {
+            Body::Sample | Body::Force(_) | Body::Step(_) if !in_window => {
                 self.stats.refused.count(Verdict::OutOfWindow);
                 self.ack(p, Verdict::OutOfWindow);
                 Action::Reply
@@ -241,22 +251,25 @@ impl RigSession {
                 Action::Sample { tick: p.tick }
             }
             Body::Force(asked) => {
-                bump(&mut self.stats.forces);
-                self.tick = p.tick;
-                let clamped = self.rules.clamp(asked);
-                let verdict = if self.safe {
-                    Verdict::SafeState
-                } else if clamped == asked {
-                    Verdict::Applied
-                } else {
-                    Verdict::Clamped
-                };
-                self.stats.refused.count(verdict);
-                self.actuator = if self.safe { 0 } else { clamped };
-                self.force_ack = p.seq;
-                self.force_verdict = verdict;
-                self.ack(p, verdict);
+                let verdict = self.take_force(p, asked);
+                // A lockstep PC waits for the `Ack`; a real-time one cannot have it within its
+                // tick at a UART's speed, and the next `Reading` confirms the force
+                // (`force_ack`, `verdict`): no `Ack`, which keeps the rig's side of the line at
+                // one frame a tick.
+                if self.lockstep {
+                    self.ack(p, verdict);
+                }
                 Action::Force {
+                    tick: p.tick,
+                    actuator: self.actuator,
+                }
+            }
+            Body::Step(asked) => {
+                self.take_force(p, asked);
+                bump(&mut self.stats.samples);
+                self.tick = p.tick.wrapping_add(1);
+                self.answering = p.seq;
+                Action::Step {
                     tick: p.tick,
                     actuator: self.actuator,
                 }
@@ -275,6 +288,26 @@ impl RigSession {
             // Taken above: a `Hello` by `hello`, the rig's own kinds as unexpected.
             Body::Hello(_) | Body::Reading(_) | Body::Ack(_) => Action::None,
         }
+    }
+
+    /// Takes the actuator value `asked` of a `Force` or `Step` for `p`'s tick: clamped to the
+    /// rules, 0 in the safe state; its verdict, which the next `Reading` carries.
+    fn take_force(&mut self, p: &Packet, asked: i16) -> Verdict {
+        bump(&mut self.stats.forces);
+        self.tick = p.tick;
+        let clamped = self.rules.clamp(asked);
+        let verdict = if self.safe {
+            Verdict::SafeState
+        } else if clamped == asked {
+            Verdict::Applied
+        } else {
+            Verdict::Clamped
+        };
+        self.stats.refused.count(verdict);
+        self.actuator = if self.safe { 0 } else { clamped };
+        self.force_ack = p.seq;
+        self.force_verdict = verdict;
+        verdict
     }
 
     /// A `Hello` (see the type's docs).

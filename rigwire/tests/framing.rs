@@ -74,6 +74,7 @@ fn body() -> impl Strategy<Value = Body> {
         any::<u8>().prop_map(Body::Hello),
         Just(Body::Sample),
         any::<i16>().prop_map(Body::Force),
+        any::<i16>().prop_map(Body::Step),
         Just(Body::SafeStop),
         reading,
         ack,
@@ -117,6 +118,7 @@ fn frames_of_every_kind_pass_and_empty_frames_are_skipped() {
         Body::Hello(1),
         Body::Sample,
         Body::Force(-3),
+        Body::Step(3),
         Body::SafeStop,
         Body::Ack(AckBody {
             ack: 0,

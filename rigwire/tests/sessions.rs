@@ -75,7 +75,7 @@ fn body(p: &Packet) -> ReadingBody {
 
 #[test]
 fn a_session_opens_samples_and_forces_with_the_force_confirmed_in_the_next_reading() {
-    let mut b = Bench::new(false);
+    let mut b = Bench::new(true);
     assert!(b.rig.live() && !b.rig.safe() && b.rig.token() != 0);
     let (s, a) = b.send(1, Body::Sample, 1000);
     assert_eq!(a, Action::Sample { tick: 1 });
@@ -105,8 +105,65 @@ fn a_session_opens_samples_and_forces_with_the_force_confirmed_in_the_next_readi
 }
 
 #[test]
-fn a_force_beyond_the_actuator_range_is_clamped_and_answered_so() {
+fn a_real_time_force_gets_no_ack_and_the_next_reading_confirms_it() {
     let mut b = Bench::new(false);
+    let (f, a) = b.send(1, Body::Force(-300), 10);
+    assert_eq!(
+        a,
+        Action::Force {
+            tick: 1,
+            actuator: -300
+        }
+    );
+    assert_eq!(b.rig.reply(), None);
+    let (s, _) = b.send(2, Body::Sample, 990);
+    let r = b.reading(2);
+    assert_eq!(b.pc.check(&r, f.seq), Ok(Answer::Reading(body(&r))));
+    let r = body(&r);
+    assert_eq!(
+        (r.ack, r.force_ack, r.verdict, r.actuator),
+        (s.seq, f.seq, Verdict::Applied, -300)
+    );
+    // A refused one is still answered.
+    let (_, a) = b.send(5000, Body::Force(1), 1);
+    assert_eq!(a, Action::Reply);
+    assert_eq!(b.ack().verdict, Verdict::OutOfWindow);
+}
+
+#[test]
+fn a_step_applies_its_force_and_samples_the_next_tick_in_one() {
+    let mut b = Bench::new(false);
+    let (st, a) = b.send(1, Body::Step(5000), 10);
+    assert_eq!(
+        a,
+        Action::Step {
+            tick: 1,
+            actuator: 800
+        }
+    );
+    assert_eq!(b.rig.reply(), None, "a Step's Reading is its answer");
+    let r = b.reading(2);
+    assert_eq!(b.pc.check(&r, st.seq), Ok(Answer::Reading(body(&r))));
+    let r = body(&r);
+    assert_eq!(
+        (r.ack, r.force_ack, r.verdict, r.actuator),
+        (st.seq, st.seq, Verdict::Clamped, 800)
+    );
+    assert_eq!(b.rig.tick(), 2);
+    let s = b.rig.stats();
+    assert_eq!((s.samples, s.forces, s.refused.clamped), (1, 1, 1));
+    // The next tick's Step is in the window; one for a tick behind the rig's is refused.
+    assert!(matches!(
+        b.send(2, Body::Step(1), 1).1,
+        Action::Step { tick: 2, .. }
+    ));
+    assert_eq!(b.send(1, Body::Step(1), 1).1, Action::Reply);
+    assert_eq!(b.ack().verdict, Verdict::OutOfWindow);
+}
+
+#[test]
+fn a_force_beyond_the_actuator_range_is_clamped_and_answered_so() {
+    let mut b = Bench::new(true);
     let (_, a) = b.send(1, Body::Force(5000), 1);
     assert_eq!(
         a,
@@ -228,7 +285,7 @@ fn duplicates_and_old_packets_are_counted_and_dropped() {
 
 #[test]
 fn a_safe_stop_latches_forces_answer_safe_state_and_a_takeover_keeps_it() {
-    let mut b = Bench::new(false);
+    let mut b = Bench::new(true);
     b.send(1, Body::Force(300), 1);
     assert_eq!(b.send(1, Body::SafeStop, 1).1, Action::SafeStop);
     assert!(b.rig.safe() && b.rig.live());
@@ -365,13 +422,16 @@ fn a_packet_after_a_long_silence_does_not_revive_the_session() {
             actuator: 0
         }
     );
-    assert_eq!(b.ack().verdict, Verdict::SafeState);
+    assert_eq!(b.rig.reply(), None, "a real-time force has no Ack");
     assert!(b.rig.safe() && !b.rig.live());
     assert_eq!(b.rig.stats().idle_stops, 1);
     // Its PC is still answered (it learns why), with SAFE_STATE.
     b.send(3, Body::Sample, 1);
     let r = body(&b.reading(3));
-    assert_eq!((r.faults, r.force_ack), (SAFE_STATE, f.seq));
+    assert_eq!(
+        (r.faults, r.force_ack, r.verdict),
+        (SAFE_STATE, f.seq, Verdict::SafeState)
+    );
     assert!(!b.rig.poll(b.now + 2_000_000));
 }
 
@@ -612,7 +672,7 @@ fn a_pc_and_a_rig_talk_through_frames() {
     let mut applied = Vec::new();
     for tick in 0..50u32 {
         let body = if tick == 0 {
-            Body::Hello(0)
+            Body::Hello(LOCKSTEP)
         } else {
             Body::Sample
         };
