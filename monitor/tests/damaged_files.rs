@@ -352,6 +352,7 @@ fn analysable(path: &Path, ticks: u64) {
         path,
         meta,
         &s.to_toml_string(),
+        &[],
         WhenFull::Wait,
         None,
         Chunks::None,

@@ -20,11 +20,11 @@ use common::scenario::Scenario;
 
 use crate::analysis::{RunAnalysis, Window};
 use crate::provenance::RunFacts;
-use crate::report::{Metrics, Report};
+use crate::report::{Metrics, Report, RigCalibration};
 use link::Clock;
 use record::{
-    Counts, FILE_INDEX_KEY, PROVENANCE_METADATA_NAME, ReadError, Record, RecordMode, RunFile,
-    RunMetadata, split_files,
+    Counts, FILE_INDEX_KEY, PROVENANCE_METADATA_NAME, RIG_CALIBRATION_ATTACHMENT, ReadError,
+    Record, RecordMode, RunFile, RunMetadata, split_files,
 };
 
 /// Options of `monitor analyze`.
@@ -109,6 +109,8 @@ pub struct RecordedRun {
     pub facts: Option<RunFacts>,
     /// What in the provenance record could not be read.
     pub unread: Vec<String>,
+    /// The rig calibration attached to the first file (`rig.toml`), if the run had one.
+    pub rig_calibration: Option<RigCalibration>,
 }
 
 /// The files of the recording at `path`: the file itself, or in a run directory its
@@ -180,6 +182,9 @@ impl RecordedRun {
                 ))
             })?;
         let toml = file.scenario_toml()?;
+        let rig_calibration = file
+            .attachment(RIG_CALIBRATION_ATTACHMENT)?
+            .map(|data| RigCalibration::of(RIG_CALIBRATION_ATTACHMENT, &data));
         let scenario = Scenario::from_toml_str(&toml)
             .with_context(|| format!("the scenario recorded in {}", path.display()))?;
         let (facts, unread) = match provenance {
@@ -198,6 +203,7 @@ impl RecordedRun {
             clock,
             facts,
             unread,
+            rig_calibration,
         })
     }
 
@@ -216,6 +222,7 @@ impl RecordedRun {
             self.facts.as_ref(),
         );
         report.notes.extend(self.unread.iter().cloned());
+        report.rig_calibration.clone_from(&self.rig_calibration);
         // A zero CRC in a file of this harness, whose writer computes every one, is a finding
         // about the file itself; in another writer's file, a fact of its writer.
         for u in unchecked {

@@ -156,6 +156,11 @@ pub struct Report {
     /// a provenance record).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rig: Option<RigReport>,
+    /// The rig's calibration recorded with the run (`monitor run --rig-calibration`): what
+    /// gives the truth's `raw_*` counts their meaning, attached to `run.mcap` as `rig.toml`.
+    /// Set by the caller (the run from its plan, `monitor analyze` from the attachment).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rig_calibration: Option<RigCalibration>,
     /// The machine the run ran on, when known.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub machine: Option<Machine>,
@@ -225,6 +230,30 @@ pub struct SequenceGaps {
     pub lost: u64,
     /// Samples with a number below the next one expected.
     pub out_of_order: u64,
+}
+
+/// A rig calibration recorded with a run: which attachment, how long, its CRC, so that two
+/// runs' calibrations compare at a glance.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct RigCalibration {
+    /// The attachment of `run.mcap` (and file of the output directory) that holds it:
+    /// `rig.toml`.
+    pub file: String,
+    /// Its length [bytes].
+    pub bytes: u64,
+    /// Its CRC-32/ISO-HDLC (the zlib CRC, the one MCAP uses), as `0x` and 8 hex digits.
+    pub crc32: String,
+}
+
+impl RigCalibration {
+    /// The calibration `data` recorded as `file`.
+    pub fn of(file: &str, data: &[u8]) -> Self {
+        Self {
+            file: file.to_owned(),
+            bytes: data.len() as u64,
+            crc32: format!("{:#010x}", crc32fast::hash(data)),
+        }
+    }
 }
 
 /// The rig of a run, as the plant saw it.
@@ -693,6 +722,7 @@ impl Report {
             events: a.events.clone(),
             window: a.window,
             rig: plant_stats.map(|p| RigReport::of(p, facts.and_then(|f| f.rig_emulator_stats))),
+            rig_calibration: None,
             machine: facts.and_then(|f| f.machine.clone()),
             in_force,
             resident_kb: facts.map(|f| f.resident.clone()).unwrap_or_default(),
@@ -760,6 +790,16 @@ impl Report {
         if let Some(r) = &self.rig {
             r.markdown(&mut o);
             r.markdown_rig_side(&mut o);
+        }
+        if let Some(c) = &self.rig_calibration {
+            let _ = writeln!(
+                o,
+                "- rig calibration recorded: {} ({} bytes, CRC-32 {}), attached to the run's \
+                 MCAP: it gives the truth's raw_* counts their units",
+                printable(&c.file),
+                c.bytes,
+                c.crc32
+            );
         }
         self.markdown_start_and_stop(&mut o);
         self.markdown_losses(&mut o);

@@ -3,6 +3,7 @@
 use link::Wait;
 use link::child::ChildArgs;
 use rig::RigSpec;
+use std::path::PathBuf;
 
 /// `plant-proc`: the plant of a pendulum-hil run.
 ///
@@ -20,6 +21,10 @@ pub struct Args {
     /// (a rig's microcontroller, or rig-emulator; see docs/rig-contract.md).
     #[arg(long, value_name = "RIG", default_value = "sim", value_parser = clap::value_parser!(RigSpec))]
     pub rig: RigSpec,
+    /// The rig's calibration (rig.toml) for a rig that reports counts; see
+    /// docs/rig-contract.md.
+    #[arg(long, value_name = "FILE")]
+    pub rig_calibration: Option<PathBuf>,
     /// Lockstep: how to wait for each command (spin, event, or spin ~50 us then block).
     #[arg(long, value_enum, default_value_t = Wait::Hybrid)]
     pub wait: Wait,
@@ -48,6 +53,7 @@ impl Args {
         Self {
             run,
             rig: RigSpec::Sim,
+            rig_calibration: None,
             wait: Wait::Hybrid,
             notify_measurements: true,
             expect_monitor: false,
@@ -72,6 +78,9 @@ impl Args {
             "--poll-us".to_owned(),
             self.poll_us.to_string(),
         ]);
+        if let Some(p) = &self.rig_calibration {
+            args.extend(["--rig-calibration".to_owned(), p.display().to_string()]);
+        }
         if self.expect_monitor {
             args.push("--expect-monitor".to_owned());
         }
@@ -169,10 +178,12 @@ mod tests {
         a.expect_monitor = true;
         a.spin_us = 30;
         a.poll_us = 0;
+        a.rig_calibration = Some(PathBuf::from("out/run/rig.toml"));
         for a in [a, Args::new(ChildArgs::new("q", "t.toml", Clock::Realtime))] {
             let args = std::iter::once("plant-proc".to_owned()).chain(a.to_args());
             let b = Args::try_parse_from(args).unwrap();
             assert_eq!(b.to_args(), a.to_args());
+            assert_eq!(b.rig_calibration, a.rig_calibration);
         }
     }
 }

@@ -66,8 +66,8 @@ pub use mode::{
 };
 pub use parse::{Decoder, MAX_CHUNK_BYTES, MAX_RECORD_BYTES};
 pub use reader::{
-    ChannelInfo, Counts, MAGIC, MAX_SUMMARY_BYTES, ReadError, RunFile, read_counts, read_metadata,
-    read_metadata_named, read_records, read_scenario,
+    ChannelInfo, Counts, MAGIC, MAX_SUMMARY_BYTES, ReadError, RunFile, read_attachment,
+    read_counts, read_metadata, read_metadata_named, read_records, read_scenario,
 };
 pub use rebuild::rebuild;
 pub use scan::{Item, ScanEnd, scan};
@@ -93,6 +93,26 @@ pub const SCENARIO_ATTACHMENT: &str = "scenario.toml";
 
 /// Media type of the attached scenario file.
 pub const SCENARIO_MEDIA_TYPE: &str = "application/toml";
+
+/// Name of the attached calibration of a rig that reports counts (`monitor run
+/// --rig-calibration`): what turns the truth's `raw_*` integers into SI units.
+pub const RIG_CALIBRATION_ATTACHMENT: &str = "rig.toml";
+
+/// Media type of the attached rig calibration.
+pub const RIG_CALIBRATION_MEDIA_TYPE: &str = "application/toml";
+
+/// A file attached to a recording beside the scenario ([`Recorder::create_for_run`]): written,
+/// like the scenario, into every file of the run before any message, so a file cut short by a
+/// crash still has it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Attachment {
+    /// The attachment's name, e.g. [`RIG_CALIBRATION_ATTACHMENT`].
+    pub name: String,
+    /// Its media type, e.g. [`RIG_CALIBRATION_MEDIA_TYPE`].
+    pub media_type: String,
+    /// Its bytes, verbatim.
+    pub data: Vec<u8>,
+}
 
 /// Key/values of the run (scenario name, seeds, versions, clock, real-time provenance, …), built
 /// by the caller and stored verbatim in the [`RUN_METADATA_NAME`] metadata record.

@@ -93,6 +93,14 @@ fn bad_options_exit_2_naming_the_option_before_anything_is_written() {
             "reading the scenario file /nonexistent/s.toml",
         ),
         (&["--scenario", &scenario_dir], "reading the scenario file"),
+        (
+            &["--rig-calibration", "/nonexistent/rig.toml"],
+            "reading the --rig-calibration file /nonexistent/rig.toml",
+        ),
+        (
+            &["--rig-calibration", &scenario_dir],
+            "reading the --rig-calibration file",
+        ),
     ];
     for (args, named) in cases {
         let stderr = refused("bad-options", &out, args);

@@ -127,6 +127,13 @@ pub fn read_metadata_named(path: &Path, name: &str) -> Result<RunMetadata, ReadE
     })
 }
 
+/// The attachment called `name` of the file at `path` (e.g.
+/// [`RIG_CALIBRATION_ATTACHMENT`](crate::RIG_CALIBRATION_ATTACHMENT)), its bytes verbatim; `None`
+/// if the file has none of that name.
+pub fn read_attachment(path: &Path, name: &str) -> Result<Option<Vec<u8>>, ReadError> {
+    RunFile::open(path)?.attachment(name)
+}
+
 /// The scenario file attached to the file ([`SCENARIO_ATTACHMENT`]).
 pub fn read_scenario(path: &Path) -> Result<String, ReadError> {
     RunFile::open(path)?.scenario_toml()

@@ -50,6 +50,6 @@ pub use error::ReadError;
 pub use footer::MAX_SUMMARY_BYTES;
 pub use head::MAGIC;
 pub(crate) use head::open_mcap;
-pub use metadata::{read_metadata, read_metadata_named, read_scenario};
+pub use metadata::{read_attachment, read_metadata, read_metadata_named, read_scenario};
 pub use parallel::{read_counts, read_records};
 pub use run_file::RunFile;

@@ -1,6 +1,6 @@
 //! One MCAP file of a run as this harness writes it: its writer's options and name
-//! ([`LIBRARY`]), the preamble before any message (run metadata, scenario attachment, every
-//! schema and channel), the message headers, and the file created, flushed and synced.
+//! ([`LIBRARY`]), the preamble before any message (run metadata, scenario attachment, the
+//! caller's other attachments, every schema and channel), the message headers, and the file created, flushed and synced.
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
@@ -11,12 +11,12 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use link::PAYLOAD_VERSION;
 use mcap::records::{MessageHeader, Metadata};
-use mcap::{Attachment, Compression, WriteOptions};
+use mcap::{Attachment as McapAttachment, Compression, WriteOptions};
 
 use super::sync_ahead::SyncAhead;
 use crate::{
-    Chunks, MESSAGE_ENCODING, RUN_METADATA_NAME, Record, RunMetadata, SCENARIO_ATTACHMENT,
-    SCENARIO_MEDIA_TYPE, SCHEMA_ENCODING, Topic,
+    Attachment, Chunks, MESSAGE_ENCODING, RUN_METADATA_NAME, Record, RunMetadata,
+    SCENARIO_ATTACHMENT, SCENARIO_MEDIA_TYPE, SCHEMA_ENCODING, Topic,
 };
 
 /// How the header record of every file this harness writes names its writer (followed by the
@@ -81,18 +81,21 @@ pub(super) fn open_file(
     path: &Path,
     meta: RunMetadata,
     scenario_toml: &str,
+    extra: &[Attachment],
     chunks: Chunks,
 ) -> Result<(McapWriter, [u16; Topic::ALL.len()])> {
     let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    start_file(file, meta, scenario_toml, chunks)
+    start_file(file, meta, scenario_toml, extra, chunks)
         .with_context(|| format!("writing {}", path.display()))
 }
 
-/// Writes everything that precedes the messages and flushes it to the file.
+/// Writes everything that precedes the messages and flushes it to the file: the run metadata,
+/// the scenario attachment, then `extra` in its order, then the schemas and channels.
 pub(super) fn start_file(
     file: File,
     meta: RunMetadata,
     scenario_toml: &str,
+    extra: &[Attachment],
     chunks: Chunks,
 ) -> Result<(McapWriter, [u16; Topic::ALL.len()])> {
     let mut writer =
@@ -101,13 +104,22 @@ pub(super) fn start_file(
         name: RUN_METADATA_NAME.to_owned(),
         metadata: meta,
     })?;
-    writer.attach(&Attachment {
+    writer.attach(&McapAttachment {
         log_time: 0,
         create_time: 0,
         name: SCENARIO_ATTACHMENT.to_owned(),
         media_type: SCENARIO_MEDIA_TYPE.to_owned(),
         data: Cow::Borrowed(scenario_toml.as_bytes()),
     })?;
+    for a in extra {
+        writer.attach(&McapAttachment {
+            log_time: 0,
+            create_time: 0,
+            name: a.name.clone(),
+            media_type: a.media_type.clone(),
+            data: Cow::Borrowed(&a.data),
+        })?;
+    }
     let channels = add_topics(&mut writer)?;
     writer.flush()?;
     Ok((writer, channels))
@@ -236,6 +248,56 @@ mod tests {
         assert_eq!(read_metadata(&path).unwrap(), meta());
         assert_eq!(read_scenario(&path).unwrap(), SCENARIO);
         std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn an_extra_attachment_follows_the_scenario_with_its_name_media_type_and_bytes() {
+        let dir = scratch_dir("extra-attachment");
+        let path = dir.join("run.mcap");
+        // Not UTF-8 on purpose: the bytes are copied verbatim.
+        let data = b"[actuator]\nunit = \"pwm\"\n\xff\x00".to_vec();
+        let extra = Attachment {
+            name: crate::RIG_CALIBRATION_ATTACHMENT.to_owned(),
+            media_type: crate::RIG_CALIBRATION_MEDIA_TYPE.to_owned(),
+            data: data.clone(),
+        };
+        let mut rec = Recorder::create_for_run(
+            &path,
+            meta(),
+            SCENARIO,
+            &[extra],
+            WhenFull::Wait,
+            None,
+            Chunks::Zstd,
+        )
+        .unwrap();
+        push_all(&mut rec, &records(10, 0));
+        rec.finish().unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().expect("summary");
+        let stored: Vec<_> = summary
+            .attachment_indexes
+            .iter()
+            .map(|i| mcap::read::attachment(&bytes, i).unwrap())
+            .collect();
+        let names: Vec<(&str, &str)> = stored
+            .iter()
+            .map(|a| (a.name.as_str(), a.media_type.as_str()))
+            .collect();
+        assert_eq!(
+            names,
+            [
+                ("scenario.toml", "application/toml"),
+                ("rig.toml", "application/toml")
+            ]
+        );
+        assert_eq!(&*stored[1].data, &data[..]);
+        assert_eq!(
+            crate::read_attachment(&path, "rig.toml").unwrap(),
+            Some(data)
+        );
+        assert_eq!(crate::read_attachment(&path, "none.toml").unwrap(), None);
+        assert_eq!(read_scenario(&path).unwrap(), SCENARIO);
     }
 
     #[test]

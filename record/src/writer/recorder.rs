@@ -16,7 +16,7 @@ use serde::Serialize;
 use super::file::open_file;
 use super::rotation::Rotation;
 use super::thread::{Batch, FLUSH_INTERVAL, WriterReport, WriterThread};
-use crate::{Chunks, Record, RunMetadata, Topic};
+use crate::{Attachment, Chunks, Record, RunMetadata, Topic};
 
 /// Default capacity of the queue between [`Recorder::push`] and the writer thread, in records
 /// (≈ 13 s of all five links at 1 kHz).
@@ -145,7 +145,7 @@ impl Recorder {
         when_full: WhenFull,
     ) -> Result<Self> {
         let options = Options::new(capacity, when_full, BATCH, None, Chunks::Zstd);
-        Self::create_with_options(path, meta, scenario_toml, options)
+        Self::create_with_options(path, meta, scenario_toml, &[], options)
     }
 
     /// Like [`create`](Self::create), but rotating the file every `every` of plant time (see
@@ -162,6 +162,7 @@ impl Recorder {
             base,
             meta,
             scenario_toml,
+            &[],
             when_full,
             Some(every),
             Chunks::Zstd,
@@ -169,11 +170,14 @@ impl Recorder {
     }
 
     /// A run's recorder: as [`create`](Self::create), or [`create_split`](Self::create_split)
-    /// with `split`, with the chunks compressed as `chunks` says.
+    /// with `split`, with the chunks compressed as `chunks` says, and `extra` attached after
+    /// the scenario in every file (e.g. the rig's calibration,
+    /// [`RIG_CALIBRATION_ATTACHMENT`](crate::RIG_CALIBRATION_ATTACHMENT)).
     pub fn create_for_run(
         path: &Path,
         meta: RunMetadata,
         scenario_toml: &str,
+        extra: &[Attachment],
         when_full: WhenFull,
         split: Option<Duration>,
         chunks: Chunks,
@@ -183,27 +187,35 @@ impl Recorder {
             WhenFull::Wait => WAIT_BATCH,
         };
         let options = Options::new(DEFAULT_QUEUE_CAPACITY, when_full, batch, split, chunks);
-        Self::create_with_options(path, meta, scenario_toml, options)
+        Self::create_with_options(path, meta, scenario_toml, extra, options)
     }
 
     pub(super) fn create_with_options(
         path: &Path,
         meta: RunMetadata,
         scenario_toml: &str,
+        extra: &[Attachment],
         options: Options,
     ) -> Result<Self> {
         ensure!(
             options.capacity > 0,
             "recorder queue capacity must be at least 1"
         );
-        let rotation = options
-            .split
-            .map(|every| Rotation::new(path, every, meta.clone(), scenario_toml, options.chunks));
+        let rotation = options.split.map(|every| {
+            Rotation::new(
+                path,
+                every,
+                meta.clone(),
+                scenario_toml,
+                extra,
+                options.chunks,
+            )
+        });
         let (file_path, opened) = match &rotation {
             Some(r) => (r.path(), r.open()?),
             None => (
                 path.to_owned(),
-                open_file(path, meta, scenario_toml, options.chunks)?,
+                open_file(path, meta, scenario_toml, extra, options.chunks)?,
             ),
         };
         let batch = options.batch.clamp(1, options.capacity);
@@ -379,7 +391,7 @@ mod tests {
     fn gated(path: &Path, when_full: WhenFull) -> (Recorder, mpsc::Sender<()>) {
         let (open, gate) = mpsc::channel();
         let options = Options::test(4, when_full, FLUSH_INTERVAL, Some(gate));
-        let rec = Recorder::create_with_options(path, meta(), SCENARIO, options).unwrap();
+        let rec = Recorder::create_with_options(path, meta(), SCENARIO, &[], options).unwrap();
         (rec, open)
     }
 

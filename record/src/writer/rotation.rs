@@ -8,7 +8,7 @@ use std::time::Duration;
 use anyhow::{Context, Result};
 
 use super::file::{McapWriter, start_file};
-use crate::{Chunks, FILE_INDEX_KEY, RunMetadata, SPLIT_KEY, Topic, split_path};
+use crate::{Attachment, Chunks, FILE_INDEX_KEY, RunMetadata, SPLIT_KEY, Topic, split_path};
 
 /// [`open_file`](super::file::open_file) for a split file, whose name the recorder makes up: it
 /// is written as `NAME.tmp` and renamed once its preamble is on disk, so that a split file that
@@ -19,11 +19,12 @@ pub(super) fn open_split_file(
     path: &Path,
     meta: RunMetadata,
     scenario_toml: &str,
+    extra: &[Attachment],
     chunks: Chunks,
 ) -> Result<(McapWriter, [u16; Topic::ALL.len()])> {
     let tmp = runtime::tmp_path(path);
     let file = File::create(&tmp).with_context(|| format!("creating {}", path.display()))?;
-    let started = start_file(file, meta, scenario_toml, chunks)
+    let started = start_file(file, meta, scenario_toml, extra, chunks)
         .with_context(|| format!("writing {}", path.display()))
         .and_then(|opened| {
             std::fs::rename(&tmp, path)
@@ -49,6 +50,8 @@ pub(super) struct Rotation {
     /// The run metadata, without the file index.
     meta: RunMetadata,
     scenario: String,
+    /// The other attachments, in every file.
+    extra: Vec<Attachment>,
     /// Every file's chunk compression.
     chunks: Chunks,
 }
@@ -61,6 +64,7 @@ impl Rotation {
         every: Duration,
         meta: RunMetadata,
         scenario_toml: &str,
+        extra: &[Attachment],
         chunks: Chunks,
     ) -> Self {
         Self {
@@ -70,6 +74,7 @@ impl Rotation {
             index: 0,
             meta,
             scenario: scenario_toml.to_owned(),
+            extra: extra.to_vec(),
             chunks,
         }
     }
@@ -99,7 +104,13 @@ impl Rotation {
 
     /// Creates the file being written ([`open_split_file`]) with its run metadata.
     pub(super) fn open(&self) -> Result<(McapWriter, [u16; Topic::ALL.len()])> {
-        open_split_file(&self.path(), self.file_meta(), &self.scenario, self.chunks)
+        open_split_file(
+            &self.path(),
+            self.file_meta(),
+            &self.scenario,
+            &self.extra,
+            self.chunks,
+        )
     }
 
     /// The run metadata of the file being written.
@@ -127,14 +138,22 @@ mod tests {
     fn a_split_recording_rotates_on_plant_time_and_loses_nothing() {
         let dir = scratch_dir("split");
         let base = dir.join("run.mcap");
-        // 250 ticks of 1 ms, split every 100 ms: ticks 0-99, 100-199, 200-249.
+        // 250 ticks of 1 ms, split every 100 ms: ticks 0-99, 100-199, 200-249; a rig
+        // calibration attached beside the scenario, in every file.
         let written = records(250, 0);
-        let mut rec = Recorder::create_split(
+        let calibration = Attachment {
+            name: crate::RIG_CALIBRATION_ATTACHMENT.to_owned(),
+            media_type: crate::RIG_CALIBRATION_MEDIA_TYPE.to_owned(),
+            data: b"[angle]\ncounts_per_rad = 651.9\n".to_vec(),
+        };
+        let mut rec = Recorder::create_for_run(
             &base,
             meta(),
             SCENARIO,
+            std::slice::from_ref(&calibration),
             WhenFull::Wait,
-            Duration::from_millis(100),
+            Some(Duration::from_millis(100)),
+            Chunks::Zstd,
         )
         .unwrap();
         push_all(&mut rec, &written);
@@ -160,6 +179,10 @@ mod tests {
             assert_eq!(m.remove(SPLIT_KEY).as_deref(), Some("0.1"));
             assert_eq!(m, meta());
             assert_eq!(read_scenario(f).unwrap(), SCENARIO);
+            assert_eq!(
+                crate::read_attachment(f, "rig.toml").unwrap().as_deref(),
+                Some(&calibration.data[..])
+            );
             let has_provenance = crate::read_metadata_named(f, PROVENANCE_METADATA_NAME);
             assert_eq!(has_provenance.is_ok(), i == 2, "{}", f.display());
             let records = read_records(f).unwrap();
@@ -185,7 +208,7 @@ mod tests {
         // a file whose preamble is on disk, so that `monitor recover` rebuilds a recording.
         let dir = scratch_dir("preamble");
         let path = dir.join("run-002.mcap");
-        let (writer, _) = open_split_file(&path, meta(), SCENARIO, Chunks::Zstd).unwrap();
+        let (writer, _) = open_split_file(&path, meta(), SCENARIO, &[], Chunks::Zstd).unwrap();
         assert!(!runtime::tmp_path(&path).exists());
         let mut topics = Vec::new();
         let end = scan(&path, |item| {

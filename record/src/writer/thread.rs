@@ -222,7 +222,7 @@ mod tests {
         let dir = scratch_dir("flush");
         let path = dir.join("run.mcap");
         let options = Options::test(64, WhenFull::Drop, Duration::ZERO, None);
-        let mut rec = Recorder::create_with_options(&path, meta(), SCENARIO, options).unwrap();
+        let mut rec = Recorder::create_with_options(&path, meta(), SCENARIO, &[], options).unwrap();
         // An unfinished file is refused by the reader, with a pointer to `monitor recover`.
         let err = read_records(&path).unwrap_err();
         assert!(matches!(err, ReadError::Unfinished { .. }), "{err}");

@@ -54,6 +54,11 @@ pub struct RunArgs {
     /// drive it over UDP), or udp://HOST:PORT (a rig or emulator already listening).
     #[arg(long, value_name = "RIG", default_value = "sim", value_parser = clap::value_parser!(RigChoice))]
     pub rig: RigChoice,
+    /// The rig's calibration (a TOML file) for a rig that reports counts: copied into the
+    /// output directory as rig.toml, attached to run.mcap as rig.toml, and passed to plant-proc
+    /// (see docs/rig-contract.md).
+    #[arg(long, value_name = "FILE")]
+    pub rig_calibration: Option<PathBuf>,
     /// Run length (e.g. 100s, 2m); defaults to the scenario's.
     #[arg(long, value_parser = humantime::parse_duration)]
     pub duration: Option<Duration>,

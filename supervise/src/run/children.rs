@@ -33,8 +33,13 @@ pub(super) struct Children {
 impl Children {
     /// Starts the emulator if there is one (the plant opens its session when it starts), the
     /// controller and the plant, each told the run's prefix and `scenario` (every fault, the
-    /// stall too, reaches the children through the scenario file).
-    pub(super) fn spawn(plan: &Plan, scenario: &Path) -> Result<Self> {
+    /// stall too, reaches the children through the scenario file); the plant also the rig's
+    /// `rig_calibration` (`rig.toml` in the output directory), when the run has one.
+    pub(super) fn spawn(
+        plan: &Plan,
+        scenario: &Path,
+        rig_calibration: Option<&Path>,
+    ) -> Result<Self> {
         let run = |plant: bool| {
             let stem = if plant { "plant" } else { "controller" };
             let mut run = ChildArgs::new(plan.prefix(), scenario, plan.clock);
@@ -69,6 +74,7 @@ impl Children {
         let mut plant = plant_proc::cli::Args::new(run(true));
         plant.run.startup_timeout = plan.startup_timeout;
         plant.expect_monitor = true;
+        plant.rig_calibration = rig_calibration.map(Path::to_path_buf);
         plant.rig = match (&emulator, plan.rig) {
             (Some(e), _) => e.spec,
             (None, RigChoice::Spec(spec)) => spec,

@@ -142,12 +142,14 @@ pub(super) struct Consumers {
 
 impl Consumers {
     /// Creates every consumer of `plan`'s run, writing into its output directory; the
-    /// recording begins with the run's metadata and `scenario_toml`.
+    /// recording begins with the run's metadata, `scenario_toml` and the plan's other
+    /// attachments (the rig's calibration).
     pub(super) fn new(plan: &Plan, scenario_toml: &str, live: Option<LiveView>) -> Result<Self> {
         let recorder = Recorder::create_for_run(
             &plan.out.join("run.mcap"),
             plan.metadata(),
             scenario_toml,
+            &plan.attachments(),
             plan.when_full,
             plan.split,
             plan.chunks,

@@ -115,6 +115,9 @@ fn build_report(plan: &Plan, analysis: &RunAnalysis, facts: &RunFacts, started_n
         &analysis.analysis(),
         Some(facts),
     );
+    report.rig_calibration = plan.rig_calibration.as_ref().map(|text| {
+        observe::report::RigCalibration::of(super::plan::RIG_CALIBRATION_FILE, text.as_bytes())
+    });
     let ended_ns = now_ns();
     if let Some((first, last)) = analysis.truth_stamps() {
         // In ms, to the microsecond.

@@ -87,7 +87,11 @@ pub fn run_plan(
     let mut run = prepare::prepare(plan)?;
     // Declared after `run`, dropped before it: on an early failure the children are stopped
     // before the files are finished and the ports closed.
-    let mut children = children::Children::spawn(plan, &run.scenario_path)?;
+    let mut children = children::Children::spawn(
+        plan,
+        &run.scenario_path,
+        run.rig_calibration_path.as_deref(),
+    )?;
     children.connect(plan, &mut run.feed.ports, &mut run.feed.params, shutdown)?;
     let mut ending = live::observe(plan, &mut run.feed, &mut children, shutdown)?;
     children.stop(plan, &mut run.feed, &mut ending)?;

@@ -79,7 +79,13 @@ pub struct Plan {
     pub live: Option<LivePlan>,
     /// The parameter changes of `--set`, checked, with their ticks (`params.rs`).
     pub changes: Vec<common::params::ParamChange>,
+    /// The rig's calibration file as read (`--rig-calibration`): written to the output
+    /// directory and attached to the recording as `rig.toml`, verbatim.
+    pub rig_calibration: Option<String>,
 }
+
+/// The name of the rig's calibration in the output directory and in `run.mcap`.
+pub const RIG_CALIBRATION_FILE: &str = record::RIG_CALIBRATION_ATTACHMENT;
 
 impl Plan {
     /// Checks the options `a` (bad input is a [`BadInput`]: exit code 2), warns of every safety
@@ -88,6 +94,13 @@ impl Plan {
         let scenario = build_scenario(a)?;
         check_options(a)?;
         let changes = super::params::plan_changes(&scenario, &a.set)?;
+        // Read once, before anything is touched: an unreadable file is bad input (exit 2),
+        // named by its option and path (`runtime::ReadError`).
+        let rig_calibration = a
+            .rig_calibration
+            .as_deref()
+            .map(|p| runtime::read_text(p, "--rig-calibration file", runtime::MAX_INPUT_BYTES))
+            .transpose()?;
         for off in scenario
             .safety
             .rules_off(scenario.steps(), scenario.tick_ns())
@@ -138,7 +151,20 @@ impl Plan {
                 wait: a.live_wait,
             }),
             changes,
+            rig_calibration,
         })
+    }
+
+    /// The recording's attachments beside the scenario: the rig's calibration, if given.
+    pub fn attachments(&self) -> Vec<record::Attachment> {
+        self.rig_calibration
+            .iter()
+            .map(|text| record::Attachment {
+                name: RIG_CALIBRATION_FILE.to_owned(),
+                media_type: record::RIG_CALIBRATION_MEDIA_TYPE.to_owned(),
+                data: text.as_bytes().to_vec(),
+            })
+            .collect()
     }
 
     /// The run's prefix.

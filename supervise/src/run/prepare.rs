@@ -5,7 +5,7 @@
 use super::feed::{Consumers, Feed, Last};
 use super::foxglove::LiveView;
 use super::params::ParamsPort;
-use super::plan::Plan;
+use super::plan::{Plan, RIG_CALIBRATION_FILE};
 use anyhow::{Context, Result, bail};
 use link::Link;
 use link::protocol::MonitorPorts;
@@ -20,6 +20,8 @@ pub(super) struct Prepared {
     pub(super) machine: Machine,
     /// `scenario.toml`, which the children read.
     pub(super) scenario_path: PathBuf,
+    /// `rig.toml`, the rig's calibration (`--rig-calibration`), which the plant reads.
+    pub(super) rig_calibration_path: Option<PathBuf>,
     /// The monitor's ports and every consumer.
     pub(super) feed: Feed,
     /// The monitor's node, held to the end of the run (dropped after its ports).
@@ -59,10 +61,21 @@ pub(super) fn prepare(plan: &Plan) -> Result<Prepared> {
     let scenario_path = plan.out.join("scenario.toml");
     std::fs::write(&scenario_path, &scenario_toml)
         .with_context(|| format!("writing {}", scenario_path.display()))?;
+    let rig_calibration_path = plan
+        .rig_calibration
+        .as_ref()
+        .map(|text| {
+            let p = plan.out.join(RIG_CALIBRATION_FILE);
+            std::fs::write(&p, text)
+                .with_context(|| format!("writing {}", p.display()))
+                .map(|()| p)
+        })
+        .transpose()?;
     let consumers = Consumers::new(plan, &scenario_toml, live)?;
     Ok(Prepared {
         machine,
         scenario_path,
+        rig_calibration_path,
         feed: Feed {
             consumers,
             ports,
@@ -74,12 +87,13 @@ pub(super) fn prepare(plan: &Plan) -> Result<Prepared> {
 }
 
 /// Every file `monitor run` writes into its output directory.
-pub const RUN_FILES: [&str; 12] = [
+pub const RUN_FILES: [&str; 13] = [
     "run.mcap",
     "timing.hlog",
     "report.json",
     "report.md",
     "scenario.toml",
+    RIG_CALIBRATION_FILE,
     "plant.json",
     "controller.json",
     "plant.log",
