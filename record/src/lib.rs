@@ -37,8 +37,9 @@
 //!   after 2^32 samples, ≈ 49.7 days at 1 kHz). The full `u64` `seq` is always in the payload.
 //! * Every channel's metadata holds `payload_version` (`link::PAYLOAD_VERSION`).
 //! * A metadata record named [`RUN_METADATA_NAME`] holds the caller's [`RunMetadata`], and the
-//!   scenario file is attached as [`SCENARIO_ATTACHMENT`] ([`SCENARIO_MEDIA_TYPE`]); both are
-//!   written first, before any message, so even a file cut short by a crash has them. (The
+//!   scenario file is attached as [`SCENARIO_ATTACHMENT`] ([`SCENARIO_MEDIA_TYPE`]), then the
+//!   caller's other [`Attachment`]s (a rig's calibration, [`RIG_CALIBRATION_ATTACHMENT`]); all
+//!   are written first, before any message, so even a file cut short by a crash has them. (The
 //!   attachment's `log_time` and `create_time` are 0: it is not on the message time line.)
 //!   A metadata record named [`PROVENANCE_METADATA_NAME`] is written last: what was learned
 //!   while the run went (the real-time settings granted, the processes' counters and exits).
