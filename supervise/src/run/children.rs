@@ -33,8 +33,13 @@ pub(super) struct Children {
 impl Children {
     /// Starts the emulator if there is one (the plant opens its session when it starts), the
     /// controller and the plant, each told the run's prefix and `scenario` (every fault, the
-    /// stall too, reaches the children through the scenario file).
-    pub(super) fn spawn(plan: &Plan, scenario: &Path) -> Result<Self> {
+    /// stall too, reaches the children through the scenario file); the plant also the rig's
+    /// `rig_calibration` (`rig.toml` in the output directory), when the run has one.
+    pub(super) fn spawn(
+        plan: &Plan,
+        scenario: &Path,
+        rig_calibration: Option<&Path>,
+    ) -> Result<Self> {
         let run = |plant: bool| {
             let stem = if plant { "plant" } else { "controller" };
             let mut run = ChildArgs::new(plan.prefix(), scenario, plan.clock);
@@ -47,10 +52,7 @@ impl Children {
         let mut controller = controller_proc::cli::Args::new(run(false));
         controller.wait = plan.wait;
         controller.anticipate = plan.anticipate;
-        let calibration = plan
-            .calibration
-            .as_ref()
-            .map(|_| plan.out.join(super::prepare::RIG_CALIBRATION_FILE));
+        let calibration = rig_calibration.map(Path::to_path_buf);
         let emulator = match (&plan.bins.emulator, &plan.rig) {
             (Some(bin), RigChoice::Emulator(line)) => {
                 // The emulator runs at the plant's priority, on any CPU.

@@ -48,9 +48,9 @@ pub struct Plan {
     pub clock: Clock,
     /// The rig (`--rig`).
     pub rig: RigChoice,
-    /// The rig's calibration and its text (`--rig-calibration`, or the serial emulator's
-    /// built-in one), for a rig that reports counts; written to `rig.toml` in the output
-    /// directory.
+    /// The rig's calibration and its text (`--rig-calibration` as read, verbatim, or the serial
+    /// emulator's built-in one), for a rig that reports counts: written to the output directory
+    /// and attached to the recording as `rig.toml`.
     pub calibration: Option<(Calibration, String)>,
     /// The output directory.
     pub out: PathBuf,
@@ -85,6 +85,9 @@ pub struct Plan {
     /// The parameter changes of `--set`, checked, with their ticks (`params.rs`).
     pub changes: Vec<common::params::ParamChange>,
 }
+
+/// The name of the rig's calibration in the output directory and in `run.mcap`.
+pub const RIG_CALIBRATION_FILE: &str = record::RIG_CALIBRATION_ATTACHMENT;
 
 impl Plan {
     /// Checks the options `a` (bad input is a [`BadInput`]: exit code 2), warns of every safety
@@ -146,6 +149,18 @@ impl Plan {
             }),
             changes,
         })
+    }
+
+    /// The recording's attachments beside the scenario: the rig's calibration, if given.
+    pub fn attachments(&self) -> Vec<record::Attachment> {
+        self.calibration
+            .iter()
+            .map(|(_, text)| record::Attachment {
+                name: RIG_CALIBRATION_FILE.to_owned(),
+                media_type: record::RIG_CALIBRATION_MEDIA_TYPE.to_owned(),
+                data: text.as_bytes().to_vec(),
+            })
+            .collect()
     }
 
     /// The run's prefix.
@@ -225,9 +240,14 @@ fn calibration(a: &RunArgs, scenario: &Scenario) -> Result<Option<(Calibration, 
     let needs = a.rig.needs_calibration();
     let found = match (&a.rig_calibration, needs) {
         (Some(p), true) => {
-            let text =
-                runtime::read_text(p, "calibration file", common::scenario::MAX_SCENARIO_BYTES)
-                    .map_err(|e| BadInput(format!("--rig-calibration: {e}")))?;
+            // Read once, before anything is touched: an unreadable file is bad input (exit 2),
+            // named by its option and path (`runtime::ReadError`).
+            let text = runtime::read_text(
+                p,
+                "--rig-calibration file",
+                common::scenario::MAX_SCENARIO_BYTES,
+            )
+            .map_err(|e| BadInput(e.to_string()))?;
             let c = Calibration::from_toml_str(&text).map_err(|e| {
                 BadInput(format!(
                     "--rig-calibration: calibration file {}: {e}",
