@@ -352,6 +352,7 @@ impl RigReport {
                 ("out of order", r.out_of_order),
                 ("unexpected", r.unexpected),
                 ("of another session", r.foreign),
+                ("broken frames", r.framing),
             ]
             .into_iter()
             .filter(|(_, n)| *n > 0)

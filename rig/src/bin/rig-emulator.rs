@@ -140,15 +140,13 @@ fn serve_serial(args: &Args, mut emulator: SerialEmulator) -> Result<()> {
     served.context("serving the line")
 }
 
-/// The serial emulator of `args`, or the bad input's error.
-fn open_serial(args: &Args, s: &common::scenario::Scenario) -> Result<SerialEmulator> {
+/// The serial emulator of `args`, or the error and its exit code (2: bad input; 1: no pty).
+fn open_serial(
+    args: &Args,
+    s: &common::scenario::Scenario,
+) -> Result<SerialEmulator, (anyhow::Error, u8)> {
     let cal = match &args.calibration {
-        Some(p) => {
-            let text =
-                runtime::read_text(p, "calibration file", common::scenario::MAX_SCENARIO_BYTES)?;
-            Calibration::from_toml_str(&text)
-                .with_context(|| format!("calibration file {}", p.display()))?
-        }
+        Some(p) => Calibration::load(p).map_err(|e| (e.context("--calibration"), 2))?,
         None => Calibration::default(),
     };
     let faults = LineFaults {
@@ -161,8 +159,11 @@ fn open_serial(args: &Args, s: &common::scenario::Scenario) -> Result<SerialEmul
     };
     SerialEmulator::open(s, cal, args.baud, args.idle_timeout, args.max_ahead, faults).map_err(
         |e| match e {
-            OpenError::Rules(e) => anyhow::Error::from(e),
-            OpenError::Pty(e) => anyhow::Error::from(e).context("opening a pseudo-terminal"),
+            OpenError::Rules(e) => (anyhow::Error::from(e), 2),
+            OpenError::Pty(e) => (
+                anyhow::Error::from(e).context("opening a pseudo-terminal"),
+                1,
+            ),
         },
     )
 }
@@ -171,13 +172,13 @@ fn main() -> ExitCode {
     let args = Args::parse();
     if args.serial {
         let setup = runtime::load_scenario(&args.scenario)
-            .map_err(anyhow::Error::from)
+            .map_err(|e| (anyhow::Error::from(e), 2))
             .and_then(|s| open_serial(&args, &s));
         let emulator = match setup {
             Ok(e) => e,
-            Err(e) => {
+            Err((e, code)) => {
                 eprintln!("rig-emulator: error: {e:#}");
-                return ExitCode::from(2);
+                return ExitCode::from(code);
             }
         };
         return match serve_serial(&args, emulator) {
