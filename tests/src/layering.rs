@@ -11,6 +11,7 @@
 //! | `no-dependency-on-monitor`: the monitor is a binary, nothing builds on it | no manifest depends on the package `monitor`; `monitor/` has no `src/lib.rs` and its manifest no `[lib]` |
 //! | `no-import-cycle`: no crate's modules use each other in a circle | see below |
 //! | `processes-independent`: `plant-proc` and `controller-proc` do not depend on each other | neither manifest names the other in `[dependencies]`, `[dev-dependencies]` or `[build-dependencies]` (also per target) |
+//! | `rigwire-standalone`: `rigwire`, the codec a rig's firmware shares, stands alone and without `std` | its `[dependencies]` are only `crc32fast` and `cobs`, each with `default-features = false` (their `std` feature is their default); its `src/lib.rs` has `#![no_std]`; its code, each file up to its first `#[cfg(test)]` line, has no `std::`, `extern crate std` or `alloc::` (`.ci/run` also builds it and checks that no dependency's `std` or `alloc` feature is on) |
 //!
 //! Crates are named by their directory; the dependencies by the package they resolve to
 //! (`supervise.workspace = true` is `pendulum-supervise`). A manifest rule covers every
@@ -45,7 +46,7 @@ use std::path::{Path, PathBuf};
 pub struct Violation {
     /// Which rule: `common-pure`, `iceoryx2-in-link-only`, `mcap-in-record-only`,
     /// `plotters-in-charts-only`, `observe-pure`, `tools-not-supervise`, `no-dependency-on-monitor`, `no-import-cycle`,
-    /// `processes-independent`.
+    /// `processes-independent`, `rigwire-standalone`.
     pub rule: &'static str,
     /// Where and what.
     pub detail: String,
@@ -742,6 +743,53 @@ fn processes_independent(c: &Crate, out: &mut Found) {
     }
 }
 
+/// `rigwire-standalone`: what a firmware can take as it is.
+fn rigwire_standalone(c: &Crate, out: &mut Found) {
+    if !c.is("rigwire") {
+        return;
+    }
+    const RULE: &str = "rigwire-standalone";
+    let deps = c
+        .member
+        .manifest
+        .get("dependencies")
+        .and_then(toml::Value::as_table);
+    for (name, spec) in deps.into_iter().flatten() {
+        if !["crc32fast", "cobs"].contains(&name.as_str()) {
+            out.push((RULE, c.depends(name, "dependencies")));
+        } else if spec.get("default-features").and_then(toml::Value::as_bool) != Some(false) {
+            out.push((
+                RULE,
+                format!(
+                    "{} depends on {name} with its default (std) features",
+                    c.member.package
+                ),
+            ));
+        }
+    }
+    let lib = c.root.join(&c.member.dir).join("src/lib.rs");
+    if !code_lines(&lib)
+        .iter()
+        .any(|(_, l)| l.contains("#![no_std]"))
+    {
+        out.push((RULE, format!("{} has no #![no_std]", c.member.dir)));
+    }
+    let src: Vec<PathBuf> = c
+        .files
+        .iter()
+        .filter(|f| f.starts_with(c.root.join(&c.member.dir).join("src")))
+        .cloned()
+        .collect();
+    for hit in find(
+        &src,
+        c.root,
+        &["std::", "extern crate std", "alloc::"],
+        true,
+    ) {
+        out.push((RULE, hit));
+    }
+}
+
 /// Checks the workspace at `root`; every broken rule, or an error if it cannot be read.
 pub fn check(root: &Path) -> Result<Vec<Violation>, String> {
     let ws = workspace_packages(root)?;
@@ -767,6 +815,7 @@ pub fn check(root: &Path) -> Result<Vec<Violation>, String> {
         no_dependency_on_monitor(&c, &mut found);
         no_import_cycle(&c, &mut found);
         processes_independent(&c, &mut found);
+        rigwire_standalone(&c, &mut found);
     }
     Ok(found
         .into_iter()

@@ -2,8 +2,9 @@
 //! iceoryx2, only record touches MCAP, only charts names plotters, observe names no process,
 //! clock or plot, the monitor's
 //! crates point one way and the tools do not use supervise, nothing depends on the monitor
-//! binary, no crate's modules use each other in a circle, and plant-proc and controller-proc do
-//! not depend on each other. The checker is also run on a planted workspace that breaks every
+//! binary, no crate's modules use each other in a circle, plant-proc and controller-proc do
+//! not depend on each other, and rigwire (the firmware's codec) stands alone without std. The
+//! checker is also run on a planted workspace that breaks every
 //! rule, so that it is known to fail when it should.
 
 use hil_tests::layering::{Violation, check};
@@ -29,9 +30,26 @@ const PLANTED: &[(&str, &str)] = &[
         "Cargo.toml",
         "[workspace]\nmembers = [\"common\", \"link\", \"runtime\", \"plant-proc\", \
          \"controller-proc\", \"knobs\", \"record\", \"observe\", \"supervise\", \"charts\", \
-         \"lab\", \"monitor\"]\n[workspace.dependencies]\n\
+         \"lab\", \"monitor\", \"rigwire\"]\n[workspace.dependencies]\n\
          controller = { path = \"controller-proc\", package = \"controller-proc\" }\n\
          supervise = { path = \"supervise\", package = \"pendulum-supervise\" }\n",
+    ),
+    // rigwire: std through a dependency and in its code, a workspace crate, no #![no_std];
+    // core:: and a `std::` in a comment or string are fine.
+    (
+        "rigwire/Cargo.toml",
+        "[package]\nname = \"pendulum-rigwire\"\n[dependencies]\ncrc32fast = \"1.5\"\n\
+         cobs = { version = \"0.3\", default-features = false }\n\
+         common = { path = \"../common\", package = \"pendulum-common\" }\n",
+    ),
+    (
+        "rigwire/src/lib.rs",
+        "//! no std:: here\nmod frame;\npub fn f() -> core::num::Wrapping<u8> { \
+         core::num::Wrapping(\"std::x\".len() as u8) }\n",
+    ),
+    (
+        "rigwire/src/frame.rs",
+        "pub fn v() -> std::vec::Vec<u8> { Vec::new() }\n",
     ),
     // common, link, runtime, the two children.
     (
@@ -297,6 +315,16 @@ const EXPECTED: &[(&str, &str)] = &[
         "processes-independent",
         "controller-proc [target.cfg(unix).dependencies] depends on plant-proc",
     ),
+    (
+        "rigwire-standalone",
+        "pendulum-rigwire depends on crc32fast with its default (std) features",
+    ),
+    (
+        "rigwire-standalone",
+        "pendulum-rigwire [dependencies] depends on common",
+    ),
+    ("rigwire-standalone", "rigwire has no #![no_std]"),
+    ("rigwire-standalone", "rigwire/src/frame.rs:1"),
 ];
 
 /// [`PLANTED`], written to a new temporary directory.
@@ -369,5 +397,5 @@ fn the_layering_checker_finds_planted_violations() {
         .filter_map(|d| d.split(':').next())
         .collect();
     assert_eq!(timing, ["2", "3", "4", "5", "8"], "{v:#?}");
-    assert_eq!(v.len(), 30, "{v:#?}");
+    assert_eq!(v.len(), 34, "{v:#?}");
 }
