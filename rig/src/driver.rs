@@ -37,12 +37,23 @@ pub(crate) fn pause(start_ns: u64, now_ns: u64, deadline_ns: u64) {
     }
 }
 
+/// Missing readings in a row that mean the link is lost, by default: 50, 50 ms at 1 kHz. Below
+/// the shortest measurement outage the paper's cases 1-2 ride through (a dropout burst of 74
+/// samples, case 2's CHSMC; 88-265 for the others, `docs/watchdog-evidence.md` section 3), and
+/// a stale force held for it moves the cart at most 57 mm (114 mm with braking, a worst-case
+/// 30 N from rest, the same section's physics): the `watchdog`'s bench bound. It is 5 times the
+/// plant's longest stall on the idle project VM (10 ms); 10, the first default, tripped
+/// `link_lost` beside `stress-ng --cpu 2` within 2-10 s on both the UDP and the serial emulator
+/// (`scripts/bench-serial.py`, BENCHMARKS.md "The serial line"), which a vCPU the hypervisor
+/// holds for 10 ms is enough for.
+pub const DEFAULT_LOST_AFTER: u32 = 50;
+
 /// A driver's patience, its `?reply_us=N&lost_after=N&patience_ms=N` options.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Patience {
     /// Real time: the longest wait for a reading within a tick.
     pub reply_timeout: Duration,
-    /// Missing readings in a row that mean the link is lost (default 10).
+    /// Missing readings in a row that mean the link is lost ([`DEFAULT_LOST_AFTER`]).
     pub lost_after: u32,
     /// Lockstep: the longest wait for one reading before it counts as missing (default 2 s).
     pub patience: Duration,
@@ -53,7 +64,7 @@ impl Patience {
     pub const fn new(reply_timeout: Duration) -> Self {
         Self {
             reply_timeout,
-            lost_after: 10,
+            lost_after: DEFAULT_LOST_AFTER,
             patience: Duration::from_secs(2),
         }
     }

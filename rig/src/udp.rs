@@ -39,7 +39,7 @@ pub struct UdpConfig {
     pub addr: SocketAddr,
     /// Real time: the longest wait for a reading within a tick (default 500 us).
     pub reply_timeout: Duration,
-    /// Missing readings in a row that mean the link is lost (default 10).
+    /// Missing readings in a row that mean the link is lost (`driver::DEFAULT_LOST_AFTER`, 50).
     pub lost_after: u32,
     /// Lockstep: the longest wait for one reading before it counts as missing (default 2 s).
     pub patience: Duration,
@@ -53,7 +53,7 @@ impl UdpConfig {
         Self {
             addr,
             reply_timeout: Duration::from_micros(500),
-            lost_after: 10,
+            lost_after: crate::driver::DEFAULT_LOST_AFTER,
             patience: Duration::from_secs(2),
             connect_timeout: Duration::from_secs(2),
         }

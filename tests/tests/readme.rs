@@ -158,6 +158,10 @@ const EXAMPLES: &[Example] = &[
         "./target/release/monitor run --rig emulator --out out/emulator",
         SHORT,
     ),
+    example(
+        "./target/release/monitor run --rig serial-emulator --out out/serial",
+        SHORT,
+    ),
     Example {
         needs: Needs::Emulator,
         ..example(

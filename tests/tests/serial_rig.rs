@@ -12,7 +12,7 @@ use std::time::Duration;
 
 const LIMIT: Duration = Duration::from_secs(300);
 
-/// A lockstep run of `secs` seconds of case 1 on `rig`; its report.
+/// A lockstep run of 5 s of the default scenario (case 2, HRNTSMC) on `rig`; its report.
 fn lockstep(tag: &str, rig: &str, extra: &[&str]) -> (OutDir, serde_json::Value) {
     let prefix = unique_prefix(tag);
     let out = OutDir::new(&prefix);
