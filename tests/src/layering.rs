@@ -745,10 +745,10 @@ fn processes_independent(c: &Crate, out: &mut Found) {
 
 /// `rigwire-standalone`: what a firmware can take as it is.
 fn rigwire_standalone(c: &Crate, out: &mut Found) {
+    const RULE: &str = "rigwire-standalone";
     if !c.is("rigwire") {
         return;
     }
-    const RULE: &str = "rigwire-standalone";
     let deps = c
         .member
         .manifest
