@@ -65,11 +65,15 @@ fn a_lockstep_run_through_the_serial_line_differs_from_the_simulation_by_the_cou
         );
     }
     let rig = hil_tests::json_file(&out.path().join("rig.json"));
-    // One sample a tick.
-    assert_eq!(
-        rig["samples"].as_u64().unwrap(),
-        run.truth.len() as u64,
-        "{rig}"
+    // One sample a tick, and one more for each request asked again (a lockstep driver asks
+    // again after 50 ms without an answer, which a loaded machine can take).
+    let plant = hil_tests::json_file(&out.path().join("plant.json"));
+    let again = plant["rig_stats"]["retransmits"].as_u64().unwrap();
+    let samples = rig["samples"].as_u64().unwrap();
+    let ticks = run.truth.len() as u64;
+    assert!(
+        (ticks..=ticks + again).contains(&samples),
+        "{samples} samples, {ticks} ticks, {again} asked again: {rig}"
     );
     assert_eq!(rig["line"]["flipped"], 0, "{rig}");
 }
