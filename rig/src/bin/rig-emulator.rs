@@ -91,44 +91,54 @@ struct Args {
     rt: runtime::RtArgs,
 }
 
-fn serve(args: &Args, mut emulator: Emulator) -> Result<()> {
-    let shutdown = runtime::Shutdown::install_with_parent(args.parent.parent_pid)?;
-    for w in args.rt.request().apply().warnings {
-        eprintln!("rig-emulator: warning: {w}");
-    }
-    let addr = emulator.local_addr().context("reading the bound address")?;
-    let mut out = std::io::stdout().lock();
-    writeln!(out, "{addr}")
-        .and_then(|()| out.flush())
-        .context("writing the address")?;
-    drop(out);
-    eprintln!("rig-emulator: listening on udp://{addr}");
-    let served = emulator
-        .serve(|| shutdown.requested())
-        .and_then(|()| emulator.shut_down());
-    let stats = emulator.stats();
-    eprintln!("rig-emulator: stopped; {stats:?}");
-    if let Some(p) = &args.stats_out {
-        runtime::write_json(p, &stats).with_context(|| format!("writing {}", p.display()))?;
-    }
-    served.context("receiving")
+/// What both emulators do for the binary: serve until stopped, shut down as a rig does, count.
+trait Emulated {
+    /// Their counters (`--stats-out`).
+    type Stats: serde::Serialize + std::fmt::Debug;
+    fn serve(&mut self, stop: impl Fn() -> bool) -> std::io::Result<()>;
+    fn shut_down(&mut self) -> std::io::Result<()>;
+    fn stats(&self) -> Self::Stats;
 }
 
-fn serve_serial(args: &Args, mut emulator: SerialEmulator) -> Result<()> {
+impl Emulated for Emulator {
+    type Stats = rig::emulator::EmulatorStats;
+    fn serve(&mut self, stop: impl Fn() -> bool) -> std::io::Result<()> {
+        Emulator::serve(self, stop)
+    }
+    fn shut_down(&mut self) -> std::io::Result<()> {
+        Emulator::shut_down(self)
+    }
+    fn stats(&self) -> Self::Stats {
+        Emulator::stats(self)
+    }
+}
+
+impl Emulated for SerialEmulator {
+    type Stats = rig::serial_emulator::SerialEmulatorStats;
+    fn serve(&mut self, stop: impl Fn() -> bool) -> std::io::Result<()> {
+        SerialEmulator::serve(self, stop)
+    }
+    fn shut_down(&mut self) -> std::io::Result<()> {
+        SerialEmulator::shut_down(self)
+    }
+    fn stats(&self) -> Self::Stats {
+        SerialEmulator::stats(self)
+    }
+}
+
+/// Prints `first_line` (the address, or the pty's path) to stdout and `banner` to stderr, serves
+/// until a signal or the parent's death, shuts down, then writes the counters.
+fn serve(args: &Args, mut emulator: impl Emulated, first_line: &str, banner: &str) -> Result<()> {
     let shutdown = runtime::Shutdown::install_with_parent(args.parent.parent_pid)?;
     for w in args.rt.request().apply().warnings {
         eprintln!("rig-emulator: warning: {w}");
     }
     let mut out = std::io::stdout().lock();
-    writeln!(out, "{}", emulator.path())
+    writeln!(out, "{first_line}")
         .and_then(|()| out.flush())
-        .context("writing the path")?;
+        .context("writing where it serves")?;
     drop(out);
-    eprintln!(
-        "rig-emulator: serial rig on {} at {} baud",
-        emulator.path(),
-        args.baud
-    );
+    eprintln!("rig-emulator: {banner}");
     let served = emulator
         .serve(|| shutdown.requested())
         .and_then(|()| emulator.shut_down());
@@ -137,7 +147,7 @@ fn serve_serial(args: &Args, mut emulator: SerialEmulator) -> Result<()> {
     if let Some(p) = &args.stats_out {
         runtime::write_json(p, &stats).with_context(|| format!("writing {}", p.display()))?;
     }
-    served.context("serving the line")
+    served.context("serving")
 }
 
 /// The serial emulator of `args`, or the error and its exit code (2: bad input; 1: no pty).
@@ -181,7 +191,9 @@ fn main() -> ExitCode {
                 return ExitCode::from(code);
             }
         };
-        return match serve_serial(&args, emulator) {
+        let path = emulator.path().to_owned();
+        let banner = format!("serial rig on {path} at {} baud", args.baud);
+        return match serve(&args, emulator, &path, &banner) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("rig-emulator: error: {e:#}");
@@ -211,7 +223,19 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    match serve(&args, emulator) {
+    let addr = match emulator.local_addr() {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("rig-emulator: error: reading the bound address: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    match serve(
+        &args,
+        emulator,
+        &addr.to_string(),
+        &format!("listening on udp://{addr}"),
+    ) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("rig-emulator: error: {e:#}");
