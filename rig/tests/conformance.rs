@@ -213,7 +213,9 @@ fn conformance_hardware() {
         Ok(None) => {
             eprintln!(
                 "conformance_hardware: skipped: PENDULUM_RIG is not set \
-                 (e.g. PENDULUM_RIG=udp://192.168.1.50:9000 PENDULUM_RIG_SCENARIO=rig.toml)"
+                 (e.g. PENDULUM_RIG=udp://192.168.1.50:9000 PENDULUM_RIG_SCENARIO=bench.toml, \
+                 or PENDULUM_RIG=serial:/dev/ttyACM0 PENDULUM_RIG_CALIBRATION=rig.toml \
+                 PENDULUM_RIG_SCENARIO=bench.toml)"
             );
             return;
         }
