@@ -31,10 +31,10 @@
 use std::io::{Read as _, Write as _};
 use std::time::Duration;
 
-use common::rig::{RawReading, Reading, Rig, RigFaults, RigStats, RoundTrip};
+use common::rig::{RawReading, Reading, Refused, Rejected, Rig, RigFaults, RigStats, RoundTrip};
 use rigwire::{
-    Answer, Body, DecodeError, Deframer, FrameError, LOCKSTEP, MAX_FRAME, Packet, PcReject,
-    PcSession, ReadingBody, Verdict,
+    Answer, Body, Deframer, FrameError, LOCKSTEP, MAX_FRAME, Packet, PcSession, ReadingBody,
+    Refusals, Rejections, Verdict,
 };
 use runtime::{duration_ns, now_ns};
 use serialport::{SerialPort as _, TTYPort};
@@ -223,7 +223,14 @@ pub struct SerialRig {
     rig_faults: RigFaults,
     misses: u32,
     lost: bool,
+    /// Reads, writes, missing readings, re-sends, unconfirmed writes, and what the driver
+    /// refused itself (a force of no finite value, a force it cut to the calibration, a tick
+    /// beyond the wire's); the wire's own counts are the two below.
     stats: RigStats,
+    /// What came from the line and was refused, by reason (rigwire's counters, as the rig's).
+    rejected: Rejections,
+    /// What the rig said it refused or clamped.
+    refused: Refusals,
     round_trips: RoundTrips,
 }
 
@@ -271,6 +278,8 @@ impl SerialRig {
             misses: 0,
             lost: false,
             stats: RigStats::default(),
+            rejected: Rejections::default(),
+            refused: Refusals::default(),
             round_trips: RoundTrips::new(),
         };
         let flags = if pacing == Pacing::Lockstep {
@@ -350,15 +359,10 @@ impl SerialRig {
         first: u16,
         want: Want,
     ) -> Option<Answer> {
-        let rejected = &mut self.stats.rejected;
         let p = match frame {
             Ok(p) => p,
-            Err(FrameError::Framing(_)) => {
-                rejected.framing += 1;
-                return None;
-            }
-            Err(FrameError::Packet(e)) => {
-                count_decode(e, rejected);
+            Err(e) => {
+                self.rejected.count_frame_error(e);
                 return None;
             }
         };
@@ -366,12 +370,7 @@ impl SerialRig {
         let answer = match self.pc.check(&p, late_force.unwrap_or(first)) {
             Ok(a) => a,
             Err(e) => {
-                match e {
-                    PcReject::Foreign => rejected.foreign += 1,
-                    PcReject::Duplicate => rejected.duplicate += 1,
-                    PcReject::OutOfOrder => rejected.out_of_order += 1,
-                    PcReject::Unexpected => rejected.unexpected += 1,
-                }
+                self.rejected.count_pc_reject(e);
                 return None;
             }
         };
@@ -379,7 +378,7 @@ impl SerialRig {
             && late_force.is_some_and(|f| f == a.ack)
         {
             self.pending_force = None;
-            a.verdict.count(&mut self.stats.refused);
+            self.refused.count(a.verdict);
             return None;
         }
         // Since `first` was moved back to the pending force, a reading must still answer a
@@ -394,7 +393,7 @@ impl SerialRig {
             (Answer::Reading(_), Want::Ack) => false,
         };
         if !fits {
-            rejected.unexpected += 1;
+            self.rejected.unexpected += 1;
             return None;
         }
         Some(answer)
@@ -473,7 +472,7 @@ impl SerialRig {
         // The reading confirms the last `Force` the rig took, if its `Ack` was lost.
         if self.pending_force.is_some() && self.pending_force == Some(r.force_ack) {
             self.pending_force = None;
-            r.verdict.count(&mut self.stats.refused);
+            self.refused.count(r.verdict);
         }
     }
 
@@ -491,29 +490,30 @@ impl SerialRig {
     }
 }
 
-/// Counts a packet that did not decode.
-fn count_decode(e: DecodeError, r: &mut common::rig::Rejected) {
-    match e {
-        DecodeError::Truncated { .. } => r.truncated += 1,
-        DecodeError::Malformed(_) => r.malformed += 1,
-        DecodeError::WrongVersion(_) => r.wrong_version += 1,
-        DecodeError::BadChecksum => r.bad_checksum += 1,
+/// What a serial line's receiver rejected, as the harness counts it (the driver's and the
+/// emulator's alike).
+pub(crate) fn rejected_of(r: &Rejections) -> Rejected {
+    Rejected {
+        malformed: r.malformed,
+        truncated: r.truncated,
+        wrong_version: r.wrong_version,
+        bad_checksum: r.bad_checksum,
+        duplicate: r.duplicate,
+        out_of_order: r.out_of_order,
+        unexpected: r.unexpected,
+        foreign: r.foreign,
+        framing: r.framing,
     }
 }
 
-/// Counts a verdict of the rig into the driver's refusals.
-trait CountVerdict {
-    fn count(self, r: &mut common::rig::Refused);
-}
-
-impl CountVerdict for Verdict {
-    fn count(self, r: &mut common::rig::Refused) {
-        match self {
-            Self::Clamped => r.clamped += 1,
-            Self::OutOfWindow => r.out_of_window += 1,
-            Self::Busy => r.busy += 1,
-            Self::Applied | Self::SafeState => {}
-        }
+/// What a serial rig refused (or clamped), as the harness counts it: an i16 has no value of no
+/// finite force, so `non_finite` is 0.
+pub(crate) fn refused_of(r: &Refusals) -> Refused {
+    Refused {
+        busy: r.busy,
+        out_of_window: r.out_of_window,
+        non_finite: 0,
+        clamped: r.clamped,
     }
 }
 
@@ -557,7 +557,7 @@ impl Rig for SerialRig {
                 self.take(&r);
                 return self.last;
             }
-            Some(Answer::Ack(a)) => a.verdict.count(&mut self.stats.refused),
+            Some(Answer::Ack(a)) => self.refused.count(a.verdict),
             None => {}
         }
         self.missing()
@@ -603,16 +603,17 @@ impl Rig for SerialRig {
         self.applied = match self.await_answer(seq, deadline, resend, Want::Ack) {
             Some(Answer::Ack(a)) => {
                 self.pending_force = None;
-                a.verdict.count(&mut self.stats.refused);
+                self.refused.count(a.verdict);
+                // The actuator value in effect from this write on, as the rig said.
+                if let Some(raw) = &mut self.raw {
+                    raw.actuator = i32::from(a.actuator);
+                }
                 Some(self.cal.to_newtons(a.actuator))
             }
             _ => None,
         };
         if self.applied.is_none() {
             self.stats.unconfirmed += 1;
-        }
-        if let (Some(raw), Some(_)) = (&mut self.raw, self.applied) {
-            raw.actuator = i32::from(actuator);
         }
     }
 
@@ -641,7 +642,17 @@ impl Rig for SerialRig {
     }
 
     fn stats(&self) -> RigStats {
-        self.stats
+        let (own, rig) = (self.stats.refused, refused_of(&self.refused));
+        RigStats {
+            rejected: rejected_of(&self.rejected),
+            refused: Refused {
+                busy: own.busy + rig.busy,
+                out_of_window: own.out_of_window + rig.out_of_window,
+                non_finite: own.non_finite + rig.non_finite,
+                clamped: own.clamped + rig.clamped,
+            },
+            ..self.stats
+        }
     }
 
     fn round_trip(&self) -> Option<RoundTrip> {

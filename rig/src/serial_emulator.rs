@@ -24,17 +24,17 @@ use std::collections::VecDeque;
 use std::io::{ErrorKind, Read as _, Write as _};
 use std::time::{Duration, Instant};
 
-use common::rig::{Refused, Rejected, Rig, SimRig};
+use common::rig::{Rig, SimRig};
 use common::scenario::Scenario;
 use rand::{RngExt as _, SeedableRng as _};
 use rand_chacha::ChaCha8Rng;
-use rigwire::{Action, Deframer, MAX_FRAME, Packet, RigCounters, RigRules, RigSession};
+use rigwire::{Action, Deframer, MAX_FRAME, Packet, RigRules, RigSession};
 use serde::{Deserialize, Serialize};
 use serialport::{SerialPort as _, TTYPort};
 
 use crate::calibration::Calibration;
 use crate::emulator::{EmulatorStats, RulesError};
-use crate::serial::{DEFAULT_BAUD, wire_ns};
+use crate::serial::{DEFAULT_BAUD, refused_of, rejected_of, wire_ns};
 
 /// The longest the serve loop waits for a byte before it re-checks its stop flag and its
 /// silence watchdog.
@@ -301,13 +301,8 @@ impl SerialEmulator {
                 safe_stops: c.safe_stops,
                 byes: c.byes,
                 idle_stops: c.idle_stops,
-                rejected: rejected(c),
-                refused: Refused {
-                    busy: c.refused.busy,
-                    out_of_window: c.refused.out_of_window,
-                    non_finite: 0,
-                    clamped: c.refused.clamped,
-                },
+                rejected: rejected_of(&c.rejected),
+                refused: refused_of(&c.refused),
             },
             takeovers: c.takeovers,
             line: self.line,
@@ -518,22 +513,6 @@ impl SerialEmulator {
         self.line.bytes_out += sent as u64;
         self.line.overrun += (buf.len() - sent) as u64;
         Ok(())
-    }
-}
-
-/// The session's rejections as the harness counts them.
-fn rejected(c: &RigCounters) -> Rejected {
-    let r = &c.rejected;
-    Rejected {
-        malformed: r.malformed,
-        truncated: r.truncated,
-        wrong_version: r.wrong_version,
-        bad_checksum: r.bad_checksum,
-        duplicate: r.duplicate,
-        out_of_order: r.out_of_order,
-        unexpected: r.unexpected,
-        foreign: r.foreign,
-        framing: r.framing,
     }
 }
 
