@@ -66,25 +66,15 @@ pub fn inputs(args: &Args) -> Result<PlantInputs> {
             args.rig
         );
     }
-    let calibration = match (&args.rig_calibration, args.rig.needs_calibration()) {
-        (Some(p), true) => Some(Calibration::load(p)?),
-        (None, false) => None,
-        (None, true) => bail!(
-            "--rig {}: a serial rig reports counts; give its calibration with \
-             --rig-calibration rig.toml (see docs/rig-contract.md)",
-            args.rig
-        ),
-        (Some(p), false) => bail!(
-            "--rig-calibration {}: the rig {} reports SI values; a calibration is for a rig \
-             that reports counts (serial:PATH)",
-            p.display(),
-            args.rig
-        ),
-    };
-    if let Some(c) = &calibration {
-        c.check_scenario(&inputs.scenario.safety)
-            .map_err(|e| anyhow::anyhow!("--rig-calibration: {e}"))?;
-    }
+    let calibration = rig::calibration::for_run(
+        &args.rig,
+        args.rig.needs_calibration(),
+        args.rig_calibration.as_deref(),
+        None,
+        &inputs.scenario.safety,
+    )
+    .map_err(anyhow::Error::msg)?
+    .map(|(c, _)| c);
     Ok(PlantInputs {
         run: inputs,
         calibration,

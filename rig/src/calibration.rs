@@ -373,6 +373,56 @@ impl Calibration {
     }
 }
 
+/// The calibration of a run on `rig`: `given` (`--rig-calibration`) read and checked, also
+/// against the scenario's `safety`, for a rig that reports counts (`needs`); `fallback` (the
+/// serial emulator's built-in one) when none is given. A rig that reports counts without one,
+/// or one given for a rig that reports SI values, is refused. With the text as read (what the
+/// run records). The error names `--rig-calibration` or `--rig` (bad input).
+pub fn for_run(
+    rig: &dyn std::fmt::Display,
+    needs: bool,
+    given: Option<&std::path::Path>,
+    fallback: Option<Calibration>,
+    safety: &Safety,
+) -> Result<Option<(Calibration, String)>, String> {
+    let found = match (given, needs, fallback) {
+        (None, false, _) => return Ok(None),
+        (Some(p), false, _) => {
+            return Err(format!(
+                "--rig-calibration {}: the rig {rig} reports SI values; a calibration is for a \
+                 rig that reports counts (serial:PATH, serial-emulator)",
+                p.display()
+            ));
+        }
+        (None, true, Some(c)) => {
+            let text = c.to_toml_string();
+            (c, text)
+        }
+        (None, true, None) => {
+            return Err(format!(
+                "--rig {rig}: a serial rig reports counts; give its calibration with \
+                 --rig-calibration rig.toml (see docs/rig-contract.md)"
+            ));
+        }
+        (Some(p), true, _) => {
+            let text = runtime::read_text(
+                p,
+                "--rig-calibration file",
+                common::scenario::MAX_SCENARIO_BYTES,
+            )
+            .map_err(|e| e.to_string())?;
+            let c = Calibration::from_toml_str(&text)
+                .map_err(|e| format!("--rig-calibration: calibration file {}: {e}", p.display()))?;
+            (c, text)
+        }
+    };
+    found
+        .0
+        .check_scenario(safety)
+        .map_err(|e| format!("--rig-calibration: {e}"))?;
+    Ok(Some(found))
+}
+
 fn to_i16(v: i32) -> i16 {
     i16::try_from(v.clamp(ACTUATOR_RANGE.0, ACTUATOR_RANGE.1)).unwrap_or_default()
 }

@@ -233,50 +233,16 @@ fn bin_path(dir: Option<&Path>, name: &str) -> Result<PathBuf> {
     Ok(p)
 }
 
-/// The calibration of `--rig-calibration`, read and checked against the scenario, or the serial
-/// emulator's built-in one; none for a rig that reports SI values (given one, that is bad
-/// input, as a serial rig without one is).
+/// The run's calibration (`rig::calibration::for_run`): `--rig-calibration`, or the serial
+/// emulator's built-in one; bad input when the rig and the option do not go together.
 fn calibration(a: &RunArgs, scenario: &Scenario) -> Result<Option<(Calibration, String)>> {
-    let needs = a.rig.needs_calibration();
-    let found = match (&a.rig_calibration, needs) {
-        (Some(p), true) => {
-            // Read once, before anything is touched: an unreadable file is bad input (exit 2),
-            // named by its option and path (`runtime::ReadError`).
-            let text = runtime::read_text(
-                p,
-                "--rig-calibration file",
-                common::scenario::MAX_SCENARIO_BYTES,
-            )
-            .map_err(|e| BadInput(e.to_string()))?;
-            let c = Calibration::from_toml_str(&text).map_err(|e| {
-                BadInput(format!(
-                    "--rig-calibration: calibration file {}: {e}",
-                    p.display()
-                ))
-            })?;
-            (c, text)
-        }
-        (None, true) if a.rig == RigChoice::Emulator(Line::Serial) => {
-            let c = Calibration::default();
-            let text = c.to_toml_string();
-            (c, text)
-        }
-        (None, true) => bail!(BadInput(format!(
-            "--rig {}: a serial rig reports counts; give its calibration with \
-             --rig-calibration rig.toml (see docs/rig-contract.md)",
-            a.rig
-        ))),
-        (None, false) => return Ok(None),
-        (Some(p), false) => bail!(BadInput(format!(
-            "--rig-calibration {}: the rig {} reports SI values; a calibration is for a rig \
-             that reports counts (serial:PATH, serial-emulator)",
-            p.display(),
-            a.rig
-        ))),
-    };
-    found
-        .0
-        .check_scenario(&scenario.safety)
-        .map_err(|e| BadInput(format!("--rig-calibration: {e}")))?;
-    Ok(Some(found))
+    let fallback = (a.rig == RigChoice::Emulator(Line::Serial)).then(Calibration::default);
+    rig::calibration::for_run(
+        &a.rig,
+        a.rig.needs_calibration(),
+        a.rig_calibration.as_deref(),
+        fallback,
+        &scenario.safety,
+    )
+    .map_err(|e| BadInput(e).into())
 }
