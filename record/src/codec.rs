@@ -38,7 +38,8 @@ use std::fmt::Write as _;
 use anyhow::{Context, Result, bail, ensure};
 use link::protocol::Sender;
 use link::{
-    ForceCommand, Measurement, PlantTruth, RUN_EVENT_TEXT_LEN, RunEvent, RunEventKind, Telemetry,
+    ForceCommand, Measurement, ParamChange, PlantTruth, RUN_EVENT_TEXT_LEN, RunEvent, RunEventKind,
+    Telemetry,
 };
 
 /// CDR encapsulation header: representation `CDR_LE` (`00 01`), options `00 00`.
@@ -528,6 +529,12 @@ cdr_messages! {
         guard_active: "" "non-zero while the eq-24 singularity guard acts",
         _pad: "" "always 0",
         exec_ns: "ns" "controller execution time of this step",
+    }
+    ParamChange => "pendulum_hil/msg/ParamChange", "a live parameter change, monitor -> controller and plant" {
+        seq: "" "sequence number of this change (per publisher)",
+        tick: "" "the tick before which it takes effect",
+        value: "" "the new value, in the parameter's unit",
+        name: "" "the parameter's name, UTF-8, NUL padded",
     }
 }
 

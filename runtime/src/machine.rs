@@ -226,6 +226,36 @@ impl Machine {
     }
 }
 
+/// The CPU the plant and the controller share by default in real time at SCHED_FIFO: the
+/// highest of the monitor's CPUs, when it has two or more (the monitor keeps the others), and
+/// only where SCHED_FIFO is permitted ([`crate::fifo_permitted`]); `--plant-cpu` or
+/// `--controller-cpu` replace it.
+///
+/// Why one CPU for both: a virtual machine's vCPU can be held off for up to 100 ms when the host
+/// is busy. Measured 2026-12-24 on the project's 2-vCPU VM beside `stress-ng --cpu 2`:
+/// `monitor baseline --rt-fifo 80 --mlockall` had lateness p99 78 ms and max 100.1 ms (912
+/// overruns in 20 s). Unpinned, the README's main job tripped the 100 ms watchdog twice in two
+/// runs (at 13.4 s and 60.7 s, exit 3): the controller's vCPU stopped while the plant's ran, so
+/// commands stopped coming (202 and 721 measurements lost in the controller's full link).
+/// Pinned to one CPU, a held vCPU stops both: the plant passes it as a stall (counted, the force
+/// held, the watchdog not fed stale ticks), and the run ended upright with exit 0 (77 stalls,
+/// the longest 100 ms, no sample lost). Their work per tick is microseconds, so sharing costs
+/// nothing a period notices (BENCHMARKS.md, "The main job, pinned and unpinned").
+pub fn default_shared_cpu(affinity: &[usize]) -> Option<usize> {
+    (affinity.len() >= 2)
+        .then(|| affinity.iter().copied().max())
+        .flatten()
+}
+
+/// This host's name (`/proc/sys/kernel/hostname`), or `unknown host`.
+pub fn hostname() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|s| s.trim().to_owned())
+        .ok()
+        .filter(|s| !s.is_empty())
+        .unwrap_or_else(|| "unknown host".to_owned())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

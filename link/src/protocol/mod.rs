@@ -34,6 +34,7 @@ mod event;
 mod mode;
 mod param;
 mod ports;
+pub mod remote;
 mod stats;
 mod tap;
 mod trip;

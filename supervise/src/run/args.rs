@@ -61,6 +61,11 @@ pub struct RunArgs {
     /// recorded with the run. See docs/rig-contract.md.
     #[arg(long, value_name = "FILE")]
     pub rig_calibration: Option<PathBuf>,
+    /// Run the plant and the controller on a rig box: its `bridge serve` at this zenoh
+    /// endpoint (tcp/HOST:7447). This host records, analyses and serves the live view; the
+    /// rig and its calibration are the rig box's (docs/multi-host.md).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub remote: Option<String>,
     /// Run length (e.g. 100s, 2m); defaults to the scenario's.
     #[arg(long, value_parser = humantime::parse_duration)]
     pub duration: Option<Duration>,
@@ -173,26 +178,7 @@ pub struct RunArgs {
 /// the plant, the master clock, preempts it.
 pub const DEFAULT_PLANT_FIFO: u8 = 80;
 
-/// The CPU the plant and the controller share by default in real time at SCHED_FIFO: the
-/// highest of the monitor's CPUs, when it has two or more (the monitor keeps the others), and
-/// only where SCHED_FIFO is permitted ([`runtime::fifo_permitted`]); `--plant-cpu` or
-/// `--controller-cpu` replace it.
-///
-/// Why one CPU for both: a virtual machine's vCPU can be held off for up to 100 ms when the host
-/// is busy. Measured 2026-12-24 on the project's 2-vCPU VM beside `stress-ng --cpu 2`:
-/// `monitor baseline --rt-fifo 80 --mlockall` had lateness p99 78 ms and max 100.1 ms (912
-/// overruns in 20 s). Unpinned, the README's main job tripped the 100 ms watchdog twice in two
-/// runs (at 13.4 s and 60.7 s, exit 3): the controller's vCPU stopped while the plant's ran, so
-/// commands stopped coming (202 and 721 measurements lost in the controller's full link).
-/// Pinned to one CPU, a held vCPU stops both: the plant passes it as a stall (counted, the force
-/// held, the watchdog not fed stale ticks), and the run ended upright with exit 0 (77 stalls,
-/// the longest 100 ms, no sample lost). Their work per tick is microseconds, so sharing costs
-/// nothing a period notices (BENCHMARKS.md, "The main job, pinned and unpinned").
-pub fn default_shared_cpu(affinity: &[usize]) -> Option<usize> {
-    (affinity.len() >= 2)
-        .then(|| affinity.iter().copied().max())
-        .flatten()
-}
+pub use runtime::machine::default_shared_cpu;
 
 /// The real-time settings the children ask for, decided once from the options and the clock.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -320,6 +306,15 @@ pub(super) fn check_options(a: &RunArgs) -> Result<()> {
             humantime::format_duration(a.status_every),
             humantime::format_duration(MIN_STATUS_EVERY)
         )));
+    }
+    if a.remote.is_some()
+        && (a.rig != RigChoice::Spec(rig::RigSpec::Sim) || a.rig_calibration.is_some())
+    {
+        bail!(BadInput(
+            "--remote with --rig or --rig-calibration: the rig of a remote run is the rig box's \
+             (bridge serve --rig ... --rig-calibration ...)"
+                .to_owned()
+        ));
     }
     let cpus = runtime::InForce::probe().affinity;
     for (option, cpu) in [

@@ -9,6 +9,7 @@ use super::plan::Plan;
 use crate::rig_choice::{Line, RigChoice, StartedEmulator, start_emulator};
 use anyhow::{Context, Result, bail};
 use link::child::ChildArgs;
+use link::protocol::remote::{REMOTE_VERSION, RunRequest};
 use link::protocol::{MonitorPorts, read_stats};
 use link::{Clock, RunEventKind, Wait};
 use runtime::{ChildGuard, ParentArgs, RtArgs, Shutdown};
@@ -21,6 +22,10 @@ use std::time::{Duration, Instant};
 const LINK_POLL: Duration = Duration::from_micros(100);
 /// How long a child gets to exit by itself, and again after SIGTERM, at the end of a run.
 const CHILD_EXIT_GRACE: Duration = Duration::from_secs(3);
+/// The name of a remote run's only child, `bridge attach`.
+pub(super) const BRIDGE: &str = "bridge";
+/// The run request a remote run's bridge hands the rig box, in the output directory.
+pub(super) const REMOTE_REQUEST_FILE: &str = "remote-request.json";
 
 /// The processes of a run.
 pub(super) struct Children {
@@ -89,11 +94,58 @@ impl Children {
         if plan.clock == Clock::Lockstep && plan.wait == Wait::Spin {
             plant.wait = Wait::Spin;
         }
+        if let (Some(endpoint), Some(bridge)) = (&plan.remote, &plan.bins.bridge) {
+            // The same children, started on the rig box by its bridge: their command lines go
+            // in the request, and the bridge here is this run's only child.
+            let request = RunRequest {
+                version: REMOTE_VERSION,
+                prefix: plan.prefix().to_owned(),
+                clock: plan.clock,
+                scenario_toml: std::fs::read_to_string(scenario)
+                    .with_context(|| format!("reading {}", scenario.display()))?,
+                controller_args: controller.to_args(),
+                plant_args: plant.to_args(),
+                monitor_host: runtime::machine::hostname(),
+            };
+            let path = plan.out.join(REMOTE_REQUEST_FILE);
+            std::fs::write(&path, serde_json::to_string_pretty(&request)?)
+                .with_context(|| format!("writing {}", path.display()))?;
+            let args: Vec<String> = [
+                "attach",
+                "--connect",
+                endpoint,
+                "--request",
+                &path.display().to_string(),
+                "--out",
+                &plan.out.display().to_string(),
+                "--startup-timeout",
+                &humantime::format_duration(plan.startup_timeout).to_string(),
+            ]
+            .iter()
+            .map(|s| (*s).to_owned())
+            .chain(ParentArgs::this_process().to_args())
+            .collect();
+            let procs = vec![spawn_program(plan, bridge, BRIDGE, &args)?];
+            return Ok(Self { procs, emulator });
+        }
         let procs = vec![
             spawn_one(plan, "controller-proc", &controller.to_args())?,
             spawn_one(plan, "plant-proc", &plant.to_args())?,
         ];
         Ok(Self { procs, emulator })
+    }
+
+    /// Asks the child that stands for the plant to stop (SIGTERM): the plant, or in a remote
+    /// run the bridge, which asks the rig box to stop its plant. The plant's Stop then stops
+    /// the controller.
+    pub(super) fn stop_plant(&self) {
+        for c in self
+            .procs
+            .iter()
+            .filter(|c| c.name() == "plant-proc" || c.name() == BRIDGE)
+        {
+            c.terminate();
+        }
     }
 
     /// Waits until every link of `ports` is up, sends the planned parameter changes, then says
@@ -182,6 +234,12 @@ fn spawn_one(plan: &Plan, proc_name: &str, args: &[String]) -> Result<ChildGuard
     } else {
         &plan.bins.controller
     };
+    spawn_program(plan, bin, proc_name, args)
+}
+
+/// Starts `bin` as `proc_name` with `args`, its stderr into `<stem>.log` in the output
+/// directory (`plant-proc` logs into `plant.log`, `bridge` into `bridge.log`).
+fn spawn_program(plan: &Plan, bin: &Path, proc_name: &str, args: &[String]) -> Result<ChildGuard> {
     let stem = proc_name.trim_end_matches("-proc");
     let log_path = plan.out.join(format!("{stem}.log"));
     let log = std::fs::File::create(&log_path)

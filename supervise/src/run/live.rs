@@ -249,9 +249,7 @@ impl<'a> Live<'a> {
                     &format!("monitor: {why}; stopping the plant"),
                 );
                 // Stop the plant; it publishes Stop, on which the controller stops too.
-                for c in children.procs.iter().filter(|c| c.name() == "plant-proc") {
-                    c.terminate();
-                }
+                children.stop_plant();
                 self.forwarded_stop = Some(Instant::now());
                 false
             }

@@ -214,11 +214,20 @@ pub struct ParamsPort {
     sent: Tunables,
     /// The newest tick of the truth the monitor has read.
     last_tick: Option<u64>,
+    /// The subscribers the params service must have: the controller and the plant, or the
+    /// one bridge that carries the changes to them on a rig box (`--remote`).
+    readers: usize,
 }
 
 impl ParamsPort {
     /// Opens the params service for `s`'s run on `names`, before the children start.
-    pub(super) fn open(link: &Link, names: &ServiceNames, s: &Scenario) -> Result<Self> {
+    /// `remote`: the children are on a rig box, behind one bridge.
+    pub(super) fn open(
+        link: &Link,
+        names: &ServiceNames,
+        s: &Scenario,
+        remote: bool,
+    ) -> Result<Self> {
         let sender = ParamSender::open(link, names).context("opening the params service")?;
         Ok(Self {
             sender,
@@ -227,6 +236,7 @@ impl ParamsPort {
             applied: Tunables::of(s),
             sent: Tunables::of(s),
             last_tick: None,
+            readers: if remote { 1 } else { PARAM_SUBSCRIBERS },
         })
     }
 
@@ -261,7 +271,7 @@ impl ParamsPort {
         }
         let mut next = self.sent;
         next.apply(name, value)?;
-        if self.sender.subscribers() < PARAM_SUBSCRIBERS {
+        if self.sender.subscribers() < self.readers {
             return Err(format!(
                 "{name}: the controller or the plant no longer reads the params service"
             ));
@@ -299,7 +309,7 @@ impl ParamsPort {
             return Ok(());
         }
         let subscribers = self.sender.subscribers();
-        if subscribers < PARAM_SUBSCRIBERS {
+        if subscribers < self.readers {
             bail!(
                 "the params service has {subscribers} subscriber(s), not the controller and the \
                  plant: the --set changes cannot be sent"
@@ -464,7 +474,7 @@ mod tests {
         let s = Scenario::paper(1, ControllerKind::Hrntsmc).unwrap();
         let link = Link::open("params-unit").unwrap();
         let names = ServiceNames::new(&link::fresh_run_id()).unwrap();
-        let mut port = ParamsPort::open(&link, &names, &s).unwrap();
+        let mut port = ParamsPort::open(&link, &names, &s, false).unwrap();
         let mut controller = link::protocol::param_subscriber(&link, &names).unwrap();
         assert_eq!(
             port.set("k1", 2.5, 10).unwrap_err(),

@@ -28,6 +28,8 @@ pub struct Bins {
     pub controller: PathBuf,
     /// `rig-emulator`, with `--rig emulator`.
     pub emulator: Option<PathBuf>,
+    /// `bridge`, with `--remote`.
+    pub bridge: Option<PathBuf>,
 }
 
 /// `--live`: where, and whether the start waits for a viewer.
@@ -84,6 +86,8 @@ pub struct Plan {
     pub live: Option<LivePlan>,
     /// The parameter changes of `--set`, checked, with their ticks (`params.rs`).
     pub changes: Vec<common::params::ParamChange>,
+    /// The rig box's endpoint (`--remote`): the children run there, behind `bridge`.
+    pub remote: Option<String>,
 }
 
 /// The name of the rig's calibration in the output directory and in `run.mcap`.
@@ -108,6 +112,11 @@ impl Plan {
             controller: bin_path(a.bin_dir.as_deref(), "controller-proc")?,
             emulator: matches!(a.rig, RigChoice::Emulator(_))
                 .then(|| bin_path(a.bin_dir.as_deref(), "rig-emulator"))
+                .transpose()?,
+            bridge: a
+                .remote
+                .is_some()
+                .then(|| bin_path(a.bin_dir.as_deref(), "bridge"))
                 .transpose()?,
         };
         let prefix = a.prefix.clone().unwrap_or_else(link::fresh_run_id);
@@ -148,6 +157,7 @@ impl Plan {
                 wait: a.live_wait,
             }),
             changes,
+            remote: a.remote.clone(),
         })
     }
 
@@ -191,7 +201,12 @@ impl Plan {
             ),
             ("seed".to_owned(), s.seed.to_string()),
             ("clock".to_owned(), self.clock.name().to_owned()),
-            ("rig".to_owned(), self.rig.to_string()),
+            (
+                "rig".to_owned(),
+                self.remote
+                    .as_ref()
+                    .map_or_else(|| self.rig.to_string(), |e| format!("remote:{e}")),
+            ),
             ("controller_wait".to_owned(), self.wait.name().to_owned()),
             ("prefix".to_owned(), self.prefix().to_owned()),
             (

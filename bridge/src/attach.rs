@@ -1,0 +1,246 @@
+//! `bridge attach`: the monitor's side of a remote run, started by `monitor run --remote` as
+//! its only child. It asks the rig box for the run, mirrors the run's services into this
+//! host's iceoryx2 (the monitor reads them as it reads local children's), and when the rig
+//! box's children have stopped, writes their stats files and logs into the monitor's output
+//! directory, where the monitor reads a local run's.
+//!
+//! Exit codes: 0 the run ended and its files are here; 1 the rig box's link was lost, or a
+//! child on the rig box failed (the message names which, and how); 2 the rig box refused the
+//! run (busy, another version, an option), or no rig box answered.
+
+use crate::net::{self, Keys, Role, SERVE_KEY};
+use crate::routes::{Side, mirror};
+use crate::serve::{IDLE, write_counts};
+use anyhow::{Context, Result, anyhow, bail};
+use link::protocol::remote::{Answer, Finished, RunRequest};
+use link::{Link, ServiceNames};
+use runtime::Shutdown;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::pubsub::Subscriber;
+use zenoh::sample::{Sample, SampleKind};
+
+/// `bridge attach`'s options.
+#[derive(Debug, Clone, clap::Args)]
+pub struct AttachArgs {
+    /// The rig box's `bridge serve` endpoint (`tcp/192.168.1.20:7447`).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: String,
+    /// The run request (JSON, `link::protocol::remote::RunRequest`), as the monitor wrote it.
+    #[arg(long, value_name = "FILE")]
+    pub request: PathBuf,
+    /// The monitor's output directory: the children's stats files and logs go here.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// How long the rig box gets to answer and to bring the run's links up.
+    #[arg(long, value_name = "DURATION", default_value = "10s", value_parser = humantime::parse_duration)]
+    pub startup_timeout: Duration,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub parent: runtime::ParentArgs,
+}
+
+/// A refusal by the rig box, or no rig box: bad input to the run (exit 2).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct Refused(pub String);
+
+/// How long the monitor's end keeps mirroring after it asked the rig box to stop, for the
+/// children's last samples, their Stop and their files.
+const STOP_GRACE: Duration = Duration::from_secs(8);
+
+/// Runs the monitor's side of one remote run.
+pub fn attach(a: &AttachArgs, shutdown: &Shutdown) -> Result<()> {
+    let text = std::fs::read_to_string(&a.request)
+        .with_context(|| format!("reading {}", a.request.display()))?;
+    let request: RunRequest = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not a run request", a.request.display()))?;
+    let names = ServiceNames::new(&request.prefix)?;
+    let keys = Keys::new(&request.prefix)?;
+    let session = net::open(Role::Connect, &a.connect)?;
+    let link = Link::open("bridge-monitor")?;
+    // Every route, before the request: what the rig box sends once it starts is caught.
+    let mut mirror = mirror(Side::Monitor, request.clock, &link, &session, &names)?;
+    let finished = session
+        .declare_subscriber(keys.finished())
+        .wait()
+        .map_err(|e| anyhow!("declaring {}: {e}", keys.finished()))?;
+    let rig = session
+        .liveliness()
+        .declare_subscriber(keys.alive(Side::Rig.name()))
+        .history(true)
+        .wait()
+        .map_err(|e| anyhow!("watching the rig box's liveliness: {e}"))?;
+    let _token = session
+        .liveliness()
+        .declare_token(keys.alive(Side::Monitor.name()))
+        .wait()
+        .map_err(|e| anyhow!("declaring the monitor's liveliness: {e}"))?;
+    let answer = net::ask(&session, SERVE_KEY, text.into_bytes(), a.startup_timeout)
+        .map_err(|e| Refused(format!("no rig box answered at {}: {e:#}", a.connect)))?;
+    let accepted = match serde_json::from_slice::<Answer>(&answer).map_err(|e| {
+        Refused(format!(
+            "the rig box at {} answered something else: {e}",
+            a.connect
+        ))
+    })? {
+        Answer::Accepted(acc) => acc,
+        Answer::Refused(why) => bail!(Refused(format!(
+            "the rig box at {} refused the run: {why}",
+            a.connect
+        ))),
+    };
+    std::fs::write(
+        a.out.join("remote.json"),
+        serde_json::to_string_pretty(&accepted)?,
+    )?;
+    eprintln!(
+        "bridge: the rig box {} ({}) runs {} on rig {}; its files: {}",
+        accepted.host, a.connect, request.prefix, accepted.rig, accepted.dir
+    );
+    let lost = || {
+        anyhow!(
+            "lost the link to the rig box {} at {}: its bridge is gone or the network is down",
+            accepted.host,
+            a.connect
+        )
+    };
+    if let Some(f) = wait_for_rig(a, &accepted.host, &rig, &finished, shutdown, &lost)? {
+        // The run ended before its links came up: its files say why.
+        return hand_over(a, &f, &mirror.counts());
+    }
+    // The events first, as each child opens its events before its data ports.
+    for r in mirror.control.iter_mut().chain(mirror.data.iter_mut()) {
+        r.attach(
+            &link,
+            link::protocol::EVENT_SEND_TIMEOUT.max(Duration::from_secs(10)),
+        )?;
+    }
+    let mut asked_stop: Option<Instant> = None;
+    loop {
+        let moved = mirror.pump()?;
+        if let Ok(Some(f)) = finished.try_recv() {
+            // What was sent before the files: every sample, then the Stop events.
+            while mirror.pump()? {}
+            return hand_over(a, &f.payload().to_bytes(), &mirror.counts());
+        }
+        while let Ok(Some(s)) = rig.try_recv() {
+            if s.kind() == SampleKind::Delete {
+                while mirror.pump()? {}
+                write_counts(&a.out.join("bridge.json"), &mirror.counts());
+                return Err(lost());
+            }
+        }
+        if shutdown.requested() {
+            match asked_stop {
+                None => {
+                    session
+                        .put(keys.stop(), Vec::<u8>::new())
+                        .wait()
+                        .map_err(|e| anyhow!("asking the rig box to stop: {e}"))?;
+                    asked_stop = Some(Instant::now());
+                }
+                Some(t) if t.elapsed() > STOP_GRACE => {
+                    write_counts(&a.out.join("bridge.json"), &mirror.counts());
+                    bail!(
+                        "the rig box did not hand back the run's files within {STOP_GRACE:?} of the stop"
+                    );
+                }
+                Some(_) => {}
+            }
+        }
+        if !moved {
+            std::thread::sleep(IDLE);
+        }
+    }
+}
+
+/// Waits until the rig box's links are up: only then are this side's publishers opened, so
+/// the monitor's Ready (sent once it sees them) reaches a plant that is there to take it.
+/// The rig box's files instead, if the run ended before.
+fn wait_for_rig(
+    a: &AttachArgs,
+    host: &str,
+    rig: &Subscriber<FifoChannelHandler<Sample>>,
+    finished: &Subscriber<FifoChannelHandler<Sample>>,
+    shutdown: &Shutdown,
+    lost: &dyn Fn() -> anyhow::Error,
+) -> Result<Option<Vec<u8>>> {
+    let t = Instant::now();
+    loop {
+        match rig.recv_timeout(Duration::from_millis(20)) {
+            Ok(Some(s)) if s.kind() == SampleKind::Put => return Ok(None),
+            Ok(Some(_)) => return Err(lost()),
+            _ => {}
+        }
+        if let Ok(Some(f)) = finished.try_recv() {
+            return Ok(Some(f.payload().to_bytes().into_owned()));
+        }
+        if shutdown.requested() {
+            bail!("interrupted before the rig box's links came up");
+        }
+        if t.elapsed() > a.startup_timeout {
+            bail!(
+                "the rig box {host} did not bring the run's links up within {:?}",
+                a.startup_timeout
+            );
+        }
+    }
+}
+
+/// Writes what the rig box handed back where the monitor reads a local run's files; a child
+/// that failed there fails this process, with its description.
+fn hand_over(
+    a: &AttachArgs,
+    bytes: &[u8],
+    here: &[link::protocol::remote::RouteCount],
+) -> Result<()> {
+    let f: Finished = serde_json::from_slice(bytes).context("the rig box's files")?;
+    let write = |name: &str, text: &str| {
+        let p = a.out.join(name);
+        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))
+    };
+    if let Some(s) = &f.plant_stats {
+        write("plant.json", s)?;
+    }
+    if let Some(s) = &f.controller_stats {
+        write("controller.json", s)?;
+    }
+    write("plant.log", &f.plant_log)?;
+    write("controller.log", &f.controller_log)?;
+    let counts = serde_json::json!({
+        "rig": f.bridge,
+        "monitor": here,
+        "exits": f.exits,
+        "stopped_because": f.stopped_because,
+    });
+    write("bridge.json", &serde_json::to_string_pretty(&counts)?)?;
+    let failed: Vec<String> = f
+        .exits
+        .iter()
+        .zip(&f.succeeded)
+        .filter(|(_, ok)| !**ok)
+        .map(|((name, how), _)| {
+            let log = if name == "plant-proc" {
+                &f.plant_log
+            } else {
+                &f.controller_log
+            };
+            let error = log
+                .lines()
+                .rev()
+                .find(|l| l.contains(": error: "))
+                .unwrap_or("");
+            format!("on the rig box, {name} {how}: {error}")
+        })
+        .collect();
+    if !failed.is_empty() {
+        bail!("{}", failed.join("; "));
+    }
+    if let Some(why) = f.stopped_because {
+        eprintln!("bridge: the rig box stopped the run: {why}");
+    }
+    Ok(())
+}

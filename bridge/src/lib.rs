@@ -1,0 +1,7 @@
+//! `pendulum-bridge` (lib name `bridge`): the loop's links across two hosts.
+pub mod attach;
+pub mod codec;
+pub mod mirror;
+pub mod net;
+pub mod routes;
+pub mod serve;

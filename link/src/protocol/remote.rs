@@ -1,0 +1,98 @@
+//! A run on another host: what the monitor asks of a rig box's `bridge serve`
+//! ([`RunRequest`]), what the rig box answers ([`Accepted`]), and what it hands back when its
+//! children have stopped ([`Finished`]). Defined here, beside the other things the processes
+//! agree on, so that the monitor (which writes the request) does not link the network stack
+//! that carries it (`bridge`, zenoh).
+//!
+//! The request carries the children's command lines as the monitor's own builder made them
+//! (`supervise::run::children`), so a remote run starts the same children with the same
+//! options as a local one; the rig box parses them with the children's own parsers and
+//! replaces what is its own to decide: the rig, its calibration, the paths, the parent, the
+//! CPUs (see `bridge::serve`).
+
+use serde::{Deserialize, Serialize};
+
+use super::mode::Clock;
+
+/// The version of these messages; a rig box of another version refuses the request.
+pub const REMOTE_VERSION: u32 = 1;
+
+/// What the monitor asks of a rig box: one run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRequest {
+    /// [`REMOTE_VERSION`] of the monitor.
+    pub version: u32,
+    /// The run's prefix (the same on both hosts: the services' names cross unchanged).
+    pub prefix: String,
+    /// The clock.
+    pub clock: Clock,
+    /// The scenario as the monitor wrote it (`scenario.toml`).
+    pub scenario_toml: String,
+    /// `controller-proc`'s command line, without the program name.
+    pub controller_args: Vec<String>,
+    /// `plant-proc`'s command line, without the program name.
+    pub plant_args: Vec<String>,
+    /// The host name of the monitor, for the rig box's log.
+    pub monitor_host: String,
+}
+
+/// The rig box's answer to a request it took.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Accepted {
+    /// [`REMOTE_VERSION`] of the rig box.
+    pub version: u32,
+    /// The rig box's host name.
+    pub host: String,
+    /// The rig the rig box drives (its own `--rig`).
+    pub rig: String,
+    /// Where the rig box keeps the run's files.
+    pub dir: String,
+}
+
+/// An answer to a request: taken, or refused with the reason.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Answer {
+    /// The run is starting.
+    Accepted(Accepted),
+    /// Not started, and why (a run already under way, a version, an option the children
+    /// refused).
+    Refused(String),
+}
+
+/// What the rig box hands back once both children have exited.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Finished {
+    /// `plant.json` (the plant's stats file), verbatim, if the plant wrote one.
+    pub plant_stats: Option<String>,
+    /// `controller.json`, verbatim, if the controller wrote one.
+    pub controller_stats: Option<String>,
+    /// `plant.log`, its last 64 KiB.
+    pub plant_log: String,
+    /// `controller.log`, its last 64 KiB.
+    pub controller_log: String,
+    /// How each child ended, as `runtime::describe_exit` says it (`exited with code 0`).
+    pub exits: Vec<(String, String)>,
+    /// Whether each child succeeded, in the order of `exits`.
+    pub succeeded: Vec<bool>,
+    /// Why the rig box stopped the run itself, if it did (the monitor's link was lost).
+    pub stopped_because: Option<String>,
+    /// What the rig box's bridge moved, route by route.
+    pub bridge: Vec<RouteCount>,
+}
+
+/// What one route of a bridge moved, for its stats and the run's report.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RouteCount {
+    /// The service (`P/measurement`).
+    pub service: String,
+    /// `to-network` (read from iceoryx2, put on zenoh) or `from-network`.
+    pub way: String,
+    /// Samples forwarded.
+    pub forwarded: u64,
+    /// Samples that were overwritten before the bridge read them (a gap in their sequence
+    /// numbers at the bridge's own subscriber: real time only; lockstep waits instead).
+    pub lost: u64,
+    /// Messages from the network that did not decode (counted, never forwarded).
+    pub undecodable: u64,
+}
