@@ -10,9 +10,10 @@
 
 use crate::net::{self, Keys, Role, SERVE_KEY};
 use crate::routes::{Side, mirror};
-use crate::serve::{IDLE, write_counts};
+use crate::ping::Pinger;
+use crate::serve::IDLE;
 use anyhow::{Context, Result, anyhow, bail};
-use link::protocol::remote::{Answer, Finished, RunRequest};
+use link::protocol::remote::{Answer, BRIDGE_STATS_FILE, BridgeStats, Finished, RunRequest};
 use link::{Link, ServiceNames};
 use runtime::Shutdown;
 use std::path::PathBuf;
@@ -50,13 +51,40 @@ pub struct Refused(pub String);
 /// How long the monitor's end keeps mirroring after it asked the rig box to stop, for the
 /// children's last samples, their Stop and their files.
 const STOP_GRACE: Duration = Duration::from_secs(8);
+/// How long a publish into this host's services waits for a full subscriber (the monitor's
+/// taps in lockstep), as a child's sends wait for the monitor (`--peer-timeout`'s default).
+const LOCAL_BLOCK: Duration = link::child::DEFAULT_TIMEOUT;
 
-/// Runs the monitor's side of one remote run.
+/// Runs the monitor's side of one remote run; `bridge.json` in the output directory says what
+/// the bridges did, however the run ended.
 pub fn attach(a: &AttachArgs, shutdown: &Shutdown) -> Result<()> {
     let text = std::fs::read_to_string(&a.request)
         .with_context(|| format!("reading {}", a.request.display()))?;
     let request: RunRequest = serde_json::from_str(&text)
         .with_context(|| format!("{} is not a run request", a.request.display()))?;
+    let mut stats = BridgeStats {
+        endpoint: a.connect.clone(),
+        monitor_host: request.monitor_host.clone(),
+        ..BridgeStats::default()
+    };
+    let result = run(a, &request, text, shutdown, &mut stats);
+    if let Err(e) = &result {
+        stats.failure = Some(format!("{e:#}"));
+    }
+    let path = a.out.join(BRIDGE_STATS_FILE);
+    std::fs::write(&path, serde_json::to_string_pretty(&stats)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    result
+}
+
+/// The run itself: [`attach`] without the stats file.
+fn run(
+    a: &AttachArgs,
+    request: &RunRequest,
+    text: String,
+    shutdown: &Shutdown,
+    stats: &mut BridgeStats,
+) -> Result<()> {
     let names = ServiceNames::new(&request.prefix)?;
     let keys = Keys::new(&request.prefix)?;
     let session = net::open(Role::Connect, &a.connect)?;
@@ -92,10 +120,7 @@ pub fn attach(a: &AttachArgs, shutdown: &Shutdown) -> Result<()> {
             a.connect
         ))),
     };
-    std::fs::write(
-        a.out.join("remote.json"),
-        serde_json::to_string_pretty(&accepted)?,
-    )?;
+    stats.rig_box = Some(accepted.clone());
     eprintln!(
         "bridge: the rig box {} ({}) runs {} on rig {}; its files: {}",
         accepted.host, a.connect, request.prefix, accepted.rig, accepted.dir
@@ -109,29 +134,28 @@ pub fn attach(a: &AttachArgs, shutdown: &Shutdown) -> Result<()> {
     };
     if let Some(f) = wait_for_rig(a, &accepted.host, &rig, &finished, shutdown, &lost)? {
         // The run ended before its links came up: its files say why.
-        return hand_over(a, &f, &mirror.counts());
+        stats.monitor = mirror.counts();
+        return hand_over(a, &f, stats);
     }
     // The events first, as each child opens its events before its data ports.
     for r in mirror.control.iter_mut().chain(mirror.data.iter_mut()) {
-        r.attach(
-            &link,
-            link::protocol::EVENT_SEND_TIMEOUT.max(Duration::from_secs(10)),
-        )?;
+        r.attach(&link, LOCAL_BLOCK)?;
     }
+    let mut ping = Pinger::new(keys.ping());
     let mut asked_stop: Option<Instant> = None;
-    loop {
+    let ended = loop {
         let moved = mirror.pump()?;
+        ping.tick(&session);
         if let Ok(Some(f)) = finished.try_recv() {
             // What was sent before the files: every sample, then the Stop events.
             while mirror.pump()? {}
-            return hand_over(a, &f.payload().to_bytes(), &mirror.counts());
+            break Ok(Some(f.payload().to_bytes().into_owned()));
         }
-        while let Ok(Some(s)) = rig.try_recv() {
-            if s.kind() == SampleKind::Delete {
-                while mirror.pump()? {}
-                write_counts(&a.out.join("bridge.json"), &mirror.counts());
-                return Err(lost());
-            }
+        if let Ok(Some(s)) = rig.try_recv()
+            && s.kind() == SampleKind::Delete
+        {
+            while mirror.pump()? {}
+            break Err(lost());
         }
         if shutdown.requested() {
             match asked_stop {
@@ -143,10 +167,9 @@ pub fn attach(a: &AttachArgs, shutdown: &Shutdown) -> Result<()> {
                     asked_stop = Some(Instant::now());
                 }
                 Some(t) if t.elapsed() > STOP_GRACE => {
-                    write_counts(&a.out.join("bridge.json"), &mirror.counts());
-                    bail!(
+                    break Err(anyhow!(
                         "the rig box did not hand back the run's files within {STOP_GRACE:?} of the stop"
-                    );
+                    ));
                 }
                 Some(_) => {}
             }
@@ -154,6 +177,12 @@ pub fn attach(a: &AttachArgs, shutdown: &Shutdown) -> Result<()> {
         if !moved {
             std::thread::sleep(IDLE);
         }
+    };
+    stats.monitor = mirror.counts();
+    stats.network = ping.round_trips();
+    match ended? {
+        Some(f) => hand_over(a, &f, stats),
+        None => Ok(()),
     }
 }
 
@@ -190,13 +219,9 @@ fn wait_for_rig(
     }
 }
 
-/// Writes what the rig box handed back where the monitor reads a local run's files; a child
-/// that failed there fails this process, with its description.
-fn hand_over(
-    a: &AttachArgs,
-    bytes: &[u8],
-    here: &[link::protocol::remote::RouteCount],
-) -> Result<()> {
+/// Writes what the rig box handed back where the monitor reads a local run's files, and its
+/// counts into `stats`; a child that failed there fails this process, with its description.
+fn hand_over(a: &AttachArgs, bytes: &[u8], stats: &mut BridgeStats) -> Result<()> {
     let f: Finished = serde_json::from_slice(bytes).context("the rig box's files")?;
     let write = |name: &str, text: &str| {
         let p = a.out.join(name);
@@ -210,13 +235,9 @@ fn hand_over(
     }
     write("plant.log", &f.plant_log)?;
     write("controller.log", &f.controller_log)?;
-    let counts = serde_json::json!({
-        "rig": f.bridge,
-        "monitor": here,
-        "exits": f.exits,
-        "stopped_because": f.stopped_because,
-    });
-    write("bridge.json", &serde_json::to_string_pretty(&counts)?)?;
+    stats.rig.clone_from(&f.bridge);
+    stats.exits.clone_from(&f.exits);
+    stats.stopped_because.clone_from(&f.stopped_because);
     let failed: Vec<String> = f
         .exits
         .iter()

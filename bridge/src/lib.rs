@@ -3,5 +3,6 @@ pub mod attach;
 pub mod codec;
 pub mod mirror;
 pub mod net;
+pub mod ping;
 pub mod routes;
 pub mod serve;

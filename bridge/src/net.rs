@@ -114,6 +114,11 @@ impl Keys {
         format!("hil/{}/@alive/{end}", self.prefix)
     }
 
+    /// Where the monitor's end times the network's round trip (the rig box answers at once).
+    pub fn ping(&self) -> String {
+        format!("hil/{}/@ping", self.prefix)
+    }
+
     /// Where the monitor's end asks the rig box to stop the run.
     pub fn stop(&self) -> String {
         format!("hil/{}/@stop", self.prefix)

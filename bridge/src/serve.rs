@@ -343,6 +343,17 @@ impl Run {
             .declare_subscriber(keys.stop())
             .wait()
             .map_err(|e| anyhow!("declaring {}: {e}", keys.stop()))?;
+        // Answered on zenoh's own thread, at once: the round trip is the network's.
+        let _ping = session
+            .declare_queryable(keys.ping())
+            .callback(|q| {
+                let _ = q
+                    .reply(q.key_expr().clone(), Vec::<u8>::new())
+                    .express(true)
+                    .wait();
+            })
+            .wait()
+            .map_err(|e| anyhow!("declaring {}: {e}", keys.ping()))?;
         let started = Instant::now();
         let mut token = None;
         let mut monitor_seen = false;

@@ -210,7 +210,9 @@ impl RecordedRun {
     /// Folds every record in `window` through the run's analysis; returns the report and what
     /// was read.
     pub fn report(&self, window: Window) -> Result<(Report, Counts)> {
-        let mut fold = RunAnalysis::new(&self.scenario, self.clock).with_window(window);
+        let mut fold = RunAnalysis::new(&self.scenario, self.clock)
+            .with_window(window)
+            .across_hosts(self.meta.contains_key(record::REMOTE_KEY));
         if let RecordMode::Decimate(n) = self.mode {
             fold = fold.with_decimation(n);
         }

@@ -32,6 +32,8 @@ pub struct RunFacts {
     /// The rig emulator's `--stats-out` file (`rig.json`), when the run started one: what the
     /// rig itself saw (sessions, refused takeovers, foreign packets, clamped forces).
     pub rig_emulator_stats: Option<rig::emulator::EmulatorStats>,
+    /// What a remote run's bridges did (`bridge.json`, `monitor run --remote`).
+    pub bridge: Option<link::protocol::remote::BridgeStats>,
     /// Records dropped at the recorder's full queue.
     pub recorder_dropped: u64,
     /// The machine the run ran on.
@@ -103,6 +105,9 @@ impl RunFacts {
         if let Some(v) = &self.rig_emulator_stats {
             m.insert("rig_emulator_stats".to_owned(), json(v));
         }
+        if let Some(v) = &self.bridge {
+            m.insert("bridge".to_owned(), json(v));
+        }
         for (name, status) in &self.exits {
             m.insert(format!("{name}{EXIT_SUFFIX}"), status.clone());
         }
@@ -167,6 +172,7 @@ impl RunFacts {
             "the rig emulator's own counters are",
             &mut unread,
         );
+        let bridge = read(m, "bridge", "the bridges' counts are", &mut unread);
         let machine = read(m, "machine", "the machine is", &mut unread);
         let monitor_in_force = read(
             m,
@@ -200,6 +206,7 @@ impl RunFacts {
             plant_stats,
             controller_stats,
             rig_emulator_stats,
+            bridge,
             recorder_dropped,
             machine,
             monitor_in_force,
@@ -245,6 +252,16 @@ mod tests {
                 sessions: 1,
                 samples: 20_001,
                 ..rig::emulator::EmulatorStats::default()
+            }),
+            bridge: Some(link::protocol::remote::BridgeStats {
+                endpoint: "tcp/10.0.0.2:7447".to_owned(),
+                monitor: vec![link::protocol::remote::RouteCount {
+                    service: "p/truth".to_owned(),
+                    way: "from-network".to_owned(),
+                    forwarded: 5001,
+                    ..Default::default()
+                }],
+                ..Default::default()
             }),
             recorder_dropped: 17,
             machine: Some(runtime::Machine::probe()),

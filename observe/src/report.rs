@@ -188,6 +188,13 @@ pub struct Report {
     /// A viewer's misses are its own, never a lost sample of the run.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub live: Option<LiveViewers>,
+    /// A run across two hosts (`monitor run --remote`): the rig box, what each bridge moved
+    /// and lost, and the network's round trip on the monitor's clock. Every timing figure
+    /// of [`timing`](Self::timing) is then the rig box's alone: `monitor_lag`, which would
+    /// compare the two hosts' clocks, is left out (`crate::timing::crosses_hosts`), and
+    /// `startup_ms`/`shutdown_ms` are the monitor's, the network's delay included.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub remote: Option<link::protocol::remote::BridgeStats>,
     /// Findings about the recording itself (`monitor analyze`): CRCs that a file of this
     /// harness always has but this one lacks, so that nothing checked the bytes its numbers
     /// come from. Absent for an intact file and for a live run.
@@ -558,6 +565,61 @@ fn losses(a: &Analysis, facts: Option<&RunFacts>, tails: &[Tail]) -> BTreeMap<St
     dropped
 }
 
+/// The lines of a remote run: the hosts, which figures cross them, the network, what each
+/// bridge moved and lost.
+fn markdown_remote(r: &link::protocol::remote::BridgeStats, o: &mut String) {
+    let (host, rig) = r
+        .rig_box
+        .as_ref()
+        .map_or(("an unknown host", "unknown"), |a| (a.host.as_str(), a.rig.as_str()));
+    let _ = writeln!(
+        o,
+        "- remote: the plant and the controller ran on the rig box {} ({}, rig {}), the \
+         monitor on {}. Every timing figure above is the rig box's clock alone; monitor_lag \
+         would compare the two hosts' clocks and is left out; start-up and shutdown are the \
+         monitor's clock, the network's delay included",
+        printable(host),
+        printable(&r.endpoint),
+        printable(rig),
+        printable(&r.monitor_host)
+    );
+    let n = &r.network;
+    let _ = writeln!(
+        o,
+        "- network round trip (the monitor's clock, a query to the rig box's bridge every \
+         100 ms): p50 {:.0} us, p99 {:.0} us, p99.9 {:.0} us, max {:.0} us ({} answered, {} \
+         unanswered)",
+        n.p50, n.p99, n.p999, n.max, n.count, n.unanswered
+    );
+    for (side, routes) in [("rig box", &r.rig), ("monitor", &r.monitor)] {
+        let moved: Vec<String> = routes
+            .iter()
+            .map(|c| {
+                let link = c.service.rsplit('/').next().unwrap_or(&c.service);
+                let mut s = format!("{link} {} {}", c.way, c.forwarded);
+                if c.lost > 0 {
+                    let _ = write!(s, " ({} LOST at the bridge)", c.lost);
+                }
+                if c.undecodable > 0 {
+                    let _ = write!(s, " ({} UNDECODABLE)", c.undecodable);
+                }
+                s
+            })
+            .collect();
+        if moved.is_empty() {
+            let _ = writeln!(o, "- {side}'s bridge: no counts (its link was lost first)");
+        } else {
+            let _ = writeln!(o, "- {side}'s bridge: {}", moved.join(", "));
+        }
+    }
+    if let Some(why) = &r.stopped_because {
+        let _ = writeln!(o, "- the rig box stopped the run: {}", printable(why));
+    }
+    if let Some(why) = &r.failure {
+        let _ = writeln!(o, "- THE MONITOR'S BRIDGE FAILED: {}", printable(why));
+    }
+}
+
 /// The links with gaps in their sequence numbers ([`Report::sequence_gaps`]).
 fn sequence_gaps(a: &Analysis) -> BTreeMap<String, SequenceGaps> {
     a.links
@@ -734,6 +796,7 @@ impl Report {
             verdict: None,
             notes,
             live: None,
+            remote: facts.and_then(|f| f.bridge.clone()),
             integrity: Vec::new(),
         };
         // Judged last, from the report itself: the same verdict live and offline.
@@ -801,6 +864,9 @@ impl Report {
                 c.bytes,
                 c.crc32
             );
+        }
+        if let Some(r) = &self.remote {
+            markdown_remote(r, &mut o);
         }
         self.markdown_start_and_stop(&mut o);
         self.markdown_losses(&mut o);

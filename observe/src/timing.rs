@@ -218,10 +218,29 @@ impl Samples {
         self.len += 1;
     }
 
+    /// The same values without those of the timers that [`crosses_hosts`].
+    #[must_use]
+    pub fn on_one_host(&self) -> Self {
+        let mut s = Self::NONE;
+        for (timer, ns) in self.iter().filter(|(t, _)| !crosses_hosts(*t)) {
+            s.push(timer, ns);
+        }
+        s
+    }
+
     /// The values, in the order pushed.
     pub fn iter(&self) -> impl Iterator<Item = (Timer, u64)> + '_ {
         self.values[..self.len].iter().copied()
     }
+}
+
+/// Whether `timer` compares a stamp of the plant's or the controller's host with the
+/// monitor's receive time: meaningless when they are two hosts, whose monotonic clocks have
+/// unrelated origins (`monitor run --remote`; `RunAnalysis::across_hosts`). Only
+/// `monitor_lag` does; every other timer is one process's or the plant's own join of stamps
+/// taken on its host (see [`samples`]).
+pub fn crosses_hosts(timer: Timer) -> bool {
+    timer == Timer::MonitorLag
 }
 
 /// What each timer measures, from one record (its `log_time` is the monitor's receive time):

@@ -10,6 +10,11 @@ use super::{Record, RunMetadata};
 
 /// Run metadata key naming the recording mode (`full`, `decimate:N`, `timing`).
 pub const RECORD_MODE_KEY: &str = "record_mode";
+
+/// The metadata key of a run whose plant and controller ran on another host than the monitor
+/// (`monitor run --remote`): the rig box's endpoint. Its fold leaves out the timers that
+/// compare the two hosts' clocks.
+pub const REMOTE_KEY: &str = "remote";
 /// Run metadata key of the rotation period in plant time [s], only in split recordings.
 pub const SPLIT_KEY: &str = "split_s";
 /// Run metadata key of a split file's index (0, 1, …), only in split recordings.

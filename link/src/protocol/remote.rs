@@ -14,6 +14,9 @@ use serde::{Deserialize, Serialize};
 
 use super::mode::Clock;
 
+/// The name of [`BridgeStats`] in the monitor's output directory.
+pub const BRIDGE_STATS_FILE: &str = "bridge.json";
+
 /// The version of these messages; a rig box of another version refuses the request.
 pub const REMOTE_VERSION: u32 = 1;
 
@@ -95,4 +98,46 @@ pub struct RouteCount {
     pub lost: u64,
     /// Messages from the network that did not decode (counted, never forwarded).
     pub undecodable: u64,
+}
+
+/// The network's round trip as the monitor's end measured it: a small query to the rig box's
+/// bridge and its answer, both ends on the monitor's host's clock [us].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct RoundTrips {
+    /// Answers timed.
+    pub count: u64,
+    /// Median [us].
+    pub p50: f64,
+    /// 99th percentile [us].
+    pub p99: f64,
+    /// 99.9th percentile [us].
+    pub p999: f64,
+    /// Longest [us].
+    pub max: f64,
+    /// Asked and not answered within a second.
+    pub unanswered: u64,
+}
+
+/// What a remote run's bridges did, as the monitor's end writes it (`bridge.json` in the
+/// monitor's output directory) and the report reads it.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct BridgeStats {
+    /// The rig box's endpoint.
+    pub endpoint: String,
+    /// The rig box, as it answered the request (`None`: it never did).
+    pub rig_box: Option<Accepted>,
+    /// The monitor's host.
+    pub monitor_host: String,
+    /// The rig box's bridge's routes (empty if it never handed them back: a lost link).
+    pub rig: Vec<RouteCount>,
+    /// The monitor's bridge's routes.
+    pub monitor: Vec<RouteCount>,
+    /// The network's round trip.
+    pub network: RoundTrips,
+    /// Why the rig box stopped the run itself, if it did.
+    pub stopped_because: Option<String>,
+    /// How the rig box's children ended.
+    pub exits: Vec<(String, String)>,
+    /// Why the monitor's bridge failed, if it did (the lost link).
+    pub failure: Option<String>,
 }

@@ -146,6 +146,11 @@ pub struct RunAnalysis {
     records: u64,
     /// Sample links count gaps in units of this many sequence numbers (a decimated recording).
     seq_step: u64,
+    /// The monitor ran on another host than the plant and the controller (`with_hosts`).
+    across_hosts: bool,
+    /// The monitor's receive times of the first and the last truth.
+    first_truth_received: Option<u64>,
+    last_truth_received: u64,
 }
 
 impl RunAnalysis {
@@ -176,7 +181,20 @@ impl RunAnalysis {
             last_tick: None,
             records: 0,
             seq_step: 1,
+            across_hosts: false,
+            first_truth_received: None,
+            last_truth_received: 0,
         }
+    }
+
+    /// The same fold for a run whose monitor was on another host than its plant and
+    /// controller (`monitor run --remote`): the timers that compare a sender's stamp with the
+    /// monitor's receive time (`monitor_lag`) would compare two hosts' clocks, and are left
+    /// out; every other timer is the rig box's alone (`crate::timing::crosses_hosts`).
+    #[must_use]
+    pub fn across_hosts(mut self, across: bool) -> Self {
+        self.across_hosts = across;
+        self
     }
 
     /// The same fold for a recording that keeps only the samples whose `seq` is a multiple of
@@ -228,7 +246,9 @@ impl RunAnalysis {
             gaps.push(seq);
         }
         for (timer, ns) in samples.iter() {
-            self.timing.record(timer, ns);
+            if !(self.across_hosts && crate::timing::crosses_hosts(timer)) {
+                self.timing.record(timer, ns);
+            }
         }
         match r {
             Record::Truth(truth, _) => {
@@ -240,6 +260,8 @@ impl RunAnalysis {
                 }
                 self.first_truth_stamp.get_or_insert(truth.stamp_ns);
                 self.last_truth_stamp = truth.stamp_ns;
+                self.first_truth_received.get_or_insert(r.log_time_ns());
+                self.last_truth_received = r.log_time_ns();
                 self.first_tick.get_or_insert(truth.seq);
                 self.last_tick = Some(truth.seq);
                 self.late_ticks += u64::from(
@@ -280,8 +302,15 @@ impl RunAnalysis {
     }
 
     /// The plant's stamps of the first and the last truth so far [ns of `CLOCK_MONOTONIC`]
-    /// (`None` without truth): when its first and its last tick ended.
+    /// (`None` without truth): when its first and its last tick ended. Across hosts, when the
+    /// monitor received them instead (its own clock; the network's delay included), since
+    /// the caller compares them with the monitor's clock.
     pub fn truth_stamps(&self) -> Option<(u64, u64)> {
+        if self.across_hosts {
+            return self
+                .first_truth_received
+                .map(|first| (first, self.last_truth_received));
+        }
         self.first_truth_stamp
             .map(|first| (first, self.last_truth_stamp))
     }

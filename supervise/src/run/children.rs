@@ -135,6 +135,14 @@ impl Children {
         Ok(Self { procs, emulator })
     }
 
+    /// Whether this is a remote run whose bridge exited with code 2: the rig box refused the
+    /// run, or none answered.
+    fn refused(&mut self) -> bool {
+        self.procs.iter_mut().any(|c| {
+            c.name() == BRIDGE && matches!(c.try_wait(), Ok(Some(s)) if s.code() == Some(2))
+        })
+    }
+
     /// Asks the child that stands for the plant to stop (SIGTERM): the plant, or in a remote
     /// run the bridge, which asks the rig box to stop its plant. The plant's Stop then stops
     /// the controller.
@@ -162,6 +170,11 @@ impl Children {
         let t_up = Instant::now();
         while !ports.all_up() {
             if let Some(text) = failed_children(&mut self.procs, &plan.out)? {
+                // A rig box that refused the run (busy, another version, an option its
+                // children refused) is bad input, as a prefix in use here is.
+                if self.refused() {
+                    bail!(observe::BadInput(text));
+                }
                 bail!("{text}");
             }
             if shutdown.requested() {

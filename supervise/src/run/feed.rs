@@ -138,6 +138,8 @@ pub(super) struct Consumers {
     /// The live view (`--live`): it reads the fold once a second (`super::foxglove`).
     pub(super) live: Option<LiveView>,
     clock: Clock,
+    /// The children ran on another host (`--remote`): no timer compares the two clocks.
+    across_hosts: bool,
 }
 
 impl Consumers {
@@ -159,7 +161,8 @@ impl Consumers {
             Box::new(super::timing_log::create(plan)?),
         ];
         Ok(Self {
-            analysis: RunAnalysis::new(&plan.scenario, plan.clock),
+            analysis: RunAnalysis::new(&plan.scenario, plan.clock)
+                .across_hosts(plan.remote.is_some()),
             recording: Recording {
                 recorder,
                 mode: plan.record_mode,
@@ -167,6 +170,7 @@ impl Consumers {
             others,
             live,
             clock: plan.clock,
+            across_hosts: plan.remote.is_some(),
         })
     }
 
@@ -186,7 +190,10 @@ impl Consumers {
 
     /// Hands `r` to every consumer, with its timing samples.
     pub(super) fn push(&mut self, r: &Record) {
-        let samples = observe::timing::samples(r, self.clock);
+        let mut samples = observe::timing::samples(r, self.clock);
+        if self.across_hosts {
+            samples = samples.on_one_host();
+        }
         for c in self.all() {
             c.push(r, &samples);
         }
@@ -355,6 +362,7 @@ mod tests {
             ],
             live: None,
             clock: Clock::Lockstep,
+            across_hosts: false,
         };
         for k in 0..10 {
             let t = PlantTruth {

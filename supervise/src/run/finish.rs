@@ -8,6 +8,7 @@ use super::prepare::Prepared;
 use super::{Extras, Outcome};
 use anyhow::{Result, bail};
 use link::Clock;
+use link::protocol::remote::BRIDGE_STATS_FILE;
 use link::protocol::{ControllerStats, PlantStats, read_stats};
 use observe::analysis::RunAnalysis;
 use observe::consumer::Consumer;
@@ -159,6 +160,10 @@ fn facts(
         plant_stats: read_stats::<PlantStats>(&plan.out.join("plant.json")),
         controller_stats: read_stats::<ControllerStats>(&plan.out.join("controller.json")),
         rig_emulator_stats: ending.rig_emulator_stats,
+        bridge: plan
+            .remote
+            .as_ref()
+            .and_then(|_| read_stats(&plan.out.join(BRIDGE_STATS_FILE))),
         recorder_dropped,
         machine: Some(machine),
         monitor_in_force: Some(runtime::InForce::probe()),

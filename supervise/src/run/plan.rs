@@ -189,7 +189,7 @@ impl Plan {
     /// The run's metadata, the first record of its recording.
     pub fn metadata(&self) -> RunMetadata {
         let s = &self.scenario;
-        RunMetadata::from([
+        let mut m = RunMetadata::from([
             ("scenario".to_owned(), s.name.clone()),
             (
                 "case".to_owned(),
@@ -222,7 +222,13 @@ impl Plan {
             ("duration_s".to_owned(), s.duration_s.to_string()),
             (RECORD_MODE_KEY.to_owned(), self.record_mode.name()),
             (COMPRESSION_KEY.to_owned(), self.chunks.name().to_owned()),
-        ])
+        ]);
+        if let Some(e) = &self.remote {
+            // The children's host was another: an offline fold leaves out what compares the
+            // two clocks, as the live one did (`observe::timing::crosses_hosts`).
+            m.insert(record::REMOTE_KEY.to_owned(), e.clone());
+        }
+        m
     }
 }
 

@@ -1,0 +1,460 @@
+//! A run across two hosts (`monitor run --remote`, `bridge serve`): the rig box and the
+//! monitor's host are two network namespaces joined by a veth pair where this test may make
+//! them (root, `ip netns`), else two loopback endpoints. Either way each "host" has an
+//! iceoryx2 root of its own, so nothing crosses but the network.
+//!
+//! What is asserted is behaviour: indexes equal bit for bit, every sample counted at both
+//! bridges and at the monitor, the plant left at zero force in its safe stop when a link is
+//! lost, the exit codes and the messages that name the lost link. No timing.
+
+use hil_tests::{
+    KillOnDrop, OutDir, PrivateRoot, bin_dir, json_file, kill9, monitor_run, report,
+    run_with_limit, signal, unique_prefix, wait_until_running,
+};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::Duration;
+
+const LIMIT: Duration = Duration::from_secs(240);
+
+/// Two "hosts": a pair of network namespaces, or the loopback fallback.
+struct Hosts {
+    /// The namespaces of the rig box and of the monitor, when made.
+    netns: Option<(String, String)>,
+    rig_root: PrivateRoot,
+    monitor_root: PrivateRoot,
+    /// The rig box's endpoint, as the monitor reaches it.
+    endpoint: String,
+    /// Where the rig box's endpoint listens.
+    listen: String,
+    /// The veth end in the monitor's namespace.
+    monitor_dev: String,
+}
+
+impl Hosts {
+    /// Two network namespaces joined by a veth pair (10.231.N.1 the rig box, .2 the monitor),
+    /// or, where they cannot be made here (not root, no `ip`, namespaces refused), two
+    /// loopback endpoints, said on stderr.
+    fn new(tag: &str) -> Self {
+        static N: AtomicU32 = AtomicU32::new(0);
+        let n = N.fetch_add(1, Ordering::Relaxed);
+        let port = free_port();
+        let (rig_root, monitor_root) = (PrivateRoot::new(tag), PrivateRoot::new(tag));
+        let id = format!("{}{n}", std::process::id() % 100_000);
+        match make_netns(&id, n) {
+            Ok((rig, monitor, ip)) => Self {
+                netns: Some((rig, monitor)),
+                rig_root,
+                monitor_root,
+                endpoint: format!("tcp/{ip}:{port}"),
+                listen: format!("tcp/{ip}:{port}"),
+                monitor_dev: format!("vm{id}"),
+            },
+            Err(why) => {
+                eprintln!("remote: two loopback endpoints, not two network namespaces: {why}");
+                Self {
+                    netns: None,
+                    rig_root,
+                    monitor_root,
+                    endpoint: format!("tcp/127.0.0.1:{port}"),
+                    listen: format!("tcp/127.0.0.1:{port}"),
+                    monitor_dev: String::new(),
+                }
+            }
+        }
+    }
+
+    /// The veth end in the monitor's namespace.
+    fn monitor_dev(&self) -> String {
+        self.monitor_dev.clone()
+    }
+
+    /// `cmd` run on the rig box (`ip netns exec`), with its iceoryx2 root.
+    fn on_rig(&self, program: &Path) -> Command {
+        self.on(self.netns.as_ref().map(|n| n.0.as_str()), &self.rig_root, program)
+    }
+
+    /// `cmd` run on the monitor's host.
+    fn on_monitor(&self, cmd: &Command) -> Command {
+        let mut c = self.on(
+            self.netns.as_ref().map(|n| n.1.as_str()),
+            &self.monitor_root,
+            Path::new(cmd.get_program()),
+        );
+        c.args(cmd.get_args());
+        c
+    }
+
+    fn on(&self, netns: Option<&str>, root: &PrivateRoot, program: &Path) -> Command {
+        let mut c = match netns {
+            Some(ns) => {
+                let mut c = Command::new("ip");
+                c.args(["netns", "exec", ns]).arg(program);
+                c
+            }
+            None => Command::new(program),
+        };
+        c.env(link::ROOT_ENV, root.dir())
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        c
+    }
+
+    /// `bridge serve` on the rig box for one run, its files under `dir`, its log in
+    /// `dir/serve.log`.
+    fn serve(&self, dir: &Path) -> Child {
+        std::fs::create_dir_all(dir).unwrap();
+        let log = std::fs::File::create(dir.join("serve.log")).unwrap();
+        self.on_rig(&bin_dir().join("bridge"))
+            .args(["serve", "--listen", &self.listen, "--runs", "1", "--dir"])
+            .arg(dir)
+            .stderr(log)
+            .spawn()
+            .expect("starting bridge serve")
+    }
+}
+
+impl Drop for Hosts {
+    fn drop(&mut self) {
+        if let Some((a, b)) = &self.netns {
+            for ns in [a, b] {
+                let _ = Command::new("ip").args(["netns", "del", ns]).status();
+            }
+        }
+    }
+}
+
+/// A loopback port nobody listens on now.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free port")
+}
+
+/// Makes two namespaces joined by a veth pair; their names and the rig box's address.
+fn make_netns(id: &str, n: u32) -> Result<(String, String, String), String> {
+    let (rig, monitor) = (format!("hilrig{id}"), format!("hilmon{id}"));
+    let (va, vb) = (format!("vr{id}"), format!("vm{id}"));
+    let subnet = format!("10.231.{}", (std::process::id() + n) % 250);
+    let ip = |args: &[&str]| -> Result<(), String> {
+        let out = Command::new("ip")
+            .args(args)
+            .output()
+            .map_err(|e| format!("ip: {e}"))?;
+        if out.status.success() {
+            Ok(())
+        } else {
+            Err(format!(
+                "ip {}: {}",
+                args.join(" "),
+                String::from_utf8_lossy(&out.stderr).trim()
+            ))
+        }
+    };
+    let made = (|| {
+        ip(&["netns", "add", &rig])?;
+        ip(&["netns", "add", &monitor])?;
+        ip(&["link", "add", &va, "type", "veth", "peer", "name", &vb])?;
+        ip(&["link", "set", &va, "netns", &rig])?;
+        ip(&["link", "set", &vb, "netns", &monitor])?;
+        for (ns, dev, host) in [(&rig, &va, 1), (&monitor, &vb, 2)] {
+            ip(&["-n", ns, "addr", "add", &format!("{subnet}.{host}/24"), "dev", dev])?;
+            ip(&["-n", ns, "link", "set", dev, "up"])?;
+            ip(&["-n", ns, "link", "set", "lo", "up"])?;
+        }
+        Ok(())
+    })();
+    match made {
+        Ok(()) => Ok((rig, monitor, format!("{subnet}.1"))),
+        Err(e) => {
+            for ns in [&rig, &monitor] {
+                let _ = Command::new("ip").args(["netns", "del", ns]).output();
+            }
+            Err(e)
+        }
+    }
+}
+
+/// The rig box's directory of the one run it served under `dir`.
+fn served(dir: &Path) -> PathBuf {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| p.is_dir())
+        .unwrap_or_else(|| panic!("no run directory under {}", dir.display()))
+}
+
+/// Waits for `serve` to exit (it serves one run), killing it after `limit`.
+fn wait_serve(mut serve: Child, limit: Duration) {
+    let t = std::time::Instant::now();
+    while t.elapsed() < limit {
+        if serve.try_wait().unwrap().is_some() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = serve.kill();
+    panic!("bridge serve did not exit after its one run");
+}
+
+/// The bridges' route counts of the report, by side and link: (forwarded, lost, undecodable).
+fn routes(r: &serde_json::Value, side: &str) -> Vec<(String, String, u64, u64, u64)> {
+    r["remote"][side]
+        .as_array()
+        .unwrap_or_else(|| panic!("no {side} routes in {}", r["remote"]))
+        .iter()
+        .map(|c| {
+            let link = c["service"].as_str().unwrap().rsplit('/').next().unwrap();
+            (
+                link.to_owned(),
+                c["way"].as_str().unwrap().to_owned(),
+                c["forwarded"].as_u64().unwrap(),
+                c["lost"].as_u64().unwrap(),
+                c["undecodable"].as_u64().unwrap(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn a_lockstep_run_across_the_bridge_gives_the_local_runs_indexes_bit_for_bit() {
+    let prefix = unique_prefix("remote-lockstep");
+    let _guard = KillOnDrop(prefix.clone());
+    let hosts = Hosts::new("rls");
+    let local_out = OutDir::new(&format!("{prefix}-local"));
+    let remote_out = OutDir::new(&prefix);
+    let serve_dir = remote_out.path().join("rig-box");
+    let args = ["--clock", "lockstep", "--duration", "3s"];
+    let (status, _, stderr) = run_with_limit(
+        "monitor",
+        monitor_run(&format!("{prefix}-local"), local_out.path(), &args),
+        LIMIT,
+    );
+    assert!(status.success(), "{stderr}");
+    let serve = hosts.serve(&serve_dir);
+    let mut remote_args = args.to_vec();
+    remote_args.extend(["--remote", &hosts.endpoint]);
+    let cmd = hosts.on_monitor(&monitor_run(&prefix, remote_out.path(), &remote_args));
+    let (status, _, stderr) = run_with_limit("monitor", cmd, LIMIT);
+    assert!(status.success(), "{stderr}");
+    wait_serve(serve, Duration::from_secs(30));
+    let (local, remote) = (report(local_out.path()), report(remote_out.path()));
+    for index in ["iae_x1", "iae_x3", "eci", "aice_100ms", "aice_1ms"] {
+        assert_eq!(
+            local["metrics"][index].as_f64().unwrap().to_bits(),
+            remote["metrics"][index].as_f64().unwrap().to_bits(),
+            "{index}: local {} remote {}",
+            local["metrics"][index],
+            remote["metrics"][index]
+        );
+    }
+    assert_eq!(local["ticks"], remote["ticks"]);
+    for (link, n) in remote["dropped"].as_object().unwrap() {
+        assert_eq!(n, 0, "{link} lost samples across the bridge: {}", remote["dropped"]);
+    }
+    let (rig, mon) = (routes(&remote, "rig"), routes(&remote, "monitor"));
+    for (link, way, forwarded, lost, undecodable) in rig.iter().chain(&mon) {
+        assert_eq!((*lost, *undecodable), (0, 0), "{link} {way}");
+        assert!(*forwarded > 0 || link == "params", "{link} {way} moved nothing");
+    }
+    // What left the rig box is what arrived: route by route.
+    for (link, way, forwarded, ..) in &rig {
+        let back = if way == "to-network" { "from-network" } else { "to-network" };
+        let there = mon
+            .iter()
+            .find(|m| &m.0 == link && m.1 == back)
+            .unwrap_or_else(|| panic!("no {link} {back} route on the monitor's side"));
+        assert_eq!(*forwarded, there.2, "{link}: {way} {forwarded}, {back} {}", there.2);
+    }
+    // The timers that would compare the two hosts' clocks are left out.
+    assert_eq!(remote["timing"]["monitor_lag"]["count"], 0, "{}", remote["timing"]);
+}
+
+#[test]
+fn a_real_time_run_across_the_bridge_counts_every_sample_that_crossed() {
+    let prefix = unique_prefix("remote-rt");
+    let _guard = KillOnDrop(prefix.clone());
+    let hosts = Hosts::new("rrt");
+    let out = OutDir::new(&prefix);
+    let serve_dir = out.path().join("rig-box");
+    let serve = hosts.serve(&serve_dir);
+    let args = ["--duration", "3s", "--remote", &hosts.endpoint];
+    let cmd = hosts.on_monitor(&monitor_run(&prefix, out.path(), &args));
+    let (status, _, stderr) = run_with_limit("monitor", cmd, LIMIT);
+    assert!(status.success(), "{stderr}");
+    wait_serve(serve, Duration::from_secs(30));
+    let r = report(out.path());
+    assert_eq!(r["ticks"], 3001, "the plant ran its 3 s at 1 kHz");
+    let plant = json_file(&served(&serve_dir).join("plant.json"));
+    let (rig, mon) = (routes(&r, "rig"), routes(&r, "monitor"));
+    let find = |routes: &[(String, String, u64, u64, u64)], link: &str| {
+        routes
+            .iter()
+            .find(|c| c.0 == link)
+            .cloned()
+            .unwrap_or_else(|| panic!("no {link} route"))
+    };
+    // The plant's own counts of what it sent; the rig box's bridge read each or counted it
+    // lost; the monitor's bridge published each it was sent; the monitor received each or
+    // counted it lost (its sequence numbers crossed unchanged).
+    for (link, sent) in [
+        ("measurement", plant["links"]["measurement"]["sent"].as_u64().unwrap()),
+        ("truth", plant["links"]["truth"]["sent"].as_u64().unwrap()),
+    ] {
+        let (_, _, forwarded, lost, undecodable) = find(&rig, link);
+        assert_eq!(forwarded + lost, sent, "{link}: the rig box's bridge");
+        assert_eq!(undecodable, 0);
+        let arrived = find(&mon, link);
+        assert_eq!(arrived.2, forwarded, "{link}: what left arrived");
+        let received = r["samples"][link].as_u64().unwrap_or_else(|| panic!("{}", r["samples"]));
+        let at_monitor = r["dropped"][format!("{link}@monitor")].as_u64().unwrap();
+        assert_eq!(received + at_monitor, sent, "{link}: the monitor's count");
+    }
+    let md = std::fs::read_to_string(out.path().join("report.md")).unwrap();
+    assert!(md.contains("- remote: the plant and the controller ran on the rig box"), "{md}");
+    assert!(md.contains("network round trip"), "{md}");
+}
+
+#[test]
+fn killing_the_rig_box_bridge_stops_the_plant_safely_and_the_monitor_names_the_lost_link() {
+    let prefix = unique_prefix("remote-kill");
+    let _guard = KillOnDrop(prefix.clone());
+    let hosts = Hosts::new("rkl");
+    let out = OutDir::new(&prefix);
+    let serve_dir = out.path().join("rig-box");
+    let serve = hosts.serve(&serve_dir);
+    let args = ["--duration", "60s", "--remote", &hosts.endpoint];
+    let mut monitor = spawn_monitor(&hosts, &prefix, out.path(), &args);
+    wait_until_running(out.path());
+    kill9(serve.id());
+    let status = wait_child(&mut monitor, LIMIT);
+    let stderr = stderr_of(out.path());
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("lost the link to the rig box"), "{stderr}");
+    // On the rig box: the plant stopped at its next tick as on SIGTERM (its parent-death
+    // signal), wrote zero force and left the rig in its safe stop.
+    let plant = json_file(&served(&serve_dir).join("plant.json"));
+    assert_eq!(plant["end"], "interrupted", "{plant}");
+    assert_eq!(plant["safe_stopped"], true, "{plant}");
+    // What was recorded before the loss reads back.
+    let (status, _, stderr) = run_with_limit(
+        "monitor",
+        hil_tests::monitor_cmd(&["analyze".as_ref(), out.path().join("run.mcap").as_os_str()]),
+        LIMIT,
+    );
+    assert!(status.success(), "{stderr}");
+    let r = report(out.path());
+    assert!(r["remote"]["failure"].as_str().unwrap().contains("lost the link"), "{}", r["remote"]);
+}
+
+#[test]
+fn a_lost_network_stops_the_run_on_the_rig_box_and_the_monitor_names_the_lost_link() {
+    let prefix = unique_prefix("remote-lost-net");
+    let _guard = KillOnDrop(prefix.clone());
+    let hosts = Hosts::new("rln");
+    let out = OutDir::new(&prefix);
+    let serve_dir = out.path().join("rig-box");
+    let serve = hosts.serve(&serve_dir);
+    let args = ["--duration", "60s", "--remote", &hosts.endpoint];
+    let mut monitor = spawn_monitor(&hosts, &prefix, out.path(), &args);
+    wait_until_running(out.path());
+    match &hosts.netns {
+        // The cable pulled: nothing more crosses, nobody is told; each end finds out when
+        // the link's lease runs out.
+        Some((_, monitor_ns)) => {
+            let dev = hosts.monitor_dev();
+            let ok = Command::new("ip")
+                .args(["-n", monitor_ns, "link", "set", &dev, "down"])
+                .status()
+                .unwrap();
+            assert!(ok.success());
+        }
+        // On loopback the network cannot be cut: the monitor's end of it is killed instead.
+        None => {
+            for (pid, cmd) in hil_tests::pids_with_arg(&prefix) {
+                if cmd.contains("bridge attach") {
+                    kill9(pid);
+                }
+            }
+        }
+    }
+    let status = wait_child(&mut monitor, LIMIT);
+    let stderr = stderr_of(out.path());
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    if hosts.netns.is_some() {
+        assert!(stderr.contains("lost the link to the rig box"), "{stderr}");
+    }
+    wait_serve(serve, Duration::from_secs(60));
+    let plant = json_file(&served(&serve_dir).join("plant.json"));
+    assert_eq!(plant["end"], "interrupted", "{plant}");
+    assert_eq!(plant["safe_stopped"], true, "{plant}");
+    let log = std::fs::read_to_string(serve_dir.join("serve.log")).unwrap();
+    assert!(log.contains("the monitor's link was lost"), "{log}");
+}
+
+#[test]
+fn a_second_monitor_is_refused_while_a_run_is_under_way_and_ctrl_c_ends_the_first_cleanly() {
+    let prefix = unique_prefix("remote-busy");
+    let _guard = KillOnDrop(prefix.clone());
+    let hosts = Hosts::new("rbz");
+    let out = OutDir::new(&prefix);
+    let second_out = OutDir::new(&format!("{prefix}-second"));
+    let serve_dir = out.path().join("rig-box");
+    let serve = hosts.serve(&serve_dir);
+    let args = ["--duration", "60s", "--remote", &hosts.endpoint];
+    let mut first = spawn_monitor(&hosts, &prefix, out.path(), &args);
+    wait_until_running(out.path());
+    let cmd = hosts.on_monitor(&monitor_run(
+        &format!("{prefix}-second"),
+        second_out.path(),
+        &args,
+    ));
+    let (status, _, stderr) = run_with_limit("monitor", cmd, LIMIT);
+    assert_eq!(status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("busy"), "{stderr}");
+    // Ctrl-C on the first: the rig box stops its plant, hands back the files, and the run
+    // ends as an interrupted local run does.
+    let pid = hil_tests::pid_of(&prefix, "monitor run");
+    signal(pid, "INT");
+    let status = wait_child(&mut first, LIMIT);
+    let stderr = stderr_of(out.path());
+    assert_eq!(status.code(), Some(130), "{stderr}");
+    wait_serve(serve, Duration::from_secs(30));
+    let plant = json_file(&out.path().join("plant.json"));
+    assert_eq!(plant["end"], "interrupted", "{plant}");
+    assert_eq!(plant["safe_stopped"], true, "{plant}");
+    let r = report(out.path());
+    assert_eq!(r["remote"]["stopped_because"], "the monitor asked to stop", "{}", r["remote"]);
+}
+
+fn wait_child(c: &mut Child, limit: Duration) -> std::process::ExitStatus {
+    let t = std::time::Instant::now();
+    while t.elapsed() < limit {
+        if let Some(s) = c.try_wait().unwrap() {
+            return s;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = c.kill();
+    panic!("the monitor did not end within {limit:?}");
+}
+
+/// `monitor run` on the monitor's host, in the background, its stderr into `monitor.err`
+/// beside `out` (read by [`stderr_of`]).
+fn spawn_monitor(hosts: &Hosts, prefix: &str, out: &Path, args: &[&str]) -> Child {
+    let err = std::fs::File::create(out.with_extension("err")).unwrap();
+    hosts
+        .on_monitor(&monitor_run(prefix, out, args))
+        .stdout(Stdio::null())
+        .stderr(err)
+        .spawn()
+        .expect("starting the monitor")
+}
+
+fn stderr_of(out: &Path) -> String {
+    std::fs::read_to_string(out.with_extension("err")).unwrap_or_default()
+}
