@@ -11,6 +11,7 @@
 //! | `no-dependency-on-monitor`: the monitor is a binary, nothing builds on it | no manifest depends on the package `monitor`; `monitor/` has no `src/lib.rs` and its manifest no `[lib]` |
 //! | `no-import-cycle`: no crate's modules use each other in a circle | see below |
 //! | `processes-independent`: `plant-proc` and `controller-proc` do not depend on each other | neither manifest names the other in `[dependencies]`, `[dev-dependencies]` or `[build-dependencies]` (also per target) |
+//! | `zenoh-in-bridge-only`: only `bridge` names zenoh, the network stack of a run across two hosts (274 crates and minutes of build), and nothing builds on `bridge` | no other manifest depends on `zenoh` or on `pendulum-bridge` (the monitor starts the `bridge` binary); no other code has `zenoh::` or `use zenoh` |
 //! | `rigwire-standalone`: `rigwire`, the codec a rig's firmware shares, stands alone and without `std` | its `[dependencies]` are only `crc32fast` and `cobs`, each with `default-features = false` (their `std` feature is their default); its `src/lib.rs` has `#![no_std]`; its code, each file up to its first `#[cfg(test)]` line, has no `std::`, `extern crate std` or `alloc::` (`.ci/run` also builds it and checks that no dependency's `std` or `alloc` feature is on) |
 //!
 //! Crates are named by their directory; the dependencies by the package they resolve to
@@ -46,7 +47,7 @@ use std::path::{Path, PathBuf};
 pub struct Violation {
     /// Which rule: `common-pure`, `iceoryx2-in-link-only`, `mcap-in-record-only`,
     /// `plotters-in-charts-only`, `observe-pure`, `tools-not-supervise`, `no-dependency-on-monitor`, `no-import-cycle`,
-    /// `processes-independent`, `rigwire-standalone`.
+    /// `processes-independent`, `rigwire-standalone`, `zenoh-in-bridge-only`.
     pub rule: &'static str,
     /// Where and what.
     pub detail: String,
@@ -623,6 +624,15 @@ fn iceoryx2_in_link_only(c: &Crate, out: &mut Found) {
     only_in(c, "iceoryx2-in-link-only", "link", "iceoryx2", out);
 }
 
+/// `zenoh-in-bridge-only`.
+fn zenoh_in_bridge_only(c: &Crate, out: &mut Found) {
+    const RULE: &str = "zenoh-in-bridge-only";
+    only_in(c, RULE, "bridge", "zenoh", out);
+    if !c.is("bridge") {
+        c.banned_dependencies(RULE, &["pendulum-bridge"], out);
+    }
+}
+
 /// `mcap-in-record-only`.
 fn mcap_in_record_only(c: &Crate, out: &mut Found) {
     // The monitor's tests fabricate damaged and foreign files, which our writer cannot make.
@@ -808,6 +818,7 @@ pub fn check(root: &Path) -> Result<Vec<Violation>, String> {
         };
         common_pure(&c, &mut found);
         iceoryx2_in_link_only(&c, &mut found);
+        zenoh_in_bridge_only(&c, &mut found);
         mcap_in_record_only(&c, &mut found);
         plotters_in_charts_only(&c, &mut found);
         observe_pure(&c, &mut found);

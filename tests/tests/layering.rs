@@ -30,7 +30,7 @@ const PLANTED: &[(&str, &str)] = &[
         "Cargo.toml",
         "[workspace]\nmembers = [\"common\", \"link\", \"runtime\", \"plant-proc\", \
          \"controller-proc\", \"knobs\", \"record\", \"observe\", \"supervise\", \"charts\", \
-         \"lab\", \"monitor\", \"rigwire\"]\n[workspace.dependencies]\n\
+         \"lab\", \"monitor\", \"rigwire\", \"bridge\"]\n[workspace.dependencies]\n\
          controller = { path = \"controller-proc\", package = \"controller-proc\" }\n\
          supervise = { path = \"supervise\", package = \"pendulum-supervise\" }\n",
     ),
@@ -81,7 +81,16 @@ const PLANTED: &[(&str, &str)] = &[
         "[package]\nname = \"controller-proc\"\n\
          [target.'cfg(unix)'.dependencies]\nplant-proc = { path = \"../plant-proc\" }\n",
     ),
-    ("controller-proc/src/lib.rs", ""),
+    // The controller naming zenoh (keep it out of the loop's processes); the bridge may.
+    (
+        "controller-proc/src/lib.rs",
+        "pub fn z() { let _ = zenoh::open; }\n",
+    ),
+    (
+        "bridge/Cargo.toml",
+        "[package]\nname = \"pendulum-bridge\"\n[dependencies]\nzenoh = \"1.10\"\n",
+    ),
+    ("bridge/src/lib.rs", "use zenoh::Wait;\n"),
     // knobs: on observe (a higher layer); an inline module's `super::` is its file's module,
     // so `case` does not use `parse`.
     (
@@ -147,6 +156,7 @@ const PLANTED: &[(&str, &str)] = &[
         "supervise/Cargo.toml",
         "[package]\nname = \"pendulum-supervise\"\n\
          [dependencies]\npendulum-lab = { path = \"../lab\" }\n\
+         pendulum-bridge = { path = \"../bridge\" }\n\
          [dev-dependencies]\nmonitor = { path = \"../monitor\" }\n",
     ),
     ("supervise/src/lib.rs", ""),
@@ -325,6 +335,14 @@ const EXPECTED: &[(&str, &str)] = &[
     ),
     ("rigwire-standalone", "rigwire has no #![no_std]"),
     ("rigwire-standalone", "rigwire/src/frame.rs:1"),
+    (
+        "zenoh-in-bridge-only",
+        "controller-proc/src/lib.rs:1: 'zenoh::'",
+    ),
+    (
+        "zenoh-in-bridge-only",
+        "pendulum-supervise [dependencies] depends on pendulum-bridge",
+    ),
 ];
 
 /// [`PLANTED`], written to a new temporary directory.
@@ -383,6 +401,7 @@ fn the_layering_checker_finds_planted_violations() {
         "charts/src",
         "pendulum-charts [dependencies] depends on plotters",
         "plant-proc/src",
+        "bridge/",
     ] {
         assert!(
             !v.iter().any(|x| x.detail.contains(allowed)),
@@ -397,5 +416,5 @@ fn the_layering_checker_finds_planted_violations() {
         .filter_map(|d| d.split(':').next())
         .collect();
     assert_eq!(timing, ["2", "3", "4", "5", "8"], "{v:#?}");
-    assert_eq!(v.len(), 34, "{v:#?}");
+    assert_eq!(v.len(), 36, "{v:#?}");
 }
