@@ -9,8 +9,8 @@
 //! run (busy, another version, an option), or no rig box answered.
 
 use crate::net::{self, Keys, Role, SERVE_KEY};
-use crate::routes::{Side, mirror};
 use crate::ping::Pinger;
+use crate::routes::{Side, mirror};
 use crate::serve::IDLE;
 use anyhow::{Context, Result, anyhow, bail};
 use link::protocol::remote::{Answer, BRIDGE_STATS_FILE, BridgeStats, Finished, RunRequest};

@@ -20,7 +20,6 @@ use link::{Link, ServiceNames};
 use rig::RigSpec;
 use runtime::{ChildGuard, ParentArgs, Shutdown};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 use zenoh::handlers::FifoChannelHandler;
@@ -461,19 +460,12 @@ impl Run {
     }
 }
 
-/// Starts `program` as `name` with `args`, its stderr into `dir/<stem>.log`, in its own
-/// process group (a terminal's Ctrl-C reaches this bridge, which stops the plant first).
+/// Starts `program` as `name` with `args`, its stderr into `dir/<stem>.log`
+/// (`runtime::ChildGuard::spawn_logged`: a terminal's Ctrl-C reaches this bridge alone, which
+/// stops the plant first).
 fn spawn(program: &Path, name: &str, args: &[String], dir: &Path) -> Result<ChildGuard> {
-    let log_path = dir.join(format!("{}.log", name.trim_end_matches("-proc")));
-    let log = std::fs::File::create(&log_path)
-        .with_context(|| format!("creating {}", log_path.display()))?;
-    let mut cmd = Command::new(program);
-    std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
-    cmd.args(args)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(log);
-    ChildGuard::spawn(name, &mut cmd).with_context(|| format!("starting {}", program.display()))
+    let log = dir.join(format!("{}.log", name.trim_end_matches("-proc")));
+    Ok(ChildGuard::spawn_logged(name, program, args, &log)?)
 }
 
 /// The last [`LOG_TAIL`] bytes of `path` (empty if it cannot be read).

@@ -571,7 +571,9 @@ fn markdown_remote(r: &link::protocol::remote::BridgeStats, o: &mut String) {
     let (host, rig) = r
         .rig_box
         .as_ref()
-        .map_or(("an unknown host", "unknown"), |a| (a.host.as_str(), a.rig.as_str()));
+        .map_or(("an unknown host", "unknown"), |a| {
+            (a.host.as_str(), a.rig.as_str())
+        });
     let _ = writeln!(
         o,
         "- remote: the plant and the controller ran on the rig box {} ({}, rig {}), the \

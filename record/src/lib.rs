@@ -63,8 +63,7 @@ mod test_data;
 pub use codec::{CDR_LE_HEADER, CdrMessage, Column, Value, decode, encode, schema_fields};
 pub use mode::{
     COMPRESSION_KEY, Chunks, FILE_INDEX_KEY, RECORD_MODE_KEY, REMOTE_KEY, RecordArgs, RecordMode,
-    SPLIT_KEY,
-    split_files, split_files_and_tmp, split_path,
+    SPLIT_KEY, split_files, split_files_and_tmp, split_path,
 };
 pub use parse::{Decoder, MAX_CHUNK_BYTES, MAX_RECORD_BYTES};
 pub use reader::{

@@ -599,6 +599,27 @@ pub fn describe_exit(status: std::process::ExitStatus) -> String {
     }
 }
 
+/// Why [`ChildGuard::spawn_logged`] could not start a child.
+#[derive(Debug, thiserror::Error)]
+pub enum SpawnError {
+    /// Its log could not be created.
+    #[error("creating {}: {source}", log.display())]
+    Log {
+        /// The log.
+        log: std::path::PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The program could not be started.
+    #[error("starting {}: {source}", program.display())]
+    Start {
+        /// The program.
+        program: std::path::PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+}
+
 /// A child process that is stopped when the guard drops: SIGTERM, a grace
 /// period, then SIGKILL. Used by the monitor for its children and by the
 /// end-to-end tests, so no process outlives a failed run.
@@ -616,6 +637,33 @@ impl ChildGuard {
             name: name.to_owned(),
             child: Some(cmd.spawn()?),
             grace: Duration::from_secs(3),
+        })
+    }
+
+    /// Starts `program` with `args` as a child of a run named `name`: its stderr into `log`
+    /// (created), no stdin or stdout, in a process group of its own, so that a terminal's
+    /// Ctrl-C reaches the parent alone, which stops its children in its own order (the plant,
+    /// the master clock, first: signalled at once, a controller that stops first is "gone" to
+    /// a running plant).
+    pub fn spawn_logged(
+        name: &str,
+        program: &std::path::Path,
+        args: &[String],
+        log: &std::path::Path,
+    ) -> Result<Self, SpawnError> {
+        let file = std::fs::File::create(log).map_err(|source| SpawnError::Log {
+            log: log.to_path_buf(),
+            source,
+        })?;
+        let mut cmd = std::process::Command::new(program);
+        std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+        cmd.args(args)
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .stderr(file);
+        Self::spawn(name, &mut cmd).map_err(|source| SpawnError::Start {
+            program: program.to_path_buf(),
+            source,
         })
     }
 

@@ -260,6 +260,17 @@ const EXCLUDED: &[(&str, &str)] = &[
     ),
     ("cargo test --workspace --locked", "it runs this test"),
     (
+        "./target/release/bridge serve --listen tcp/0.0.0.0:7447 --rig serial:/dev/ttyACM0 \
+         --rig-calibration rig.toml",
+        "two hosts and a rig on serial: tests/tests/remote.rs runs `bridge serve` and `monitor \
+         run --remote` in two network namespaces (or on two loopback endpoints)",
+    ),
+    (
+        "./target/release/monitor run --remote tcp/192.168.1.20:7447 --out out/remote",
+        "two hosts: tests/tests/remote.rs runs it against a `bridge serve` in another network \
+         namespace (or on another loopback endpoint)",
+    ),
+    (
         "cargo bench -p pendulum-common",
         "benchmarks measure speed on optimised builds, minutes long; clippy --all-targets \
          compiles them",

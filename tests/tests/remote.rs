@@ -1,7 +1,8 @@
 //! A run across two hosts (`monitor run --remote`, `bridge serve`): the rig box and the
 //! monitor's host are two network namespaces joined by a veth pair where this test may make
 //! them (root, `ip netns`), else two loopback endpoints. Either way each "host" has an
-//! iceoryx2 root of its own, so nothing crosses but the network.
+//! iceoryx2 root of its own, so nothing crosses but the network. `PENDULUM_TEST_LOOPBACK=1`
+//! takes the fallback anyway.
 //!
 //! What is asserted is behaviour: indexes equal bit for bit, every sample counted at both
 //! bridges and at the monitor, the plant left at zero force in its safe stop when a link is
@@ -17,6 +18,9 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Duration;
 
 const LIMIT: Duration = Duration::from_secs(240);
+/// Set, it makes the tests take the loopback fallback even where namespaces can be made (to
+/// check the fallback on a machine that has them).
+const LOOPBACK_ENV: &str = "PENDULUM_TEST_LOOPBACK";
 
 /// Two "hosts": a pair of network namespaces, or the loopback fallback.
 struct Hosts {
@@ -65,19 +69,18 @@ impl Hosts {
         }
     }
 
-    /// The veth end in the monitor's namespace.
-    fn monitor_dev(&self) -> String {
-        self.monitor_dev.clone()
-    }
-
     /// `cmd` run on the rig box (`ip netns exec`), with its iceoryx2 root.
     fn on_rig(&self, program: &Path) -> Command {
-        self.on(self.netns.as_ref().map(|n| n.0.as_str()), &self.rig_root, program)
+        Self::on(
+            self.netns.as_ref().map(|n| n.0.as_str()),
+            &self.rig_root,
+            program,
+        )
     }
 
     /// `cmd` run on the monitor's host.
     fn on_monitor(&self, cmd: &Command) -> Command {
-        let mut c = self.on(
+        let mut c = Self::on(
             self.netns.as_ref().map(|n| n.1.as_str()),
             &self.monitor_root,
             Path::new(cmd.get_program()),
@@ -86,7 +89,7 @@ impl Hosts {
         c
     }
 
-    fn on(&self, netns: Option<&str>, root: &PrivateRoot, program: &Path) -> Command {
+    fn on(netns: Option<&str>, root: &PrivateRoot, program: &Path) -> Command {
         let mut c = match netns {
             Some(ns) => {
                 let mut c = Command::new("ip");
@@ -136,6 +139,9 @@ fn free_port() -> u16 {
 
 /// Makes two namespaces joined by a veth pair; their names and the rig box's address.
 fn make_netns(id: &str, n: u32) -> Result<(String, String, String), String> {
+    if std::env::var_os(LOOPBACK_ENV).is_some() {
+        return Err(format!("{LOOPBACK_ENV} is set"));
+    }
     let (rig, monitor) = (format!("hilrig{id}"), format!("hilmon{id}"));
     let (va, vb) = (format!("vr{id}"), format!("vm{id}"));
     let subnet = format!("10.231.{}", (std::process::id() + n) % 250);
@@ -161,7 +167,15 @@ fn make_netns(id: &str, n: u32) -> Result<(String, String, String), String> {
         ip(&["link", "set", &va, "netns", &rig])?;
         ip(&["link", "set", &vb, "netns", &monitor])?;
         for (ns, dev, host) in [(&rig, &va, 1), (&monitor, &vb, 2)] {
-            ip(&["-n", ns, "addr", "add", &format!("{subnet}.{host}/24"), "dev", dev])?;
+            ip(&[
+                "-n",
+                ns,
+                "addr",
+                "add",
+                &format!("{subnet}.{host}/24"),
+                "dev",
+                dev,
+            ])?;
             ip(&["-n", ns, "link", "set", dev, "up"])?;
             ip(&["-n", ns, "link", "set", "lo", "up"])?;
         }
@@ -189,7 +203,7 @@ fn served(dir: &Path) -> PathBuf {
 }
 
 /// Waits for `serve` to exit (it serves one run), killing it after `limit`.
-fn wait_serve(mut serve: Child, limit: Duration) {
+fn wait_serve(serve: &mut Child, limit: Duration) {
     let t = std::time::Instant::now();
     while t.elapsed() < limit {
         if serve.try_wait().unwrap().is_some() {
@@ -235,13 +249,13 @@ fn a_lockstep_run_across_the_bridge_gives_the_local_runs_indexes_bit_for_bit() {
         LIMIT,
     );
     assert!(status.success(), "{stderr}");
-    let serve = hosts.serve(&serve_dir);
+    let mut serve = hosts.serve(&serve_dir);
     let mut remote_args = args.to_vec();
     remote_args.extend(["--remote", &hosts.endpoint]);
     let cmd = hosts.on_monitor(&monitor_run(&prefix, remote_out.path(), &remote_args));
     let (status, _, stderr) = run_with_limit("monitor", cmd, LIMIT);
     assert!(status.success(), "{stderr}");
-    wait_serve(serve, Duration::from_secs(30));
+    wait_serve(&mut serve, Duration::from_secs(30));
     let (local, remote) = (report(local_out.path()), report(remote_out.path()));
     for index in ["iae_x1", "iae_x3", "eci", "aice_100ms", "aice_1ms"] {
         assert_eq!(
@@ -254,24 +268,43 @@ fn a_lockstep_run_across_the_bridge_gives_the_local_runs_indexes_bit_for_bit() {
     }
     assert_eq!(local["ticks"], remote["ticks"]);
     for (link, n) in remote["dropped"].as_object().unwrap() {
-        assert_eq!(n, 0, "{link} lost samples across the bridge: {}", remote["dropped"]);
+        assert_eq!(
+            n, 0,
+            "{link} lost samples across the bridge: {}",
+            remote["dropped"]
+        );
     }
     let (rig, mon) = (routes(&remote, "rig"), routes(&remote, "monitor"));
     for (link, way, forwarded, lost, undecodable) in rig.iter().chain(&mon) {
         assert_eq!((*lost, *undecodable), (0, 0), "{link} {way}");
-        assert!(*forwarded > 0 || link == "params", "{link} {way} moved nothing");
+        assert!(
+            *forwarded > 0 || link == "params",
+            "{link} {way} moved nothing"
+        );
     }
     // What left the rig box is what arrived: route by route.
     for (link, way, forwarded, ..) in &rig {
-        let back = if way == "to-network" { "from-network" } else { "to-network" };
+        let back = if way == "to-network" {
+            "from-network"
+        } else {
+            "to-network"
+        };
         let there = mon
             .iter()
             .find(|m| &m.0 == link && m.1 == back)
             .unwrap_or_else(|| panic!("no {link} {back} route on the monitor's side"));
-        assert_eq!(*forwarded, there.2, "{link}: {way} {forwarded}, {back} {}", there.2);
+        assert_eq!(
+            *forwarded, there.2,
+            "{link}: {way} {forwarded}, {back} {}",
+            there.2
+        );
     }
     // The timers that would compare the two hosts' clocks are left out.
-    assert_eq!(remote["timing"]["monitor_lag"]["count"], 0, "{}", remote["timing"]);
+    assert_eq!(
+        remote["timing"]["monitor_lag"]["count"], 0,
+        "{}",
+        remote["timing"]
+    );
 }
 
 #[test]
@@ -281,12 +314,12 @@ fn a_real_time_run_across_the_bridge_counts_every_sample_that_crossed() {
     let hosts = Hosts::new("rrt");
     let out = OutDir::new(&prefix);
     let serve_dir = out.path().join("rig-box");
-    let serve = hosts.serve(&serve_dir);
+    let mut serve = hosts.serve(&serve_dir);
     let args = ["--duration", "3s", "--remote", &hosts.endpoint];
     let cmd = hosts.on_monitor(&monitor_run(&prefix, out.path(), &args));
     let (status, _, stderr) = run_with_limit("monitor", cmd, LIMIT);
     assert!(status.success(), "{stderr}");
-    wait_serve(serve, Duration::from_secs(30));
+    wait_serve(&mut serve, Duration::from_secs(30));
     let r = report(out.path());
     assert_eq!(r["ticks"], 3001, "the plant ran its 3 s at 1 kHz");
     let plant = json_file(&served(&serve_dir).join("plant.json"));
@@ -302,7 +335,10 @@ fn a_real_time_run_across_the_bridge_counts_every_sample_that_crossed() {
     // lost; the monitor's bridge published each it was sent; the monitor received each or
     // counted it lost (its sequence numbers crossed unchanged).
     for (link, sent) in [
-        ("measurement", plant["links"]["measurement"]["sent"].as_u64().unwrap()),
+        (
+            "measurement",
+            plant["links"]["measurement"]["sent"].as_u64().unwrap(),
+        ),
         ("truth", plant["links"]["truth"]["sent"].as_u64().unwrap()),
     ] {
         let (_, _, forwarded, lost, undecodable) = find(&rig, link);
@@ -310,125 +346,159 @@ fn a_real_time_run_across_the_bridge_counts_every_sample_that_crossed() {
         assert_eq!(undecodable, 0);
         let arrived = find(&mon, link);
         assert_eq!(arrived.2, forwarded, "{link}: what left arrived");
-        let received = r["samples"][link].as_u64().unwrap_or_else(|| panic!("{}", r["samples"]));
+        let received = r["samples"][link]
+            .as_u64()
+            .unwrap_or_else(|| panic!("{}", r["samples"]));
         let at_monitor = r["dropped"][format!("{link}@monitor")].as_u64().unwrap();
         assert_eq!(received + at_monitor, sent, "{link}: the monitor's count");
     }
     let md = std::fs::read_to_string(out.path().join("report.md")).unwrap();
-    assert!(md.contains("- remote: the plant and the controller ran on the rig box"), "{md}");
+    assert!(
+        md.contains("- remote: the plant and the controller ran on the rig box"),
+        "{md}"
+    );
     assert!(md.contains("network round trip"), "{md}");
+}
+
+/// A 60 s real-time run across the two hosts, under way: its rig box's `bridge serve`, its
+/// monitor in the background; every process killed when dropped.
+struct LongRun {
+    prefix: String,
+    hosts: Hosts,
+    out: OutDir,
+    serve_dir: PathBuf,
+    serve: Child,
+    monitor: Child,
+    _guard: KillOnDrop,
+}
+
+impl LongRun {
+    /// Starts it and waits until it records.
+    fn start(test: &str, tag: &str) -> Self {
+        let prefix = unique_prefix(test);
+        let guard = KillOnDrop(prefix.clone());
+        let hosts = Hosts::new(tag);
+        let out = OutDir::new(&prefix);
+        let serve_dir = out.path().join("rig-box");
+        let serve = hosts.serve(&serve_dir);
+        let args = ["--duration", "60s", "--remote", &hosts.endpoint];
+        let monitor = spawn_monitor(&hosts, &prefix, out.path(), &args);
+        wait_until_running(out.path());
+        Self {
+            prefix,
+            hosts,
+            out,
+            serve_dir,
+            serve,
+            monitor,
+            _guard: guard,
+        }
+    }
+
+    /// Waits for the monitor: its exit status and stderr.
+    fn monitor_ends(&mut self) -> (std::process::ExitStatus, String) {
+        let status = wait_child(&mut self.monitor, LIMIT);
+        (status, stderr_of(self.out.path()))
+    }
+
+    /// Asserts what the rig box's plant says of its end: stopped as on SIGTERM (at its next
+    /// tick), zero force, the rig in its safe stop.
+    fn assert_plant_stopped_safely(&self) {
+        let plant = json_file(&served(&self.serve_dir).join("plant.json"));
+        assert_eq!(plant["end"], "interrupted", "{plant}");
+        assert_eq!(plant["safe_stopped"], true, "{plant}");
+    }
+
+    /// The rig box's log.
+    fn serve_log(&self) -> String {
+        std::fs::read_to_string(self.serve_dir.join("serve.log")).unwrap_or_default()
+    }
 }
 
 #[test]
 fn killing_the_rig_box_bridge_stops_the_plant_safely_and_the_monitor_names_the_lost_link() {
-    let prefix = unique_prefix("remote-kill");
-    let _guard = KillOnDrop(prefix.clone());
-    let hosts = Hosts::new("rkl");
-    let out = OutDir::new(&prefix);
-    let serve_dir = out.path().join("rig-box");
-    let serve = hosts.serve(&serve_dir);
-    let args = ["--duration", "60s", "--remote", &hosts.endpoint];
-    let mut monitor = spawn_monitor(&hosts, &prefix, out.path(), &args);
-    wait_until_running(out.path());
-    kill9(serve.id());
-    let status = wait_child(&mut monitor, LIMIT);
-    let stderr = stderr_of(out.path());
+    let mut run = LongRun::start("remote-kill", "rkl");
+    kill9(run.serve.id());
+    let _ = run.serve.wait();
+    let (status, stderr) = run.monitor_ends();
     assert_eq!(status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("lost the link to the rig box"), "{stderr}");
-    // On the rig box: the plant stopped at its next tick as on SIGTERM (its parent-death
-    // signal), wrote zero force and left the rig in its safe stop.
-    let plant = json_file(&served(&serve_dir).join("plant.json"));
-    assert_eq!(plant["end"], "interrupted", "{plant}");
-    assert_eq!(plant["safe_stopped"], true, "{plant}");
+    // The plant's parent-death signal stopped it.
+    run.assert_plant_stopped_safely();
     // What was recorded before the loss reads back.
-    let (status, _, stderr) = run_with_limit(
-        "monitor",
-        hil_tests::monitor_cmd(&["analyze".as_ref(), out.path().join("run.mcap").as_os_str()]),
-        LIMIT,
-    );
+    let mcap = run.out.path().join("run.mcap");
+    let analyze = hil_tests::monitor_cmd(&["analyze".as_ref(), mcap.as_os_str()]);
+    let (status, _, stderr) = run_with_limit("monitor", analyze, LIMIT);
     assert!(status.success(), "{stderr}");
-    let r = report(out.path());
-    assert!(r["remote"]["failure"].as_str().unwrap().contains("lost the link"), "{}", r["remote"]);
+    let r = report(run.out.path());
+    let failure = r["remote"]["failure"].as_str().unwrap_or_default();
+    assert!(failure.contains("lost the link"), "{}", r["remote"]);
 }
 
 #[test]
 fn a_lost_network_stops_the_run_on_the_rig_box_and_the_monitor_names_the_lost_link() {
-    let prefix = unique_prefix("remote-lost-net");
-    let _guard = KillOnDrop(prefix.clone());
-    let hosts = Hosts::new("rln");
-    let out = OutDir::new(&prefix);
-    let serve_dir = out.path().join("rig-box");
-    let serve = hosts.serve(&serve_dir);
-    let args = ["--duration", "60s", "--remote", &hosts.endpoint];
-    let mut monitor = spawn_monitor(&hosts, &prefix, out.path(), &args);
-    wait_until_running(out.path());
-    match &hosts.netns {
+    let mut run = LongRun::start("remote-lost-net", "rln");
+    match &run.hosts.netns {
         // The cable pulled: nothing more crosses, nobody is told; each end finds out when
         // the link's lease runs out.
         Some((_, monitor_ns)) => {
-            let dev = hosts.monitor_dev();
             let ok = Command::new("ip")
-                .args(["-n", monitor_ns, "link", "set", &dev, "down"])
+                .args([
+                    "-n",
+                    monitor_ns,
+                    "link",
+                    "set",
+                    &run.hosts.monitor_dev,
+                    "down",
+                ])
                 .status()
                 .unwrap();
             assert!(ok.success());
         }
         // On loopback the network cannot be cut: the monitor's end of it is killed instead.
         None => {
-            for (pid, cmd) in hil_tests::pids_with_arg(&prefix) {
+            for (pid, cmd) in hil_tests::pids_with_arg(&run.prefix) {
                 if cmd.contains("bridge attach") {
                     kill9(pid);
                 }
             }
         }
     }
-    let status = wait_child(&mut monitor, LIMIT);
-    let stderr = stderr_of(out.path());
+    let (status, stderr) = run.monitor_ends();
     assert_eq!(status.code(), Some(1), "{stderr}");
-    if hosts.netns.is_some() {
+    if run.hosts.netns.is_some() {
         assert!(stderr.contains("lost the link to the rig box"), "{stderr}");
     }
-    wait_serve(serve, Duration::from_secs(60));
-    let plant = json_file(&served(&serve_dir).join("plant.json"));
-    assert_eq!(plant["end"], "interrupted", "{plant}");
-    assert_eq!(plant["safe_stopped"], true, "{plant}");
-    let log = std::fs::read_to_string(serve_dir.join("serve.log")).unwrap();
+    wait_serve(&mut run.serve, Duration::from_secs(60));
+    run.assert_plant_stopped_safely();
+    let log = run.serve_log();
     assert!(log.contains("the monitor's link was lost"), "{log}");
 }
 
 #[test]
 fn a_second_monitor_is_refused_while_a_run_is_under_way_and_ctrl_c_ends_the_first_cleanly() {
-    let prefix = unique_prefix("remote-busy");
-    let _guard = KillOnDrop(prefix.clone());
-    let hosts = Hosts::new("rbz");
-    let out = OutDir::new(&prefix);
-    let second_out = OutDir::new(&format!("{prefix}-second"));
-    let serve_dir = out.path().join("rig-box");
-    let serve = hosts.serve(&serve_dir);
-    let args = ["--duration", "60s", "--remote", &hosts.endpoint];
-    let mut first = spawn_monitor(&hosts, &prefix, out.path(), &args);
-    wait_until_running(out.path());
-    let cmd = hosts.on_monitor(&monitor_run(
-        &format!("{prefix}-second"),
-        second_out.path(),
-        &args,
-    ));
+    let mut run = LongRun::start("remote-busy", "rbz");
+    let second = format!("{}-second", run.prefix);
+    let second_out = OutDir::new(&second);
+    let args = ["--duration", "60s", "--remote", &run.hosts.endpoint];
+    let cmd = run
+        .hosts
+        .on_monitor(&monitor_run(&second, second_out.path(), &args));
     let (status, _, stderr) = run_with_limit("monitor", cmd, LIMIT);
     assert_eq!(status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("busy"), "{stderr}");
     // Ctrl-C on the first: the rig box stops its plant, hands back the files, and the run
     // ends as an interrupted local run does.
-    let pid = hil_tests::pid_of(&prefix, "monitor run");
-    signal(pid, "INT");
-    let status = wait_child(&mut first, LIMIT);
-    let stderr = stderr_of(out.path());
+    signal(hil_tests::pid_of(&run.prefix, "monitor run"), "INT");
+    let (status, stderr) = run.monitor_ends();
     assert_eq!(status.code(), Some(130), "{stderr}");
-    wait_serve(serve, Duration::from_secs(30));
-    let plant = json_file(&out.path().join("plant.json"));
+    wait_serve(&mut run.serve, Duration::from_secs(30));
+    let plant = json_file(&run.out.path().join("plant.json"));
     assert_eq!(plant["end"], "interrupted", "{plant}");
     assert_eq!(plant["safe_stopped"], true, "{plant}");
-    let r = report(out.path());
-    assert_eq!(r["remote"]["stopped_because"], "the monitor asked to stop", "{}", r["remote"]);
+    let r = report(run.out.path());
+    let why = &r["remote"]["stopped_because"];
+    assert_eq!(why, "the monitor asked to stop", "{}", r["remote"]);
 }
 
 fn wait_child(c: &mut Child, limit: Duration) -> std::process::ExitStatus {

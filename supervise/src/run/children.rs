@@ -14,7 +14,6 @@ use link::protocol::{MonitorPorts, read_stats};
 use link::{Clock, RunEventKind, Wait};
 use runtime::{ChildGuard, ParentArgs, RtArgs, Shutdown};
 use std::path::Path;
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// How often the monitor looks for its links while they come up: often, since the plant's
@@ -254,19 +253,8 @@ fn spawn_one(plan: &Plan, proc_name: &str, args: &[String]) -> Result<ChildGuard
 /// directory (`plant-proc` logs into `plant.log`, `bridge` into `bridge.log`).
 fn spawn_program(plan: &Plan, bin: &Path, proc_name: &str, args: &[String]) -> Result<ChildGuard> {
     let stem = proc_name.trim_end_matches("-proc");
-    let log_path = plan.out.join(format!("{stem}.log"));
-    let log = std::fs::File::create(&log_path)
-        .with_context(|| format!("creating {}", log_path.display()))?;
-    let mut cmd = Command::new(bin);
-    // Its own process group: a terminal's Ctrl-C reaches the monitor alone, which then stops
-    // the plant (the master clock) first and the controller after it. Signalling both at once
-    // races: a controller that stops first is "gone" to a running plant.
-    std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
-    cmd.args(args)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(log);
-    ChildGuard::spawn(proc_name, &mut cmd).with_context(|| format!("starting {}", bin.display()))
+    let log = plan.out.join(format!("{stem}.log"));
+    Ok(ChildGuard::spawn_logged(proc_name, bin, args, &log)?)
 }
 
 /// Stops `child` as `ChildGuard::stop` does (it gets `grace` to exit by itself, then SIGTERM
