@@ -19,7 +19,8 @@ monitor's clock), and what each bridge and the monitor lost; then a lockstep run
 plant time: its speed in ticks per second of wall time.
 
 Usage: python3 scripts/bench-bridge.py [--duration 30s] [--delay-ms 1] [--out DIR]
-It needs `cargo build --release --workspace` first.
+It needs `cargo build --release --workspace` first, and the Python `mcap` package (`.ci/run`
+installs it into target/ci-tools/python).
 """
 
 import argparse
@@ -33,6 +34,28 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 BIN = ROOT / "target/release"
+sys.path.insert(0, str(ROOT / "target/ci-tools/python"))
+from mcap.reader import make_reader  # noqa: E402
+
+
+def truth_lag_us(mcap_path):
+    """The truth's publish (its stamp) to the monitor's read (its log time) [us], p50/p99/p99.9.
+
+    On one machine both are the same CLOCK_MONOTONIC, so this is the sample's whole way: shared
+    memory, or both bridges and the network. (Across two real hosts it would compare two clocks:
+    the report leaves it out there.) A truth's CDR: a 4-byte header, seq, t_ns, stamp_ns (u64 LE).
+    """
+    lags = []
+    with open(mcap_path, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages():
+            if channel.topic.rsplit("/", 1)[-1] == "truth":
+                stamp = int.from_bytes(message.data[20:28], "little")
+                lags.append((message.log_time - stamp) / 1e3)
+    if not lags:
+        return None
+    lags.sort()
+    q = lambda p: lags[min(len(lags) - 1, int(p * len(lags)))]  # noqa: E731
+    return q(0.5), q(0.99), q(0.999)
 
 
 def sh(args, check=True):
@@ -48,6 +71,13 @@ class Netns:
     def __init__(self, tag, delay_ms=None):
         self.rig, self.mon = f"hilb{tag}r", f"hilb{tag}m"
         self.ip = f"10.232.{tag}.1"
+        try:
+            self._make(tag, delay_ms)
+        except RuntimeError:
+            self.close()
+            raise
+
+    def _make(self, tag, delay_ms):
         sh(["ip", "netns", "add", self.rig])
         sh(["ip", "netns", "add", self.mon])
         sh(["ip", "link", "add", f"vb{tag}r", "type", "veth", "peer", "name", f"vb{tag}m"])
@@ -83,7 +113,7 @@ def serve(listen, root, log, wrap=()):
                             env=env, stderr=open(log, "w"), stdout=subprocess.DEVNULL)
 
 
-def row(path, code, report, wall, clock):
+def row(path, code, report, wall, clock, mcap_path):
     t = report.get("timing", {})
     rt = t.get("round_trip", {})
     remote = report.get("remote") or {}
@@ -100,6 +130,7 @@ def row(path, code, report, wall, clock):
         "net_max": net.get("max"), "pings": net.get("count"),
         "lost_bridges": lost_bridges if remote else None, "lost_monitor": lost_monitor,
         "ticks_per_s": (report.get("ticks") or 0) / wall,
+        "lag": truth_lag_us(mcap_path),
     }
 
 
@@ -129,7 +160,7 @@ def main():
     for clock in ("realtime", "lockstep"):
         args = ["--duration", a.duration, "--clock", clock]
         code, rep, wall, _ = monitor(args, out / f"shm-{clock}")
-        rows.append(row("shm", code, rep, wall, clock))
+        rows.append(row("shm", code, rep, wall, clock, out / f"shm-{clock}" / "run.mcap"))
         paths = [("loopback", None)]
         if os.geteuid() == 0 and shutil.which("ip"):
             paths += [("netns", 0), ("netns+netem", a.delay_ms)]
@@ -159,13 +190,14 @@ def main():
                 time.sleep(0.5)
                 code, rep, wall, err = monitor([*args, "--remote", endpoint], d / "run", mon_wrap)
                 s.wait(timeout=60)
-                rows.append(row(path, code, rep, wall, clock))
+                rows.append(row(path, code, rep, wall, clock, d / "run" / "run.mcap"))
             finally:
                 if ns:
                     ns.close()
                 shutil.rmtree(root, ignore_errors=True)
     head = ("| path | clock | exit | upright | ticks | missed cycles | loop round trip p50 / p99 / "
-            "p99.9 [us] | network round trip p50 / p99 / p99.9 / max [us] (pings) | lost at the "
+            "p99.9 [us] | truth: plant publish -> monitor read p50 / p99 / p99.9 [us] | network round "
+            "trip p50 / p99 / p99.9 / max [us] (pings) | lost at the "
             "bridges | lost at the monitor | ticks / s |")
     print(head)
     print("|---" * (head.count("|") - 1) + "|")
@@ -173,8 +205,9 @@ def main():
         loop = f"{fmt(r['loop_p50'], 1)} / {fmt(r['loop_p99'], 1)} / {fmt(r['loop_p999'], 1)}"
         net = (f"{fmt(r['net_p50'])} / {fmt(r['net_p99'])} / {fmt(r['net_p999'])} / "
                f"{fmt(r['net_max'])} ({fmt(r['pings'])})") if r["pings"] is not None else "-"
+        lag = " / ".join(fmt(v, 1) for v in r["lag"]) if r["lag"] else "-"
         print(f"| {r['path']} | {r['clock']} | {r['exit']} | {fmt(r['upright'])} | {r['ticks']} | "
-              f"{r['missed']} | {loop} | {net} | {fmt(r['lost_bridges'])} | "
+              f"{r['missed']} | {loop} | {lag} | {net} | {fmt(r['lost_bridges'])} | "
               f"{fmt(r['lost_monitor'])} | {fmt(r['ticks_per_s'])} |")
     for s in skipped:
         print(f"skipped: {s}")

@@ -8,6 +8,7 @@
 //! child on the rig box failed (the message names which, and how); 2 the rig box refused the
 //! run (busy, another version, an option), or no rig box answered.
 
+use crate::BadInput;
 use crate::net::{self, Keys, Role, SERVE_KEY};
 use crate::ping::Pinger;
 use crate::routes::{Side, mirror};
@@ -44,9 +45,7 @@ pub struct AttachArgs {
 }
 
 /// A refusal by the rig box, or no rig box: bad input to the run (exit 2).
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct Refused(pub String);
+pub use crate::BadInput as Refused;
 
 /// How long the monitor's end keeps mirroring after it asked the rig box to stop, for the
 /// children's last samples, their Stop and their files.
@@ -61,7 +60,7 @@ pub fn attach(a: &AttachArgs, shutdown: &Shutdown) -> Result<()> {
     let text = std::fs::read_to_string(&a.request)
         .with_context(|| format!("reading {}", a.request.display()))?;
     let request: RunRequest = serde_json::from_str(&text)
-        .with_context(|| format!("{} is not a run request", a.request.display()))?;
+        .map_err(|e| BadInput(format!("{} is not a run request: {e}", a.request.display())))?;
     let mut stats = BridgeStats {
         endpoint: a.connect.clone(),
         monitor_host: request.monitor_host.clone(),

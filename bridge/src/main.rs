@@ -48,7 +48,7 @@ fn main() -> ExitCode {
                 "bridge: error: {}",
                 common::text::printable(&format!("{e:#}"))
             );
-            if e.downcast_ref::<bridge::attach::Refused>().is_some() {
+            if e.downcast_ref::<bridge::BadInput>().is_some() {
                 ExitCode::from(2)
             } else {
                 ExitCode::FAILURE

@@ -4,6 +4,7 @@
 //! No scouting: a rig box is reached at the endpoint given, and answers nobody else's
 //! multicast. The link's lease ([`LEASE`]) is how long a silent peer is believed alive.
 
+use crate::BadInput;
 use anyhow::{Context, Result, anyhow};
 use std::time::Duration;
 use zenoh::Wait;
@@ -50,14 +51,18 @@ pub fn open(role: Role, endpoint: &str) -> Result<zenoh::Session> {
     match role {
         Role::Listen => {
             c.insert_json5("listen/endpoints", &endpoints)
-                .map_err(|e| anyhow!("--listen {endpoint}: not a zenoh endpoint ({e})"))?;
+                .map_err(|e| {
+                    BadInput(format!("--listen {endpoint}: not a zenoh endpoint ({e})"))
+                })?;
             // A port already taken is an error now, not a retry in the background.
             set(&mut c, "listen/exit_on_failure", "true")?;
         }
         Role::Connect => {
             set(&mut c, "listen/endpoints", "[]")?;
             c.insert_json5("connect/endpoints", &endpoints)
-                .map_err(|e| anyhow!("--connect {endpoint}: not a zenoh endpoint ({e})"))?;
+                .map_err(|e| {
+                    BadInput(format!("--connect {endpoint}: not a zenoh endpoint ({e})"))
+                })?;
         }
     }
     zenoh::open(c)

@@ -10,6 +10,7 @@
 //! request's if this host has them). The safety rules run in the plant, here: a lost network
 //! is a lost monitor, on which the plant is stopped as on SIGTERM.
 
+use crate::BadInput;
 use crate::mirror::Mirror;
 use crate::net::{self, Keys, Role, SERVE_KEY};
 use crate::routes::{Side, mirror};
@@ -63,6 +64,9 @@ const CHILD_GRACE: Duration = Duration::from_secs(3);
 const HANDOVER: Duration = Duration::from_secs(5);
 /// The pause after a pass of the mirror that moved nothing.
 pub const IDLE: Duration = Duration::from_micros(200);
+/// The largest run request read: a scenario file (at most 1 MiB, `runtime::input`) and two
+/// command lines.
+const MAX_REQUEST: usize = 2 * runtime::input::MAX_INPUT_BYTES;
 /// How much of a child's log goes back to the monitor.
 const LOG_TAIL: u64 = 64 * 1024;
 
@@ -72,7 +76,7 @@ pub fn serve(a: &ServeArgs, shutdown: &Shutdown) -> Result<()> {
     if let Some(c) = &a.rig_calibration {
         // Read now: a bad file is refused at start, not at the first run.
         rig::calibration::Calibration::load(c)
-            .with_context(|| format!("--rig-calibration {}", c.display()))?;
+            .map_err(|e| BadInput(format!("--rig-calibration {}: {e:#}", c.display())))?;
     }
     std::fs::create_dir_all(&a.dir).with_context(|| format!("creating {}", a.dir.display()))?;
     let session = net::open(Role::Listen, &a.listen)?;
@@ -182,10 +186,10 @@ impl Bins {
             if p.exists() {
                 Ok(p)
             } else {
-                Err(anyhow!(
+                Err(BadInput(format!(
                     "{} not found: build every binary first (`cargo build --release --workspace`), or pass --bin-dir",
                     p.display()
-                ))
+                )))
             }
         };
         Ok(Self {
@@ -212,37 +216,16 @@ impl Run {
     /// Checks `request`, makes the run's directory, opens the mirror (its subscribers before
     /// the children, as a monitor's are) and starts the children; a refusal says why.
     fn start(a: &ServeArgs, bins: &Bins, session: &zenoh::Session, request: &[u8]) -> Result<Self> {
-        let r: RunRequest =
-            serde_json::from_slice(request).context("the request is not a run request")?;
-        if r.version != REMOTE_VERSION {
+        let (r, mut controller, mut plant) = read_request(request)?;
+        let names = ServiceNames::new(&r.prefix).context("prefix")?;
+        let name = r.prefix.replace('/', "_");
+        if name.starts_with('.') {
             bail!(
-                "the monitor speaks remote version {}, this rig box {REMOTE_VERSION}",
-                r.version
+                "prefix {:?}: a run's directory may not start with '.'",
+                r.prefix
             );
         }
-        let names = ServiceNames::new(&r.prefix).context("prefix")?;
-        Keys::new(&r.prefix)?;
-        let parse = |program: &str, args: &[String]| -> Vec<String> {
-            std::iter::once(program.to_owned())
-                .chain(args.iter().cloned())
-                .collect()
-        };
-        let mut controller = controller_proc::cli::Args::try_parse_from(parse(
-            "controller-proc",
-            &r.controller_args,
-        ))
-        .map_err(|e| anyhow!("controller-proc's options: {}", e.to_string().trim()))?;
-        let mut plant = plant_proc::cli::Args::try_parse_from(parse("plant-proc", &r.plant_args))
-            .map_err(|e| anyhow!("plant-proc's options: {}", e.to_string().trim()))?;
-        for (who, run) in [
-            ("controller-proc", &controller.run),
-            ("plant-proc", &plant.run),
-        ] {
-            if run.prefix != r.prefix || run.clock != r.clock {
-                bail!("{who}'s options name another prefix or clock than the request");
-            }
-        }
-        let dir = a.dir.join(r.prefix.replace('/', "_"));
+        let dir = a.dir.join(name);
         if dir.exists() {
             bail!(
                 "{} exists: a run of this prefix was served before",
@@ -460,6 +443,52 @@ impl Run {
     }
 }
 
+/// The run request in `bytes`, checked, and the children's options parsed by their own parsers.
+fn read_request(
+    bytes: &[u8],
+) -> Result<(
+    RunRequest,
+    controller_proc::cli::Args,
+    plant_proc::cli::Args,
+)> {
+    if bytes.len() > MAX_REQUEST {
+        bail!(
+            "a request of {} bytes: at most {MAX_REQUEST} are read (a scenario file is at most \
+             1 MiB)",
+            bytes.len()
+        );
+    }
+    let r: RunRequest =
+        serde_json::from_slice(bytes).context("the request is not a run request")?;
+    if r.version != REMOTE_VERSION {
+        bail!(
+            "the monitor speaks remote version {}, this rig box {REMOTE_VERSION}",
+            r.version
+        );
+    }
+    ServiceNames::new(&r.prefix).context("prefix")?;
+    Keys::new(&r.prefix)?;
+    let line = |program: &str, args: &[String]| -> Vec<String> {
+        std::iter::once(program.to_owned())
+            .chain(args.iter().cloned())
+            .collect()
+    };
+    let controller =
+        controller_proc::cli::Args::try_parse_from(line("controller-proc", &r.controller_args))
+            .map_err(|e| anyhow!("controller-proc's options: {}", e.to_string().trim()))?;
+    let plant = plant_proc::cli::Args::try_parse_from(line("plant-proc", &r.plant_args))
+        .map_err(|e| anyhow!("plant-proc's options: {}", e.to_string().trim()))?;
+    for (who, run) in [
+        ("controller-proc", &controller.run),
+        ("plant-proc", &plant.run),
+    ] {
+        if run.prefix != r.prefix || run.clock != r.clock {
+            bail!("{who}'s options name another prefix or clock than the request");
+        }
+    }
+    Ok((r, controller, plant))
+}
+
 /// Starts `program` as `name` with `args`, its stderr into `dir/<stem>.log`
 /// (`runtime::ChildGuard::spawn_logged`: a terminal's Ctrl-C reaches this bridge alone, which
 /// stops the plant first).
@@ -486,5 +515,65 @@ fn tail(path: &Path) -> String {
 pub fn write_counts(path: &Path, counts: &[RouteCount]) {
     if let Ok(text) = serde_json::to_string_pretty(counts) {
         let _ = std::fs::write(path, text);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use link::Clock;
+
+    fn request(controller: &[&str], plant: &[&str], prefix: &str) -> Vec<u8> {
+        let own = |extra: &[&str]| -> Vec<String> {
+            [
+                "--prefix",
+                "p1",
+                "--scenario",
+                "s.toml",
+                "--clock",
+                "realtime",
+            ]
+            .iter()
+            .chain(extra)
+            .map(|s| (*s).to_owned())
+            .collect()
+        };
+        serde_json::to_vec(&RunRequest {
+            version: REMOTE_VERSION,
+            prefix: prefix.to_owned(),
+            clock: Clock::Realtime,
+            scenario_toml: String::new(),
+            controller_args: own(controller),
+            plant_args: own(plant),
+            monitor_host: "ws".to_owned(),
+        })
+        .unwrap()
+    }
+
+    fn refusal(bytes: &[u8]) -> String {
+        format!("{:#}", read_request(bytes).unwrap_err())
+    }
+
+    #[test]
+    fn a_request_is_checked_and_its_refusal_says_why() {
+        assert!(read_request(&request(&[], &[], "p1")).is_ok());
+        assert!(refusal(b"{not json").contains("not a run request"));
+        let mut v: serde_json::Value = serde_json::from_slice(&request(&[], &[], "p1")).unwrap();
+        v["version"] = 99.into();
+        let old = refusal(&serde_json::to_vec(&v).unwrap());
+        assert!(old.contains("remote version 99"), "{old}");
+        let bad = refusal(&request(&["--bogus"], &[], "p1"));
+        assert!(
+            bad.contains("controller-proc's options") && bad.contains("--bogus"),
+            "{bad}"
+        );
+        let rig = refusal(&request(&[], &["--rig", "tcp://x"], "p1"));
+        assert!(rig.contains("plant-proc's options"), "{rig}");
+        let other = refusal(&request(&[], &[], "p2"));
+        assert!(other.contains("another prefix"), "{other}");
+        let key = refusal(&request(&[], &[], "a//b"));
+        assert!(key.contains("zenoh key") || key.contains("prefix"), "{key}");
+        let huge = refusal(&vec![b' '; MAX_REQUEST + 1]);
+        assert!(huge.contains("at most"), "{huge}");
     }
 }

@@ -111,6 +111,20 @@ fn bad_options_exit_2_naming_the_option_before_anything_is_written() {
             ],
             "reading the --rig-calibration file",
         ),
+        // The rig of a remote run is the rig box's.
+        (
+            &["--remote", "tcp/127.0.0.1:7447", "--rig", "emulator"],
+            "--remote with --rig",
+        ),
+        (
+            &[
+                "--remote",
+                "tcp/127.0.0.1:7447",
+                "--rig-calibration",
+                "rig.toml",
+            ],
+            "--remote with --rig",
+        ),
     ];
     for (args, named) in cases {
         let stderr = refused("bad-options", &out, args);
@@ -942,4 +956,63 @@ fn every_command_that_reads_a_scenario_refuses_a_damaged_one_with_exit_2() {
             let _ = std::fs::remove_dir_all(&out);
         }
     }
+}
+
+#[test]
+fn bridge_serve_refuses_bad_options_with_exit_2_naming_the_option() {
+    let dir = OutDir::new(&unique_prefix("bad-bridge"));
+    let serve_dir = dir.path().join("serve");
+    let serve_dir = serve_dir.to_str().unwrap();
+    let cases: &[(&[&str], &str)] = &[
+        (
+            &["--listen", "nonsense"],
+            "--listen nonsense: not a zenoh endpoint",
+        ),
+        (
+            &["--listen", "tcp/127.0.0.1:0", "--rig", "tcp://x"],
+            "--rig",
+        ),
+        (
+            &[
+                "--listen",
+                "tcp/127.0.0.1:0",
+                "--rig-calibration",
+                "/nonexistent/rig.toml",
+            ],
+            "--rig-calibration /nonexistent/rig.toml",
+        ),
+    ];
+    for (args, named) in cases {
+        let mut cmd = std::process::Command::new(hil_tests::bin_dir().join("bridge"));
+        cmd.arg("serve").args(*args).args(["--dir", serve_dir]);
+        let (status, _, stderr) = run_with_limit("bridge", cmd, LIMIT);
+        assert_eq!(status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains(named),
+            "{args:?} should name {named:?}: {stderr}"
+        );
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+}
+
+#[test]
+fn a_remote_run_with_no_rig_box_there_exits_2_naming_the_endpoint() {
+    let prefix = unique_prefix("remote-nobody");
+    let dir = OutDir::new(&prefix);
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .unwrap()
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let cmd = monitor_run(
+        &prefix,
+        &dir.path().join("run"),
+        &["--remote", &endpoint, "--startup-timeout", "2s"],
+    );
+    let (status, _, stderr) = run_with_limit("monitor", cmd, LIMIT);
+    assert_eq!(status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains(&format!("no rig box answered at {endpoint}")),
+        "{stderr}"
+    );
 }

@@ -242,7 +242,17 @@ fn a_lockstep_run_across_the_bridge_gives_the_local_runs_indexes_bit_for_bit() {
     let local_out = OutDir::new(&format!("{prefix}-local"));
     let remote_out = OutDir::new(&prefix);
     let serve_dir = remote_out.path().join("rig-box");
-    let args = ["--clock", "lockstep", "--duration", "3s"];
+    // A gain changed and a limit tightened at 1 s: the changes cross to the rig box too.
+    let args = [
+        "--clock",
+        "lockstep",
+        "--duration",
+        "3s",
+        "--set",
+        "k1=2.5@1s",
+        "--set",
+        "force_limit=20@1s",
+    ];
     let (status, _, stderr) = run_with_limit(
         "monitor",
         monitor_run(&format!("{prefix}-local"), local_out.path(), &args),
@@ -267,6 +277,10 @@ fn a_lockstep_run_across_the_bridge_gives_the_local_runs_indexes_bit_for_bit() {
         );
     }
     assert_eq!(local["ticks"], remote["ticks"]);
+    assert_eq!(local["param_changes"], remote["param_changes"]);
+    let changes = remote["param_changes"].as_array().unwrap();
+    assert_eq!(changes.len(), 2, "{changes:?}");
+    assert!(changes.iter().all(|c| c["applied"] == true), "{changes:?}");
     for (link, n) in remote["dropped"].as_object().unwrap() {
         assert_eq!(
             n, 0,
