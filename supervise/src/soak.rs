@@ -241,6 +241,17 @@ pub fn soak(a: &SoakArgs, shutdown: &Shutdown) -> Result<Outcome> {
         )
         .into());
     }
+    if a.run.remote.is_some() && (!a.baseline.is_zero() || a.load.is_some()) {
+        // The floor and the load would be this host's, and the loop is the rig box's.
+        return Err(BadInput(
+            "--remote with --baseline or --load: the machine's floor and the competing load \
+             would be measured and run on this host, while the loop runs on the rig box; pass \
+             --baseline 0s and no --load (the verdict's limits still hold), or soak on the rig \
+             box itself"
+                .to_owned(),
+        )
+        .into());
+    }
     let limits = a.limits()?;
     // Every option of the run is checked before the load and the floor take their time.
     let plan = Plan::new(&a.run)?;

@@ -350,4 +350,16 @@ fn a_bad_limits_file_is_refused_before_anything_runs() {
         run_with_limit("monitor", soak(&prefix, &out, &["--load", "gpu:1"]), LIMIT);
     assert_eq!(status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("gpu"), "{stderr}");
+    // A remote soak's floor and load would be this host's, its loop the rig box's.
+    let (status, _, stderr) = run_with_limit(
+        "monitor",
+        soak(&prefix, &out, &["--remote", "tcp/127.0.0.1:7447"]),
+        LIMIT,
+    );
+    assert_eq!(status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("--remote with --baseline or --load"),
+        "{stderr}"
+    );
+    assert!(!out.path().join("run.mcap").exists());
 }
