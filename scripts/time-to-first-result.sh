@@ -6,7 +6,7 @@
 #
 # REV (default HEAD) is checked out of this repository into a new clone; OUT (default
 # target/first-result/REV) receives cargo's --timings reports, the logs and `times.tsv`:
-#   main  the README's first command: `cargo build --release --workspace --locked`, then
+#   main  the README's first command: `cargo build --release --locked`, then
 #         `./target/release/monitor run`; the seconds to the end of the build, to the run's first
 #         status line, and to its end, with its exit code;
 #   tests the README's second command, `cargo test --workspace --locked`, from an empty target;

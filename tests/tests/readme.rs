@@ -255,7 +255,7 @@ const EXAMPLES: &[Example] = &[
 /// The README's lines the test does not run, and why.
 const EXCLUDED: &[(&str, &str)] = &[
     (
-        "cargo build --release --workspace",
+        "cargo build --release",
         "the test runs the debug binaries that `cargo test --workspace` built",
     ),
     ("cargo test --workspace --locked", "it runs this test"),
