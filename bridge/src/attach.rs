@@ -53,6 +53,8 @@ const STOP_GRACE: Duration = Duration::from_secs(8);
 /// How long a publish into this host's services waits for a full subscriber (the monitor's
 /// taps in lockstep), as a child's sends wait for the monitor (`--peer-timeout`'s default).
 const LOCAL_BLOCK: Duration = link::child::DEFAULT_TIMEOUT;
+/// How soon a request nobody answered is asked again.
+const ASK_AGAIN: Duration = Duration::from_millis(100);
 
 /// Runs the monitor's side of one remote run; `bridge.json` in the output directory says what
 /// the bridges did, however the run ended.
@@ -66,7 +68,7 @@ pub fn attach(a: &AttachArgs, shutdown: &Shutdown) -> Result<()> {
         monitor_host: request.monitor_host.clone(),
         ..BridgeStats::default()
     };
-    let result = run(a, &request, text, shutdown, &mut stats);
+    let result = run(a, &request, &text, shutdown, &mut stats);
     if let Err(e) = &result {
         stats.failure = Some(format!("{e:#}"));
     }
@@ -80,7 +82,7 @@ pub fn attach(a: &AttachArgs, shutdown: &Shutdown) -> Result<()> {
 fn run(
     a: &AttachArgs,
     request: &RunRequest,
-    text: String,
+    text: &str,
     shutdown: &Shutdown,
     stats: &mut BridgeStats,
 ) -> Result<()> {
@@ -105,8 +107,7 @@ fn run(
         .declare_token(keys.alive(Side::Monitor.name()))
         .wait()
         .map_err(|e| anyhow!("declaring the monitor's liveliness: {e}"))?;
-    let answer = net::ask(&session, SERVE_KEY, text.into_bytes(), a.startup_timeout)
-        .map_err(|e| Refused(format!("no rig box answered at {}: {e:#}", a.connect)))?;
+    let answer = ask_for_run(&session, a, text.as_bytes())?;
     let accepted = match serde_json::from_slice::<Answer>(&answer).map_err(|e| {
         Refused(format!(
             "the rig box at {} answered something else: {e}",
@@ -182,6 +183,28 @@ fn run(
     match ended? {
         Some(f) => hand_over(a, &f, stats),
         None => Ok(()),
+    }
+}
+
+/// Asks the rig box for the run: again every [`ASK_AGAIN`] while nobody answers (the session's
+/// connection comes up in the background), for half of `--startup-timeout` (the rest is the rig
+/// box's, to bring the run's links up; the monitor waits that long in all). Its answer, or no
+/// rig box (bad input: nothing was started).
+fn ask_for_run(session: &zenoh::Session, a: &AttachArgs, request: &[u8]) -> Result<Vec<u8>> {
+    let t = Instant::now();
+    let patience = a.startup_timeout / 2;
+    loop {
+        let left = patience.saturating_sub(t.elapsed());
+        match net::ask(session, SERVE_KEY, request.to_vec(), left.max(ASK_AGAIN)) {
+            Ok(answer) => return Ok(answer),
+            Err(e) if t.elapsed() + ASK_AGAIN >= patience => {
+                bail!(Refused(format!(
+                    "no rig box answered at {}: {e:#}",
+                    a.connect
+                )))
+            }
+            Err(_) => std::thread::sleep(ASK_AGAIN),
+        }
     }
 }
 

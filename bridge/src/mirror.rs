@@ -245,7 +245,8 @@ impl<T: Payload + Wire> Route for Incoming<T> {
 /// Every route of one side: the events' routes and the data's.
 #[derive(Default)]
 pub struct Mirror {
-    /// The events (and the parameter changes): taken first, given last.
+    /// The parameter changes and the events, in the order they are given on: taken first, in
+    /// the reverse order, given last.
     pub control: Vec<Box<dyn Route>>,
     /// The data links.
     pub data: Vec<Box<dyn Route>>,
@@ -254,9 +255,15 @@ pub struct Mirror {
 impl Mirror {
     /// One pass: the control messages that have arrived are taken, then every data sample is
     /// moved, then the control messages go on; whether anything moved.
+    ///
+    /// What is taken later holds everything sent before what was taken earlier (each way keeps
+    /// its order), so taking in the reverse of the order of giving keeps causes before their
+    /// effects: the events are taken first and given last, after the data, and after the
+    /// parameter changes, which the monitor sends before its Ready (a plant that sees the Ready
+    /// finds the changes already in its queue, as from a local monitor).
     pub fn pump(&mut self) -> Result<bool> {
         let mut n = 0;
-        for r in &mut self.control {
+        for r in self.control.iter_mut().rev() {
             n += r.take()?;
         }
         for r in &mut self.data {

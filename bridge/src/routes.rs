@@ -125,6 +125,24 @@ pub fn mirror(
             data::<TelemetryBatch>(side, link, s, k, names.telemetry_tap(), clock, true)?,
         ],
     };
+    // The order of giving (`Mirror::control`): the changes before the events.
+    let params = keys.service(names.params());
+    m.control.push(match side {
+        Side::Rig => Box::new(Incoming::<ParamChange>::open(
+            session,
+            names.params(),
+            &params,
+            PARAM_OPTIONS,
+        )?),
+        Side::Monitor => Box::new(Outgoing::<ParamChange>::open(
+            link,
+            session,
+            names.params(),
+            &params,
+            PARAM_OPTIONS,
+            every,
+        )?),
+    });
     let events = names.events();
     let keep: fn(&RunEvent) -> bool = match side {
         Side::Rig => from_children,
@@ -144,22 +162,5 @@ pub fn mirror(
         &keys.events_from(side.far().name()),
         EVENT_OPTIONS,
     )?));
-    let params = keys.service(names.params());
-    m.control.push(match side {
-        Side::Rig => Box::new(Incoming::<ParamChange>::open(
-            session,
-            names.params(),
-            &params,
-            PARAM_OPTIONS,
-        )?),
-        Side::Monitor => Box::new(Outgoing::<ParamChange>::open(
-            link,
-            session,
-            names.params(),
-            &params,
-            PARAM_OPTIONS,
-            every,
-        )?),
-    });
     Ok(m)
 }

@@ -277,7 +277,19 @@ fn a_lockstep_run_across_the_bridge_gives_the_local_runs_indexes_bit_for_bit() {
         );
     }
     assert_eq!(local["ticks"], remote["ticks"]);
-    assert_eq!(local["param_changes"], remote["param_changes"]);
+    // The same changes, applied at the same ticks (the plant's and the controller's events of
+    // one tick arrive in either order, locally too).
+    let sorted = |r: &serde_json::Value| {
+        let mut v: Vec<String> = r["param_changes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(ToString::to_string)
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(sorted(&local), sorted(&remote));
     let changes = remote["param_changes"].as_array().unwrap();
     assert_eq!(changes.len(), 2, "{changes:?}");
     assert!(changes.iter().all(|c| c["applied"] == true), "{changes:?}");

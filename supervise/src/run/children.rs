@@ -180,8 +180,13 @@ impl Children {
                 bail!("interrupted before the links came up");
             }
             if t_up.elapsed() > plan.startup_timeout {
+                let logs = if plan.remote.is_some() {
+                    "bridge.log, and the rig box's bridge serve log"
+                } else {
+                    "plant.log and controller.log"
+                };
                 bail!(
-                    "the links did not come up within {} (see {}/plant.log and controller.log)",
+                    "the links did not come up within {} (see {}: {logs})",
                     humantime::format_duration(plan.startup_timeout),
                     plan.out.display()
                 );
