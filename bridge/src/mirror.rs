@@ -14,7 +14,7 @@
 //! events it took: an event (a Stop) never overtakes the samples sent before it.
 
 use crate::codec::Wire;
-use crate::net::{CONGESTION, PRIORITY};
+use crate::net::PRIORITY;
 use anyhow::{Context, Result, anyhow};
 use link::protocol::remote::RouteCount;
 use link::{Link, LinkOptions, Payload, Rx, Sequenced, Tx};
@@ -64,12 +64,13 @@ impl<T: Payload + Sequenced + Wire> Outgoing<T> {
         service: &str,
         key: &str,
         options: LinkOptions,
+        congestion: zenoh::qos::CongestionControl,
         keep: fn(&T) -> bool,
     ) -> Result<Self> {
         let rx = link.subscriber(service, options)?;
         let publisher = session
             .declare_publisher(key.to_owned())
-            .congestion_control(CONGESTION)
+            .congestion_control(congestion)
             .priority(PRIORITY)
             .express(true)
             .wait()
@@ -138,7 +139,7 @@ impl<T: Payload + Sequenced + Wire> Route for Outgoing<T> {
 }
 
 /// A service taken from zenoh and published into iceoryx2.
-pub struct Incoming<T: Payload + Wire> {
+pub struct Incoming<T: Payload + Sequenced + Wire> {
     service: String,
     options: LinkOptions,
     sub: Subscriber<FifoChannelHandler<Sample>>,
@@ -146,9 +147,11 @@ pub struct Incoming<T: Payload + Wire> {
     held: Vec<T>,
     forwarded: u64,
     undecodable: u64,
+    /// The sequence numbers that did not arrive (a data link's: one publisher's numbers).
+    gaps: Option<common::metrics::SeqGaps>,
 }
 
-impl<T: Payload + Wire> Incoming<T> {
+impl<T: Payload + Sequenced + Wire> Incoming<T> {
     /// Subscribes to `key`; [`Incoming::attach`] opens the publisher of `service` with
     /// `options`.
     pub fn open(
@@ -170,7 +173,16 @@ impl<T: Payload + Wire> Incoming<T> {
             held: Vec::new(),
             forwarded: 0,
             undecodable: 0,
+            gaps: None,
         })
+    }
+
+    /// Counts the sequence numbers that do not arrive (a data link, whose samples are one
+    /// publisher's, numbered 0, 1, 2, …): what the network dropped.
+    #[must_use]
+    pub fn counting_gaps(mut self) -> Self {
+        self.gaps = Some(common::metrics::SeqGaps::default());
+        self
     }
 
     /// Opens the iceoryx2 publisher; a send waits at most `block_timeout` for a full
@@ -190,7 +202,7 @@ impl<T: Payload + Wire> Incoming<T> {
     }
 }
 
-impl<T: Payload + Wire> Route for Incoming<T> {
+impl<T: Payload + Sequenced + Wire> Route for Incoming<T> {
     fn take(&mut self) -> Result<usize> {
         if self.tx.is_none() {
             return Ok(0);
@@ -203,6 +215,9 @@ impl<T: Payload + Wire> Route for Incoming<T> {
         {
             match T::decode(&s.payload().to_bytes()) {
                 Ok(v) => {
+                    if let Some(g) = &mut self.gaps {
+                        g.push_declared(v.seq(), v.skipped_total());
+                    }
                     self.held.push(v);
                     n += 1;
                 }
@@ -236,7 +251,7 @@ impl<T: Payload + Wire> Route for Incoming<T> {
             service: self.service.clone(),
             way: "from-network".to_owned(),
             forwarded: self.forwarded,
-            lost: 0,
+            lost: self.gaps.map_or(0, |g| g.lost),
             undecodable: self.undecodable,
         }
     }

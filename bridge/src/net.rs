@@ -70,10 +70,24 @@ pub fn open(role: Role, endpoint: &str) -> Result<zenoh::Session> {
         .map_err(|e| anyhow!("opening a zenoh session on {endpoint}: {e}"))
 }
 
-/// The settings of every data publisher: a sample is never dropped by zenoh (a full queue
-/// waits, and what waits is the bridge, never the loop: the bridge's own subscriber counts
-/// what it could not read in time), at the highest priority, each sent at once rather than
-/// batched with the next.
+/// What a publisher does when the network's queue is full: lockstep, and the events and the
+/// parameter changes in either clock, wait (nothing may be lost); a real-time data link drops
+/// the sample after zenoh's `wait_before_drop` (1 ms) instead, so the bridge keeps reading
+/// its services, and the plant's own sends (its Stop, with a 1 s limit) never wait on a slow
+/// network or a starved monitor. The receiving bridge counts the sequence numbers that did
+/// not arrive (`lost` of its `from-network` routes), and the monitor counts them again as
+/// gaps. Measured: a real-time run's plant beside `stress-ng --cpu 2` failed to publish its
+/// Stop event (a full events subscriber for 1 s) while the rig box's bridge waited on a
+/// blocked put.
+pub fn congestion(clock: link::Clock, data: bool) -> CongestionControl {
+    if data && clock == link::Clock::Realtime {
+        CongestionControl::Drop
+    } else {
+        CongestionControl::Block
+    }
+}
+
+/// The settings of the control messages (the events, the changes, the handed-back files).
 pub const CONGESTION: CongestionControl = CongestionControl::Block;
 /// See [`CONGESTION`].
 pub const PRIORITY: Priority = Priority::RealTime;

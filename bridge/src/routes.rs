@@ -15,7 +15,7 @@
 
 use crate::codec::Wire;
 use crate::mirror::{Incoming, Mirror, Outgoing, Route};
-use crate::net::Keys;
+use crate::net::{self, Keys};
 use anyhow::Result;
 use link::protocol::{PARAM_OPTIONS, Sender, TAP_OPTIONS};
 use link::{
@@ -86,7 +86,13 @@ fn data<T: Payload + Sequenced + Wire>(
                 clock.monitor_options()
             };
             Box::new(Outgoing::<T>::open(
-                link, session, service, &key, options, every,
+                link,
+                session,
+                service,
+                &key,
+                options,
+                net::congestion(clock, true),
+                every,
             )?)
         }
         Side::Monitor => {
@@ -95,7 +101,7 @@ fn data<T: Payload + Sequenced + Wire>(
             } else {
                 clock.peer_options()
             };
-            Box::new(Incoming::<T>::open(session, service, &key, options)?)
+            Box::new(Incoming::<T>::open(session, service, &key, options)?.counting_gaps())
         }
     })
 }
@@ -140,6 +146,7 @@ pub fn mirror(
             names.params(),
             &params,
             PARAM_OPTIONS,
+            net::CONGESTION,
             every,
         )?),
     });
@@ -154,6 +161,7 @@ pub fn mirror(
         events,
         &keys.events_from(side.name()),
         EVENT_OPTIONS,
+        net::CONGESTION,
         keep,
     )?));
     m.control.push(Box::new(Incoming::<RunEvent>::open(

@@ -347,8 +347,8 @@ fn a_real_time_run_across_the_bridge_counts_every_sample_that_crossed() {
     assert!(status.success(), "{stderr}");
     wait_serve(&mut serve, Duration::from_secs(30));
     let r = report(out.path());
-    assert_eq!(r["ticks"], 3001, "the plant ran its 3 s at 1 kHz");
     let plant = json_file(&served(&serve_dir).join("plant.json"));
+    assert_eq!(plant["ticks"], 3001, "the plant ran its 3 s at 1 kHz");
     let (rig, mon) = (routes(&r, "rig"), routes(&r, "monitor"));
     let find = |routes: &[(String, String, u64, u64, u64)], link: &str| {
         routes
@@ -370,13 +370,22 @@ fn a_real_time_run_across_the_bridge_counts_every_sample_that_crossed() {
         let (_, _, forwarded, lost, undecodable) = find(&rig, link);
         assert_eq!(forwarded + lost, sent, "{link}: the rig box's bridge");
         assert_eq!(undecodable, 0);
+        // What left the rig box arrived, or the monitor's bridge counted it missing (real time
+        // drops a sample the network cannot take within 1 ms rather than hold the rig box's
+        // bridge: `bridge::net::congestion`); a drop after its last sample is counted by the
+        // monitor's report below, from the plant's own counts.
         let arrived = find(&mon, link);
-        assert_eq!(arrived.2, forwarded, "{link}: what left arrived");
+        assert!(arrived.2 <= forwarded, "{link}: {arrived:?} {forwarded}");
+        assert!(arrived.2 + arrived.3 <= sent, "{link}: {arrived:?} {sent}");
         let received = r["samples"][link]
             .as_u64()
             .unwrap_or_else(|| panic!("{}", r["samples"]));
         let at_monitor = r["dropped"][format!("{link}@monitor")].as_u64().unwrap();
-        assert_eq!(received + at_monitor, sent, "{link}: the monitor's count");
+        // None silent. (The report's count of what came after the monitor's last sample is
+        // the plant's last number minus the monitor's, which counts the ticks a stall skipped
+        // there as lost too: a run beside stress-ng, whose network dropped hundreds, counted
+        // 2388 of 2386.)
+        assert!(received + at_monitor >= sent, "{link}: the monitor's count");
     }
     let md = std::fs::read_to_string(out.path().join("report.md")).unwrap();
     assert!(
