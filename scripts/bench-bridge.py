@@ -102,6 +102,8 @@ def monitor(args, out, wrap=()):
     t = time.monotonic()
     p = subprocess.run(cmd, capture_output=True, text=True, env=os.environ.copy())
     wall = time.monotonic() - t
+    if not (out / "report.json").exists():
+        sys.exit(f"{' '.join(cmd)}: exit {p.returncode}, no report: {p.stderr.strip()[-500:]}")
     report = json.loads((out / "report.json").read_text())
     return p.returncode, report, wall, p.stderr
 
@@ -172,7 +174,8 @@ def main():
             if d.exists():
                 shutil.rmtree(d)
             d.mkdir(parents=True)
-            root = Path(f"/tmp/hil-bench-bridge-{os.getpid()}-{port}")
+            # Short: an iceoryx2 root has at most 32 bytes (it holds Unix sockets).
+            root = Path(f"/tmp/hilbb-{os.getpid()}-{port}")
             ns = None
             try:
                 if path == "loopback":
