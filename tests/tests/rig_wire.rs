@@ -258,5 +258,13 @@ fn the_recording_shows_the_force_the_rig_applied_when_it_clamps_the_commands() {
     let plant = json_file(&run.join("plant.json"));
     let rig = json_file(&out.path().join("rig.json"));
     assert_eq!(plant["rig_stats"]["refused"]["clamped"], clamped, "{plant}");
-    assert_eq!(rig["refused"]["clamped"], clamped, "{rig}");
+    // The rig counts each force it clamped as it came, a resent one again (the driver resends
+    // a force whose answer it did not get in time: a loaded machine's, seen beside stress-ng
+    // as 939 clamps at the rig against 937 clamped ticks).
+    let at_rig = rig["refused"]["clamped"].as_u64().unwrap();
+    let resent = plant["rig_stats"]["retransmits"].as_u64().unwrap();
+    assert!(
+        (clamped..=clamped + resent).contains(&at_rig),
+        "{at_rig} clamps at the rig, {clamped} clamped ticks, {resent} resent: {rig}"
+    );
 }
