@@ -96,12 +96,7 @@ fn run(
         .declare_subscriber(keys.finished())
         .wait()
         .map_err(|e| anyhow!("declaring {}: {e}", keys.finished()))?;
-    let rig = session
-        .liveliness()
-        .declare_subscriber(keys.alive(Side::Rig.name()))
-        .history(true)
-        .wait()
-        .map_err(|e| anyhow!("watching the rig box's liveliness: {e}"))?;
+    let rig = net::watch_alive(&session, &keys, Side::Rig.name())?;
     let _token = session
         .liveliness()
         .declare_token(keys.alive(Side::Monitor.name()))

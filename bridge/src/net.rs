@@ -149,6 +149,22 @@ impl Keys {
     }
 }
 
+/// A subscriber of the liveliness token of `end` (`rig`, `monitor`) of the run of `keys`, with
+/// the token's history: a `Put` once the far end is there (also if it was before), a `Delete`
+/// when it is gone (its session closed, or its lease ran out).
+pub fn watch_alive(
+    session: &zenoh::Session,
+    keys: &Keys,
+    end: &str,
+) -> Result<zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>> {
+    session
+        .liveliness()
+        .declare_subscriber(keys.alive(end))
+        .history(true)
+        .wait()
+        .map_err(|e| anyhow!("watching the liveliness of the {end}'s end: {e}"))
+}
+
 /// Waits up to `timeout` for the reply to a query of `key` with `payload`: its bytes.
 pub fn ask(
     session: &zenoh::Session,

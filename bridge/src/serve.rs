@@ -216,8 +216,7 @@ impl Run {
     /// Checks `request`, makes the run's directory, opens the mirror (its subscribers before
     /// the children, as a monitor's are) and starts the children; a refusal says why.
     fn start(a: &ServeArgs, bins: &Bins, session: &zenoh::Session, request: &[u8]) -> Result<Self> {
-        let (r, mut controller, mut plant) = read_request(request)?;
-        let names = ServiceNames::new(&r.prefix).context("prefix")?;
+        let (r, names, mut controller, mut plant) = read_request(request)?;
         let name = r.prefix.replace('/', "_");
         if name.starts_with('.') {
             bail!(
@@ -315,12 +314,7 @@ impl Run {
         shutdown: &Shutdown,
     ) -> Result<()> {
         let keys = Keys::new(self.names.prefix())?;
-        let monitor = session
-            .liveliness()
-            .declare_subscriber(keys.alive(Side::Monitor.name()))
-            .history(true)
-            .wait()
-            .map_err(|e| anyhow!("watching the monitor's liveliness: {e}"))?;
+        let monitor = net::watch_alive(session, &keys, Side::Monitor.name())?;
         let stop = session
             .declare_subscriber(keys.stop())
             .wait()
@@ -443,11 +437,13 @@ impl Run {
     }
 }
 
-/// The run request in `bytes`, checked, and the children's options parsed by their own parsers.
+/// The run request in `bytes`, checked, its services' names, and the children's options parsed
+/// by their own parsers.
 fn read_request(
     bytes: &[u8],
 ) -> Result<(
     RunRequest,
+    ServiceNames,
     controller_proc::cli::Args,
     plant_proc::cli::Args,
 )> {
@@ -466,7 +462,7 @@ fn read_request(
             r.version
         );
     }
-    ServiceNames::new(&r.prefix).context("prefix")?;
+    let names = ServiceNames::new(&r.prefix).context("prefix")?;
     Keys::new(&r.prefix)?;
     let line = |program: &str, args: &[String]| -> Vec<String> {
         std::iter::once(program.to_owned())
@@ -486,7 +482,7 @@ fn read_request(
             bail!("{who}'s options name another prefix or clock than the request");
         }
     }
-    Ok((r, controller, plant))
+    Ok((r, names, controller, plant))
 }
 
 /// Starts `program` as `name` with `args`, its stderr into `dir/<stem>.log`
