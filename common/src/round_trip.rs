@@ -1,7 +1,7 @@
 //! The real-time round trip taken apart, and each missed cycle attributed to one cause.
 //!
 //! The round trip of measurement q runs from the nominal release of tick q to the moment the
-//! plant has the command that answers it. Its four [`Segments`] partition that time exactly:
+//! plant has the command that answers it. Its [`Segments`] partition that time exactly:
 //!
 //! | segment | from | to |
 //! |---|---|---|
@@ -9,6 +9,7 @@
 //! | `wake` | measurement q published | the controller took it (`ForceCommand::recv_stamp_ns`; a busy controller counts here too) |
 //! | `compute` | the controller took it | the command published (`send_stamp_ns`; a real-time stall's sleep counts here) |
 //! | `delivery` | the command published | the plant took it (polled every `--poll-us`, so this includes the command sitting unread) |
+//! | `network` | across two hosts only, in place of `wake` and `delivery`: see below | |
 //!
 //! A cycle is missed at tick k when no fresh command is due at its release
 //! ([`crate::sim::PlantLoop::finish_tick_at`]). The command due by then is the answer to
@@ -27,7 +28,15 @@
 //! progress at the deadline is usually just the last one, `delivery`, even when the controller
 //! woke 900 µs late and the command then waited its few µs for the plant's next poll.
 //!
-//! Pure: the stamps are data (`CLOCK_MONOTONIC` ns, all on one machine), read by `plant-proc`.
+//! **Across two hosts** (`monitor run --remote ... --controller-on workstation`), the
+//! controller's two stamps are on its own host's clock, which has an unrelated origin: only
+//! their difference, `compute`, means anything beside the plant's stamps. The plant then joins
+//! the segments with [`Segments::across_hosts`]: `late_release` and `compute` as above, and
+//! `network` for the rest of the round trip (the measurement's way out and the command's way
+//! back: both bridges, the network twice, the controller's wake and the plant's poll), `wake`
+//! and `delivery` 0. Each segment is measured on the host that owns both of its ends.
+//!
+//! Pure: the stamps are data (`CLOCK_MONOTONIC` ns), read by `plant-proc`.
 
 use std::collections::VecDeque;
 
@@ -42,6 +51,9 @@ pub struct Segments {
     pub compute_ns: u64,
     /// The command published → the plant took it [ns].
     pub delivery_ns: u64,
+    /// Across two hosts ([`Segments::across_hosts`]): the round trip but the late release and
+    /// the compute [ns]; 0 on one host.
+    pub network_ns: u64,
 }
 
 /// The stamps of one command's round trip, all `CLOCK_MONOTONIC` [ns].
@@ -51,9 +63,11 @@ pub struct Stamps {
     pub nominal_release_ns: u64,
     /// The answered measurement's publish stamp.
     pub published_ns: u64,
-    /// The controller's receive stamp (`ForceCommand::recv_stamp_ns`).
+    /// The controller's receive stamp (`ForceCommand::recv_stamp_ns`; across two hosts, on
+    /// the controller's clock).
     pub controller_recv_ns: u64,
-    /// The controller's send stamp (`ForceCommand::send_stamp_ns`).
+    /// The controller's send stamp (`ForceCommand::send_stamp_ns`; the same clock as its
+    /// receive stamp).
     pub controller_send_ns: u64,
     /// When the plant took the command.
     pub taken_ns: u64,
@@ -67,12 +81,30 @@ impl Segments {
             wake_ns: s.controller_recv_ns.saturating_sub(s.published_ns),
             compute_ns: s.controller_send_ns.saturating_sub(s.controller_recv_ns),
             delivery_ns: s.taken_ns.saturating_sub(s.controller_send_ns),
+            network_ns: 0,
+        }
+    }
+
+    /// The segments when the controller runs on another host (see the module docs): its
+    /// stamps are compared only with each other; `network` is what remains of the plant's own
+    /// published → taken.
+    pub fn across_hosts(s: &Stamps) -> Self {
+        let compute_ns = s.controller_send_ns.saturating_sub(s.controller_recv_ns);
+        Self {
+            late_release_ns: s.published_ns.saturating_sub(s.nominal_release_ns),
+            wake_ns: 0,
+            compute_ns,
+            delivery_ns: 0,
+            network_ns: s
+                .taken_ns
+                .saturating_sub(s.published_ns)
+                .saturating_sub(compute_ns),
         }
     }
 
     /// Their sum: the nominal release of the measurement's tick → the plant took the command.
     pub fn total_ns(&self) -> u64 {
-        self.late_release_ns + self.wake_ns + self.compute_ns + self.delivery_ns
+        self.late_release_ns + self.wake_ns + self.compute_ns + self.delivery_ns + self.network_ns
     }
 
     /// The segment that took the largest share (ties: the earlier one).
@@ -82,6 +114,7 @@ impl Segments {
             (Cause::Wake, self.wake_ns),
             (Cause::Compute, self.compute_ns),
             (Cause::Delivery, self.delivery_ns),
+            (Cause::Network, self.network_ns),
         ] {
             if ns > best.1 {
                 best = (cause, ns);
@@ -102,17 +135,20 @@ pub enum Cause {
     Compute,
     /// The command reached the plant late.
     Delivery,
+    /// Across two hosts: the way to the controller's host and back took long.
+    Network,
     /// The answer never came.
     Unanswered,
 }
 
 impl Cause {
     /// Every cause, in round-trip order (the order of [`MissCounts`]).
-    pub const ALL: [Self; 5] = [
+    pub const ALL: [Self; 6] = [
         Self::LateRelease,
         Self::Wake,
         Self::Compute,
         Self::Delivery,
+        Self::Network,
         Self::Unanswered,
     ];
 
@@ -123,6 +159,7 @@ impl Cause {
             Self::Wake => "wake",
             Self::Compute => "compute",
             Self::Delivery => "delivery",
+            Self::Network => "network",
             Self::Unanswered => "unanswered",
         }
     }
@@ -309,7 +346,7 @@ mod tests {
         assert_eq!(l.pending(), 0);
         // Nine misses, each counted once.
         assert_eq!(l.counts().iter().sum::<u64>(), 9);
-        assert_eq!(l.counts(), [1, 1, 1, 1, 5]);
+        assert_eq!(l.counts(), [1, 1, 1, 1, 0, 5]);
     }
 
     #[test]
@@ -336,7 +373,46 @@ mod tests {
                 })),
             );
         }
-        assert_eq!(l.counts(), [0, 4, 1, 0, 0]);
+        assert_eq!(l.counts(), [0, 4, 1, 0, 0, 0]);
+    }
+
+    #[test]
+    fn across_hosts_only_the_controllers_own_difference_is_taken() {
+        // The controller's clock is 5 s ahead of the plant's: its stamps mean nothing beside
+        // the plant's, their difference (40 us of compute) does.
+        let r = 1_000 * US;
+        let ahead = 5_000_000 * US;
+        let s = Stamps {
+            nominal_release_ns: r,
+            published_ns: r + 10 * US,
+            controller_recv_ns: r + 400 * US + ahead,
+            controller_send_ns: r + 440 * US + ahead,
+            taken_ns: r + 900 * US,
+        };
+        let one_host = Segments::from_stamps(&s);
+        assert_eq!(one_host.network_ns, 0);
+        let across = Segments::across_hosts(&s);
+        assert_eq!(
+            (
+                across.late_release_ns,
+                across.wake_ns,
+                across.compute_ns,
+                across.delivery_ns,
+                across.network_ns
+            ),
+            (10 * US, 0, 40 * US, 0, 850 * US)
+        );
+        // The segments still partition the plant's own round trip.
+        assert_eq!(across.total_ns(), s.taken_ns - s.nominal_release_ns);
+        assert_eq!(across.cause(), Cause::Network);
+        // A command flagged with a send stamp before its receive stamp: compute 0, never wrapped.
+        let odd = Segments::across_hosts(&Stamps {
+            controller_send_ns: 1,
+            controller_recv_ns: 2,
+            ..s
+        });
+        assert_eq!(odd.compute_ns, 0);
+        assert_eq!(odd.network_ns, 890 * US);
     }
 
     #[test]
@@ -344,7 +420,14 @@ mod tests {
         let names: Vec<&str> = Cause::ALL.iter().map(|c| c.name()).collect();
         assert_eq!(
             names,
-            ["late_release", "wake", "compute", "delivery", "unanswered"]
+            [
+                "late_release",
+                "wake",
+                "compute",
+                "delivery",
+                "network",
+                "unanswered"
+            ]
         );
         assert!(Cause::ALL.iter().enumerate().all(|(i, c)| c.index() == i));
     }

@@ -136,10 +136,11 @@ pub struct TruthTiming {
     pub tick_lateness_ns: u64,
     /// Measurement -> command round trip of the fresh command of this tick [ns]; 0 if none.
     pub round_trip_ns: u64,
-    /// That command's wake, compute and delivery segments [ns]; 0 if none.
-    pub segments: [u64; 3],
+    /// That command's segments (`late_release_ns` unused: the truth has the tick's lateness);
+    /// all 0 if none.
+    pub segments: common::round_trip::Segments,
     /// Missed cycles attributed so far, per cause; 0 in lockstep.
-    pub missed_by_cause: [u64; 5],
+    pub missed_by_cause: common::round_trip::MissCounts,
 }
 
 impl PlantTruth {
@@ -169,9 +170,10 @@ impl PlantTruth {
             missed_cycles: r.missed_cycles,
             tick_lateness_ns: timing.tick_lateness_ns,
             round_trip_ns: timing.round_trip_ns,
-            wake_ns: timing.segments[0],
-            compute_ns: timing.segments[1],
-            delivery_ns: timing.segments[2],
+            wake_ns: timing.segments.wake_ns,
+            compute_ns: timing.segments.compute_ns,
+            delivery_ns: timing.segments.delivery_ns,
+            network_ns: timing.segments.network_ns,
             missed_by_cause: timing.missed_by_cause,
             raw_counts: raw.counts,
             raw_actuator: raw.actuator,
@@ -324,12 +326,21 @@ mod tests {
             u_age_ns: 12,
             tick_lateness_ns: 13,
             round_trip_ns: 14,
-            segments: [15, 16, 17],
-            missed_by_cause: [0, 1, 0, 0, 2],
+            segments: common::round_trip::Segments {
+                late_release_ns: 99,
+                wake_ns: 15,
+                compute_ns: 16,
+                delivery_ns: 17,
+                network_ns: 18,
+            },
+            missed_by_cause: [0, 1, 0, 0, 3, 2],
         };
         let t = PlantTruth::from_record(&r, timing);
-        assert_eq!((t.wake_ns, t.compute_ns, t.delivery_ns), (15, 16, 17));
-        assert_eq!(t.missed_by_cause, [0, 1, 0, 0, 2]);
+        assert_eq!(
+            (t.wake_ns, t.compute_ns, t.delivery_ns, t.network_ns),
+            (15, 16, 17, 18)
+        );
+        assert_eq!(t.missed_by_cause, [0, 1, 0, 0, 3, 2]);
         assert_eq!((t.seq, t.t_ns, t.stamp_ns), (7, 7_000_000, 11));
         assert_eq!((t.x, t.sensed, t.valid), (r.x, r.sensed.x, 0b1011));
         assert_eq!((t.n1, t.n2, t.u_applied), (0.5, -0.5, 2.5));

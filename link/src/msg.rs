@@ -6,7 +6,7 @@
 //! sample), `*_stamp_ns` are the sender's or receiver's `CLOCK_MONOTONIC` readings.
 //!
 //! Each payload carries an iceoryx2 type name that embeds [`PAYLOAD_VERSION`]
-//! (e.g. `"pendulum_hil::Measurement::v7"`). iceoryx2 compares type name, size and alignment
+//! (e.g. `"pendulum_hil::Measurement::v8"`). iceoryx2 compares type name, size and alignment
 //! whenever a port opens an existing service, so a peer built with another layout or version is
 //! refused with [`LinkError::IncompatiblePayload`](crate::LinkError::IncompatiblePayload) instead
 //! of silently reading garbage.
@@ -17,7 +17,7 @@
 use core::fmt;
 
 /// Version of the payload layouts in this module; embedded in every payload's iceoryx2 type name.
-pub const PAYLOAD_VERSION: u32 = 7;
+pub const PAYLOAD_VERSION: u32 = 8;
 
 /// [`PlantTruth::command_seq`] value meaning "no command has been applied yet".
 pub const NO_COMMAND: u64 = u64::MAX;
@@ -52,7 +52,7 @@ use iceoryx2::prelude::ZeroCopySend;
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::Measurement::v7")]
+#[type_name("pendulum_hil::Measurement::v8")]
 pub struct Measurement {
     /// Sequence number of this measurement.
     pub seq: u64,
@@ -86,7 +86,7 @@ impl Measurement {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::PlantTruth::v7")]
+#[type_name("pendulum_hil::PlantTruth::v8")]
 pub struct PlantTruth {
     /// Sequence number (same as the measurement published on this tick).
     pub seq: u64,
@@ -133,11 +133,16 @@ pub struct PlantTruth {
     pub compute_ns: u64,
     /// The command published → the plant took it (ns).
     pub delivery_ns: u64,
+    /// With the controller on another host: the round trip but `late_release` and
+    /// `compute_ns`, both ways across the network (`common::round_trip::Segments::across_hosts`;
+    /// `wake_ns` and `delivery_ns` are then 0); 0 on one host. Added in payload version 8.
+    pub network_ns: u64,
     /// Running totals of the missed cycles attributed so far, per cause, in the order of
-    /// `common::round_trip::Cause::ALL` (late release, wake, compute, delivery, unanswered);
-    /// a miss is counted once its answer came (or a later one): their sum trails
-    /// `missed_cycles` by the misses still waiting. Real time only: all 0 in lockstep.
-    pub missed_by_cause: [u64; 5],
+    /// `common::round_trip::Cause::ALL` (late release, wake, compute, delivery, network,
+    /// unanswered; network added in payload version 8); a miss is counted once its answer came
+    /// (or a later one): their sum trails `missed_cycles` by the misses still waiting. Real
+    /// time only: all 0 in lockstep.
+    pub missed_by_cause: common::round_trip::MissCounts,
     /// With [`PlantTruth::RAW`], the rig's own integers behind `x` (`common::rig::RawReading`):
     /// angle counts, angle rate [counts/s], position counts, position rate [counts/s]; all 0
     /// without. Added in payload version 7, as the four after it.
@@ -177,7 +182,8 @@ impl Default for PlantTruth {
             wake_ns: 0,
             compute_ns: 0,
             delivery_ns: 0,
-            missed_by_cause: [0; 5],
+            network_ns: 0,
+            missed_by_cause: [0; common::round_trip::Cause::ALL.len()],
             raw_counts: [0; 4],
             raw_actuator: 0,
             raw_rig_us: 0,
@@ -230,7 +236,7 @@ impl PlantTruth {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::ForceCommand::v7")]
+#[type_name("pendulum_hil::ForceCommand::v8")]
 pub struct ForceCommand {
     /// Sequence number of this command.
     pub seq: u64,
@@ -264,7 +270,7 @@ impl ForceCommand {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::Telemetry::v7")]
+#[type_name("pendulum_hil::Telemetry::v8")]
 pub struct Telemetry {
     /// Sequence number (same as the command of this step).
     pub seq: u64,
@@ -313,7 +319,7 @@ pub struct Telemetry {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::RunEvent::v7")]
+#[type_name("pendulum_hil::RunEvent::v8")]
 pub struct RunEvent {
     /// Sequence number of this event.
     pub seq: u64,
@@ -338,7 +344,7 @@ pub struct RunEvent {
 #[allow(unsafe_code)] // derive(ZeroCopySend) emits an unsafe impl; see above.
 #[repr(C)]
 #[derive(Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::ParamChange::v7")]
+#[type_name("pendulum_hil::ParamChange::v8")]
 pub struct ParamChange {
     /// Sequence number of this change (per publisher).
     pub seq: u64,
@@ -397,7 +403,7 @@ impl fmt::Debug for ParamChange {
 // Layout is part of the wire contract: these fail to compile if a field change alters it.
 const _: () = {
     assert!(size_of::<Measurement>() == 72);
-    assert!(size_of::<PlantTruth>() == 256);
+    assert!(size_of::<PlantTruth>() == 272);
     assert!(size_of::<ForceCommand>() == 64);
     assert!(size_of::<Telemetry>() == 160);
     assert!(size_of::<RunEvent>() == 136);
@@ -645,13 +651,13 @@ macro_rules! batch {
 
 batch! {
     /// A batch of [`Measurement`]s, plant → monitor (lockstep).
-    MeasurementBatch, Measurement, "pendulum_hil::MeasurementBatch::v7";
+    MeasurementBatch, Measurement, "pendulum_hil::MeasurementBatch::v8";
     /// A batch of [`PlantTruth`], plant → monitor (lockstep).
-    TruthBatch, PlantTruth, "pendulum_hil::TruthBatch::v7";
+    TruthBatch, PlantTruth, "pendulum_hil::TruthBatch::v8";
     /// A batch of [`ForceCommand`]s, controller → monitor (lockstep).
-    CommandBatch, ForceCommand, "pendulum_hil::CommandBatch::v7";
+    CommandBatch, ForceCommand, "pendulum_hil::CommandBatch::v8";
     /// A batch of [`Telemetry`], controller → monitor (lockstep).
-    TelemetryBatch, Telemetry, "pendulum_hil::TelemetryBatch::v7";
+    TelemetryBatch, Telemetry, "pendulum_hil::TelemetryBatch::v8";
 }
 
 impl Sequenced for Measurement {

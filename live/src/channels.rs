@@ -112,17 +112,25 @@ pub fn encode_record(r: &Record) -> Vec<u8> {
 }
 
 /// The timing series of [`TIMING_TOPIC`], as `observe::timing::Timer` names them.
-pub const TIMING_SERIES: [&str; 6] = [
+pub const TIMING_SERIES: [&str; 7] = [
     "tick_lateness",
     "round_trip",
     "wake",
     "compute",
     "delivery",
+    "network",
     "controller_exec",
 ];
 
 /// The causes of a missed cycle, as `common::round_trip::Cause` names them.
-pub const MISS_CAUSES: [&str; 5] = ["late_release", "wake", "compute", "delivery", "unanswered"];
+pub const MISS_CAUSES: [&str; 6] = [
+    "late_release",
+    "wake",
+    "compute",
+    "delivery",
+    "network",
+    "unanswered",
+];
 
 fn number(description: &str) -> serde_json::Value {
     serde_json::json!({"type": "number", "description": description})

@@ -1055,15 +1055,28 @@ impl Report {
             o,
             "\n| round trip, segment [us] | p50 | p99 | p99.9 | max | misses |\n|---|---|---|---|---|---|"
         );
+        // With the controller on another host, `network` stands for `wake` and `delivery`
+        // (`common::round_trip::Segments::across_hosts`); on one host it is not measured.
+        let values = |t: Timer| self.timing.get(t.tag()).map_or(0, |q| q.count);
+        let across = values(Timer::Network) > 0;
         for cause in Cause::ALL {
             let timer = match cause {
                 Cause::LateRelease => Some(Timer::TickLateness),
                 Cause::Wake => Some(Timer::Wake),
                 Cause::Compute => Some(Timer::Compute),
                 Cause::Delivery => Some(Timer::Delivery),
+                Cause::Network => Some(Timer::Network),
                 Cause::Unanswered => None,
             };
             let misses = by.get(cause.name()).copied().unwrap_or(0);
+            let not_measured = match cause {
+                Cause::Network => !across,
+                Cause::Wake | Cause::Delivery => across,
+                _ => false,
+            };
+            if not_measured && misses == 0 && timer.is_none_or(|t| values(t) == 0) {
+                continue;
+            }
             match timer.and_then(|t| self.timing.get(t.tag())) {
                 Some(q) => {
                     let _ = writeln!(

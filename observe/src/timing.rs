@@ -65,11 +65,14 @@ pub enum Timer {
     Compute,
     /// Round trip, segment: the command published → the plant took it (`delivery`).
     Delivery,
+    /// Round trip, segment, with the controller on another host: the way there and back
+    /// (`network`; `wake` and `delivery` are not measured then).
+    Network,
 }
 
 impl Timer {
     /// Every timer, in log order.
-    pub const ALL: [Self; 8] = [
+    pub const ALL: [Self; 9] = [
         Self::TickLateness,
         Self::ControllerExec,
         Self::RoundTrip,
@@ -78,6 +81,7 @@ impl Timer {
         Self::Wake,
         Self::Compute,
         Self::Delivery,
+        Self::Network,
     ];
 
     /// The interval-log tag (and [`Histograms::quantiles`] key).
@@ -91,6 +95,7 @@ impl Timer {
             Self::Wake => "wake",
             Self::Compute => "compute",
             Self::Delivery => "delivery",
+            Self::Network => "network",
         }
     }
 
@@ -253,6 +258,9 @@ pub fn crosses_hosts(timer: Timer) -> bool {
 /// * `wake`, `compute`, `delivery` (real time only, on ticks with a fresh command): the
 ///   segments of that same command's round trip, as the plant joined them in its truth
 ///   (`common::round_trip::Segments`: the plant has every stamp when it takes the command);
+///   with the controller on another host (the truth's `network_ns` is set), `compute` and
+///   `network` instead (`Segments::across_hosts`: `wake` and `delivery` would compare two
+///   hosts' clocks);
 /// * `controller_exec`: as the controller stamped it in its telemetry.
 pub fn samples(r: &Record, clock: Clock) -> Samples {
     let mut s = Samples::NONE;
@@ -274,7 +282,10 @@ pub fn samples(r: &Record, clock: Clock) -> Samples {
             }
             if t.round_trip_ns > 0 {
                 s.push(Timer::RoundTrip, t.round_trip_ns);
-                if clock == Clock::Realtime {
+                if clock == Clock::Realtime && t.network_ns > 0 {
+                    s.push(Timer::Compute, t.compute_ns);
+                    s.push(Timer::Network, t.network_ns);
+                } else if clock == Clock::Realtime {
                     s.push(Timer::Wake, t.wake_ns);
                     s.push(Timer::Compute, t.compute_ns);
                     s.push(Timer::Delivery, t.delivery_ns);

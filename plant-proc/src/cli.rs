@@ -43,6 +43,11 @@ pub struct Args {
     /// receive stamps are accurate to about that); 0 takes them only at each tick's release.
     #[arg(long, value_name = "US", default_value_t = DEFAULT_POLL_US)]
     pub poll_us: u64,
+    /// Real time: the controller runs on another host (its stamps are on another clock): the
+    /// round trip is taken apart as `late_release`, `compute` and `network`
+    /// (`common::round_trip::Segments::across_hosts`). Set by the rig box's `bridge serve`.
+    #[arg(long)]
+    pub controller_remote: bool,
 }
 
 /// The plant's wake-ups between ticks in real time [us], unless told (`--poll-us`).
@@ -60,6 +65,7 @@ impl Args {
             expect_monitor: false,
             spin_us: 0,
             poll_us: DEFAULT_POLL_US,
+            controller_remote: false,
         }
     }
 
@@ -84,6 +90,9 @@ impl Args {
         }
         if self.expect_monitor {
             args.push("--expect-monitor".to_owned());
+        }
+        if self.controller_remote {
+            args.push("--controller-remote".to_owned());
         }
         args
     }
@@ -179,12 +188,14 @@ mod tests {
         a.expect_monitor = true;
         a.spin_us = 30;
         a.poll_us = 0;
+        a.controller_remote = true;
         a.rig_calibration = Some(PathBuf::from("out/run/rig.toml"));
         for a in [a, Args::new(ChildArgs::new("q", "t.toml", Clock::Realtime))] {
             let args = std::iter::once("plant-proc".to_owned()).chain(a.to_args());
             let b = Args::try_parse_from(args).unwrap();
             assert_eq!(b.to_args(), a.to_args());
             assert_eq!(b.rig_calibration, a.rig_calibration);
+            assert_eq!(b.controller_remote, a.controller_remote);
         }
     }
 }

@@ -226,6 +226,7 @@ fn rig_session<R: Rig>(
                     sleep: args.sleep(),
                     poll_ns: args.poll_us.saturating_mul(1_000),
                     tick_ns: s.tick_ns(),
+                    controller_remote: args.controller_remote,
                 };
                 // The loop waits for no reader, not even on the events service.
                 ports.events.never_wait(true);

@@ -94,6 +94,8 @@ pub struct Options {
     pub poll_ns: u64,
     /// Plant tick [ns].
     pub tick_ns: u64,
+    /// The controller's stamps are on another host's clock (`--controller-remote`).
+    pub controller_remote: bool,
 }
 
 /// The stamps the truth's timing is computed from.
@@ -109,6 +111,8 @@ struct Stamps {
     segments: StampRing<Segments>,
     /// The missed cycles' causes.
     misses: MissLedger,
+    /// The controller's stamps are another host's ([`Options::controller_remote`]).
+    controller_remote: bool,
 }
 
 impl Stamps {
@@ -147,7 +151,7 @@ impl Stamps {
             .command_seq
             .filter(|_| round_trip_ns > 0)
             .and_then(|q| self.segments.get(q))
-            .map_or([0; 3], |s| [s.wake_ns, s.compute_ns, s.delivery_ns]);
+            .unwrap_or_default();
         TruthTiming {
             stamp_ns: now,
             u_age_ns,
@@ -169,7 +173,10 @@ pub fn run<R: Rig>(
     progress: &mut Progress,
 ) -> Result<End> {
     let tick_ns = opts.tick_ns;
-    let mut stamps = Stamps::default();
+    let mut stamps = Stamps {
+        controller_remote: opts.controller_remote,
+        ..Stamps::default()
+    };
     let mut throttle = Throttle::default();
     let mut previous_command = None;
     let mut previous_missed = 0;
@@ -295,7 +302,7 @@ fn stall<R: Rig>(
                 .map_or(0, |st| woke.saturating_sub(st)),
             tick_lateness_ns: woke.saturating_sub(pacer.release(rec.tick)),
             round_trip_ns: 0,
-            segments: [0; 3],
+            segments: Segments::default(),
             missed_by_cause: misses.counts(),
         };
         ports.truth.send(&PlantTruth::from_record(rec, timing))
@@ -321,13 +328,18 @@ fn take_commands<R: Rig>(
     ports: &mut PlantPorts,
     stamps: &mut Stamps,
 ) -> Result<()> {
+    let join = if stamps.controller_remote {
+        Segments::across_hosts
+    } else {
+        Segments::from_stamps
+    };
     while let Some(c) = ports.command.try_recv()? {
         let recv = now_ns();
         let q = c.answers_seq;
         stamps.received.put(q, recv);
         let command = Command::from(&c);
         let nominal_release_ns = pacer.release(q);
-        let segments = Segments::from_stamps(&TripStamps {
+        let segments = join(&TripStamps {
             nominal_release_ns,
             // Older than the ring (a stall of seconds): its wake holds all the wait.
             published_ns: stamps.published.get(q).unwrap_or(nominal_release_ns),

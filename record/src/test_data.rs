@@ -88,7 +88,8 @@ pub(crate) fn truth(i: u64) -> PlantTruth {
         wake_ns: 40_000 + i,
         compute_ns: 20_000 + i,
         delivery_ns: 800_000 + i,
-        missed_by_cause: [i / 400, i / 300, 0, i / 500, i / 1000],
+        network_ns: 0,
+        missed_by_cause: [i / 400, i / 300, 0, i / 500, 0, i / 1000],
         raw_counts: if raw {
             [-4096 - k, 17 * k, i32::MIN + k, i32::MAX - k]
         } else {

@@ -12,7 +12,7 @@
 //! against each other and against the period; the other three would cross them and fill the
 //! legend.
 
-use crate::style::{BLACK, BLUE, BROWN, CYAN, GREEN, ORANGE, PURPLE, RED, Rgb};
+use crate::style::{BLACK, BLUE, BROWN, CYAN, GREEN, GREY, ORANGE, PURPLE, RED, Rgb};
 
 use crate::Percentiles;
 use link::Clock;
@@ -35,12 +35,13 @@ pub struct TimingFigure {
 }
 
 /// The timers of the round-trip figure, with their legend names and colours.
-const ROUND_TRIP: [(Timer, &str, Rgb); 5] = [
+const ROUND_TRIP: [(Timer, &str, Rgb); 6] = [
     (Timer::TickLateness, "tick_lateness (late_release)", BLUE),
     (Timer::RoundTrip, "round_trip", BLACK),
     (Timer::Wake, "round_trip: wake", ORANGE),
     (Timer::Compute, "round_trip: compute", GREEN),
     (Timer::Delivery, "round_trip: delivery", RED),
+    (Timer::Network, "round_trip: network", GREY),
 ];
 
 /// The timers of the other figure.
@@ -62,8 +63,19 @@ pub fn timing_figures(h: &Histograms, clock: Clock, tick_ns: u64) -> [TimingFigu
             notes: Vec::new(),
         };
         let mut empty = Vec::new();
+        // `network` is measured only with the controller on another host, and then in place
+        // of `wake` and `delivery` (`common::round_trip::Segments::across_hosts`).
+        let across = !h.histogram(Timer::Network).is_empty();
         for &(t, label, color) in timers {
             let hist = h.histogram(t);
+            let elsewhere = match t {
+                Timer::Network => !across,
+                Timer::Wake | Timer::Delivery => across,
+                _ => false,
+            };
+            if hist.is_empty() && elsewhere {
+                continue;
+            }
             if hist.is_empty() {
                 empty.push(t.tag());
             } else if hist.max() == 0 {

@@ -505,7 +505,7 @@ mod tests {
                 compute_ns: if fresh { 20_000 + k } else { 0 },
                 delivery_ns: if fresh { 10_000 + k } else { 0 },
                 missed_cycles: u64::from(k >= 4) + u64::from(k >= 6),
-                missed_by_cause: if k >= 5 { [0, 1, 0, 0, 0] } else { [0; 5] },
+                missed_by_cause: if k >= 5 { [0, 1, 0, 0, 0, 0] } else { [0; 6] },
                 ..truth(k, stamp)
             };
             let m = link::Measurement {
@@ -533,7 +533,28 @@ mod tests {
         assert_eq!(v.summary.missed_cycles, 2);
         // The one waiting at the end is unanswered.
         assert_eq!((by["wake"], by["unanswered"], by["compute"]), (1, 1, 0));
-        assert_eq!(by.len(), 5);
+        assert_eq!(by.len(), Cause::ALL.len());
+        assert_eq!(v.timing["network"].count, 0);
+        // The controller on another host: the plant joined compute and network only.
+        let mut across = RunAnalysis::new(&s, Clock::Realtime);
+        for k in 0..4_u64 {
+            let stamp = 1_000_000_000 + k * 1_000_000;
+            across.push(&Record::Truth(
+                PlantTruth {
+                    round_trip_ns: 900_000,
+                    compute_ns: 20_000,
+                    network_ns: 870_000 + k,
+                    ..truth(k, stamp)
+                },
+                stamp + 40_000,
+            ));
+        }
+        let av = across.analysis();
+        assert_eq!(
+            ["wake", "compute", "delivery", "network"].map(|t| av.timing[t].count),
+            [0, 4, 0, 4]
+        );
+        assert!((av.timing["network"].p50 - 870.0).abs() < 1.0);
         // Lockstep: no segments, no attribution.
         let mut l = RunAnalysis::new(&s, Clock::Lockstep);
         l.push(&Record::Truth(truth(1, 5), 6));

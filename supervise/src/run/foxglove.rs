@@ -26,13 +26,14 @@ use record::Record;
 use serde_json::json;
 
 /// The timers of the once-a-second timing message: the tick's lateness, the round trip and its
-/// three segments, the controller's execution time.
-const TIMED: [Timer; 6] = [
+/// segments (`network` with the controller on another host), the controller's execution time.
+const TIMED: [Timer; 7] = [
     Timer::TickLateness,
     Timer::RoundTrip,
     Timer::Wake,
     Timer::Compute,
     Timer::Delivery,
+    Timer::Network,
     Timer::ControllerExec,
 ];
 
