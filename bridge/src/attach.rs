@@ -12,7 +12,6 @@ use crate::BadInput;
 use crate::net::{self, Keys, Role, SERVE_KEY};
 use crate::ping::Pinger;
 use crate::routes::{Side, mirror};
-use crate::serve::IDLE;
 use anyhow::{Context, Result, anyhow, bail};
 use link::protocol::remote::{Answer, BRIDGE_STATS_FILE, BridgeStats, Finished, RunRequest};
 use link::{Link, ServiceNames};
@@ -66,6 +65,7 @@ pub fn attach(a: &AttachArgs, shutdown: &Shutdown) -> Result<()> {
     let mut stats = BridgeStats {
         endpoint: a.connect.clone(),
         monitor_host: request.monitor_host.clone(),
+        controller_on: request.controller_on,
         ..BridgeStats::default()
     };
     let result = run(a, &request, &text, shutdown, &mut stats);
@@ -91,7 +91,14 @@ fn run(
     let session = net::open(Role::Connect, &a.connect)?;
     let link = Link::open("bridge-monitor")?;
     // Every route, before the request: what the rig box sends once it starts is caught.
-    let mut mirror = mirror(Side::Monitor, request.clock, &link, &session, &names)?;
+    let mut mirror = mirror(
+        Side::Monitor,
+        request.clock,
+        request.controller_on,
+        &link,
+        &session,
+        &names,
+    )?;
     let finished = session
         .declare_subscriber(keys.finished())
         .wait()
@@ -170,7 +177,7 @@ fn run(
             }
         }
         if !moved {
-            std::thread::sleep(IDLE);
+            std::thread::sleep(mirror.idle);
         }
     };
     stats.monitor = mirror.counts();
@@ -251,7 +258,10 @@ fn hand_over(a: &AttachArgs, bytes: &[u8], stats: &mut BridgeStats) -> Result<()
         write("controller.json", s)?;
     }
     write("plant.log", &f.plant_log)?;
-    write("controller.log", &f.controller_log)?;
+    // A controller on this host writes its own log here.
+    if f.exits.iter().any(|(name, _)| name == "controller-proc") {
+        write("controller.log", &f.controller_log)?;
+    }
     stats.rig.clone_from(&f.bridge);
     stats.exits.clone_from(&f.exits);
     stats.stopped_because.clone_from(&f.stopped_because);

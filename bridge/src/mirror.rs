@@ -44,6 +44,14 @@ pub trait Route {
     fn attach(&mut self, _link: &Link, _block_timeout: std::time::Duration) -> Result<()> {
         Ok(())
     }
+    /// Closes the iceoryx2 publisher of an incoming route: its subscribers see their publisher
+    /// go (the plant's `controller_lost` rule, when the far side's controller is lost); nothing
+    /// for an outgoing one.
+    fn detach(&mut self) {}
+    /// Whether it is an incoming route (its samples come from the network).
+    fn incoming(&self) -> bool {
+        false
+    }
 }
 
 /// A service read from iceoryx2 and put on zenoh.
@@ -149,6 +157,9 @@ pub struct Incoming<T: Payload + Sequenced + Wire> {
     undecodable: u64,
     /// The sequence numbers that did not arrive (a data link's: one publisher's numbers).
     gaps: Option<common::metrics::SeqGaps>,
+    /// The wake-up service notified after each sample given (the measurements', for a
+    /// controller that waits on `measurement.ready`).
+    wakes: Option<(String, Option<link::Notifier>)>,
 }
 
 impl<T: Payload + Sequenced + Wire> Incoming<T> {
@@ -174,7 +185,16 @@ impl<T: Payload + Sequenced + Wire> Incoming<T> {
             forwarded: 0,
             undecodable: 0,
             gaps: None,
+            wakes: None,
         })
+    }
+
+    /// Notifies the event service `service` after each sample given, as the process it stands
+    /// in for does (the plant notifies `measurement.ready` after each measurement).
+    #[must_use]
+    pub fn notifying(mut self, service: &str) -> Self {
+        self.wakes = Some((service.to_owned(), None));
+        self
     }
 
     /// Counts the sequence numbers that do not arrive (a data link, whose samples are one
@@ -193,6 +213,12 @@ impl<T: Payload + Sequenced + Wire> Incoming<T> {
             .with_context(|| format!("publishing {}", self.service))?;
         tx.set_block_timeout(Some(block_timeout));
         self.tx = Some(tx);
+        if let Some((service, notifier)) = &mut self.wakes {
+            *notifier = Some(
+                link.notifier(service)
+                    .with_context(|| format!("notifying {service}"))?,
+            );
+        }
         Ok(())
     }
 
@@ -231,9 +257,13 @@ impl<T: Payload + Sequenced + Wire> Route for Incoming<T> {
         let Some(tx) = &mut self.tx else {
             return Ok(());
         };
+        let notifier = self.wakes.as_ref().and_then(|(_, n)| n.as_ref());
         for v in self.held.drain(..) {
             tx.send(&v)?;
             self.forwarded += 1;
+            if let Some(n) = notifier {
+                n.notify()?;
+            }
         }
         Ok(())
     }
@@ -244,6 +274,17 @@ impl<T: Payload + Sequenced + Wire> Route for Incoming<T> {
 
     fn attach(&mut self, link: &Link, block_timeout: std::time::Duration) -> Result<()> {
         Incoming::attach(self, link, block_timeout)
+    }
+
+    fn detach(&mut self) {
+        self.tx = None;
+        if let Some((_, n)) = &mut self.wakes {
+            *n = None;
+        }
+    }
+
+    fn incoming(&self) -> bool {
+        true
     }
 
     fn count(&self) -> RouteCount {
@@ -258,8 +299,9 @@ impl<T: Payload + Sequenced + Wire> Route for Incoming<T> {
 }
 
 /// Every route of one side: the events' routes and the data's.
-#[derive(Default)]
 pub struct Mirror {
+    /// The pause after a pass that moved nothing (`crate::routes::idle`).
+    pub idle: std::time::Duration,
     /// The parameter changes and the events, in the order they are given on: taken first, in
     /// the reverse order, given last.
     pub control: Vec<Box<dyn Route>>,

@@ -16,7 +16,9 @@ use crate::net::{self, Keys, Role, SERVE_KEY};
 use crate::routes::{Side, mirror};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
-use link::protocol::remote::{Accepted, Answer, Finished, REMOTE_VERSION, RouteCount, RunRequest};
+use link::protocol::remote::{
+    Accepted, Answer, ControllerOn, Finished, REMOTE_VERSION, RouteCount, RunRequest,
+};
 use link::{Link, ServiceNames};
 use rig::RigSpec;
 use runtime::{ChildGuard, ParentArgs, Shutdown};
@@ -62,8 +64,6 @@ const CHILD_GRACE: Duration = Duration::from_secs(3);
 /// How long the rig box waits, after handing back a run's files, for the monitor's end to
 /// take them and go.
 const HANDOVER: Duration = Duration::from_secs(5);
-/// The pause after a pass of the mirror that moved nothing.
-pub const IDLE: Duration = Duration::from_micros(200);
 /// The largest run request read: a scenario file (at most 1 MiB, `runtime::input`) and two
 /// command lines.
 const MAX_REQUEST: usize = 2 * runtime::input::MAX_INPUT_BYTES;
@@ -130,27 +130,57 @@ fn reply(query: &zenoh::query::Query, answer: &Answer) -> Result<()> {
         .map_err(|e| anyhow!("answering {SERVE_KEY}: {e}"))
 }
 
+/// How long a plant whose controller was on the lost monitor's host gets to find it lost by
+/// itself (its command publisher here is closed: the `controller_lost` rule, at its next tick)
+/// before it is stopped: 100 ticks at 1 kHz, so that the run ends as the tripped run it is.
+const CONTROLLER_LOST_GRACE: Duration = Duration::from_millis(100);
+
 /// Why the rig box stops a run, and since when.
-#[derive(Default)]
 struct Stopping {
+    /// The run's prefix, for the log.
+    prefix: String,
     why: Option<String>,
     since: Option<Instant>,
+    /// The plant is not stopped before this (its own rules act first).
+    not_before: Option<Instant>,
 }
 
 impl Stopping {
-    /// A reason to stop (the first one given is the one reported).
+    fn new(prefix: &str) -> Self {
+        Self {
+            prefix: prefix.to_owned(),
+            why: None,
+            since: None,
+            not_before: None,
+        }
+    }
+
+    /// A reason to stop (the first one given is the one reported, and logged at once).
     fn because(&mut self, why: String) {
-        self.why.get_or_insert(why);
+        if self.why.is_none() {
+            eprintln!("bridge: run {}: {why}", self.prefix);
+            self.why = Some(why);
+        }
+    }
+
+    /// A reason to stop, the plant left `grace` to end by itself first.
+    fn because_after(&mut self, why: String, grace: Duration) {
+        if self.why.is_none() {
+            self.not_before = Some(Instant::now() + grace);
+        }
+        self.because(why);
     }
 
     /// Once there is a reason: the plant is stopped first (it stops at its next tick, zero
     /// force and the rig's safe stop, and its Stop stops the controller), every child after
     /// [`CHILD_GRACE`].
-    fn act(&mut self, prefix: &str, procs: &[ChildGuard]) {
-        let Some(why) = &self.why else { return };
+    fn act(&mut self, procs: &[ChildGuard]) {
+        if self.why.is_none() || self.not_before.is_some_and(|t| Instant::now() < t) {
+            return;
+        }
         match self.since {
             None => {
-                eprintln!("bridge: run {prefix}: {why}; stopping the plant");
+                eprintln!("bridge: run {}: stopping the plant", self.prefix);
                 for c in procs.iter().filter(|c| c.name() == "plant-proc") {
                     c.terminate();
                 }
@@ -207,9 +237,10 @@ struct Run {
     /// The node of the mirror's ports, alive as long as they are.
     _link: Link,
     mirror: Mirror,
-    /// The controller, then the plant.
+    /// The controller (unless it runs on the monitor's host), then the plant.
     procs: Vec<ChildGuard>,
     monitor_host: String,
+    controller_on: ControllerOn,
 }
 
 impl Run {
@@ -248,29 +279,34 @@ impl Run {
         plant.rig = a.rig.clone();
         plant.rig_calibration.clone_from(&a.rig_calibration);
         plant.expect_monitor = true;
+        plant.controller_remote = r.controller_on == ControllerOn::Workstation;
         let link = Link::open("bridge-rig")?;
         // A live process on this prefix here: refused before anything of it is touched.
         link.claim(&names)?;
-        let mut mirror = mirror(Side::Rig, r.clock, &link, session, &names)?;
-        // The monitor's events and changes are published from before the children start.
-        for c in &mut mirror.control {
+        let mut mirror = mirror(Side::Rig, r.clock, r.controller_on, &link, session, &names)?;
+        // What comes from the monitor's host (its events and changes; the commands of a
+        // controller there) is published from before the children start: the plant finds its
+        // peers' publishers as it would on one host.
+        for c in mirror.control.iter_mut().chain(mirror.data.iter_mut()) {
             c.attach(&link, link::protocol::EVENT_SEND_TIMEOUT)?;
         }
-        let procs = vec![
-            spawn(
+        let mut procs = Vec::new();
+        if r.controller_on == ControllerOn::RigBox {
+            procs.push(spawn(
                 &bins.controller,
                 "controller-proc",
                 &controller.to_args(),
                 &dir,
-            )?,
-            spawn(&bins.plant, "plant-proc", &plant.to_args(), &dir)?,
-        ];
+            )?);
+        }
+        procs.push(spawn(&bins.plant, "plant-proc", &plant.to_args(), &dir)?);
         let host = runtime::machine::hostname();
         eprintln!(
-            "bridge: run {} for {} on {} ({})",
+            "bridge: run {} for {} on {}, the controller on the {} ({})",
             r.prefix,
             r.monitor_host,
             r.clock,
+            r.controller_on,
             dir.display()
         );
         Ok(Self {
@@ -286,6 +322,7 @@ impl Run {
             mirror,
             procs,
             monitor_host: r.monitor_host,
+            controller_on: r.controller_on,
         })
     }
 
@@ -333,7 +370,7 @@ impl Run {
         let started = Instant::now();
         let mut token = None;
         let mut monitor_seen = false;
-        let mut stopping = Stopping::default();
+        let mut stopping = Stopping::new(self.names.prefix());
         loop {
             let moved = self.mirror.pump()?;
             if token.is_none() && self.mirror.data.iter().all(|r| r.peers() >= 1) {
@@ -348,10 +385,23 @@ impl Run {
             while let Ok(Some(s)) = monitor.try_recv() {
                 match s.kind() {
                     SampleKind::Put => monitor_seen = true,
-                    SampleKind::Delete => stopping.because(format!(
-                        "the monitor's link was lost ({} is gone or the network is down)",
-                        self.monitor_host
-                    )),
+                    SampleKind::Delete => {
+                        let why = format!(
+                            "the monitor's link was lost ({} is gone or the network is down)",
+                            self.monitor_host
+                        );
+                        if self.controller_on == ControllerOn::Workstation {
+                            // The controller there is lost with it: its commands' publisher
+                            // here goes, and the plant's `controller_lost` rule zeroes the
+                            // force at its next tick and ends the run.
+                            for r in self.mirror.data.iter_mut().filter(|r| r.incoming()) {
+                                r.detach();
+                            }
+                            stopping.because_after(why, CONTROLLER_LOST_GRACE);
+                        } else {
+                            stopping.because(why);
+                        }
+                    }
                 }
             }
             if !monitor_seen && started.elapsed() > a.startup_timeout {
@@ -367,7 +417,7 @@ impl Run {
                 stopping.because("the rig box's bridge was stopped".to_owned());
             }
             self.refuse_others(queryable)?;
-            stopping.act(self.names.prefix(), &self.procs);
+            stopping.act(&self.procs);
             let exited = self
                 .procs
                 .iter_mut()
@@ -376,7 +426,7 @@ impl Run {
                 break;
             }
             if !moved {
-                std::thread::sleep(IDLE);
+                std::thread::sleep(self.mirror.idle);
             }
         }
         // What the children sent last.
@@ -539,6 +589,7 @@ mod tests {
             prefix: prefix.to_owned(),
             clock: Clock::Realtime,
             scenario_toml: String::new(),
+            controller_on: ControllerOn::RigBox,
             controller_args: own(controller),
             plant_args: own(plant),
             monitor_host: "ws".to_owned(),

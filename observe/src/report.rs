@@ -568,23 +568,45 @@ fn losses(a: &Analysis, facts: Option<&RunFacts>, tails: &[Tail]) -> BTreeMap<St
 /// The lines of a remote run: the hosts, which figures cross them, the network, what each
 /// bridge moved and lost.
 fn markdown_remote(r: &link::protocol::remote::BridgeStats, o: &mut String) {
+    use link::protocol::remote::ControllerOn;
     let (host, rig) = r
         .rig_box
         .as_ref()
         .map_or(("an unknown host", "unknown"), |a| {
             (a.host.as_str(), a.rig.as_str())
         });
-    let _ = writeln!(
-        o,
-        "- remote: the plant and the controller ran on the rig box {} ({}, rig {}), the \
-         monitor on {}. Every timing figure above is the rig box's clock alone; monitor_lag \
-         would compare the two hosts' clocks and is left out; start-up and shutdown are the \
-         monitor's clock, the network's delay included",
-        printable(host),
-        printable(&r.endpoint),
-        printable(rig),
-        printable(&r.monitor_host)
-    );
+    match r.controller_on {
+        ControllerOn::RigBox => {
+            let _ = writeln!(
+                o,
+                "- remote: the plant and the controller ran on the rig box {} ({}, rig {}), \
+                 the monitor on {}. Every timing figure above is the rig box's clock alone; \
+                 monitor_lag would compare the two hosts' clocks and is left out; start-up and \
+                 shutdown are the monitor's clock, the network's delay included",
+                printable(host),
+                printable(&r.endpoint),
+                printable(rig),
+                printable(&r.monitor_host)
+            );
+        }
+        ControllerOn::Workstation => {
+            let _ = writeln!(
+                o,
+                "- remote: the plant ran on the rig box {} ({}, rig {}), the controller and \
+                 the monitor on {}: every measurement and its command crossed the network. \
+                 tick_lateness, round_trip, force_age and the segments late_release and network \
+                 are the plant's clock (network: the round trip but late_release and compute, \
+                 both ways across the network and both bridges); compute and controller_exec \
+                 are the controller's; wake and delivery would compare the two clocks and are \
+                 not measured, nor is monitor_lag; start-up and shutdown are the monitor's \
+                 clock, the network's delay included",
+                printable(host),
+                printable(&r.endpoint),
+                printable(rig),
+                printable(&r.monitor_host)
+            );
+        }
+    }
     let n = &r.network;
     let _ = writeln!(
         o,

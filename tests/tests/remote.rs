@@ -408,15 +408,16 @@ struct LongRun {
 }
 
 impl LongRun {
-    /// Starts it and waits until it records.
-    fn start(test: &str, tag: &str) -> Self {
+    /// Starts it, with `extra` options, and waits until it records.
+    fn start(test: &str, tag: &str, extra: &[&str]) -> Self {
         let prefix = unique_prefix(test);
         let guard = KillOnDrop(prefix.clone());
         let hosts = Hosts::new(tag);
         let out = OutDir::new(&prefix);
         let serve_dir = out.path().join("rig-box");
         let serve = hosts.serve(&serve_dir);
-        let args = ["--duration", "60s", "--remote", &hosts.endpoint];
+        let mut args = vec!["--duration", "60s", "--remote", &hosts.endpoint];
+        args.extend(extra);
         let monitor = spawn_monitor(&hosts, &prefix, out.path(), &args);
         wait_until_running(out.path());
         Self {
@@ -448,11 +449,40 @@ impl LongRun {
     fn serve_log(&self) -> String {
         std::fs::read_to_string(self.serve_dir.join("serve.log")).unwrap_or_default()
     }
+
+    /// Cuts the network between the two hosts: the monitor's veth end set down (nothing more
+    /// crosses, nobody is told: each end finds out when the link's lease runs out), or on
+    /// loopback, which cannot be cut, the monitor's end of it killed (`bridge attach`).
+    fn cut_the_network(&self) {
+        match &self.hosts.netns {
+            Some((_, monitor_ns)) => {
+                let ok = Command::new("ip")
+                    .args([
+                        "-n",
+                        monitor_ns,
+                        "link",
+                        "set",
+                        &self.hosts.monitor_dev,
+                        "down",
+                    ])
+                    .status()
+                    .unwrap();
+                assert!(ok.success());
+            }
+            None => {
+                for (pid, cmd) in hil_tests::pids_with_arg(&self.prefix) {
+                    if cmd.contains("bridge attach") {
+                        kill9(pid);
+                    }
+                }
+            }
+        }
+    }
 }
 
 #[test]
 fn killing_the_rig_box_bridge_stops_the_plant_safely_and_the_monitor_names_the_lost_link() {
-    let mut run = LongRun::start("remote-kill", "rkl");
+    let mut run = LongRun::start("remote-kill", "rkl", &[]);
     kill9(run.serve.id());
     let _ = run.serve.wait();
     let (status, stderr) = run.monitor_ends();
@@ -472,33 +502,8 @@ fn killing_the_rig_box_bridge_stops_the_plant_safely_and_the_monitor_names_the_l
 
 #[test]
 fn a_lost_network_stops_the_run_on_the_rig_box_and_the_monitor_names_the_lost_link() {
-    let mut run = LongRun::start("remote-lost-net", "rln");
-    match &run.hosts.netns {
-        // The cable pulled: nothing more crosses, nobody is told; each end finds out when
-        // the link's lease runs out.
-        Some((_, monitor_ns)) => {
-            let ok = Command::new("ip")
-                .args([
-                    "-n",
-                    monitor_ns,
-                    "link",
-                    "set",
-                    &run.hosts.monitor_dev,
-                    "down",
-                ])
-                .status()
-                .unwrap();
-            assert!(ok.success());
-        }
-        // On loopback the network cannot be cut: the monitor's end of it is killed instead.
-        None => {
-            for (pid, cmd) in hil_tests::pids_with_arg(&run.prefix) {
-                if cmd.contains("bridge attach") {
-                    kill9(pid);
-                }
-            }
-        }
-    }
+    let mut run = LongRun::start("remote-lost-net", "rln", &[]);
+    run.cut_the_network();
     let (status, stderr) = run.monitor_ends();
     assert_eq!(status.code(), Some(1), "{stderr}");
     if run.hosts.netns.is_some() {
@@ -512,7 +517,7 @@ fn a_lost_network_stops_the_run_on_the_rig_box_and_the_monitor_names_the_lost_li
 
 #[test]
 fn a_second_monitor_is_refused_while_a_run_is_under_way_and_ctrl_c_ends_the_first_cleanly() {
-    let mut run = LongRun::start("remote-busy", "rbz");
+    let mut run = LongRun::start("remote-busy", "rbz", &[]);
     let second = format!("{}-second", run.prefix);
     let second_out = OutDir::new(&second);
     let args = ["--duration", "60s", "--remote", &run.hosts.endpoint];
@@ -534,6 +539,146 @@ fn a_second_monitor_is_refused_while_a_run_is_under_way_and_ctrl_c_ends_the_firs
     let r = report(run.out.path());
     let why = &r["remote"]["stopped_because"];
     assert_eq!(why, "the monitor asked to stop", "{}", r["remote"]);
+}
+
+/// The options of a run whose controller is on the monitor's host. Each measurement and its
+/// command cross the network, so the loop's answers come later than on one host, and later
+/// still on a loaded machine: what is asserted is the counting, not the control, which the
+/// allowances keep from failing the run (a watchdog trip, a fall and its trip: timing;
+/// `monitor_run` allows a fall).
+const CONTROLLER_HERE: [&str; 6] = [
+    "--controller-on",
+    "workstation",
+    "--allow-trip",
+    "watchdog",
+    "--allow-trip",
+    "fallen",
+];
+
+#[test]
+fn a_real_time_run_with_the_controller_on_the_workstation_counts_the_loop_across_the_network() {
+    let prefix = unique_prefix("remote-split2");
+    let _guard = KillOnDrop(prefix.clone());
+    let hosts = Hosts::new("rs2");
+    let out = OutDir::new(&prefix);
+    let serve_dir = out.path().join("rig-box");
+    let mut serve = hosts.serve(&serve_dir);
+    let mut args = vec!["--duration", "3s", "--remote", &hosts.endpoint];
+    args.extend(CONTROLLER_HERE);
+    let cmd = hosts.on_monitor(&monitor_run(&prefix, out.path(), &args));
+    let (status, _, stderr) = run_with_limit("monitor", cmd, LIMIT);
+    assert!(status.success(), "{stderr}");
+    wait_serve(&mut serve, Duration::from_secs(30));
+    let rig_dir = served(&serve_dir);
+    let log = std::fs::read_to_string(serve_dir.join("serve.log")).unwrap();
+    assert!(log.contains("the controller on the workstation"), "{log}");
+    // The rig box ran the plant alone; the controller ran here, beside the monitor.
+    assert!(!rig_dir.join("controller.json").exists());
+    let plant = json_file(&rig_dir.join("plant.json"));
+    let controller = json_file(&out.path().join("controller.json"));
+    let r = report(out.path());
+    let (rig, mon) = (routes(&r, "rig"), routes(&r, "monitor"));
+    let find = |routes: &[(String, String, u64, u64, u64)], link: &str| {
+        routes
+            .iter()
+            .find(|c| c.0 == link)
+            .cloned()
+            .unwrap_or_else(|| panic!("no {link} route in {routes:?}"))
+    };
+    // The telemetry stays on the workstation.
+    assert!(
+        rig.iter().chain(&mon).all(|c| c.0 != "telemetry"),
+        "{rig:?} {mon:?}"
+    );
+    let sent =
+        |stats: &serde_json::Value, link: &str| stats["links"][link]["sent"].as_u64().unwrap();
+    // The measurements out and the commands back, each counted at every hop: the sender's own
+    // count; its side's bridge read each or counted it lost; the far bridge published each
+    // that arrived or counted it missing; the receiver took each or counted it lost.
+    for (link, from, to, sender) in [
+        ("measurement", &rig, &mon, sent(&plant, "measurement")),
+        ("command", &mon, &rig, sent(&controller, "command")),
+    ] {
+        let (_, way, forwarded, lost, undecodable) = find(from, link);
+        assert_eq!(way, "to-network", "{link}");
+        assert_eq!(
+            forwarded + lost,
+            sender,
+            "{link}: the sending side's bridge"
+        );
+        assert_eq!(undecodable, 0);
+        let (_, way, arrived, missing, undecodable) = find(to, link);
+        assert_eq!(way, "from-network", "{link}");
+        assert_eq!(undecodable, 0);
+        assert!(
+            arrived <= forwarded,
+            "{link}: {arrived} arrived of {forwarded}"
+        );
+        assert!(
+            arrived + missing <= sender,
+            "{link}: {arrived} + {missing} of {sender}"
+        );
+    }
+    // The plant took every command the rig box's bridge published, or counted it lost.
+    let command_arrived = find(&rig, "command").2;
+    let taken = &plant["links"]["command"];
+    assert!(
+        taken["received"].as_u64().unwrap() + taken["lost"].as_u64().unwrap() >= command_arrived,
+        "{taken} of {command_arrived}"
+    );
+    // The round trip taken apart on the host that owns each end: the plant's late release
+    // and network, the controller's compute; wake and delivery would compare the two clocks.
+    let timing = &r["timing"];
+    for (timer, measured) in [
+        ("network", true),
+        ("compute", true),
+        ("wake", false),
+        ("delivery", false),
+    ] {
+        let n = timing[timer]["count"].as_u64().unwrap();
+        assert_eq!(n > 0, measured, "{timer}: {n} values in {timing}");
+    }
+    assert_eq!(timing["network"]["count"], timing["round_trip"]["count"]);
+    assert_eq!(timing["monitor_lag"]["count"], 0);
+    let md = std::fs::read_to_string(out.path().join("report.md")).unwrap();
+    assert!(md.contains("the controller and the monitor on"), "{md}");
+    let segments = md
+        .split("| round trip, segment [us] |")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no segments table: {md}"));
+    let segments = segments.split("\n\n").next().unwrap();
+    assert!(segments.contains("| network |"), "{segments}");
+    assert!(!segments.contains("| wake |"), "{segments}");
+    assert!(!segments.contains("| delivery |"), "{segments}");
+}
+
+#[test]
+fn a_cut_network_with_the_controller_on_the_workstation_zeroes_the_force_on_the_rig_box() {
+    let mut run = LongRun::start("remote-split2-cut", "rsc", &CONTROLLER_HERE);
+    run.cut_the_network();
+    let (status, stderr) = run.monitor_ends();
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    wait_serve(&mut run.serve, Duration::from_secs(60));
+    let plant = json_file(&served(&run.serve_dir).join("plant.json"));
+    // The commands stopped coming: the plant's own rules zeroed the force. A cut cable is
+    // found by the watchdog first (100 ms without a fresh command, against the link's 1 s
+    // lease); a killed monitor's bridge closes its connection, and the rig box then closes the
+    // commands' publisher, which the plant takes for a lost controller at its next tick.
+    let rule = plant["trip"]["rule"]
+        .as_str()
+        .unwrap_or_else(|| panic!("no trip: {plant}"));
+    let expected: &[&str] = if run.hosts.netns.is_some() {
+        &["watchdog"]
+    } else {
+        &["watchdog", "controller_lost"]
+    };
+    assert!(expected.contains(&rule), "{rule}: {plant}");
+    assert_eq!(plant["safe_stopped"], true, "{plant}");
+    let log = run.serve_log();
+    assert!(log.contains("the monitor's link was lost"), "{log}");
+    if run.hosts.netns.is_some() {
+        assert!(stderr.contains("lost the link to the rig box"), "{stderr}");
+    }
 }
 
 fn wait_child(c: &mut Child, limit: Duration) -> std::process::ExitStatus {

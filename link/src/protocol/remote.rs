@@ -18,7 +18,41 @@ use super::mode::Clock;
 pub const BRIDGE_STATS_FILE: &str = "bridge.json";
 
 /// The version of these messages; a rig box of another version refuses the request.
-pub const REMOTE_VERSION: u32 = 1;
+/// Version 2 added [`RunRequest::controller_on`] (a version-1 rig box would have started a
+/// second controller).
+pub const REMOTE_VERSION: u32 = 2;
+
+/// Where the controller of a remote run runs (`monitor run --controller-on`); the plant and
+/// its rig are always the rig box's.
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Eq, Hash, clap::ValueEnum, Serialize, Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerOn {
+    /// On the rig box, beside the plant: the loop stays on one host, the monitor alone is
+    /// across the network.
+    #[default]
+    RigBox,
+    /// On the workstation, beside the monitor (real time only): each measurement and its
+    /// command cross the network, and the round trip has a `network` segment.
+    Workstation,
+}
+
+impl ControllerOn {
+    /// Its name on the command line and in the recording.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::RigBox => "rig-box",
+            Self::Workstation => "workstation",
+        }
+    }
+}
+
+impl std::fmt::Display for ControllerOn {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
 
 /// What the monitor asks of a rig box: one run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -31,7 +65,11 @@ pub struct RunRequest {
     pub clock: Clock,
     /// The scenario as the monitor wrote it (`scenario.toml`).
     pub scenario_toml: String,
-    /// `controller-proc`'s command line, without the program name.
+    /// Where the controller runs: with [`ControllerOn::Workstation`] the rig box starts the
+    /// plant alone (the monitor's host starts the controller).
+    pub controller_on: ControllerOn,
+    /// `controller-proc`'s command line, without the program name (checked by the rig box
+    /// either way, run there only with [`ControllerOn::RigBox`]).
     pub controller_args: Vec<String>,
     /// `plant-proc`'s command line, without the program name.
     pub plant_args: Vec<String>,
@@ -128,6 +166,9 @@ pub struct BridgeStats {
     pub rig_box: Option<Accepted>,
     /// The monitor's host.
     pub monitor_host: String,
+    /// Where the controller ran (absent in the stats of a version-1 bridge: on the rig box).
+    #[serde(default)]
+    pub controller_on: ControllerOn,
     /// The rig box's bridge's routes (empty if it never handed them back: a lost link).
     pub rig: Vec<RouteCount>,
     /// The monitor's bridge's routes.

@@ -10,6 +10,7 @@ use common::faults::JitterKind;
 use common::safety::TripRule;
 use common::scenario::{MAX_FILE_INTEGER, MAX_NAME_CHARS, Scenario};
 use knobs::KnobArgs;
+use link::protocol::remote::ControllerOn;
 use link::{Clock, Wait};
 use observe::BadInput;
 use observe::limits::Limits;
@@ -66,6 +67,11 @@ pub struct RunArgs {
     /// rig and its calibration are the rig box's (docs/multi-host.md).
     #[arg(long, value_name = "ENDPOINT")]
     pub remote: Option<String>,
+    /// With --remote: where the controller runs. rig-box: beside the plant, the loop on one
+    /// host; workstation: here, beside the monitor (real time only), each measurement and its
+    /// command crossing the network (the round trip then has a network segment).
+    #[arg(long, value_enum, value_name = "HOST", default_value_t = ControllerOn::RigBox)]
+    pub controller_on: ControllerOn,
     /// Run length (e.g. 100s, 2m); defaults to the scenario's.
     #[arg(long, value_parser = humantime::parse_duration)]
     pub duration: Option<Duration>,
@@ -315,6 +321,22 @@ pub(super) fn check_options(a: &RunArgs) -> Result<()> {
              (bridge serve --rig ... --rig-calibration ...)"
                 .to_owned()
         ));
+    }
+    if a.controller_on == ControllerOn::Workstation {
+        if a.remote.is_none() {
+            bail!(BadInput(
+                "--controller-on workstation without --remote: the controller is on this host \
+                 anyway; --remote names the rig box that runs the plant"
+                    .to_owned()
+            ));
+        }
+        if a.clock == Clock::Lockstep {
+            bail!(BadInput(
+                "--controller-on workstation with --clock lockstep: every tick would wait a \
+                 network round trip; run lockstep with the controller on the rig box"
+                    .to_owned()
+            ));
+        }
     }
     let cpus = runtime::InForce::probe().affinity;
     for (option, cpu) in [

@@ -9,7 +9,7 @@ use super::plan::Plan;
 use crate::rig_choice::{Line, RigChoice, StartedEmulator, start_emulator};
 use anyhow::{Context, Result, bail};
 use link::child::ChildArgs;
-use link::protocol::remote::{REMOTE_VERSION, RunRequest};
+use link::protocol::remote::{ControllerOn, REMOTE_VERSION, RunRequest};
 use link::protocol::{MonitorPorts, read_stats};
 use link::{Clock, RunEventKind, Wait};
 use runtime::{ChildGuard, ParentArgs, RtArgs, Shutdown};
@@ -28,7 +28,8 @@ pub(super) const REMOTE_REQUEST_FILE: &str = "remote-request.json";
 
 /// The processes of a run.
 pub(super) struct Children {
-    /// `controller-proc`, then `plant-proc` (stopped in the reverse order).
+    /// `controller-proc`, then `plant-proc` or the `bridge` that stands for it (stopped in the
+    /// reverse order); a remote run with the controller on the rig box has the bridge alone.
     pub(super) procs: Vec<ChildGuard>,
     /// `rig-emulator`, with `--rig emulator` (stopped last).
     pub(super) emulator: Option<StartedEmulator>,
@@ -93,15 +94,17 @@ impl Children {
         if plan.clock == Clock::Lockstep && plan.wait == Wait::Spin {
             plant.wait = Wait::Spin;
         }
-        if let (Some(endpoint), Some(bridge)) = (&plan.remote, &plan.bins.bridge) {
+        if let (Some(remote), Some(bridge)) = (&plan.remote, &plan.bins.bridge) {
             // The same children, started on the rig box by its bridge: their command lines go
-            // in the request, and the bridge here is this run's only child.
+            // in the request, and the bridge here stands for them (for the plant alone, with
+            // the controller here: then it is started here, first, as on one host).
             let request = RunRequest {
                 version: REMOTE_VERSION,
                 prefix: plan.prefix().to_owned(),
                 clock: plan.clock,
                 scenario_toml: std::fs::read_to_string(scenario)
                     .with_context(|| format!("reading {}", scenario.display()))?,
+                controller_on: remote.controller_on,
                 controller_args: controller.to_args(),
                 plant_args: plant.to_args(),
                 monitor_host: runtime::machine::hostname(),
@@ -112,7 +115,7 @@ impl Children {
             let args: Vec<String> = [
                 "attach",
                 "--connect",
-                endpoint,
+                &remote.endpoint,
                 "--request",
                 &path.display().to_string(),
                 "--out",
@@ -124,7 +127,11 @@ impl Children {
             .map(|s| (*s).to_owned())
             .chain(ParentArgs::this_process().to_args())
             .collect();
-            let procs = vec![spawn_program(plan, bridge, BRIDGE, &args)?];
+            let mut procs = Vec::new();
+            if remote.controller_on == ControllerOn::Workstation {
+                procs.push(spawn_one(plan, "controller-proc", &controller.to_args())?);
+            }
+            procs.push(spawn_program(plan, bridge, BRIDGE, &args)?);
             return Ok(Self { procs, emulator });
         }
         let procs = vec![

@@ -20,6 +20,7 @@ use common::control::Gains;
 use common::params::{Owner, owner};
 use common::safety::Safety;
 use common::scenario::Scenario;
+use link::protocol::remote::ControllerOn;
 use link::protocol::{PARAM_DEPTH, PARAM_SUBSCRIBERS, ParamSender, Sender, param_of, sender_of};
 use link::{Link, ServiceNames};
 use observe::BadInput;
@@ -215,18 +216,20 @@ pub struct ParamsPort {
     /// The newest tick of the truth the monitor has read.
     last_tick: Option<u64>,
     /// The subscribers the params service must have: the controller and the plant, or the
-    /// one bridge that carries the changes to them on a rig box (`--remote`).
+    /// one bridge that carries the changes to them on a rig box (`--remote`), or the controller
+    /// and the bridge that carries them to the plant (`--controller-on workstation`).
     readers: usize,
 }
 
 impl ParamsPort {
     /// Opens the params service for `s`'s run on `names`, before the children start.
-    /// `remote`: the children are on a rig box, behind one bridge.
+    /// `remote`: the plant (and the controller, unless it is here) are on a rig box, behind
+    /// one bridge.
     pub(super) fn open(
         link: &Link,
         names: &ServiceNames,
         s: &Scenario,
-        remote: bool,
+        remote: Option<&super::plan::RemotePlan>,
     ) -> Result<Self> {
         let sender = ParamSender::open(link, names).context("opening the params service")?;
         Ok(Self {
@@ -236,7 +239,10 @@ impl ParamsPort {
             applied: Tunables::of(s),
             sent: Tunables::of(s),
             last_tick: None,
-            readers: if remote { 1 } else { PARAM_SUBSCRIBERS },
+            readers: match remote.map(|r| r.controller_on) {
+                Some(ControllerOn::RigBox) => 1,
+                Some(ControllerOn::Workstation) | None => PARAM_SUBSCRIBERS,
+            },
         })
     }
 
@@ -474,7 +480,7 @@ mod tests {
         let s = Scenario::paper(1, ControllerKind::Hrntsmc).unwrap();
         let link = Link::open("params-unit").unwrap();
         let names = ServiceNames::new(&link::fresh_run_id()).unwrap();
-        let mut port = ParamsPort::open(&link, &names, &s, false).unwrap();
+        let mut port = ParamsPort::open(&link, &names, &s, None).unwrap();
         let mut controller = link::protocol::param_subscriber(&link, &names).unwrap();
         assert_eq!(
             port.set("k1", 2.5, 10).unwrap_err(),

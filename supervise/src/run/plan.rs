@@ -5,6 +5,7 @@ use super::args::{RtPlan, RunArgs, build_scenario, check_options};
 use crate::rig_choice::{Line, RigChoice};
 use anyhow::{Context, Result, bail};
 use common::scenario::Scenario;
+use link::protocol::remote::ControllerOn;
 use link::{Clock, ServiceNames, Wait};
 use observe::BadInput;
 use record::{COMPRESSION_KEY, Chunks, RECORD_MODE_KEY, RecordMode, RunMetadata, WhenFull};
@@ -86,8 +87,17 @@ pub struct Plan {
     pub live: Option<LivePlan>,
     /// The parameter changes of `--set`, checked, with their ticks (`params.rs`).
     pub changes: Vec<common::params::ParamChange>,
-    /// The rig box's endpoint (`--remote`): the children run there, behind `bridge`.
-    pub remote: Option<String>,
+    /// The rig box (`--remote`): the children run there, behind `bridge`.
+    pub remote: Option<RemotePlan>,
+}
+
+/// A run whose plant is on a rig box.
+#[derive(Debug, Clone)]
+pub struct RemotePlan {
+    /// The rig box's `bridge serve` endpoint (`--remote`).
+    pub endpoint: String,
+    /// Where the controller runs (`--controller-on`).
+    pub controller_on: ControllerOn,
 }
 
 /// The name of the rig's calibration in the output directory and in `run.mcap`.
@@ -157,7 +167,10 @@ impl Plan {
                 wait: a.live_wait,
             }),
             changes,
-            remote: a.remote.clone(),
+            remote: a.remote.clone().map(|endpoint| RemotePlan {
+                endpoint,
+                controller_on: a.controller_on,
+            }),
         })
     }
 
@@ -203,9 +216,10 @@ impl Plan {
             ("clock".to_owned(), self.clock.name().to_owned()),
             (
                 "rig".to_owned(),
-                self.remote
-                    .as_ref()
-                    .map_or_else(|| self.rig.to_string(), |e| format!("remote:{e}")),
+                self.remote.as_ref().map_or_else(
+                    || self.rig.to_string(),
+                    |r| format!("remote:{}", r.endpoint),
+                ),
             ),
             ("controller_wait".to_owned(), self.wait.name().to_owned()),
             ("prefix".to_owned(), self.prefix().to_owned()),
@@ -223,10 +237,14 @@ impl Plan {
             (RECORD_MODE_KEY.to_owned(), self.record_mode.name()),
             (COMPRESSION_KEY.to_owned(), self.chunks.name().to_owned()),
         ]);
-        if let Some(e) = &self.remote {
+        if let Some(r) = &self.remote {
             // The children's host was another: an offline fold leaves out what compares the
             // two clocks, as the live one did (`observe::timing::crosses_hosts`).
-            m.insert(record::REMOTE_KEY.to_owned(), e.clone());
+            m.insert(record::REMOTE_KEY.to_owned(), r.endpoint.clone());
+            m.insert(
+                "controller_on".to_owned(),
+                r.controller_on.name().to_owned(),
+            );
         }
         m
     }
