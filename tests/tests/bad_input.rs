@@ -125,6 +125,23 @@ fn bad_options_exit_2_naming_the_option_before_anything_is_written() {
             ],
             "--remote with --rig",
         ),
+        // The controller on the workstation: only with a rig box, only in real time.
+        (
+            &["--controller-on", "workstation"],
+            "--controller-on workstation without --remote",
+        ),
+        (
+            &[
+                "--remote",
+                "tcp/127.0.0.1:7447",
+                "--controller-on",
+                "workstation",
+                "--clock",
+                "lockstep",
+            ],
+            "--controller-on workstation with --clock lockstep",
+        ),
+        (&["--controller-on", "moon"], "--controller-on"),
     ];
     for (args, named) in cases {
         let stderr = refused("bad-options", &out, args);

@@ -490,6 +490,30 @@ fn killing_the_rig_box_bridge_stops_the_plant_safely_and_the_monitor_names_the_l
     assert!(stderr.contains("lost the link to the rig box"), "{stderr}");
     // The plant's parent-death signal stopped it.
     run.assert_plant_stopped_safely();
+    assert_the_recording_reads_back(&run);
+}
+
+#[test]
+fn killing_the_rig_box_bridge_with_the_controller_on_the_workstation_zeroes_the_force() {
+    let mut run = LongRun::start("remote-split2-kill", "rsk", &CONTROLLER_HERE);
+    kill9(run.serve.id());
+    let _ = run.serve.wait();
+    let (status, stderr) = run.monitor_ends();
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("lost the link to the rig box"), "{stderr}");
+    // The killed bridge published the plant's commands: the plant finds that process gone at
+    // its next tick (`controller_lost`), or its parent-death signal stops it first; either
+    // way the force is zero and the rig in its safe stop.
+    let plant = json_file(&served(&run.serve_dir).join("plant.json"));
+    assert_eq!(plant["safe_stopped"], true, "{plant}");
+    let lost = plant["trip"]["rule"] == "controller_lost";
+    assert!(lost || plant["end"] == "interrupted", "{plant}");
+    assert_the_recording_reads_back(&run);
+}
+
+/// `monitor analyze` reads what was recorded before the link was lost, and the report says
+/// the link was lost.
+fn assert_the_recording_reads_back(run: &LongRun) {
     // What was recorded before the loss reads back.
     let mcap = run.out.path().join("run.mcap");
     let analyze = hil_tests::monitor_cmd(&["analyze".as_ref(), mcap.as_os_str()]);
