@@ -10,7 +10,9 @@ Paths, each measured the same way:
 * netns: `bridge serve` in one network namespace, the monitor in another, joined by a veth pair
   (needs root and `ip`; skipped with the reason otherwise);
 * netns+netem: the same with `tc qdisc ... netem delay` on both veth ends, where the kernel has
-  netem (skipped with the reason otherwise).
+  netem (skipped with the reason otherwise);
+* loopback/netns, controller on the workstation (real time only): split 2, `--controller-on
+  workstation`, the loop itself across the network; its round trip has a `network` segment.
 
 For each: a real-time run (`--duration D`, the README's defaults otherwise): exit code, upright,
 missed cycles, the loop's round trip (the rig box's clock: the plant and the controller are both
@@ -128,6 +130,7 @@ def row(path, code, report, wall, clock, mcap_path):
         "ticks": report.get("ticks"), "missed": report.get("missed_cycles"),
         "loop_p50": rt.get("p50"), "loop_p99": rt.get("p99"),
         "loop_p999": rt.get("p999"),
+        "network_segment": (t.get("network") or {}) if (t.get("network") or {}).get("count") else None,
         "net_p50": net.get("p50"), "net_p99": net.get("p99"), "net_p999": net.get("p999"),
         "net_max": net.get("max"), "pings": net.get("count"),
         "lost_bridges": lost_bridges if remote else None, "lost_monitor": lost_monitor,
@@ -163,14 +166,19 @@ def main():
         args = ["--duration", a.duration, "--clock", clock]
         code, rep, wall, _ = monitor(args, out / f"shm-{clock}")
         rows.append(row("shm", code, rep, wall, clock, out / f"shm-{clock}" / "run.mcap"))
-        paths = [("loopback", None)]
-        if os.geteuid() == 0 and shutil.which("ip"):
-            paths += [("netns", 0), ("netns+netem", a.delay_ms)]
+        paths = [("loopback", None, False)]
+        netns = os.geteuid() == 0 and shutil.which("ip")
+        if netns:
+            paths += [("netns", 0, False), ("netns+netem", a.delay_ms, False)]
         else:
             skipped.append("netns: needs root and `ip`")
-        for path, delay in paths:
+        if clock == "realtime":
+            paths += [("loopback, controller on the workstation", None, True)]
+            if netns:
+                paths += [("netns, controller on the workstation", 0, True)]
+        for path, delay, split2 in paths:
             port += 1
-            d = out / f"{path}-{clock}"
+            d = out / f"{path.replace(', controller on the workstation', '-split2')}-{clock}"
             if d.exists():
                 shutil.rmtree(d)
             d.mkdir(parents=True)
@@ -178,7 +186,7 @@ def main():
             root = Path(f"/tmp/hilbb-{os.getpid()}-{port}")
             ns = None
             try:
-                if path == "loopback":
+                if path.startswith("loopback"):
                     endpoint, rig_wrap, mon_wrap = f"tcp/127.0.0.1:{port}", (), ()
                 else:
                     try:
@@ -191,7 +199,9 @@ def main():
                     mon_wrap = ("ip", "netns", "exec", ns.mon)
                 s = serve(endpoint, root, d / "serve.log", rig_wrap)
                 time.sleep(0.5)
-                code, rep, wall, err = monitor([*args, "--remote", endpoint], d / "run", mon_wrap)
+                extra = ["--controller-on", "workstation"] if split2 else []
+                code, rep, wall, err = monitor([*args, "--remote", endpoint, *extra], d / "run",
+                                               mon_wrap)
                 s.wait(timeout=60)
                 rows.append(row(path, code, rep, wall, clock, d / "run" / "run.mcap"))
             finally:
@@ -199,9 +209,9 @@ def main():
                     ns.close()
                 shutil.rmtree(root, ignore_errors=True)
     head = ("| path | clock | exit | upright | ticks | missed cycles | loop round trip p50 / p99 / "
-            "p99.9 [us] | truth: plant publish -> monitor read p50 / p99 / p99.9 [us] | network round "
-            "trip p50 / p99 / p99.9 / max [us] (pings) | lost at the "
-            "bridges | lost at the monitor | ticks / s |")
+            "p99.9 [us] | its network segment p50 / p99 / p99.9 [us] | truth: plant publish -> "
+            "monitor read p50 / p99 / p99.9 [us] | network round trip p50 / p99 / p99.9 / max [us] "
+            "(pings) | lost at the bridges | lost at the monitor | ticks / s |")
     print(head)
     print("|---" * (head.count("|") - 1) + "|")
     for r in rows:
@@ -209,8 +219,10 @@ def main():
         net = (f"{fmt(r['net_p50'])} / {fmt(r['net_p99'])} / {fmt(r['net_p999'])} / "
                f"{fmt(r['net_max'])} ({fmt(r['pings'])})") if r["pings"] is not None else "-"
         lag = " / ".join(fmt(v, 1) for v in r["lag"]) if r["lag"] else "-"
+        seg = r["network_segment"]
+        seg = " / ".join(fmt(seg[k], 1) for k in ("p50", "p99", "p999")) if seg else "-"
         print(f"| {r['path']} | {r['clock']} | {r['exit']} | {fmt(r['upright'])} | {r['ticks']} | "
-              f"{r['missed']} | {loop} | {lag} | {net} | {fmt(r['lost_bridges'])} | "
+              f"{r['missed']} | {loop} | {seg} | {lag} | {net} | {fmt(r['lost_bridges'])} | "
               f"{fmt(r['lost_monitor'])} | {fmt(r['ticks_per_s'])} |")
     for s in skipped:
         print(f"skipped: {s}")

@@ -127,46 +127,154 @@ enum Way {
     Back,
 }
 
-/// One data link: on the side it leaves, an [`Outgoing`] route; on the side it reaches, an
-/// [`Incoming`] one, which publishes as the sender would (`clock.peer_options()`, or the taps').
-fn data<T: Payload + Sequenced + Wire>(
+/// What every route of one side is opened with.
+struct Opener<'a> {
     side: Side,
-    way: Way,
-    link: &Link,
-    session: &zenoh::Session,
-    keys: &Keys,
-    service: &str,
     clock: Clock,
-    tapped: bool,
-) -> Result<Box<dyn Route>> {
-    let key = keys.service(service);
-    let leaves = matches!(
-        (side, way),
-        (Side::Rig, Way::Out) | (Side::Monitor, Way::Back)
-    );
-    Ok(if leaves {
-        let options = if tapped {
-            TAP_OPTIONS
+    link: &'a Link,
+    session: &'a zenoh::Session,
+    keys: Keys,
+}
+
+impl Opener<'_> {
+    /// One data link crossing `way`: on the side it leaves, an [`Outgoing`] route; on the side
+    /// it reaches, an [`Incoming`] one, which publishes as the sender would
+    /// (`clock.peer_options()`, or the taps').
+    fn data<T: Payload + Sequenced + Wire>(
+        &self,
+        way: Way,
+        service: &str,
+        tapped: bool,
+    ) -> Result<Box<dyn Route>> {
+        let key = self.keys.service(service);
+        let leaves = matches!(
+            (self.side, way),
+            (Side::Rig, Way::Out) | (Side::Monitor, Way::Back)
+        );
+        Ok(if leaves {
+            let options = if tapped {
+                TAP_OPTIONS
+            } else {
+                self.clock.monitor_options()
+            };
+            Box::new(Outgoing::<T>::open(
+                self.link,
+                self.session,
+                service,
+                &key,
+                options,
+                net::congestion(self.clock, true),
+                every,
+            )?)
         } else {
-            clock.monitor_options()
+            let options = if tapped {
+                TAP_OPTIONS
+            } else {
+                self.clock.peer_options()
+            };
+            Box::new(Incoming::<T>::open(self.session, service, &key, options)?.counting_gaps())
+        })
+    }
+
+    /// The data links' routes, with the controller `controller_on` one host or the other.
+    fn data_routes(
+        &self,
+        controller_on: ControllerOn,
+        names: &ServiceNames,
+    ) -> Result<Vec<Box<dyn Route>>> {
+        Ok(match (self.clock, controller_on) {
+            (Clock::Realtime, ControllerOn::RigBox) => vec![
+                self.data::<Measurement>(Way::Out, names.measurement(), false)?,
+                self.data::<PlantTruth>(Way::Out, names.truth(), false)?,
+                self.data::<ForceCommand>(Way::Out, names.command(), false)?,
+                self.data::<Telemetry>(Way::Out, names.telemetry(), false)?,
+            ],
+            (Clock::Realtime, ControllerOn::Workstation) => {
+                let measurement: Box<dyn Route> = match self.side {
+                    // The plant notifies after each measurement; so does its stand-in here,
+                    // for a controller that waits on the wake-up.
+                    Side::Monitor => Box::new(
+                        Incoming::<Measurement>::open(
+                            self.session,
+                            names.measurement(),
+                            &self.keys.service(names.measurement()),
+                            self.clock.peer_options(),
+                        )?
+                        .counting_gaps()
+                        .notifying(names.measurement_ready()),
+                    ),
+                    Side::Rig => self.data::<Measurement>(Way::Out, names.measurement(), false)?,
+                };
+                vec![
+                    measurement,
+                    self.data::<PlantTruth>(Way::Out, names.truth(), false)?,
+                    self.data::<ForceCommand>(Way::Back, names.command(), false)?,
+                ]
+            }
+            (Clock::Lockstep, ControllerOn::RigBox) => vec![
+                self.data::<MeasurementBatch>(Way::Out, names.measurement_tap(), true)?,
+                self.data::<TruthBatch>(Way::Out, names.truth_tap(), true)?,
+                self.data::<CommandBatch>(Way::Out, names.command_tap(), true)?,
+                self.data::<TelemetryBatch>(Way::Out, names.telemetry_tap(), true)?,
+            ],
+            (Clock::Lockstep, ControllerOn::Workstation) => bail!(
+                "lockstep with the controller on the workstation: every tick would wait a \
+                 network round trip; run lockstep with the controller on the rig box"
+            ),
+        })
+    }
+
+    /// The parameter changes' and the events' routes, in the order of giving
+    /// (`Mirror::control`): the changes before the events.
+    fn control_routes(
+        &self,
+        controller_on: ControllerOn,
+        names: &ServiceNames,
+    ) -> Result<Vec<Box<dyn Route>>> {
+        let params = self.keys.service(names.params());
+        let changes: Box<dyn Route> = match self.side {
+            Side::Rig => Box::new(Incoming::<ParamChange>::open(
+                self.session,
+                names.params(),
+                &params,
+                PARAM_OPTIONS,
+            )?),
+            Side::Monitor => Box::new(Outgoing::<ParamChange>::open(
+                self.link,
+                self.session,
+                names.params(),
+                &params,
+                PARAM_OPTIONS,
+                net::CONGESTION,
+                every,
+            )?),
         };
-        Box::new(Outgoing::<T>::open(
-            link,
-            session,
-            service,
-            &key,
-            options,
-            net::congestion(clock, true),
-            every,
-        )?)
-    } else {
-        let options = if tapped {
-            TAP_OPTIONS
-        } else {
-            clock.peer_options()
+        let events = names.events();
+        let keep: fn(&RunEvent) -> bool = match (self.side, controller_on) {
+            (Side::Rig, ControllerOn::RigBox) => from_children,
+            (Side::Monitor, ControllerOn::RigBox) => from_monitor,
+            (Side::Rig, ControllerOn::Workstation) => from_plant,
+            (Side::Monitor, ControllerOn::Workstation) => from_controller_or_monitor,
         };
-        Box::new(Incoming::<T>::open(session, service, &key, options)?.counting_gaps())
-    })
+        Ok(vec![
+            changes,
+            Box::new(Outgoing::<RunEvent>::open(
+                self.link,
+                self.session,
+                events,
+                &self.keys.events_from(self.side.name()),
+                EVENT_OPTIONS,
+                net::CONGESTION,
+                keep,
+            )?),
+            Box::new(Incoming::<RunEvent>::open(
+                self.session,
+                events,
+                &self.keys.events_from(self.side.far().name()),
+                EVENT_OPTIONS,
+            )?),
+        ])
+    }
 }
 
 /// Every route of `side` for the run of `names` on `clock`, with the controller
@@ -179,130 +287,16 @@ pub fn mirror(
     session: &zenoh::Session,
     names: &ServiceNames,
 ) -> Result<Mirror> {
-    let keys = Keys::new(names.prefix())?;
-    let mut m = Mirror {
-        idle: idle(clock, controller_on),
-        control: Vec::new(),
-        data: Vec::new(),
-    };
-    let (s, k) = (session, &keys);
-    m.data = match (clock, controller_on) {
-        (Clock::Realtime, ControllerOn::RigBox) => vec![
-            data::<Measurement>(
-                side,
-                Way::Out,
-                link,
-                s,
-                k,
-                names.measurement(),
-                clock,
-                false,
-            )?,
-            data::<PlantTruth>(side, Way::Out, link, s, k, names.truth(), clock, false)?,
-            data::<ForceCommand>(side, Way::Out, link, s, k, names.command(), clock, false)?,
-            data::<Telemetry>(side, Way::Out, link, s, k, names.telemetry(), clock, false)?,
-        ],
-        (Clock::Realtime, ControllerOn::Workstation) => {
-            let measurement = keys.service(names.measurement());
-            let measurement: Box<dyn Route> = match side {
-                // The plant notifies after each measurement; so does its stand-in here, for a
-                // controller that waits on the wake-up.
-                Side::Monitor => Box::new(
-                    Incoming::<Measurement>::open(
-                        session,
-                        names.measurement(),
-                        &measurement,
-                        clock.peer_options(),
-                    )?
-                    .counting_gaps()
-                    .notifying(names.measurement_ready()),
-                ),
-                Side::Rig => data::<Measurement>(
-                    side,
-                    Way::Out,
-                    link,
-                    s,
-                    k,
-                    names.measurement(),
-                    clock,
-                    false,
-                )?,
-            };
-            vec![
-                measurement,
-                data::<PlantTruth>(side, Way::Out, link, s, k, names.truth(), clock, false)?,
-                data::<ForceCommand>(side, Way::Back, link, s, k, names.command(), clock, false)?,
-            ]
-        }
-        (Clock::Lockstep, ControllerOn::RigBox) => vec![
-            data::<MeasurementBatch>(
-                side,
-                Way::Out,
-                link,
-                s,
-                k,
-                names.measurement_tap(),
-                clock,
-                true,
-            )?,
-            data::<TruthBatch>(side, Way::Out, link, s, k, names.truth_tap(), clock, true)?,
-            data::<CommandBatch>(side, Way::Out, link, s, k, names.command_tap(), clock, true)?,
-            data::<TelemetryBatch>(
-                side,
-                Way::Out,
-                link,
-                s,
-                k,
-                names.telemetry_tap(),
-                clock,
-                true,
-            )?,
-        ],
-        (Clock::Lockstep, ControllerOn::Workstation) => bail!(
-            "lockstep with the controller on the workstation: every tick would wait a network \
-             round trip; run lockstep with the controller on the rig box"
-        ),
-    };
-    // The order of giving (`Mirror::control`): the changes before the events.
-    let params = keys.service(names.params());
-    m.control.push(match side {
-        Side::Rig => Box::new(Incoming::<ParamChange>::open(
-            session,
-            names.params(),
-            &params,
-            PARAM_OPTIONS,
-        )?),
-        Side::Monitor => Box::new(Outgoing::<ParamChange>::open(
-            link,
-            session,
-            names.params(),
-            &params,
-            PARAM_OPTIONS,
-            net::CONGESTION,
-            every,
-        )?),
-    });
-    let events = names.events();
-    let keep: fn(&RunEvent) -> bool = match (side, controller_on) {
-        (Side::Rig, ControllerOn::RigBox) => from_children,
-        (Side::Monitor, ControllerOn::RigBox) => from_monitor,
-        (Side::Rig, ControllerOn::Workstation) => from_plant,
-        (Side::Monitor, ControllerOn::Workstation) => from_controller_or_monitor,
-    };
-    m.control.push(Box::new(Outgoing::<RunEvent>::open(
+    let at = Opener {
+        side,
+        clock,
         link,
         session,
-        events,
-        &keys.events_from(side.name()),
-        EVENT_OPTIONS,
-        net::CONGESTION,
-        keep,
-    )?));
-    m.control.push(Box::new(Incoming::<RunEvent>::open(
-        session,
-        events,
-        &keys.events_from(side.far().name()),
-        EVENT_OPTIONS,
-    )?));
-    Ok(m)
+        keys: Keys::new(names.prefix())?,
+    };
+    Ok(Mirror {
+        idle: idle(clock, controller_on),
+        data: at.data_routes(controller_on, names)?,
+        control: at.control_routes(controller_on, names)?,
+    })
 }

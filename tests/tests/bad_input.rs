@@ -125,7 +125,21 @@ fn bad_options_exit_2_naming_the_option_before_anything_is_written() {
             ],
             "--remote with --rig",
         ),
-        // The controller on the workstation: only with a rig box, only in real time.
+    ];
+    for (args, named) in cases {
+        let stderr = refused("bad-options", &out, args);
+        assert!(
+            stderr.contains(named),
+            "{args:?} should name {named:?}: {stderr}"
+        );
+    }
+}
+
+#[test]
+fn the_controller_on_the_workstation_needs_a_rig_box_and_real_time() {
+    let dir = OutDir::new(&unique_prefix("bad-controller-on"));
+    let out = dir.path().join("never");
+    let cases: [(&[&str], &str); 3] = [
         (
             &["--controller-on", "workstation"],
             "--controller-on workstation without --remote",
@@ -144,7 +158,8 @@ fn bad_options_exit_2_naming_the_option_before_anything_is_written() {
         (&["--controller-on", "moon"], "--controller-on"),
     ];
     for (args, named) in cases {
-        let stderr = refused("bad-options", &out, args);
+        let stderr = refused("bad-controller-on", &out, args);
+        assert!(!out.exists(), "{args:?} wrote {}", out.display());
         assert!(
             stderr.contains(named),
             "{args:?} should name {named:?}: {stderr}"
