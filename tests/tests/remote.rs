@@ -234,6 +234,18 @@ fn routes(r: &serde_json::Value, side: &str) -> Vec<(String, String, u64, u64, u
         .collect()
 }
 
+/// The route of `link` among `routes` (of [`routes`]).
+fn route(
+    routes: &[(String, String, u64, u64, u64)],
+    link: &str,
+) -> (String, String, u64, u64, u64) {
+    routes
+        .iter()
+        .find(|c| c.0 == link)
+        .cloned()
+        .unwrap_or_else(|| panic!("no {link} route in {routes:?}"))
+}
+
 #[test]
 fn a_lockstep_run_across_the_bridge_gives_the_local_runs_indexes_bit_for_bit() {
     let prefix = unique_prefix("remote-lockstep");
@@ -333,30 +345,71 @@ fn a_lockstep_run_across_the_bridge_gives_the_local_runs_indexes_bit_for_bit() {
     );
 }
 
+/// Two hosts for one run: the rig box's `bridge serve` started, the monitor's output
+/// directory made; every process of the run killed when dropped.
+struct Stage {
+    prefix: String,
+    hosts: Hosts,
+    out: OutDir,
+    serve_dir: PathBuf,
+    serve: Child,
+    _guard: KillOnDrop,
+}
+
+impl Stage {
+    fn new(test: &str, tag: &str) -> Self {
+        let prefix = unique_prefix(test);
+        let guard = KillOnDrop(prefix.clone());
+        let hosts = Hosts::new(tag);
+        let out = OutDir::new(&prefix);
+        let serve_dir = out.path().join("rig-box");
+        let serve = hosts.serve(&serve_dir);
+        Self {
+            prefix,
+            hosts,
+            out,
+            serve_dir,
+            serve,
+            _guard: guard,
+        }
+    }
+
+    /// `monitor run`'s options for a real-time run of `duration` against this rig box, and
+    /// `extra`.
+    fn args<'a>(&'a self, duration: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+        let mut args = vec!["--duration", duration, "--remote", &self.hosts.endpoint];
+        args.extend(extra);
+        args
+    }
+}
+
+/// A 3 s real-time run across the two hosts, done: the monitor exited 0 and the rig box's
+/// `bridge serve` after its one run.
+struct ShortRun(Stage);
+
+impl ShortRun {
+    /// Runs it, with `extra` options.
+    fn run(test: &str, tag: &str, extra: &[&str]) -> Self {
+        let mut stage = Stage::new(test, tag);
+        let args = stage.args("3s", extra);
+        let cmd = stage
+            .hosts
+            .on_monitor(&monitor_run(&stage.prefix, stage.out.path(), &args));
+        let (status, _, stderr) = run_with_limit("monitor", cmd, LIMIT);
+        assert!(status.success(), "{stderr}");
+        wait_serve(&mut stage.serve, Duration::from_secs(30));
+        Self(stage)
+    }
+}
+
 #[test]
 fn a_real_time_run_across_the_bridge_counts_every_sample_that_crossed() {
-    let prefix = unique_prefix("remote-rt");
-    let _guard = KillOnDrop(prefix.clone());
-    let hosts = Hosts::new("rrt");
-    let out = OutDir::new(&prefix);
-    let serve_dir = out.path().join("rig-box");
-    let mut serve = hosts.serve(&serve_dir);
-    let args = ["--duration", "3s", "--remote", &hosts.endpoint];
-    let cmd = hosts.on_monitor(&monitor_run(&prefix, out.path(), &args));
-    let (status, _, stderr) = run_with_limit("monitor", cmd, LIMIT);
-    assert!(status.success(), "{stderr}");
-    wait_serve(&mut serve, Duration::from_secs(30));
+    let ShortRun(run) = ShortRun::run("remote-rt", "rrt", &[]);
+    let (out, serve_dir) = (&run.out, &run.serve_dir);
     let r = report(out.path());
-    let plant = json_file(&served(&serve_dir).join("plant.json"));
+    let plant = json_file(&served(serve_dir).join("plant.json"));
     assert_eq!(plant["ticks"], 3001, "the plant ran its 3 s at 1 kHz");
     let (rig, mon) = (routes(&r, "rig"), routes(&r, "monitor"));
-    let find = |routes: &[(String, String, u64, u64, u64)], link: &str| {
-        routes
-            .iter()
-            .find(|c| c.0 == link)
-            .cloned()
-            .unwrap_or_else(|| panic!("no {link} route"))
-    };
     // The plant's own counts of what it sent; the rig box's bridge read each or counted it
     // lost; the monitor's bridge published each it was sent; the monitor received each or
     // counted it lost (its sequence numbers crossed unchanged).
@@ -367,14 +420,14 @@ fn a_real_time_run_across_the_bridge_counts_every_sample_that_crossed() {
         ),
         ("truth", plant["links"]["truth"]["sent"].as_u64().unwrap()),
     ] {
-        let (_, _, forwarded, lost, undecodable) = find(&rig, link);
+        let (_, _, forwarded, lost, undecodable) = route(&rig, link);
         assert_eq!(forwarded + lost, sent, "{link}: the rig box's bridge");
         assert_eq!(undecodable, 0);
         // What left the rig box arrived, or the monitor's bridge counted it missing (real time
         // drops a sample the network cannot take within 1 ms rather than hold the rig box's
         // bridge: `bridge::net::congestion`); a drop after its last sample is counted by the
         // monitor's report below, from the plant's own counts.
-        let arrived = find(&mon, link);
+        let arrived = route(&mon, link);
         assert!(arrived.2 <= forwarded, "{link}: {arrived:?} {forwarded}");
         assert!(arrived.2 + arrived.3 <= sent, "{link}: {arrived:?} {sent}");
         let received = r["samples"][link]
@@ -398,37 +451,31 @@ fn a_real_time_run_across_the_bridge_counts_every_sample_that_crossed() {
 /// A 60 s real-time run across the two hosts, under way: its rig box's `bridge serve`, its
 /// monitor in the background; every process killed when dropped.
 struct LongRun {
-    prefix: String,
-    hosts: Hosts,
-    out: OutDir,
-    serve_dir: PathBuf,
-    serve: Child,
+    stage: Stage,
     monitor: Child,
-    _guard: KillOnDrop,
+}
+
+impl std::ops::Deref for LongRun {
+    type Target = Stage;
+    fn deref(&self) -> &Stage {
+        &self.stage
+    }
+}
+
+impl std::ops::DerefMut for LongRun {
+    fn deref_mut(&mut self) -> &mut Stage {
+        &mut self.stage
+    }
 }
 
 impl LongRun {
     /// Starts it, with `extra` options, and waits until it records.
     fn start(test: &str, tag: &str, extra: &[&str]) -> Self {
-        let prefix = unique_prefix(test);
-        let guard = KillOnDrop(prefix.clone());
-        let hosts = Hosts::new(tag);
-        let out = OutDir::new(&prefix);
-        let serve_dir = out.path().join("rig-box");
-        let serve = hosts.serve(&serve_dir);
-        let mut args = vec!["--duration", "60s", "--remote", &hosts.endpoint];
-        args.extend(extra);
-        let monitor = spawn_monitor(&hosts, &prefix, out.path(), &args);
-        wait_until_running(out.path());
-        Self {
-            prefix,
-            hosts,
-            out,
-            serve_dir,
-            serve,
-            monitor,
-            _guard: guard,
-        }
+        let stage = Stage::new(test, tag);
+        let args = stage.args("60s", extra);
+        let monitor = spawn_monitor(&stage.hosts, &stage.prefix, stage.out.path(), &args);
+        wait_until_running(stage.out.path());
+        Self { stage, monitor }
     }
 
     /// Waits for the monitor: its exit status and stderr.
@@ -581,19 +628,9 @@ const CONTROLLER_HERE: [&str; 6] = [
 
 #[test]
 fn a_real_time_run_with_the_controller_on_the_workstation_counts_the_loop_across_the_network() {
-    let prefix = unique_prefix("remote-split2");
-    let _guard = KillOnDrop(prefix.clone());
-    let hosts = Hosts::new("rs2");
-    let out = OutDir::new(&prefix);
-    let serve_dir = out.path().join("rig-box");
-    let mut serve = hosts.serve(&serve_dir);
-    let mut args = vec!["--duration", "3s", "--remote", &hosts.endpoint];
-    args.extend(CONTROLLER_HERE);
-    let cmd = hosts.on_monitor(&monitor_run(&prefix, out.path(), &args));
-    let (status, _, stderr) = run_with_limit("monitor", cmd, LIMIT);
-    assert!(status.success(), "{stderr}");
-    wait_serve(&mut serve, Duration::from_secs(30));
-    let rig_dir = served(&serve_dir);
+    let ShortRun(run) = ShortRun::run("remote-split2", "rs2", &CONTROLLER_HERE);
+    let (out, serve_dir) = (&run.out, &run.serve_dir);
+    let rig_dir = served(serve_dir);
     let log = std::fs::read_to_string(serve_dir.join("serve.log")).unwrap();
     assert!(log.contains("the controller on the workstation"), "{log}");
     // The rig box ran the plant alone; the controller ran here, beside the monitor.
@@ -602,13 +639,6 @@ fn a_real_time_run_with_the_controller_on_the_workstation_counts_the_loop_across
     let controller = json_file(&out.path().join("controller.json"));
     let r = report(out.path());
     let (rig, mon) = (routes(&r, "rig"), routes(&r, "monitor"));
-    let find = |routes: &[(String, String, u64, u64, u64)], link: &str| {
-        routes
-            .iter()
-            .find(|c| c.0 == link)
-            .cloned()
-            .unwrap_or_else(|| panic!("no {link} route in {routes:?}"))
-    };
     // The telemetry stays on the workstation.
     assert!(
         rig.iter().chain(&mon).all(|c| c.0 != "telemetry"),
@@ -623,7 +653,7 @@ fn a_real_time_run_with_the_controller_on_the_workstation_counts_the_loop_across
         ("measurement", &rig, &mon, sent(&plant, "measurement")),
         ("command", &mon, &rig, sent(&controller, "command")),
     ] {
-        let (_, way, forwarded, lost, undecodable) = find(from, link);
+        let (_, way, forwarded, lost, undecodable) = route(from, link);
         assert_eq!(way, "to-network", "{link}");
         assert_eq!(
             forwarded + lost,
@@ -631,7 +661,7 @@ fn a_real_time_run_with_the_controller_on_the_workstation_counts_the_loop_across
             "{link}: the sending side's bridge"
         );
         assert_eq!(undecodable, 0);
-        let (_, way, arrived, missing, undecodable) = find(to, link);
+        let (_, way, arrived, missing, undecodable) = route(to, link);
         assert_eq!(way, "from-network", "{link}");
         assert_eq!(undecodable, 0);
         assert!(
@@ -644,7 +674,7 @@ fn a_real_time_run_with_the_controller_on_the_workstation_counts_the_loop_across
         );
     }
     // The plant took every command the rig box's bridge published, or counted it lost.
-    let command_arrived = find(&rig, "command").2;
+    let command_arrived = route(&rig, "command").2;
     let taken = &plant["links"]["command"];
     assert!(
         taken["received"].as_u64().unwrap() + taken["lost"].as_u64().unwrap() >= command_arrived,
