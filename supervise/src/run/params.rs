@@ -223,13 +223,13 @@ pub struct ParamsPort {
 
 impl ParamsPort {
     /// Opens the params service for `s`'s run on `names`, before the children start.
-    /// `remote`: the plant (and the controller, unless it is here) are on a rig box, behind
-    /// one bridge.
+    /// `remote`: the plant is on a rig box, behind one bridge, and the controller where it says
+    /// (`--controller-on`).
     pub(super) fn open(
         link: &Link,
         names: &ServiceNames,
         s: &Scenario,
-        remote: Option<&super::plan::RemotePlan>,
+        remote: Option<ControllerOn>,
     ) -> Result<Self> {
         let sender = ParamSender::open(link, names).context("opening the params service")?;
         Ok(Self {
@@ -239,7 +239,7 @@ impl ParamsPort {
             applied: Tunables::of(s),
             sent: Tunables::of(s),
             last_tick: None,
-            readers: match remote.map(|r| r.controller_on) {
+            readers: match remote {
                 Some(ControllerOn::RigBox) => 1,
                 Some(ControllerOn::Workstation) | None => PARAM_SUBSCRIBERS,
             },

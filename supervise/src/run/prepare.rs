@@ -49,7 +49,8 @@ pub(super) fn prepare(plan: &Plan) -> Result<Prepared> {
     // The live view's port is taken before anything is written too: a port in use leaves the
     // output directory as it was.
     let mut live = LiveView::start(plan)?;
-    let mut params = ParamsPort::open(&link, &plan.names, &plan.scenario, plan.remote.as_ref())?;
+    let remote = plan.remote.as_ref().map(|r| r.controller_on);
+    let mut params = ParamsPort::open(&link, &plan.names, &plan.scenario, remote)?;
     if let Some(l) = &mut live {
         // The parameters are there for a viewer that connects while the start waits for one.
         l.steer(&mut params);
