@@ -901,6 +901,9 @@ impl Report {
             "\n| timing [us] | p50 | p90 | p99 | p99.9 | max | count |\n|---|---|---|---|---|---|---|"
         );
         for (k, q) in &self.timing {
+            if Timer::from_tag(k).is_some_and(|t| self.not_measured(t)) {
+                continue;
+            }
             let _ = writeln!(
                 o,
                 "| {k} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {} |",
@@ -1067,6 +1070,20 @@ impl Report {
         }
     }
 
+    /// Whether `timer` is a round-trip segment this run's layout does not measure, and has no
+    /// values: `network` on one host; `wake` and `delivery` with the controller on another
+    /// host, where `network` stands for them (`common::round_trip::Segments::across_hosts`).
+    fn not_measured(&self, timer: Timer) -> bool {
+        let values = |t: Timer| self.timing.get(t.tag()).map_or(0, |q| q.count);
+        let across = values(Timer::Network) > 0;
+        values(timer) == 0
+            && match timer {
+                Timer::Network => !across,
+                Timer::Wake | Timer::Delivery => across,
+                _ => false,
+            }
+    }
+
     /// The round trip's segments and the misses attributed to each (real time only), for
     /// [`markdown`](Self::markdown). The plant's late release is shown by `tick_lateness`.
     fn markdown_segments(&self, o: &mut String) {
@@ -1077,10 +1094,6 @@ impl Report {
             o,
             "\n| round trip, segment [us] | p50 | p99 | p99.9 | max | misses |\n|---|---|---|---|---|---|"
         );
-        // With the controller on another host, `network` stands for `wake` and `delivery`
-        // (`common::round_trip::Segments::across_hosts`); on one host it is not measured.
-        let values = |t: Timer| self.timing.get(t.tag()).map_or(0, |q| q.count);
-        let across = values(Timer::Network) > 0;
         for cause in Cause::ALL {
             let timer = match cause {
                 Cause::LateRelease => Some(Timer::TickLateness),
@@ -1091,12 +1104,7 @@ impl Report {
                 Cause::Unanswered => None,
             };
             let misses = by.get(cause.name()).copied().unwrap_or(0);
-            let not_measured = match cause {
-                Cause::Network => !across,
-                Cause::Wake | Cause::Delivery => across,
-                _ => false,
-            };
-            if not_measured && misses == 0 && timer.is_none_or(|t| values(t) == 0) {
+            if misses == 0 && timer.is_some_and(|t| self.not_measured(t)) {
                 continue;
             }
             match timer.and_then(|t| self.timing.get(t.tag())) {

@@ -10,7 +10,14 @@ use std::time::Duration;
 const LIMIT: Duration = Duration::from_secs(300);
 
 const SEGMENTS: [&str; 3] = ["wake", "compute", "delivery"];
-const CAUSES: [&str; 5] = ["late_release", "wake", "compute", "delivery", "unanswered"];
+const CAUSES: [&str; 6] = [
+    "late_release",
+    "wake",
+    "compute",
+    "delivery",
+    "network",
+    "unanswered",
+];
 
 /// A real-time run of 2 s with `extra` arguments; its directory and report.
 fn real_time_run(test: &str, extra: &[&str]) -> (OutDir, serde_json::Value) {
@@ -24,8 +31,9 @@ fn real_time_run(test: &str, extra: &[&str]) -> (OutDir, serde_json::Value) {
     (out, rep)
 }
 
-/// The misses per cause; asserts there are exactly the five and that they sum to the missed
-/// cycles.
+/// The misses per cause; asserts there are exactly the six and that they sum to the missed
+/// cycles, and that none is the network's (one host: the controller's stamps are the plant's
+/// clock, so there is no network segment).
 fn misses_by_cause(rep: &serde_json::Value) -> Vec<u64> {
     let by = rep["missed_by_cause"]
         .as_object()
@@ -37,6 +45,7 @@ fn misses_by_cause(rep: &serde_json::Value) -> Vec<u64> {
         rep["missed_cycles"].as_u64().unwrap(),
         "{by:?}"
     );
+    assert_eq!(by["network"], 0, "{by:?}");
     counts
 }
 
@@ -66,12 +75,14 @@ fn a_real_time_report_has_the_segments_and_attributes_every_miss() {
             .iter()
             .any(|&v| v > 0);
         assert!(!has || t.round_trip_ns > 0, "tick {}: {t:?}", t.seq);
+        assert_eq!(t.network_ns, 0, "tick {}: {t:?}", t.seq);
         assert!(t.missed_by_cause.iter().sum::<u64>() <= t.missed_cycles);
     }
-    // The report lists each segment with its misses.
+    // The report lists each segment measured with its misses (on one host, not `network`).
     let md = std::fs::read_to_string(out.path().join("report.md")).unwrap();
     for cause in CAUSES {
-        assert!(md.contains(&format!("| {cause} |")), "{cause}:\n{md}");
+        let listed = md.contains(&format!("| {cause} |"));
+        assert_eq!(listed, cause != "network", "{cause}:\n{md}");
     }
     // `monitor analyze` recomputes the same from the file.
     let args = [
@@ -107,8 +118,8 @@ fn a_real_time_controller_stall_lands_on_compute_then_wake() {
     );
     let missed = rep["missed_cycles"].as_u64().unwrap();
     assert!(missed >= 50, "{missed} missed");
-    let [_, wake, compute, _, unanswered] = misses_by_cause(&rep)[..] else {
-        unreachable!("five causes")
+    let [_, wake, compute, _, _, unanswered] = misses_by_cause(&rep)[..] else {
+        unreachable!("six causes")
     };
     let by = &rep["missed_by_cause"];
     // On a loaded machine a link can still overflow (counted): an answer lost is unanswered.
