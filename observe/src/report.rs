@@ -896,20 +896,7 @@ impl Report {
         self.markdown_losses(&mut o);
         self.markdown_trips_and_ends(&mut o);
         self.markdown_notes_and_events(&mut o);
-        let _ = writeln!(
-            o,
-            "\n| timing [us] | p50 | p90 | p99 | p99.9 | max | count |\n|---|---|---|---|---|---|---|"
-        );
-        for (k, q) in &self.timing {
-            if Timer::from_tag(k).is_some_and(|t| self.not_measured(t)) {
-                continue;
-            }
-            let _ = writeln!(
-                o,
-                "| {k} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {} |",
-                q.p50, q.p90, q.p99, q.p999, q.max, q.count
-            );
-        }
+        self.markdown_timing(&mut o);
         self.markdown_conditions(&mut o);
         self.markdown_segments(&mut o);
         for (name, rt) in &self.rt {
@@ -1066,6 +1053,24 @@ impl Report {
                  plant's last tick to this report)",
                 ms(self.startup_ms),
                 ms(self.shutdown_ms)
+            );
+        }
+    }
+
+    /// The timing table, for [`markdown`](Self::markdown).
+    fn markdown_timing(&self, o: &mut String) {
+        let _ = writeln!(
+            o,
+            "\n| timing [us] | p50 | p90 | p99 | p99.9 | max | count |\n|---|---|---|---|---|---|---|"
+        );
+        for (k, q) in &self.timing {
+            if Timer::from_tag(k).is_some_and(|t| self.not_measured(t)) {
+                continue;
+            }
+            let _ = writeln!(
+                o,
+                "| {k} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {} |",
+                q.p50, q.p90, q.p99, q.p999, q.max, q.count
             );
         }
     }
