@@ -5,6 +5,7 @@
 pub mod layering;
 
 use runtime::ChildGuard;
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
 use std::time::Duration;
@@ -462,4 +463,52 @@ impl Drop for PrivateRoot {
             }
         }
     }
+}
+
+/// The npm live-view client's command (`scripts/readers/live-client.mjs`: Foxglove's own
+/// `@foxglove/ws-protocol`), or a panic saying what to install.
+///
+/// # Panics
+/// If `npm ci --prefix scripts/readers` was not run.
+pub fn live_client() -> Command {
+    let dir = workspace().join("scripts/readers");
+    assert!(
+        dir.join("node_modules/@foxglove/ws-protocol").exists()
+            && dir.join("node_modules/ws").exists(),
+        "scripts/readers/node_modules has no @foxglove/ws-protocol or ws; install them with \
+         `npm ci --prefix scripts/readers`"
+    );
+    let mut c = Command::new("node");
+    c.arg(dir.join("live-client.mjs"));
+    c
+}
+
+/// Spawns `cmd` (a monitor that serves a live view); the child and the address it said it
+/// serves (with its token, when it gave one).
+///
+/// # Panics
+/// If it does not start, or ends before it says where it serves.
+pub fn spawn_serving(mut cmd: Command) -> (std::process::Child, String) {
+    let mut child = cmd
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("monitor starts");
+    let mut lines = BufReader::new(child.stderr.take().expect("stderr")).lines();
+    let addr = loop {
+        let line = lines
+            .next()
+            .expect("the monitor says where it serves before it ends")
+            .expect("stderr is text");
+        if let Some(rest) = line.split(" at ws://").nth(1) {
+            break rest
+                .split_whitespace()
+                .next()
+                .expect("an address")
+                .to_owned();
+        }
+    };
+    // The rest of stderr is drained, so the monitor never blocks on a full pipe.
+    std::thread::spawn(move || for _ in lines {});
+    (child, addr)
 }

@@ -9,29 +9,16 @@
 //! live_view -- --ignored`, where a missing client fails the test with what to install.
 
 use base64::Engine as _;
-use hil_tests::{KillOnDrop, OutDir, monitor_run, unique_prefix, wait_no_children, workspace};
+use hil_tests::{
+    KillOnDrop, OutDir, live_client as client, monitor_run, spawn_serving, unique_prefix,
+    wait_no_children,
+};
 use record::{Item, Record, Topic};
 use std::collections::BTreeMap;
-use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Command, Stdio};
 use std::time::Duration;
 
 const LIMIT: Duration = Duration::from_secs(300);
-
-/// The npm client's command, or a panic saying what to install.
-fn client() -> Command {
-    let dir = workspace().join("scripts/readers");
-    assert!(
-        dir.join("node_modules/@foxglove/ws-protocol").exists()
-            && dir.join("node_modules/ws").exists(),
-        "scripts/readers/node_modules has no @foxglove/ws-protocol or ws; install them with \
-         `npm ci --prefix scripts/readers`"
-    );
-    let mut c = Command::new("node");
-    c.arg(dir.join("live-client.mjs"));
-    c
-}
 
 /// Starts `monitor run` with `args` and `--live 127.0.0.1:0`; the child and the address the
 /// monitor said it serves.
@@ -39,33 +26,6 @@ fn start_live(prefix: &str, out: &Path, args: &[&str]) -> (std::process::Child, 
     let mut all = args.to_vec();
     all.extend(["--live", "127.0.0.1:0", "--live-wait", "120s"]);
     spawn_serving(monitor_run(prefix, out, &all))
-}
-
-/// Spawns `cmd` (a monitor that serves a live view); the child and the address it said it
-/// serves.
-fn spawn_serving(mut cmd: Command) -> (std::process::Child, String) {
-    let mut child = cmd
-        .stderr(Stdio::piped())
-        .stdout(Stdio::null())
-        .spawn()
-        .expect("monitor starts");
-    let mut lines = BufReader::new(child.stderr.take().expect("stderr")).lines();
-    let addr = loop {
-        let line = lines
-            .next()
-            .expect("the monitor says where it serves before it ends")
-            .expect("stderr is text");
-        if let Some(rest) = line.split(" at ws://").nth(1) {
-            break rest
-                .split_whitespace()
-                .next()
-                .expect("an address")
-                .to_owned();
-        }
-    };
-    // The rest of stderr is drained, so the monitor never blocks on a full pipe.
-    std::thread::spawn(move || for _ in lines {});
-    (child, addr)
 }
 
 /// Runs the npm client against `addr` until the server closes; what it received.

@@ -9,8 +9,8 @@
 //! lost, the exit codes and the messages that name the lost link. No timing.
 
 use hil_tests::{
-    KillOnDrop, OutDir, PrivateRoot, bin_dir, json_file, kill9, monitor_run, report,
-    run_with_limit, signal, unique_prefix, wait_until_running,
+    KillOnDrop, OutDir, PrivateRoot, bin_dir, json_file, kill9, live_client, monitor_run, report,
+    run_with_limit, signal, spawn_serving, unique_prefix, wait_until_running,
 };
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -732,6 +732,57 @@ fn a_cut_network_with_the_controller_on_the_workstation_zeroes_the_force_on_the_
     assert!(log.contains("the monitor's link was lost"), "{log}");
     if run.hosts.netns.is_some() {
         assert!(stderr.contains("lost the link to the rig box"), "{stderr}");
+    }
+}
+
+/// A viewer on the workstation sets a gain and a limit, with the controller on either host:
+/// the gain reaches the controller and the limit the plant on the rig box, each applied at
+/// its tick and recorded. Ignored by the plain test command: the viewer is Foxglove's npm
+/// client, which `.ci/run` installs (`npm ci --prefix scripts/readers`) before it runs the
+/// ignored tests.
+#[test]
+#[ignore = "needs scripts/readers/node_modules (npm ci --prefix scripts/readers); .ci/run runs it"]
+fn a_live_viewer_s_changes_reach_the_controller_and_the_plant_across_the_hosts() {
+    for (tag, extra) in [("rlv1", &[][..]), ("rlv2", &CONTROLLER_HERE[..])] {
+        let mut stage = Stage::new("remote-live", tag);
+        let mut args = stage.args("5s", extra);
+        args.extend(["--live", "127.0.0.1:0", "--live-wait", "120s"]);
+        let cmd = monitor_run(&stage.prefix, stage.out.path(), &args);
+        let (mut monitor, addr) = spawn_serving(stage.hosts.on_monitor(&cmd));
+        assert!(
+            addr.contains("token="),
+            "{addr}: the URL that may set parameters"
+        );
+        let mut viewer = live_client();
+        viewer
+            .arg(format!("ws://{addr}"))
+            .arg(stage.out.path().join("client.json"))
+            .args(["--set", "k1=2.5", "--set", "force_limit=20"]);
+        let o = stage
+            .hosts
+            .on_monitor(&viewer)
+            .output()
+            .expect("node starts");
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let status = wait_child(&mut monitor, LIMIT);
+        assert!(status.success(), "{tag}: the monitor {status}");
+        wait_serve(&mut stage.serve, Duration::from_secs(30));
+        let r = report(stage.out.path());
+        let changes = r["param_changes"].as_array().unwrap();
+        for (name, by) in [("k1", "controller"), ("force_limit", "plant")] {
+            assert!(
+                changes.iter().any(|c| c["name"] == name
+                    && c["by"] == by
+                    && c["new"].as_f64() == Some(if name == "k1" { 2.5 } else { 20.0 })
+                    && c["applied"] == true),
+                "{tag}: {name} by the {by}: {changes:?}"
+            );
+        }
+        let log = std::fs::read_to_string(served(&stage.serve_dir).join("plant.log")).unwrap();
+        assert!(
+            log.contains("applied force_limit 30.0 -> 20.0"),
+            "{tag}: {log}"
+        );
     }
 }
 

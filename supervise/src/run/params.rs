@@ -294,11 +294,14 @@ impl ParamsPort {
         self.last_tick
     }
 
-    /// The tick a live change should name: the newest seen plus [`LIVE_MARGIN_TICKS`] (see
-    /// there), within the run.
+    /// The tick a live change should name: the newest seen (0 before the first) plus
+    /// [`LIVE_MARGIN_TICKS`] (see there), within the run. Before the monitor has read a truth
+    /// the plant may have run for a while already: a viewer's change made then, named tick 0,
+    /// reached a rig box's plant at its tick 11 and was refused as late.
     pub fn live_tick(&self) -> u64 {
         self.last_tick
-            .map_or(0, |t| t.saturating_add(LIVE_MARGIN_TICKS))
+            .unwrap_or(0)
+            .saturating_add(LIVE_MARGIN_TICKS)
             .min(self.steps)
     }
 
@@ -487,7 +490,8 @@ mod tests {
             "k1: the controller or the plant no longer reads the params service"
         );
         let mut plant = link::protocol::param_subscriber(&link, &names).unwrap();
-        assert_eq!(port.live_tick(), 0);
+        // Before the first truth: the margin from tick 0, not tick 0 itself.
+        assert_eq!(port.live_tick(), LIVE_MARGIN_TICKS);
         port.note(&Record::Truth(
             link::PlantTruth {
                 seq: 300,
