@@ -2,6 +2,7 @@
 //! segment timers, and every missed cycle is attributed to exactly one cause, an injected
 //! controller stall to the cause its definition gives. Counts, never times.
 
+use common::round_trip::Cause;
 use hil_tests::{
     OutDir, monitor_cmd, monitor_run, read_run, report, run_with_limit, unique_prefix,
 };
@@ -10,14 +11,16 @@ use std::time::Duration;
 const LIMIT: Duration = Duration::from_secs(300);
 
 const SEGMENTS: [&str; 3] = ["wake", "compute", "delivery"];
-const CAUSES: [&str; 6] = [
-    "late_release",
-    "wake",
-    "compute",
-    "delivery",
-    "network",
-    "unanswered",
-];
+/// The causes of a missed cycle, as the report names them.
+const CAUSES: [&str; Cause::ALL.len()] = {
+    let mut names = [""; Cause::ALL.len()];
+    let mut i = 0;
+    while i < Cause::ALL.len() {
+        names[i] = Cause::ALL[i].name();
+        i += 1;
+    }
+    names
+};
 
 /// A real-time run of 2 s with `extra` arguments; its directory and report.
 fn real_time_run(test: &str, extra: &[&str]) -> (OutDir, serde_json::Value) {
