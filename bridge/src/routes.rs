@@ -138,15 +138,13 @@ struct Opener<'a> {
 
 impl Opener<'_> {
     /// One data link crossing `way`: on the side it leaves, an [`Outgoing`] route; on the side
-    /// it reaches, an [`Incoming`] one, which publishes as the sender would
-    /// (`clock.peer_options()`, or the taps').
+    /// it reaches, an [`Incoming`] one.
     fn data<T: Payload + Sequenced + Wire>(
         &self,
         way: Way,
         service: &str,
         tapped: bool,
     ) -> Result<Box<dyn Route>> {
-        let key = self.keys.service(service);
         let leaves = matches!(
             (self.side, way),
             (Side::Rig, Way::Out) | (Side::Monitor, Way::Back)
@@ -161,19 +159,32 @@ impl Opener<'_> {
                 self.link,
                 self.session,
                 service,
-                &key,
+                &self.keys.service(service),
                 options,
                 net::congestion(self.clock, true),
                 every,
             )?)
         } else {
-            let options = if tapped {
-                TAP_OPTIONS
-            } else {
-                self.clock.peer_options()
-            };
-            Box::new(Incoming::<T>::open(self.session, service, &key, options)?.counting_gaps())
+            Box::new(self.incoming::<T>(service, tapped)?)
         })
+    }
+
+    /// The side a data link reaches: it publishes as the sender would (`clock.peer_options()`,
+    /// or the taps'), and counts the sequence numbers that did not arrive.
+    fn incoming<T: Payload + Sequenced + Wire>(
+        &self,
+        service: &str,
+        tapped: bool,
+    ) -> Result<Incoming<T>> {
+        let options = if tapped {
+            TAP_OPTIONS
+        } else {
+            self.clock.peer_options()
+        };
+        Ok(
+            Incoming::<T>::open(self.session, service, &self.keys.service(service), options)?
+                .counting_gaps(),
+        )
     }
 
     /// The data links' routes, with the controller `controller_on` one host or the other.
@@ -194,14 +205,8 @@ impl Opener<'_> {
                     // The plant notifies after each measurement; so does its stand-in here,
                     // for a controller that waits on the wake-up.
                     Side::Monitor => Box::new(
-                        Incoming::<Measurement>::open(
-                            self.session,
-                            names.measurement(),
-                            &self.keys.service(names.measurement()),
-                            self.clock.peer_options(),
-                        )?
-                        .counting_gaps()
-                        .notifying(names.measurement_ready()),
+                        self.incoming::<Measurement>(names.measurement(), false)?
+                            .notifying(names.measurement_ready()),
                     ),
                     Side::Rig => self.data::<Measurement>(Way::Out, names.measurement(), false)?,
                 };

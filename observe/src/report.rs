@@ -7,7 +7,7 @@ use crate::analysis::{Analysis, Window};
 use crate::baseline::Baseline;
 use crate::limits::Verdict;
 use crate::provenance::{Resident, RunFacts};
-use crate::timing::{Quantiles, Timer};
+use crate::timing::{Quantiles, Timer, segment_not_measured};
 use anyhow::{Context, Result};
 use common::metrics::LesoErrorValues;
 use common::round_trip::Cause;
@@ -575,38 +575,32 @@ fn markdown_remote(r: &link::protocol::remote::BridgeStats, o: &mut String) {
         .map_or(("an unknown host", "unknown"), |a| {
             (a.host.as_str(), a.rig.as_str())
         });
-    match r.controller_on {
-        ControllerOn::RigBox => {
-            let _ = writeln!(
-                o,
-                "- remote: the plant and the controller ran on the rig box {} ({}, rig {}), \
-                 the monitor on {}. Every timing figure above is the rig box's clock alone; \
-                 monitor_lag would compare the two hosts' clocks and is left out; start-up and \
-                 shutdown are the monitor's clock, the network's delay included",
-                printable(host),
-                printable(&r.endpoint),
-                printable(rig),
-                printable(&r.monitor_host)
-            );
-        }
-        ControllerOn::Workstation => {
-            let _ = writeln!(
-                o,
-                "- remote: the plant ran on the rig box {} ({}, rig {}), the controller and \
-                 the monitor on {}: every measurement and its command crossed the network. \
-                 tick_lateness, round_trip, force_age and the segments late_release and network \
-                 are the plant's clock (network: the round trip but late_release and compute, \
-                 both ways across the network and both bridges); compute and controller_exec \
-                 are the controller's; wake and delivery would compare the two clocks and are \
-                 not measured, nor is monitor_lag; start-up and shutdown are the monitor's \
-                 clock, the network's delay included",
-                printable(host),
-                printable(&r.endpoint),
-                printable(rig),
-                printable(&r.monitor_host)
-            );
-        }
-    }
+    let (who, here, clocks) = match r.controller_on {
+        ControllerOn::RigBox => (
+            "the plant and the controller ran on the rig box",
+            "the monitor",
+            "Every timing figure above is the rig box's clock alone; monitor_lag would compare \
+             the two hosts' clocks and is left out",
+        ),
+        ControllerOn::Workstation => (
+            "the plant ran on the rig box",
+            "the controller and the monitor",
+            "Every measurement and its command crossed the network. tick_lateness, round_trip, \
+             force_age and the segments late_release and network are the plant's clock \
+             (network: the round trip but late_release and compute, both ways across the \
+             network and both bridges); compute and controller_exec are the controller's; wake \
+             and delivery would compare the two clocks and are not measured, nor is monitor_lag",
+        ),
+    };
+    let _ = writeln!(
+        o,
+        "- remote: {who} {} ({}, rig {}), {here} on {}. {clocks}; start-up and shutdown are the \
+         monitor's clock, the network's delay included",
+        printable(host),
+        printable(&r.endpoint),
+        printable(rig),
+        printable(&r.monitor_host)
+    );
     let n = &r.network;
     let _ = writeln!(
         o,
@@ -1080,13 +1074,7 @@ impl Report {
     /// host, where `network` stands for them (`common::round_trip::Segments::across_hosts`).
     fn not_measured(&self, timer: Timer) -> bool {
         let values = |t: Timer| self.timing.get(t.tag()).map_or(0, |q| q.count);
-        let across = values(Timer::Network) > 0;
-        values(timer) == 0
-            && match timer {
-                Timer::Network => !across,
-                Timer::Wake | Timer::Delivery => across,
-                _ => false,
-            }
+        values(timer) == 0 && segment_not_measured(timer, values(Timer::Network) > 0)
     }
 
     /// The round trip's segments and the misses attributed to each (real time only), for

@@ -248,6 +248,19 @@ pub fn crosses_hosts(timer: Timer) -> bool {
     timer == Timer::MonitorLag
 }
 
+/// Whether `timer` is a round-trip segment that a run of its layout does not measure:
+/// `network` on one host, `wake` and `delivery` with the controller on another host
+/// (`across_hosts`: the run has `network` values), where `network` stands for them
+/// (`common::round_trip::Segments::across_hosts`). The report's tables and the plot leave such
+/// a segment out when it has no values.
+pub fn segment_not_measured(timer: Timer, across_hosts: bool) -> bool {
+    match timer {
+        Timer::Network => !across_hosts,
+        Timer::Wake | Timer::Delivery => across_hosts,
+        _ => false,
+    }
+}
+
 /// What each timer measures, from one record (its `log_time` is the monitor's receive time):
 /// * `monitor_lag`: receive time minus the sender's stamp, for measurements, truth and
 ///   commands;

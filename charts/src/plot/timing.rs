@@ -16,7 +16,7 @@ use crate::style::{BLACK, BLUE, BROWN, CYAN, GREEN, GREY, ORANGE, PURPLE, RED, R
 
 use crate::Percentiles;
 use link::Clock;
-use observe::timing::{Histograms, Timer};
+use observe::timing::{Histograms, Timer, segment_not_measured};
 
 /// One timing figure: its file name, what its title says, its curves and the period line.
 #[derive(Debug)]
@@ -63,17 +63,10 @@ pub fn timing_figures(h: &Histograms, clock: Clock, tick_ns: u64) -> [TimingFigu
             notes: Vec::new(),
         };
         let mut empty = Vec::new();
-        // `network` is measured only with the controller on another host, and then in place
-        // of `wake` and `delivery` (`common::round_trip::Segments::across_hosts`).
         let across = !h.histogram(Timer::Network).is_empty();
         for &(t, label, color) in timers {
             let hist = h.histogram(t);
-            let elsewhere = match t {
-                Timer::Network => !across,
-                Timer::Wake | Timer::Delivery => across,
-                _ => false,
-            };
-            if hist.is_empty() && elsewhere {
+            if hist.is_empty() && segment_not_measured(t, across) {
                 continue;
             }
             if hist.is_empty() {
